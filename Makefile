@@ -1,0 +1,28 @@
+# Two commands on a fresh machine:  `make studies`  (all studies -> results/)  and  `make test`.
+# Each creates .venv with Python 3.12 (Drake 1.58 needs it) and installs the package on first use.
+PYTHON ?= python3.12
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: studies test lint bench clean
+
+$(STAMP): pyproject.toml
+	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found; Drake 1.58 needs Python 3.12 (pyenv install 3.12, or PYTHON=/path/to/python3.12 make ...)"; exit 1; }
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+studies: $(STAMP)
+	$(PY) -m studies $(ARGS)
+
+test: $(STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m pytest -q $(ARGS)
+
+lint: $(STAMP)
+	$(PY) -m ruff check .
+
+clean:
+	rm -rf $(VENV) results

@@ -1,0 +1,1 @@
+"""Closed-loop assembly (DiagramBuilder) and Monte-Carlo simulation."""

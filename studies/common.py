@@ -1,0 +1,277 @@
+"""What every study shares: its configuration, its result, progress, metadata, command line.
+
+A study is a module with ``run(config: StudyConfig) -> StudyResult`` and
+``main(argv=None) -> int`` (``return study_main(NAME, TITLE, run, argv)``).
+``run`` writes figures and data under ``config.out_dir / NAME`` and returns
+tables and checks; ``python -m studies`` collects them into the report.
+A failed check makes the run exit non-zero.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import platform
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_SEED = 20261213
+DEFAULT_OUT = Path("results")
+
+ProgressCallback = Callable[[str, int, int], None]
+"""progress(label, done, total): library code calls it on long work; studies draw a bar."""
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """Options shared by every study.
+
+    Attributes
+    ----------
+    out_dir : Path
+        Root of the results; a study writes under ``out_dir / name``.
+    seed : int
+        Seed of every numpy Generator the study makes.
+    quick : bool
+        Small sizes (what the tests run); the full sizes reproduce the paper.
+    progress : callable, optional
+        ``progress(label, done, total)``; None disables progress output.
+    """
+
+    out_dir: Path = DEFAULT_OUT
+    seed: int = DEFAULT_SEED
+    quick: bool = False
+    progress: ProgressCallback | None = None
+
+    def study_dir(self, name: str) -> Path:
+        path = Path(self.out_dir) / name
+        path.mkdir(parents=True, exist_ok=True)
+        return path
+
+    def rng(self, stream: int = 0) -> np.random.Generator:
+        """A Generator seeded by (seed, stream): independent streams for independent draws."""
+        return np.random.default_rng([self.seed, stream])
+
+    def report(self, label: str, done: int, total: int) -> None:
+        if self.progress is not None:
+            self.progress(label, done, total)
+
+
+@dataclass
+class Table:
+    """A result table; ``rows`` hold numbers or strings, formatted on output."""
+
+    title: str
+    columns: list[str]
+    rows: list[list]
+    note: str = ""
+
+    def to_markdown(self) -> str:
+        lines = [f"**{self.title}**", ""]
+        lines.append("| " + " | ".join(self.columns) + " |")
+        lines.append("|" + "---|" * len(self.columns))
+        for row in self.rows:
+            lines.append("| " + " | ".join(format_cell(v) for v in row) + " |")
+        if self.note:
+            lines += ["", self.note]
+        return "\n".join(lines)
+
+    def to_records(self) -> list[dict]:
+        return [dict(zip(self.columns, row, strict=True)) for row in self.rows]
+
+
+@dataclass
+class Check:
+    """A study's own acceptance check; a failed one fails the run."""
+
+    name: str
+    passed: bool
+    detail: str = ""
+
+
+@dataclass
+class StudyResult:
+    name: str
+    title: str
+    tables: list[Table] = field(default_factory=list)
+    figures: list[tuple[Path, str]] = field(default_factory=list)  # (path, caption)
+    checks: list[Check] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    elapsed_s: float = float("nan")
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed for c in self.checks)
+
+    def check(self, name: str, passed: bool, detail: str = "") -> bool:
+        self.checks.append(Check(name, bool(passed), detail))
+        if not passed:
+            logging.getLogger(f"studies.{self.name}").error("check failed: %s %s", name, detail)
+        return bool(passed)
+
+
+def format_cell(value) -> str:
+    if isinstance(value, bool | np.bool_):
+        return "yes" if value else "no"
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if isinstance(value, float | np.floating):
+        v = float(value)
+        if not np.isfinite(v):
+            return "-" if np.isnan(v) else str(v)
+        if v == 0:
+            return "0"
+        if abs(v) >= 1e4 or abs(v) < 1e-3:
+            return f"{v:.3e}"
+        return f"{v:.4g}"
+    return "" if value is None else str(value)
+
+
+def environment_metadata(seed: int) -> dict:
+    """Seed, package versions and machine, recorded in every study's output."""
+    import matplotlib
+    import pydrake
+
+    versions = {
+        "python": platform.python_version(),
+        "drake": getattr(pydrake, "__version__", "unknown"),
+        "numpy": np.__version__,
+        "matplotlib": matplotlib.__version__,
+    }
+    try:
+        pages = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        memory_gb = round(pages / 2**30, 1)
+    except (ValueError, OSError, AttributeError):
+        memory_gb = None
+    machine = {
+        "platform": platform.platform(),
+        "processor": _cpu_model(),
+        "cpus": os.cpu_count(),
+        "memory_gb": memory_gb,
+    }
+    return {
+        "seed": int(seed),
+        "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "versions": versions,
+        "machine": machine,
+    }
+
+
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def peak_rss_mb() -> float:
+    """Peak resident memory of this process so far, in MB (Linux ru_maxrss is in kB)."""
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+class ProgressBar:
+    """A one-line text progress bar on stderr: the studies' progress callback."""
+
+    def __init__(self, stream=None, width: int = 30):
+        self.stream = stream if stream is not None else sys.stderr
+        self.width = width
+        self._last = ("", -1)
+
+    def __call__(self, label: str, done: int, total: int) -> None:
+        total = max(int(total), 1)
+        filled = int(self.width * min(done, total) / total)
+        key = (label, filled)
+        if key == self._last and done < total:
+            return
+        self._last = key
+        bar = "#" * filled + "." * (self.width - filled)
+        end = "\n" if done >= total else ""
+        self.stream.write(f"\r  {label:<40.40s} [{bar}] {done}/{total}{end}")
+        self.stream.flush()
+
+
+def add_common_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--quick", action="store_true", help="small sizes (what the tests run)")
+    parser.add_argument("--seed", type=int, default=DEFAULT_SEED, help="seed of every draw")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="results directory")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def config_from_arguments(args: argparse.Namespace) -> StudyConfig:
+    return StudyConfig(
+        out_dir=args.out,
+        seed=args.seed,
+        quick=args.quick,
+        progress=None if args.no_progress else ProgressBar(),
+    )
+
+
+def write_study_outputs(result: StudyResult, config: StudyConfig) -> Path:
+    """results/<name>/summary.json and summary.md for one study."""
+    directory = config.study_dir(result.name)
+    summary = {
+        "name": result.name,
+        "title": result.title,
+        "passed": result.passed,
+        "elapsed_s": result.elapsed_s,
+        "metadata": environment_metadata(config.seed),
+        "quick": config.quick,
+        "tables": [{"title": t.title, "records": t.to_records(), "note": t.note}
+                   for t in result.tables],
+        "checks": [{"name": c.name, "passed": c.passed, "detail": c.detail}
+                   for c in result.checks],
+        "figures": [str(p) for p, _ in result.figures],
+        "notes": result.notes,
+    }
+    (directory / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
+    return directory
+
+
+def _json_default(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"not JSON serializable: {type(value)}")
+
+
+def run_study(name: str, run: Callable[[StudyConfig], StudyResult],
+              config: StudyConfig) -> StudyResult:
+    """Run one study, time it, write its summary."""
+    start = time.perf_counter()
+    result = run(config)
+    result.elapsed_s = time.perf_counter() - start
+    write_study_outputs(result, config)
+    return result
+
+
+def study_main(name: str, title: str, run: Callable[[StudyConfig], StudyResult],
+               argv: Sequence[str] | None = None) -> int:
+    """Command line of one study: ``python -m studies.<name> [--quick] [--seed S] [--out DIR]``."""
+    parser = argparse.ArgumentParser(prog=f"python -m studies.{name}", description=title)
+    add_common_arguments(parser)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    config = config_from_arguments(args)
+    result = run_study(name, run, config)
+    for table in result.tables:
+        print(table.to_markdown(), end="\n\n")
+    for check in result.checks:
+        print(f"[{'PASS' if check.passed else 'FAIL'}] {check.name} {check.detail}")
+    print(f"{name}: {'passed' if result.passed else 'FAILED'} in {result.elapsed_s:.1f} s")
+    return 0 if result.passed else 1

@@ -1,0 +1,1 @@
+"""Drake systems and the designs that produce them: plants, references, trackers, abstractions."""

@@ -1,0 +1,58 @@
+"""The toolkit's exception types.
+
+Each error that reports bad input is also the matching built-in type (a
+``DimensionError`` is a ``ValueError``), so callers that catch the built-in
+keep working.
+"""
+
+from __future__ import annotations
+
+
+class ToolkitError(Exception):
+    """Base class of every error this toolkit raises on purpose."""
+
+
+class DimensionError(ToolkitError, ValueError):
+    """An array has the wrong shape or length."""
+
+
+class ParameterError(ToolkitError, ValueError):
+    """A parameter is unknown, or its value is outside its admissible range."""
+
+
+class NotAnEquilibriumError(ToolkitError, ValueError):
+    """A point (x, u) asked to be an equilibrium has f(x, u) != 0."""
+
+    def __init__(self, message: str, residual):
+        super().__init__(message)
+        self.residual = residual
+
+
+class MatrixConditionError(ToolkitError, ValueError):
+    """A weight matrix is not symmetric, or not (semi)definite as required."""
+
+
+class SolverFailedError(ToolkitError, RuntimeError):
+    """A numerical solver did not succeed; carries its status and what was violated."""
+
+    def __init__(self, message: str, status: str = "", violated: tuple[str, ...] = ()):
+        super().__init__(message)
+        self.status = status
+        self.violated = tuple(violated)
+
+
+class MemoryLimitError(ToolkitError, MemoryError):
+    """A problem would need more memory than allowed; raised before allocating."""
+
+    def __init__(self, message: str, required_bytes: int, limit_bytes: int):
+        super().__init__(message)
+        self.required_bytes = int(required_bytes)
+        self.limit_bytes = int(limit_bytes)
+
+
+class OutsideDomainError(ToolkitError, ValueError):
+    """A state lies outside the domain where a controller or grid is defined."""
+
+
+class StudyCheckError(ToolkitError, RuntimeError):
+    """A study's own check failed (a reference missed its goal, a success rate fell short...)."""

@@ -1,0 +1,270 @@
+"""A plant defined once by its vector field, and everything derived from it.
+
+Convention (written once, used by every stage): the plant is
+
+    x' = f(x, u) + w,        x in R^n, u in U = [[u_lo, u_hi]] in R^m, w in [[-W, W]],
+
+with an *additive* bounded disturbance w, as in the paper's eq. (4.0.1). The
+user writes ``f(x, u)`` once, with ``np.sin``/``np.cos``/``np.exp`` and plain
+arithmetic, returning a sequence of n components. The same function is then
+evaluated on floats, on numpy arrays (a batch: ``x[i]`` is a vector of N
+values), on AutoDiffXd and on symbolic Expressions; from it come
+
+- the Drake LeafSystem (a C++ ``SymbolicVectorSystem``, scalar-convertible to
+  AutoDiffXd and Expression; DirectCollocation, Linearize and both LQRs need
+  that, and it simulates ~6x faster than a Python system, see DESIGN.md),
+- the vectorized numpy evaluator ``f_batch(X, U, W)`` over (N, n) arrays,
+- Jacobians by automatic differentiation and the linearization at an
+  equilibrium,
+- the growth-bound matrix L(u) of eq. (4.1.16), where the plant provides one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
+from pydrake.symbolic import Expression, MakeVectorVariable
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import Multiplexer, SymbolicVectorSystem
+
+from systems.box import Box
+from systems.errors import DimensionError, NotAnEquilibriumError, ParameterError
+
+_log = logging.getLogger(__name__)
+
+VectorField = Callable[[Sequence[Any], Sequence[Any]], Sequence[Any]]
+"""f(x, u) -> n components; x, u are indexable; entries floats, arrays, AutoDiffXd or Expression."""
+
+GrowthBound = Callable[[np.ndarray, Box], np.ndarray]
+"""L(u, state_box) -> (n, n) matrix satisfying eq. (4.1.16) for all x in state_box."""
+
+EQUILIBRIUM_TOLERANCE = 1e-8
+"""Default bound on |f(x, u)|_inf for (x, u) to count as an equilibrium."""
+
+
+def parameters_from_mapping(parameter_class: type, values: Mapping[str, float]):
+    """Build a parameter dataclass from a mapping, naming unknown keys.
+
+    ``PendulumParameters(**d)`` would fail with a bare TypeError; this says
+    which names are unknown and which are valid.
+    """
+    valid = [f.name for f in dataclasses.fields(parameter_class)]
+    unknown = sorted(set(values) - set(valid))
+    if unknown:
+        raise ParameterError(
+            f"{parameter_class.__name__}: unknown parameter(s) {unknown}; valid names are {valid}"
+        )
+    return parameter_class(**dict(values))
+
+
+def _as_vector(value, size: int, name: str) -> np.ndarray:
+    v = np.atleast_1d(np.asarray(value, dtype=float))
+    if v.shape != (size,):
+        raise DimensionError(f"{name} must have shape ({size},), got {v.shape}")
+    return v
+
+
+def _as_batch(value, size: int, name: str) -> np.ndarray:
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 1 and size == 1:
+        a = a[:, None]
+    if a.ndim != 2 or a.shape[1] != size:
+        raise DimensionError(f"{name} must have shape (N, {size}), got {a.shape}")
+    return a
+
+
+class Plant:
+    """A continuous-time plant x' = f(x, u) + w defined by one vector field.
+
+    Parameters
+    ----------
+    name : str
+        Used for the Drake system's name and in messages.
+    vector_field : callable
+        ``f(x, u)`` returning n components (see module docstring).
+    state_names, input_names : sequence of str
+        Their lengths fix n and m.
+    input_box : Box
+        The admissible inputs U (eq. 2.2.2d); may be unbounded.
+    state_box : Box, optional
+        A default workspace X for trajectory problems and abstractions.
+    growth_bound : callable, optional
+        ``L(u, state_box)``, an (n, n) matrix with L_ii >= D_i f_i and
+        L_ij >= |D_j f_i| (i != j) for all x in the box (eq. 4.1.16).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        vector_field: VectorField,
+        state_names: Sequence[str],
+        input_names: Sequence[str],
+        input_box: Box,
+        state_box: Box | None = None,
+        growth_bound: GrowthBound | None = None,
+    ):
+        self.name = str(name)
+        self.state_names = tuple(state_names)
+        self.input_names = tuple(input_names)
+        self.n = len(self.state_names)
+        self.m = len(self.input_names)
+        if self.n == 0 or self.m == 0:
+            raise DimensionError(f"{name}: a plant needs at least one state and one input")
+        if input_box.dim != self.m:
+            raise DimensionError(f"{name}: input_box has dimension {input_box.dim}, m = {self.m}")
+        if state_box is not None and state_box.dim != self.n:
+            raise DimensionError(f"{name}: state_box has dimension {state_box.dim}, n = {self.n}")
+        self.input_box = input_box
+        self.state_box = state_box
+        self._vector_field = vector_field
+        self._growth_bound = growth_bound
+        self._x_vars = MakeVectorVariable(self.n, "x")
+        self._u_vars = MakeVectorVariable(self.m, "u")
+        self._f_expr = self._evaluate_symbolic(self._x_vars, self._u_vars)
+
+    # -- the vector field in every scalar type ---------------------------------
+
+    def vector_field(self, x, u) -> np.ndarray:
+        """f(x, u) for one point, in the scalar type of x and u (float, AutoDiffXd, Expression)."""
+        out = self._vector_field(x, u)
+        if len(out) != self.n:
+            raise DimensionError(f"{self.name}: f returned {len(out)} components, n = {self.n}")
+        return np.array(list(out))
+
+    def f(self, x, u, w=None) -> np.ndarray:
+        """x' = f(x, u) + w at one point, as floats."""
+        x = _as_vector(x, self.n, "x")
+        u = _as_vector(u, self.m, "u")
+        xdot = self.vector_field(x, u).astype(float)
+        if w is not None:
+            xdot = xdot + _as_vector(w, self.n, "w")
+        return xdot
+
+    def f_batch(self, X, U, W=None) -> np.ndarray:
+        """Vectorized x' = f(X, U) + W over N points: X (N, n), U (N, m) or (m,), W like X."""
+        X = _as_batch(X, self.n, "X")
+        U = np.asarray(U, dtype=float)
+        U = np.broadcast_to(U, (X.shape[0], self.m)) if U.ndim == 1 else _as_batch(U, self.m, "U")
+        if U.shape[0] != X.shape[0]:
+            raise DimensionError(f"X has {X.shape[0]} rows but U has {U.shape[0]}")
+        components = self._vector_field(X.T, U.T)
+        xdot = np.empty_like(X)
+        for i, value in enumerate(components):
+            xdot[:, i] = value  # broadcasts constant components such as 0 or 1
+        if W is not None:
+            xdot += np.asarray(W, dtype=float)
+        return xdot
+
+    def _evaluate_symbolic(self, x_vars, u_vars) -> np.ndarray:
+        out = self._vector_field(x_vars, u_vars)
+        if len(out) != self.n:
+            raise DimensionError(f"{self.name}: f returned {len(out)} components, n = {self.n}")
+        return np.array([c if isinstance(c, Expression) else Expression(c) for c in out])
+
+    @property
+    def symbolic_dynamics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(x variables, u variables, f(x, u) Expressions)."""
+        return self._x_vars, self._u_vars, self._f_expr
+
+    # -- Drake systems ----------------------------------------------------------
+
+    def drake_system(self) -> SymbolicVectorSystem:
+        """The plant as a Drake LeafSystem: input port 0 is u, output port 0 is the full state x."""
+        system = SymbolicVectorSystem(
+            state=self._x_vars, input=self._u_vars, dynamics=self._f_expr, output=self._x_vars
+        )
+        system.set_name(self.name)
+        return system
+
+    def disturbed_drake_system(self) -> Diagram:
+        """x' = f(x, u) + w as a Drake system with input ports "u", "w" and output port "x".
+
+        Inside is one SymbolicVectorSystem on the stacked input [u; w] (so the
+        whole stays scalar-convertible), fed by a Multiplexer.
+        """
+        w_vars = MakeVectorVariable(self.n, "w")
+        inner = SymbolicVectorSystem(
+            state=self._x_vars,
+            input=np.concatenate([self._u_vars, w_vars]),
+            dynamics=self._f_expr + w_vars,
+            output=self._x_vars,
+        )
+        inner.set_name(f"{self.name}_dynamics")
+        builder = DiagramBuilder()
+        builder.AddSystem(inner)
+        mux = builder.AddSystem(Multiplexer([self.m, self.n]))
+        builder.Connect(mux.get_output_port(0), inner.get_input_port(0))
+        builder.ExportInput(mux.get_input_port(0), "u")
+        builder.ExportInput(mux.get_input_port(1), "w")
+        builder.ExportOutput(inner.get_output_port(0), "x")
+        diagram = builder.Build()
+        diagram.set_name(f"{self.name}_disturbed")
+        return diagram
+
+    # -- derivatives ------------------------------------------------------------
+
+    def jacobians(self, x, u) -> tuple[np.ndarray, np.ndarray]:
+        """(A, B) = (df/dx, df/du) at (x, u), by forward-mode automatic differentiation."""
+        x = _as_vector(x, self.n, "x")
+        u = _as_vector(u, self.m, "u")
+        xu = InitializeAutoDiff(np.concatenate([x, u])).reshape(-1)
+        f_ad = self.vector_field(xu[: self.n], xu[self.n :])
+        gradient = ExtractGradient(np.array([_to_autodiff(v, xu[0]) for v in f_ad]))
+        return gradient[:, : self.n], gradient[:, self.n :]
+
+    def residual(self, x, u) -> np.ndarray:
+        """f(x, u): zero exactly at equilibria."""
+        return self.f(x, u)
+
+    def check_equilibrium(self, x, u, tolerance: float = EQUILIBRIUM_TOLERANCE) -> None:
+        """Raise NotAnEquilibriumError naming the residual if |f(x, u)|_inf > tolerance."""
+        r = self.residual(x, u)
+        if np.max(np.abs(r)) > tolerance:
+            raise NotAnEquilibriumError(
+                f"{self.name}: (x, u) = ({np.asarray(x).tolist()}, {np.asarray(u).tolist()}) is "
+                f"not an equilibrium: f(x, u) = {r.tolist()} (|f|_inf = {np.max(np.abs(r)):.3e} > "
+                f"tolerance {tolerance:.1e}); choose u with f(x, u) = 0 or another goal state",
+                residual=r,
+            )
+
+    def linearize(
+        self, x, u, tolerance: float = EQUILIBRIUM_TOLERANCE
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(A, B) of the linearization at an equilibrium (x, u); raises if it is not one."""
+        self.check_equilibrium(x, u, tolerance)
+        return self.jacobians(x, u)
+
+    def growth_bound_matrix(self, u, state_box: Box | None = None) -> np.ndarray:
+        """L(u) of eq. (4.1.16) valid over ``state_box`` (default: the plant's state box)."""
+        if self._growth_bound is None:
+            raise ParameterError(
+                f"{self.name} has no growth bound; pass growth_bound=L(u, box) to Plant"
+            )
+        box = state_box if state_box is not None else self.state_box
+        if box is None:
+            raise ParameterError(f"{self.name}: growth_bound_matrix needs a state_box")
+        if box.dim != self.n:
+            raise DimensionError(f"state_box has dimension {box.dim}, n = {self.n}")
+        L = np.asarray(self._growth_bound(_as_vector(u, self.m, "u"), box), dtype=float)
+        if L.shape != (self.n, self.n):
+            raise DimensionError(f"{self.name}: L(u) has shape {L.shape}, expected ({self.n},)*2")
+        return L
+
+    @property
+    def has_growth_bound(self) -> bool:
+        return self._growth_bound is not None
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r}, n={self.n}, m={self.m})"
+
+
+def _to_autodiff(value, like):
+    """Constant components (e.g. a literal 0 or 1) come back as floats: lift them."""
+    if isinstance(value, (int, float, np.floating, np.integer)):
+        return like * 0.0 + float(value)
+    return value
