@@ -131,7 +131,10 @@ class Plant:
 
     def vector_field(self, x, u) -> np.ndarray:
         """f(x, u) for one point, in the scalar type of x and u (float, AutoDiffXd, Expression)."""
-        out = self._vector_field(x, u)
+        # numpy's object loops over Drake scalars raise stale floating-point flags as
+        # warnings; they carry no information about these values.
+        with np.errstate(invalid="ignore"):
+            out = self._vector_field(x, u)
         if len(out) != self.n:
             raise DimensionError(f"{self.name}: f returned {len(out)} components, n = {self.n}")
         return np.array(list(out))
@@ -161,9 +164,7 @@ class Plant:
         return xdot
 
     def _evaluate_symbolic(self, x_vars, u_vars) -> np.ndarray:
-        out = self._vector_field(x_vars, u_vars)
-        if len(out) != self.n:
-            raise DimensionError(f"{self.name}: f returned {len(out)} components, n = {self.n}")
+        out = self.vector_field(x_vars, u_vars)
         return np.array([c if isinstance(c, Expression) else Expression(c) for c in out])
 
     @property
@@ -188,10 +189,11 @@ class Plant:
         whole stays scalar-convertible), fed by a Multiplexer.
         """
         w_vars = MakeVectorVariable(self.n, "w")
+        disturbed = np.array([f_i + w_i for f_i, w_i in zip(self._f_expr, w_vars, strict=True)])
         inner = SymbolicVectorSystem(
             state=self._x_vars,
             input=np.concatenate([self._u_vars, w_vars]),
-            dynamics=self._f_expr + w_vars,
+            dynamics=disturbed,
             output=self._x_vars,
         )
         inner.set_name(f"{self.name}_dynamics")

@@ -1,0 +1,102 @@
+"""The report of a main-job run: Markdown and self-contained HTML (figures embedded)."""
+
+from __future__ import annotations
+
+import base64
+import html
+from pathlib import Path
+
+from studies.common import StudyResult, format_cell
+
+
+def _relative(path: Path, root: Path) -> str:
+    try:
+        return str(Path(path).resolve().relative_to(root.resolve()))
+    except ValueError:
+        return str(path)
+
+
+def write_markdown(results: list[StudyResult], metadata: dict, out_dir: Path) -> Path:
+    lines = ["# Results", ""]
+    lines += _metadata_lines(results, metadata)
+    for result in results:
+        lines += ["", f"## {result.title}", ""]
+        lines.append(f"Status: **{'passed' if result.passed else 'FAILED'}**, "
+                     f"{result.elapsed_s:.1f} s.")
+        for note in result.notes:
+            lines += ["", note]
+        for table in result.tables:
+            lines += ["", table.to_markdown()]
+        if result.checks:
+            lines += ["", "Checks:", ""]
+            lines += [f"- [{'x' if c.passed else ' '}] {c.name}: {c.detail}" for c in result.checks]
+        for path, caption in result.figures:
+            lines += ["", f"![{caption}]({_relative(path, out_dir)})", "", f"*{caption}*"]
+    path = out_dir / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _metadata_lines(results: list[StudyResult], metadata: dict) -> list[str]:
+    versions = ", ".join(f"{k} {v}" for k, v in metadata["versions"].items())
+    machine = metadata["machine"]
+    total = sum(r.elapsed_s for r in results)
+    failed = [r.name for r in results if not r.passed]
+    return [
+        f"- run: {metadata['date_utc']}, mode: {metadata.get('mode', 'full')}, "
+        f"seed: {metadata['seed']}, total time: {total:.1f} s",
+        f"- versions: {versions}",
+        f"- machine: {machine['processor']}, {machine['cpus']} CPUs, "
+        f"{machine['memory_gb']} GB, {machine['platform']}",
+        f"- studies: {len(results)}, failed: {', '.join(failed) if failed else 'none'}",
+    ]
+
+
+def write_html(results: list[StudyResult], metadata: dict, out_dir: Path) -> Path:
+    parts = [
+        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>Results</title>",
+        "<style>body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
+        "table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #bbb;"
+        "padding:2px 6px;text-align:right}th{background:#eee}img{max-width:100%}"
+        ".fail{color:#b00}.pass{color:#070}</style></head><body><h1>Results</h1><ul>",
+    ]
+    parts += [f"<li>{html.escape(line[2:])}</li>" for line in _metadata_lines(results, metadata)]
+    parts.append("</ul>")
+    for result in results:
+        state = "pass" if result.passed else "fail"
+        parts.append(f"<h2>{html.escape(result.title)}</h2><p class='{state}'>"
+                     f"{'passed' if result.passed else 'FAILED'}, {result.elapsed_s:.1f} s</p>")
+        parts += [f"<p>{html.escape(note)}</p>" for note in result.notes]
+        for table in result.tables:
+            parts.append(_html_table(table))
+        if result.checks:
+            parts.append("<ul>")
+            for c in result.checks:
+                mark = "pass" if c.passed else "fail"
+                parts.append(f"<li class='{mark}'>{'&#10003;' if c.passed else '&#10007;'} "
+                             f"{html.escape(c.name)}: {html.escape(c.detail)}</li>")
+            parts.append("</ul>")
+        for path, caption in result.figures:
+            parts.append(_html_figure(Path(path), caption))
+    parts.append("</body></html>")
+    path = out_dir / "report.html"
+    path.write_text("\n".join(parts))
+    return path
+
+
+def _html_table(table) -> str:
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in table.columns)
+    body = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(format_cell(v))}</td>" for v in row) + "</tr>"
+        for row in table.rows
+    )
+    note = f"<p><small>{html.escape(table.note)}</small></p>" if table.note else ""
+    return (f"<h4>{html.escape(table.title)}</h4><table><tr>{head}</tr>{body}</table>{note}")
+
+
+def _html_figure(path: Path, caption: str) -> str:
+    if not path.exists():
+        return f"<p class='fail'>missing figure {html.escape(str(path))}</p>"
+    data = base64.b64encode(path.read_bytes()).decode("ascii")
+    return (f"<figure><img src='data:image/png;base64,{data}'>"
+            f"<figcaption>{html.escape(caption)}</figcaption></figure>")

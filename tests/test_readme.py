@@ -1,0 +1,24 @@
+"""The README's examples run as written."""
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def _example(tag: str) -> str:
+    text = README.read_text()
+    match = re.search(rf"<!-- readme-example: {tag} -->\s*```python\n(.*?)```", text, re.S)
+    assert match, f"README has no example tagged {tag!r}"
+    return match.group(1)
+
+
+def test_add_a_plant_example_runs_and_gives_the_closed_form_lqr():
+    namespace: dict = {}
+    exec(compile(_example("add-a-plant"), "README.md", "exec"), namespace)
+    np.testing.assert_allclose(namespace["K"], [[1.0, np.sqrt(3.0)]], atol=1e-9)
+    np.testing.assert_allclose(namespace["A"], [[0, 1], [0, 0]])
+    assert namespace["xdot"].shape == (100_000, 2)
+    assert namespace["system"].num_input_ports() == 1
