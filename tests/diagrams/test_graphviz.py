@@ -1,0 +1,19 @@
+"""Diagram rendering writes the .dot text, and a PNG when Graphviz is installed."""
+
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from diagrams.graphviz import dot_available, render_diagram
+from systems.plants import Pendulum
+
+
+def test_render_writes_dot_and_png_when_available(tmp_path):
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(Pendulum().drake_system())
+    source = builder.AddSystem(ConstantVectorSource([0.0]))
+    builder.Connect(source.get_output_port(0), plant.get_input_port(0))
+    out = render_diagram(builder.Build(), tmp_path / "loop")
+    assert (tmp_path / "loop.dot").read_text().startswith("digraph")
+    assert "pendulum" in (tmp_path / "loop.dot").read_text()
+    assert out.suffix == (".png" if dot_available() else ".dot")
+    assert out.stat().st_size > 0
