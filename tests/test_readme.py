@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
+HERMITE_SIMPSON_REPLAY_BOUND = 5e-2
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
@@ -22,3 +23,12 @@ def test_add_a_plant_example_runs_and_gives_the_closed_form_lqr():
     np.testing.assert_allclose(namespace["A"], [[0, 1], [0, 0]])
     assert namespace["xdot"].shape == (100_000, 2)
     assert namespace["system"].num_input_ports() == 1
+
+
+def test_quick_start_runs_and_every_sample_converges(capsys):
+    namespace: dict = {}
+    exec(compile(_example("quick-start"), "README.md", "exec"), namespace)
+    assert namespace["outcome"].success_rate == 1.0
+    # Hermite-Simpson at N = 20 replays open-loop to ~1e-2 on this unstable plant.
+    assert namespace["reference"].replay_final_error < HERMITE_SIMPSON_REPLAY_BOUND
+    assert "success 100%" in capsys.readouterr().out

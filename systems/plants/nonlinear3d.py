@@ -34,6 +34,7 @@ class Nonlinear3D(Plant):
     def __init__(self, input_limit: float = 5.0):
         if not input_limit > 0:
             raise ParameterError(f"Nonlinear3D: input_limit must be > 0, got {input_limit}")
+        self._constructor_args = (input_limit,)
 
         def vector_field(x, u):
             return [

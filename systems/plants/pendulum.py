@@ -59,6 +59,7 @@ class Pendulum(Plant):
         if not input_limit > 0:
             raise ParameterError(f"Pendulum: input_limit must be > 0, got {input_limit}")
         self.parameters = p
+        self._constructor_args = (p, input_limit)
         gain = p.mass * p.gravity * p.length / p.inertia
         friction = p.damping / p.inertia
         inv_inertia = 1.0 / p.inertia

@@ -121,6 +121,9 @@ class Plant:
             raise DimensionError(f"{name}: state_box has dimension {state_box.dim}, n = {self.n}")
         self.input_box = input_box
         self.state_box = state_box
+        if type(self) is Plant:
+            self._constructor_args = (name, vector_field, state_names, input_names, input_box,
+                                      state_box, growth_bound)
         self._vector_field = vector_field
         self._growth_bound = growth_bound
         self._x_vars = MakeVectorVariable(self.n, "x")
@@ -260,6 +263,20 @@ class Plant:
     @property
     def has_growth_bound(self) -> bool:
         return self._growth_bound is not None
+
+    def __reduce__(self):
+        """Pickle by reconstruction (worker processes rebuild plants; Drake objects don't pickle).
+
+        A subclass sets ``self._constructor_args`` to the arguments of its own
+        ``__init__``; a plain Plant pickles if its callables are module-level functions.
+        """
+        args = getattr(self, "_constructor_args", None)
+        if args is None:
+            raise TypeError(
+                f"{type(self).__name__} cannot be pickled: set self._constructor_args to its "
+                "__init__ arguments before calling Plant.__init__"
+            )
+        return (type(self), tuple(args))
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r}, n={self.n}, m={self.m})"

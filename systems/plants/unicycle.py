@@ -32,6 +32,7 @@ class Unicycle(Plant):
     def __init__(self, input_limit: float = 2.4):
         if not input_limit > 0:
             raise ParameterError(f"Unicycle: input_limit must be > 0, got {input_limit}")
+        self._constructor_args = (input_limit,)
 
         def vector_field(x, u):
             return [u[0] * np.cos(x[2]), u[0] * np.sin(x[2]), u[1]]

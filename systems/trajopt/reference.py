@@ -23,6 +23,11 @@ class Reference:
     is held (``"zoh"``: u_k on [t_k, t_{k+1})) or linearly interpolated
     (``"foh"``). Knot arrays are (n, K) and (m, K), Drake's layout.
 
+    With a held input the slope of x jumps at a knot where u jumps;
+    ``left_state_derivatives`` then holds the slope arriving from the left
+    (f(x_k, u_{k-1})), used at the right end of each knot interval. An empty
+    array (the default) means the slope is continuous.
+
     Diagnostics are filled in by the method that produced the reference:
     ``max_defect`` is the largest violated dynamics constraint of the NLP, and
     the replay errors come from simulating the plant open-loop under u_ref
@@ -46,6 +51,7 @@ class Reference:
     replay_final_error: float = float("nan")
     replay_max_deviation: float = float("nan")
     goal: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    left_state_derivatives: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     def __post_init__(self):
         t = np.asarray(self.times, dtype=float)
@@ -68,7 +74,15 @@ class Reference:
                 f"Reference.input_interpolation must be one of {INPUT_INTERPOLATIONS}, got "
                 f"{self.input_interpolation!r}"
             )
-        for name, value in (("times", t), ("states", x), ("state_derivatives", xd), ("inputs", u)):
+        left = np.asarray(self.left_state_derivatives, dtype=float)
+        if left.size == 0:
+            left = np.zeros((0, 0))
+        elif left.shape != x.shape:
+            raise DimensionError(
+                f"Reference.left_state_derivatives must be empty or {x.shape}, got {left.shape}"
+            )
+        for name, value in (("times", t), ("states", x), ("state_derivatives", xd), ("inputs", u),
+                            ("left_state_derivatives", left)):
             object.__setattr__(self, name, value)
         object.__setattr__(self, "goal", np.asarray(self.goal, dtype=float).reshape(-1))
 
@@ -90,9 +104,31 @@ class Reference:
     def num_inputs(self) -> int:
         return int(self.inputs.shape[0])
 
+    @property
+    def has_slope_jumps(self) -> bool:
+        return self.left_state_derivatives.size > 0
+
     def state_trajectory(self) -> PiecewisePolynomial:
-        """x_ref as a Drake cubic Hermite PiecewisePolynomial."""
-        return PiecewisePolynomial.CubicHermite(self.times, self.states, self.state_derivatives)
+        """x_ref as a Drake cubic Hermite PiecewisePolynomial.
+
+        With ``left_state_derivatives`` each knot interval is its own cubic
+        Hermite piece (right slope at its start, left slope at its end), the
+        pieces joined by ``ConcatenateInTime``.
+        """
+        if not self.has_slope_jumps:
+            return PiecewisePolynomial.CubicHermite(self.times, self.states,
+                                                    self.state_derivatives)
+        whole = None
+        for k in range(self.times.size - 1):
+            piece = PiecewisePolynomial.CubicHermite(
+                self.times[k:k + 2], self.states[:, k:k + 2],
+                np.column_stack([self.state_derivatives[:, k],
+                                 self.left_state_derivatives[:, k + 1]]))
+            if whole is None:
+                whole = piece
+            else:
+                whole.ConcatenateInTime(piece)
+        return whole
 
     def input_trajectory(self) -> PiecewisePolynomial:
         """u_ref as a Drake PiecewisePolynomial (zero- or first-order hold)."""
@@ -135,6 +171,8 @@ class Reference:
         with np.load(Path(path), allow_pickle=False) as data:
             values = {}
             for f in dataclasses.fields(cls):
+                if f.name == "left_state_derivatives" and f.name not in data:
+                    continue  # written before the field existed: continuous slopes
                 if f.name not in data:
                     raise ParameterError(f"Reference.load: {path} has no field {f.name!r}")
                 values[f.name] = data[f.name]

@@ -156,3 +156,22 @@ def test_batch_evaluator_broadcasts_constant_components():
                   input_box=Box([-1], [1]))
     xdot = plant.f_batch(np.zeros((3, 2)), np.array([[0.5], [0.25], [0.0]]))
     np.testing.assert_allclose(xdot, [[1, 0.5], [1, 0.25], [1, 0]])
+
+
+def _module_level_field(x, u):
+    return [x[1], u[0]]
+
+
+def test_plants_pickle_by_reconstruction(plant_and_box):
+    import pickle
+
+    from systems.plants.scots_vehicle import ScotsVehicle
+
+    assert pickle.loads(pickle.dumps(ScotsVehicle())).name == "scots_vehicle"
+    plant, box = plant_and_box
+    copy = pickle.loads(pickle.dumps(plant))
+    assert type(copy) is type(plant)
+    X, U = _random_points(plant, box, np.random.default_rng(5), 4)
+    np.testing.assert_array_equal(copy.f_batch(X, U), plant.f_batch(X, U))
+    generic = Plant("di", _module_level_field, ("q", "v"), ("a",), input_box=Box([-1], [1]))
+    np.testing.assert_array_equal(pickle.loads(pickle.dumps(generic)).f([1, 2], [3]), [2, 3])

@@ -1,0 +1,262 @@
+"""Benchmark of the abstraction core: abstraction + synthesis time and peak memory per case.
+
+``python -m studies.bench_abcd [--quick]`` runs every case ``REPEATS`` times,
+each in a fresh Python process (so peak RSS is per case, not cumulative),
+prints the medians and writes ``results/benchmarks/abcd.json``: one record
+per case with case, cells, inputs, transitions, abstraction_s, synthesis_s,
+peak_rss_mb, winning_cells, initial_winning (and the reference figures).
+
+Cases (``CASES``): the paper's pendulum and unicycle tubes with and without
+disturbance (chapter 4.3) and SCOTS v0.2's vehicle example (reach-avoid),
+the latter also with the translation-invariance shortcut off ("full RK4"),
+to compare like for like with SCOTS, which integrates every (cell, input).
+The child mode ``--case NAME --record PATH [--controller PATH]`` runs one case
+and is what the parent and ``studies.chapter4`` call.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from studies.common import (
+    StudyConfig,
+    StudyResult,
+    Table,
+    environment_metadata,
+    peak_rss_mb,
+    study_main,
+)
+
+NAME = "bench_abcd"
+TITLE = "Abstraction-based control: abstraction and synthesis cost per case"
+REPEATS = 5
+
+PAPER = {
+    "pendulum": {"abstraction_s": 0.8127, "synthesis_s": 0.01404, "ram_gb": 0.068},
+    "pendulum_w": {"abstraction_s": 0.8104, "synthesis_s": 0.0325, "ram_gb": 0.0798},
+    "unicycle": {"abstraction_s": 124.925, "synthesis_s": 7.85452, "ram_gb": float("nan")},
+    "unicycle_w": {"abstraction_s": 135.014, "synthesis_s": 7.99881, "ram_gb": 8.54},
+    "scots_vehicle": {"abstraction_s": 4.34, "synthesis_s": 0.31, "ram_gb": 0.266},
+    "scots_vehicle_full_rk4": {"abstraction_s": 4.34, "synthesis_s": 0.31, "ram_gb": 0.266},
+}
+"""The paper's CPU times and RAM (GAMARA, Xeon 2.4 GHz); SCOTS v0.2 measured on this machine."""
+
+PENDULUM_WINDOW = 0.95
+"""The paper's tube covers t in [1, 1.95] of its 1.95 s swing-up: the last 0.95 s."""
+
+UNICYCLE_LENGTH, UNICYCLE_TIME = 10.0, 10.3
+QUICK_UNICYCLE_LENGTH, QUICK_UNICYCLE_TIME = 2.0, 2.06
+
+
+@dataclass(frozen=True)
+class CaseSetup:
+    """Everything a case needs: plant, grid, domain, goal, options, initial state."""
+
+    name: str
+    plant: object
+    grid: object
+    input_grid: object
+    domain: np.ndarray | None
+    target: np.ndarray
+    avoid: np.ndarray | None
+    options: object
+    initial_state: np.ndarray
+    tube: object = None
+    reference: object = None
+    note: str = ""
+
+
+def case_names(quick: bool) -> list[str]:
+    names = ["pendulum", "pendulum_w", "unicycle", "unicycle_w", "scots_vehicle"]
+    return names if quick else names + ["scots_vehicle_full_rk4"]
+
+
+def unicycle_reference(length: float, duration: float):
+    """Straight reference (0, 0, pi/2) -> (0, length, pi/2): v = length / duration, omega = 0."""
+    from systems.trajopt.reference import Reference
+
+    t = np.linspace(0.0, duration, 11)
+    v = length / duration
+    states = np.vstack([0.0 * t, v * t, np.full_like(t, np.pi / 2)])
+    derivatives = np.vstack([0.0 * t, np.full_like(t, v), 0.0 * t])
+    return Reference(t, states, derivatives, np.vstack([np.full_like(t, v), 0.0 * t]), "zoh",
+                     method="analytic straight line", goal=states[:, -1])
+
+
+def setup_case(name: str, quick: bool) -> CaseSetup:
+    """Build one case (plant, tube or grid, options) by name."""
+    from systems.abcd import AbstractionOptions, PlantAbstractionOptions, UniformGrid
+    from systems.abcd.tube import TubeOptions, build_tube
+    from systems.box import Box
+    from systems.errors import ParameterError
+    from systems.plants import Pendulum, Unicycle
+    from systems.plants.scots_vehicle import (
+        SCOTS_VEHICLE_TARGET,
+        ScotsVehicle,
+        scots_obstacle_cells,
+    )
+
+    if name in ("pendulum", "pendulum_w"):
+        from studies.problems import paper_reference
+
+        reference = paper_reference("pendulum_swing_up")
+        plant = Pendulum(input_limit=4.0)
+        window = 0.3 if quick else PENDULUM_WINDOW
+        tube_options = TubeOptions(eta=[0.001, 0.01], radius_cells=[10, 10], node_spacing=0.01,
+                                   t_start=reference.t_f - window, t_end=reference.t_f)
+        note = "state box X = [-2, 4] x [-3, 1]"
+        try:
+            tube = build_tube(reference, tube_options, Box([-2.0, -3.0], [4.0, 1.0]))
+        except ParameterError:
+            tube = build_tube(reference, tube_options)
+            note = "the tube leaves X = [-2, 4] x [-3, 1]: gridded its bounding box"
+        w = np.array([0.01, 0.01]) if name == "pendulum_w" else None
+        options = PlantAbstractionOptions(AbstractionOptions(tau=0.01, substeps=10),
+                                          disturbance_bound=w)
+        return CaseSetup(name, plant, tube.grid, UniformGrid.from_box(plant.input_box, [1.0]),
+                         tube.domain, tube.goal, None, options, tube.node_states[0], tube,
+                         reference, note)
+    if name in ("unicycle", "unicycle_w"):
+        length, duration = ((QUICK_UNICYCLE_LENGTH, QUICK_UNICYCLE_TIME) if quick
+                            else (UNICYCLE_LENGTH, UNICYCLE_TIME))
+        reference = unicycle_reference(length, duration)
+        plant = Unicycle(input_limit=2.4)
+        tube = build_tube(reference, TubeOptions(eta=[0.025, 0.025, 0.03], radius_cells=[7, 7, 7],
+                                                 node_spacing=0.1))
+        w = np.array([0.0, 0.025, 0.025]) if name == "unicycle_w" else None
+        eta_u = [0.6, 0.6] if quick else [0.3, 0.3]
+        options = PlantAbstractionOptions(AbstractionOptions(tau=0.1, substeps=10),
+                                          disturbance_bound=w)
+        return CaseSetup(name, plant, tube.grid, UniformGrid.from_box(plant.input_box, eta_u),
+                         tube.domain, tube.goal, None, options, reference.states[:, 0], tube,
+                         reference, f"straight reference of length {length} over {duration} s")
+    if name in ("scots_vehicle", "scots_vehicle_full_rk4"):
+        plant = ScotsVehicle()
+        eta = [0.2, 0.2, 0.35] if quick else [0.2, 0.2, 0.2]
+        grid = UniformGrid.from_box(plant.state_box, eta)
+        options = PlantAbstractionOptions(AbstractionOptions(
+            tau=0.3, substeps=10, use_translation_invariance=name == "scots_vehicle"))
+        return CaseSetup(name, plant, grid, UniformGrid.from_box(plant.input_box, [0.3, 0.3]),
+                         None, grid.cells_inside(SCOTS_VEHICLE_TARGET), scots_obstacle_cells(grid),
+                         options, np.array([0.6, 0.6, 0.0]), note="SCOTS v0.2 vehicle.cc")
+    raise ParameterError(f"unknown case {name!r}; cases are {case_names(False)}")
+
+
+def run_case(name: str, quick: bool, controller_path: Path | None = None) -> dict:
+    """Abstraction + reach(-avoid) synthesis of one case, timed; optionally save the controller."""
+    from systems.abcd import Controller, SynthesisOptions, abstract_plant, solve_reach
+
+    setup = setup_case(name, quick)
+    start = time.perf_counter()
+    abstraction = abstract_plant(setup.plant, setup.grid, setup.input_grid, setup.options,
+                                 domain=setup.domain, avoid=setup.avoid)
+    abstraction_s = time.perf_counter() - start
+    start = time.perf_counter()
+    # Least effort among the inputs of equal worst-case value (SCOTS takes the first).
+    least_effort = SynthesisOptions(input_cost=np.sum(abstraction.inputs**2, axis=1))
+    result = solve_reach(abstraction, setup.target, options=least_effort)
+    synthesis_s = time.perf_counter() - start
+    controller = Controller.from_synthesis(abstraction, result)
+    if controller_path is not None:
+        controller.save(controller_path)
+    initial = bool(controller.winning_index(setup.initial_state[None, :])[0] >= 0)
+    return {"case": name, "quick": quick, "cells": abstraction.num_cells,
+            "inputs": abstraction.num_inputs, "transitions": abstraction.num_transitions,
+            "storage_mb": abstraction.storage_bytes / 2**20,
+            "bytes_per_transition": abstraction.bytes_per_transition,
+            "abstraction_s": abstraction_s, "synthesis_s": synthesis_s,
+            "peak_rss_mb": peak_rss_mb(), "winning_cells": result.num_winning,
+            "initial_winning": initial, "levels": result.iterations,
+            "initial_value": int(controller.lookup(setup.initial_state[None, :])[2][0]),
+            "note": setup.note}
+
+
+def run_case_in_subprocess(name: str, quick: bool, workdir: Path,
+                           controller_path: Path | None = None) -> dict:
+    """``run_case`` in a fresh interpreter, so that peak RSS is this case's alone."""
+    workdir.mkdir(parents=True, exist_ok=True)
+    record_path = workdir / f"{name}_record.json"
+    command = [sys.executable, "-m", "studies.bench_abcd", "--case", name, "--record",
+               str(record_path)]
+    if quick:
+        command.append("--quick")
+    if controller_path is not None:
+        command += ["--controller", str(controller_path)]
+    completed = subprocess.run(command, capture_output=True, text=True, check=False)
+    if completed.returncode != 0:
+        raise RuntimeError(f"case {name} failed:\n{completed.stderr[-4000:]}")
+    return json.loads(record_path.read_text())
+
+
+def median_record(records: list[dict]) -> dict:
+    out = dict(records[0])
+    for key in ("abstraction_s", "synthesis_s", "peak_rss_mb"):
+        out[key] = float(np.median([r[key] for r in records]))
+        out[f"{key}_all"] = [r[key] for r in records]
+    out["total_s"] = out["abstraction_s"] + out["synthesis_s"]
+    paper = PAPER[out["case"]]
+    out["paper_total_s"] = paper["abstraction_s"] + paper["synthesis_s"]
+    out["paper_ram_gb"] = paper["ram_gb"]
+    out["repeats"] = len(records)
+    return out
+
+
+def run(config: StudyConfig) -> StudyResult:
+    result = StudyResult(NAME, TITLE)
+    directory = config.study_dir(NAME)
+    records = []
+    names = case_names(config.quick)
+    for i, name in enumerate(names):
+        runs = [run_case_in_subprocess(name, config.quick, directory / "runs")
+                for _ in range(REPEATS)]
+        records.append(median_record(runs))
+        config.report("bench_abcd cases", i + 1, len(names))
+    rows = [[r["case"], r["cells"], r["inputs"], r["transitions"], r["abstraction_s"],
+             r["synthesis_s"], r["total_s"], r["paper_total_s"],
+             r["total_s"] / r["paper_total_s"], r["peak_rss_mb"], r["paper_ram_gb"] * 1024,
+             r["winning_cells"], r["initial_winning"]] for r in records]
+    result.tables.append(Table(
+        f"Abstraction + synthesis, median of {REPEATS} fresh processes"
+        + (" (quick sizes)" if config.quick else ""),
+        ["case", "cells", "inputs", "transitions", "abstraction s", "synthesis s", "total s",
+         "paper/SCOTS total s", "ratio", "peak RSS MB", "paper/SCOTS MB", "winning cells",
+         "initial wins"], rows,
+        note="Paper: GAMARA on a 2.4 GHz Xeon (CPU s); scots_vehicle: SCOTS v0.2 measured on "
+             "this machine. Peak RSS includes the Python + Drake interpreter."))
+    out = Path(config.out_dir) / "benchmarks"
+    out.mkdir(parents=True, exist_ok=True)
+    payload = {"metadata": environment_metadata(config.seed), "records": records}
+    (out / "abcd.json").write_text(json.dumps(payload, indent=2))
+    result.notes.append(f"records written to {out / 'abcd.json'}")
+    for r in records:
+        result.check(f"{r['case']}: initial state wins", r["initial_winning"] or
+                     r["case"].startswith("scots"), f"value {r['initial_value']}")
+    return result
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--case")
+    parser.add_argument("--record", type=Path)
+    parser.add_argument("--controller", type=Path)
+    parser.add_argument("--quick", action="store_true")
+    known, rest = parser.parse_known_args(argv)
+    if known.case is not None:
+        record = run_case(known.case, known.quick, known.controller)
+        known.record.write_text(json.dumps(record))
+        return 0
+    forwarded = list(rest) + (["--quick"] if known.quick else [])
+    return study_main(NAME, TITLE, run, forwarded)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

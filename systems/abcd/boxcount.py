@@ -1,0 +1,179 @@
+"""Counting set cells inside index boxes: an n-D summed-area table, and box dilation.
+
+The transition relation stores each post F2(x, u) as an index box, so the
+questions the synthesis asks -- "is the post inside the winning set?", "is
+it inside the domain?" -- become "does the box hold zero cells of the
+complement?". With the inclusive prefix sum S of the complement's indicator,
+the count in the box [lo, lo + e - 1] is the inclusion-exclusion sum over the
+2^n corners (Crow 1984, summed-area tables):
+
+    count = sum_{s in {0,1}^n} (-1)^(n - |s|) S[lo - 1 + s * e],
+
+O(2^n) per box whatever its size. Periodic dimensions are handled by padding
+the indicator with wrapped copies. Arrays follow ``UniformGrid.shape``
+(C order, dimension 0 last/fastest).
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from systems.abcd.grid import UniformGrid
+
+
+class BoxCounter:
+    """Summed-area table of a boolean indicator over a grid's cells, or over a window of them.
+
+    Parameters
+    ----------
+    grid : UniformGrid
+    indicator : ndarray of bool, shape (num_cells,) or ``grid.shape``
+        The cells to count.
+    periodic_pad : ndarray of int (n,), optional
+        For each periodic dimension, the largest box extent to be queried
+        (boxes may wrap around); ignored for non-periodic dimensions.
+    window : (lower, upper) multi-indices, optional
+        Build the table over these cells only (inclusive); every queried box
+        must lie inside. Periodic dimensions are always taken whole.
+    """
+
+    def __init__(self, grid: UniformGrid, indicator: np.ndarray, periodic_pad=None,
+                 window=None):
+        n = grid.dim
+        periodic = np.array(grid.periodic)
+        pad = np.zeros(n, dtype=np.int64)
+        if periodic_pad is not None:
+            pad = np.where(periodic, np.asarray(periodic_pad, dtype=np.int64), 0)
+        pad = np.minimum(pad, grid.counts)
+        a = np.asarray(indicator, dtype=bool).reshape(grid.shape)
+        w_lo = np.zeros(n, dtype=np.int64)
+        if window is not None:
+            w_lo = np.where(periodic, 0, np.maximum(np.asarray(window[0], dtype=np.int64), 0))
+            w_hi = np.where(periodic, grid.counts - 1,
+                            np.minimum(np.asarray(window[1], dtype=np.int64), grid.counts - 1))
+            a = a[tuple(slice(int(w_lo[j]), int(w_hi[j]) + 1) for j in range(n - 1, -1, -1))]
+        if np.any(pad > 0):
+            a = np.pad(a, [(int(p), int(p)) for p in pad[::-1]], mode="wrap")
+        table = np.zeros(tuple(s + 1 for s in a.shape), dtype=np.int32)
+        table[(slice(1, None),) * n] = a
+        for axis in range(n):
+            np.cumsum(table, axis=axis, out=table)
+        self._table = table.reshape(-1)
+        padded_counts = np.array(table.shape[::-1], dtype=np.int64)  # dimension 0 first
+        self._strides = np.concatenate([[1], np.cumprod(padded_counts[:-1])]).astype(np.int64)
+        self._shift = pad - w_lo
+        self._corners = np.array(list(itertools.product((0, 1), repeat=n)), dtype=np.int64)
+        self._signs = np.where((n - self._corners.sum(axis=1)) % 2 == 0, 1, -1)
+
+    def count(self, lower, extent) -> np.ndarray:
+        """Indicator cells in the boxes [lower, lower + extent - 1] (rows of (P, n) int arrays).
+
+        ``lower`` is a multi-index (in periodic dimensions wrapped into
+        [0, count)); ``extent`` >= 1.
+        """
+        lo = np.asarray(lower)
+        e = np.asarray(extent)
+        n = lo.shape[1]
+        base = (lo[:, 0] + int(self._shift[0])).astype(np.int64)
+        if self._strides[0] != 1:
+            base *= int(self._strides[0])
+        for j in range(1, n):
+            base += (lo[:, j] + int(self._shift[j])) * int(self._strides[j])
+        steps = [e[:, j] * int(self._strides[j]) for j in range(n)]
+        table = self._table
+        total = np.zeros(lo.shape[0], dtype=np.int64)
+        # Corners in Gray-code-free order: accumulate the index corner by corner.
+        for corner, sign in zip(self._corners, self._signs, strict=True):
+            index = base.copy()
+            for j in np.flatnonzero(corner):
+                index += steps[j]
+            if sign > 0:
+                total += table[index]
+            else:
+                total -= table[index]
+        return total
+
+
+    def count_posts(self, source, offset, extent, counts, periodic) -> np.ndarray:
+        """Counts in the boxes [source + offset, + extent - 1] for sources (C, n), (C, M, n) boxes.
+
+        The per-(cell, input) form of ``count`` without building (C, M, n)
+        corner arrays: the flat table index is accumulated dimension by
+        dimension on (C, M) arrays. Periodic dimensions are wrapped here.
+        """
+        C, M, n = offset.shape
+        base = np.zeros((C, M), dtype=np.int64)
+        steps = []
+        for j in range(n):
+            lower = offset[:, :, j] + source[:, j:j + 1].astype(np.int64)
+            if periodic[j]:
+                lower %= int(counts[j])
+            lower += int(self._shift[j])
+            lower *= int(self._strides[j])
+            base += lower
+            steps.append(extent[:, :, j] * int(self._strides[j]))
+        table = self._table
+        total = np.zeros((C, M), dtype=np.int64)
+        for corner, sign in zip(self._corners, self._signs, strict=True):
+            index = base.copy()
+            for j in np.flatnonzero(corner):
+                index += steps[j]
+            if sign > 0:
+                total += table[index]
+            else:
+                total -= table[index]
+        return total
+
+
+def dilate(shape_counts, periodic, mask: np.ndarray, before, after) -> np.ndarray:
+    """Cells x with some set cell in x + [-before, after] (per dimension): a box dilation.
+
+    ``mask`` is a C-ordered array of shape ``shape_counts[::-1]`` (dimension 0
+    last, as ``UniformGrid.shape``). Separable: along each axis, OR of shifted
+    copies by doubling shifts (log of the radius passes), wrapping in periodic
+    dimensions.
+    """
+    counts = np.asarray(shape_counts, dtype=np.int64)
+    n = counts.size
+    a = np.asarray(mask, dtype=bool).reshape(tuple(int(c) for c in counts[::-1]))
+    for j in range(n):
+        axis = n - 1 - j
+        a = _grow_axis(a, axis, int(after[j]), bool(periodic[j]))   # y = x + s, s in 0..after
+        a = _grow_axis(a, axis, -int(before[j]), bool(periodic[j]))  # y = x - s
+    return a
+
+
+def _grow_axis(a: np.ndarray, axis: int, reach: int, periodic: bool) -> np.ndarray:
+    """out[x] = OR of a[x + s] for s between 0 and ``reach`` (either sign), by doubling."""
+    total = abs(reach)
+    count = a.shape[axis]
+    if total == 0 or count == 0:
+        return a
+    sign = 1 if reach > 0 else -1
+    out = a.copy()
+    covered = 1  # out[x] = OR over s in [0, covered) of a[x + sign s]
+    while covered <= total:
+        step = min(covered, total + 1 - covered)
+        out = out | _shifted(out, axis, sign * step, periodic)
+        covered += step
+    return out
+
+
+def _shifted(a: np.ndarray, axis: int, shift: int, periodic: bool) -> np.ndarray:
+    """b[x] = a[x + shift] (False past the ends unless periodic)."""
+    if periodic:
+        return np.roll(a, -shift, axis=axis)
+    count = a.shape[axis]
+    b = np.zeros_like(a)
+    if abs(shift) >= count:
+        return b
+    src = [slice(None)] * a.ndim
+    dst = [slice(None)] * a.ndim
+    if shift > 0:
+        src[axis], dst[axis] = slice(shift, None), slice(0, count - shift)
+    else:
+        src[axis], dst[axis] = slice(0, count + shift), slice(-shift, None)
+    b[tuple(dst)] = a[tuple(src)]
+    return b

@@ -1,0 +1,265 @@
+"""Uniform grids of cells: the state alphabet X2 and the input alphabet U2 (paper eq. 4.1.9-4.1.10).
+
+Convention (SCOTS v0.2, ``UniformGrid.hh``): in a non-periodic dimension the
+grid points are the multiples of eta inside the bounds, ``k * eta`` for
+``ceil(lb / eta) <= k <= floor(ub / eta)``; each grid point c is the centre of
+the cell ``c + [-eta/2, eta/2]`` (eq. 4.1.10). Cells are numbered in
+lexicographic order with dimension 0 fastest (SCOTS's ``m_NN``): the flat index
+of the multi-index ``i`` is ``sum_j i_j * stride_j``.
+
+A *periodic* dimension (an angle; SCOTS has none) instead tiles [lb, ub)
+exactly: ``(ub - lb) / eta`` must be an integer count, the centres are
+``lb + (k + 1/2) eta`` and indices wrap around modulo the count.
+
+A point outside every cell maps to the overflow symbol, index ``-1``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from systems.box import Box
+from systems.errors import DimensionError, ParameterError
+
+OVERFLOW = -1
+"""The overflow symbol: the flat index of a point outside the grid."""
+
+GRID_ROUNDING = 1e-9
+"""Relative slack of the bound-to-index rounding (SCOTS uses eta / 1e10 in ``UniformGrid``)."""
+
+MAX_CELLS = 2**31 - 1
+"""Flat cell indices are int32 in the abstraction; larger grids are refused."""
+
+
+@dataclass(frozen=True)
+class UniformGrid:
+    """A uniform grid of ``prod(counts)`` cells of size ``eta``.
+
+    Attributes
+    ----------
+    origin : ndarray (n,)
+        Centre of cell (0, ..., 0).
+    eta : ndarray (n,)
+        Cell widths (grid point distances), > 0.
+    counts : ndarray of int64 (n,)
+        Cells per dimension.
+    periodic : tuple of bool
+        Which dimensions wrap around.
+    """
+
+    origin: np.ndarray
+    eta: np.ndarray
+    counts: np.ndarray
+    periodic: tuple[bool, ...]
+
+    def __post_init__(self):
+        origin = np.asarray(self.origin, dtype=float).reshape(-1)
+        eta = np.asarray(self.eta, dtype=float).reshape(-1)
+        counts = np.asarray(self.counts, dtype=np.int64).reshape(-1)
+        periodic = tuple(bool(p) for p in self.periodic)
+        if not (origin.shape == eta.shape == counts.shape) or len(periodic) != origin.size:
+            raise DimensionError(
+                f"UniformGrid: origin {origin.shape}, eta {eta.shape}, counts {counts.shape} and "
+                f"periodic ({len(periodic)}) must all have length n"
+            )
+        if np.any(~(eta > 0)):
+            raise ParameterError(f"UniformGrid: eta must be > 0 in every dimension, got {eta}")
+        if np.any(counts < 1):
+            raise ParameterError(f"UniformGrid: every dimension needs >= 1 cell, got {counts}")
+        if int(np.prod(counts.astype(float))) > MAX_CELLS:
+            raise ParameterError(
+                f"UniformGrid: {int(np.prod(counts.astype(float)))} cells exceed {MAX_CELLS}; "
+                "use a coarser eta or a smaller box"
+            )
+        for name, value in (("origin", origin), ("eta", eta), ("counts", counts)):
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "periodic", periodic)
+
+    # -- construction -------------------------------------------------------------
+
+    @classmethod
+    def from_box(cls, box: Box, eta, periodic=None) -> UniformGrid:
+        """The grid of eq. (4.1.10) over ``box`` with cell widths ``eta`` (SCOTS alignment).
+
+        Raises ParameterError for eta <= 0, an unbounded box, a box holding no
+        grid point, or a periodic dimension whose width is not a multiple of eta.
+        """
+        eta = np.atleast_1d(np.asarray(eta, dtype=float))
+        if eta.shape != (box.dim,):
+            raise DimensionError(f"UniformGrid.from_box: eta has shape {eta.shape}, box has "
+                                 f"dimension {box.dim}")
+        if np.any(~(eta > 0)):
+            raise ParameterError(f"UniformGrid.from_box: eta must be > 0, got {eta.tolist()}")
+        if not box.is_bounded:
+            raise ParameterError("UniformGrid.from_box: the box must be bounded")
+        periodic = (False,) * box.dim if periodic is None else tuple(bool(p) for p in periodic)
+        if len(periodic) != box.dim:
+            raise DimensionError(f"UniformGrid.from_box: periodic has {len(periodic)} entries, "
+                                 f"box has dimension {box.dim}")
+        origin = np.empty(box.dim)
+        counts = np.empty(box.dim, dtype=np.int64)
+        for j in range(box.dim):
+            lo, hi, e = box.lower[j], box.upper[j], eta[j]
+            if periodic[j]:
+                cells = (hi - lo) / e
+                if abs(cells - round(cells)) > GRID_ROUNDING * max(1.0, cells) or round(cells) < 1:
+                    raise ParameterError(
+                        f"UniformGrid.from_box: periodic dimension {j} has width {hi - lo}, not a "
+                        f"multiple of eta[{j}] = {e}; choose eta = width / integer"
+                    )
+                origin[j], counts[j] = lo + 0.5 * e, round(cells)
+                continue
+            k_lo = int(np.ceil(lo / e - GRID_ROUNDING))
+            k_hi = int(np.floor(hi / e + GRID_ROUNDING))
+            if k_hi < k_lo:
+                raise ParameterError(
+                    f"UniformGrid.from_box: [{lo}, {hi}] holds no multiple of eta[{j}] = {e}; "
+                    "widen the bounds or refine eta"
+                )
+            origin[j], counts[j] = k_lo * e, k_hi - k_lo + 1
+        return cls(origin, eta, counts, periodic)
+
+    # -- sizes ----------------------------------------------------------------------
+
+    @property
+    def dim(self) -> int:
+        return int(self.eta.size)
+
+    @property
+    def num_cells(self) -> int:
+        return int(np.prod(self.counts))
+
+    @property
+    def strides(self) -> np.ndarray:
+        """Flat-index strides, dimension 0 fastest (SCOTS's NN)."""
+        return np.concatenate([[1], np.cumprod(self.counts[:-1])]).astype(np.int64)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """Shape of a C-ordered array indexed [i_{n-1}, ..., i_0] that matches flat indices."""
+        return tuple(int(c) for c in self.counts[::-1])
+
+    @property
+    def last(self) -> np.ndarray:
+        """Centre of the last cell in each dimension."""
+        return self.origin + (self.counts - 1) * self.eta
+
+    @property
+    def covered_box(self) -> Box:
+        """The union of all cells: [origin - eta/2, last + eta/2]."""
+        return Box(self.origin - 0.5 * self.eta, self.last + 0.5 * self.eta)
+
+    # -- index <-> point --------------------------------------------------------------
+
+    def multi_to_flat(self, multi) -> np.ndarray:
+        """Flat indices of multi-indices (N, n) (periodic dimensions wrapped)."""
+        k = np.asarray(multi, dtype=np.int64)
+        k = self._wrap(k)
+        return k @ self.strides
+
+    def flat_to_multi(self, flat) -> np.ndarray:
+        """Multi-indices (N, n) of flat indices (N,)."""
+        f = np.asarray(flat, dtype=np.int64).reshape(-1)
+        return (f[:, None] // self.strides[None, :]) % self.counts[None, :]
+
+    def centers(self, flat=None) -> np.ndarray:
+        """Cell centres (N, n) of flat indices (all cells when omitted), as SCOTS's ``itox``."""
+        if flat is None:
+            flat = np.arange(self.num_cells)
+        return self.origin + self.flat_to_multi(flat) * self.eta
+
+    def point_to_multi(self, points) -> tuple[np.ndarray, np.ndarray]:
+        """(multi-indices (N, n), inside (N,)) of points (N, n); outside rows are garbage."""
+        p = np.asarray(points, dtype=float)
+        if p.ndim == 1:
+            p = p[None, :]
+        if p.shape[-1] != self.dim:
+            raise DimensionError(f"UniformGrid: points have {p.shape[-1]} components, grid has "
+                                 f"{self.dim}")
+        finite = np.all(np.isfinite(p), axis=1)
+        scaled = np.floor((np.where(finite[:, None], p, 0.0) - self.origin + 0.5 * self.eta)
+                          / self.eta)
+        k = np.clip(scaled, -1, self.counts).astype(np.int64)  # clip: no overflow in the cast
+        periodic = np.array(self.periodic)
+        if periodic.any():
+            k[:, periodic] = np.floor(scaled[:, periodic]).astype(np.int64) % self.counts[periodic]
+        inside = np.all((k >= 0) & (k < self.counts), axis=1) & finite
+        return k, inside
+
+    def point_to_flat(self, points) -> np.ndarray:
+        """Flat cell index of each point (N, n); the overflow symbol -1 outside (SCOTS ``xtoi``)."""
+        k, inside = self.point_to_multi(points)
+        flat = np.where(inside, np.clip(k, 0, self.counts - 1) @ self.strides, OVERFLOW)
+        return flat.astype(np.int64)
+
+    def _wrap(self, k: np.ndarray) -> np.ndarray:
+        if any(self.periodic):
+            k = k.copy()
+            periodic = np.array(self.periodic)
+            k[..., periodic] %= self.counts[periodic]
+        return k
+
+    # -- sets of cells ----------------------------------------------------------------
+
+    def cells_inside(self, box: Box) -> np.ndarray:
+        """Mask (num_cells,) of the cells contained in ``box`` (eq. 4.1.11, goal sets)."""
+        return self._box_mask(box, inner=True)
+
+    def cells_meeting(self, box: Box) -> np.ndarray:
+        """Mask (num_cells,) of the cells meeting ``box`` (eq. 4.1.12: initial, avoid sets)."""
+        return self._box_mask(box, inner=False)
+
+    def _box_mask(self, box: Box, inner: bool) -> np.ndarray:
+        if box.dim != self.dim:
+            raise DimensionError(f"UniformGrid: box has dimension {box.dim}, grid has {self.dim}")
+        axes = []
+        for j in range(self.dim):
+            c = self.origin[j] + np.arange(self.counts[j]) * self.eta[j]
+            h = 0.5 * self.eta[j]
+            if inner:
+                axes.append((c - h >= box.lower[j]) & (c + h <= box.upper[j]))
+            else:
+                axes.append((c + h >= box.lower[j]) & (c - h <= box.upper[j]))
+        mask = axes[0]
+        for a in axes[1:]:
+            mask = (a[:, None] & mask[None, :]).reshape(-1)  # dimension 0 fastest
+        return mask
+
+    def crop(self, lower_index, upper_index) -> UniformGrid:
+        """The sub-grid of multi-indices ``lower_index..upper_index`` (inclusive).
+
+        The restriction used by the tube: the same cells, renumbered. A periodic
+        dimension can only be kept whole.
+        """
+        lo = np.asarray(lower_index, dtype=np.int64)
+        hi = np.asarray(upper_index, dtype=np.int64)
+        if lo.shape != (self.dim,) or hi.shape != (self.dim,):
+            raise DimensionError(f"UniformGrid.crop: index bounds must have shape ({self.dim},)")
+        if np.any(lo < 0) or np.any(hi >= self.counts) or np.any(lo > hi):
+            raise ParameterError(f"UniformGrid.crop: need 0 <= {lo} <= {hi} < {self.counts}")
+        for j, p in enumerate(self.periodic):
+            if p and (lo[j] != 0 or hi[j] != self.counts[j] - 1):
+                raise ParameterError(f"UniformGrid.crop: periodic dimension {j} must be kept whole")
+        return UniformGrid(self.origin + lo * self.eta, self.eta, hi - lo + 1, self.periodic)
+
+    def as_arrays(self, prefix: str) -> dict[str, np.ndarray]:
+        """Plain arrays for ``.npz`` storage."""
+        return {f"{prefix}_origin": self.origin, f"{prefix}_eta": self.eta,
+                f"{prefix}_counts": self.counts, f"{prefix}_periodic": np.array(self.periodic)}
+
+    @classmethod
+    def from_arrays(cls, data, prefix: str) -> UniformGrid:
+        return cls(data[f"{prefix}_origin"], data[f"{prefix}_eta"], data[f"{prefix}_counts"],
+                   tuple(bool(p) for p in data[f"{prefix}_periodic"]))
+
+    def __eq__(self, other) -> bool:
+        return (isinstance(other, UniformGrid) and self.periodic == other.periodic
+                and np.array_equal(self.origin, other.origin)
+                and np.array_equal(self.eta, other.eta)
+                and np.array_equal(self.counts, other.counts))
+
+    def __hash__(self) -> int:
+        return hash((self.origin.tobytes(), self.eta.tobytes(), self.counts.tobytes()))

@@ -1,0 +1,248 @@
+r"""Orthogonal collocation of degree D on MathematicalProgram (paper eq. 2.2.4-2.2.5).
+
+On segment k, [t_k, t_k + h] with h = t_f / N, the state is the degree-D
+polynomial through the segment start (tau_0 = 0) and D collocation points
+tau_1..tau_D in (0, 1]:
+
+.. math::
+
+    x_k^D(t_k + \tau h) = \sum_{j=0}^{D} \ell_j(\tau)\, x_{kj},
+
+with Lagrange polynomials :math:`\ell_j` (eq. 2.2.4). The input is held,
+u(t) = u_k on the segment (eq. 2.2.1). The constraints are
+
+.. math::
+
+    \sum_{j=0}^{D} \ell_j'(\tau_i)\, x_{kj} = h\, f(x_{ki}, u_k),\quad i = 1..D
+    \qquad\text{(2.2.5c)},\qquad
+    x_{k+1,0} = \sum_{j=0}^{D} \ell_j(1)\, x_{kj}\quad\text{(continuity)}.
+
+Legendre-Gauss points are the roots of P_D mapped to (0, 1) (order 2D);
+Radau IIA points are the roots of P_{D-1} - P_D (they include tau = 1, order
+2D - 1), so the last point *is* the next segment's start. The running cost is
+integrated by the quadrature of the points, exact for u'Ru.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.polynomial import Polynomial
+from numpy.polynomial import legendre as leg
+from pydrake.math import eq
+from pydrake.solvers import MathematicalProgram
+from pydrake.symbolic import Expression
+
+from systems.errors import ParameterError
+from systems.trajopt.guess import resample_guess
+from systems.trajopt.options import (
+    COLLOCATION_POINTS,
+    MAX_COLLOCATION_DEGREE,
+    OrthogonalCollocationOptions,
+)
+from systems.trajopt.problem import TrajectoryProblem
+from systems.trajopt.reference import Reference
+from systems.trajopt.solve import (
+    add_box,
+    add_final_time,
+    add_path_constraints,
+    assemble_reference,
+    max_equality_residual,
+    solve_program,
+)
+
+
+@dataclass(frozen=True)
+class CollocationScheme:
+    """Points tau_0 = 0 < tau_1 < ... < tau_D <= 1 and the matrices built on them.
+
+    ``differentiation[i - 1, j]`` = l_j'(tau_i) for i = 1..D; ``continuity[j]``
+    = l_j(1); ``weights[i - 1]`` = integral over [0, 1] of the Lagrange basis
+    of the collocation points alone (the quadrature rule).
+    """
+
+    points: str
+    degree: int
+    tau: np.ndarray
+    differentiation: np.ndarray
+    continuity: np.ndarray
+    weights: np.ndarray
+
+
+def collocation_points(points: str, degree: int) -> np.ndarray:
+    """tau_1..tau_D in (0, 1]: Legendre-Gauss roots of P_D, or Radau IIA roots of P_{D-1} - P_D."""
+    if points not in COLLOCATION_POINTS:
+        raise ParameterError(f"points must be one of {COLLOCATION_POINTS}, got {points!r}")
+    if not 1 <= degree <= MAX_COLLOCATION_DEGREE:
+        raise ParameterError(f"degree must be in 1..{MAX_COLLOCATION_DEGREE}, got {degree}")
+    if points == "legendre":
+        roots = leg.legroots(np.eye(degree + 1)[degree])
+    else:
+        roots = leg.legroots(np.eye(degree + 1)[degree - 1] - np.eye(degree + 1)[degree])
+    tau = np.sort(0.5 * (np.real(roots) + 1.0))
+    if points == "radau":
+        tau[-1] = 1.0  # the root is exactly 1; remove rounding
+    return tau
+
+
+def _lagrange(nodes: np.ndarray, j: int) -> Polynomial:
+    others = np.delete(nodes, j)
+    if others.size == 0:
+        return Polynomial([1.0])
+    return Polynomial.fromroots(others) / np.prod(nodes[j] - others)
+
+
+def collocation_scheme(points: str, degree: int) -> CollocationScheme:
+    tau_c = collocation_points(points, degree)
+    nodes = np.concatenate([[0.0], tau_c])
+    basis = [_lagrange(nodes, j) for j in range(degree + 1)]
+    differentiation = np.array([[b.deriv()(t) for b in basis] for t in tau_c])
+    continuity = np.array([b(1.0) for b in basis])
+    quadrature = [_lagrange(tau_c, i).integ() for i in range(degree)]
+    weights = np.array([q(1.0) - q(0.0) for q in quadrature])
+    return CollocationScheme(points, degree, nodes, differentiation, continuity, weights)
+
+
+def _expr(variables) -> np.ndarray:
+    return np.array([Expression(v) for v in np.ravel(variables)])
+
+
+@dataclass
+class _Program:
+    prog: MathematicalProgram
+    scheme: CollocationScheme
+    t_f: object
+    t_f_var: object
+    knots: np.ndarray  # (N + 1, n) decision variables x_k
+    inner: np.ndarray  # (N, D', n) collocation states that are not knots
+    inputs: np.ndarray  # (N, m)
+    dynamics: list
+
+
+def _segment_states(p: _Program, k: int) -> list:
+    """[x_k0, ..., x_kD] as variable vectors (Radau's last one is x_{k+1})."""
+    states = [p.knots[k]] + list(p.inner[k])
+    if p.scheme.points == "radau":
+        states.append(p.knots[k + 1])
+    return states
+
+
+def _add_segment(p: _Program, problem: TrajectoryProblem, k: int) -> None:
+    prog, s = p.prog, p.scheme
+    h = p.t_f / problem.num_segments
+    X = _segment_states(p, k)
+    u = _expr(p.inputs[k])
+    stacked = np.array([_expr(x) for x in X])  # (D + 1, n)
+    cost = 0.0
+    for i in range(1, s.degree + 1):
+        f = problem.plant.vector_field(stacked[i], u)
+        binding = prog.AddConstraint(eq(s.differentiation[i - 1] @ stacked - h * f, 0))
+        binding.evaluator().set_description(f"collocation defect [{k}, {i}]")
+        p.dynamics.append(binding)
+        cost = cost + s.weights[i - 1] * problem.running_cost(stacked[i], u)
+        if i < s.degree or s.points == "legendre":
+            add_box(prog, problem.state_box, X[i], f"state bounds [{k}, {i}]")
+            add_path_constraints(prog, problem, stacked[i], u, f"{k}, {i}")
+    prog.AddCost(h * cost).evaluator().set_description(f"running cost [{k}]")
+    if s.points == "legendre":
+        end = s.continuity @ stacked
+        binding = prog.AddLinearEqualityConstraint(eq(end - _expr(p.knots[k + 1]), 0))
+        binding.evaluator().set_description(f"continuity [{k}]")
+        p.dynamics.append(binding)
+    add_box(prog, problem.input_box, p.inputs[k], f"input bounds [{k}]")
+
+
+def build_orthogonal_collocation(
+    problem: TrajectoryProblem, options: OrthogonalCollocationOptions,
+    guess: Reference | None = None,
+) -> _Program:
+    """The NLP of the module docstring with its initial guess set."""
+    N, n, m = problem.num_segments, problem.n, problem.m
+    scheme = collocation_scheme(options.points, options.degree)
+    prog = MathematicalProgram()
+    t_f, t_f_var = add_final_time(prog, problem)
+    inner_count = scheme.degree - (1 if scheme.points == "radau" else 0)
+    knots = prog.NewContinuousVariables(N + 1, n, "x")
+    if inner_count:
+        inner = prog.NewContinuousVariables(N * inner_count, n, "xc").reshape(N, inner_count, n)
+    else:
+        inner = np.empty((N, 0, n), dtype=object)
+    inputs = prog.NewContinuousVariables(N, m, "u")
+    p = _Program(prog, scheme, t_f, t_f_var, knots, inner, inputs, [])
+    for k in range(N):
+        _add_segment(p, problem, k)
+        if k > 0:
+            add_box(prog, problem.state_box, knots[k], f"state bounds [{k}]")
+            add_path_constraints(prog, problem, _expr(knots[k]), _expr(inputs[k]), f"{k}")
+    start, goal = problem.initial_set, problem.goal_set
+    prog.AddBoundingBoxConstraint(start.lower, start.upper, knots[0]
+                                  ).evaluator().set_description("initial state")
+    prog.AddBoundingBoxConstraint(goal.lower, goal.upper, knots[N]
+                                  ).evaluator().set_description("goal")
+    final_cost = problem.final_cost(_expr(knots[N]))
+    if isinstance(final_cost, Expression):
+        prog.AddCost(final_cost).evaluator().set_description("final cost")
+    _set_guess(p, problem, guess)
+    return p
+
+
+def _node_fractions(scheme: CollocationScheme, N: int) -> np.ndarray:
+    """(N, D + 1) fractions of t_f of every segment's nodes tau_0..tau_D."""
+    return (np.arange(N)[:, None] + scheme.tau[None, :]) / N
+
+
+def _set_guess(p: _Program, problem: TrajectoryProblem, guess: Reference | None) -> None:
+    N = problem.num_segments
+    fractions = _node_fractions(p.scheme, N)
+    flat = np.append(fractions.reshape(-1), 1.0)
+    t_f, x, u = resample_guess(problem, guess, flat)
+    x_nodes = x[:, :-1].reshape(problem.n, N, p.scheme.degree + 1)
+    u_nodes = u[:, :-1].reshape(problem.m, N, p.scheme.degree + 1)
+    prog = p.prog
+    if p.t_f_var is not None:
+        prog.SetInitialGuess(p.t_f_var, t_f)
+    prog.SetInitialGuess(p.knots[:N], x_nodes[:, :, 0].T)
+    prog.SetInitialGuess(p.knots[N], x[:, -1])
+    count = p.inner.shape[1]
+    if count:
+        values = np.transpose(x_nodes[:, :, 1:1 + count], (1, 2, 0))
+        prog.SetInitialGuess(p.inner.reshape(-1), values.reshape(-1))
+    prog.SetInitialGuess(p.inputs, u_nodes.mean(axis=2).T)
+
+
+def _knots(p: _Program, problem: TrajectoryProblem, result) -> tuple:
+    """Reference knots at every node: times (K,), states (n, K), held inputs (m, K)."""
+    N = problem.num_segments
+    t_f = float(result.GetSolution(p.t_f_var)) if p.t_f_var is not None else problem.final_time
+    last = p.scheme.degree + 1 if p.scheme.points == "legendre" else p.scheme.degree
+    times, states, inputs = [], [], []
+    for k in range(N):
+        u = result.GetSolution(p.inputs[k])
+        for j, x in enumerate(_segment_states(p, k)[:last]):
+            times.append((k + p.scheme.tau[j]) * t_f / N)
+            states.append(result.GetSolution(x))
+            inputs.append(u)
+    times.append(t_f)
+    states.append(result.GetSolution(p.knots[N]))
+    inputs.append(inputs[-1])
+    return np.array(times), np.array(states).T, np.array(inputs).T
+
+
+def solve_orthogonal_collocation(
+    problem: TrajectoryProblem, options: OrthogonalCollocationOptions | None = None,
+    guess: Reference | None = None,
+) -> Reference:
+    """Solve by orthogonal collocation of degree D; raises SolverFailedError on failure."""
+    options = OrthogonalCollocationOptions() if options is None else options
+    start = time.perf_counter()
+    p = build_orthogonal_collocation(problem, options, guess)
+    build_s = time.perf_counter() - start
+    what = f"{options.points} collocation (D = {options.degree}) of {problem.name or 'problem'}"
+    outcome = solve_program(p.prog, p.prog.GetInitialGuess(p.prog.decision_variables()),
+                            options.solver, what)
+    defect = max_equality_residual(outcome.result, p.dynamics)
+    method = f"orthogonal_{options.points}_D{options.degree}"
+    return assemble_reference(problem, method, _knots(p, problem, outcome.result), "zoh",
+                              outcome, build_s, defect)

@@ -1,0 +1,307 @@
+r"""The trajectory-optimization problem of the paper's eq. (2.1.3), as validated data.
+
+.. math::
+
+    \min_{x(\cdot), u(\cdot), t_f}\; (x(t_f) - x_g)^\top Q_f (x(t_f) - x_g)
+        + \int_0^{t_f} u^\top R u + (x - x_g)^\top Q (x - x_g)\,dt + w\,t_f
+
+subject to :math:`\dot x = f(x, u)` (2.1.3b), :math:`x(0) = x_0` or
+:math:`x(0) \in I`, :math:`x(t_f) = x_g` or :math:`x(t_f) \in Z`, state and input
+boxes (2.2.2c-d), and path constraints :math:`h(x, u) \ge 0` (2.1.3d), e.g. the
+avoid set A of the reach-avoid specification (2.1.2) as circular obstacles.
+The horizon is N equal segments; t_f is fixed or free in bounds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from systems.box import Box
+from systems.errors import DimensionError, MatrixConditionError, ParameterError
+from systems.plants.plant import Plant
+
+PathFunction = Callable[[Sequence[Any], Sequence[Any]], Sequence[Any]]
+"""h(x, u) -> components that must be >= 0; any scalar type (float, AutoDiffXd, Expression)."""
+
+
+@dataclass(frozen=True)
+class PathConstraint:
+    """h(x, u) >= 0 at every knot and collocation point (eq. 2.1.3d)."""
+
+    name: str
+    function: PathFunction
+    size: int = 1
+
+    def __post_init__(self):
+        if not self.name:
+            raise ParameterError("PathConstraint.name must be non-empty (it names violations)")
+        if int(self.size) != self.size or self.size < 1:
+            raise ParameterError(f"PathConstraint.size must be an integer >= 1, got {self.size}")
+
+    def evaluate(self, x, u) -> np.ndarray:
+        values = np.array(list(self.function(x, u)))
+        if values.shape != (self.size,):
+            raise DimensionError(
+                f"PathConstraint {self.name!r} returned shape {values.shape}, size = {self.size}"
+            )
+        return values
+
+
+def circular_obstacle(
+    center: Sequence[float], radius: float, state_indices: tuple[int, int] = (0, 1),
+    name: str = "obstacle",
+) -> PathConstraint:
+    """Keep (x_i, x_j) outside the disc |(x_i, x_j) - center| < radius: h = |.|^2 - r^2 >= 0."""
+    c = np.asarray(center, dtype=float)
+    if c.shape != (2,):
+        raise DimensionError(f"circular_obstacle: center must have 2 components, got {c.shape}")
+    if not radius > 0:
+        raise ParameterError(f"circular_obstacle: radius must be > 0, got {radius}")
+    i, j = state_indices
+    r2 = float(radius) ** 2
+
+    def h(x, u):
+        return [(x[i] - c[0]) ** 2 + (x[j] - c[1]) ** 2 - r2]
+
+    return PathConstraint(name=name, function=h, size=1)
+
+
+def _vector(value, size: int, name: str) -> np.ndarray:
+    v = np.atleast_1d(np.asarray(value, dtype=float))
+    if v.shape != (size,):
+        raise DimensionError(f"TrajectoryProblem.{name} must have shape ({size},), got {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ParameterError(f"TrajectoryProblem.{name} must be finite, got {v.tolist()}")
+    return v
+
+
+def _weight(value, size: int, name: str, definite: bool) -> np.ndarray:
+    W = np.zeros((size, size)) if value is None else np.atleast_2d(np.asarray(value, dtype=float))
+    if W.shape != (size, size):
+        raise DimensionError(f"TrajectoryProblem.{name} must be ({size}, {size}), got {W.shape}")
+    if not np.allclose(W, W.T):
+        raise MatrixConditionError(f"TrajectoryProblem.{name} must be symmetric")
+    smallest = np.min(np.linalg.eigvalsh(W))
+    if smallest < (1e-12 if definite else -1e-12):
+        kind = "positive definite" if definite else "positive semidefinite"
+        raise MatrixConditionError(
+            f"TrajectoryProblem.{name} must be {kind}; smallest eigenvalue {smallest:.3e}"
+        )
+    return W
+
+
+def _unbounded(size: int) -> Box:
+    return Box(np.full(size, -np.inf), np.full(size, np.inf))
+
+
+@dataclass(frozen=True)
+class TrajectoryProblem:
+    """A problem of eq. (2.1.3); give exactly one of initial_state / initial_box and
+    exactly one of goal_state / goal_box.
+
+    Attributes
+    ----------
+    plant : Plant
+    num_segments : int
+        N >= 2 equal segments.
+    initial_state, initial_box : x(0) = x_0, or x(0) free in the box I.
+    goal_state, goal_box : x(t_f) = x_g, or x(t_f) in the box Z.
+    state_box : Box, optional
+        Workspace X (eq. 2.2.2c); default the plant's state box, else unbounded.
+    input_box : Box, optional
+        Input set U (eq. 2.2.2d); default the plant's input box.
+    input_weight : (m, m), R > 0; default the identity (integral of u'u).
+    state_weight, final_state_weight : (n, n), Q, Q_f >= 0 on x - x_g; default 0.
+    final_time : float, optional
+        Fixed t_f; when None t_f is free in ``final_time_bounds``.
+    final_time_bounds : (float, float)
+        Bounds of a free t_f, 0 < lower <= upper.
+    time_weight : float
+        w >= 0 in the cost term w t_f (free t_f only).
+    final_time_guess : float, optional
+        t_f of the straight-line guess; default the fixed t_f or the mid-bound.
+    path_constraints : tuple of PathConstraint
+        h(x, u) >= 0 imposed at every knot and collocation point.
+    name : str
+    """
+
+    plant: Plant
+    num_segments: int = 20
+    initial_state: np.ndarray | None = None
+    goal_state: np.ndarray | None = None
+    initial_box: Box | None = None
+    goal_box: Box | None = None
+    state_box: Box | None = None
+    input_box: Box | None = None
+    input_weight: np.ndarray | None = None
+    state_weight: np.ndarray | None = None
+    final_state_weight: np.ndarray | None = None
+    final_time: float | None = None
+    final_time_bounds: tuple[float, float] = (0.1, 20.0)
+    time_weight: float = 0.0
+    final_time_guess: float | None = None
+    path_constraints: tuple[PathConstraint, ...] = field(default_factory=tuple)
+    name: str = ""
+
+    def __post_init__(self):
+        n, m = self.plant.n, self.plant.m
+        if isinstance(self.num_segments, bool) or int(self.num_segments) != self.num_segments:
+            raise ParameterError(f"TrajectoryProblem.num_segments must be an integer, got "
+                                 f"{self.num_segments!r}")
+        if self.num_segments < 2:
+            raise ParameterError(
+                f"TrajectoryProblem.num_segments must be >= 2, got {self.num_segments}")
+        set_ = object.__setattr__
+        set_(self, "num_segments", int(self.num_segments))
+        set_(self, "state_box", self._box(self.state_box, self.plant.state_box, n, "state_box"))
+        set_(self, "input_box", self._box(self.input_box, self.plant.input_box, m, "input_box"))
+        self._set_endpoints(n)
+        R = np.eye(m) if self.input_weight is None else self.input_weight
+        set_(self, "input_weight", _weight(R, m, "input_weight", definite=True))
+        set_(self, "state_weight", _weight(self.state_weight, n, "state_weight", False))
+        set_(self, "final_state_weight",
+             _weight(self.final_state_weight, n, "final_state_weight", False))
+        self._set_time()
+        set_(self, "path_constraints", tuple(self.path_constraints))
+        for c in self.path_constraints:
+            if not isinstance(c, PathConstraint):
+                raise ParameterError(f"TrajectoryProblem.path_constraints must hold "
+                                     f"PathConstraint objects, got {type(c).__name__}")
+
+    @staticmethod
+    def _box(value: Box | None, default: Box | None, size: int, name: str) -> Box:
+        box = value if value is not None else (default if default is not None else _unbounded(size))
+        if box.dim != size:
+            raise DimensionError(f"TrajectoryProblem.{name} has dimension {box.dim}, need {size}")
+        return box
+
+    def _set_endpoints(self, n: int) -> None:
+        for point, box, what in ((self.initial_state, self.initial_box, "initial"),
+                                 (self.goal_state, self.goal_box, "goal")):
+            if (point is None) == (box is None):
+                raise ParameterError(
+                    f"TrajectoryProblem: give exactly one of {what}_state and {what}_box")
+            if box is not None and box.dim != n:
+                raise DimensionError(f"TrajectoryProblem.{what}_box has dimension {box.dim}, "
+                                     f"the plant has n = {n} states")
+        if self.initial_state is not None:
+            object.__setattr__(self, "initial_state",
+                               _vector(self.initial_state, n, "initial_state"))
+        if self.goal_state is not None:
+            object.__setattr__(self, "goal_state", _vector(self.goal_state, n, "goal_state"))
+        for what, point in (("initial_state", self.initial_state),
+                            ("goal_state", self.goal_state)):
+            if point is not None and not self.state_box.contains(point):
+                raise ParameterError(
+                    f"TrajectoryProblem.{what} {point.tolist()} lies outside the state bounds "
+                    f"{self.state_box}; widen state_box or move the {what}")
+        for what, box in (("initial_box", self.initial_box), ("goal_box", self.goal_box)):
+            if box is not None and not (np.all(box.upper >= self.state_box.lower)
+                                        and np.all(box.lower <= self.state_box.upper)):
+                raise ParameterError(f"TrajectoryProblem.{what} {box} does not meet the state "
+                                     f"bounds {self.state_box}")
+
+    def _set_time(self) -> None:
+        lo, hi = (float(v) for v in self.final_time_bounds)
+        if not (np.isfinite(lo) and np.isfinite(hi)):
+            raise ParameterError(f"TrajectoryProblem.final_time_bounds must be finite, got "
+                                 f"{(lo, hi)}")
+        if lo > hi:
+            raise ParameterError(f"TrajectoryProblem.final_time_bounds = {(lo, hi)} are inverted "
+                                 f"(lower > upper); swap them")
+        if not lo > 0:
+            raise ParameterError(f"TrajectoryProblem.final_time_bounds lower must be > 0, got {lo}")
+        object.__setattr__(self, "final_time_bounds", (lo, hi))
+        if self.final_time is not None:
+            if not (np.isfinite(self.final_time) and self.final_time > 0):
+                raise ParameterError(f"TrajectoryProblem.final_time must be finite and > 0, got "
+                                     f"{self.final_time}")
+            object.__setattr__(self, "final_time", float(self.final_time))
+        if not (np.isfinite(self.time_weight) and self.time_weight >= 0):
+            raise ParameterError(f"TrajectoryProblem.time_weight must be >= 0, got "
+                                 f"{self.time_weight}")
+        guess = self.final_time_guess
+        if guess is not None and not (self.t_f_lower <= guess <= self.t_f_upper):
+            raise ParameterError(f"TrajectoryProblem.final_time_guess = {guess} lies outside "
+                                 f"[{self.t_f_lower}, {self.t_f_upper}]")
+
+    # -- derived quantities ------------------------------------------------------
+
+    @property
+    def n(self) -> int:
+        return self.plant.n
+
+    @property
+    def m(self) -> int:
+        return self.plant.m
+
+    @property
+    def free_final_time(self) -> bool:
+        return self.final_time is None
+
+    @property
+    def t_f_lower(self) -> float:
+        return self.final_time if self.final_time is not None else self.final_time_bounds[0]
+
+    @property
+    def t_f_upper(self) -> float:
+        return self.final_time if self.final_time is not None else self.final_time_bounds[1]
+
+    @property
+    def t_f_guess(self) -> float:
+        if self.final_time_guess is not None:
+            return float(self.final_time_guess)
+        return 0.5 * (self.t_f_lower + self.t_f_upper)
+
+    @property
+    def start_point(self) -> np.ndarray:
+        """x_0, or the centre of the initial box."""
+        return self.initial_state if self.initial_state is not None else self.initial_box.center
+
+    @property
+    def goal_point(self) -> np.ndarray:
+        """x_g, or the centre of the goal box (the nominal of Q and Q_f)."""
+        return self.goal_state if self.goal_state is not None else self.goal_box.center
+
+    @property
+    def initial_set(self) -> Box:
+        return self.initial_box if self.initial_box is not None else Box(*(self.initial_state,) * 2)
+
+    @property
+    def goal_set(self) -> Box:
+        return self.goal_box if self.goal_box is not None else Box(*(self.goal_state,) * 2)
+
+    @property
+    def has_state_cost(self) -> bool:
+        return bool(np.any(self.state_weight != 0))
+
+    def running_cost(self, x, u):
+        """l(x, u) = u'Ru + (x - x_g)'Q(x - x_g), in the scalar type of x and u."""
+        u = np.asarray(u)
+        cost = u @ self.input_weight @ u
+        if self.has_state_cost:
+            e = np.asarray(x) - self.goal_point
+            cost = cost + e @ self.state_weight @ e
+        return cost
+
+    def final_cost(self, x):
+        """(x - x_g)'Q_f(x - x_g), in the scalar type of x (0.0 when Q_f = 0)."""
+        if not np.any(self.final_state_weight != 0):
+            return 0.0
+        e = np.asarray(x) - self.goal_point
+        return e @ self.final_state_weight @ e
+
+    def path_values(self, x, u) -> np.ndarray:
+        """All path-constraint components h(x, u) stacked (empty when there are none)."""
+        if not self.path_constraints:
+            return np.zeros(0)
+        return np.concatenate([c.evaluate(x, u) for c in self.path_constraints])
+
+    def with_segments(self, num_segments: int) -> TrajectoryProblem:
+        import dataclasses
+
+        return dataclasses.replace(self, num_segments=num_segments)

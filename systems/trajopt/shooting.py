@@ -1,0 +1,400 @@
+r"""Direct multiple shooting on MathematicalProgram (paper eq. 2.2.8), and the RK4 flow.
+
+Decision variables: knots x_0..x_N, held inputs u_0..u_{N-1} (eq. 2.2.1) and,
+when free, t_f. With h = t_f / N and S RK4 substeps of length h / S per
+segment, the continuity defects are
+
+.. math::
+
+    x_{k+1} - \Phi_h(x_k, u_k) = 0, \qquad k = 0..N-1 \qquad\text{(2.2.8c)},
+
+where :math:`\Phi_h` is the RK4 flow. The running cost rides along as an
+extra quadrature state :math:`\dot c = \ell(x, u)` when there is a state
+weight; otherwise :math:`\int u^\top R u\,dt = h\,u_k^\top R u_k` exactly.
+Derivatives are exact: either the defects are Drake Expressions (Drake
+differentiates them in C++) or a Python callback runs RK4 on AutoDiffXd.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.solvers import MathematicalProgram
+from pydrake.symbolic import Expression
+
+from systems.trajopt.guess import resample_guess
+from systems.trajopt.options import MultipleShootingOptions
+from systems.trajopt.problem import TrajectoryProblem
+from systems.trajopt.reference import Reference
+from systems.trajopt.solve import (
+    add_box,
+    add_final_time,
+    add_path_constraints,
+    assemble_reference,
+    max_equality_residual,
+    solve_program,
+)
+
+METHOD = "multiple_shooting"
+
+
+def rk4_flow(problem: TrajectoryProblem, x, u, h, substeps: int, with_cost: bool):
+    """Phi_h(x, u) by ``substeps`` RK4 steps, and the running cost integral over the segment.
+
+    Works in any scalar type (float, AutoDiffXd, Expression). Without
+    ``with_cost`` the cost is the exact h u'Ru of a held input plus 0 for Q.
+    """
+    n = problem.n
+    step = h / substeps
+
+    def rhs(z):
+        xdot = problem.plant.vector_field(z[:n], u)
+        if with_cost:
+            return np.append(xdot, problem.running_cost(z[:n], u))
+        return xdot
+
+    z = np.append(np.asarray(x), 0.0 * x[0]) if with_cost else np.asarray(x)
+    for _ in range(substeps):
+        k1 = rhs(z)
+        k2 = rhs(z + 0.5 * step * k1)
+        k3 = rhs(z + 0.5 * step * k2)
+        k4 = rhs(z + step * k3)
+        z = z + step / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    if with_cost:
+        return z[:n], z[n]
+    return z, h * problem.running_cost(x, u)
+
+
+def rk4_substates(problem: TrajectoryProblem, x0: np.ndarray, u: np.ndarray, h: float,
+                  substeps: int) -> np.ndarray:
+    """(substeps + 1, n) float states at the RK4 substep times of one segment."""
+    out = [np.asarray(x0, dtype=float)]
+    for _ in range(substeps):
+        nxt, _ = rk4_flow(problem, out[-1], u, h / substeps, 1, False)
+        out.append(np.asarray(nxt, dtype=float))
+    return np.array(out)
+
+
+class ForwardJet:
+    """Forward-mode derivatives vectorized over segments: value (N,), gradient (N, d).
+
+    The plant's vector field is written with numpy operations, so it runs on
+    these unchanged (numpy dispatches ``np.sin`` etc. to ``__array_ufunc__``).
+    """
+
+    __array_priority__ = 1000
+
+    def __init__(self, value, gradient):
+        self.value = value
+        self.gradient = gradient
+
+    @staticmethod
+    def elementwise(jet, other, operation):
+        """jet (op) array of jets: numpy would otherwise treat the array as one constant."""
+        out = [operation(jet, o) for o in other.ravel()]
+        return np.array(out, dtype=object).reshape(other.shape)
+
+    @staticmethod
+    def lift(other, like):
+        if isinstance(other, ForwardJet):
+            return other
+        return ForwardJet(np.broadcast_to(np.asarray(other, dtype=float), like.value.shape),
+                    np.zeros_like(like.gradient))
+
+    def __add__(self, other):
+        if isinstance(other, np.ndarray) and other.dtype == object:
+            return ForwardJet.elementwise(self, other, lambda a, b: a.__add__(b))
+        o = ForwardJet.lift(other, self)
+        return ForwardJet(self.value + o.value, self.gradient + o.gradient)
+
+    __radd__ = __add__
+
+    def __sub__(self, other):
+        if isinstance(other, np.ndarray) and other.dtype == object:
+            return ForwardJet.elementwise(self, other, lambda a, b: a.__sub__(b))
+        o = ForwardJet.lift(other, self)
+        return ForwardJet(self.value - o.value, self.gradient - o.gradient)
+
+    def __rsub__(self, other):
+        return ForwardJet.lift(other, self) - self
+
+    def __neg__(self):
+        return ForwardJet(-self.value, -self.gradient)
+
+    def __mul__(self, other):
+        if isinstance(other, np.ndarray) and other.dtype == object:
+            return ForwardJet.elementwise(self, other, lambda a, b: a.__mul__(b))
+        if not isinstance(other, ForwardJet):
+            return ForwardJet(self.value * other, self.gradient * other)
+        return ForwardJet(self.value * other.value, self.gradient * other.value[:, None]
+                    + other.gradient * self.value[:, None])
+
+    __rmul__ = __mul__
+
+    def __truediv__(self, other):
+        if isinstance(other, np.ndarray) and other.dtype == object:
+            return ForwardJet.elementwise(self, other, lambda a, b: a.__truediv__(b))
+        if not isinstance(other, ForwardJet):
+            return ForwardJet(self.value / other, self.gradient / other)
+        return self * ForwardJet(1.0 / other.value,
+                           -other.gradient / (other.value**2)[:, None])
+
+    def __rtruediv__(self, other):
+        return ForwardJet.lift(other, self) / self
+
+    def __pow__(self, exponent):
+        return ForwardJet(self.value**exponent,
+                    (exponent * self.value ** (exponent - 1))[:, None] * self.gradient)
+
+    _UNARY = {
+        np.sin: (np.sin, np.cos),
+        np.cos: (np.cos, lambda v: -np.sin(v)),
+        np.exp: (np.exp, np.exp),
+        np.tanh: (np.tanh, lambda v: 1.0 - np.tanh(v) ** 2),
+        np.sqrt: (np.sqrt, lambda v: 0.5 / np.sqrt(v)),
+    }
+    _BINARY = {np.add: "__add__", np.subtract: "__sub__", np.multiply: "__mul__",
+               np.true_divide: "__truediv__"}
+
+    def __array_ufunc__(self, ufunc, method, *inputs, **kwargs):
+        if method != "__call__" or kwargs:
+            return NotImplemented
+        if ufunc in ForwardJet._UNARY and len(inputs) == 1:
+            f, df = ForwardJet._UNARY[ufunc]
+            return ForwardJet(f(self.value), df(self.value)[:, None] * self.gradient)
+        if ufunc is np.negative:
+            return -self
+        if ufunc in ForwardJet._BINARY:
+            a, b = (ForwardJet.lift(v, self) for v in inputs)
+            return getattr(a, ForwardJet._BINARY[ufunc])(b)
+        return NotImplemented
+
+
+@dataclass
+class _Program:
+    prog: MathematicalProgram
+    t_f: object
+    t_f_var: object
+    knots: np.ndarray  # (N + 1, n)
+    inputs: np.ndarray  # (N, m)
+    dynamics: list
+
+
+def _expr(variables) -> np.ndarray:
+    return np.array([Expression(v) for v in np.ravel(variables)])
+
+
+def _add_input_cost(p: _Program, problem: TrajectoryProblem, k: int) -> None:
+    """h u_k'Ru_k, exact for a held input; polynomial, so Drake differentiates it."""
+    h = p.t_f / problem.num_segments
+    u = p.inputs[k]
+    p.prog.AddCost(h * (u @ problem.input_weight @ u)
+                   ).evaluator().set_description(f"running cost [{k}]")
+
+
+def _segment_jets(problem: TrajectoryProblem, z: np.ndarray, fixed: bool):
+    """Knots (N + 1, n), and jets of x_k, u_k, h seeded with directions (x_k, u_k, t_f)."""
+    N, n, m = problem.num_segments, problem.n, problem.m
+    d = n + m + (0 if fixed else 1)
+    X = z[:(N + 1) * n].reshape(N + 1, n)
+    U = z[(N + 1) * n:(N + 1) * n + N * m].reshape(N, m)
+    eye = np.eye(d)
+    x = np.array([ForwardJet(X[:N, i], np.tile(eye[i], (N, 1))) for i in range(n)], dtype=object)
+    u = np.array([ForwardJet(U[:, j], np.tile(eye[n + j], (N, 1))) for j in range(m)], dtype=object)
+    h = problem.final_time / N if fixed else ForwardJet(np.full(N, z[-1] / N),
+                                                  np.tile(eye[n + m] / N, (N, 1)))
+    return X, x, u, h
+
+
+def _local_columns(problem: TrajectoryProblem, fixed: bool) -> np.ndarray:
+    """(N, d) program columns of each segment's directions (x_k, u_k, t_f)."""
+    N, n, m = problem.num_segments, problem.n, problem.m
+    k = np.arange(N)[:, None]
+    columns = [k * n + np.arange(n), (N + 1) * n + k * m + np.arange(m)]
+    if not fixed:
+        columns.append(np.full((N, 1), (N + 1) * n + N * m))
+    return np.hstack(columns)
+
+
+def _vectorized_defects(problem: TrajectoryProblem, substeps: int, fixed: bool):
+    """g(z) = [x_{k+1} - Phi(x_k, u_k)]_k and its Jacobian, all segments at once."""
+    N, n = problem.num_segments, problem.n
+    columns = _local_columns(problem, fixed)
+    num_vars = (N + 1) * n + N * problem.m + (0 if fixed else 1)
+    rows = (np.arange(N)[:, None] * n + np.arange(n)).reshape(N, n)
+
+    def evaluate(z: np.ndarray):
+        X, x, u, h = _segment_jets(problem, z, fixed)
+        end, _ = rk4_flow(problem, x, u, h, substeps, False)
+        values = (X[1:] - np.column_stack([e.value for e in end])).reshape(-1)
+        J = np.zeros((N * n, num_vars))
+        for i, e in enumerate(end):
+            J[rows[:, i][:, None], columns] = -e.gradient
+            J[rows[:, i], (np.arange(N) + 1) * n + i] = 1.0
+        return values, J
+
+    pattern = [(int(r), int(c)) for r, c in zip(*np.nonzero(evaluate(np.ones(num_vars))[1]),
+                                                strict=True)]
+    return evaluate, pattern
+
+
+def _vectorized_cost(problem: TrajectoryProblem, substeps: int, fixed: bool):
+    """The running cost sum_k integral l(x, u) dt (RK4 quadrature state) and its gradient."""
+    columns = _local_columns(problem, fixed)
+    num_vars = columns.max() + 1 if not fixed else (
+        (problem.num_segments + 1) * problem.n + problem.num_segments * problem.m)
+
+    def evaluate(z: np.ndarray):
+        _, x, u, h = _segment_jets(problem, z, fixed)
+        _, cost = rk4_flow(problem, x, u, h, substeps, True)
+        gradient = np.zeros(num_vars)
+        np.add.at(gradient, columns, cost.gradient)
+        return np.array([cost.value.sum()]), gradient[None, :]
+
+    return evaluate
+
+
+def autodiff_wrapper(evaluate):
+    """Lift a (values, Jacobian) function to Drake's float / AutoDiffXd evaluator form."""
+
+    def wrapped(z):
+        if z.dtype != object:
+            return evaluate(np.asarray(z, dtype=float))[0]
+        values, J = evaluate(ExtractValue(z).reshape(-1))
+        return InitializeAutoDiff(values, J @ ExtractGradient(z)).reshape(-1)
+
+    return wrapped
+
+
+def _add_vectorized_segments(p: _Program, problem: TrajectoryProblem, substeps: int) -> None:
+    fixed = p.t_f_var is None
+    variables = np.concatenate([p.knots.reshape(-1), p.inputs.reshape(-1)]
+                               + ([] if fixed else [[p.t_f_var]]))
+    evaluate, pattern = _vectorized_defects(problem, substeps, fixed)
+    size = problem.num_segments * problem.n
+    binding = p.prog.AddConstraint(autodiff_wrapper(evaluate), np.zeros(size), np.zeros(size),
+                                   variables, description="shooting defects")
+    binding.evaluator().SetGradientSparsityPattern(pattern)
+    p.dynamics.append(binding)
+    if problem.has_state_cost:
+        cost = _vectorized_cost(problem, substeps, fixed)
+        wrapped = autodiff_wrapper(cost)
+        p.prog.AddCost(lambda z: wrapped(z)[0], variables, description="running cost")
+    else:
+        for k in range(problem.num_segments):
+            _add_input_cost(p, problem, k)
+
+
+def _add_autodiff_segment(p: _Program, problem: TrajectoryProblem, k: int,
+                          substeps: int) -> None:
+    n, m, N = problem.n, problem.m, problem.num_segments
+    fixed = p.t_f_var is None
+    with_cost = problem.has_state_cost
+
+    def split(z):
+        t_f = problem.final_time if fixed else z[2 * n + m]
+        return z[:n], z[n:n + m], z[n + m:2 * n + m], t_f / N
+
+    def defect(z):
+        x, u, x_next, h = split(z)
+        return x_next - rk4_flow(problem, x, u, h, substeps, with_cost)[0]
+
+    def cost(z):
+        x, u, _, h = split(z)
+        return rk4_flow(problem, x, u, h, substeps, with_cost)[1]
+
+    variables = np.concatenate([p.knots[k], p.inputs[k], p.knots[k + 1]]
+                               + ([] if fixed else [[p.t_f_var]]))
+    binding = p.prog.AddConstraint(defect, np.zeros(n), np.zeros(n), variables,
+                                   description=f"shooting defect [{k}]")
+    p.dynamics.append(binding)
+    if with_cost:
+        p.prog.AddCost(cost, variables, description=f"running cost [{k}]")
+    else:
+        _add_input_cost(p, problem, k)
+
+
+def build_multiple_shooting(
+    problem: TrajectoryProblem, options: MultipleShootingOptions, guess: Reference | None = None,
+) -> _Program:
+    """The NLP (2.2.8) with its initial guess set."""
+    N, n, m = problem.num_segments, problem.n, problem.m
+    prog = MathematicalProgram()
+    t_f, t_f_var = add_final_time(prog, problem)
+    knots = prog.NewContinuousVariables(N + 1, n, "x")
+    inputs = prog.NewContinuousVariables(N, m, "u")
+    p = _Program(prog, t_f, t_f_var, knots, inputs, [])
+    if options.derivatives == "vectorized":
+        _add_vectorized_segments(p, problem, options.substeps)
+    for k in range(N):
+        if options.derivatives == "autodiff":
+            _add_autodiff_segment(p, problem, k, options.substeps)
+        add_box(prog, problem.input_box, inputs[k], f"input bounds [{k}]")
+        if k > 0:
+            add_box(prog, problem.state_box, knots[k], f"state bounds [{k}]")
+            add_path_constraints(prog, problem, _expr(knots[k]), _expr(inputs[k]), f"{k}")
+    start, goal = problem.initial_set, problem.goal_set
+    prog.AddBoundingBoxConstraint(start.lower, start.upper, knots[0]
+                                  ).evaluator().set_description("initial state")
+    prog.AddBoundingBoxConstraint(goal.lower, goal.upper, knots[N]
+                                  ).evaluator().set_description("goal")
+    final_cost = problem.final_cost(_expr(knots[N]))
+    if isinstance(final_cost, Expression):
+        prog.AddCost(final_cost).evaluator().set_description("final cost")
+    t_guess, x_guess, u_guess = resample_guess(
+        problem, guess, np.linspace(0.0, 1.0, N + 1))
+    _, _, u_mid = resample_guess(problem, guess, (np.arange(N) + 0.5) / N)
+    if t_f_var is not None:
+        prog.SetInitialGuess(t_f_var, t_guess)
+    prog.SetInitialGuess(knots, x_guess.T)
+    prog.SetInitialGuess(inputs, u_mid.T)
+    return p
+
+
+def dense_knots(problem: TrajectoryProblem, t_f: float, knots: np.ndarray, inputs: np.ndarray,
+                substeps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Reference knots at every RK4 substep (times, states (n, K), held inputs (m, K)).
+
+    ``knots`` is (N + 1, n) or just the start (1, n): segments are re-integrated
+    from their own knot, so the reference is the NLP's model exactly.
+    """
+    N = inputs.shape[0]
+    h = t_f / N
+    times, states, held = [], [], []
+    x = knots[0]
+    for k in range(N):
+        start = knots[k] if knots.shape[0] > k + 1 else x
+        sub = rk4_substates(problem, start, inputs[k], h, substeps)
+        times.extend(k * h + h * np.arange(substeps) / substeps)
+        states.extend(sub[:-1])
+        held.extend([inputs[k]] * substeps)
+        x = sub[-1]
+    times.append(t_f)
+    states.append(knots[N] if knots.shape[0] == N + 1 else x)
+    held.append(inputs[-1])
+    return np.array(times), np.array(states).T, np.array(held).T
+
+
+def solve_multiple_shooting(
+    problem: TrajectoryProblem, options: MultipleShootingOptions | None = None,
+    guess: Reference | None = None,
+) -> Reference:
+    """Solve by direct multiple shooting; raises SolverFailedError on failure."""
+    options = MultipleShootingOptions() if options is None else options
+    start = time.perf_counter()
+    p = build_multiple_shooting(problem, options, guess)
+    build_s = time.perf_counter() - start
+    outcome = solve_program(p.prog, p.prog.GetInitialGuess(p.prog.decision_variables()),
+                            options.solver, f"multiple shooting of {problem.name or 'problem'}")
+    result = outcome.result
+    t_f = float(result.GetSolution(p.t_f_var)) if p.t_f_var is not None else problem.final_time
+    knots = np.asarray(result.GetSolution(p.knots), dtype=float).reshape(p.knots.shape)
+    inputs = np.asarray(result.GetSolution(p.inputs), dtype=float).reshape(p.inputs.shape)
+    defect = max_equality_residual(result, p.dynamics)
+    method = f"{METHOD}_{options.derivatives}"
+    return assemble_reference(problem, method,
+                              dense_knots(problem, t_f, knots, inputs, options.substeps), "zoh",
+                              outcome, build_s, defect)

@@ -1,0 +1,75 @@
+"""UniformGrid: SCOTS's grid-point alignment, index <-> point, overflow, periodic, crop, errors."""
+
+import numpy as np
+import pytest
+
+from systems.abcd.grid import OVERFLOW, UniformGrid
+from systems.box import Box
+from systems.errors import DimensionError, ParameterError
+
+
+def test_scots_vehicle_grid_has_scots_counts():
+    grid = UniformGrid.from_box(Box([0, 0, -3.5], [10, 10, 3.5]), [0.2, 0.2, 0.2])
+    assert grid.counts.tolist() == [51, 51, 35]
+    assert grid.num_cells == 91035
+    np.testing.assert_allclose(grid.origin, [0.0, 0.0, -3.4])
+    inputs = UniformGrid.from_box(Box([-1, -1], [1, 1]), [0.3, 0.3])
+    assert inputs.num_cells == 49
+    np.testing.assert_allclose(np.unique(inputs.centers()[:, 0]),
+                               np.arange(-3, 4) * 0.3, atol=1e-12)
+
+
+def test_point_index_round_trip_and_dimension_zero_fastest():
+    grid = UniformGrid.from_box(Box([0, 0], [1, 2]), [0.5, 0.5])
+    assert grid.counts.tolist() == [3, 5]
+    centers = grid.centers()
+    np.testing.assert_allclose(centers[1], [0.5, 0.0])  # dimension 0 fastest
+    np.testing.assert_array_equal(grid.point_to_flat(centers), np.arange(grid.num_cells))
+    rng = np.random.default_rng(1)
+    jitter = rng.uniform(-0.249, 0.249, size=centers.shape)
+    np.testing.assert_array_equal(grid.point_to_flat(centers + jitter), np.arange(15))
+
+
+def test_points_outside_map_to_overflow():
+    grid = UniformGrid.from_box(Box([0.0], [1.0]), [0.1])
+    flat = grid.point_to_flat(np.array([[-0.06], [1.06], [np.nan], [0.5]]))
+    assert flat.tolist() == [OVERFLOW, OVERFLOW, OVERFLOW, 5]
+
+
+def test_periodic_dimension_wraps():
+    grid = UniformGrid.from_box(Box([-np.pi], [np.pi]), [2 * np.pi / 8], periodic=[True])
+    assert grid.num_cells == 8
+    a = grid.point_to_flat(np.array([[0.1]]))
+    b = grid.point_to_flat(np.array([[0.1 + 2 * np.pi]]))
+    assert a[0] == b[0]
+    assert grid.multi_to_flat(np.array([[8]]))[0] == 0
+    with pytest.raises(ParameterError, match="multiple of eta"):
+        UniformGrid.from_box(Box([0.0], [1.0]), [0.3], periodic=[True])
+
+
+def test_cells_inside_and_meeting_a_box():
+    grid = UniformGrid.from_box(Box([0.0], [1.0]), [0.1])
+    inside = grid.cells_inside(Box([0.25], [0.55]))
+    meeting = grid.cells_meeting(Box([0.25], [0.55]))
+    assert np.flatnonzero(inside).tolist() == [3, 4, 5]
+    assert np.flatnonzero(meeting).tolist() == [2, 3, 4, 5, 6]
+
+
+def test_crop_keeps_the_same_cells():
+    grid = UniformGrid.from_box(Box([0, 0], [1, 1]), [0.1, 0.1])
+    sub = grid.crop([2, 3], [5, 7])
+    assert sub.counts.tolist() == [4, 5]
+    np.testing.assert_allclose(sub.centers([0])[0], grid.centers(grid.multi_to_flat([[2, 3]]))[0])
+
+
+def test_bad_input_is_named():
+    with pytest.raises(ParameterError, match="eta must be > 0"):
+        UniformGrid.from_box(Box([0.0], [1.0]), [0.0])
+    with pytest.raises(ParameterError, match="inverted"):
+        Box([1.0], [0.0])
+    with pytest.raises(DimensionError):
+        UniformGrid.from_box(Box([0.0, 0.0], [1.0, 1.0]), [0.1])
+    with pytest.raises(ParameterError, match="holds no multiple"):
+        UniformGrid.from_box(Box([0.01], [0.02]), [0.1])
+    with pytest.raises(ParameterError, match="exceed"):
+        UniformGrid.from_box(Box([0, 0, 0], [1, 1, 1]), [1e-4, 1e-4, 1e-4])

@@ -1,0 +1,55 @@
+"""The sampled region-of-attraction bisection on x' = -x + x^3, whose true region is |x| < 1."""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from pydrake.systems.primitives import MatrixGain
+
+from diagrams.closed_loop import TrackingJudge, assemble_closed_loop
+from diagrams.monte_carlo import MonteCarloOptions
+from diagrams.region_of_attraction import RegionOfAttractionOptions, estimate_radii
+from systems.box import Box
+from systems.errors import ParameterError
+from systems.plants import Plant
+from systems.trajopt.reference import Reference
+
+TRUE_RADIUS = 1.0
+INSIDE_MARGIN = 1e-3  # starts with |x0| < 1 - margin reach |x| < 1e-2 within the settle time
+
+
+def _cubic() -> Plant:
+    return Plant("cubic", lambda x, u: [-x[0] + x[0] ** 3 + u[0]], ("x",), ("u",),
+                 Box([-np.inf], [np.inf]))
+
+
+@dataclass(frozen=True)
+class _OpenLoop:
+    def build(self):
+        return assemble_closed_loop(_cubic(), MatrixGain(np.zeros((1, 1))))
+
+
+def _rest_at_zero() -> Reference:
+    return Reference(np.array([0.0, 1.0]), np.zeros((1, 2)), np.zeros((1, 2)),
+                     np.zeros((1, 2)), goal=np.zeros(1))
+
+
+def test_bisection_brackets_the_true_radius():
+    options = RegionOfAttractionOptions(samples_per_trial=12, radius_upper=2.0,
+                                        bisection_steps=5, settle_time=10.0)
+    resolution = options.radius_upper / 2**options.bisection_steps
+    estimate = estimate_radii(_OpenLoop(), TrackingJudge(np.zeros(1), 1e-2), _rest_at_zero(),
+                              [0.0, 0.5], np.random.default_rng(0), options,
+                              MonteCarloOptions())
+    # every radius below 1 converges, so only radii above 1 - margin can be rejected
+    assert np.all(estimate.rejected > TRUE_RADIUS - INSIDE_MARGIN)
+    assert np.all(estimate.radii < estimate.rejected)
+    assert np.all(estimate.radii >= TRUE_RADIUS - resolution - INSIDE_MARGIN)
+    assert estimate.runs == 2 * 12 * (options.bisection_steps + 1)
+
+
+def test_start_times_outside_the_reference_raise():
+    with pytest.raises(ParameterError, match="start_times"):
+        estimate_radii(_OpenLoop(), TrackingJudge(np.zeros(1), 1e-2), _rest_at_zero(), [2.0],
+                       np.random.default_rng(0), RegionOfAttractionOptions(),
+                       MonteCarloOptions())

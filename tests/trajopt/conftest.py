@@ -1,0 +1,76 @@
+"""Shared fixtures: the double integrator with its closed-form min-effort solution."""
+
+import numpy as np
+import pytest
+
+from systems.box import Box
+from systems.plants.plant import Plant
+from systems.trajopt import TrajectoryProblem
+
+HORIZON = 1.0
+"""T of the rest-to-rest transfer over unit distance."""
+
+
+def double_integrator() -> Plant:
+    """x1' = x2, x2' = u, u unbounded."""
+    return Plant(
+        name="double_integrator",
+        vector_field=lambda x, u: [x[1], u[0]],
+        state_names=("position", "velocity"),
+        input_names=("force",),
+        input_box=Box([-np.inf], [np.inf]),
+    )
+
+
+def optimal_cost(T: float) -> float:
+    """min int_0^T u^2 dt, rest to rest over unit distance: 12 / T^3."""
+    return 12.0 / T**3
+
+
+def optimal_input(t, T: float):
+    """u*(t) = 6 / T^2 - 12 t / T^3."""
+    return 6.0 / T**2 - 12.0 * np.asarray(t) / T**3
+
+
+@pytest.fixture
+def rest_to_rest():
+    def make(num_segments: int = 20, T: float = HORIZON) -> TrajectoryProblem:
+        return TrajectoryProblem(
+            plant=double_integrator(), num_segments=num_segments,
+            initial_state=np.array([0.0, 0.0]), goal_state=np.array([1.0, 0.0]),
+            final_time=T, name="double_integrator_rest_to_rest",
+        )
+
+    return make
+
+
+ZOH_COST_ERROR_COEFFICIENT = 12.5
+"""A held input over N segments costs 12/T^3 (1 + 1/N^2) here: bound the excess by c / N^2."""
+
+
+def assert_matches_double_integrator(reference, num_segments: int, held_input: bool,
+                                     T: float = HORIZON) -> None:
+    """Cost 12/T^3 and u*(t) = 6/T^2 - 12t/T^3: exactly for a first-order hold (u* is linear),
+    at the segment midpoints and within c/N^2 in cost for a zero-order hold."""
+    if held_input:
+        assert 0 <= reference.cost - optimal_cost(T) <= ZOH_COST_ERROR_COEFFICIENT / num_segments**2
+        mid = (np.arange(num_segments) + 0.5) * T / num_segments
+        np.testing.assert_allclose(reference.u(mid)[0], optimal_input(mid, T), atol=1e-5)
+    else:
+        assert reference.cost == pytest.approx(optimal_cost(T), rel=1e-8)
+        t = np.linspace(0.0, T, 101)
+        np.testing.assert_allclose(reference.u(t)[0], optimal_input(t, T), atol=1e-4)
+    np.testing.assert_allclose(reference.x_final, [1.0, 0.0], atol=1e-8)
+    assert reference.replay_final_error < 1e-8
+
+
+def assert_reaches_goal(reference, problem, replay_bound: float) -> None:
+    """The NLP's final state is the goal and the open-loop replay lands within the bound."""
+    np.testing.assert_allclose(reference.x_final, problem.goal_state, atol=1e-6)
+    np.testing.assert_allclose(reference.states[:, 0], problem.initial_state, atol=1e-9)
+    assert reference.replay_final_error < replay_bound
+    assert reference.replay_max_deviation < 10 * replay_bound
+    assert np.all(np.abs(reference.inputs) <= problem.input_box.upper + 1e-6)
+    assert reference.max_defect < 1e-6
+    assert reference.iterations > 0
+    assert np.isfinite(reference.cost) and reference.solve_s > 0 and reference.build_s > 0

@@ -1,0 +1,58 @@
+"""Hermite-Simpson DirectCollocation: the paper's pendulum problems and the double integrator."""
+
+import numpy as np
+import pytest
+from conftest import assert_matches_double_integrator, assert_reaches_goal
+
+from studies.problems import pendulum_moving_start, pendulum_swing_up
+from systems.trajopt import CollocationOptions, SolverOptions, solve_trajectory
+from systems.trajopt.collocation import hermite_simpson_defects
+
+REPLAY_BOUND_FIXED_TIME = 1e-2
+"""Open-loop replay error of an N = 20 Hermite-Simpson reference at the paper's t_f
+(measured 1.1e-3 and 2.5e-3); these plants are unstable, so errors grow along the replay."""
+
+REPLAY_BOUND_FREE_TIME = 2e-1
+"""Free t_f (measured 1.6e-2 and 9.5e-2): longer horizons amplify the discretization error."""
+
+
+@pytest.mark.parametrize("make", [pendulum_swing_up, pendulum_moving_start])
+def test_reaches_the_goal_at_the_paper_final_time(make):
+    problem = make(fixed_time=True)
+    reference = solve_trajectory(problem, CollocationOptions())
+    assert_reaches_goal(reference, problem, REPLAY_BOUND_FIXED_TIME)
+    assert reference.t_f == pytest.approx(problem.final_time)
+    assert reference.input_interpolation == "foh" and reference.method == "collocation"
+
+
+@pytest.mark.parametrize("make", [pendulum_swing_up, pendulum_moving_start])
+def test_reaches_the_goal_with_free_final_time(make):
+    problem = make()
+    reference = solve_trajectory(problem)
+    assert_reaches_goal(reference, problem, REPLAY_BOUND_FREE_TIME)
+    lo, hi = problem.final_time_bounds
+    assert lo <= reference.t_f <= hi
+
+
+def test_double_integrator_matches_the_closed_form(rest_to_rest):
+    reference = solve_trajectory(rest_to_rest(10), CollocationOptions())
+    assert_matches_double_integrator(reference, 10, held_input=False)
+
+
+def test_ipopt_finds_the_same_solution():
+    problem = pendulum_swing_up(fixed_time=True)
+    snopt = solve_trajectory(problem)
+    ipopt = solve_trajectory(problem, CollocationOptions(solver=SolverOptions(solver="ipopt")))
+    assert ipopt.solver == "ipopt" and "IPOPT" in ipopt.status
+    assert ipopt.cost == pytest.approx(snopt.cost, rel=1e-5)
+    assert ipopt.iterations > 0
+
+
+def test_defects_vanish_at_the_solution_and_not_elsewhere():
+    problem = pendulum_swing_up(fixed_time=True)
+    r = solve_trajectory(problem)
+    knots = r.times, r.states, r.inputs
+    assert np.max(np.abs(hermite_simpson_defects(problem, *knots))) < 1e-6
+    perturbed = r.states.copy()
+    perturbed[0, 5] += 0.1
+    assert np.max(np.abs(hermite_simpson_defects(problem, r.times, perturbed, r.inputs))) > 0.1

@@ -1,0 +1,74 @@
+"""TrajectoryProblem: validation errors name the argument, derived quantities are right."""
+
+import numpy as np
+import pytest
+
+from studies.problems import pendulum_swing_up
+from systems.box import Box
+from systems.errors import DimensionError, MatrixConditionError, ParameterError
+from systems.plants import Pendulum
+from systems.trajopt import TrajectoryProblem, circular_obstacle
+
+
+def _problem(**changes):
+    values = dict(plant=Pendulum(), initial_state=[0.0, 0.0], goal_state=[np.pi, 0.0])
+    values.update(changes)
+    return TrajectoryProblem(**values)
+
+
+def test_goal_outside_the_state_bounds_raises():
+    with pytest.raises(ParameterError, match="goal_state.*outside the state bounds"):
+        _problem(state_box=Box([-1.0, -5.0], [1.0, 5.0]))
+
+
+def test_fewer_than_two_segments_raises():
+    with pytest.raises(ParameterError, match="num_segments must be >= 2"):
+        _problem(num_segments=1)
+    with pytest.raises(ParameterError, match="integer"):
+        _problem(num_segments=2.5)
+
+
+def test_inverted_final_time_bounds_raise():
+    with pytest.raises(ParameterError, match="inverted"):
+        _problem(final_time_bounds=(3.0, 1.0))
+
+
+def test_wrong_dimension_of_x0_raises():
+    with pytest.raises(DimensionError, match="initial_state must have shape \\(2,\\)"):
+        _problem(initial_state=[0.0, 0.0, 0.0])
+
+
+def test_endpoint_given_twice_or_never_raises():
+    with pytest.raises(ParameterError, match="exactly one of initial_state and initial_box"):
+        _problem(initial_box=Box([-1, -1], [1, 1]))
+    with pytest.raises(ParameterError, match="exactly one of goal_state and goal_box"):
+        _problem(goal_state=None)
+
+
+def test_weights_are_checked():
+    with pytest.raises(MatrixConditionError, match="input_weight must be positive definite"):
+        _problem(input_weight=[[0.0]])
+    with pytest.raises(DimensionError, match="state_weight"):
+        _problem(state_weight=np.eye(3))
+    with pytest.raises(ParameterError, match="time_weight"):
+        _problem(time_weight=-1.0)
+
+
+def test_derived_quantities():
+    p = pendulum_swing_up()
+    assert p.free_final_time and p.time_weight == 0.1
+    assert p.num_segments == 20
+    np.testing.assert_array_equal(p.input_box.upper, [5.0])
+    fixed = pendulum_swing_up(fixed_time=True)
+    assert fixed.t_f_lower == fixed.t_f_upper == 1.9514
+    assert p.running_cost(np.zeros(2), np.array([2.0])) == 4.0
+    q = _problem(state_weight=np.diag([1.0, 0.0]))
+    assert q.running_cost(np.array([np.pi + 1.0, 0.0]), np.array([0.0])) == pytest.approx(1.0)
+
+
+def test_circular_obstacle_is_negative_inside():
+    c = circular_obstacle([1.0, 0.0], 0.5)
+    assert c.evaluate(np.array([1.0, 0.0]), np.zeros(1))[0] == pytest.approx(-0.25)
+    assert c.evaluate(np.array([2.0, 0.0]), np.zeros(1))[0] == pytest.approx(0.75)
+    with pytest.raises(ParameterError, match="radius"):
+        circular_obstacle([0.0, 0.0], -1.0)

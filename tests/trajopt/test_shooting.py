@@ -1,0 +1,69 @@
+"""Direct multiple shooting: exact derivatives, the pendulum problems, the double integrator."""
+
+import numpy as np
+import pytest
+from conftest import assert_matches_double_integrator, assert_reaches_goal
+from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
+
+from studies.problems import nonlinear3d_transfer, pendulum_moving_start, pendulum_swing_up
+from systems.trajopt import MultipleShootingOptions, solve_trajectory
+from systems.trajopt.shooting import ForwardJet, rk4_flow, rk4_substates
+
+REPLAY_BOUND = 1e-3
+"""Replay error of RK4 (4 substeps) multiple shooting at N = 20 (measured 7e-5..2e-4)."""
+
+
+@pytest.mark.parametrize("make", [pendulum_swing_up, pendulum_moving_start])
+def test_reaches_the_goal(make):
+    problem = make(fixed_time=True)
+    reference = solve_trajectory(problem, MultipleShootingOptions())
+    assert_reaches_goal(reference, problem, REPLAY_BOUND)
+    assert reference.input_interpolation == "zoh"
+
+
+def test_vectorized_and_autodiff_derivatives_give_the_same_solution():
+    problem = pendulum_swing_up(num_segments=10, fixed_time=True)
+    a = solve_trajectory(problem, MultipleShootingOptions(derivatives="vectorized"))
+    b = solve_trajectory(problem, MultipleShootingOptions(derivatives="autodiff"))
+    assert a.cost == pytest.approx(b.cost, rel=1e-9)
+    np.testing.assert_allclose(a.inputs, b.inputs, atol=1e-6)
+
+
+def test_forward_jets_match_autodiff_through_rk4():
+    """The vectorized forward mode against Drake's AutoDiffXd on the 3-state system."""
+    problem = nonlinear3d_transfer()
+    rng = np.random.default_rng(3)
+    x, u, h = rng.normal(size=3), rng.normal(size=1), 0.4
+    ad = InitializeAutoDiff(np.concatenate([x, u, [h]])).reshape(-1)
+    end_ad, _ = rk4_flow(problem, ad[:3], ad[3:4], ad[4], 3, False)
+    eye = np.eye(5)
+    jets = [ForwardJet(np.array([v]), eye[i][None, :]) for i, v in enumerate([*x, *u, h])]
+    end_jet, _ = rk4_flow(problem, np.array(jets[:3], dtype=object),
+                          np.array(jets[3:4], dtype=object), jets[4], 3, False)
+    np.testing.assert_allclose(np.vstack([j.gradient for j in end_jet]),
+                               ExtractGradient(end_ad), rtol=1e-12, atol=1e-12)
+
+
+def test_rk4_is_fourth_order():
+    problem = pendulum_swing_up()
+    x0, u = np.array([0.3, 0.0]), np.array([1.0])
+    fine = rk4_substates(problem, x0, u, 1.0, 512)[-1]
+    errors = [np.linalg.norm(rk4_substates(problem, x0, u, 1.0, s)[-1] - fine) for s in (8, 16)]
+    assert 12 < errors[0] / errors[1] < 20
+
+
+@pytest.mark.parametrize("derivatives", ["vectorized", "autodiff"])
+def test_double_integrator_matches_the_closed_form(rest_to_rest, derivatives):
+    reference = solve_trajectory(rest_to_rest(10), MultipleShootingOptions(derivatives=derivatives))
+    assert_matches_double_integrator(reference, 10, held_input=True)
+
+
+def test_state_cost_rides_along_as_a_quadrature_state(rest_to_rest):
+    """With Q > 0 both derivative modes integrate the same cost (checked against each other)."""
+    import dataclasses
+
+    problem = dataclasses.replace(rest_to_rest(8), state_weight=np.diag([1.0, 0.0]))
+    a = solve_trajectory(problem, MultipleShootingOptions(derivatives="vectorized"))
+    b = solve_trajectory(problem, MultipleShootingOptions(derivatives="autodiff"))
+    assert a.cost == pytest.approx(b.cost, rel=1e-8)
+    assert a.cost > 12.0
