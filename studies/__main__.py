@@ -15,6 +15,7 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import replace
+from pathlib import Path
 
 from studies import STUDIES
 from studies.common import (
@@ -24,7 +25,9 @@ from studies.common import (
     environment_metadata,
     run_study,
 )
-from studies.report import write_html, write_markdown
+from studies.report import update_readme, write_html, write_markdown
+
+README = Path(__file__).resolve().parents[1] / "README.md"
 
 _log = logging.getLogger("studies")
 
@@ -80,6 +83,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     markdown = write_markdown(results, metadata, config.out_dir)
     html_path = write_html(results, metadata, config.out_dir)
     failed = [r.name for r in results if not r.passed]
+    complete = not config.quick and not failed and len(results) == len(STUDIES)
+    if complete and README.exists() and update_readme(README, results, metadata):
+        _log.info("README results table updated from this run")
     print(f"report: {markdown} and {html_path} ({metadata['total_s']:.1f} s)")
     if failed:
         print(f"FAILED studies: {', '.join(failed)}", file=sys.stderr)

@@ -160,6 +160,13 @@ def _study_problem(problem, index, config, mc, out, result, tables) -> None:
                                   dataclasses.replace(mc, keep_trajectories=count),
                                   config.progress, f"{problem.name} {kind}")
         mc_table.rows.append(_mc_row(problem, kind, start, radius, outcome))
+        if kind != "few" and "not in paper" not in problem.figure_numbers[kind]:
+            converged = int(round(outcome.success_rate * outcome.num_runs))
+            plotted = problem.counts[1]
+            result.compare(f"{problem.label}, Fig. {problem.figure_numbers[kind]}",
+                           f"runs converged ({start}, box {radius})",
+                           f"{plotted}/{plotted} (plotted)" if kind == "many" else "all (plotted)",
+                           f"{converged}/{outcome.num_runs}")
         result.figures.append(figures.trajectories(reference, outcome, problem, kind, out))
         failures = sum(1 for f in outcome.failures if f)
         result.check(f"{problem.name} {kind}: success rate >= {MIN_SUCCESS_RATE}",
@@ -183,6 +190,13 @@ def _stage1_rows(problem, tracker, table, result) -> None:
             ours, paper = tracker.S_stage1[i, j], problem.paper_S[i, j]
             table.rows.append([problem.name, f"S{i + 1}{j + 1}", ours, paper, abs(ours - paper)])
     difference = np.max(np.abs(tracker.S_stage1 - problem.paper_S))
+    if problem.name != "pendulum_moving_start":  # same goal and weights as swing-up
+        for i, j in ((0, 0), (0, n - 1), (n - 1, n - 1)):
+            typo = " (printed 230.8806, a typo)" if problem.paper_S_equation == "3.4.2" and \
+                i == j == 1 else ""
+            result.compare(f"{problem.label}, eq. {problem.paper_S_equation}",
+                           f"S_stage1[{i + 1},{j + 1}]{typo}", float(problem.paper_S[i, j]),
+                           float(tracker.S_stage1[i, j]))
     result.check(f"{problem.name}: S_stage1 equals paper eq. ({problem.paper_S_equation})",
                  difference <= S_AGREEMENT, f"max |difference| = {difference:.2e}")
     positive = np.min(np.linalg.eigvalsh(tracker.S_stage1)) > 0

@@ -56,6 +56,7 @@ def run(config: StudyConfig) -> StudyResult:
                      / (paper["abstraction_s"] + paper["synthesis_s"]),
                      record["peak_rss_mb"], paper["ram_gb"] * 1024, record["winning_cells"],
                      record["initial_winning"], record["note"]])
+        _headline(result, name, record, paper)
         if setup.tube is not None:
             result.check(f"{name}: the reference's initial state wins", record["initial_winning"],
                          f"V = {record['initial_value']}")
@@ -99,6 +100,24 @@ def run(config: StudyConfig) -> StudyResult:
              "instants; integration steps between samples are reported only."))
     result.figures += _figures(loops, directory)
     return result
+
+
+HEADLINE_LABELS = {
+    "pendulum": "pendulum tube, w = 0 (GAMARA, Sec. 4.3.1)",
+    "pendulum_w": "pendulum tube, |w| <= (0.01, 0.01) (GAMARA)",
+    "unicycle": "unicycle tube, w = 0 (GAMARA, Sec. 4.3.2)",
+    "unicycle_w": "unicycle tube, |w| <= (0, 0.025, 0.025) (GAMARA)",
+    "scots_vehicle": "SCOTS v0.2 vehicle, reach-avoid (SCOTS, this machine)",
+}
+
+
+def _headline(result: StudyResult, name: str, record: dict, paper: dict) -> None:
+    label = HEADLINE_LABELS[name]
+    result.compare(label, "abstraction + synthesis s",
+                   paper["abstraction_s"] + paper["synthesis_s"],
+                   record["abstraction_s"] + record["synthesis_s"])
+    if np.isfinite(paper["ram_gb"]):
+        result.compare(label, "peak memory MB", paper["ram_gb"] * 1024, record["peak_rss_mb"])
 
 
 def _monte_carlo(setup, controller, config: StudyConfig, stream: int, kind: str):

@@ -105,10 +105,19 @@ class StudyResult:
     checks: list[Check] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     elapsed_s: float = float("nan")
+    headline: list[list] = field(default_factory=list)
+    """Rows [experiment, quantity, paper, ours, ours/paper] for the README's results table."""
 
     @property
     def passed(self) -> bool:
         return all(c.passed for c in self.checks)
+
+    def compare(self, experiment: str, quantity: str, paper, ours) -> None:
+        """Add a headline row setting the paper's value beside ours (ratio if both numeric)."""
+        ratio = float("nan")
+        if isinstance(paper, int | float) and isinstance(ours, int | float) and paper:
+            ratio = float(ours) / float(paper)
+        self.headline.append([experiment, quantity, paper, ours, ratio])
 
     def check(self, name: str, passed: bool, detail: str = "") -> bool:
         self.checks.append(Check(name, bool(passed), detail))
@@ -130,21 +139,20 @@ def format_cell(value) -> str:
             return "0"
         if abs(v) >= 1e4 or abs(v) < 1e-3:
             return f"{v:.3e}"
-        return f"{v:.4g}"
+        return f"{v:.6g}"  # enough digits to set the paper's 4-decimal values beside ours
     return "" if value is None else str(value)
 
 
 def environment_metadata(seed: int) -> dict:
     """Seed, package versions and machine, recorded in every study's output."""
-    import matplotlib
-    import pydrake
+    from importlib.metadata import PackageNotFoundError, version
 
-    versions = {
-        "python": platform.python_version(),
-        "drake": getattr(pydrake, "__version__", "unknown"),
-        "numpy": np.__version__,
-        "matplotlib": matplotlib.__version__,
-    }
+    versions = {"python": platform.python_version()}
+    for package in ("drake", "numpy", "matplotlib"):
+        try:
+            versions[package] = version(package)
+        except PackageNotFoundError:
+            versions[package] = "not installed"
     try:
         pages = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
         memory_gb = round(pages / 2**30, 1)
@@ -235,6 +243,7 @@ def write_study_outputs(result: StudyResult, config: StudyConfig) -> Path:
                    for c in result.checks],
         "figures": [str(p) for p, _ in result.figures],
         "notes": result.notes,
+        "headline": result.headline,
     }
     (directory / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
     return directory

@@ -6,7 +6,35 @@ import base64
 import html
 from pathlib import Path
 
-from studies.common import StudyResult, format_cell
+from studies.common import StudyResult, Table, format_cell
+
+README_BEGIN = "<!-- results:begin (written by the last full `python -m studies` run) -->"
+README_END = "<!-- results:end -->"
+HEADLINE_COLUMNS = ["experiment", "quantity", "paper", "ours", "ours / paper"]
+
+
+def headline_table(results: list[StudyResult]) -> Table:
+    """Every study's paper-vs-ours rows in one table."""
+    rows = [row for result in results for row in result.headline]
+    return Table("The paper beside ours", HEADLINE_COLUMNS, rows)
+
+
+def update_readme(readme: Path, results: list[StudyResult], metadata: dict) -> bool:
+    """Replace the README's results block with this run's headline table; False if no block."""
+    text = readme.read_text()
+    if README_BEGIN not in text or README_END not in text:
+        return False
+    head, rest = text.split(README_BEGIN, 1)
+    _, tail = rest.split(README_END, 1)
+    versions = ", ".join(f"{k} {v}" for k, v in metadata["versions"].items())
+    block = "\n".join([
+        README_BEGIN, "",
+        f"From the full run of {metadata['date_utc']} (seed {metadata['seed']}, "
+        f"{metadata['machine']['cpus']} CPUs, {versions}; total {metadata['total_s']:.0f} s):",
+        "", headline_table(results).to_markdown(), "", README_END,
+    ])
+    readme.write_text(head + block + tail)
+    return True
 
 
 def _relative(path: Path, root: Path) -> str:
@@ -19,6 +47,7 @@ def _relative(path: Path, root: Path) -> str:
 def write_markdown(results: list[StudyResult], metadata: dict, out_dir: Path) -> Path:
     lines = ["# Results", ""]
     lines += _metadata_lines(results, metadata)
+    lines += ["", headline_table(results).to_markdown()]
     for result in results:
         lines += ["", f"## {result.title}", ""]
         lines.append(f"Status: **{'passed' if result.passed else 'FAILED'}**, "
@@ -62,6 +91,7 @@ def write_html(results: list[StudyResult], metadata: dict, out_dir: Path) -> Pat
     ]
     parts += [f"<li>{html.escape(line[2:])}</li>" for line in _metadata_lines(results, metadata)]
     parts.append("</ul>")
+    parts.append(_html_table(headline_table(results)))
     for result in results:
         state = "pass" if result.passed else "fail"
         parts.append(f"<h2>{html.escape(result.title)}</h2><p class='{state}'>"

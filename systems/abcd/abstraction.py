@@ -29,6 +29,7 @@ import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -181,6 +182,33 @@ class Abstraction:
         axes = [np.arange(lo[0, j], lo[0, j] + ext[0, j]) for j in range(self.grid.dim)]
         multi = np.stack([a.reshape(-1) for a in np.meshgrid(*axes, indexing="ij")], axis=1)
         return np.sort(self.grid.multi_to_flat(multi))
+
+    _ARRAYS = ("inputs", "domain_cells", "avoid_cells", "post_offset", "post_extent", "radii",
+               "measurement_error", "offset_min", "offset_max")
+
+    def save(self, path: str | Path) -> Path:
+        """Write to ``.npz`` (plain arrays, no pickle), so synthesis can rerun from it."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {name: getattr(self, name) for name in self._ARRAYS}
+        np.savez(path, tau=np.array(self.tau), num_transitions=np.array(self.num_transitions),
+                 seconds=np.array(self.seconds), **arrays, **self.grid.as_arrays("grid"))
+        return path if path.suffix == ".npz" else path.with_suffix(path.suffix + ".npz")
+
+    @classmethod
+    def load(cls, path: str | Path) -> Abstraction:
+        with np.load(Path(path), allow_pickle=False) as data:
+            missing = [k for k in (*cls._ARRAYS, "tau", "grid_origin") if k not in data]
+            if missing:
+                raise ParameterError(f"Abstraction.load: {path} lacks {missing}")
+            return cls(grid=UniformGrid.from_arrays(data, "grid"), inputs=data["inputs"],
+                       tau=float(data["tau"]), domain_cells=data["domain_cells"],
+                       avoid_cells=data["avoid_cells"], post_offset=data["post_offset"],
+                       post_extent=data["post_extent"], radii=data["radii"],
+                       measurement_error=data["measurement_error"],
+                       num_transitions=int(data["num_transitions"]),
+                       offset_min=data["offset_min"], offset_max=data["offset_max"],
+                       seconds=float(data["seconds"]))
 
 
 def available_memory_bytes() -> int:

@@ -30,7 +30,7 @@ from systems.trajopt.guess import resample_guess
 from systems.trajopt.options import CollocationOptions
 from systems.trajopt.problem import TrajectoryProblem
 from systems.trajopt.reference import Reference
-from systems.trajopt.solve import assemble_reference, solve_program
+from systems.trajopt.solve import add_path_constraints, assemble_reference, solve_program
 
 METHOD = "collocation"
 
@@ -74,10 +74,8 @@ def _add_bounds(problem: TrajectoryProblem, dircol: DirectCollocation) -> None:
             prog.AddBoundingBoxConstraint(
                 problem.state_box.lower, problem.state_box.upper, dircol.state(k)
             ).evaluator().set_description(f"state bounds [{k}]")
-        for c in problem.path_constraints:
-            h = c.evaluate(_expressions(dircol.state(k)), _expressions(dircol.input(k)))
-            prog.AddConstraint(h, np.zeros(c.size), np.full(c.size, np.inf)
-                               ).evaluator().set_description(f"{c.name} [{k}]")
+        add_path_constraints(prog, problem, _expressions(dircol.state(k)),
+                             _expressions(dircol.input(k)), f"{k}")
     start, goal = problem.initial_set, problem.goal_set
     prog.AddBoundingBoxConstraint(start.lower, start.upper, dircol.initial_state()
                                   ).evaluator().set_description("initial state")
@@ -131,7 +129,9 @@ def solve_collocation(
     """Solve by Hermite-Simpson direct collocation; raises SolverFailedError on failure."""
     options = CollocationOptions() if options is None else options
     start = time.perf_counter()
-    dircol = build_collocation(problem, guess)
+    # numpy reports stale floating-point flags after object-array (Expression) loops.
+    with np.errstate(invalid="ignore"):
+        dircol = build_collocation(problem, guess)
     build_s = time.perf_counter() - start
     prog = dircol.prog()
     outcome = solve_program(prog, prog.GetInitialGuess(prog.decision_variables()),

@@ -19,6 +19,8 @@ COLLOCATION_POINTS = ("legendre", "radau")
 
 MAX_COLLOCATION_DEGREE = 5
 
+COLLOCATION_DERIVATIVES = ("symbolic", "vectorized")
+
 SHOOTING_DERIVATIVES = ("vectorized", "autodiff")
 """How multiple shooting differentiates its RK4 defects (both exact, forward mode):
 ``"vectorized"`` propagates derivatives through RK4 for all segments at once in
@@ -56,6 +58,9 @@ class SolverOptions:
         defaults to limited memory above 75 nonlinear variables; on the
         free-t_f pendulum swing-up (N = 20) full memory takes 71 major
         iterations instead of 332 (51 ms instead of 150 ms).
+    snopt_major_step_limit : float
+        SNOPT "Major step limit" (its default is 2): the largest first line
+        search step, relative to the size of the variables.
     count_iterations : bool
         Neither Drake's SnoptSolverDetails nor IpoptSolverDetails exposes the
         iteration count; when True the solver writes its log to a temporary
@@ -68,6 +73,7 @@ class SolverOptions:
     optimality_tolerance: float = 1e-6
     max_iterations: int = 1000
     snopt_full_hessian: bool = True
+    snopt_major_step_limit: float = 2.0
     count_iterations: bool = True
 
     def __post_init__(self):
@@ -78,6 +84,7 @@ class SolverOptions:
         _check_positive("SolverOptions", "feasibility_tolerance", self.feasibility_tolerance)
         _check_positive("SolverOptions", "optimality_tolerance", self.optimality_tolerance)
         _check_positive("SolverOptions", "max_iterations", self.max_iterations, integer=True)
+        _check_positive("SolverOptions", "snopt_major_step_limit", self.snopt_major_step_limit)
 
 
 @dataclass(frozen=True)
@@ -97,10 +104,18 @@ class OrthogonalCollocationOptions:
         D, the number of collocation points per segment, 1..5 (paper: 3).
     points : str
         ``"legendre"`` (Legendre-Gauss) or ``"radau"`` (Radau IIA).
+    derivatives : str
+        ``"symbolic"`` (one Drake Expression constraint per collocation
+        point, differentiated in C++) or ``"vectorized"`` (all defects as one
+        constraint, forward-mode derivatives in numpy over all segments). Both
+        give identical iterates; symbolic is faster here (pendulum swing-up,
+        N = 20, D = 3: 56 ms against 89 ms fixed t_f), since the vectorized
+        constraint hands SNOPT one dense block through AutoDiffXd.
     """
 
     degree: int = 3
     points: str = "legendre"
+    derivatives: str = "symbolic"
     solver: SolverOptions = field(default_factory=SolverOptions)
 
     def __post_init__(self):
@@ -109,6 +124,11 @@ class OrthogonalCollocationOptions:
             raise ParameterError(
                 f"OrthogonalCollocationOptions.degree must be in 1..{MAX_COLLOCATION_DEGREE}, "
                 f"got {self.degree}"
+            )
+        if self.derivatives not in COLLOCATION_DERIVATIVES:
+            raise ParameterError(
+                f"OrthogonalCollocationOptions.derivatives must be one of "
+                f"{COLLOCATION_DERIVATIVES}, got {self.derivatives!r}"
             )
         if self.points not in COLLOCATION_POINTS:
             raise ParameterError(
@@ -127,11 +147,18 @@ class MultipleShootingOptions:
         RK4 steps per segment.
     derivatives : str
         One of :data:`SHOOTING_DERIVATIVES`.
+    solver : SolverOptions
+        By default with SNOPT's major step limit 0.5: the RK4 flow is strongly
+        nonlinear in the knots, and on the free-t_f 3-state problem (N = 20)
+        the default limit 2 takes 141 major iterations (370 ms) to the same
+        optimum that limit 0.5 reaches in 36 (100 ms); the pendulum problems
+        are unaffected.
     """
 
     substeps: int = 4
     derivatives: str = "vectorized"
-    solver: SolverOptions = field(default_factory=SolverOptions)
+    solver: SolverOptions = field(
+        default_factory=lambda: SolverOptions(snopt_major_step_limit=0.5))
 
     def __post_init__(self):
         _check_positive("MultipleShootingOptions", "substeps", self.substeps, integer=True)

@@ -44,6 +44,7 @@ from systems.trajopt.options import (
 )
 from systems.trajopt.problem import TrajectoryProblem
 from systems.trajopt.reference import Reference
+from systems.trajopt.shooting import ForwardJet, autodiff_wrapper, block_pattern
 from systems.trajopt.solve import (
     add_box,
     add_final_time,
@@ -129,7 +130,7 @@ def _segment_states(p: _Program, k: int) -> list:
     return states
 
 
-def _add_segment(p: _Program, problem: TrajectoryProblem, k: int) -> None:
+def _add_segment(p: _Program, problem: TrajectoryProblem, k: int, symbolic: bool) -> None:
     prog, s = p.prog, p.scheme
     h = p.t_f / problem.num_segments
     X = _segment_states(p, k)
@@ -137,10 +138,11 @@ def _add_segment(p: _Program, problem: TrajectoryProblem, k: int) -> None:
     stacked = np.array([_expr(x) for x in X])  # (D + 1, n)
     cost = 0.0
     for i in range(1, s.degree + 1):
-        f = problem.plant.vector_field(stacked[i], u)
-        binding = prog.AddConstraint(eq(s.differentiation[i - 1] @ stacked - h * f, 0))
-        binding.evaluator().set_description(f"collocation defect [{k}, {i}]")
-        p.dynamics.append(binding)
+        if symbolic:
+            f = problem.plant.vector_field(stacked[i], u)
+            binding = prog.AddConstraint(eq(s.differentiation[i - 1] @ stacked - h * f, 0))
+            binding.evaluator().set_description(f"collocation defect [{k}, {i}]")
+            p.dynamics.append(binding)
         cost = cost + s.weights[i - 1] * problem.running_cost(stacked[i], u)
         if i < s.degree or s.points == "legendre":
             add_box(prog, problem.state_box, X[i], f"state bounds [{k}, {i}]")
@@ -152,6 +154,42 @@ def _add_segment(p: _Program, problem: TrajectoryProblem, k: int) -> None:
         binding.evaluator().set_description(f"continuity [{k}]")
         p.dynamics.append(binding)
     add_box(prog, problem.input_box, p.inputs[k], f"input bounds [{k}]")
+
+
+def _add_vectorized_defects(p: _Program, problem: TrajectoryProblem) -> None:
+    """All defects (2.2.5c) as one constraint, forward-mode derivatives over all segments."""
+    N, n, m, D = problem.num_segments, problem.n, problem.m, p.scheme.degree
+    fixed = p.t_f_var is None
+    variables = np.concatenate([p.knots.reshape(-1), p.inner.reshape(-1), p.inputs.reshape(-1)]
+                               + ([] if fixed else [[p.t_f_var]]))
+    index = {v.get_id(): i for i, v in enumerate(variables)}
+    local = [list(np.ravel(_segment_states(p, k))) + list(p.inputs[k])
+             + ([] if fixed else [p.t_f_var]) for k in range(N)]
+    columns = np.array([[index[v.get_id()] for v in row] for row in local])  # (N, d)
+    rows = np.arange(N * D * n).reshape(N, D * n)
+    Dm, eye = p.scheme.differentiation, np.eye(columns.shape[1])
+
+    def evaluate(z: np.ndarray):
+        values = z[columns]
+        jets = [ForwardJet(values[:, a], np.tile(eye[a], (N, 1))) for a in range(eye.shape[0])]
+        X = np.array(jets[:(D + 1) * n], dtype=object).reshape(D + 1, n)
+        u = np.array(jets[(D + 1) * n:(D + 1) * n + m], dtype=object)
+        h = problem.final_time / N if fixed else jets[-1] * (1.0 / N)
+        g, J = np.empty(N * D * n), np.zeros((N * D * n, variables.size))
+        for i in range(1, D + 1):
+            f = problem.plant.vector_field(X[i], u)
+            for c in range(n):
+                defect = sum(Dm[i - 1, j] * X[j, c] for j in range(D + 1)) - h * f[c]
+                r = rows[:, (i - 1) * n + c]
+                g[r] = defect.value
+                J[r[:, None], columns] = defect.gradient
+        return g, J
+
+    size = N * D * n
+    binding = p.prog.AddConstraint(autodiff_wrapper(evaluate), np.zeros(size), np.zeros(size),
+                                   variables, description="collocation defects")
+    binding.evaluator().SetGradientSparsityPattern(block_pattern(rows, columns))
+    p.dynamics.append(binding)
 
 
 def build_orthogonal_collocation(
@@ -171,11 +209,14 @@ def build_orthogonal_collocation(
         inner = np.empty((N, 0, n), dtype=object)
     inputs = prog.NewContinuousVariables(N, m, "u")
     p = _Program(prog, scheme, t_f, t_f_var, knots, inner, inputs, [])
+    symbolic = options.derivatives == "symbolic"
     for k in range(N):
-        _add_segment(p, problem, k)
+        _add_segment(p, problem, k, symbolic)
         if k > 0:
             add_box(prog, problem.state_box, knots[k], f"state bounds [{k}]")
             add_path_constraints(prog, problem, _expr(knots[k]), _expr(inputs[k]), f"{k}")
+    if not symbolic:
+        _add_vectorized_defects(p, problem)
     start, goal = problem.initial_set, problem.goal_set
     prog.AddBoundingBoxConstraint(start.lower, start.upper, knots[0]
                                   ).evaluator().set_description("initial state")
@@ -212,18 +253,34 @@ def _set_guess(p: _Program, problem: TrajectoryProblem, guess: Reference | None)
     prog.SetInitialGuess(p.inputs, u_nodes.mean(axis=2).T)
 
 
+def lagrange_matrix(nodes: np.ndarray, taus: np.ndarray) -> np.ndarray:
+    """L[i, j] = l_j(taus[i]): values of the segment polynomial at ``taus`` from its nodes."""
+    basis = [_lagrange(nodes, j) for j in range(nodes.size)]
+    return np.array([[b(t) for b in basis] for t in taus])
+
+
+def _sample_fractions(scheme: CollocationScheme) -> np.ndarray:
+    """Nodes and the midpoints between them (and up to tau = 1), in [0, 1)."""
+    edges = np.append(scheme.tau, 1.0) if scheme.tau[-1] < 1.0 else scheme.tau
+    mids = 0.5 * (edges[:-1] + edges[1:])
+    return np.sort(np.concatenate([scheme.tau[scheme.tau < 1.0], mids]))
+
+
 def _knots(p: _Program, problem: TrajectoryProblem, result) -> tuple:
-    """Reference knots at every node: times (K,), states (n, K), held inputs (m, K)."""
+    """Reference knots: the segment polynomials (eq. 2.2.4) sampled at every node and at the
+    midpoints between nodes, so the cubic Hermite x_ref follows the polynomial closely.
+
+    Returns times (K,), states (n, K) and held inputs (m, K)."""
     N = problem.num_segments
     t_f = float(result.GetSolution(p.t_f_var)) if p.t_f_var is not None else problem.final_time
-    last = p.scheme.degree + 1 if p.scheme.points == "legendre" else p.scheme.degree
+    taus = _sample_fractions(p.scheme)
+    interpolation = lagrange_matrix(p.scheme.tau, taus)
     times, states, inputs = [], [], []
     for k in range(N):
-        u = result.GetSolution(p.inputs[k])
-        for j, x in enumerate(_segment_states(p, k)[:last]):
-            times.append((k + p.scheme.tau[j]) * t_f / N)
-            states.append(result.GetSolution(x))
-            inputs.append(u)
+        nodes = np.array([result.GetSolution(x) for x in _segment_states(p, k)])
+        times.extend((k + taus) * t_f / N)
+        states.extend(interpolation @ nodes)
+        inputs.extend([result.GetSolution(p.inputs[k])] * taus.size)
     times.append(t_f)
     states.append(result.GetSolution(p.knots[N]))
     inputs.append(inputs[-1])
@@ -237,7 +294,9 @@ def solve_orthogonal_collocation(
     """Solve by orthogonal collocation of degree D; raises SolverFailedError on failure."""
     options = OrthogonalCollocationOptions() if options is None else options
     start = time.perf_counter()
-    p = build_orthogonal_collocation(problem, options, guess)
+    # numpy reports stale floating-point flags after object-array (Expression) loops.
+    with np.errstate(invalid="ignore"):
+        p = build_orthogonal_collocation(problem, options, guess)
     build_s = time.perf_counter() - start
     what = f"{options.points} collocation (D = {options.degree}) of {problem.name or 'problem'}"
     outcome = solve_program(p.prog, p.prog.GetInitialGuess(p.prog.decision_variables()),

@@ -14,6 +14,7 @@ The horizon is N equal segments; t_f is fixed or free in bounds.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -98,7 +99,7 @@ def _unbounded(size: int) -> Box:
     return Box(np.full(size, -np.inf), np.full(size, np.inf))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # array fields: identity, not elementwise, equality
 class TrajectoryProblem:
     """A problem of eq. (2.1.3); give exactly one of initial_state / initial_box and
     exactly one of goal_state / goal_box.
@@ -302,6 +303,5 @@ class TrajectoryProblem:
         return np.concatenate([c.evaluate(x, u) for c in self.path_constraints])
 
     def with_segments(self, num_segments: int) -> TrajectoryProblem:
-        import dataclasses
-
+        """The same problem on ``num_segments`` segments."""
         return dataclasses.replace(self, num_segments=num_segments)

@@ -83,9 +83,12 @@ class ForwardJet:
 
     The plant's vector field is written with numpy operations, so it runs on
     these unchanged (numpy dispatches ``np.sin`` etc. to ``__array_ufunc__``).
+    Constants (floats, or (N,) float arrays) never get a zero gradient: that
+    halves the work of the RK4 combinations.
     """
 
     __array_priority__ = 1000
+    __slots__ = ("value", "gradient")
 
     def __init__(self, value, gradient):
         self.value = value
@@ -98,56 +101,56 @@ class ForwardJet:
         return np.array(out, dtype=object).reshape(other.shape)
 
     @staticmethod
-    def lift(other, like):
-        if isinstance(other, ForwardJet):
-            return other
-        return ForwardJet(np.broadcast_to(np.asarray(other, dtype=float), like.value.shape),
-                    np.zeros_like(like.gradient))
+    def _column(constant):
+        return constant[:, None] if np.ndim(constant) == 1 else constant
 
     def __add__(self, other):
+        if isinstance(other, ForwardJet):
+            return ForwardJet(self.value + other.value, self.gradient + other.gradient)
         if isinstance(other, np.ndarray) and other.dtype == object:
-            return ForwardJet.elementwise(self, other, lambda a, b: a.__add__(b))
-        o = ForwardJet.lift(other, self)
-        return ForwardJet(self.value + o.value, self.gradient + o.gradient)
+            return ForwardJet.elementwise(self, other, ForwardJet.__add__)
+        return ForwardJet(self.value + other, self.gradient)
 
     __radd__ = __add__
 
     def __sub__(self, other):
+        if isinstance(other, ForwardJet):
+            return ForwardJet(self.value - other.value, self.gradient - other.gradient)
         if isinstance(other, np.ndarray) and other.dtype == object:
-            return ForwardJet.elementwise(self, other, lambda a, b: a.__sub__(b))
-        o = ForwardJet.lift(other, self)
-        return ForwardJet(self.value - o.value, self.gradient - o.gradient)
+            return ForwardJet.elementwise(self, other, ForwardJet.__sub__)
+        return ForwardJet(self.value - other, self.gradient)
 
     def __rsub__(self, other):
-        return ForwardJet.lift(other, self) - self
+        return ForwardJet(other - self.value, -self.gradient)
 
     def __neg__(self):
         return ForwardJet(-self.value, -self.gradient)
 
     def __mul__(self, other):
+        if isinstance(other, ForwardJet):
+            return ForwardJet(self.value * other.value, self.gradient * other.value[:, None]
+                              + other.gradient * self.value[:, None])
         if isinstance(other, np.ndarray) and other.dtype == object:
-            return ForwardJet.elementwise(self, other, lambda a, b: a.__mul__(b))
-        if not isinstance(other, ForwardJet):
-            return ForwardJet(self.value * other, self.gradient * other)
-        return ForwardJet(self.value * other.value, self.gradient * other.value[:, None]
-                    + other.gradient * self.value[:, None])
+            return ForwardJet.elementwise(self, other, ForwardJet.__mul__)
+        return ForwardJet(self.value * other, self.gradient * ForwardJet._column(other))
 
     __rmul__ = __mul__
 
     def __truediv__(self, other):
+        if isinstance(other, ForwardJet):
+            return self * ForwardJet(1.0 / other.value,
+                                     -other.gradient / (other.value**2)[:, None])
         if isinstance(other, np.ndarray) and other.dtype == object:
-            return ForwardJet.elementwise(self, other, lambda a, b: a.__truediv__(b))
-        if not isinstance(other, ForwardJet):
-            return ForwardJet(self.value / other, self.gradient / other)
-        return self * ForwardJet(1.0 / other.value,
-                           -other.gradient / (other.value**2)[:, None])
+            return ForwardJet.elementwise(self, other, ForwardJet.__truediv__)
+        return self * (1.0 / np.asarray(other, dtype=float))
 
     def __rtruediv__(self, other):
-        return ForwardJet.lift(other, self) / self
+        inverse = ForwardJet(1.0 / self.value, -self.gradient / (self.value**2)[:, None])
+        return inverse * other
 
     def __pow__(self, exponent):
         return ForwardJet(self.value**exponent,
-                    (exponent * self.value ** (exponent - 1))[:, None] * self.gradient)
+                          (exponent * self.value ** (exponent - 1))[:, None] * self.gradient)
 
     _UNARY = {
         np.sin: (np.sin, np.cos),
@@ -156,8 +159,9 @@ class ForwardJet:
         np.tanh: (np.tanh, lambda v: 1.0 - np.tanh(v) ** 2),
         np.sqrt: (np.sqrt, lambda v: 0.5 / np.sqrt(v)),
     }
-    _BINARY = {np.add: "__add__", np.subtract: "__sub__", np.multiply: "__mul__",
-               np.true_divide: "__truediv__"}
+    _BINARY = {np.add: ("__add__", "__radd__"), np.subtract: ("__sub__", "__rsub__"),
+               np.multiply: ("__mul__", "__rmul__"),
+               np.true_divide: ("__truediv__", "__rtruediv__")}
 
     def __array_ufunc__(self, ufunc, method, *inputs, **kwargs):
         if method != "__call__" or kwargs:
@@ -167,9 +171,12 @@ class ForwardJet:
             return ForwardJet(f(self.value), df(self.value)[:, None] * self.gradient)
         if ufunc is np.negative:
             return -self
-        if ufunc in ForwardJet._BINARY:
-            a, b = (ForwardJet.lift(v, self) for v in inputs)
-            return getattr(a, ForwardJet._BINARY[ufunc])(b)
+        if ufunc in ForwardJet._BINARY and len(inputs) == 2:
+            left, right = ForwardJet._BINARY[ufunc]
+            a, b = inputs
+            if isinstance(a, ForwardJet):
+                return getattr(a, left)(b)
+            return getattr(b, right)(a)
         return NotImplemented
 
 
@@ -236,9 +243,16 @@ def _vectorized_defects(problem: TrajectoryProblem, substeps: int, fixed: bool):
             J[rows[:, i], (np.arange(N) + 1) * n + i] = 1.0
         return values, J
 
-    pattern = [(int(r), int(c)) for r, c in zip(*np.nonzero(evaluate(np.ones(num_vars))[1]),
-                                                strict=True)]
-    return evaluate, pattern
+    next_knots = (np.arange(N)[:, None] + 1) * n + np.arange(n)
+    return evaluate, block_pattern(rows, np.hstack([columns, next_knots]))
+
+
+def block_pattern(rows: np.ndarray, columns: np.ndarray) -> list[tuple[int, int]]:
+    """Gradient sparsity: every row of segment k may depend on every column of segment k.
+
+    Structural (a superset of the nonzeros at any point), so SNOPT never misses an entry.
+    """
+    return [(int(r), int(c)) for k in range(rows.shape[0]) for r in rows[k] for c in columns[k]]
 
 
 def _vectorized_cost(problem: TrajectoryProblem, substeps: int, fixed: bool):
@@ -385,7 +399,9 @@ def solve_multiple_shooting(
     """Solve by direct multiple shooting; raises SolverFailedError on failure."""
     options = MultipleShootingOptions() if options is None else options
     start = time.perf_counter()
-    p = build_multiple_shooting(problem, options, guess)
+    # numpy reports stale floating-point flags after object-array (Expression) loops.
+    with np.errstate(invalid="ignore"):
+        p = build_multiple_shooting(problem, options, guess)
     build_s = time.perf_counter() - start
     outcome = solve_program(p.prog, p.prog.GetInitialGuess(p.prog.decision_variables()),
                             options.solver, f"multiple shooting of {problem.name or 'problem'}")

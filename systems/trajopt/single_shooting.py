@@ -151,7 +151,9 @@ def solve_single_shooting(
     """Solve by direct single shooting; raises SolverFailedError on failure."""
     options = SingleShootingOptions() if options is None else options
     start = time.perf_counter()
-    prog, layout, z = build_single_shooting(problem, options, guess)
+    # numpy reports stale floating-point flags after object-array (Expression) loops.
+    with np.errstate(invalid="ignore"):
+        prog, layout, z = build_single_shooting(problem, options, guess)
     build_s = time.perf_counter() - start
     outcome = solve_program(prog, prog.GetInitialGuess(prog.decision_variables()),
                             options.solver, f"single shooting of {problem.name or 'problem'}")

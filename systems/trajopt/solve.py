@@ -62,6 +62,7 @@ def _drake_options(options: SolverOptions, log_path: str | None):
         drake_options.SetOption(sid, "Major feasibility tolerance", options.feasibility_tolerance)
         drake_options.SetOption(sid, "Major optimality tolerance", options.optimality_tolerance)
         drake_options.SetOption(sid, "Major iterations limit", int(options.max_iterations))
+        drake_options.SetOption(sid, "Major step limit", options.snopt_major_step_limit)
         if options.snopt_full_hessian:
             drake_options.SetOption(sid, "Hessian full memory", "")
         if log_path is not None:
@@ -237,9 +238,9 @@ def add_path_constraints(prog: MathematicalProgram, problem: TrajectoryProblem, 
                          label: str) -> None:
     """h(x, u) >= 0 for each path constraint, on Expressions of the decision variables."""
     for c in problem.path_constraints:
-        h = c.evaluate(x, u)
-        prog.AddConstraint(h, np.zeros(c.size), np.full(c.size, np.inf)
-                           ).evaluator().set_description(f"{c.name} [{label}]")
+        for i, h in enumerate(c.evaluate(x, u)):
+            prog.AddConstraint(h, 0.0, np.inf).evaluator().set_description(
+                f"{c.name}[{i}] [{label}]")
 
 
 def max_equality_residual(result: MathematicalProgramResult, bindings) -> float:

@@ -143,3 +143,19 @@ def test_dimension_mismatch_is_named():
     with pytest.raises(DimensionError, match="domain"):
         compute_abstraction(line_field, grid, np.zeros((1, 2)), growth,
                             AbstractionOptions(tau=0.1), domain=np.ones(3, dtype=bool))
+
+
+def test_save_load_round_trip_is_exact_and_synthesis_reruns(line_abstraction, tmp_path):
+    from systems.abcd import solve_reach
+    from systems.abcd.abstraction import Abstraction
+
+    path = line_abstraction.save(tmp_path / "line")
+    loaded = Abstraction.load(path)
+    assert loaded.grid == line_abstraction.grid and loaded.tau == line_abstraction.tau
+    for name in Abstraction._ARRAYS:
+        np.testing.assert_array_equal(getattr(loaded, name), getattr(line_abstraction, name))
+    assert loaded.num_transitions == line_abstraction.num_transitions
+    target = np.zeros(line_abstraction.grid.num_cells, dtype=bool)
+    target[-1] = True
+    np.testing.assert_array_equal(solve_reach(loaded, target).value,
+                                  solve_reach(line_abstraction, target).value)

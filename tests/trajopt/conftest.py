@@ -44,33 +44,59 @@ def rest_to_rest():
     return make
 
 
-ZOH_COST_ERROR_COEFFICIENT = 12.5
-"""A held input over N segments costs 12/T^3 (1 + 1/N^2) here: bound the excess by c / N^2."""
+INPUT_TOLERANCE = 1e-4
+"""|u - u*|: SNOPT stops at optimality tolerance 1e-6 on a cost of curvature ~h, which leaves
+the inputs within about 1e-5 of the optimum (the cost itself to 1e-8)."""
 
 
-def assert_matches_double_integrator(reference, num_segments: int, held_input: bool,
-                                     T: float = HORIZON) -> None:
-    """Cost 12/T^3 and u*(t) = 6/T^2 - 12t/T^3: exactly for a first-order hold (u* is linear),
-    at the segment midpoints and within c/N^2 in cost for a zero-order hold."""
+def held_input_factor(num_segments: int) -> float:
+    """The discrete problem with u held on N equal segments has the closed form
+    u_k = -b (t_k+1/2 - T/2), b = 1 / (h sum_k (t_k+1/2 - T/2)^2) = 12 N^2 / ((N^2 - 1) T^3),
+    so cost and midpoint inputs are the continuous ones times N^2 / (N^2 - 1)."""
+    return num_segments**2 / (num_segments**2 - 1.0)
+
+
+def _assert_matches_double_integrator(reference, num_segments: int, held_input: bool,
+                                      T: float = HORIZON) -> None:
+    """Cost 12/T^3 and u*(t) = 6/T^2 - 12t/T^3: exactly for a first-order hold (u* is linear);
+    for a held input, the discrete closed form of ``held_input_factor``, which tends to them."""
     if held_input:
-        assert 0 <= reference.cost - optimal_cost(T) <= ZOH_COST_ERROR_COEFFICIENT / num_segments**2
+        factor = held_input_factor(num_segments)
+        assert reference.cost == pytest.approx(optimal_cost(T) * factor, rel=1e-8)
         mid = (np.arange(num_segments) + 0.5) * T / num_segments
-        np.testing.assert_allclose(reference.u(mid)[0], optimal_input(mid, T), atol=1e-5)
+        np.testing.assert_allclose(reference.u(mid)[0], factor * optimal_input(mid, T),
+                                   atol=INPUT_TOLERANCE)
     else:
         assert reference.cost == pytest.approx(optimal_cost(T), rel=1e-8)
         t = np.linspace(0.0, T, 101)
-        np.testing.assert_allclose(reference.u(t)[0], optimal_input(t, T), atol=1e-4)
+        np.testing.assert_allclose(reference.u(t)[0], optimal_input(t, T), atol=INPUT_TOLERANCE)
     np.testing.assert_allclose(reference.x_final, [1.0, 0.0], atol=1e-8)
     assert reference.replay_final_error < 1e-8
 
 
-def assert_reaches_goal(reference, problem, replay_bound: float) -> None:
-    """The NLP's final state is the goal and the open-loop replay lands within the bound."""
+def _assert_reaches_goal(reference, problem, replay_bound: float,
+                         deviation_bound: float | None = None) -> None:
+    """The NLP's final state is the goal and the open-loop replay lands within the bound.
+
+    ``deviation_bound`` (default 10 x replay_bound) bounds max_t |x(t) - x_ref(t)|, which
+    also contains the cubic-Hermite interpolation error of x_ref between the knots.
+    """
+    deviation_bound = 10 * replay_bound if deviation_bound is None else deviation_bound
     np.testing.assert_allclose(reference.x_final, problem.goal_state, atol=1e-6)
     np.testing.assert_allclose(reference.states[:, 0], problem.initial_state, atol=1e-9)
     assert reference.replay_final_error < replay_bound
-    assert reference.replay_max_deviation < 10 * replay_bound
+    assert reference.replay_max_deviation < deviation_bound
     assert np.all(np.abs(reference.inputs) <= problem.input_box.upper + 1e-6)
     assert reference.max_defect < 1e-6
     assert reference.iterations > 0
     assert np.isfinite(reference.cost) and reference.solve_s > 0 and reference.build_s > 0
+
+
+@pytest.fixture
+def assert_matches_double_integrator():
+    return _assert_matches_double_integrator
+
+
+@pytest.fixture
+def assert_reaches_goal():
+    return _assert_reaches_goal

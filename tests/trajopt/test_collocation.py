@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from conftest import assert_matches_double_integrator, assert_reaches_goal
 
 from studies.problems import pendulum_moving_start, pendulum_swing_up
 from systems.trajopt import CollocationOptions, SolverOptions, solve_trajectory
@@ -17,7 +16,7 @@ REPLAY_BOUND_FREE_TIME = 2e-1
 
 
 @pytest.mark.parametrize("make", [pendulum_swing_up, pendulum_moving_start])
-def test_reaches_the_goal_at_the_paper_final_time(make):
+def test_reaches_the_goal_at_the_paper_final_time(make, assert_reaches_goal):
     problem = make(fixed_time=True)
     reference = solve_trajectory(problem, CollocationOptions())
     assert_reaches_goal(reference, problem, REPLAY_BOUND_FIXED_TIME)
@@ -26,7 +25,7 @@ def test_reaches_the_goal_at_the_paper_final_time(make):
 
 
 @pytest.mark.parametrize("make", [pendulum_swing_up, pendulum_moving_start])
-def test_reaches_the_goal_with_free_final_time(make):
+def test_reaches_the_goal_with_free_final_time(make, assert_reaches_goal):
     problem = make()
     reference = solve_trajectory(problem)
     assert_reaches_goal(reference, problem, REPLAY_BOUND_FREE_TIME)
@@ -34,7 +33,7 @@ def test_reaches_the_goal_with_free_final_time(make):
     assert lo <= reference.t_f <= hi
 
 
-def test_double_integrator_matches_the_closed_form(rest_to_rest):
+def test_double_integrator_matches_the_closed_form(rest_to_rest, assert_matches_double_integrator):
     reference = solve_trajectory(rest_to_rest(10), CollocationOptions())
     assert_matches_double_integrator(reference, 10, held_input=False)
 

@@ -40,6 +40,10 @@ def test_bad_values_raise():
         OrthogonalCollocationOptions(points="chebyshev")
     with pytest.raises(ParameterError, match="derivatives"):
         MultipleShootingOptions(derivatives="finite_differences")
+    with pytest.raises(ParameterError, match="derivatives"):
+        OrthogonalCollocationOptions(derivatives="numeric")
+    with pytest.raises(ParameterError, match="snopt_major_step_limit"):
+        SolverOptions(snopt_major_step_limit=0.0)
     with pytest.raises(ParameterError, match="substeps"):
         SingleShootingOptions(substeps=0)
     with pytest.raises(ParameterError, match="max_iterations"):

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from conftest import assert_matches_double_integrator, assert_reaches_goal
 
 from studies.problems import pendulum_moving_start, pendulum_swing_up
 from systems.trajopt import OrthogonalCollocationOptions, solve_trajectory
@@ -10,6 +9,9 @@ from systems.trajopt.orthogonal import collocation_points, collocation_scheme
 
 REPLAY_BOUND = {"legendre": 1e-4, "radau": 2e-2}
 """Replay error at N = 20, D = 3 (measured 3e-6..1e-6 Legendre, 9e-4..4e-3 Radau)."""
+
+DEVIATION_BOUND = 1e-2
+"""max_t |x - x_ref|: dominated by the cubic Hermite x_ref between the nodes (measured 1.4e-3)."""
 
 
 @pytest.mark.parametrize("degree", range(1, 6))
@@ -36,16 +38,17 @@ def test_known_points():
 
 @pytest.mark.parametrize("points", ["legendre", "radau"])
 @pytest.mark.parametrize("make", [pendulum_swing_up, pendulum_moving_start])
-def test_reaches_the_goal(make, points):
+def test_reaches_the_goal(make, points, assert_reaches_goal):
     problem = make(fixed_time=True)
     reference = solve_trajectory(problem, OrthogonalCollocationOptions(degree=3, points=points))
-    assert_reaches_goal(reference, problem, REPLAY_BOUND[points])
+    assert_reaches_goal(reference, problem, REPLAY_BOUND[points], DEVIATION_BOUND)
     assert reference.input_interpolation == "zoh"
 
 
 @pytest.mark.parametrize("degree", [1, 3, 5])
 @pytest.mark.parametrize("points", ["legendre", "radau"])
-def test_double_integrator_matches_the_closed_form(rest_to_rest, points, degree):
+def test_double_integrator_matches_the_closed_form(
+        rest_to_rest, points, degree, assert_matches_double_integrator):
     reference = solve_trajectory(rest_to_rest(10),
                                  OrthogonalCollocationOptions(degree=degree, points=points))
     assert_matches_double_integrator(reference, 10, held_input=True)
@@ -57,3 +60,15 @@ def test_replay_error_falls_with_the_degree():
               for d in (1, 3, 5)]
     assert errors[0] > 100 * errors[1]
     assert errors[1] > 10 * errors[2]
+
+
+@pytest.mark.parametrize("points", ["legendre", "radau"])
+def test_symbolic_and_vectorized_defects_give_the_same_solution(points):
+    problem = pendulum_swing_up(num_segments=10, fixed_time=True)
+    a = solve_trajectory(problem, OrthogonalCollocationOptions(points=points,
+                                                               derivatives="symbolic"))
+    b = solve_trajectory(problem, OrthogonalCollocationOptions(points=points,
+                                                               derivatives="vectorized"))
+    assert a.cost == pytest.approx(b.cost, rel=1e-9)
+    np.testing.assert_allclose(a.states, b.states, atol=1e-7)
+    assert a.iterations == b.iterations

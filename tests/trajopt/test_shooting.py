@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from conftest import assert_matches_double_integrator, assert_reaches_goal
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
 from studies.problems import nonlinear3d_transfer, pendulum_moving_start, pendulum_swing_up
@@ -14,7 +13,7 @@ REPLAY_BOUND = 1e-3
 
 
 @pytest.mark.parametrize("make", [pendulum_swing_up, pendulum_moving_start])
-def test_reaches_the_goal(make):
+def test_reaches_the_goal(make, assert_reaches_goal):
     problem = make(fixed_time=True)
     reference = solve_trajectory(problem, MultipleShootingOptions())
     assert_reaches_goal(reference, problem, REPLAY_BOUND)
@@ -48,12 +47,13 @@ def test_rk4_is_fourth_order():
     problem = pendulum_swing_up()
     x0, u = np.array([0.3, 0.0]), np.array([1.0])
     fine = rk4_substates(problem, x0, u, 1.0, 512)[-1]
-    errors = [np.linalg.norm(rk4_substates(problem, x0, u, 1.0, s)[-1] - fine) for s in (8, 16)]
-    assert 12 < errors[0] / errors[1] < 20
+    errors = [np.linalg.norm(rk4_substates(problem, x0, u, 1.0, s)[-1] - fine) for s in (32, 64)]
+    assert 14 < errors[0] / errors[1] < 19
 
 
 @pytest.mark.parametrize("derivatives", ["vectorized", "autodiff"])
-def test_double_integrator_matches_the_closed_form(rest_to_rest, derivatives):
+def test_double_integrator_matches_the_closed_form(
+        rest_to_rest, derivatives, assert_matches_double_integrator):
     reference = solve_trajectory(rest_to_rest(10), MultipleShootingOptions(derivatives=derivatives))
     assert_matches_double_integrator(reference, 10, held_input=True)
 

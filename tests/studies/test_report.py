@@ -1,0 +1,57 @@
+"""The report: headline rows, Markdown and self-contained HTML, and the README block."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from studies.common import StudyResult, Table, environment_metadata  # noqa: E402
+from studies.report import README_BEGIN, README_END, update_readme, write_html, write_markdown  # noqa: E402,E501
+
+
+def _result(tmp_path):
+    figure_path = tmp_path / "fig.png"
+    plt.figure(figsize=(1, 1))
+    plt.plot([0, 1])
+    plt.savefig(figure_path)
+    plt.close("all")
+    result = StudyResult("demo", "Demo study", elapsed_s=1.5)
+    result.tables.append(Table("t", ["a", "b"], [[1, 2.5]]))
+    result.figures.append((figure_path, "a line"))
+    result.compare("pendulum", "CPU time s", 2.01, 0.0201)
+    result.check("reaches goal", True, "error 1e-6")
+    return result
+
+
+def test_compare_computes_ratio_and_check_records_failures():
+    result = StudyResult("x", "X")
+    result.compare("e", "q", 4.0, 1.0)
+    result.compare("e", "q", "n/a", 1.0)
+    assert result.headline[0][4] == 0.25
+    assert result.headline[1][4] != result.headline[1][4]  # NaN for non-numeric
+    assert result.passed
+    result.check("bad", False, "detail")
+    assert not result.passed
+
+
+def test_markdown_and_html_hold_tables_checks_and_embedded_figures(tmp_path):
+    metadata = environment_metadata(7)
+    result = _result(tmp_path)
+    markdown = write_markdown([result], metadata, tmp_path).read_text()
+    assert "| pendulum | CPU time s | 2.01 | 0.0201 | 0.01 |" in markdown
+    assert "- [x] reaches goal: error 1e-6" in markdown and "seed: 7" in markdown
+    html = write_html([result], metadata, tmp_path).read_text()
+    assert "data:image/png;base64," in html and "<td>0.0201</td>" in html
+
+
+def test_update_readme_replaces_only_the_block(tmp_path):
+    readme = tmp_path / "README.md"
+    readme.write_text(f"intro\n{README_BEGIN}\nold\n{README_END}\noutro\n")
+    metadata = {**environment_metadata(3), "total_s": 12.0}
+    assert update_readme(readme, [_result(tmp_path)], metadata)
+    text = readme.read_text()
+    assert text.startswith("intro\n") and text.endswith("outro\n") and "old" not in text
+    assert "| pendulum | CPU time s | 2.01 | 0.0201 | 0.01 |" in text
+    plain = tmp_path / "plain.md"
+    plain.write_text("no block")
+    assert not update_readme(plain, [], metadata)
