@@ -277,6 +277,23 @@ def _plot_mesh(path, series: dict) -> None:
     plt.close(fig)
 
 
+def _headline(result: StudyResult, references: dict) -> None:
+    """Tables 2.2-2.4 in the README: CPU time at the paper's t_f, and the free-t_f optimum."""
+    for name in PROBLEMS:
+        label = f"{name} (Table 2.{2 + list(PROBLEMS).index(name)})"
+        for method, paper_method in (("collocation", "collocation"),
+                                     ("multiple_shooting", "multiple_shooting")):
+            reference = references.get((name, True, method))
+            if reference is not None:
+                result.compare(label, f"{method} CPU s (build + solve, t_f fixed)",
+                               PAPER_CPU_SECONDS[name][paper_method],
+                               reference.build_s + reference.solve_s)
+        free = references.get((name, False, "collocation"))
+        if free is not None:
+            result.compare(label, f"t_f s (ours: free, u^2 + {TIME_WEIGHT} t_f)",
+                           PAPER_FINAL_TIME[name], free.t_f)
+
+
 def run(config: StudyConfig) -> StudyResult:
     result = StudyResult(NAME, TITLE)
     directory = config.study_dir(NAME)
@@ -289,6 +306,7 @@ def run(config: StudyConfig) -> StudyResult:
              "collocation or multiple-shooting figure); paper/ours divides it by our build + "
              "solve time (single solve; medians in studies.bench_trajopt). Iterations are "
              "SNOPT major iterations."))
+    _headline(result, references)
     result.tables.append(_agreement(config, result, references))
     mesh_table, series = _mesh_study(config, result,
                                      references[("pendulum_swing_up", False, "collocation")])

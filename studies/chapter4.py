@@ -117,7 +117,8 @@ def _headline(result: StudyResult, name: str, record: dict, paper: dict) -> None
                    paper["abstraction_s"] + paper["synthesis_s"],
                    record["abstraction_s"] + record["synthesis_s"])
     if np.isfinite(paper["ram_gb"]):
-        result.compare(label, "peak memory MB", paper["ram_gb"] * 1024, record["peak_rss_mb"])
+        result.compare(label, "peak memory MB (ours: whole process, ~125 MB is Python + Drake)",
+                       paper["ram_gb"] * 1024, record["peak_rss_mb"])
 
 
 def _monte_carlo(setup, controller, config: StudyConfig, stream: int, kind: str):

@@ -78,7 +78,9 @@ class Table:
         lines.append("| " + " | ".join(self.columns) + " |")
         lines.append("|" + "---|" * len(self.columns))
         for row in self.rows:
-            lines.append("| " + " | ".join(format_cell(v) for v in row) + " |")
+            # a "|" inside a cell (e.g. "|w| <= 0.01") would split it into columns
+            cells = (format_cell(v).replace("|", "\\|") for v in row)
+            lines.append("| " + " | ".join(cells) + " |")
         if self.note:
             lines += ["", self.note]
         return "\n".join(lines)
@@ -184,7 +186,19 @@ def _cpu_model() -> str:
 
 
 def peak_rss_mb() -> float:
-    """Peak resident memory of this process so far, in MB (Linux ru_maxrss is in kB)."""
+    """Peak resident memory of this process so far, in MB.
+
+    Reads VmHWM (the high-water mark of this address space, reset by exec) from
+    /proc/self/status. ru_maxrss is not used on Linux: it survives fork + exec,
+    so a benchmark child started by a large parent would report the parent's size.
+    """
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
     import resource
 
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
