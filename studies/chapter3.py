@@ -15,8 +15,9 @@ For each reference (pendulum swing-up, pendulum moving start, 3-state transfer):
 
 A run succeeds if |x(t_f + T_settle) - x_f|_2 <= SUCCESS_TOLERANCE, with
 T_settle = SETTLE_TIME_CONSTANTS slowest stage-1 time constants (rounded up to
-0.5 s). The paper's goal input u_f = 0 is used: the chapter-2 references leave
-u(t_f) free, so u_ref(t_f) != u_f and the law steps at t_f (tabulated).
+0.5 s). The references (``studies.problems.paper_reference``) end at the goal
+equilibrium with u_ref(t_f) = u_f = 0, so the law is continuous at t_f:
+|K(t_f) - K_inf| is tabulated.
 """
 
 from __future__ import annotations
@@ -136,7 +137,7 @@ def _study_problem(problem, index, config, mc, out, result, tables) -> None:
     reference = paper_reference(problem.name)
     plant = problem.make_plant()
     tracker = design_two_stage_tracker(
-        plant, reference, TwoStageTrackerOptions(Q=problem.Q, R=PAPER_R, goal_input=[0.0]))
+        plant, reference, TwoStageTrackerOptions(Q=problem.Q, R=PAPER_R))
     tracker.save(out / f"{problem.name}_tracker.npz")
     settle = _settle_time(tracker, plant)
     sizes = _sizes(config.quick, settle)

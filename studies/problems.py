@@ -11,6 +11,7 @@ for the 3-state system.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import numpy as np
@@ -90,13 +91,21 @@ def make_problem(name: str, num_segments: int = NUM_SEGMENTS,
     return PROBLEMS[name](num_segments=num_segments, fixed_time=fixed_time)
 
 
+GOAL_INPUT = 0.0
+"""u_f of every paper goal: (pi, 0) and (0, 0, 0) are equilibria with u = 0."""
+
+
 def paper_reference(name: str, num_segments: int = NUM_SEGMENTS,
                     fixed_time: bool = False) -> Reference:
-    """The reference of one paper problem by the default method (collocation, SNOPT).
+    """The reference of one paper problem by the default method (collocation, SNOPT), ending
+    at the goal equilibrium (x_f, u_f = 0), so that the tracker's law is continuous at t_f.
 
-    Raises SolverFailedError if the solve fails (it never returns a bad reference).
+    This is the reference the chapter-3 and chapter-4 studies track; chapter 2 compares the
+    methods without the terminal-input constraint. Raises SolverFailedError if the solve
+    fails (it never returns a bad reference).
     """
     problem = make_problem(name, num_segments, fixed_time)
+    problem = dataclasses.replace(problem, final_input=np.full(problem.m, GOAL_INPUT))
     reference = solve_trajectory(problem)
     if not np.isfinite(reference.replay_final_error):
         raise SolverFailedError(f"paper_reference({name!r}): replay failed", reference.status)

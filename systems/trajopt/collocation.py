@@ -30,7 +30,12 @@ from systems.trajopt.guess import resample_guess
 from systems.trajopt.options import CollocationOptions
 from systems.trajopt.problem import TrajectoryProblem
 from systems.trajopt.reference import Reference
-from systems.trajopt.solve import add_path_constraints, assemble_reference, solve_program
+from systems.trajopt.solve import (
+    add_final_input,
+    add_path_constraints,
+    assemble_reference,
+    solve_program,
+)
 
 METHOD = "collocation"
 
@@ -81,6 +86,7 @@ def _add_bounds(problem: TrajectoryProblem, dircol: DirectCollocation) -> None:
                                   ).evaluator().set_description("initial state")
     prog.AddBoundingBoxConstraint(goal.lower, goal.upper, dircol.final_state()
                                   ).evaluator().set_description("goal")
+    add_final_input(prog, problem, dircol.input(N))
 
 
 def build_collocation(

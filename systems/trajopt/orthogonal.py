@@ -47,6 +47,7 @@ from systems.trajopt.reference import Reference
 from systems.trajopt.shooting import ForwardJet, autodiff_wrapper, block_pattern
 from systems.trajopt.solve import (
     add_box,
+    add_final_input,
     add_final_time,
     add_path_constraints,
     assemble_reference,
@@ -222,6 +223,7 @@ def build_orthogonal_collocation(
                                   ).evaluator().set_description("initial state")
     prog.AddBoundingBoxConstraint(goal.lower, goal.upper, knots[N]
                                   ).evaluator().set_description("goal")
+    add_final_input(prog, problem, inputs[N - 1])
     final_cost = problem.final_cost(_expr(knots[N]))
     if isinstance(final_cost, Expression):
         prog.AddCost(final_cost).evaluator().set_description("final cost")

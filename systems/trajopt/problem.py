@@ -127,6 +127,11 @@ class TrajectoryProblem:
         t_f of the straight-line guess; default the fixed t_f or the mid-bound.
     path_constraints : tuple of PathConstraint
         h(x, u) >= 0 imposed at every knot and collocation point.
+    final_input : (m,), optional
+        u(t_f) = u_f, e.g. the equilibrium input at the goal, so that a tracker's
+        law is continuous at t_f (eq. 3.3.6 after eq. 3.3.12). First-order-hold
+        methods constrain the last input knot; held-input methods the input of
+        the last segment.
     name : str
     """
 
@@ -146,6 +151,7 @@ class TrajectoryProblem:
     time_weight: float = 0.0
     final_time_guess: float | None = None
     path_constraints: tuple[PathConstraint, ...] = field(default_factory=tuple)
+    final_input: np.ndarray | None = None
     name: str = ""
 
     def __post_init__(self):
@@ -167,6 +173,12 @@ class TrajectoryProblem:
         set_(self, "final_state_weight",
              _weight(self.final_state_weight, n, "final_state_weight", False))
         self._set_time()
+        if self.final_input is not None:
+            u_f = _vector(self.final_input, m, "final_input")
+            if not self.input_box.contains(u_f):
+                raise ParameterError(f"TrajectoryProblem.final_input {u_f.tolist()} lies "
+                                     f"outside the input bounds {self.input_box}")
+            set_(self, "final_input", u_f)
         set_(self, "path_constraints", tuple(self.path_constraints))
         for c in self.path_constraints:
             if not isinstance(c, PathConstraint):

@@ -31,6 +31,7 @@ from systems.trajopt.problem import TrajectoryProblem
 from systems.trajopt.reference import Reference
 from systems.trajopt.solve import (
     add_box,
+    add_final_input,
     add_final_time,
     add_path_constraints,
     assemble_reference,
@@ -355,6 +356,7 @@ def build_multiple_shooting(
                                   ).evaluator().set_description("initial state")
     prog.AddBoundingBoxConstraint(goal.lower, goal.upper, knots[N]
                                   ).evaluator().set_description("goal")
+    add_final_input(prog, problem, inputs[N - 1])
     final_cost = problem.final_cost(_expr(knots[N]))
     if isinstance(final_cost, Expression):
         prog.AddCost(final_cost).evaluator().set_description("final cost")

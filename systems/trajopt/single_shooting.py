@@ -31,7 +31,13 @@ from systems.trajopt.shooting import (
     dense_knots,
     rk4_flow,
 )
-from systems.trajopt.solve import add_box, add_final_time, assemble_reference, solve_program
+from systems.trajopt.solve import (
+    add_box,
+    add_final_input,
+    add_final_time,
+    assemble_reference,
+    solve_program,
+)
 
 METHOD = "single_shooting"
 
@@ -125,6 +131,7 @@ def build_single_shooting(problem: TrajectoryProblem, options: SingleShootingOpt
     z = np.concatenate(parts)
     for k in range(N):
         add_box(prog, problem.input_box, inputs[k], f"input bounds [{k}]")
+    add_final_input(prog, problem, inputs[N - 1])
     lower, upper = _constraint_bounds(problem)
     prog.AddConstraint(autodiff_wrapper(_knot_function(problem, layout, options.substeps)),
                        lower, upper, z, description="shooting knots (state bounds, path, goal)")

@@ -234,6 +234,13 @@ def add_box(prog: MathematicalProgram, box, variables, description: str) -> None
                                   ).evaluator().set_description(description)
 
 
+def add_final_input(prog: MathematicalProgram, problem: TrajectoryProblem, u_last) -> None:
+    """u(t_f) = u_f on the last input variables, if the problem asks for it."""
+    if problem.final_input is not None:
+        prog.AddBoundingBoxConstraint(problem.final_input, problem.final_input, u_last
+                                      ).evaluator().set_description("final input")
+
+
 def add_path_constraints(prog: MathematicalProgram, problem: TrajectoryProblem, x, u,
                          label: str) -> None:
     """h(x, u) >= 0 for each path constraint, on Expressions of the decision variables."""

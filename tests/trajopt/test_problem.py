@@ -72,3 +72,11 @@ def test_circular_obstacle_is_negative_inside():
     assert c.evaluate(np.array([2.0, 0.0]), np.zeros(1))[0] == pytest.approx(0.75)
     with pytest.raises(ParameterError, match="radius"):
         circular_obstacle([0.0, 0.0], -1.0)
+
+
+def test_final_input_is_validated():
+    assert np.array_equal(_problem(final_input=[0.0]).final_input, [0.0])
+    with pytest.raises(DimensionError, match="final_input"):
+        _problem(final_input=[0.0, 1.0])
+    with pytest.raises(ParameterError, match="final_input .* outside the input bounds"):
+        _problem(final_input=[6.0])

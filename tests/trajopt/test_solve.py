@@ -118,3 +118,17 @@ def test_ipopt_on_mathematical_program_methods(options):
                                                           solver=SolverOptions(solver="ipopt")))
     assert ipopt.cost == pytest.approx(snopt.cost, rel=1e-5)
     assert ipopt.iterations > 0 and ipopt.solver == "ipopt"
+
+
+FINAL_INPUT_EXACT = 1e-8
+
+
+@pytest.mark.parametrize("options", ALL_METHODS, ids=lambda o: type(o).__name__)
+def test_final_input_is_imposed_and_the_goal_still_reached(options):
+    problem = dataclasses.replace(pendulum_swing_up(fixed_time=True), final_input=np.zeros(1))
+    reference = solve_trajectory(problem, options)
+    assert np.max(np.abs(reference.u(reference.t_f))) <= FINAL_INPUT_EXACT
+    assert np.max(np.abs(reference.x_final - problem.goal_state)) <= 1e-6
+    free = solve_trajectory(pendulum_swing_up(fixed_time=True), options)
+    assert abs(free.u_final[0]) > 100 * FINAL_INPUT_EXACT  # the constraint was not idle
+    assert reference.cost >= free.cost - 1e-6  # a constrained optimum costs no less
