@@ -8,7 +8,7 @@ returns a :class:`TwoStageTracker`, plain saveable data whose
 from systems.lqr.stage1 import Stage1Result, design_stage1
 from systems.lqr.stage2 import Stage2Result, design_stage2
 from systems.lqr.tracker import TwoStageTracker, TwoStageTrackerOptions, design_two_stage_tracker
-from systems.lqr.weights import (
+from systems.weights import (
     validated_positive_definite,
     validated_positive_semidefinite,
     validated_weights,

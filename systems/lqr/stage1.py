@@ -23,8 +23,8 @@ import numpy as np
 from pydrake.systems.controllers import LinearQuadraticRegulator
 
 from systems.errors import SolverFailedError
-from systems.lqr.weights import validated_weights
 from systems.plants.plant import EQUILIBRIUM_TOLERANCE, Plant
+from systems.weights import validated_weights
 
 _log = logging.getLogger(__name__)
 

@@ -32,13 +32,13 @@ from pydrake.systems.controllers import (
 from pydrake.trajectories import PiecewisePolynomial
 
 from systems.errors import DimensionError, SolverFailedError
-from systems.lqr.weights import (
+from systems.plants.plant import Plant
+from systems.trajopt.reference import Reference
+from systems.weights import (
     validated_positive_definite,
     validated_positive_semidefinite,
     validated_weights,
 )
-from systems.plants.plant import Plant
-from systems.trajopt.reference import Reference
 
 
 @dataclass(frozen=True, eq=False)

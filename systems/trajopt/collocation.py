@@ -19,8 +19,6 @@ u_k^\top R u_{k+1} + u_{k+1}^\top R u_{k+1})`.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 from pydrake.planning import DirectCollocation
 from pydrake.symbolic import Expression
@@ -35,6 +33,7 @@ from systems.trajopt.solve import (
     add_path_constraints,
     assemble_reference,
     solve_program,
+    timed_build,
 )
 
 METHOD = "collocation"
@@ -134,11 +133,7 @@ def solve_collocation(
 ) -> Reference:
     """Solve by Hermite-Simpson direct collocation; raises SolverFailedError on failure."""
     options = CollocationOptions() if options is None else options
-    start = time.perf_counter()
-    # numpy reports stale floating-point flags after object-array (Expression) loops.
-    with np.errstate(invalid="ignore"):
-        dircol = build_collocation(problem, guess)
-    build_s = time.perf_counter() - start
+    dircol, build_s = timed_build(lambda: build_collocation(problem, guess))
     prog = dircol.prog()
     outcome = solve_program(prog, prog.GetInitialGuess(prog.decision_variables()),
                             options.solver, f"collocation of {problem.name or 'problem'}")

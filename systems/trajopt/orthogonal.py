@@ -25,7 +25,6 @@ integrated by the quadrature of the points, exact for u'Ru.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,6 +52,7 @@ from systems.trajopt.solve import (
     assemble_reference,
     max_equality_residual,
     solve_program,
+    timed_build,
 )
 
 
@@ -295,11 +295,7 @@ def solve_orthogonal_collocation(
 ) -> Reference:
     """Solve by orthogonal collocation of degree D; raises SolverFailedError on failure."""
     options = OrthogonalCollocationOptions() if options is None else options
-    start = time.perf_counter()
-    # numpy reports stale floating-point flags after object-array (Expression) loops.
-    with np.errstate(invalid="ignore"):
-        p = build_orthogonal_collocation(problem, options, guess)
-    build_s = time.perf_counter() - start
+    p, build_s = timed_build(lambda: build_orthogonal_collocation(problem, options, guess))
     what = f"{options.points} collocation (D = {options.degree}) of {problem.name or 'problem'}"
     outcome = solve_program(p.prog, p.prog.GetInitialGuess(p.prog.decision_variables()),
                             options.solver, what)

@@ -22,8 +22,9 @@ from typing import Any
 import numpy as np
 
 from systems.box import Box
-from systems.errors import DimensionError, MatrixConditionError, ParameterError
+from systems.errors import DimensionError, ParameterError
 from systems.plants.plant import Plant
+from systems.weights import validated_positive_definite, validated_positive_semidefinite
 
 PathFunction = Callable[[Sequence[Any], Sequence[Any]], Sequence[Any]]
 """h(x, u) -> components that must be >= 0; any scalar type (float, AutoDiffXd, Expression)."""
@@ -81,18 +82,10 @@ def _vector(value, size: int, name: str) -> np.ndarray:
 
 
 def _weight(value, size: int, name: str, definite: bool) -> np.ndarray:
-    W = np.zeros((size, size)) if value is None else np.atleast_2d(np.asarray(value, dtype=float))
-    if W.shape != (size, size):
-        raise DimensionError(f"TrajectoryProblem.{name} must be ({size}, {size}), got {W.shape}")
-    if not np.allclose(W, W.T):
-        raise MatrixConditionError(f"TrajectoryProblem.{name} must be symmetric")
-    smallest = np.min(np.linalg.eigvalsh(W))
-    if smallest < (1e-12 if definite else -1e-12):
-        kind = "positive definite" if definite else "positive semidefinite"
-        raise MatrixConditionError(
-            f"TrajectoryProblem.{name} must be {kind}; smallest eigenvalue {smallest:.3e}"
-        )
-    return W
+    """A weight of the cost: None is the zero matrix; the check is systems.weights'."""
+    W = np.zeros((size, size)) if value is None else value
+    check = validated_positive_definite if definite else validated_positive_semidefinite
+    return check(W, size, f"TrajectoryProblem.{name}")
 
 
 def _unbounded(size: int) -> Box:

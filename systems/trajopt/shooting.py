@@ -17,7 +17,6 @@ differentiates them in C++) or a Python callback runs RK4 on AutoDiffXd.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +36,7 @@ from systems.trajopt.solve import (
     assemble_reference,
     max_equality_residual,
     solve_program,
+    timed_build,
 )
 
 METHOD = "multiple_shooting"
@@ -400,11 +400,7 @@ def solve_multiple_shooting(
 ) -> Reference:
     """Solve by direct multiple shooting; raises SolverFailedError on failure."""
     options = MultipleShootingOptions() if options is None else options
-    start = time.perf_counter()
-    # numpy reports stale floating-point flags after object-array (Expression) loops.
-    with np.errstate(invalid="ignore"):
-        p = build_multiple_shooting(problem, options, guess)
-    build_s = time.perf_counter() - start
+    p, build_s = timed_build(lambda: build_multiple_shooting(problem, options, guess))
     outcome = solve_program(p.prog, p.prog.GetInitialGuess(p.prog.decision_variables()),
                             options.solver, f"multiple shooting of {problem.name or 'problem'}")
     result = outcome.result

@@ -16,8 +16,6 @@ There are no dynamics defects, so ``Reference.max_defect`` is 0.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 from pydrake.solvers import MathematicalProgram
 
@@ -37,6 +35,7 @@ from systems.trajopt.solve import (
     add_final_time,
     assemble_reference,
     solve_program,
+    timed_build,
 )
 
 METHOD = "single_shooting"
@@ -157,11 +156,7 @@ def solve_single_shooting(
 ) -> Reference:
     """Solve by direct single shooting; raises SolverFailedError on failure."""
     options = SingleShootingOptions() if options is None else options
-    start = time.perf_counter()
-    # numpy reports stale floating-point flags after object-array (Expression) loops.
-    with np.errstate(invalid="ignore"):
-        prog, layout, z = build_single_shooting(problem, options, guess)
-    build_s = time.perf_counter() - start
+    (prog, layout, z), build_s = timed_build(lambda: build_single_shooting(problem, options, guess))
     outcome = solve_program(prog, prog.GetInitialGuess(prog.decision_variables()),
                             options.solver, f"single shooting of {problem.name or 'problem'}")
     values = np.asarray(outcome.result.GetSolution(z), dtype=float)

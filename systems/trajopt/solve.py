@@ -13,6 +13,7 @@ import os
 import re
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -232,6 +233,18 @@ def add_box(prog: MathematicalProgram, box, variables, description: str) -> None
         return
     prog.AddBoundingBoxConstraint(box.lower, box.upper, variables
                                   ).evaluator().set_description(description)
+
+
+def timed_build[T](build: Callable[[], T]) -> tuple[T, float]:
+    """(build(), wall seconds): a method's program construction, timed apart from the solve.
+
+    numpy reports stale floating-point flags after object-array (Expression) loops
+    as warnings; they say nothing about these values and are silenced here.
+    """
+    start = time.perf_counter()
+    with np.errstate(invalid="ignore"):
+        program = build()
+    return program, time.perf_counter() - start
 
 
 def add_final_input(prog: MathematicalProgram, problem: TrajectoryProblem, u_last) -> None:

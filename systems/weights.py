@@ -1,6 +1,7 @@
-"""Validation of the LQR weight matrices Q, R and Q_f (eq. 3.2.19-3.2.20, 3.3.4, 3.3.9).
+"""Validation of quadratic weight matrices, shared by every stage.
 
-The cost of both stages is
+Trajectory optimization weighs u'Ru and (x - x_g)'Q(x - x_g) (eq. 2.1.3a); the
+two LQR stages (eq. 3.2.19-3.2.20, 3.3.4, 3.3.9) weigh
 
 .. math::
 

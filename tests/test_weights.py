@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from systems.errors import DimensionError, MatrixConditionError
-from systems.lqr.weights import (
+from systems.weights import (
     validated_positive_definite,
     validated_positive_semidefinite,
     validated_weights,
