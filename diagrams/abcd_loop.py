@@ -18,7 +18,6 @@ between samples that lie outside the domain (reported, not guaranteed).
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,16 +56,16 @@ def build_abcd_closed_loop(plant: Plant, controller: Controller,
 class AbcdClosedLoopFactory:
     """Picklable recipe of the closed loop; each Monte-Carlo worker calls ``build()``.
 
-    ``make_plant`` must pickle (a class such as ``Unicycle`` or a ``functools.partial``).
+    Plants pickle by reconstruction (``Plant.__reduce__``).
     """
 
-    make_plant: Callable[[], Plant]
+    plant: Plant
     controller: Controller
     disturbance: BoundedDisturbance | None = None
     options: LookupControllerOptions | None = None
 
     def build(self) -> ClosedLoop:
-        return build_abcd_closed_loop(self.make_plant(), self.controller, self.disturbance,
+        return build_abcd_closed_loop(self.plant, self.controller, self.disturbance,
                                       self.options)
 
 

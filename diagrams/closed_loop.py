@@ -13,7 +13,7 @@ diagram and its parts, so callers reach subsystems without searching by name.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -178,18 +178,18 @@ def build_tracking_closed_loop(
 class TrackingClosedLoopFactory:
     """Picklable recipe of the tracking closed loop; each worker process calls ``build()``.
 
-    ``make_plant`` must itself pickle: a class or a ``functools.partial`` of
-    one (e.g. ``partial(Pendulum, PendulumParameters(), 5.0)``), not a lambda.
+    Plants pickle by reconstruction (``Plant.__reduce__``), so each worker
+    rebuilds its own Drake systems from ``plant``.
     """
 
-    make_plant: Callable[[], Plant]
+    plant: Plant
     tracker: TwoStageTracker
     disturbance: BoundedDisturbance | None = None
     log_input: bool = True
     log_tracking_error: bool = False
 
     def build(self) -> ClosedLoop:
-        return build_tracking_closed_loop(self.make_plant(), self.tracker, self.disturbance,
+        return build_tracking_closed_loop(self.plant, self.tracker, self.disturbance,
                                           self.log_input, self.log_tracking_error)
 
 

@@ -44,22 +44,15 @@ R = np.array([[20.0]])
 
 
 def _setup(config: StudyConfig, runs: int):
-    make_plant = _pendulum_constructor()
+    plant = Pendulum(PendulumParameters(), INPUT_LIMIT)
     reference = paper_reference("pendulum_swing_up")
-    tracker = design_two_stage_tracker(make_plant(), reference,
-                                       TwoStageTrackerOptions(Q=Q, R=R, goal_input=[0.0]))
+    tracker = design_two_stage_tracker(plant, reference, TwoStageTrackerOptions(Q=Q, R=R))
     # Only x is logged: final error, success and the largest deviation come from it.
-    factory = TrackingClosedLoopFactory(make_plant=make_plant, tracker=tracker, log_input=False)
+    factory = TrackingClosedLoopFactory(plant=plant, tracker=tracker, log_input=False)
     judge = TrackingJudge.for_tracker(tracker, SUCCESS_TOLERANCE)
     samples = samples_around_reference(reference, RADIUS, runs, config.rng(0),
                                        end_time=reference.t_f + SETTLE_S, region="box")
     return reference, factory, judge, samples
-
-
-def _pendulum_constructor():
-    import functools
-
-    return functools.partial(Pendulum, PendulumParameters(), INPUT_LIMIT)
 
 
 def _measure(factory, judge, samples, options: MonteCarloOptions, repeats: int, progress):

@@ -23,10 +23,8 @@ equilibrium with u_ref(t_f) = u_f = 0, so the law is continuous at t_f:
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import os
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,7 +59,7 @@ class Problem:
 
     name: str
     label: str
-    make_plant: Callable[[], Plant]
+    plant: Plant
     Q: np.ndarray
     paper_S: np.ndarray
     paper_S_equation: str
@@ -73,15 +71,15 @@ class Problem:
 
 PROBLEMS = (
     Problem("pendulum_swing_up", "pendulum experiment 1",
-            functools.partial(Pendulum, PendulumParameters(), INPUT_LIMIT), np.diag([10.0, 1.0]),
+            Pendulum(PendulumParameters(), INPUT_LIMIT), np.diag([10.0, 1.0]),
             np.array([[230.8806, 49.2538], [49.2538, 10.6640]]), "3.4.2", 0.5, (5, 1000), 8.0,
             {"gains": "3.2", "few": "3.3", "many": "3.4", "random": "3.7"}),
     Problem("pendulum_moving_start", "pendulum experiment 2",
-            functools.partial(Pendulum, PendulumParameters(), INPUT_LIMIT), np.diag([10.0, 1.0]),
+            Pendulum(PendulumParameters(), INPUT_LIMIT), np.diag([10.0, 1.0]),
             np.array([[230.8806, 49.2538], [49.2538, 10.6640]]), "3.4.2", 0.5, (5, 1000), 8.0,
             {"gains": "(not in paper)", "few": "3.5", "many": "3.6", "random": "(not in paper)"}),
     Problem("nonlinear3d_transfer", "3-state system",
-            functools.partial(Nonlinear3D, INPUT_LIMIT), np.diag([10.0, 1.0, 1.0]),
+            Nonlinear3D(INPUT_LIMIT), np.diag([10.0, 1.0, 1.0]),
             np.array([[20.3206, 10.1431, 14.4684], [10.1431, 10.4979, 9.7904],
                       [14.4684, 9.7904, 14.6787]]), "3.4.4", 0.3, (5, 200), 3.0,
             {"gains": "3.8", "few": "3.9", "many": "3.10", "random": "3.11"}),
@@ -135,7 +133,7 @@ def run(config: StudyConfig) -> StudyResult:
 def _study_problem(problem, index, config, mc, out, result, tables) -> None:
     s_table, design_table, mc_table, roa_table = tables
     reference = paper_reference(problem.name)
-    plant = problem.make_plant()
+    plant = problem.plant
     tracker = design_two_stage_tracker(
         plant, reference, TwoStageTrackerOptions(Q=problem.Q, R=PAPER_R))
     tracker.save(out / f"{problem.name}_tracker.npz")
@@ -146,7 +144,7 @@ def _study_problem(problem, index, config, mc, out, result, tables) -> None:
     result.check(f"{problem.name}: S(t_f) = S_stage1 (eq. 3.3.11)",
                  np.max(np.abs(tracker.S.value(tracker.t_f) - tracker.S_stage1)) <= TERMINAL_EXACT)
     result.figures.append(figures.gains(tracker, problem, out))
-    factory = TrackingClosedLoopFactory(make_plant=problem.make_plant, tracker=tracker)
+    factory = TrackingClosedLoopFactory(plant=problem.plant, tracker=tracker)
     judge = TrackingJudge.for_tracker(tracker, SUCCESS_TOLERANCE)
     end_time = tracker.t_f + settle
     few, many = problem.counts[0], max(2, problem.counts[1] // sizes.counts_scale)
@@ -229,7 +227,7 @@ def _region_of_attraction(problem, index, reference, factory, judge, sizes, conf
         settle_time=sizes.roa.settle_time)
     estimates = {}
     for saturate in (False, True):
-        loop = TrackingClosedLoopFactory(make_plant=problem.make_plant,
+        loop = TrackingClosedLoopFactory(plant=problem.plant,
                                          tracker=factory.tracker.with_saturation(saturate))
         label = f"{problem.name} ROA {'|u|<=5' if saturate else 'unsaturated'}"
         estimates[saturate] = estimate_radii(loop, judge, reference, starts,

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import partial
 
 import numpy as np
 
@@ -141,7 +140,7 @@ def _monte_carlo(setup, controller, config: StudyConfig, stream: int, kind: str)
     end = (values.astype(float) + 1.0) * controller.tau
     samples = MonteCarloSamples(x0, np.zeros(len(x0)), end,
                                 rng.integers(0, 2**31 - 1, size=len(x0)))
-    factory = AbcdClosedLoopFactory(partial(type(setup.plant), **_plant_arguments(setup.plant)),
+    factory = AbcdClosedLoopFactory(setup.plant,
                                     controller, disturbance)
     grid = setup.grid
     domain = np.ones(grid.num_cells, dtype=bool) if setup.domain is None else setup.domain
@@ -151,15 +150,6 @@ def _monte_carlo(setup, controller, config: StudyConfig, stream: int, kind: str)
                                 max_step_size=controller.tau / 4, keep_trajectories=len(x0))
     return run_monte_carlo(factory, judge, samples, options, config.progress,
                            f"{setup.name} closed loop")
-
-
-def _plant_arguments(plant) -> dict:
-    """Constructor arguments that rebuild ``plant`` in a worker (the SCOTS vehicle has none)."""
-    from systems.plants.scots_vehicle import ScotsVehicle
-
-    if isinstance(plant, ScotsVehicle):
-        return {}
-    return {"input_limit": float(plant.input_box.upper[0])}
 
 
 def _figures(loops: dict, directory) -> list:

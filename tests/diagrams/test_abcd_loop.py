@@ -1,6 +1,5 @@
 """Closed loop of a lookup controller with a Drake plant, disturbance sources, Monte-Carlo reuse."""
 
-from functools import partial
 
 import numpy as np
 import pytest
@@ -33,9 +32,18 @@ W = 0.1
 TAU = 0.125
 
 
+def _line_field(x, u):
+    return [u[0]]
+
+
+def _no_growth(u, box):
+    return np.zeros((1, 1))
+
+
 def make_line_plant() -> Plant:
-    return Plant("line", lambda x, u: [u[0]], ("x",), ("u",), Box([-1.0], [1.0]),
-                 growth_bound=lambda u, box: np.zeros((1, 1)))
+    """x' = u on a line; module-level callables, so the plant pickles."""
+    return Plant("line", _line_field, ("x",), ("u",), Box([-1.0], [1.0]),
+                 growth_bound=_no_growth)
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +103,7 @@ def test_monte_carlo_from_every_winning_cell(line_setup):
     rng = np.random.default_rng(4)
     samples = MonteCarloSamples(x0, np.zeros(len(x0)), (values + 1.0) * TAU,
                                 rng.integers(0, 2**31 - 1, size=len(x0)))
-    factory = AbcdClosedLoopFactory(partial(make_line_plant), controller,
+    factory = AbcdClosedLoopFactory(make_line_plant(), controller,
                                     BoundedDisturbance(np.array([W]), TAU, "vertex"))
     domain = CellRegion(grid, np.ones(grid.num_cells, dtype=bool))
     judge = AbcdJudge(TAU, domain, CellRegion(grid, target))

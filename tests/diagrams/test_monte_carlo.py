@@ -1,7 +1,6 @@
 """The Monte-Carlo runner: reproducible over workers, and its success metric can fail."""
 
 import dataclasses
-import functools
 
 import numpy as np
 import pytest
@@ -26,7 +25,7 @@ Q = np.diag([10.0, 1.0])
 R = np.array([[20.0]])
 SUCCESS_TOLERANCE = 1e-2  # |x(t_f + settle) - x_f|_2
 SETTLE_S = 1.0
-make_pendulum = functools.partial(Pendulum, PendulumParameters(), 5.0)
+PENDULUM = Pendulum(PendulumParameters(), 5.0)
 
 
 @pytest.fixture(scope="module")
@@ -36,12 +35,12 @@ def reference():
 
 def _design(reference, Q_weight):
     options = TwoStageTrackerOptions(Q=Q_weight, R=R, goal_input=[0.0])
-    return design_two_stage_tracker(make_pendulum(), reference, options)
+    return design_two_stage_tracker(PENDULUM, reference, options)
 
 
 @pytest.fixture(scope="module")
 def factory(reference):
-    return TrackingClosedLoopFactory(make_plant=make_pendulum, tracker=_design(reference, Q))
+    return TrackingClosedLoopFactory(plant=PENDULUM, tracker=_design(reference, Q))
 
 
 @pytest.fixture(scope="module")
@@ -106,12 +105,12 @@ def test_success_metric_fails_a_bad_tracker_from_a_far_start(reference, judge):
     # 1000-fold, below what holds the pendulum upright.
     tiny = _design(reference, 1e-4 * np.eye(2))
     weak = dataclasses.replace(tiny, K=scaled(tiny.K, 1e-3), K_stage1=1e-3 * tiny.K_stage1)
-    bad = TrackingClosedLoopFactory(make_plant=make_pendulum, tracker=weak)
+    bad = TrackingClosedLoopFactory(plant=PENDULUM, tracker=weak)
     samples = _samples(reference, 8, radius=1.5, seed=3)
     result = run_monte_carlo(bad, judge, samples, MonteCarloOptions())
     assert result.success_rate < 0.5
     assert np.all(result.metric("final_error")[~result.success] > SUCCESS_TOLERANCE)
-    good = run_monte_carlo(TrackingClosedLoopFactory(make_pendulum, tiny), judge, samples,
+    good = run_monte_carlo(TrackingClosedLoopFactory(PENDULUM, tiny), judge, samples,
                            MonteCarloOptions())
     assert good.success_rate == 1.0
 
