@@ -35,6 +35,7 @@ from pydrake.solvers import MathematicalProgram
 from pydrake.symbolic import Expression
 
 from systems.errors import ParameterError
+from systems.trajopt.forward_jet import ForwardJet, autodiff_wrapper, block_pattern
 from systems.trajopt.guess import resample_guess
 from systems.trajopt.options import (
     COLLOCATION_POINTS,
@@ -43,7 +44,6 @@ from systems.trajopt.options import (
 )
 from systems.trajopt.problem import TrajectoryProblem
 from systems.trajopt.reference import Reference
-from systems.trajopt.shooting import ForwardJet, autodiff_wrapper, block_pattern
 from systems.trajopt.solve import (
     add_box,
     add_final_input,

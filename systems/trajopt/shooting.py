@@ -20,10 +20,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.solvers import MathematicalProgram
 from pydrake.symbolic import Expression
 
+from systems.trajopt.forward_jet import ForwardJet, autodiff_wrapper, block_pattern
 from systems.trajopt.guess import resample_guess
 from systems.trajopt.options import MultipleShootingOptions
 from systems.trajopt.problem import TrajectoryProblem
@@ -77,108 +77,6 @@ def rk4_substates(problem: TrajectoryProblem, x0: np.ndarray, u: np.ndarray, h: 
         nxt, _ = rk4_flow(problem, out[-1], u, h / substeps, 1, False)
         out.append(np.asarray(nxt, dtype=float))
     return np.array(out)
-
-
-class ForwardJet:
-    """Forward-mode derivatives vectorized over segments: value (N,), gradient (N, d).
-
-    The plant's vector field is written with numpy operations, so it runs on
-    these unchanged (numpy dispatches ``np.sin`` etc. to ``__array_ufunc__``).
-    Constants (floats, or (N,) float arrays) never get a zero gradient: that
-    halves the work of the RK4 combinations.
-    """
-
-    __array_priority__ = 1000
-    __slots__ = ("value", "gradient")
-
-    def __init__(self, value, gradient):
-        self.value = value
-        self.gradient = gradient
-
-    @staticmethod
-    def elementwise(jet, other, operation):
-        """jet (op) array of jets: numpy would otherwise treat the array as one constant."""
-        out = [operation(jet, o) for o in other.ravel()]
-        return np.array(out, dtype=object).reshape(other.shape)
-
-    @staticmethod
-    def _column(constant):
-        return constant[:, None] if np.ndim(constant) == 1 else constant
-
-    def __add__(self, other):
-        if isinstance(other, ForwardJet):
-            return ForwardJet(self.value + other.value, self.gradient + other.gradient)
-        if isinstance(other, np.ndarray) and other.dtype == object:
-            return ForwardJet.elementwise(self, other, ForwardJet.__add__)
-        return ForwardJet(self.value + other, self.gradient)
-
-    __radd__ = __add__
-
-    def __sub__(self, other):
-        if isinstance(other, ForwardJet):
-            return ForwardJet(self.value - other.value, self.gradient - other.gradient)
-        if isinstance(other, np.ndarray) and other.dtype == object:
-            return ForwardJet.elementwise(self, other, ForwardJet.__sub__)
-        return ForwardJet(self.value - other, self.gradient)
-
-    def __rsub__(self, other):
-        return ForwardJet(other - self.value, -self.gradient)
-
-    def __neg__(self):
-        return ForwardJet(-self.value, -self.gradient)
-
-    def __mul__(self, other):
-        if isinstance(other, ForwardJet):
-            return ForwardJet(self.value * other.value, self.gradient * other.value[:, None]
-                              + other.gradient * self.value[:, None])
-        if isinstance(other, np.ndarray) and other.dtype == object:
-            return ForwardJet.elementwise(self, other, ForwardJet.__mul__)
-        return ForwardJet(self.value * other, self.gradient * ForwardJet._column(other))
-
-    __rmul__ = __mul__
-
-    def __truediv__(self, other):
-        if isinstance(other, ForwardJet):
-            return self * ForwardJet(1.0 / other.value,
-                                     -other.gradient / (other.value**2)[:, None])
-        if isinstance(other, np.ndarray) and other.dtype == object:
-            return ForwardJet.elementwise(self, other, ForwardJet.__truediv__)
-        return self * (1.0 / np.asarray(other, dtype=float))
-
-    def __rtruediv__(self, other):
-        inverse = ForwardJet(1.0 / self.value, -self.gradient / (self.value**2)[:, None])
-        return inverse * other
-
-    def __pow__(self, exponent):
-        return ForwardJet(self.value**exponent,
-                          (exponent * self.value ** (exponent - 1))[:, None] * self.gradient)
-
-    _UNARY = {
-        np.sin: (np.sin, np.cos),
-        np.cos: (np.cos, lambda v: -np.sin(v)),
-        np.exp: (np.exp, np.exp),
-        np.tanh: (np.tanh, lambda v: 1.0 - np.tanh(v) ** 2),
-        np.sqrt: (np.sqrt, lambda v: 0.5 / np.sqrt(v)),
-    }
-    _BINARY = {np.add: ("__add__", "__radd__"), np.subtract: ("__sub__", "__rsub__"),
-               np.multiply: ("__mul__", "__rmul__"),
-               np.true_divide: ("__truediv__", "__rtruediv__")}
-
-    def __array_ufunc__(self, ufunc, method, *inputs, **kwargs):
-        if method != "__call__" or kwargs:
-            return NotImplemented
-        if ufunc in ForwardJet._UNARY and len(inputs) == 1:
-            f, df = ForwardJet._UNARY[ufunc]
-            return ForwardJet(f(self.value), df(self.value)[:, None] * self.gradient)
-        if ufunc is np.negative:
-            return -self
-        if ufunc in ForwardJet._BINARY and len(inputs) == 2:
-            left, right = ForwardJet._BINARY[ufunc]
-            a, b = inputs
-            if isinstance(a, ForwardJet):
-                return getattr(a, left)(b)
-            return getattr(b, right)(a)
-        return NotImplemented
 
 
 @dataclass
@@ -248,14 +146,6 @@ def _vectorized_defects(problem: TrajectoryProblem, substeps: int, fixed: bool):
     return evaluate, block_pattern(rows, np.hstack([columns, next_knots]))
 
 
-def block_pattern(rows: np.ndarray, columns: np.ndarray) -> list[tuple[int, int]]:
-    """Gradient sparsity: every row of segment k may depend on every column of segment k.
-
-    Structural (a superset of the nonzeros at any point), so SNOPT never misses an entry.
-    """
-    return [(int(r), int(c)) for k in range(rows.shape[0]) for r in rows[k] for c in columns[k]]
-
-
 def _vectorized_cost(problem: TrajectoryProblem, substeps: int, fixed: bool):
     """The running cost sum_k integral l(x, u) dt (RK4 quadrature state) and its gradient."""
     columns = _local_columns(problem, fixed)
@@ -270,18 +160,6 @@ def _vectorized_cost(problem: TrajectoryProblem, substeps: int, fixed: bool):
         return np.array([cost.value.sum()]), gradient[None, :]
 
     return evaluate
-
-
-def autodiff_wrapper(evaluate):
-    """Lift a (values, Jacobian) function to Drake's float / AutoDiffXd evaluator form."""
-
-    def wrapped(z):
-        if z.dtype != object:
-            return evaluate(np.asarray(z, dtype=float))[0]
-        values, J = evaluate(ExtractValue(z).reshape(-1))
-        return InitializeAutoDiff(values, J @ ExtractGradient(z)).reshape(-1)
-
-    return wrapped
 
 
 def _add_vectorized_segments(p: _Program, problem: TrajectoryProblem, substeps: int) -> None:

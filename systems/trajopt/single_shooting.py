@@ -19,16 +19,12 @@ from __future__ import annotations
 import numpy as np
 from pydrake.solvers import MathematicalProgram
 
+from systems.trajopt.forward_jet import ForwardJet, autodiff_wrapper
 from systems.trajopt.guess import resample_guess
 from systems.trajopt.options import SingleShootingOptions
 from systems.trajopt.problem import TrajectoryProblem
 from systems.trajopt.reference import Reference
-from systems.trajopt.shooting import (
-    ForwardJet,
-    autodiff_wrapper,
-    dense_knots,
-    rk4_flow,
-)
+from systems.trajopt.shooting import dense_knots, rk4_flow
 from systems.trajopt.solve import (
     add_box,
     add_final_input,

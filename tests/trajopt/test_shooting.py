@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
-from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
-from studies.problems import nonlinear3d_transfer, pendulum_moving_start, pendulum_swing_up
+from studies.problems import pendulum_moving_start, pendulum_swing_up
 from systems.trajopt import MultipleShootingOptions, solve_trajectory
-from systems.trajopt.shooting import ForwardJet, rk4_flow, rk4_substates
+from systems.trajopt.shooting import rk4_substates
 
 REPLAY_BOUND = 1e-3
 """Replay error of RK4 (4 substeps) multiple shooting at N = 20 (measured 7e-5..2e-4)."""
@@ -26,21 +25,6 @@ def test_vectorized_and_autodiff_derivatives_give_the_same_solution():
     b = solve_trajectory(problem, MultipleShootingOptions(derivatives="autodiff"))
     assert a.cost == pytest.approx(b.cost, rel=1e-9)
     np.testing.assert_allclose(a.inputs, b.inputs, atol=1e-6)
-
-
-def test_forward_jets_match_autodiff_through_rk4():
-    """The vectorized forward mode against Drake's AutoDiffXd on the 3-state system."""
-    problem = nonlinear3d_transfer()
-    rng = np.random.default_rng(3)
-    x, u, h = rng.normal(size=3), rng.normal(size=1), 0.4
-    ad = InitializeAutoDiff(np.concatenate([x, u, [h]])).reshape(-1)
-    end_ad, _ = rk4_flow(problem, ad[:3], ad[3:4], ad[4], 3, False)
-    eye = np.eye(5)
-    jets = [ForwardJet(np.array([v]), eye[i][None, :]) for i, v in enumerate([*x, *u, h])]
-    end_jet, _ = rk4_flow(problem, np.array(jets[:3], dtype=object),
-                          np.array(jets[3:4], dtype=object), jets[4], 3, False)
-    np.testing.assert_allclose(np.vstack([j.gradient for j in end_jet]),
-                               ExtractGradient(end_ad), rtol=1e-12, atol=1e-12)
 
 
 def test_rk4_is_fourth_order():
