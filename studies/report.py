@@ -86,7 +86,8 @@ def write_html(results: list[StudyResult], metadata: dict, out_dir: Path) -> Pat
         "<!DOCTYPE html><html><head><meta charset='utf-8'><title>Results</title>",
         "<style>body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
         "table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #bbb;"
-        "padding:2px 6px;text-align:right}th{background:#eee}img{max-width:100%}"
+        "padding:2px 6px;text-align:right}td:first-child{text-align:left}th{background:#eee}"
+        "img{max-width:100%}"
         ".fail{color:#b00}.pass{color:#070}</style></head><body><h1>Results</h1><ul>",
     ]
     parts += [f"<li>{html.escape(line[2:])}</li>" for line in _metadata_lines(results, metadata)]
