@@ -72,15 +72,7 @@ def validated_positive_semidefinite(value, size: int, name: str) -> np.ndarray:
     ------
     DimensionError, MatrixConditionError
     """
-    matrix = as_square_matrix(value, size, name)
-    _check_symmetric(matrix, name)
-    smallest, scale = _smallest_eigenvalue(matrix)
-    if smallest < -DEFINITENESS_TOLERANCE * scale:
-        raise MatrixConditionError(
-            f"{name} must be positive semidefinite, but its smallest eigenvalue is "
-            f"{smallest:.6g}; make every eigenvalue >= 0 (e.g. a diagonal with entries >= 0)"
-        )
-    return 0.5 * (matrix + matrix.T)
+    return _validated_definite(value, size, name, strict=False)
 
 
 def validated_positive_definite(value, size: int, name: str) -> np.ndarray:
@@ -90,13 +82,20 @@ def validated_positive_definite(value, size: int, name: str) -> np.ndarray:
     ------
     DimensionError, MatrixConditionError
     """
+    return _validated_definite(value, size, name, strict=True)
+
+
+def _validated_definite(value, size: int, name: str, strict: bool) -> np.ndarray:
     matrix = as_square_matrix(value, size, name)
     _check_symmetric(matrix, name)
     smallest, scale = _smallest_eigenvalue(matrix)
-    if smallest <= DEFINITENESS_TOLERANCE * scale:
+    bound = DEFINITENESS_TOLERANCE * scale
+    if (smallest <= bound) if strict else (smallest < -bound):
+        kind, relation = ("positive definite", "> 0") if strict else (
+            "positive semidefinite", ">= 0")
         raise MatrixConditionError(
-            f"{name} must be positive definite, but its smallest eigenvalue is {smallest:.6g}; "
-            f"make every eigenvalue > 0 (e.g. a diagonal with entries > 0)"
+            f"{name} must be {kind}, but its smallest eigenvalue is {smallest:.6g}; "
+            f"make every eigenvalue {relation} (e.g. a diagonal with entries {relation})"
         )
     return 0.5 * (matrix + matrix.T)
 

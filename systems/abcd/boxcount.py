@@ -82,18 +82,7 @@ class BoxCounter:
         for j in range(1, n):
             base += (lo[:, j] + int(self._shift[j])) * int(self._strides[j])
         steps = [e[:, j] * int(self._strides[j]) for j in range(n)]
-        table = self._table
-        total = np.zeros(lo.shape[0], dtype=np.int64)
-        # Corners in Gray-code-free order: accumulate the index corner by corner.
-        for corner, sign in zip(self._corners, self._signs, strict=True):
-            index = base.copy()
-            for j in np.flatnonzero(corner):
-                index += steps[j]
-            if sign > 0:
-                total += table[index]
-            else:
-                total -= table[index]
-        return total
+        return self._sum_corners(base, steps)
 
 
     def count_posts(self, source, offset, extent, counts, periodic) -> np.ndarray:
@@ -114,8 +103,16 @@ class BoxCounter:
             lower *= int(self._strides[j])
             base += lower
             steps.append(extent[:, :, j] * int(self._strides[j]))
+        return self._sum_corners(base, steps)
+
+    def _sum_corners(self, base: np.ndarray, steps: list) -> np.ndarray:
+        """Inclusion-exclusion over the 2^n box corners of the prefix-sum table.
+
+        ``base`` holds the flat table index of each box's lower corner, ``steps[j]``
+        the index offset of its extent along dimension j (arrays of base's shape).
+        """
         table = self._table
-        total = np.zeros((C, M), dtype=np.int64)
+        total = np.zeros(base.shape, dtype=np.int64)
         for corner, sign in zip(self._corners, self._signs, strict=True):
             index = base.copy()
             for j in np.flatnonzero(corner):
