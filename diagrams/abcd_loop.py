@@ -24,7 +24,7 @@ import numpy as np
 
 from diagrams.closed_loop import INPUT_SIGNAL, STATE_SIGNAL, ClosedLoop, assemble_closed_loop
 from diagrams.disturbance import BoundedDisturbance
-from diagrams.monte_carlo import RunRecord, Verdict
+from diagrams.records import RunRecord, Verdict
 from systems.abcd.controller import Controller
 from systems.abcd.grid import UniformGrid
 from systems.abcd.lookup_controller import LookupController, LookupControllerOptions

@@ -25,7 +25,7 @@ from pydrake.systems.primitives import (
 from pydrake.trajectories import PiecewisePolynomial
 
 from diagrams.disturbance import BoundedDisturbance
-from diagrams.monte_carlo import RunRecord, Verdict
+from diagrams.records import RunRecord, Verdict
 from systems.errors import DimensionError, ParameterError
 from systems.lqr.piecewise import held_after
 from systems.lqr.tracker import TwoStageTracker

@@ -40,7 +40,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
@@ -48,6 +48,7 @@ import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 
+from diagrams.records import Judge, LoggedSignal, RunRecord, Verdict  # noqa: F401 (re-exported)
 from systems.errors import DimensionError, ParameterError
 
 if TYPE_CHECKING:
@@ -61,39 +62,6 @@ ProgressCallback = Callable[[str, int, int], None]
 
 class ClosedLoopFactory(Protocol):
     def build(self) -> ClosedLoop: ...
-
-
-@dataclass(frozen=True)
-class LoggedSignal:
-    """A per-step log: times (K,), values (dim, K)."""
-
-    times: np.ndarray
-    values: np.ndarray
-
-
-@dataclass(frozen=True, eq=False)
-class RunRecord:
-    """One simulated run as the judge sees it."""
-
-    index: int
-    start_time: float
-    end_time: float
-    initial_state: np.ndarray
-    final_state: np.ndarray
-    signals: Mapping[str, LoggedSignal]
-    failure: str = ""
-
-
-@dataclass(frozen=True)
-class Verdict:
-    success: bool
-    metrics: tuple[float, ...]
-
-
-class Judge(Protocol):
-    metric_names: tuple[str, ...]
-
-    def __call__(self, record: RunRecord) -> Verdict: ...
 
 
 @dataclass(frozen=True, eq=False)

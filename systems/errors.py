@@ -56,3 +56,30 @@ class OutsideDomainError(ToolkitError, ValueError):
 
 class StudyCheckError(ToolkitError, RuntimeError):
     """A study's own check failed (a reference missed its goal, a success rate fell short...)."""
+
+
+class ParameterTypeError(ParameterError, TypeError):
+    """A parameter has the wrong type (a string where a number is expected, ...)."""
+
+
+class FileFormatError(ToolkitError, ValueError):
+    """A saved file is unreadable, of another kind or version, or holds an invalid field.
+
+    ``path`` names the file and ``field`` the offending entry ("" for the file as a whole).
+    """
+
+    def __init__(self, message: str, path: str = "", field: str = ""):
+        super().__init__(message)
+        self.path = str(path)
+        self.field = str(field)
+
+
+class IdentityMismatchError(ToolkitError, ValueError):
+    """A saved result is bound to another plant (or grid, or problem) than it was made for.
+
+    ``differences`` lists the identity fields that differ.
+    """
+
+    def __init__(self, message: str, differences: tuple[str, ...] = ()):
+        super().__init__(message)
+        self.differences = tuple(differences)

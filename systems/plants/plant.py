@@ -22,6 +22,7 @@ values), on AutoDiffXd and on symbolic Expressions; from it come
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import logging
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -263,6 +264,28 @@ class Plant:
     @property
     def has_growth_bound(self) -> bool:
         return self._growth_bound is not None
+
+    def identity(self) -> dict:
+        """What a saved result made for this plant records, and checks when bound to a plant.
+
+        Name, n, m, state and input names, the input and state boxes, and a
+        SHA-256 of the symbolic vector field (so a pendulum of another mass
+        differs even under the same name). Plain JSON data.
+        """
+        dynamics = "\n".join(str(e) for e in self._f_expr)
+        return {
+            "kind": "plant",
+            "plant": self.name,
+            "n": self.n,
+            "m": self.m,
+            "state_names": list(self.state_names),
+            "input_names": list(self.input_names),
+            "input_lower": self.input_box.lower.tolist(),
+            "input_upper": self.input_box.upper.tolist(),
+            "state_lower": None if self.state_box is None else self.state_box.lower.tolist(),
+            "state_upper": None if self.state_box is None else self.state_box.upper.tolist(),
+            "dynamics_sha256": hashlib.sha256(dynamics.encode()).hexdigest(),
+        }
 
     def __reduce__(self):
         """Pickle by reconstruction (worker processes rebuild plants; Drake objects don't pickle).
