@@ -83,3 +83,40 @@ class IdentityMismatchError(ToolkitError, ValueError):
     def __init__(self, message: str, differences: tuple[str, ...] = ()):
         super().__init__(message)
         self.differences = tuple(differences)
+
+
+class PlantConversionError(ToolkitError, ValueError):
+    """A model or Drake system cannot become a Plant (no symbolic form, floating base, ...).
+
+    ``source`` names the system or model that failed.
+    """
+
+    def __init__(self, message: str, source: str = ""):
+        super().__init__(message)
+        self.source = str(source)
+
+
+class UnsupportedExpressionError(ToolkitError, ValueError):
+    """A symbolic expression uses an operation that a step cannot handle (e.g. if_then_else).
+
+    ``subexpression`` is the offending part, printed with the plant's variable names.
+    """
+
+    def __init__(self, message: str, subexpression: str = ""):
+        super().__init__(message)
+        self.subexpression = str(subexpression)
+
+
+class GrowthBoundError(ToolkitError, ValueError):
+    """The growth bound L(u) of eq. (4.1.16) cannot be derived over the given boxes.
+
+    ``entry`` is the Jacobian entry (i, j) (0-based, D_j f_i) and ``subexpression`` the
+    part of it that failed (a division by an interval containing 0, an unsupported
+    function, ...), printed with the plant's variable names.
+    """
+
+    def __init__(self, message: str, entry: tuple[int, int] | None = None,
+                 subexpression: str = ""):
+        super().__init__(message)
+        self.entry = entry
+        self.subexpression = str(subexpression)

@@ -4,19 +4,34 @@ Convention (written once, used by every stage): the plant is
 
     x' = f(x, u) + w,        x in R^n, u in U = [[u_lo, u_hi]] in R^m, w in [[-W, W]],
 
-with an *additive* bounded disturbance w, as in the paper's eq. (4.0.1). The
-user writes ``f(x, u)`` once, with ``np.sin``/``np.cos``/``np.exp`` and plain
-arithmetic, returning a sequence of n components. The same function is then
-evaluated on floats, on numpy arrays (a batch: ``x[i]`` is a vector of N
-values), on AutoDiffXd and on symbolic Expressions; from it come
+with an *additive* bounded disturbance w, as in the paper's eq. (4.0.1). A
+plant enters in one of four ways, all giving the same ``Plant``:
 
-- the Drake LeafSystem (a C++ ``SymbolicVectorSystem``, scalar-convertible to
-  AutoDiffXd and Expression; DirectCollocation, Linearize and both LQRs need
-  that, and it simulates ~6x faster than a Python system, see DESIGN.md),
+- ``Plant(name, f, ...)``: ``f(x, u)`` written once with ``np.sin``/``np.cos``/
+  ``np.exp`` and plain arithmetic, returning n components;
+- ``Plant.from_symbolic(x, u, f)``: Drake ``Variable`` vectors and ``Expression`` s;
+- ``Plant.from_multibody(model)``: an SDF/URDF file or ``package://`` URL
+  (``systems.plants.multibody``);
+- ``Plant.from_system(system)``: any Drake System that converts to symbolic
+  (``systems.plants.drake_system``).
+
+The last three compile their Expressions into one Python function
+(``systems.plants.compiled``). The vector field is then evaluated on floats,
+on numpy arrays (a batch: ``x[i]`` is a vector of N values), on AutoDiffXd and
+on symbolic Expressions; from it come
+
+- the Drake LeafSystem, a C++ ``SymbolicVectorSystem``, scalar-convertible to
+  AutoDiffXd and Expression: DirectCollocation, Linearize and both LQRs need
+  that, and on a 2 s pendulum closed loop it simulated about 6x faster than a
+  Python ``TemplateSystem`` plant (2 ms vs 12 ms per run, measured when the
+  toolkit was founded),
 - the vectorized numpy evaluator ``f_batch(X, U, W)`` over (N, n) arrays,
 - Jacobians by automatic differentiation and the linearization at an
   equilibrium,
-- the growth-bound matrix L(u) of eq. (4.1.16), where the plant provides one.
+- the growth-bound matrix L(u) of eq. (4.1.16): the plant's hand-written one
+  if it has one, else derived by interval arithmetic on the symbolic Jacobian
+  (``systems.plants.derived_growth_bound``); ``check_growth_bound`` compares
+  the two.
 """
 
 from __future__ import annotations
@@ -35,6 +50,8 @@ from pydrake.systems.primitives import Multiplexer, SymbolicVectorSystem
 
 from systems.box import Box
 from systems.errors import DimensionError, NotAnEquilibriumError, ParameterError
+from systems.plants.compiled import CompiledVectorField
+from systems.validation import finite_array, instance_of, positive_real
 
 _log = logging.getLogger(__name__)
 
@@ -64,10 +81,7 @@ def parameters_from_mapping(parameter_class: type, values: Mapping[str, float]):
 
 
 def _as_vector(value, size: int, name: str) -> np.ndarray:
-    v = np.atleast_1d(np.asarray(value, dtype=float))
-    if v.shape != (size,):
-        raise DimensionError(f"{name} must have shape ({size},), got {v.shape}")
-    return v
+    return finite_array(value, name, shape=(size,))
 
 
 def _as_batch(value, size: int, name: str) -> np.ndarray:
@@ -77,6 +91,20 @@ def _as_batch(value, size: int, name: str) -> np.ndarray:
     if a.ndim != 2 or a.shape[1] != size:
         raise DimensionError(f"{name} must have shape (N, {size}), got {a.shape}")
     return a
+
+
+def _names(value, name: str, owner: str) -> tuple[str, ...]:
+    if isinstance(value, str) or not isinstance(value, Sequence):
+        raise ParameterError(f"{owner}: {name} must be a sequence of strings (e.g. "
+                             f"('theta', 'theta_dot')), got {value!r}")
+    names = tuple(value)
+    for entry in names:
+        if not isinstance(entry, str) or not entry:
+            raise ParameterError(f"{owner}: {name} must hold non-empty strings, got {entry!r}")
+    repeated = sorted({entry for entry in names if names.count(entry) > 1})
+    if repeated:
+        raise ParameterError(f"{owner}: {name} repeats {repeated}; give each a distinct name")
+    return names
 
 
 class Plant:
@@ -89,14 +117,16 @@ class Plant:
     vector_field : callable
         ``f(x, u)`` returning n components (see module docstring).
     state_names, input_names : sequence of str
-        Their lengths fix n and m.
+        Their lengths fix n >= 1 and m >= 0 (m = 0: an autonomous system, which
+        simulates and linearizes, with B of shape (n, 0), but has no input port).
     input_box : Box
         The admissible inputs U (eq. 2.2.2d); may be unbounded.
     state_box : Box, optional
         A default workspace X for trajectory problems and abstractions.
     growth_bound : callable, optional
         ``L(u, state_box)``, an (n, n) matrix with L_ii >= D_i f_i and
-        L_ij >= |D_j f_i| (i != j) for all x in the box (eq. 4.1.16).
+        L_ij >= |D_j f_i| (i != j) for all x in the box (eq. 4.1.16). Without
+        it, ``growth_bound_matrix`` derives one from the symbolic Jacobian.
     """
 
     def __init__(
@@ -109,27 +139,81 @@ class Plant:
         state_box: Box | None = None,
         growth_bound: GrowthBound | None = None,
     ):
-        self.name = str(name)
-        self.state_names = tuple(state_names)
-        self.input_names = tuple(input_names)
+        self.name = instance_of(name, "Plant name", str)
+        if not callable(vector_field):
+            raise ParameterError(f"{name}: vector_field must be a callable f(x, u), got "
+                                 f"{vector_field!r}")
+        if growth_bound is not None and not callable(growth_bound):
+            raise ParameterError(f"{name}: growth_bound must be a callable L(u, box) or None, "
+                                 f"got {growth_bound!r}")
+        self.state_names = _names(state_names, "state_names", name)
+        self.input_names = _names(input_names, "input_names", name)
         self.n = len(self.state_names)
         self.m = len(self.input_names)
-        if self.n == 0 or self.m == 0:
-            raise DimensionError(f"{name}: a plant needs at least one state and one input")
+        if self.n == 0:
+            raise DimensionError(f"{name}: a plant needs at least one state")
+        instance_of(input_box, f"{name}: input_box", Box)
         if input_box.dim != self.m:
             raise DimensionError(f"{name}: input_box has dimension {input_box.dim}, m = {self.m}")
-        if state_box is not None and state_box.dim != self.n:
-            raise DimensionError(f"{name}: state_box has dimension {state_box.dim}, n = {self.n}")
+        if state_box is not None:
+            instance_of(state_box, f"{name}: state_box", Box)
+            if state_box.dim != self.n:
+                raise DimensionError(f"{name}: state_box has dimension {state_box.dim}, "
+                                     f"n = {self.n}")
         self.input_box = input_box
         self.state_box = state_box
         if type(self) is Plant:
             self._constructor_args = (name, vector_field, state_names, input_names, input_box,
                                       state_box, growth_bound)
         self._vector_field = vector_field
+        # A compiled field has a numpy-only twin for batches; a hand-written f is its own.
+        self._batch_field = (vector_field.batch if isinstance(vector_field, CompiledVectorField)
+                             else vector_field)
         self._growth_bound = growth_bound
+        self._derived_bound = None
+        self._compiled = vector_field if isinstance(vector_field, CompiledVectorField) else None
         self._x_vars = MakeVectorVariable(self.n, "x")
         self._u_vars = MakeVectorVariable(self.m, "u")
         self._f_expr = self._evaluate_symbolic(self._x_vars, self._u_vars)
+
+    # -- constructors from Drake's world ---------------------------------------------------
+
+    @classmethod
+    def from_symbolic(cls, x, u, f, state_names=None, input_names=None, input_box=None,
+                      state_box=None, name: str = "symbolic_plant") -> Plant:
+        """A plant from Drake Variables ``x`` (n), ``u`` (m) and Expressions ``f`` (n).
+
+        See :func:`systems.plants.symbolic.plant_from_symbolic`.
+        """
+        from systems.plants.symbolic import plant_from_symbolic
+
+        return plant_from_symbolic(x, u, f, state_names=state_names, input_names=input_names,
+                                   input_box=input_box, state_box=state_box, name=name)
+
+    @classmethod
+    def from_multibody(cls, model, name: str | None = None, input_box=None, state_box=None,
+                       state_names=None, input_names=None) -> Plant:
+        """A plant from an SDF/URDF file, a ``package://`` URL or a MultibodyPlant.
+
+        See :func:`systems.plants.multibody.plant_from_multibody`.
+        """
+        from systems.plants.multibody import plant_from_multibody
+
+        return plant_from_multibody(model, name=name, input_box=input_box, state_box=state_box,
+                                    state_names=state_names, input_names=input_names)
+
+    @classmethod
+    def from_system(cls, system, context=None, name: str | None = None, input_box=None,
+                    state_box=None, state_names=None, input_names=None) -> Plant:
+        """A plant from a Drake System that converts to symbolic (e.g. ``AcrobotPlant()``).
+
+        See :func:`systems.plants.drake_system.plant_from_system`.
+        """
+        from systems.plants.drake_system import plant_from_system
+
+        return plant_from_system(system, context=context, name=name, input_box=input_box,
+                                 state_box=state_box, state_names=state_names,
+                                 input_names=input_names)
 
     # -- the vector field in every scalar type ---------------------------------
 
@@ -155,20 +239,39 @@ class Plant:
     def f_batch(self, X, U, W=None) -> np.ndarray:
         """Vectorized x' = f(X, U) + W over N points: X (N, n), U (N, m) or (m,), W like X."""
         X = _as_batch(X, self.n, "X")
-        U = np.asarray(U, dtype=float)
-        U = np.broadcast_to(U, (X.shape[0], self.m)) if U.ndim == 1 else _as_batch(U, self.m, "U")
-        if U.shape[0] != X.shape[0]:
-            raise DimensionError(f"X has {X.shape[0]} rows but U has {U.shape[0]}")
-        components = self._vector_field(X.T, U.T)
+        U = self._input_batch(U, X.shape[0])
+        components = self._batch_field(X.T, U.T)
+        if len(components) != self.n:
+            raise DimensionError(f"{self.name}: f returned {len(components)} components, "
+                                 f"n = {self.n}")
         xdot = np.empty_like(X)
         for i, value in enumerate(components):
             xdot[:, i] = value  # broadcasts constant components such as 0 or 1
         if W is not None:
-            xdot += np.asarray(W, dtype=float)
+            W = np.asarray(W, dtype=float)
+            if W.shape not in (X.shape, (self.n,)):
+                raise DimensionError(f"W must have shape {X.shape} (like X) or ({self.n},), got "
+                                     f"{W.shape}")
+            xdot += W
         return xdot
 
+    def _input_batch(self, U, count: int) -> np.ndarray:
+        U = np.asarray(U, dtype=float)
+        if U.shape == (self.m,):
+            return np.broadcast_to(U, (count, self.m))
+        if U.ndim == 1 and self.m == 1 and U.shape[0] == count:
+            return U[:, None]
+        if U.shape == (count, self.m):
+            return U
+        if U.ndim == 2 and U.shape[1] == self.m:
+            raise DimensionError(f"X has {count} rows but U has {U.shape[0]}")
+        raise DimensionError(f"U must have shape ({count}, {self.m}) (one row per point of X) "
+                             f"or ({self.m},) (one input for all points), got {U.shape}")
+
     def _evaluate_symbolic(self, x_vars, u_vars) -> np.ndarray:
-        out = self.vector_field(x_vars, u_vars)
+        as_expressions = [np.array([Expression(v) for v in variables], dtype=object)
+                          for variables in (x_vars, u_vars)]
+        out = self.vector_field(*as_expressions)
         return np.array([c if isinstance(c, Expression) else Expression(c) for c in out])
 
     @property
@@ -176,10 +279,17 @@ class Plant:
         """(x variables, u variables, f(x, u) Expressions)."""
         return self._x_vars, self._u_vars, self._f_expr
 
+    def compiled_vector_field(self) -> CompiledVectorField:
+        """f compiled from its Expressions: ``.source`` is the Python text, ``.batch`` numpy's."""
+        if self._compiled is None:
+            self._compiled = CompiledVectorField.from_expressions(self._x_vars, self._u_vars,
+                                                                  self._f_expr)
+        return self._compiled
+
     # -- Drake systems ----------------------------------------------------------
 
     def drake_system(self) -> SymbolicVectorSystem:
-        """The plant as a Drake LeafSystem: input port 0 is u, output port 0 is the full state x."""
+        """The plant as a Drake LeafSystem: input port 0 is u (if m > 0), output port 0 is x."""
         system = SymbolicVectorSystem(
             state=self._x_vars, input=self._u_vars, dynamics=self._f_expr, output=self._x_vars
         )
@@ -229,8 +339,10 @@ class Plant:
 
     def check_equilibrium(self, x, u, tolerance: float = EQUILIBRIUM_TOLERANCE) -> None:
         """Raise NotAnEquilibriumError naming the residual if |f(x, u)|_inf > tolerance."""
+        tolerance = positive_real(tolerance, "equilibrium tolerance", allow_inf=True,
+                                  fix="give a tolerance > 0 such as 1e-8")
         r = self.residual(x, u)
-        if np.max(np.abs(r)) > tolerance:
+        if not np.max(np.abs(r)) <= tolerance:
             raise NotAnEquilibriumError(
                 f"{self.name}: (x, u) = ({np.asarray(x).tolist()}, {np.asarray(u).tolist()}) is "
                 f"not an equilibrium: f(x, u) = {r.tolist()} (|f|_inf = {np.max(np.abs(r)):.3e} > "
@@ -245,24 +357,72 @@ class Plant:
         self.check_equilibrium(x, u, tolerance)
         return self.jacobians(x, u)
 
+    # -- growth bound ------------------------------------------------------------
+
     def growth_bound_matrix(self, u, state_box: Box | None = None) -> np.ndarray:
-        """L(u) of eq. (4.1.16) valid over ``state_box`` (default: the plant's state box)."""
+        """L(u) of eq. (4.1.16) valid over ``state_box`` (default: the plant's state box).
+
+        ``u`` is an input value (m,) or an input cell (a Box). The hand-written
+        L(u) is used if the plant has one (it takes values: a cell must then be
+        a single point), else the derived one (``derived_growth_bound_matrix``).
+        """
+        box = self._growth_box(state_box)
         if self._growth_bound is None:
-            raise ParameterError(
-                f"{self.name} has no growth bound; pass growth_bound=L(u, box) to Plant"
-            )
-        box = state_box if state_box is not None else self.state_box
-        if box is None:
-            raise ParameterError(f"{self.name}: growth_bound_matrix needs a state_box")
-        if box.dim != self.n:
-            raise DimensionError(f"state_box has dimension {box.dim}, n = {self.n}")
+            return self.derived_growth_bound_matrix(u, box)
+        if isinstance(u, Box):
+            if not np.array_equal(u.lower, u.upper):
+                raise ParameterError(
+                    f"{self.name}: its hand-written growth bound takes one input value, not the "
+                    f"cell {u}; pass the cell's value, or use derived_growth_bound_matrix(cell, "
+                    "box), which bounds over the whole cell")
+            u = u.lower
         L = np.asarray(self._growth_bound(_as_vector(u, self.m, "u"), box), dtype=float)
         if L.shape != (self.n, self.n):
             raise DimensionError(f"{self.name}: L(u) has shape {L.shape}, expected ({self.n},)*2")
         return L
 
+    def derived_growth_bound_matrix(self, u, state_box: Box | None = None,
+                                    splits: int = 1) -> np.ndarray:
+        """L(u) by interval arithmetic on the symbolic Jacobian, over the state box.
+
+        ``u`` an input value or cell (Box); ``splits`` cuts each state dimension the
+        Jacobian depends on into that many pieces (tighter). See
+        :mod:`systems.plants.derived_growth_bound`.
+        """
+        return self.derived_growth_bound().matrix(u, self._growth_box(state_box), splits)
+
+    def derived_growth_bound(self):
+        """The :class:`~systems.plants.derived_growth_bound.DerivedGrowthBound` of f (cached)."""
+        if self._derived_bound is None:
+            from systems.plants.derived_growth_bound import DerivedGrowthBound
+
+            self._derived_bound = DerivedGrowthBound(self._x_vars, self._u_vars, self._f_expr,
+                                                     self.state_names, self.input_names,
+                                                     self.name)
+        return self._derived_bound
+
+    def check_growth_bound(self, state_box: Box | None = None, inputs=None, count: int = 3):
+        """Compare the hand-written L(u) with the derived one; log a warning where it is smaller.
+
+        See :func:`systems.plants.growth_bound_check.check_growth_bound`.
+        """
+        from systems.plants.growth_bound_check import check_growth_bound
+
+        return check_growth_bound(self, self._growth_box(state_box), inputs, count)
+
+    def _growth_box(self, state_box: Box | None) -> Box:
+        box = state_box if state_box is not None else self.state_box
+        if box is None:
+            raise ParameterError(f"{self.name}: the growth bound needs a state_box (the plant "
+                                 "has none); pass one")
+        instance_of(box, "state_box", Box)
+        if box.dim != self.n:
+            raise DimensionError(f"state_box has dimension {box.dim}, n = {self.n}")
+        return box
+
     @property
     def has_growth_bound(self) -> bool:
+        """Whether a hand-written L(u) was given (without one, L(u) is derived)."""
         return self._growth_bound is not None
 
     def identity(self) -> dict:
@@ -291,7 +451,8 @@ class Plant:
         """Pickle by reconstruction (worker processes rebuild plants; Drake objects don't pickle).
 
         A subclass sets ``self._constructor_args`` to the arguments of its own
-        ``__init__``; a plain Plant pickles if its callables are module-level functions.
+        ``__init__``; a plain Plant pickles if its callables are module-level
+        functions or compiled vector fields (which pickle as their source text).
         """
         args = getattr(self, "_constructor_args", None)
         if args is None:

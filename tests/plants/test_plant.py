@@ -147,8 +147,11 @@ def test_plant_constructor_validates_its_arguments():
     with pytest.raises(DimensionError, match="f returned 1 components"):
         Plant("bad", lambda x, u: [u[0]], ("q", "v"), ("a",), input_box=Box([-1], [1]))
     plant = Plant("no_bound", f, ("q", "v"), ("a",), input_box=Box([-1], [1]))
-    with pytest.raises(ParameterError, match="no growth bound"):
-        plant.growth_bound_matrix([0.0], Box([0, 0], [1, 1]))
+    # Without a hand-written L(u) the derived one is used: D_2 f_1 = 1, the rest 0.
+    np.testing.assert_allclose(plant.growth_bound_matrix([0.0], Box([0, 0], [1, 1])),
+                               [[0, 1], [0, 0]], rtol=1e-12)
+    with pytest.raises(ParameterError, match="needs a state_box"):
+        plant.growth_bound_matrix([0.0])
 
 
 def test_batch_evaluator_broadcasts_constant_components():
