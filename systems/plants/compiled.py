@@ -14,7 +14,7 @@ once), e.g. for the pendulum
 The same text runs in two namespaces:
 
 - *numpy*: ``np`` is numpy and ``minimum``, ``maximum``, ``where``, ``sign``,
-  ``logical_and/or/not`` are numpy's. ``x[i]`` may be floats or arrays of N
+  ``power``, ``logical_and/or/not`` are numpy's. ``x[i]`` may be floats or arrays of N
   points: this is the vectorized evaluator behind ``Plant.f_batch`` (nothing is
   evaluated point by point). The text also compiles with numba as it stands,
   with those names bound to numpy's.
@@ -35,6 +35,7 @@ from collections.abc import Sequence
 import numpy as np
 import pydrake.math as drake_math
 import pydrake.symbolic as sym
+from pydrake.autodiffutils import AutoDiffXd
 
 from systems.plants.expression_graph import COMPARISONS, ExpressionGraph
 
@@ -61,6 +62,8 @@ def _statement(op: str, a: list[str], value: float) -> str:
         return f"({a[0]} / {a[1]})"
     if op == "pow":
         return f"({a[0]} ** {a[1]})"
+    if op == "power":
+        return f"power({a[0]}, {a[1]})"
     if op in _FUNCTIONS:
         return f"{_FUNCTIONS[op]}({', '.join(a)})"
     if op in ("maxsel", "minsel"):
@@ -82,26 +85,46 @@ def _statement(op: str, a: list[str], value: float) -> str:
     raise ValueError(f"generate_source: no code for op {op!r}")  # internal: OPS is closed
 
 
+MAX_INLINE_DEPTH = 40
+"""Deepest nesting of inlined operations before a temporary (Python's parser limits nesting)."""
+
+
 def generate_source(graph: ExpressionGraph, outputs: Sequence[int], arguments: Sequence[str],
                     name: str = "vector_field") -> str:
     """Source of ``def name(<arguments>)`` returning the list of the ``outputs`` nodes.
 
-    ``graph.variables[k]`` is read as ``arguments[k]``-indexed text: pass e.g.
-    ``["x[0]", "x[1]", "u[0]"]`` and the signature comes from the distinct names
-    before the brackets.
+    ``graph.variables[k]`` is read as the text ``arguments[k]``, e.g. ``["x[0]", "x[1]",
+    "u[0]"]``; the signature comes from the distinct names before the brackets. A
+    node used once is written inside its user's expression (so that numpy can reuse
+    the temporary array in place), a node used more often is assigned once to
+    ``t<node>``.
     """
     parameters = list(dict.fromkeys(a.split("[")[0] for a in arguments))
+    order = graph.reachable(list(outputs))
+    uses = dict.fromkeys(order, 0)
+    for n in order:
+        for a in graph.args[n]:
+            uses[a] += 1
+    for o in outputs:
+        uses[o] += 1
     text: dict[int, str] = {}
+    depth: dict[int, int] = {}
     lines = [f"def {name}({', '.join(parameters)}):"]
-    for n in graph.reachable(list(outputs)):
+    for n in order:
         op = graph.ops[n]
         if op == "const":
-            text[n] = _literal(graph.values[n])
-        elif op == "var":
-            text[n] = arguments[int(graph.values[n])]
-        else:
-            lines.append(f"    t{n} = {_statement(op, [text[a] for a in graph.args[n]], 0.0)}")
-            text[n] = f"t{n}"
+            text[n], depth[n] = _literal(graph.values[n]), 0
+            continue
+        if op == "var":
+            text[n], depth[n] = arguments[int(graph.values[n])], 0
+            continue
+        if op == "pow" and graph.ops[graph.args[n][1]] != "const":
+            op = "power"  # a variable exponent: AutoDiffXd has no a ** b, see _generic_power
+        text[n] = _statement(op, [text[a] for a in graph.args[n]], 0.0)
+        depth[n] = 1 + max((depth[a] for a in graph.args[n]), default=0)
+        if uses[n] > 1 or depth[n] > MAX_INLINE_DEPTH:
+            lines.append(f"    t{n} = {text[n]}")
+            text[n], depth[n] = f"t{n}", 0
     lines.append(f"    return [{', '.join(text[o] for o in outputs)}]")
     return "\n".join(lines) + "\n"
 
@@ -127,6 +150,13 @@ def _generic_minimum(a, b):
 
 def _generic_maximum(a, b):
     return np.maximum(a, b) if _is_array(a, b) else drake_math.max(a, b)
+
+
+def _generic_power(a, b):
+    """a ** b; AutoDiffXd only takes float exponents, so a ** b = exp(b log a) there."""
+    if isinstance(a, AutoDiffXd) or isinstance(b, AutoDiffXd):
+        return np.exp(b * np.log(a))
+    return a ** b
 
 
 def _generic_where(condition, a, b):
@@ -159,12 +189,14 @@ def _generic_logical(numpy_function, symbolic_function, python_function):
 
 
 NUMPY_NAMESPACE = {"np": np, "minimum": np.minimum, "maximum": np.maximum, "where": np.where,
+                   "power": np.power,
                    "sign": np.sign, "logical_and": np.logical_and, "logical_or": np.logical_or,
                    "logical_not": np.logical_not}
 """What the generated names mean for float scalars and arrays (and for numba)."""
 
 GENERIC_NAMESPACE = {
     "np": np, "minimum": _generic_minimum, "maximum": _generic_maximum, "where": _generic_where,
+    "power": _generic_power,
     "sign": _generic_sign,
     "logical_and": _generic_logical(np.logical_and, sym.logical_and, lambda a, b: a and b),
     "logical_or": _generic_logical(np.logical_or, sym.logical_or, lambda a, b: a or b),
@@ -214,7 +246,9 @@ class CompiledVectorField:
         return cls(generate_source(graph, outputs, arguments), len(x_vars), len(u_vars))
 
     def __call__(self, x, u):
-        return self._generic(x, u)
+        # numpy's object loops over Drake scalars raise stale floating-point flags.
+        with np.errstate(invalid="ignore"):
+            return self._generic(x, u)
 
     def __reduce__(self):
         return (CompiledVectorField, (self.source, self.n, self.m))

@@ -141,7 +141,9 @@ def multibody_dynamics(plant: MultibodyPlant, label: str):
         raise PlantConversionError(f"{label}: Drake's symbolic dynamics failed ({error}); "
                                    f"{hint}", label) from None
     angles = _revolute_positions(plant, q)
-    rhs = [reduce_trigonometric(applied[k] + B[k] @ u - bias[k], angles) for k in range(nv)]
+    with np.errstate(invalid="ignore"):  # stale flags of numpy's object loops
+        actuation = B @ u
+    rhs = [reduce_trigonometric(applied[k] + actuation[k] - bias[k], angles) for k in range(nv)]
     vdot = _solve(M, rhs, angles)
     return np.concatenate([q, v]), u, np.concatenate([qdot, vdot])
 
