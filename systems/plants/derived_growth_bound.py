@@ -64,7 +64,7 @@ class DerivedGrowthBound:
         self.n, self.m = len(x_vars), len(u_vars)
         self.name = str(name)
         self.names = list(state_names) + list(input_names)
-        self.graph = ExpressionGraph(list(x_vars) + list(u_vars))
+        self.graph = ExpressionGraph(list(x_vars) + list(u_vars), self.names)
         f = [self.graph.add_expression(e) for e in expressions]
         self.entries: list[tuple[int, int]] = []
         nodes = []
@@ -146,7 +146,8 @@ class DerivedGrowthBound:
         edges = []
         for k in range(self.n):
             cut = splits if (self.state_dependence >> k) & 1 and np.isfinite(box.width[k]) else 1
-            edges.append(np.linspace(box.lower[k], box.upper[k], cut + 1))
+            edges.append(np.linspace(box.lower[k], box.upper[k], cut + 1) if cut > 1
+                         else np.array([box.lower[k], box.upper[k]]))
         grids = np.meshgrid(*[np.arange(len(e) - 1) for e in edges], indexing="ij")
         index = np.stack([g.reshape(-1) for g in grids], axis=1)
         if index.shape[0] > MAX_BOXES:
@@ -199,17 +200,16 @@ class DerivedGrowthBound:
         detail = self.program.evaluate(lower[:1], upper[:1], keep=True).nodes
         entry = next(e for e, d in zip(self.entries, self.jacobian_nodes, strict=True)
                      if node in set(self.graph.reachable([d])))
-        op = self.graph.ops[node]
-        arguments = ", ".join(f"[{detail[a][0][0]:.6g}, {detail[a][1][0]:.6g}]"
-                              for a in self.graph.args[node])
+        arguments = ", ".join(f"{self.graph.describe(a, limit=80)} in [{detail[a][0][0]:.6g}, "
+                              f"{detail[a][1][0]:.6g}]" for a in self.graph.args[node])
         box = ", ".join(f"{name} in [{lo:.6g}, {hi:.6g}]"
                         for name, lo, hi in zip(self.names, lower[0], upper[0], strict=True))
-        text = self.graph.describe(node, self.names)
+        text = self.graph.describe(node)
         after = (f" after {rounds} bisections" if rounds > 0 else
                  " (no dimension left to bisect)" if rounds < 0 else "")
-        raise self._error(entry, f"{DOMAIN_FAILURES.get(op, op)}{after}: {text} with argument "
-                          f"intervals {arguments} on the box {box}; shrink the state box or the "
-                          "input cell, or give a hand-written growth bound", text)
+        raise self._error(entry, f"{DOMAIN_FAILURES.get(self.graph.ops[node], 'undefined')}"
+                          f"{after}: {text}, where {arguments}, on the box {box}; shrink the state "
+                          "box or the input cell, or give a hand-written growth bound", text)
 
     def _check_finite(self, L) -> None:
         bad = np.argwhere(~np.isfinite(L))

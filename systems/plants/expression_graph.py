@@ -37,6 +37,7 @@ BINARY = ("div", "pow", "atan2", "min", "max")
 COMPARISONS = {"lt": "<", "le": "<=", "gt": ">", "ge": ">=", "eq": "==", "ne": "!="}
 OPS = ("const", "var", "add", "mul", *UNARY, *BINARY, "maxsel", "minsel", "ite",
        *COMPARISONS, "and", "or", "not", "true", "false")
+_LOGICAL = frozenset({*COMPARISONS, "and", "or", "not", "true", "false"})
 
 _EXPRESSION_OPS = {
     ExpressionKind.Add: "add", ExpressionKind.Mul: "mul", ExpressionKind.Div: "div",
@@ -58,10 +59,14 @@ class ExpressionGraph:
     ----------
     variables : sequence of pydrake.symbolic.Variable
         The only variables the expressions may contain (e.g. x then u).
+    names : sequence of str, optional
+        How messages and :meth:`describe` print them (default: the variables' names).
     """
 
-    def __init__(self, variables: Sequence[Variable]):
+    def __init__(self, variables: Sequence[Variable], names: Sequence[str] | None = None):
         self.variables = tuple(variables)
+        self.names = (list(names) if names is not None
+                      else [v.get_name() for v in self.variables])
         self._index = {v.get_id(): i for i, v in enumerate(self.variables)}
         self.ops: list[str] = []
         self.args: list[tuple[int, ...]] = []
@@ -247,6 +252,10 @@ class ExpressionGraph:
         d = [memo.get(a, self.zero) for a in args]
         if op == "var":
             return self.one
+        if op in _LOGICAL:
+            return self.zero  # a condition: only its if_then_else asks, and refuses below
+        if op == "ite" and not self.depends[args[0]] & (1 << variable):
+            return self.node("ite", (args[0], d[1], d[2]))
         if op == "add":
             return self.add(*d)
         if op == "mul":
@@ -269,9 +278,12 @@ class ExpressionGraph:
             return self.div(numerator, self.add(self.power(x, 2.0), self.power(y, 2.0)))
         if op in ("max", "min"):
             return self.node("maxsel" if op == "max" else "minsel", (args[0], args[1], d[0], d[1]))
+        what = {"ite": "an if_then_else whose condition depends on it (f may jump)",
+                "ceil": "ceil of an argument that depends on it (f jumps)",
+                "floor": "floor of an argument that depends on it (f jumps)"}.get(op, op)
         raise UnsupportedExpressionError(
-            f"{self.describe(n)} is not differentiable in {self.variables[variable].get_name()} "
-            f"({op} of an argument that depends on it)", self.describe(n))
+            f"{self.describe(n)} is not differentiable in {self.names[variable]}: {what}",
+            self.describe(n))
 
     def _derivative_of_power(self, n: int, args: tuple[int, ...], d: list[int]) -> int:
         base, exponent = args
@@ -299,7 +311,7 @@ class ExpressionGraph:
 
     def describe(self, node: int, names: Sequence[str] | None = None, limit: int = 240) -> str:
         """The subexpression at ``node`` as text, variables by ``names``; cut at ``limit``."""
-        names = list(names) if names is not None else [v.get_name() for v in self.variables]
+        names = list(names) if names is not None else self.names
         text: dict[int, str] = {}
         for n in self.reachable([node]):
             text[n] = _cut(_format(self.ops[n], [text[a] for a in self.args[n]],

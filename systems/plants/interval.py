@@ -93,7 +93,7 @@ def multiply(a: Interval, b: Interval) -> Interval:
 def reciprocal(a: Interval) -> Interval:
     """1 / a; NaN where a contains 0."""
     contains_zero = (a[0] <= 0.0) & (a[1] >= 0.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         lo, hi = outward(1.0 / a[1], 1.0 / a[0])
     return _nan_where(contains_zero, lo, hi)
 

@@ -16,6 +16,7 @@ import pytest
 from pydrake.examples import AcrobotPlant, PendulumPlant, QuadrotorPlant, VanDerPolOscillator
 
 from systems.box import Box
+from systems.errors import GrowthBoundError
 from systems.plants import Nonlinear3D, Pendulum, Plant, Unicycle
 from systems.plants.compiled import NUMPY_NAMESPACE, compile_source, generate_source
 from systems.plants.expression_graph import ExpressionGraph
@@ -210,3 +211,71 @@ def test_vectorized_matrices_equal_one_at_a_time():
     together = plant.derived_growth_bound().matrices(inputs, inputs, box)
     for u, L in zip(inputs, together, strict=True):
         np.testing.assert_array_equal(L, plant.derived_growth_bound_matrix(u, box))
+
+
+def _one_state_plant(f_of, name="test"):
+    x, u = sym.MakeVectorVariable(2, "x"), sym.MakeVectorVariable(1, "u")
+    return Plant.from_symbolic(x, u, f_of(x, u), state_names=("p", "q"), input_names=("a",),
+                               input_box=Box([-1], [1]), name=name)
+
+
+def test_piecewise_vector_field_names_the_entry_and_the_if_then_else():
+    plant = _one_state_plant(lambda x, u: [x[1], sym.if_then_else(x[0] > 0, x[0], -x[0]) + u[0]])
+    with pytest.raises(GrowthBoundError, match=r"D_1 f_2 \(d q' / d p\).*if_then_else") as info:
+        plant.growth_bound_matrix([0.0], Box([-1, -1], [1, 1]))
+    assert info.value.entry == (1, 0) and "if_then_else" in info.value.subexpression
+    # the plant itself simulates, evaluates and differentiates fine
+    np.testing.assert_allclose(plant.f([-2.0, 1.0], [0.5]), [1.0, 2.5])
+
+
+def test_division_by_an_interval_containing_zero_names_the_entry_and_the_divisor():
+    plant = _one_state_plant(lambda x, u: [x[1], u[0] / x[0]])
+    with pytest.raises(GrowthBoundError, match=r"D_1 f_2.*division by an interval containing "
+                                               r"0.*\(a / pow\(p, 2.0\)\)") as info:
+        plant.growth_bound_matrix([1.0], Box([-1, -1], [1, 1]))
+    assert info.value.entry == (1, 0)
+    assert "bisections" in str(info.value) and "p in [" in str(info.value)
+    # away from 0 the same plant has a bound: |d(u/p)/dp| = |u| / p^2 <= 1 / 0.25
+    L = plant.growth_bound_matrix([1.0], Box([0.5, -1], [1, 1]))
+    assert 4.0 <= L[1, 0] <= 4.0 * (1 + 1e-12)
+
+
+def test_a_denominator_that_only_looks_like_it_vanishes_is_resolved_by_bisection():
+    # 1 + x^2 - x^2 / 2 > 0, but interval arithmetic on [-2, 2] gives [1 - 2, 5] at first.
+    plant = _one_state_plant(lambda x, u: [x[1], u[0] / (1.0 + x[0] ** 2 - 0.5 * x[0] ** 2
+                                                       * sym.cos(0.0 * x[1]))])
+    L = plant.growth_bound_matrix([1.0], Box([-2, -1], [2, 1]))
+    assert np.isfinite(L).all()
+
+
+def test_unbounded_entries_and_boxes_give_clear_errors():
+    plant = _one_state_plant(lambda x, u: [x[1] ** 2, sym.sin(x[0]) + u[0]])
+    with pytest.raises(GrowthBoundError, match=r"D_2 f_1.*unbounded"):
+        plant.growth_bound_matrix([0.0], Box([-1, -np.inf], [1, np.inf]))
+    # an unbounded angle is fine: |cos| <= 1 everywhere
+    L = plant.growth_bound_matrix([0.0], Box([-np.inf, -1], [np.inf, 1]))
+    np.testing.assert_allclose(L, [[0, 2], [1, 0]], rtol=1e-12)
+    with pytest.raises(ValueError, match="needs a state_box"):
+        plant.growth_bound_matrix([0.0])
+
+
+def test_domain_errors_of_other_functions_name_them():
+    cases = {
+        "sqrt": lambda x, u: [x[1], sym.sqrt(x[0]) + u[0]],
+        "log": lambda x, u: [x[1], sym.log(x[0] + 1.0) * u[0]],
+        "tan": lambda x, u: [x[1], sym.tan(2.0 * x[0])],
+        "asin": lambda x, u: [x[1], sym.asin(2.0 * x[0])],
+    }
+    for function, field in cases.items():
+        plant = _one_state_plant(field, name=function)
+        with pytest.raises(GrowthBoundError, match=function):
+            plant.growth_bound_matrix([0.5], Box([-1, -1], [1, 1]))
+
+
+def test_hand_bound_takes_values_not_cells():
+    plant = Pendulum()
+    box = Box([-1, -1], [1, 1])
+    with pytest.raises(ValueError, match="derived_growth_bound_matrix"):
+        plant.growth_bound_matrix(Box([0.0], [1.0]), box)
+    np.testing.assert_array_equal(plant.growth_bound_matrix(Box([0.5], [0.5]), box),
+                                  plant.growth_bound_matrix([0.5], box))

@@ -7,7 +7,7 @@ from pydrake.symbolic import Expression
 from pydrake.systems.primitives import Linearize
 
 from systems.box import Box
-from systems.errors import DimensionError, ParameterError
+from systems.errors import DimensionError, ParameterError, ParameterTypeError
 from systems.plants import Nonlinear3D, Pendulum, Plant, Unicycle
 
 AGREEMENT = 1e-10  # Drake's evaluation vs numpy of the same expression
@@ -178,3 +178,61 @@ def test_plants_pickle_by_reconstruction(plant_and_box):
     np.testing.assert_array_equal(copy.f_batch(X, U), plant.f_batch(X, U))
     generic = Plant("di", _module_level_field, ("q", "v"), ("a",), input_box=Box([-1], [1]))
     np.testing.assert_array_equal(pickle.loads(pickle.dumps(generic)).f([1, 2], [3]), [2, 3])
+
+
+def test_batch_input_of_the_wrong_shape_names_u():
+    p = Unicycle()
+    X = np.zeros((5, 3))
+    with pytest.raises(DimensionError, match=r"U must have shape \(5, 2\).*or \(2,\).*\(3,\)"):
+        p.f_batch(X, [1.0, 2.0, 3.0])
+    with pytest.raises(DimensionError, match=r"U must have shape"):
+        p.f_batch(X, np.zeros((5, 3)))
+    with pytest.raises(DimensionError, match=r"W must have shape"):
+        p.f_batch(X, [1.0, 0.0], W=np.zeros((4, 3)))
+    one_input = Pendulum()
+    np.testing.assert_array_equal(one_input.f_batch(np.zeros((4, 2)), np.ones(4)),
+                                  one_input.f_batch(np.zeros((4, 2)), np.ones((4, 1))))
+
+
+def test_nan_points_and_tolerances_are_refused():
+    p = Pendulum()
+    with pytest.raises(ParameterError, match="tolerance.*NaN|tolerance must be"):
+        p.check_equilibrium([np.pi, 0.0], [0.0], tolerance=float("nan"))
+    with pytest.raises(ParameterError, match="tolerance"):
+        p.linearize([np.pi, 0.0], [0.0], tolerance=-1.0)
+    with pytest.raises(ParameterError, match=r"x must not contain NaN"):
+        p.jacobians([np.nan, 0.0], [0.0])
+    with pytest.raises(ParameterError, match=r"u must not contain NaN"):
+        p.linearize([np.pi, 0.0], [np.nan])
+    with pytest.raises(ParameterTypeError, match="x must be an array of real numbers"):
+        p.f("pi", [0.0])
+    p.check_equilibrium([np.pi, 0.0], [0.0], tolerance=np.inf)  # accepts anything, by request
+
+
+def test_constructor_arguments_are_validated_by_name():
+    def f(x, u):
+        return [x[1], u[0]]
+
+    box = Box([-1], [1])
+    with pytest.raises(ParameterError, match="state_names must be a sequence of strings"):
+        Plant("bad", f, "qv", ("a",), box)
+    with pytest.raises(ParameterError, match=r"state_names repeats \['q'\]"):
+        Plant("bad", f, ("q", "q"), ("a",), box)
+    with pytest.raises(ParameterError, match="input_names must hold non-empty strings"):
+        Plant("bad", f, ("q", "v"), (1,), box)
+    with pytest.raises(ParameterError, match="vector_field must be a callable"):
+        Plant("bad", [0, 1], ("q", "v"), ("a",), box)
+    with pytest.raises(ParameterError, match="growth_bound must be a callable"):
+        Plant("bad", f, ("q", "v"), ("a",), box, growth_bound=np.eye(2))
+    with pytest.raises(ParameterTypeError, match="input_box must be a Box"):
+        Plant("bad", f, ("q", "v"), ("a",), [-1, 1])
+    with pytest.raises(ParameterTypeError, match="state_box must be a Box"):
+        Plant("bad", f, ("q", "v"), ("a",), box, state_box=[[0, 0], [1, 1]])
+    with pytest.raises(ParameterTypeError, match="Plant name must be a str"):
+        Plant(None, f, ("q", "v"), ("a",), box)
+
+
+def test_module_docstring_cites_only_the_repository():
+    import systems.plants.plant as module
+
+    assert "DESIGN.md" not in module.__doc__
