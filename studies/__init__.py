@@ -12,4 +12,5 @@ STUDIES: list[tuple[str, str]] = [
     ("bench_trajopt", "studies.bench_trajopt"),
     ("bench_monte_carlo", "studies.bench_monte_carlo"),
     ("bench_abcd", "studies.bench_abcd"),
+    ("bench_plants", "studies.bench_plants"),
 ]

@@ -97,7 +97,8 @@ def generate_source(graph: ExpressionGraph, outputs: Sequence[int], arguments: S
     "u[0]"]``; the signature comes from the distinct names before the brackets. A
     node used once is written inside its user's expression (so that numpy can reuse
     the temporary array in place), a node used more often is assigned once to
-    ``t<node>``.
+    ``t<node>``. Sums and products start with such an inline operand (then
+    constants last), so that numpy can reuse its array for the rest.
     """
     parameters = list(dict.fromkeys(a.split("[")[0] for a in arguments))
     order = graph.reachable(list(outputs))
@@ -109,6 +110,7 @@ def generate_source(graph: ExpressionGraph, outputs: Sequence[int], arguments: S
         uses[o] += 1
     text: dict[int, str] = {}
     depth: dict[int, int] = {}
+    fresh: dict[int, bool] = {}  # nodes written inline: their value is a new temporary
     lines = [f"def {name}({', '.join(parameters)}):"]
     for n in order:
         op = graph.ops[n]
@@ -120,11 +122,17 @@ def generate_source(graph: ExpressionGraph, outputs: Sequence[int], arguments: S
             continue
         if op == "pow" and graph.ops[graph.args[n][1]] != "const":
             op = "power"  # a variable exponent: AutoDiffXd has no a ** b, see _generic_power
-        text[n] = _statement(op, [text[a] for a in graph.args[n]], 0.0)
+        operands = list(graph.args[n])
+        if op in ("add", "mul"):
+            # A fresh temporary first: numpy then adds or multiplies the rest in place.
+            operands.sort(key=lambda a: 2 if graph.ops[a] == "const" else int(fresh.get(a) is None))
+        text[n] = _statement(op, [text[a] for a in operands], 0.0)
         depth[n] = 1 + max((depth[a] for a in graph.args[n]), default=0)
+        fresh[n] = True
         if uses[n] > 1 or depth[n] > MAX_INLINE_DEPTH:
             lines.append(f"    t{n} = {text[n]}")
             text[n], depth[n] = f"t{n}", 0
+            del fresh[n]
     lines.append(f"    return [{', '.join(text[o] for o in outputs)}]")
     return "\n".join(lines) + "\n"
 
