@@ -16,15 +16,13 @@ plant enters in one of four ways, all giving the same ``Plant``:
   (``systems.plants.drake_system``).
 
 The last three compile their Expressions into one Python function
-(``systems.plants.compiled``). The vector field is then evaluated on floats,
-on numpy arrays (a batch: ``x[i]`` is a vector of N values), on AutoDiffXd and
-on symbolic Expressions; from it come
+(``systems.plants.compiled``). f is evaluated on floats, numpy arrays (a
+batch: ``x[i]`` is a vector of N values), AutoDiffXd and Expressions; from it come
 
 - the Drake LeafSystem, a C++ ``SymbolicVectorSystem``, scalar-convertible to
-  AutoDiffXd and Expression: DirectCollocation, Linearize and both LQRs need
-  that, and on a 2 s pendulum closed loop it simulated about 6x faster than a
-  Python ``TemplateSystem`` plant (2 ms vs 12 ms per run, measured when the
-  toolkit was founded),
+  AutoDiffXd and Expression (DirectCollocation, Linearize and both LQRs need
+  that); it simulated a 2 s pendulum closed loop about 6x faster than a Python
+  ``TemplateSystem`` plant (2 ms vs 12 ms, measured when the toolkit was founded),
 - the vectorized numpy evaluator ``f_batch(X, U, W)`` over (N, n) arrays,
 - Jacobians by automatic differentiation and the linearization at an
   equilibrium,
@@ -36,10 +34,9 @@ on symbolic Expressions; from it come
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import logging
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -50,8 +47,15 @@ from pydrake.systems.primitives import Multiplexer, SymbolicVectorSystem
 
 from systems.box import Box
 from systems.errors import DimensionError, NotAnEquilibriumError, ParameterError
+from systems.plants.arguments import (
+    as_batch,
+    as_vector,
+    input_batch,
+    names,
+    parameters_from_mapping,  # noqa: F401 - re-exported
+)
 from systems.plants.compiled import CompiledVectorField
-from systems.validation import finite_array, instance_of, positive_real
+from systems.validation import instance_of, positive_real
 
 _log = logging.getLogger(__name__)
 
@@ -63,48 +67,6 @@ GrowthBound = Callable[[np.ndarray, Box], np.ndarray]
 
 EQUILIBRIUM_TOLERANCE = 1e-8
 """Default bound on |f(x, u)|_inf for (x, u) to count as an equilibrium."""
-
-
-def parameters_from_mapping(parameter_class: type, values: Mapping[str, float]):
-    """Build a parameter dataclass from a mapping, naming unknown keys.
-
-    ``PendulumParameters(**d)`` would fail with a bare TypeError; this says
-    which names are unknown and which are valid.
-    """
-    valid = [f.name for f in dataclasses.fields(parameter_class)]
-    unknown = sorted(set(values) - set(valid))
-    if unknown:
-        raise ParameterError(
-            f"{parameter_class.__name__}: unknown parameter(s) {unknown}; valid names are {valid}"
-        )
-    return parameter_class(**dict(values))
-
-
-def _as_vector(value, size: int, name: str) -> np.ndarray:
-    return finite_array(value, name, shape=(size,))
-
-
-def _as_batch(value, size: int, name: str) -> np.ndarray:
-    a = np.asarray(value, dtype=float)
-    if a.ndim == 1 and size == 1:
-        a = a[:, None]
-    if a.ndim != 2 or a.shape[1] != size:
-        raise DimensionError(f"{name} must have shape (N, {size}), got {a.shape}")
-    return a
-
-
-def _names(value, name: str, owner: str) -> tuple[str, ...]:
-    if isinstance(value, str) or not isinstance(value, Sequence):
-        raise ParameterError(f"{owner}: {name} must be a sequence of strings (e.g. "
-                             f"('theta', 'theta_dot')), got {value!r}")
-    names = tuple(value)
-    for entry in names:
-        if not isinstance(entry, str) or not entry:
-            raise ParameterError(f"{owner}: {name} must hold non-empty strings, got {entry!r}")
-    repeated = sorted({entry for entry in names if names.count(entry) > 1})
-    if repeated:
-        raise ParameterError(f"{owner}: {name} repeats {repeated}; give each a distinct name")
-    return names
 
 
 class Plant:
@@ -146,8 +108,8 @@ class Plant:
         if growth_bound is not None and not callable(growth_bound):
             raise ParameterError(f"{name}: growth_bound must be a callable L(u, box) or None, "
                                  f"got {growth_bound!r}")
-        self.state_names = _names(state_names, "state_names", name)
-        self.input_names = _names(input_names, "input_names", name)
+        self.state_names = names(state_names, "state_names", name)
+        self.input_names = names(input_names, "input_names", name)
         self.n = len(self.state_names)
         self.m = len(self.input_names)
         if self.n == 0:
@@ -229,17 +191,17 @@ class Plant:
 
     def f(self, x, u, w=None) -> np.ndarray:
         """x' = f(x, u) + w at one point, as floats."""
-        x = _as_vector(x, self.n, "x")
-        u = _as_vector(u, self.m, "u")
+        x = as_vector(x, self.n, "x")
+        u = as_vector(u, self.m, "u")
         xdot = self.vector_field(x, u).astype(float)
         if w is not None:
-            xdot = xdot + _as_vector(w, self.n, "w")
+            xdot = xdot + as_vector(w, self.n, "w")
         return xdot
 
     def f_batch(self, X, U, W=None) -> np.ndarray:
         """Vectorized x' = f(X, U) + W over N points: X (N, n), U (N, m) or (m,), W like X."""
-        X = _as_batch(X, self.n, "X")
-        U = self._input_batch(U, X.shape[0])
+        X = as_batch(X, self.n, "X")
+        U = input_batch(U, X.shape[0], self.m)
         components = self._batch_field(X.T, U.T)
         if len(components) != self.n:
             raise DimensionError(f"{self.name}: f returned {len(components)} components, "
@@ -254,19 +216,6 @@ class Plant:
                                      f"{W.shape}")
             xdot += W
         return xdot
-
-    def _input_batch(self, U, count: int) -> np.ndarray:
-        U = np.asarray(U, dtype=float)
-        if U.shape == (self.m,):
-            return np.broadcast_to(U, (count, self.m))
-        if U.ndim == 1 and self.m == 1 and U.shape[0] == count:
-            return U[:, None]
-        if U.shape == (count, self.m):
-            return U
-        if U.ndim == 2 and U.shape[1] == self.m:
-            raise DimensionError(f"X has {count} rows but U has {U.shape[0]}")
-        raise DimensionError(f"U must have shape ({count}, {self.m}) (one row per point of X) "
-                             f"or ({self.m},) (one input for all points), got {U.shape}")
 
     def _evaluate_symbolic(self, x_vars, u_vars) -> np.ndarray:
         as_expressions = [np.array([Expression(v) for v in variables], dtype=object)
@@ -326,8 +275,8 @@ class Plant:
 
     def jacobians(self, x, u) -> tuple[np.ndarray, np.ndarray]:
         """(A, B) = (df/dx, df/du) at (x, u), by forward-mode automatic differentiation."""
-        x = _as_vector(x, self.n, "x")
-        u = _as_vector(u, self.m, "u")
+        x = as_vector(x, self.n, "x")
+        u = as_vector(u, self.m, "u")
         xu = InitializeAutoDiff(np.concatenate([x, u])).reshape(-1)
         f_ad = self.vector_field(xu[: self.n], xu[self.n :])
         gradient = ExtractGradient(np.array([_to_autodiff(v, xu[0]) for v in f_ad]))
@@ -376,7 +325,7 @@ class Plant:
                     f"cell {u}; pass the cell's value, or use derived_growth_bound_matrix(cell, "
                     "box), which bounds over the whole cell")
             u = u.lower
-        L = np.asarray(self._growth_bound(_as_vector(u, self.m, "u"), box), dtype=float)
+        L = np.asarray(self._growth_bound(as_vector(u, self.m, "u"), box), dtype=float)
         if L.shape != (self.n, self.n):
             raise DimensionError(f"{self.name}: L(u) has shape {L.shape}, expected ({self.n},)*2")
         return L
