@@ -236,3 +236,26 @@ def test_module_docstring_cites_only_the_repository():
     import systems.plants.plant as module
 
     assert "DESIGN.md" not in module.__doc__
+
+
+def test_readme_example_of_plants_from_drake_runs():
+    """The README's second "Add a plant" example: three constructors and a derived bound."""
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    code = re.search(r"<!-- readme-example: add-a-plant-from-drake -->\s*```python\n(.*?)```",
+                     readme, re.S).group(1)
+    namespace: dict = {}
+    exec(compile(code, "README.md", "exec"), namespace)
+    cart_pole, L, L_cell = namespace["cart_pole"], namespace["L"], namespace["L_cell"]
+    assert namespace["quadrotor"].n == 12 and namespace["pendulum"].n == 2
+    box = namespace["upright"]
+    for x in box.sample(np.random.default_rng(0), 200):
+        A, _ = cart_pole.jacobians(x, [3.0])
+        off = ~np.eye(4, dtype=bool)
+        assert np.all(np.abs(A[off]) <= L[off]) and np.all(np.diag(A) <= np.diag(L))
+    at_3 = cart_pole.derived_growth_bound_matrix([3.0], box, splits=4)
+    assert np.all(L_cell >= at_3)  # the cell [2.5, 3.5] contains u = 3
+    np.testing.assert_allclose(namespace["pendulum"].f([0.3, 0.2], [1.0]),
+                               Pendulum().f([0.3, 0.2], [1.0]), rtol=1e-12)
