@@ -1,29 +1,33 @@
 r"""A vector field compiled from Drake Expressions into one Python function.
 
 :func:`generate_source` turns nodes of an :class:`ExpressionGraph` into the
-source of one function, one assignment per node (each common subexpression
-once), e.g. for the pendulum
+source of one function. A node used once is written inside its user's
+expression, a node used more often (a common subexpression) is computed once
+into a temporary; e.g. for SCOTS's vehicle
 
 .. code-block:: python
 
     def vector_field(x, u):
-        t5 = np.sin(x[0])
-        t8 = ((-19.6) * t5 + (-0.4) * x[1] + 4.0 * u[0])
-        return [x[1], t8]
+        t5 = np.tan(u[1])
+        t8 = np.arctan((t5 / 2.0))
+        t9 = (x[2] + t8)
+        t12 = np.cos(t8)
+        return [((u[0] * np.cos(t9)) / t12), ((u[0] * np.sin(t9)) / t12), (u[0] * t5)]
 
 The same text runs in two namespaces:
 
 - *numpy*: ``np`` is numpy and ``minimum``, ``maximum``, ``where``, ``sign``,
-  ``power``, ``logical_and/or/not`` are numpy's. ``x[i]`` may be floats or arrays of N
-  points: this is the vectorized evaluator behind ``Plant.f_batch`` (nothing is
-  evaluated point by point). The text also compiles with numba as it stands,
-  with those names bound to numpy's.
+  ``power``, ``logical_and/or/not`` are numpy's. ``x[i]`` may be floats or
+  arrays of N points: this is the vectorized evaluator behind
+  ``Plant.f_batch`` (nothing is evaluated point by point);
 - *generic*: the same names dispatch on the scalar type, so the function also
   takes AutoDiffXd and symbolic Expressions (numpy's ``np.sin`` already does;
   ``minimum`` on Expressions becomes ``pydrake.symbolic.min``, ``where`` on a
   Formula ``if_then_else``). This is ``Plant.vector_field``.
 
-:class:`CompiledVectorField` keeps the source text, so it pickles as text and
+The text uses numpy functions and arithmetic only, no Drake: it is the
+starting point for a compiled (e.g. numba) kernel, which this module does not
+build. :class:`CompiledVectorField` keeps the text, so it pickles as text and
 is rebuilt in worker processes (Expressions themselves do not pickle).
 """
 

@@ -163,16 +163,16 @@ class DerivedGrowthBound:
         best = np.full((cases, len(self.entries)), -np.inf)
         for round_ in range(MAX_BISECTIONS + 1):
             result = self.program.evaluate(lower, upper)
-            ok = result.failed_node < 0
+            ok = result.failed_node == -1
             magnitude = np.maximum(np.abs(result.lower[ok]), np.abs(result.upper[ok]))
             np.maximum.at(best, owner[ok], np.where(diagonal, result.upper[ok], magnitude))
             if np.all(ok):
                 return best
             bad = ~ok
             if round_ == MAX_BISECTIONS or 2 * np.count_nonzero(bad) > MAX_BOXES:
-                self._raise_failure(lower[bad], upper[bad], result.failed_node[bad], round_)
-            lower, upper, owner = self._bisect(lower[bad], upper[bad], owner[bad],
-                                               result.failed_node[bad])
+                self._raise_failure(lower[bad], upper[bad], round_)
+            failed = self.program.evaluate(lower[bad], upper[bad], trace=True).failed_node
+            lower, upper, owner = self._bisect(lower[bad], upper[bad], owner[bad], failed)
         return best  # not reached: the last round returns or raises
 
     def _bisect(self, lower, upper, owner, failed):
@@ -180,11 +180,11 @@ class DerivedGrowthBound:
         width = upper - lower
         nodes, inverse = np.unique(failed, return_inverse=True)
         uses = np.array([[(self.graph.depends[int(f)] >> k) & 1 for k in range(width.shape[1])]
-                         for f in nodes], dtype=bool)[inverse]
+                         for f in nodes], dtype=bool)[inverse.reshape(-1)]
         usable = uses & np.isfinite(width) & (width > 0)
         stuck = ~usable.any(axis=1)
         if np.any(stuck):
-            self._raise_failure(lower[stuck], upper[stuck], failed[stuck], -1)
+            self._raise_failure(lower[stuck], upper[stuck], -1)
         rows = np.arange(width.shape[0])
         dimension = np.argmax(np.where(usable, width, -np.inf), axis=1)
         middle = 0.5 * (lower[rows, dimension] + upper[rows, dimension])
@@ -195,9 +195,9 @@ class DerivedGrowthBound:
         return (np.concatenate([lower, right_lower]), np.concatenate([left_upper, upper]),
                 np.concatenate([owner, owner]))
 
-    def _raise_failure(self, lower, upper, failed, rounds: int):
-        node = int(failed[0])
-        detail = self.program.evaluate(lower[:1], upper[:1], keep=True).nodes
+    def _raise_failure(self, lower, upper, rounds: int):
+        traced = self.program.evaluate(lower[:1], upper[:1], keep=True)
+        node, detail = int(traced.failed_node[0]), traced.nodes
         entry = next(e for e, d in zip(self.entries, self.jacobian_nodes, strict=True)
                      if node in set(self.graph.reachable([d])))
         arguments = ", ".join(f"{self.graph.describe(a, limit=80)} in [{detail[a][0][0]:.6g}, "

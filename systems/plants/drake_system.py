@@ -147,7 +147,10 @@ def self_check(plant: Plant, system: System, context, label: str) -> None:
         if plant.m:
             system.get_input_port(0).FixValue(numeric, u)
         expected = system.EvalTimeDerivatives(numeric).CopyToVector()
-        error = np.max(np.abs(plant.f(x, u) - expected) / (1.0 + np.abs(expected)))
+        if not np.all(np.isfinite(expected)):
+            continue  # outside the system's domain: nothing to compare
+        with np.errstate(all="ignore"):
+            error = np.max(np.abs(plant.f(x, u) - expected) / (1.0 + np.abs(expected)))
         if not error <= SELF_CHECK_TOLERANCE:
             raise PlantConversionError(f"{label}: the symbolic dynamics disagree with the "
                                        f"system's by {error:.2e} at x = {x.tolist()}, u = "

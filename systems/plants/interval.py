@@ -5,17 +5,18 @@ box of a batch). Every function returns an enclosure: for each entry, all
 values f(s) with s in [lo, hi] lie in the returned [lo', hi'].
 
 Soundness in floating point: after each arithmetic operation the bounds move
-outward by ``ARITHMETIC_ULPS`` steps to the next float (``np.nextafter``), after
-each library function (sin, exp, pow, ...) by ``FUNCTION_ULPS`` steps, which
-covers numpy's documented error of at most 4 ulp for its SIMD transcendental
-functions. Where a critical point (an extremum of sin or cos, a pole of tan)
+outward to the next float (``np.nextafter``), after each library function
+(sin, exp, pow, ...) by ``FUNCTION_ULPS`` ulps more, which covers numpy's
+documented error of at most 4 ulp for its SIMD transcendental functions.
+Where a critical point (an extremum of sin or cos, a pole of tan)
 lies within a margin of 1e-9 (1 + |lo| + |hi|) of an interval, it counts as
 inside: that can only make the enclosure larger.
 
 Outside a function's domain (a division by an interval containing 0, log or
 sqrt of an interval reaching below its domain, tan over a pole, asin of an
 interval leaving [-1, 1], a negative base with a real exponent) the entry is
-NaN: the caller decides (split the box, or report it).
+NaN: the caller decides (split the box, or report it). An undefined (NaN)
+argument makes every function's result NaN.
 
 Products follow the extended convention 0 * inf = 0 (the bound of a product of
 a zero interval with an unbounded one is 0).
@@ -39,13 +40,15 @@ Interval = tuple[np.ndarray, np.ndarray]
 
 
 def outward(lo, hi, steps: int = ARITHMETIC_ULPS) -> Interval:
-    """[lo, hi] moved ``steps`` floats outward (infinite bounds stay)."""
+    """[lo, hi] moved at least ``steps`` floats outward (infinite bounds stay)."""
     lo = np.asarray(lo, dtype=float)
     hi = np.asarray(hi, dtype=float)
-    for _ in range(steps):
-        lo = np.nextafter(lo, -np.inf)
-        hi = np.nextafter(hi, np.inf)
-    return lo, hi
+    if steps > 1:
+        with np.errstate(invalid="ignore"):
+            # k ulps at once (the subtraction rounds, hence the nextafter below)
+            lo = np.where(np.isfinite(lo), lo - steps * np.abs(np.spacing(lo)), lo)
+            hi = np.where(np.isfinite(hi), hi + steps * np.abs(np.spacing(hi)), hi)
+    return np.nextafter(lo, -np.inf), np.nextafter(hi, np.inf)
 
 
 def _nan_where(mask, lo, hi) -> Interval:
@@ -84,10 +87,25 @@ def _undefined(*intervals: Interval):
 
 def multiply(a: Interval, b: Interval) -> Interval:
     with np.errstate(invalid="ignore"):
-        products = np.stack([a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1]])
-    products = np.where(np.isnan(products), 0.0, products)  # 0 * inf; NaN inputs restored below
-    lo, hi = outward(products.min(axis=0), products.max(axis=0))
-    return _nan_where(_undefined(a, b), lo, hi)
+        products = (a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1])
+    # fmin/fmax skip the NaN of 0 * inf; NaN only remains where every product is NaN
+    lo = np.fmin(np.fmin(products[0], products[1]), np.fmin(products[2], products[3]))
+    hi = np.fmax(np.fmax(products[0], products[1]), np.fmax(products[2], products[3]))
+    lo, hi = outward(lo, hi)
+    undefined = _undefined(a, b)
+    if np.any(undefined) or np.any(np.isnan(lo)):
+        # an undefined factor stays undefined; else NaN was 0 * inf alone: the product is 0
+        lo = np.where(undefined, np.nan, np.where(np.isnan(lo), 0.0, lo))
+        hi = np.where(undefined, np.nan, np.where(np.isnan(hi), 0.0, hi))
+    return lo, hi
+
+
+def scale(c: float, a: Interval) -> Interval:
+    """c * a for a constant c (one multiplication per bound)."""
+    if c == 0.0:
+        return _nan_where(_undefined(a), np.zeros_like(a[0]), np.zeros_like(a[1]))
+    lo, hi = (c * a[0], c * a[1]) if c > 0 else (c * a[1], c * a[0])
+    return outward(lo, hi)
 
 
 def reciprocal(a: Interval) -> Interval:
@@ -265,18 +283,23 @@ def maximum(a: Interval, b: Interval) -> Interval:
 
 def select_larger(a: Interval, b: Interval, da: Interval, db: Interval) -> Interval:
     """d max(a, b): da where surely a > b, db where surely a < b, else the hull of both."""
-    return _select(a[0] > b[1], a[1] < b[0], da, db)
+    return _selected(lambda p, q: _select(a[0] > b[1], a[1] < b[0], p, q), a, b, da, db)
 
 
 def select_smaller(a: Interval, b: Interval, da: Interval, db: Interval) -> Interval:
     """d min(a, b): da where surely a < b, db where surely a > b, else the hull of both."""
-    return _select(a[1] < b[0], a[0] > b[1], da, db)
+    return _selected(lambda p, q: _select(a[1] < b[0], a[0] > b[1], p, q), a, b, da, db)
 
 
 def _select(first, second, da: Interval, db: Interval) -> Interval:
     lo = np.where(first, da[0], np.where(second, db[0], np.minimum(da[0], db[0])))
     hi = np.where(first, da[1], np.where(second, db[1], np.maximum(da[1], db[1])))
     return lo, hi
+
+
+def _selected(chooser, a: Interval, b: Interval, da: Interval, db: Interval) -> Interval:
+    lo, hi = chooser(da, db)
+    return _nan_where(_undefined(a, b), lo, hi)  # max(a, b) itself undefined
 
 
 def ceil(a: Interval) -> Interval:

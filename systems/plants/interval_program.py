@@ -30,6 +30,9 @@ _BINARY = {"div": iv.divide, "atan2": iv.atan2, "min": iv.minimum, "max": iv.max
 SUPPORTED = frozenset({"const", "var", "add", "mul", "pow", "maxsel", "minsel", *_UNARY,
                        *_BINARY})
 
+UNTRACED = -2
+"""``failed_node`` of a box whose result is undefined when nodes were not traced."""
+
 DOMAIN_FAILURES = {
     "div": "a division by an interval containing 0",
     "log": "log of an interval reaching 0 or below",
@@ -52,7 +55,8 @@ class IntervalResult:
     lower, upper : ndarray (B, K)
         Enclosure of output k over box b (NaN where the box failed).
     failed_node : ndarray (B,) of int
-        The first node undefined on box b, -1 where none was.
+        -1 where box b is fine; else the first node undefined on it (``trace=True``)
+        or ``UNTRACED``.
     nodes : dict, optional
         Every node's (lo, hi) when asked for (``keep=True``), for diagnostics.
     """
@@ -77,6 +81,7 @@ class IntervalProgram:
                     f"{text} has no interval enclosure ({graph.ops[n]} is piecewise or logical); "
                     "write the vector field without it, or give a hand-written growth bound",
                     text)
+        self._outputs = frozenset(self.outputs)
         last_use = {}
         for position, n in enumerate(self.order):
             for a in graph.args[n]:
@@ -87,8 +92,15 @@ class IntervalProgram:
         for n, position in last_use.items():
             self._release.setdefault(position, []).append(n)
 
-    def evaluate(self, lower: np.ndarray, upper: np.ndarray, keep: bool = False) -> IntervalResult:
-        """Bounds over B boxes: ``lower``, ``upper`` of shape (B, number of variables)."""
+    def evaluate(self, lower: np.ndarray, upper: np.ndarray, trace: bool = False,
+                 keep: bool = False) -> IntervalResult:
+        """Bounds over B boxes: ``lower``, ``upper`` of shape (B, number of variables).
+
+        Undefined values propagate as NaN through every node, so a box failed iff
+        an output is NaN; ``trace=True`` also finds the first failing node of each
+        box, ``keep=True`` keeps every node's bounds too (for messages).
+        """
+        trace = trace or keep
         lower = np.asarray(lower, dtype=float)
         upper = np.asarray(upper, dtype=float)
         boxes = lower.shape[0]
@@ -107,21 +119,23 @@ class IntervalProgram:
             else:
                 arguments = [values[a] for a in g.args[n]]
                 lo, hi = self._apply(n, op, arguments)
-                incoming = np.zeros(boxes, dtype=bool)
-                for a_lo, a_hi in arguments:
-                    incoming |= np.isnan(a_lo) | np.isnan(a_hi)
-                new = (np.isnan(lo) | np.isnan(hi)) & ~incoming & (failed < 0)
-                failed[new] = n
-                lo = np.where(incoming, np.nan, lo)
-                hi = np.where(incoming, np.nan, hi)
+                if trace:
+                    incoming = np.zeros(boxes, dtype=bool)
+                    for a_lo, a_hi in arguments:
+                        incoming |= np.isnan(a_lo) | np.isnan(a_hi)
+                    new = (np.isnan(lo) | np.isnan(hi)) & ~incoming & (failed < 0)
+                    failed[new] = n
             values[n] = (lo, hi)
             if kept is not None:
                 kept[n] = (lo, hi)
             for released in self._release.get(position, ()):
-                if released not in self.outputs:
+                if released not in self._outputs:
                     values.pop(released, None)
         out_lo = np.stack([values[o][0] for o in self.outputs], axis=1)
         out_hi = np.stack([values[o][1] for o in self.outputs], axis=1)
+        if not trace:
+            undefined = np.isnan(out_lo).any(axis=1) | np.isnan(out_hi).any(axis=1)
+            failed[undefined] = UNTRACED
         return IntervalResult(out_lo, out_hi, failed, kept)
 
     def _apply(self, n: int, op: str, arguments: list) -> iv.Interval:
@@ -131,10 +145,12 @@ class IntervalProgram:
                 result = iv.add(result, other)
             return result
         if op == "mul":
-            result = arguments[0]
-            for other in arguments[1:]:
+            factors = self.graph.args[n]
+            constant = self.graph.ops[factors[0]] == "const"  # the graph puts it first
+            result = arguments[1] if constant else arguments[0]
+            for other in arguments[2 if constant else 1:]:
                 result = iv.multiply(result, other)
-            return result
+            return iv.scale(self.graph.values[factors[0]], result) if constant else result
         if op == "pow":
             return self._power(n, arguments)
         if op in _UNARY:

@@ -239,6 +239,8 @@ def self_check(result: Plant, plant: MultibodyPlant, label: str) -> None:
         plant.get_actuation_input_port().FixValue(context, u)
         expected = plant.EvalTimeDerivatives(context).CopyToVector()
         ours = result.f(x, u)
+        if not np.all(np.isfinite(expected)):
+            continue  # outside the model's domain: nothing to compare
         error = np.max(np.abs(ours - expected) / (1.0 + np.abs(expected)))
         if not error <= SELF_CHECK_TOLERANCE:
             raise PlantConversionError(

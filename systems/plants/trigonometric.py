@@ -17,6 +17,10 @@ each c_k, which is a normal form: two trigonometric polynomials are equal for
 all q iff their normal forms are equal (the reduction is exact arithmetic on
 polynomials; coefficients are floats, so "equal" is up to their rounding).
 An expression that is not polynomial in these terms is returned unchanged.
+Coefficients below ``ROUND_OFF`` (1e-12) times a polynomial's largest are
+dropped as the round-off of cancellations in Drake's floating-point
+kinematics (``Plant.from_multibody`` then checks the result against the
+MultibodyPlant itself).
 """
 
 from __future__ import annotations
@@ -27,6 +31,9 @@ import pydrake.symbolic as sym
 from pydrake.symbolic import Expression, Polynomial, Variable
 
 from systems.plants.expression_graph import ExpressionGraph
+
+ROUND_OFF = 1e-12
+"""Coefficients below this fraction of a polynomial's largest are round-off (dropped)."""
 
 
 def reduce_trigonometric(expression, angles: Sequence[Variable]) -> Expression:
@@ -60,7 +67,7 @@ def reduce_trigonometric(expression, angles: Sequence[Variable]) -> Expression:
 
 
 def _reduce(polynomial: Polynomial, pairs) -> Polynomial:
-    """Replace c^p by c^(p mod 2) (1 - s^2)^(p div 2) for each (s, c) pair."""
+    """Replace c^p by c^(p mod 2) (1 - s^2)^(p div 2) for each (s, c) pair; drop round-off."""
     result = Polynomial()
     for monomial, coefficient in polynomial.monomial_to_coefficient_map().items():
         term = Polynomial(coefficient)
@@ -74,4 +81,21 @@ def _reduce(polynomial: Polynomial, pairs) -> Polynomial:
         for variable, degree in powers.values():
             term = term * Polynomial(Expression(variable) ** degree)
         result = result + term
-    return result
+    return _without_round_off(result)
+
+
+def _without_round_off(polynomial: Polynomial) -> Polynomial:
+    """Drop the monomials whose coefficients are round-off of a cancellation.
+
+    Terms that cancel exactly in the model (a sum of rotations that is 0) come out
+    of Drake's floating-point kinematics as coefficients like 2e-16 beside
+    coefficients of order 1; those below ``ROUND_OFF`` times the largest are dropped.
+    """
+    terms = polynomial.monomial_to_coefficient_map()
+    magnitude = {m: abs(c.Evaluate()) for m, c in terms.items()}
+    largest = max(magnitude.values(), default=0.0)
+    kept = Polynomial()
+    for monomial, coefficient in terms.items():
+        if magnitude[monomial] > ROUND_OFF * largest:
+            kept = kept + Polynomial(coefficient * monomial.ToExpression())
+    return kept

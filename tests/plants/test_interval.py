@@ -145,6 +145,8 @@ def test_nan_propagates_through_every_function():
     results += [f(one, nan) for f, _, _, _ in BINARY.values()]
     results += [iv.power_integer(nan, 0), iv.multiply(iv.divide(one, (np.array([-1.0]),
                                                                       np.array([1.0]))), one)]
+    results += [iv.scale(2.0, nan), iv.scale(0.0, nan), iv.select_larger(nan, one, one, one),
+                iv.select_smaller(one, nan, one, one)]
     for lo, hi in results:
         assert np.isnan(lo[0]) and np.isnan(hi[0])
 
