@@ -279,3 +279,24 @@ def test_hand_bound_takes_values_not_cells():
         plant.growth_bound_matrix(Box([0.0], [1.0]), box)
     np.testing.assert_array_equal(plant.growth_bound_matrix(Box([0.5], [0.5]), box),
                                   plant.growth_bound_matrix([0.5], box))
+
+
+def test_abstract_plant_uses_the_derived_bound_when_the_plant_brings_none():
+    """Same transitions for the pendulum with its hand L(u) and without (derived, equal)."""
+    from systems.abcd import (
+        AbstractionOptions,
+        PlantAbstractionOptions,
+        UniformGrid,
+        abstract_plant,
+    )
+
+    hand = Pendulum()
+    x, u, f = hand.symbolic_dynamics
+    derived = Plant.from_symbolic(x, u, f, state_names=hand.state_names,
+                                  input_names=hand.input_names, input_box=hand.input_box)
+    assert not derived.has_growth_bound
+    grid = UniformGrid.from_box(Box([2.0, -1.0], [4.0, 1.0]), [0.05, 0.05])
+    inputs = UniformGrid.from_box(hand.input_box, [1.0])
+    options = PlantAbstractionOptions(AbstractionOptions(tau=0.05, substeps=5))
+    counts = [abstract_plant(p, grid, inputs, options).num_transitions for p in (hand, derived)]
+    assert counts[0] == counts[1] > 0

@@ -52,6 +52,7 @@ UNARY = {
                   lambda r: _random(r, 0, 3, 2)),
     "power -0.5": (lambda a: iv.power_real(a, -0.5), lambda s: s**-0.5,
                    lambda r: _random(r, 0.1, 3, 2)),
+    "scale -2.5": (lambda a: iv.scale(-2.5, a), lambda s: -2.5 * s, lambda r: _random(r, -3, 3, 3)),
 }
 
 BINARY = {
