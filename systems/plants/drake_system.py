@@ -20,6 +20,8 @@ MultibodyPlant (use ``Plant.from_multibody``).
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 import pydrake.symbolic as sym
 from pydrake.multibody.plant import MultibodyPlant
@@ -29,6 +31,8 @@ from systems.box import Box
 from systems.errors import PlantConversionError, UnsupportedExpressionError
 from systems.plants.plant import Plant
 from systems.plants.symbolic import plant_from_symbolic
+
+_log = logging.getLogger(__name__)
 
 SELF_CHECK_POINTS = 5
 SELF_CHECK_TOLERANCE = 1e-9
@@ -131,6 +135,7 @@ def plant_from_system(system, context=None, name: str | None = None,
     except UnsupportedExpressionError as error:
         raise PlantConversionError(f"{label}: {error}", label) from None
     self_check(plant, system, context, label)
+    _log.info("from_system %s: n = %d, m = %d", label, plant.n, plant.m)
     return plant
 
 

@@ -34,6 +34,7 @@ inputs; a disagreement beyond ``SELF_CHECK_TOLERANCE`` raises.
 
 from __future__ import annotations
 
+import logging
 from itertools import permutations
 from pathlib import Path
 
@@ -48,6 +49,8 @@ from systems.errors import PlantConversionError
 from systems.plants.plant import Plant
 from systems.plants.symbolic import plant_from_symbolic
 from systems.plants.trigonometric import reduce_trigonometric
+
+_log = logging.getLogger(__name__)
 
 MAX_VELOCITIES = 3
 """Largest nv solved exactly (Cramer's rule with nv! terms per determinant)."""
@@ -224,6 +227,8 @@ def plant_from_multibody(model, name: str | None = None, input_box: Box | None =
             plant.GetActuatorNames(False)),
         input_box=input_box if input_box is not None else _effort_box(plant))
     self_check(result, plant, label)
+    _log.info("from_multibody %s: n = %d, m = %d, %d lines of compiled source", label, result.n,
+              result.m, result.compiled_vector_field().source.count("\n"))
     return result
 
 

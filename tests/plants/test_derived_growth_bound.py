@@ -300,3 +300,23 @@ def test_abstract_plant_uses_the_derived_bound_when_the_plant_brings_none():
     options = PlantAbstractionOptions(AbstractionOptions(tau=0.05, substeps=5))
     counts = [abstract_plant(p, grid, inputs, options).num_transitions for p in (hand, derived)]
     assert counts[0] == counts[1] > 0
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_the_symbolic_jacobian_equals_autodiff(name):
+    """The Jacobian the bound is derived from, evaluated at points, equals AutoDiffXd's."""
+    plant = _plant(name)
+    _, region, inputs = CASES[name]
+    bound = plant.derived_growth_bound()
+    arguments = [f"x[{i}]" for i in range(plant.n)] + [f"u[{j}]" for j in range(plant.m)]
+    arguments += ["u[0]"] if plant.m == 0 else []
+    jacobian = compile_source(generate_source(bound.graph, bound.jacobian_nodes, arguments, "d"),
+                              "d", NUMPY_NAMESPACE)
+    rng = np.random.default_rng(7)
+    for x, u in zip(region.sample(rng, 20), inputs.sample(rng, 20) if plant.m else
+                    np.zeros((20, 0)), strict=True):
+        A, _ = plant.jacobians(x, u)
+        ours = np.zeros((plant.n, plant.n))
+        for (i, j), value in zip(bound.entries, jacobian(x, u), strict=True):
+            ours[i, j] = value
+        np.testing.assert_allclose(ours, A, rtol=1e-9, atol=1e-9)
