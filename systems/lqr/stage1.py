@@ -24,6 +24,7 @@ from pydrake.systems.controllers import LinearQuadraticRegulator
 
 from systems.errors import SolverFailedError
 from systems.plants.plant import EQUILIBRIUM_TOLERANCE, Plant
+from systems.validation import finite_array, instance_of, positive_real
 from systems.weights import validated_weights
 
 _log = logging.getLogger(__name__)
@@ -94,12 +95,18 @@ def design_stage1(
     ------
     NotAnEquilibriumError
         If (x_f, u_f) is not an equilibrium (from ``plant.linearize``).
-    DimensionError, MatrixConditionError
-        Bad weights.
+    DimensionError, MatrixConditionError, ParameterError
+        Bad weights, a goal of the wrong size or not finite, a tolerance that
+        is not a finite positive number (a NaN tolerance would pass any residual).
     SolverFailedError
         If the Riccati equation has no stabilizing solution, or S is not
         positive definite (Corollary 3.2.1.1 does not apply).
     """
+    instance_of(plant, "design_stage1 plant", Plant)
+    x_f = finite_array(x_f, "design_stage1 x_f", (plant.n,))
+    u_f = finite_array(u_f, "design_stage1 u_f", (plant.m,))
+    equilibrium_tolerance = positive_real(equilibrium_tolerance,
+                                          "design_stage1 equilibrium_tolerance")
     Q, R = validated_weights(Q, R, plant.n, plant.m)
     A, B = plant.linearize(x_f, u_f, equilibrium_tolerance)
     try:
@@ -122,8 +129,8 @@ def design_stage1(
         )
     _log.info("stage 1 at %s: S eigenvalues %s", plant.name, np.linalg.eigvalsh(S))
     return Stage1Result(
-        x_f=np.asarray(x_f, dtype=float).reshape(-1).copy(),
-        u_f=np.asarray(u_f, dtype=float).reshape(-1).copy(),
+        x_f=x_f,
+        u_f=u_f,
         A=A,
         B=B,
         Q=Q,

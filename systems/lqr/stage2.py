@@ -34,6 +34,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from systems.errors import DimensionError, SolverFailedError
 from systems.plants.plant import Plant
 from systems.trajopt.reference import Reference
+from systems.validation import instance_of
 from systems.weights import (
     validated_positive_definite,
     validated_positive_semidefinite,
@@ -68,6 +69,8 @@ class Stage2Result:
 
 def check_reference_matches(plant: Plant, reference: Reference) -> None:
     """Raise DimensionError if the reference's n, m differ from the plant's."""
+    instance_of(plant, "plant", Plant)
+    instance_of(reference, "reference", Reference)
     if reference.num_states != plant.n or reference.num_inputs != plant.m:
         raise DimensionError(
             f"reference has n = {reference.num_states}, m = {reference.num_inputs} but "
@@ -103,6 +106,7 @@ def design_stage2(
     DimensionError, MatrixConditionError, SolverFailedError
     """
     check_reference_matches(plant, reference)
+    instance_of(use_square_root_method, "design_stage2 use_square_root_method", (bool, np.bool_))
     Q, R = validated_weights(Q, R, plant.n, plant.m)
     if use_square_root_method:
         Qf = validated_positive_definite(Qf, plant.n, "Qf")

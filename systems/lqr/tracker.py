@@ -26,7 +26,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -34,27 +34,19 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, Saturation, TrajectoryAffineSystem, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from systems.errors import DimensionError, NotAnEquilibriumError, ParameterError
-from systems.lqr.piecewise import (
-    affine_combination,
-    from_arrays,
-    held_after,
-    scaled,
-    to_arrays,
-)
+from systems.errors import DimensionError, NotAnEquilibriumError, ParameterTypeError
+from systems.fileformat import check_identity
+from systems.lqr.piecewise import affine_combination, held_after, scaled
 from systems.lqr.stage1 import design_stage1
 from systems.lqr.stage2 import check_reference_matches, design_stage2
 from systems.plants.plant import EQUILIBRIUM_TOLERANCE, Plant, parameters_from_mapping
 from systems.trajopt.reference import Reference
+from systems.validation import finite_array, instance_of, positive_real
 
 _log = logging.getLogger(__name__)
 
 TERMINAL_GAP_WARNING = 1e-6
 """|x_ref(t_f) - x_f| above this is logged: the law then jumps at t_f."""
-
-_TRAJECTORIES = ("K", "S", "k0", "x_ref", "u_ref")
-_ARRAYS = ("Q", "R", "Qf", "x_f", "u_f", "K_stage1", "S_stage1", "input_lower", "input_upper")
-_SCALARS = ("t0", "t_f", "stage2_solve_s")
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,7 +58,10 @@ class TwoStageTrackerOptions:
     Q, R : array_like
         Weights of both stages (eq. 3.3.4, 3.3.9); Q = Q^T >= 0, R = R^T > 0.
     saturate : bool
-        Clip u to the plant's input box in the tracker System.
+        Clip u to the plant's input box in the tracker System (default True:
+        the plant cannot apply more). With False the law is the paper's,
+        unsaturated; a Monte-Carlo result then reports how often and by how
+        much u left the box (``MonteCarloResult.input_bound_summary()``).
     goal_state, goal_input : array_like, optional
         (x_f, u_f). Default: the reference's goal (or its last knot) and
         u_ref(t_f). Must be an equilibrium.
@@ -78,11 +73,26 @@ class TwoStageTrackerOptions:
 
     Q: np.ndarray
     R: np.ndarray
-    saturate: bool = False
+    saturate: bool = True
     goal_state: np.ndarray | None = None
     goal_input: np.ndarray | None = None
     equilibrium_tolerance: float = EQUILIBRIUM_TOLERANCE
     use_square_root_method: bool = False
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        # Shapes and definiteness are checked against the plant by systems.weights.
+        set_(self, "Q", _numbers(self.Q, "TwoStageTrackerOptions.Q"))
+        set_(self, "R", _numbers(self.R, "TwoStageTrackerOptions.R"))
+        for name in ("goal_state", "goal_input"):
+            value = getattr(self, name)
+            if value is not None:
+                set_(self, name, _numbers(value, f"TwoStageTrackerOptions.{name}", (None,)))
+        for name in ("saturate", "use_square_root_method"):
+            set_(self, name, bool(instance_of(getattr(self, name),
+                                              f"TwoStageTrackerOptions.{name}", (bool, np.bool_))))
+        set_(self, "equilibrium_tolerance", positive_real(
+            self.equilibrium_tolerance, "TwoStageTrackerOptions.equilibrium_tolerance"))
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, object]) -> TwoStageTrackerOptions:
@@ -112,6 +122,9 @@ class TwoStageTracker:
     saturate : bool
     stage2_solve_s : float
         Wall time of the stage-2 Riccati solve.
+    plant_identity : dict
+        ``Plant.identity()`` of the plant it was designed for (empty for a
+        tracker assembled by hand); closed loops refuse another plant.
     """
 
     Q: np.ndarray
@@ -130,8 +143,9 @@ class TwoStageTracker:
     t_f: float
     input_lower: np.ndarray
     input_upper: np.ndarray
-    saturate: bool = False
+    saturate: bool = True
     stage2_solve_s: float = float("nan")
+    plant_identity: dict = field(default_factory=dict)
 
     @property
     def num_states(self) -> int:
@@ -161,6 +175,25 @@ class TwoStageTracker:
     def terminal_gap(self) -> float:
         """|x_ref(t_f) - x_f|_2: zero when the reference ends exactly at the goal."""
         return float(np.linalg.norm(self.x_ref.value(self.t_f).reshape(-1) - self.x_f))
+
+    def check_plant(self, plant: Plant, allow_identity_mismatch: bool = False) -> None:
+        """Refuse to drive ``plant`` unless it is the plant this tracker was designed for.
+
+        Raises
+        ------
+        DimensionError
+            If n or m differ.
+        IdentityMismatchError
+            If the recorded identity differs (e.g. a pendulum tracker on a
+            pendulum of mass 2), unless ``allow_identity_mismatch``.
+        """
+        instance_of(plant, "plant", Plant)
+        if self.num_states != plant.n or self.num_inputs != plant.m:
+            raise DimensionError(
+                f"tracker has n = {self.num_states}, m = {self.num_inputs}; {plant.name} has "
+                f"n = {plant.n}, m = {plant.m}: design the tracker for this plant")
+        check_identity(plant.identity(), self.plant_identity, "the two-stage tracker",
+                       allow_identity_mismatch)
 
     def with_saturation(self, saturate: bool) -> TwoStageTracker:
         """The same design with saturation switched on or off."""
@@ -206,37 +239,26 @@ class TwoStageTracker:
     # -- persistence --------------------------------------------------------------
 
     def save(self, path: str | Path) -> Path:
-        """Write to ``.npz``: arrays, and each trajectory as breaks + coefficients (no pickle)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        data = {name: np.asarray(getattr(self, name), dtype=float) for name in _ARRAYS}
-        data.update({name: np.float64(getattr(self, name)) for name in _SCALARS})
-        data["saturate"] = np.bool_(self.saturate)
-        for name in _TRAJECTORIES:
-            breaks, coefficients = to_arrays(getattr(self, name))
-            data[f"{name}__breaks"] = breaks
-            data[f"{name}__coefficients"] = coefficients
-        np.savez(path, **data)
-        return path if path.suffix == ".npz" else path.with_suffix(path.suffix + ".npz")
+        """Write to ``.npz`` (systems/fileformat.py: kind "two_stage_tracker", the plant's
+        identity; arrays, each trajectory as breaks + coefficients, no pickle)."""
+        from systems.lqr.tracker_file import save_tracker
+
+        return save_tracker(self, path)
 
     @classmethod
     def load(cls, path: str | Path) -> TwoStageTracker:
-        values: dict[str, object] = {}
-        with np.load(Path(path), allow_pickle=False) as data:
-            expected = list(_ARRAYS) + list(_SCALARS) + ["saturate"]
-            expected += [f"{n}__{part}" for n in _TRAJECTORIES
-                         for part in ("breaks", "coefficients")]
-            missing = [name for name in expected if name not in data]
-            if missing:
-                raise ParameterError(f"TwoStageTracker.load: {path} lacks fields {missing}")
-            for name in _ARRAYS:
-                values[name] = np.array(data[name])
-            for name in _SCALARS:
-                values[name] = float(data[name])
-            values["saturate"] = bool(data["saturate"])
-            for name in _TRAJECTORIES:
-                values[name] = from_arrays(data[f"{name}__breaks"], data[f"{name}__coefficients"])
-        return cls(**values)
+        """Read a file written by :meth:`save`, checking every field (FileFormatError)."""
+        from systems.lqr.tracker_file import load_tracker
+
+        return load_tracker(path)
+
+
+def _numbers(value, name: str, shape=None) -> np.ndarray:
+    """A finite float array; strings are refused even when numpy could parse them ("10")."""
+    if isinstance(value, str | bytes) or np.asarray(value).dtype.kind in "USO":
+        raise ParameterTypeError(f"{name} must be an array of real numbers, got {value!r} "
+                                 f"({type(value).__name__})")
+    return finite_array(value, name, shape)
 
 
 def _stateless_affine(D: PiecewisePolynomial, y0: PiecewisePolynomial) -> TrajectoryAffineSystem:
@@ -272,6 +294,9 @@ def design_two_stage_tracker(
         If (x_f, u_f) is not an equilibrium of the plant.
     DimensionError, MatrixConditionError, SolverFailedError
     """
+    instance_of(plant, "design_two_stage_tracker plant", Plant)
+    instance_of(reference, "design_two_stage_tracker reference", Reference)
+    instance_of(options, "design_two_stage_tracker options", TwoStageTrackerOptions)
     check_reference_matches(plant, reference)
     x_f, u_f = _goal(plant, reference, options)
     stage1 = design_stage1(plant, x_f, u_f, options.Q, options.R, options.equilibrium_tolerance)
@@ -284,6 +309,7 @@ def design_two_stage_tracker(
         t0=reference.t0, t_f=reference.t_f,
         input_lower=np.array(plant.input_box.lower), input_upper=np.array(plant.input_box.upper),
         saturate=bool(options.saturate), stage2_solve_s=stage2.solve_s,
+        plant_identity=plant.identity(),
     )
     if tracker.terminal_gap > TERMINAL_GAP_WARNING:
         _log.warning("reference ends %.3e from the goal; the law jumps at t_f",

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from systems.errors import NotAnEquilibriumError, SolverFailedError
+from systems.errors import DimensionError, NotAnEquilibriumError, ParameterError, SolverFailedError
 from systems.lqr.stage1 import design_stage1
 from systems.plants import Nonlinear3D
 
@@ -63,3 +63,17 @@ def test_unstabilizable_goal_raises(double_integrator):
     # Q = 0 on the double integrator: no stabilizing ARE solution exists.
     with pytest.raises(SolverFailedError):
         design_stage1(double_integrator, [0.0, 0.0], [0.0], np.zeros((2, 2)), 1.0)
+
+
+def test_a_nan_tolerance_cannot_pass_a_non_equilibrium(pendulum):
+    # |f| > NaN is False: without the check any goal would pass as an equilibrium
+    with pytest.raises(ParameterError, match="equilibrium_tolerance must be a finite"):
+        design_stage1(pendulum, [np.pi / 2, 0.0], [0.0], PAPER_Q_PENDULUM, PAPER_R,
+                      equilibrium_tolerance=np.nan)
+
+
+def test_a_non_finite_or_misshaped_goal_is_refused(pendulum):
+    with pytest.raises(ParameterError, match="design_stage1 x_f must not contain NaN"):
+        design_stage1(pendulum, [np.nan, 0.0], [0.0], PAPER_Q_PENDULUM, PAPER_R)
+    with pytest.raises(DimensionError, match=r"design_stage1 u_f must have shape \(1,\)"):
+        design_stage1(pendulum, [np.pi, 0.0], [0.0, 0.0], PAPER_Q_PENDULUM, PAPER_R)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from systems.errors import NotAnEquilibriumError, ParameterError
+from systems.errors import NotAnEquilibriumError, ParameterError, ParameterTypeError
 from systems.lqr.tracker import TwoStageTracker, TwoStageTrackerOptions, design_two_stage_tracker
 
 PAPER_Q_PENDULUM = np.diag([10.0, 1.0])  # eq. (3.4.1)
@@ -73,16 +73,40 @@ def test_save_and_load_round_trip_exactly(tracker, tmp_path):
                                                         tracker.saturate)
 
 
-def test_load_of_an_incomplete_file_names_the_missing_fields(tmp_path):
-    np.savez(tmp_path / "bad.npz", Q=np.eye(2))
-    with pytest.raises(ParameterError, match="lacks fields"):
-        TwoStageTracker.load(tmp_path / "bad.npz")
+def test_the_design_records_its_plants_identity(tracker, pendulum):
+    assert tracker.plant_identity == pendulum.identity()
+    assert tracker.saturate  # the plant's box holds by default
 
 
 def test_goal_input_that_is_not_an_equilibrium_raises(pendulum, swing_up):
     options = TwoStageTrackerOptions(Q=PAPER_Q_PENDULUM, R=PAPER_R, goal_input=[1.0])
     with pytest.raises(NotAnEquilibriumError, match="goal_input"):
         design_two_stage_tracker(pendulum, swing_up, options)
+
+
+@pytest.mark.parametrize("changes, error, field", [
+    ({"goal_state": [np.nan, 0.0]}, ParameterError, "goal_state"),
+    ({"goal_input": [np.inf]}, ParameterError, "goal_input"),
+    ({"Q": "10"}, ParameterTypeError, "Q"),
+    ({"R": [["a"]]}, ParameterTypeError, "R"),
+    ({"Q": np.diag([np.nan, 1.0])}, ParameterError, "Q"),
+    ({"equilibrium_tolerance": np.nan}, ParameterError, "equilibrium_tolerance"),
+    ({"equilibrium_tolerance": -1.0}, ParameterError, "equilibrium_tolerance"),
+    ({"saturate": "yes"}, ParameterTypeError, "saturate"),
+    ({"use_square_root_method": 1}, ParameterTypeError, "use_square_root_method"),
+])
+def test_bad_options_raise_typed_errors_naming_the_field(changes, error, field):
+    values = {"Q": PAPER_Q_PENDULUM, "R": PAPER_R, **changes}
+    with pytest.raises(error, match=f"TwoStageTrackerOptions.{field}"):
+        TwoStageTrackerOptions(**values)
+
+
+def test_bad_design_arguments_raise_typed_errors(pendulum, swing_up):
+    options = TwoStageTrackerOptions(Q=PAPER_Q_PENDULUM, R=PAPER_R)
+    with pytest.raises(ParameterTypeError, match="design_two_stage_tracker plant"):
+        design_two_stage_tracker("pendulum", swing_up, options)
+    with pytest.raises(ParameterTypeError, match="design_two_stage_tracker options"):
+        design_two_stage_tracker(pendulum, swing_up, {"Q": PAPER_Q_PENDULUM})
 
 
 def test_unknown_option_names_raise():
