@@ -3,9 +3,12 @@
 ``assemble_closed_loop`` wires any controller System whose input port 0 takes
 the plant state x and whose output port "u" (else port 0) is the plant input.
 ``build_tracking_closed_loop`` does it for the two-stage LQR tracker and also
-logs its "tracking_error" output x - x_ref(t). ``TrackingClosedLoopFactory``
-and ``TrackingJudge`` are the picklable pieces the Monte-Carlo runner needs
-for chapter 3 (see diagrams/monte_carlo.py).
+logs its "tracking_error" output x - x_ref(t); it refuses a tracker designed
+for another plant (``TwoStageTracker.check_plant``: n, m and the plant's
+identity, e.g. a pendulum of another mass) unless
+``allow_identity_mismatch=True``. ``TrackingClosedLoopFactory`` and
+``TrackingJudge`` (diagrams/tracking_judge.py) are the picklable pieces the
+Monte-Carlo runner needs for chapter 3 (see diagrams/monte_carlo.py).
 
 Tedrake style: builders return a :class:`ClosedLoop` dataclass holding the
 diagram and its parts, so callers reach subsystems without searching by name.
@@ -13,7 +16,7 @@ diagram and its parts, so callers reach subsystems without searching by name.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,18 +25,14 @@ from pydrake.systems.primitives import (
     LogVectorOutput,
     VectorLogSink,
 )
-from pydrake.trajectories import PiecewisePolynomial
 
 from diagrams.disturbance import BoundedDisturbance
-from diagrams.records import RunRecord, Verdict
+from diagrams.records import INPUT_SIGNAL, STATE_SIGNAL, TRACKING_ERROR_SIGNAL
+from diagrams.tracking_judge import TRACKING_METRICS, TrackingJudge
 from systems.errors import DimensionError, ParameterError
-from systems.lqr.piecewise import held_after
 from systems.lqr.tracker import TwoStageTracker
 from systems.plants.plant import Plant
-
-STATE_SIGNAL = "state"
-INPUT_SIGNAL = "input"
-TRACKING_ERROR_SIGNAL = "tracking_error"
+from systems.validation import instance_of
 
 
 @dataclass(eq=False)
@@ -82,11 +81,14 @@ class ClosedLoop:
         return self.plant.GetMyMutableContextFromRoot(root_context)
 
     def set_state(self, root_context: Context, x) -> None:
-        """Set the plant's continuous state in the diagram's context."""
+        """Set the plant's continuous state in the diagram's context (finite, of the right size:
+        Drake's integrator never returns from a NaN state)."""
         state = self.plant_context(root_context).get_mutable_continuous_state_vector()
         x = np.asarray(x, dtype=float).reshape(-1)
         if x.size != state.size():
             raise DimensionError(f"initial state has {x.size} components, plant has {state.size()}")
+        if not np.all(np.isfinite(x)):
+            raise ParameterError(f"initial state {x.tolist()} is not finite")
         state.SetFromVector(x)
 
     def get_state(self, root_context: Context) -> np.ndarray:
@@ -115,6 +117,16 @@ def assemble_closed_loop(
     log_input : bool
         Log u per step (x is always logged).
     """
+    instance_of(plant, "assemble_closed_loop plant", Plant)
+    instance_of(controller, "assemble_closed_loop controller", System)
+    if disturbance is not None:
+        instance_of(disturbance, "assemble_closed_loop disturbance", BoundedDisturbance)
+    for name in logged_controller_outputs:
+        if not controller.HasOutputPort(name):
+            raise ParameterError(f"assemble_closed_loop: the controller has no output port "
+                                 f"{name!r} to log")
+    if controller.num_input_ports() < 1:
+        raise ParameterError("assemble_closed_loop: the controller needs an input port 0 for x")
     builder = DiagramBuilder()
     source = None
     if disturbance is not None:
@@ -161,14 +173,18 @@ def build_tracking_closed_loop(
     disturbance: BoundedDisturbance | None = None,
     log_input: bool = True,
     log_tracking_error: bool = True,
+    allow_identity_mismatch: bool = False,
 ) -> ClosedLoop:
     """Plant + two-stage LQR tracker (+ its saturation) [+ disturbance] + loggers of x and,
-    if asked, of u and of the tracking error x - x_ref(t)."""
-    if tracker.num_states != plant.n or tracker.num_inputs != plant.m:
-        raise DimensionError(
-            f"tracker has n = {tracker.num_states}, m = {tracker.num_inputs}; {plant.name} has "
-            f"n = {plant.n}, m = {plant.m}: design the tracker for this plant"
-        )
+    if asked, of u and of the tracking error x - x_ref(t).
+
+    Raises
+    ------
+    DimensionError, IdentityMismatchError
+        If the tracker was designed for another plant (``TwoStageTracker.check_plant``).
+    """
+    instance_of(tracker, "build_tracking_closed_loop tracker", TwoStageTracker)
+    tracker.check_plant(plant, allow_identity_mismatch)
     logged = (TRACKING_ERROR_SIGNAL,) if log_tracking_error else ()
     return assemble_closed_loop(plant, tracker.controller_system(), disturbance,
                                 logged_controller_outputs=logged, log_input=log_input)
@@ -179,7 +195,8 @@ class TrackingClosedLoopFactory:
     """Picklable recipe of the tracking closed loop; each worker process calls ``build()``.
 
     Plants pickle by reconstruction (``Plant.__reduce__``), so each worker
-    rebuilds its own Drake systems from ``plant``.
+    rebuilds its own Drake systems from ``plant``. The tracker is checked
+    against the plant on construction (see ``build_tracking_closed_loop``).
     """
 
     plant: Plant
@@ -187,56 +204,21 @@ class TrackingClosedLoopFactory:
     disturbance: BoundedDisturbance | None = None
     log_input: bool = True
     log_tracking_error: bool = False
+    allow_identity_mismatch: bool = False
+
+    def __post_init__(self):
+        instance_of(self.tracker, "TrackingClosedLoopFactory.tracker", TwoStageTracker)
+        self.tracker.check_plant(self.plant, self.allow_identity_mismatch)
+        if self.disturbance is not None:
+            instance_of(self.disturbance, "TrackingClosedLoopFactory.disturbance",
+                        BoundedDisturbance)
 
     def build(self) -> ClosedLoop:
         return build_tracking_closed_loop(self.plant, self.tracker, self.disturbance,
-                                          self.log_input, self.log_tracking_error)
+                                          self.log_input, self.log_tracking_error,
+                                          self.allow_identity_mismatch)
 
 
-@dataclass(frozen=True, eq=False)
-class TrackingJudge:
-    """Chapter-3 evaluation of one run.
-
-    Metrics: ``final_error`` = |x(T) - x_f|_2 at the run's end time T;
-    ``max_deviation`` = max over integration steps of |x - x_ref(t)|_2 (x_ref
-    held at x_f from t_f on), from the logged tracking error or else from the
-    logged states and ``x_ref``; ``max_abs_input`` = max over steps of |u|_inf
-    (NaN if u is not logged). Success: the run finished and
-    final_error <= ``tolerance``.
-    """
-
-    goal_state: np.ndarray
-    tolerance: float
-    x_ref: PiecewisePolynomial | None = None
-    metric_names: tuple[str, ...] = ("final_error", "max_deviation", "max_abs_input")
-
-    def __post_init__(self):
-        if not self.tolerance > 0:
-            raise ParameterError(f"TrackingJudge.tolerance must be > 0, got {self.tolerance}")
-        object.__setattr__(self, "goal_state", np.asarray(self.goal_state, dtype=float))
-
-    @classmethod
-    def for_tracker(cls, tracker: TwoStageTracker, tolerance: float) -> TrackingJudge:
-        """Judge runs against the tracker's goal and reference (held at x_f after t_f)."""
-        return cls(goal_state=tracker.x_f, tolerance=tolerance,
-                   x_ref=held_after(tracker.x_ref, tracker.x_f))
-
-    def __call__(self, record: RunRecord) -> Verdict:
-        final_error = float(np.linalg.norm(record.final_state - self.goal_state))
-        if not np.isfinite(final_error):
-            final_error = float("inf")
-        deviation = _max_column_norm(record.signals, TRACKING_ERROR_SIGNAL, 2)
-        states = record.signals.get(STATE_SIGNAL)
-        if np.isnan(deviation) and self.x_ref is not None and states is not None:
-            if states.times.size:
-                gap = states.values - self.x_ref.vector_values(states.times)
-                deviation = float(np.max(np.linalg.norm(gap, axis=0)))
-        max_input = _max_column_norm(record.signals, INPUT_SIGNAL, np.inf)
-        success = (not record.failure) and final_error <= self.tolerance
-        return Verdict(success=bool(success), metrics=(final_error, deviation, max_input))
-
-
-def _max_column_norm(signals: Mapping, name: str, order) -> float:
-    if name not in signals or signals[name].values.shape[1] == 0:
-        return float("nan")
-    return float(np.max(np.linalg.norm(signals[name].values, ord=order, axis=0)))
+__all__ = ["INPUT_SIGNAL", "STATE_SIGNAL", "TRACKING_ERROR_SIGNAL", "TRACKING_METRICS",
+           "ClosedLoop", "TrackingClosedLoopFactory", "TrackingJudge", "assemble_closed_loop",
+           "build_tracking_closed_loop"]

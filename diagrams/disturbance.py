@@ -23,6 +23,7 @@ from pydrake.systems.framework import DiagramBuilder, System
 from pydrake.systems.primitives import AffineSystem, RandomSource, Saturation
 
 from systems.errors import ParameterError
+from systems.validation import finite_array, one_of, positive_real
 
 DISTURBANCE_KINDS = ("uniform", "vertex")
 _VERTEX_GAIN = 1e12
@@ -47,16 +48,14 @@ class BoundedDisturbance:
     kind: str = "uniform"
 
     def __post_init__(self):
-        bound = np.atleast_1d(np.asarray(self.bound, dtype=float))
-        if bound.ndim != 1 or np.any(~(bound >= 0)) or not np.all(np.isfinite(bound)):
-            raise ParameterError(f"BoundedDisturbance.bound must be finite and >= 0, got {bound}")
-        if not self.hold_interval > 0:
-            raise ParameterError(f"BoundedDisturbance.hold_interval must be > 0, got "
-                                 f"{self.hold_interval}")
-        if self.kind not in DISTURBANCE_KINDS:
-            raise ParameterError(f"BoundedDisturbance.kind must be one of {DISTURBANCE_KINDS}, "
-                                 f"got {self.kind!r}")
+        bound = finite_array(self.bound, "BoundedDisturbance.bound", (None,))
+        if np.any(bound < 0):
+            raise ParameterError(f"BoundedDisturbance.bound must be >= 0, got {bound.tolist()}")
         object.__setattr__(self, "bound", bound)
+        object.__setattr__(self, "hold_interval", positive_real(
+            self.hold_interval, "BoundedDisturbance.hold_interval",
+            fix="use the controller's sampling time tau"))
+        one_of(self.kind, "BoundedDisturbance.kind", DISTURBANCE_KINDS)
 
     def add_to(self, builder: DiagramBuilder) -> System:
         """Add the source to ``builder``; its output port 0 is w."""

@@ -1,185 +1,188 @@
-"""Monte-Carlo simulation of closed loops, over worker processes, reproducible for any worker count.
+"""Monte-Carlo simulation of closed loops: reproducible, supervised, and it keeps every result.
 
 API (what a caller provides)
 ----------------------------
 factory
-    A picklable object with ``build() -> ClosedLoop`` (diagrams/closed_loop.py),
-    e.g. a frozen dataclass holding plain data. Diagrams do not pickle: each
-    worker process calls ``build()`` once and reuses ONE Simulator for all its
-    runs. ``ClosedLoop.plant`` is the system whose continuous state is set to
-    the sample's initial state; every logger in ``ClosedLoop.loggers()`` is
-    cleared before, and read after, each run. If ``has_random_sources`` the
-    diagram is seeded per run with ``SetRandomContext(context,
-    RandomGenerator(seed))``, else reset with ``SetDefaultContext``, so
-    controller discrete state (e.g. a held input) starts from its default.
+    An object with ``build() -> ClosedLoop`` (diagrams/closed_loop.py), e.g. a
+    frozen dataclass holding plain data. Diagrams do not pickle: each worker
+    process builds the closed loop once and reuses ONE Simulator for all its
+    runs (diagrams/simulation_session.py). ``ClosedLoop.plant`` is the system
+    whose continuous state is set to the sample's initial state; every logger
+    in ``ClosedLoop.loggers()`` is cleared before, and read after, each run.
+    If ``has_random_sources`` the diagram is seeded per run with the sample's
+    seed, else reset with ``SetDefaultContext``.
 samples
-    :class:`MonteCarloSamples`: initial states (N, n), start and end times
-    (N,), seeds (N,). Draw them all in the parent with a seeded Generator
-    (diagrams/initial_states.py does): results then do not depend on how
-    the samples are split over workers.
+    :class:`MonteCarloSamples`: initial states (N, n), start and end times,
+    seeds, validated on construction. Draw them in the parent with a seeded
+    Generator (diagrams/initial_states.py does): results then do not depend on
+    how the samples are split over workers.
 judge
-    A picklable callable ``judge(record: RunRecord) -> Verdict`` with an
-    attribute ``metric_names: tuple[str, ...]``; ``Verdict.metrics`` has one
-    float per name. ``record.signals[name]`` holds the logged
-    ``LoggedSignal(times, values)`` of each logger; ``record.failure`` is the
-    simulator's error message if the run raised (the run then counts as a
-    failure whatever the judge says).
+    A callable ``judge(record: RunRecord) -> Verdict`` with an attribute
+    ``metric_names: tuple[str, ...]``; ``Verdict.metrics`` has one float per name.
 
     >>> result = run_monte_carlo(factory, judge, samples, MonteCarloOptions(workers=2))
-    >>> result.success_rate, result.metric("final_error")
+    >>> result.success_rate, result.metric("final_error"), result.errors
+
+Guarantees
+----------
+- The result is identical, bit for bit, for any worker count, chunk size and
+  start method (each run depends only on its sample).
+- Every sample gets a verdict, "success", "failure" or "error"; an error
+  (the simulator or the judge raised, the run exceeded its budget, its worker
+  died twice) is a :class:`~diagrams.records.SampleError` in
+  ``result.errors`` while every other sample is kept.
+- It never hangs: a build() that raises fails the call at once
+  (:class:`~systems.errors.ClosedLoopBuildError`, naming the factory); a run
+  is bounded by the state bound and wall-clock budget of the options; a
+  worker stuck inside Drake is killed; a dead worker's samples are retried
+  (diagrams/process_pool.py); Ctrl-C stops every worker and raises
+  :class:`~systems.errors.MonteCarloInterrupted` with the partial result.
 
 The unit of work is the pure function :func:`simulate_chunk` (factory, judge,
-samples, options -> :class:`ChunkResult`), so a distributed engine can run the
-same chunks. Each run re-applies the SimulatorConfig (which installs a fresh
-integrator), sets time and state, then ``Initialize()`` and ``AdvanceTo``: a
-run's result depends only on its sample.
+samples, options -> :class:`ChunkResult`), so ``executor=`` accepts any
+``concurrent.futures.Executor`` (diagrams/executors.py).
 """
 
 from __future__ import annotations
 
 import logging
-import multiprocessing
+import os
+import pickle
 import time
+import uuid
 from collections.abc import Callable
+from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
-from pydrake.common import RandomGenerator
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 
-from diagrams.records import Judge, LoggedSignal, RunRecord, Verdict  # noqa: F401 (re-exported)
-from systems.errors import DimensionError, ParameterError
-
-if TYPE_CHECKING:
-    from diagrams.closed_loop import ClosedLoop
+from diagrams.executors import InProcessExecutor, run_on_executor
+from diagrams.monte_carlo_setup import (  # noqa: F401 (re-exported)
+    START_METHODS,
+    MonteCarloOptions,
+    MonteCarloSamples,
+)
+from diagrams.process_pool import Batch, SupervisedPool
+from diagrams.records import (  # noqa: F401 (re-exported)
+    ERROR,
+    STAGE_INTERRUPTED,
+    SUCCESS,
+    Judge,
+    LoggedSignal,
+    RunRecord,
+    SampleError,
+    Verdict,
+)
+from diagrams.simulation_session import (  # noqa: F401 (re-exported)
+    ChunkResult,
+    ClosedLoopFactory,
+    SimulationSession,
+    describe,
+    remember_session,
+    simulate_chunk,
+)
+from systems.errors import DimensionError, MonteCarloInterrupted, ParameterError
+from systems.validation import instance_of
 
 _log = logging.getLogger(__name__)
 
-START_METHODS = ("fork", "forkserver", "spawn")
 ProgressCallback = Callable[[str, int, int], None]
 
-
-class ClosedLoopFactory(Protocol):
-    def build(self) -> ClosedLoop: ...
-
-
-@dataclass(frozen=True, eq=False)
-class MonteCarloSamples:
-    """Run i starts at (start_times[i], initial_states[i]) and ends at end_times[i]."""
-
-    initial_states: np.ndarray
-    start_times: np.ndarray
-    end_times: np.ndarray
-    seeds: np.ndarray
-
-    def __post_init__(self):
-        x = np.atleast_2d(np.asarray(self.initial_states, dtype=float))
-        count = x.shape[0]
-        arrays = {}
-        for name, dtype in (("start_times", float), ("end_times", float), ("seeds", np.int64)):
-            a = np.asarray(getattr(self, name), dtype=dtype).reshape(-1)
-            if a.size != count:
-                raise DimensionError(f"MonteCarloSamples.{name} has {a.size} entries, "
-                                     f"initial_states has {count} rows")
-            arrays[name] = a
-        if np.any(arrays["end_times"] < arrays["start_times"]):
-            raise ParameterError("MonteCarloSamples: every end time must be >= its start time")
-        if np.any(arrays["seeds"] < 0):
-            raise ParameterError("MonteCarloSamples.seeds must be >= 0")
-        object.__setattr__(self, "initial_states", x)
-        for name, a in arrays.items():
-            object.__setattr__(self, name, a)
-
-    def __len__(self) -> int:
-        return int(self.initial_states.shape[0])
-
-    def take(self, start: int, stop: int) -> MonteCarloSamples:
-        """Samples start..stop-1."""
-        part = slice(start, stop)
-        return MonteCarloSamples(self.initial_states[part], self.start_times[part],
-                                 self.end_times[part], self.seeds[part])
+BOUND_METRICS = ("fraction_over_bound", "max_bound_excess")
+"""Metrics a judge reports for input-bound excess (TrackingJudge does)."""
 
 
 @dataclass(frozen=True)
-class MonteCarloOptions:
-    """Options of :func:`run_monte_carlo`.
+class InputBoundSummary:
+    """How often, and by how much, the applied input left the plant's input box.
 
     Attributes
     ----------
-    workers : int
-        Worker processes; 1 runs in this process.
-    chunk_size : int
-        Runs per unit of work (progress is reported per chunk).
-    start_method : str
-        multiprocessing start method: "fork" (fast start-up, the default on
-        Linux), "forkserver" or "spawn" (the factory must then pickle).
-    integration_scheme, accuracy, max_step_size : str, float, float
-        The SimulatorConfig of every run.
-    keep_trajectories : int
-        Keep the full RunRecord (logged signals) of the first k samples.
+    runs : int
+        Runs whose input was logged.
+    runs_over_bound : int
+        Runs with at least one logged step outside the box.
+    max_excess : float
+        Largest max(u - u_upper, u_lower - u) over every step of every run.
+    mean_fraction_of_steps : float
+        Mean over those runs of the fraction of their steps outside the box.
     """
 
-    workers: int = 1
-    chunk_size: int = 50
-    start_method: str = "fork"
-    integration_scheme: str = "runge_kutta3"
-    accuracy: float = 1e-4
-    max_step_size: float = 0.1
-    keep_trajectories: int = 0
+    runs: int
+    runs_over_bound: int
+    max_excess: float
+    mean_fraction_of_steps: float
 
-    def __post_init__(self):
-        if self.workers < 1 or self.chunk_size < 1 or self.keep_trajectories < 0:
-            raise ParameterError("MonteCarloOptions: workers, chunk_size >= 1 and "
-                                 "keep_trajectories >= 0 are required")
-        if self.start_method not in START_METHODS:
-            raise ParameterError(f"MonteCarloOptions.start_method must be one of {START_METHODS}, "
-                                 f"got {self.start_method!r}")
-        if not (self.accuracy > 0 and self.max_step_size > 0):
-            raise ParameterError("MonteCarloOptions: accuracy and max_step_size must be > 0")
+    @property
+    def fraction_of_runs(self) -> float:
+        return self.runs_over_bound / self.runs if self.runs else float("nan")
 
-    def simulator_config(self) -> SimulatorConfig:
-        return SimulatorConfig(integration_scheme=self.integration_scheme,
-                               accuracy=self.accuracy, max_step_size=self.max_step_size,
-                               use_error_control=True)
-
-
-@dataclass(frozen=True, eq=False)
-class ChunkResult:
-    """Results of one unit of work, samples first_index .. first_index + k - 1."""
-
-    first_index: int
-    success: np.ndarray
-    metrics: np.ndarray
-    final_states: np.ndarray
-    failures: tuple[str, ...]
-    kept: tuple[RunRecord, ...]
-    simulation_s: float
+    def describe(self) -> str:
+        return (f"input outside the plant's box in {self.runs_over_bound} of {self.runs} runs "
+                f"(max excess {self.max_excess:.3g}, {self.mean_fraction_of_steps:.1%} of their "
+                "steps on average)")
 
 
 @dataclass(frozen=True, eq=False)
 class MonteCarloResult:
-    """Per-sample outcomes (arrays indexed like the samples) and timing."""
+    """Per-sample outcomes (arrays indexed like the samples) and timing.
+
+    Attributes
+    ----------
+    verdicts : ndarray (N,) of str
+        "success", "failure" or "error" (diagrams/records.py).
+    metrics : ndarray (N, len(metric_names))
+        The judge's metrics; NaN where the judge did not run.
+    final_states : ndarray (N, n)
+    failures : tuple of str
+        Per sample: "" for a run that finished, else why it stopped or erred.
+    errors : tuple of SampleError
+        One per "error" verdict, by index.
+    trajectories : tuple of RunRecord
+        The first ``keep_trajectories`` runs.
+    workers : int
+        Worker processes that ran (after clamping to the CPU count), or 0 with
+        a caller's executor.
+    engine : str
+        "process pool (<start method>)" or the executor's class name.
+    """
 
     samples: MonteCarloSamples
     metric_names: tuple[str, ...]
-    success: np.ndarray
+    verdicts: np.ndarray
     metrics: np.ndarray
     final_states: np.ndarray
     failures: tuple[str, ...]
+    errors: tuple[SampleError, ...]
     trajectories: tuple[RunRecord, ...]
     wall_s: float
     simulation_s: float
     workers: int
-    start_method: str
+    engine: str
+    interrupted: bool = False
+
+    @property
+    def success(self) -> np.ndarray:
+        return self.verdicts == SUCCESS
 
     @property
     def num_runs(self) -> int:
-        return int(self.success.size)
+        return int(self.verdicts.size)
+
+    @property
+    def num_errors(self) -> int:
+        return len(self.errors)
 
     @property
     def success_rate(self) -> float:
-        return float(np.mean(self.success)) if self.success.size else float("nan")
+        """Successes over all samples (an error counts as no success)."""
+        if not self.num_runs:
+            raise ParameterError("MonteCarloResult has no runs; a success rate is undefined")
+        return float(np.mean(self.success))
+
+    @property
+    def error_rate(self) -> float:
+        return self.num_errors / self.num_runs if self.num_runs else float("nan")
 
     @property
     def ms_per_run(self) -> float:
@@ -190,93 +193,66 @@ class MonteCarloResult:
             raise ParameterError(f"unknown metric {name!r}; metrics are {self.metric_names}")
         return self.metrics[:, self.metric_names.index(name)]
 
-
-class _Session:
-    """One built closed loop and one Simulator, reused for many runs."""
-
-    def __init__(self, factory: ClosedLoopFactory, options: MonteCarloOptions):
-        self.loop = factory.build()
-        self.simulator = Simulator(self.loop.diagram)
-        self.context = self.simulator.get_mutable_context()
-        self.config = options.simulator_config()
-        self.loggers = self.loop.loggers()
-
-    def run(self, index: int, x0: np.ndarray, t0: float, t_end: float, seed: int) -> RunRecord:
-        diagram, context = self.loop.diagram, self.context
-        ApplySimulatorConfig(self.config, self.simulator)
-        if self.loop.has_random_sources:
-            diagram.SetRandomContext(context, RandomGenerator(int(seed)))
-        else:
-            diagram.SetDefaultContext(context)
-        context.SetTime(float(t0))
-        self.loop.set_state(context, x0)
-        for logger in self.loggers.values():
-            logger.FindMutableLog(context).Clear()
-        failure = ""
-        try:
-            self.simulator.Initialize()
-            self.simulator.AdvanceTo(float(t_end))
-        except (RuntimeError, ValueError) as error:  # a failed run is a result, not a crash
-            # Drake reports step-size collapse as RuntimeError, and symbolic domain errors
-            # (sqrt, log of a negative number) as ValueError.
-            failure = str(error).splitlines()[0] if str(error) else type(error).__name__
-        signals = {}
-        for name, logger in self.loggers.items():
-            log = logger.FindLog(context)
-            signals[name] = LoggedSignal(np.array(log.sample_times()), np.array(log.data()))
-        return RunRecord(index=index, start_time=float(t0), end_time=float(context.get_time()),
-                         initial_state=np.array(x0, dtype=float),
-                         final_state=self.loop.get_state(context), signals=signals,
-                         failure=failure)
-
-    def run_chunk(self, judge: Judge, samples: MonteCarloSamples, first_index: int,
-                  keep_below: int) -> ChunkResult:
-        start = time.perf_counter()
-        count = len(samples)
-        success = np.zeros(count, dtype=bool)
-        metrics = np.full((count, len(judge.metric_names)), np.nan)
-        finals = np.full(samples.initial_states.shape, np.nan)
-        failures, kept = [], []
-        for k in range(count):
-            record = self.run(first_index + k, samples.initial_states[k], samples.start_times[k],
-                              samples.end_times[k], samples.seeds[k])
-            verdict = judge(record)
-            if len(verdict.metrics) != len(judge.metric_names):
-                raise DimensionError(f"judge returned {len(verdict.metrics)} metrics for names "
-                                     f"{judge.metric_names}")
-            success[k] = verdict.success and not record.failure
-            metrics[k] = verdict.metrics
-            finals[k] = record.final_state
-            failures.append(record.failure)
-            if record.index < keep_below:
-                kept.append(record)
-        return ChunkResult(first_index, success, metrics, finals, tuple(failures), tuple(kept),
-                           time.perf_counter() - start)
+    def input_bound_summary(self) -> InputBoundSummary | None:
+        """Input-bound excess over the runs (None if the judge does not report it)."""
+        if not all(name in self.metric_names for name in BOUND_METRICS):
+            return None
+        fraction, excess = (self.metric(name) for name in BOUND_METRICS)
+        logged = np.isfinite(fraction)
+        over = logged & (fraction > 0)
+        return InputBoundSummary(
+            runs=int(np.count_nonzero(logged)), runs_over_bound=int(np.count_nonzero(over)),
+            max_excess=float(np.max(excess[logged])) if logged.any() else float("nan"),
+            mean_fraction_of_steps=float(np.mean(fraction[over])) if over.any() else 0.0)
 
 
-def simulate_chunk(factory: ClosedLoopFactory, judge: Judge, samples: MonteCarloSamples,
-                   options: MonteCarloOptions, first_index: int = 0) -> ChunkResult:
-    """The unit of work: build the closed loop, run ``samples`` on one Simulator, judge each."""
-    return _Session(factory, options).run_chunk(judge, samples, first_index,
-                                                options.keep_trajectories)
+class _Collector:
+    """Gathers chunk results as they arrive, reports progress, assembles the result."""
 
+    def __init__(self, samples: MonteCarloSamples, names: tuple[str, ...], progress, label):
+        self.samples, self.names, self.progress, self.label = samples, names, progress, label
+        self.chunks: dict[int, ChunkResult] = {}
+        self.done = 0
 
-# Per-process state of a worker: the session is built once by the pool initializer.
-_worker_session: _Session | None = None
-_worker_judge: Judge | None = None
-_worker_keep: int = 0
+    def add(self, chunk: ChunkResult) -> None:
+        if chunk.first_index in self.chunks:
+            raise RuntimeError(f"Monte-Carlo: samples from {chunk.first_index} arrived twice")
+        self.chunks[chunk.first_index] = chunk
+        self.done += chunk.count
+        if self.progress is not None:
+            self.progress(self.label, self.done, len(self.samples))
 
+    def result(self, wall_s: float, workers: int, engine: str,
+               interrupted: bool = False) -> MonteCarloResult:
+        chunks = self._complete(interrupted)
+        return MonteCarloResult(
+            samples=self.samples, metric_names=self.names,
+            verdicts=np.concatenate([c.verdicts for c in chunks]),
+            metrics=np.concatenate([c.metrics for c in chunks]),
+            final_states=np.concatenate([c.final_states for c in chunks]),
+            failures=tuple(f for c in chunks for f in c.failures),
+            errors=tuple(e for c in chunks for e in c.errors),
+            trajectories=tuple(r for c in chunks for r in c.kept), wall_s=wall_s,
+            simulation_s=float(sum(c.simulation_s for c in chunks)), workers=workers,
+            engine=engine, interrupted=interrupted)
 
-def _init_worker(factory: ClosedLoopFactory, judge: Judge, options: MonteCarloOptions) -> None:
-    global _worker_session, _worker_judge, _worker_keep
-    _worker_session = _Session(factory, options)
-    _worker_judge = judge
-    _worker_keep = options.keep_trajectories
-
-
-def _run_in_worker(task: tuple[int, MonteCarloSamples]) -> ChunkResult:
-    first_index, samples = task
-    return _worker_session.run_chunk(_worker_judge, samples, first_index, _worker_keep)
+    def _complete(self, interrupted: bool) -> list[ChunkResult]:
+        """The chunks in order, the gaps (samples never finished) as interrupted errors."""
+        chunks, cursor = [], 0
+        for first in sorted(self.chunks) + [len(self.samples)]:
+            if first > cursor:
+                if not interrupted:
+                    raise RuntimeError(f"Monte-Carlo: samples {cursor}..{first - 1} have no "
+                                       "result; this is a bug of the runner")
+                chunks.append(ChunkResult.of_errors(
+                    [SampleError(i, int(self.samples.seeds[i]), STAGE_INTERRUPTED,
+                                 "KeyboardInterrupt", "not finished: the batch was interrupted")
+                     for i in range(cursor, first)],
+                    self.samples.num_states, len(self.names)))
+            if first < len(self.samples):
+                chunks.append(self.chunks[first])
+                cursor = first + self.chunks[first].count
+        return chunks
 
 
 def run_monte_carlo(
@@ -286,59 +262,116 @@ def run_monte_carlo(
     options: MonteCarloOptions,
     progress: ProgressCallback | None = None,
     label: str = "monte carlo",
+    executor: Executor | None = None,
 ) -> MonteCarloResult:
-    """Simulate every sample, ``options.workers`` processes, ``progress(label, done, total)``.
+    """Simulate and judge every sample; ``progress(label, done, total)`` after each chunk.
+
+    Parameters
+    ----------
+    factory, judge, samples, options
+        See the module docstring.
+    progress : callable, optional
+    label : str
+    executor : concurrent.futures.Executor, optional
+        Default: a supervised process pool of ``options.workers`` processes.
+        Any other executor runs :func:`simulate_chunk` calls (diagrams/executors.py
+        says what it gives up); ``InProcessExecutor()`` runs in this process.
 
     Returns
     -------
     MonteCarloResult
-        Identical (bit for bit) for any number of workers and chunk size.
+        Identical (bit for bit) for any number of workers, chunk size and start method.
+
+    Raises
+    ------
+    ParameterError, ParameterTypeError, DimensionError
+        Bad arguments, e.g. no samples, or states of the wrong size for the plant.
+    ClosedLoopBuildError
+        If ``factory.build()`` fails (here or in a worker).
+    MonteCarloInterrupted
+        On Ctrl-C, after every worker has stopped; ``.partial`` holds what finished.
     """
-    total = len(samples)
-    tasks = [(i, samples.take(i, min(i + options.chunk_size, total)))
-             for i in range(0, total, options.chunk_size)]
+    names = _check_arguments(factory, judge, samples, options, progress, executor)
+    session = SimulationSession(factory, options)  # fails fast, here, on a bad factory
+    if samples.num_states != session.state_size:
+        raise DimensionError(f"MonteCarloSamples.initial_states have {samples.num_states} "
+                             f"components; the closed loop's plant has {session.state_size}")
+    total, size = len(samples), options.chunk_size
+    ranges = [(i, min(i + size, total)) for i in range(0, total, size)]
+    collector = _Collector(samples, names, progress, label)
+    batch = Batch(factory, judge, samples, options, len(names), session)
     start = time.perf_counter()
-    chunks: list[ChunkResult] = []
     if progress is not None:
         progress(label, 0, total)
-    if options.workers == 1 or len(tasks) <= 1:
-        session = _Session(factory, options)
-        for first, part in tasks:
-            chunks.append(session.run_chunk(judge, part, first, options.keep_trajectories))
-            _report(progress, label, chunks, total)
-    else:
-        context = multiprocessing.get_context(options.start_method)
-        workers = min(options.workers, len(tasks))
-        with context.Pool(workers, initializer=_init_worker,
-                          initargs=(factory, judge, options)) as pool:
-            for chunk in pool.imap(_run_in_worker, tasks):
-                chunks.append(chunk)
-                _report(progress, label, chunks, total)
-    wall = time.perf_counter() - start
-    _log.info("%s: %d runs in %.3f s on %d worker(s)", label, total, wall, options.workers)
-    return _merge(samples, judge, chunks, wall, options)
+    workers, engine = 0, type(executor).__name__
+    try:
+        if executor is None:
+            workers = _effective_workers(options.workers, len(ranges))
+            engine = f"process pool ({options.start_method})"
+            if options.start_method != "fork":
+                _check_picklable(factory, judge, f"start_method {options.start_method!r}")
+            SupervisedPool(batch, workers, collector.add).run(ranges)
+        else:
+            key = uuid.uuid4().hex
+            remember_session(key, session)  # an in-process executor reuses the built loop
+            if isinstance(executor, ProcessPoolExecutor):
+                _check_picklable(factory, judge, "a ProcessPoolExecutor")
+            run_on_executor(executor, batch, ranges, key, collector.add)
+    except KeyboardInterrupt:
+        partial = collector.result(time.perf_counter() - start, workers, engine, interrupted=True)
+        raise MonteCarloInterrupted(f"{label}: interrupted after {collector.done} of {total} "
+                                    "samples; every worker has stopped", partial) from None
+    result = collector.result(time.perf_counter() - start, workers, engine)
+    _log_outcome(label, result)
+    return result
 
 
-def _report(progress, label, chunks, total) -> None:
-    if progress is not None:
-        progress(label, sum(c.success.size for c in chunks), total)
+def _check_arguments(factory, judge, samples, options, progress, executor) -> tuple[str, ...]:
+    instance_of(samples, "run_monte_carlo samples", MonteCarloSamples)
+    instance_of(options, "run_monte_carlo options", MonteCarloOptions)
+    if len(samples) == 0:
+        raise ParameterError("run_monte_carlo: samples is empty (0 samples), so there is no "
+                             "success rate; give at least one sample")
+    names = getattr(judge, "metric_names", None)
+    if not callable(judge) or not isinstance(names, tuple | list) or \
+            not all(isinstance(n, str) for n in names):
+        raise ParameterError(f"run_monte_carlo judge {describe(judge)} must be callable with a "
+                             "metric_names tuple of str")
+    if progress is not None and not callable(progress):
+        raise ParameterError(f"run_monte_carlo progress must be callable or None, got "
+                             f"{describe(progress)}")
+    if executor is not None:
+        instance_of(executor, "run_monte_carlo executor", Executor)
+    return tuple(names)
 
 
-def _merge(samples, judge, chunks, wall, options) -> MonteCarloResult:
-    n = samples.initial_states.shape[1]
-    if chunks:
-        success = np.concatenate([c.success for c in chunks])
-        metrics = np.concatenate([c.metrics for c in chunks])
-        finals = np.concatenate([c.final_states for c in chunks])
-    else:
-        success = np.zeros(0, dtype=bool)
-        metrics = np.zeros((0, len(judge.metric_names)))
-        finals = np.zeros((0, n))
-    return MonteCarloResult(
-        samples=samples, metric_names=tuple(judge.metric_names), success=success,
-        metrics=metrics, final_states=finals,
-        failures=tuple(f for c in chunks for f in c.failures),
-        trajectories=tuple(r for c in chunks for r in c.kept), wall_s=wall,
-        simulation_s=float(sum(c.simulation_s for c in chunks)), workers=options.workers,
-        start_method=options.start_method,
-    )
+def _effective_workers(requested: int, chunks: int) -> int:
+    cpus = os.cpu_count() or 1
+    if requested > cpus:
+        _log.warning("MonteCarloOptions.workers = %d exceeds the %d CPUs of this machine; "
+                     "using %d worker processes", requested, cpus, cpus)
+    return max(1, min(requested, cpus, chunks))
+
+
+def _check_picklable(factory, judge, why: str) -> None:
+    for what, thing in (("factory", factory), ("judge", judge)):
+        try:
+            pickle.dumps(thing)
+        except Exception as error:
+            raise ParameterError(
+                f"run_monte_carlo: the {what} {describe(thing)} cannot be pickled ({error}), "
+                f"which {why} needs; use module-level classes and functions, or start_method "
+                "'fork'") from None
+
+
+def _log_outcome(label: str, result: MonteCarloResult) -> None:
+    _log.info("%s: %d runs in %.3f s on %s, success %.3f, %d errors", label, result.num_runs,
+              result.wall_s, result.engine, float(np.mean(result.success)), result.num_errors)
+    if result.errors:
+        _log.warning("%s: %d of %d samples have verdict 'error'; first: %s", label,
+                     result.num_errors, result.num_runs, result.errors[0].describe())
+
+
+__all__ = ["ChunkResult", "InProcessExecutor", "InputBoundSummary", "MonteCarloOptions",
+           "MonteCarloResult", "MonteCarloSamples", "RunRecord", "SampleError", "Verdict",
+           "run_monte_carlo", "simulate_chunk"]

@@ -28,6 +28,10 @@ from diagrams.monte_carlo import (
 )
 from systems.errors import ParameterError
 from systems.trajopt.reference import Reference
+from systems.validation import finite_array, instance_of, one_of, positive_integer, positive_real
+
+MAX_BISECTION_STEPS = 40
+"""Beyond this the resolution radius_upper / 2^steps is below double precision of the radius."""
 
 
 @dataclass(frozen=True)
@@ -44,7 +48,7 @@ class RegionOfAttractionOptions:
         Halvings of [0, radius_upper]; the resolution is radius_upper / 2^steps.
     region : {"ball", "box"}
     settle_time : float
-        Every run ends at t_f + settle_time, where the judge decides.
+        Every run ends at t_f + settle_time (> 0), where the judge decides.
     """
 
     samples_per_trial: int = 50
@@ -54,10 +58,15 @@ class RegionOfAttractionOptions:
     settle_time: float = 1.0
 
     def __post_init__(self):
-        if self.samples_per_trial < 1 or self.bisection_steps < 1:
-            raise ParameterError("samples_per_trial and bisection_steps must be >= 1")
-        if not (self.radius_upper > 0 and self.settle_time >= 0):
-            raise ParameterError("radius_upper must be > 0 and settle_time >= 0")
+        set_ = object.__setattr__
+        name = "RegionOfAttractionOptions"
+        set_(self, "samples_per_trial",
+             positive_integer(self.samples_per_trial, f"{name}.samples_per_trial"))
+        set_(self, "bisection_steps", positive_integer(
+            self.bisection_steps, f"{name}.bisection_steps", upper=MAX_BISECTION_STEPS))
+        set_(self, "radius_upper", positive_real(self.radius_upper, f"{name}.radius_upper"))
+        one_of(self.region, f"{name}.region", ("ball", "box"))
+        set_(self, "settle_time", positive_real(self.settle_time, f"{name}.settle_time"))
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,7 +104,13 @@ def estimate_radii(
     label: str = "region of attraction",
 ) -> RadiusEstimates:
     """Bisection on r at each start time t' (see module docstring)."""
-    starts = np.asarray(start_times, dtype=float).reshape(-1)
+    instance_of(reference, "estimate_radii reference", Reference)
+    instance_of(options, "estimate_radii options", RegionOfAttractionOptions)
+    instance_of(monte_carlo, "estimate_radii monte_carlo", MonteCarloOptions)
+    instance_of(rng, "estimate_radii rng", np.random.Generator)
+    starts = finite_array(start_times, "estimate_radii start_times").reshape(-1)
+    if starts.size == 0:
+        raise ParameterError("estimate_radii start_times is empty; give at least one t'")
     if np.any(starts < reference.t0) or np.any(starts > reference.t_f):
         raise ParameterError(f"start_times must lie in [{reference.t0}, {reference.t_f}]")
     count, n = options.samples_per_trial, reference.num_states

@@ -83,3 +83,25 @@ class IdentityMismatchError(ToolkitError, ValueError):
     def __init__(self, message: str, differences: tuple[str, ...] = ()):
         super().__init__(message)
         self.differences = tuple(differences)
+
+
+class ClosedLoopBuildError(ToolkitError, RuntimeError):
+    """A closed-loop factory's ``build()`` raised (or returned no closed loop).
+
+    The Monte-Carlo runner raises it at once, naming the factory, instead of
+    starting worker processes that would all fail the same way.
+    """
+
+
+class MonteCarloInterrupted(KeyboardInterrupt):
+    """Ctrl-C (SIGINT) stopped a Monte-Carlo batch; its workers are already stopped.
+
+    A ``KeyboardInterrupt``, so ``except KeyboardInterrupt`` still catches it and
+    ``except Exception`` does not. ``partial`` is the MonteCarloResult of the
+    samples finished before the interrupt (the others are error records with
+    stage "interrupted"), or None if none had finished.
+    """
+
+    def __init__(self, message: str, partial=None):
+        super().__init__(message)
+        self.partial = partial

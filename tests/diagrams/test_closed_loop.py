@@ -9,13 +9,19 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from diagrams.closed_loop import (
     TRACKING_ERROR_SIGNAL,
+    TrackingClosedLoopFactory,
     build_tracking_closed_loop,
 )
 from diagrams.disturbance import BoundedDisturbance
-from systems.errors import DimensionError, ParameterError
+from systems.errors import (
+    DimensionError,
+    IdentityMismatchError,
+    ParameterError,
+    ParameterTypeError,
+)
 from systems.lqr.stage1 import design_stage1
-from systems.lqr.tracker import TwoStageTrackerOptions, design_two_stage_tracker
-from systems.plants import Nonlinear3D, Pendulum
+from systems.lqr.tracker import TwoStageTracker, TwoStageTrackerOptions, design_two_stage_tracker
+from systems.plants import Nonlinear3D, Pendulum, PendulumParameters
 from systems.trajopt.reference import Reference
 
 Q = np.diag([10.0, 1.0])
@@ -102,14 +108,18 @@ def test_closed_loop_from_a_perturbed_start_converges_to_the_goal(pendulum, exac
     assert np.linalg.norm(loop.get_state(context) - tracker.x_f) < 1e-3
 
 
-def test_saturated_loop_has_a_saturation_handle_and_respects_the_bound(pendulum, exact_tracker):
+def test_the_tracker_saturates_at_the_plants_box_by_default(pendulum, exact_tracker):
     reference, tracker = exact_tracker
-    loop = build_tracking_closed_loop(pendulum, tracker.with_saturation(True))
+    assert tracker.saturate and TwoStageTrackerOptions(Q=Q, R=R).saturate
+    loop = build_tracking_closed_loop(pendulum, tracker)
     assert loop.saturation is not None
     _, context = _simulate(loop, reference.x(0.0) + [1.0, 2.0], reference.t_f + 1.0)
     inputs = loop.input_logger.FindLog(context).data()
     assert np.max(np.abs(inputs)) == pytest.approx(5.0)
-    assert build_tracking_closed_loop(pendulum, tracker).saturation is None
+    free = build_tracking_closed_loop(pendulum, tracker.with_saturation(False))
+    assert free.saturation is None
+    _, context = _simulate(free, reference.x(0.0) + [1.0, 2.0], reference.t_f + 1.0)
+    assert np.max(np.abs(free.input_logger.FindLog(context).data())) > 5.0
 
 
 def test_disturbance_source_is_seeded_and_bounded(pendulum, exact_tracker):
@@ -143,8 +153,51 @@ def test_tracker_of_another_plant_is_rejected(exact_tracker):
         build_tracking_closed_loop(Nonlinear3D(), tracker)
 
 
+def test_a_tracker_of_another_pendulum_is_refused_unless_allowed(exact_tracker, tmp_path):
+    _, tracker = exact_tracker
+    heavy = Pendulum(PendulumParameters(mass=2.0))
+    for candidate in (tracker, TwoStageTracker.load(tracker.save(tmp_path / "tracker"))):
+        with pytest.raises(IdentityMismatchError, match="dynamics_sha256") as info:
+            build_tracking_closed_loop(heavy, candidate)
+        assert info.value.differences == ("dynamics_sha256",)
+        with pytest.raises(IdentityMismatchError):
+            TrackingClosedLoopFactory(plant=heavy, tracker=candidate)
+    allowed = TrackingClosedLoopFactory(plant=heavy, tracker=tracker, allow_identity_mismatch=True)
+    assert allowed.build().diagram is not None
+    narrow = Pendulum(input_limit=0.1)  # same dynamics, another input box
+    with pytest.raises(IdentityMismatchError, match="input_lower"):
+        build_tracking_closed_loop(narrow, tracker)
+
+
+def test_bad_closed_loop_arguments_raise_typed_errors(pendulum, exact_tracker):
+    from diagrams.closed_loop import assemble_closed_loop
+
+    _, tracker = exact_tracker
+    with pytest.raises(ParameterTypeError, match="assemble_closed_loop plant"):
+        assemble_closed_loop("pendulum", tracker.controller_system())
+    with pytest.raises(ParameterTypeError, match="assemble_closed_loop controller"):
+        assemble_closed_loop(pendulum, tracker)
+    with pytest.raises(ParameterError, match="no output port 'status'"):
+        assemble_closed_loop(pendulum, tracker.controller_system(),
+                             logged_controller_outputs=("status",))
+    loop = build_tracking_closed_loop(pendulum, tracker)
+    context = loop.diagram.CreateDefaultContext()
+    with pytest.raises(ParameterError, match="not finite"):
+        loop.set_state(context, [np.nan, 0.0])
+
+
 def test_bad_disturbance_parameters_raise():
     with pytest.raises(ParameterError, match="bound"):
         BoundedDisturbance(bound=[-1.0, 0.0], hold_interval=0.1)
     with pytest.raises(ParameterError, match="hold_interval"):
         BoundedDisturbance(bound=[1.0, 0.0], hold_interval=0.0)
+    with pytest.raises(ParameterError, match="BoundedDisturbance.bound must not contain NaN"):
+        BoundedDisturbance(bound=[np.nan, 0.0], hold_interval=0.1)
+    with pytest.raises(ParameterError, match="bound must not contain NaN or inf"):
+        BoundedDisturbance(bound=[np.inf, 0.0], hold_interval=0.1)
+    with pytest.raises(ParameterError, match="hold_interval"):
+        BoundedDisturbance(bound=[1.0, 0.0], hold_interval=np.inf)
+    with pytest.raises(ParameterTypeError, match="hold_interval"):
+        BoundedDisturbance(bound=[1.0, 0.0], hold_interval="0.1")
+    with pytest.raises(ParameterTypeError, match="BoundedDisturbance.kind"):
+        BoundedDisturbance(bound=[1.0, 0.0], hold_interval=0.1, kind=None)

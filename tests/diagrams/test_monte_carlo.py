@@ -1,6 +1,8 @@
-"""The Monte-Carlo runner: reproducible over workers, and its success metric can fail."""
+"""The Monte-Carlo runner: reproducible over workers, chunks and start methods; honest metrics."""
 
 import dataclasses
+import logging
+import os
 
 import numpy as np
 import pytest
@@ -33,8 +35,9 @@ def reference():
     return paper_reference("pendulum_swing_up")
 
 
-def _design(reference, Q_weight):
-    options = TwoStageTrackerOptions(Q=Q_weight, R=R, goal_input=[0.0])
+def _design(reference, Q_weight, saturate=True, R_weight=R):
+    options = TwoStageTrackerOptions(Q=Q_weight, R=R_weight, goal_input=[0.0],
+                                     saturate=saturate)
     return design_two_stage_tracker(PENDULUM, reference, options)
 
 
@@ -128,12 +131,15 @@ class _LeavingTheDomainFactory:
         return assemble_closed_loop(_sqrt_decay(), MatrixGain(np.array([[-1.0]])))
 
 
-def test_a_run_that_raises_is_a_recorded_failure():
+def test_a_run_that_raises_is_a_recorded_error():
     samples = MonteCarloSamples(np.array([[1.0], [4.0]]), [0.0, 0.0], [5.0, 5.0], [0, 0])
     judge = TrackingJudge(goal_state=np.zeros(1), tolerance=SUCCESS_TOLERANCE)
     result = run_monte_carlo(_LeavingTheDomainFactory(), judge, samples, MonteCarloOptions())
-    assert not result.success.any()
+    assert not result.success.any() and result.verdicts.tolist() == ["error", "error"]
     assert all("out of domain" in failure for failure in result.failures)
+    assert [e.index for e in result.errors] == [0, 1]
+    assert {e.stage for e in result.errors} == {"simulate"}
+    assert result.error_rate == 1.0
 
 
 def test_initial_states_lie_in_their_region():
@@ -153,12 +159,73 @@ def test_random_start_times_lie_on_the_reference(reference):
     np.testing.assert_allclose(samples.initial_states, reference.x(samples.start_times).T)
 
 
-def test_bad_samples_and_options_raise():
-    with pytest.raises(DimensionError, match="start_times"):
-        MonteCarloSamples(np.zeros((3, 2)), np.zeros(2), np.ones(3), np.zeros(3))
-    with pytest.raises(ParameterError, match="end time"):
-        MonteCarloSamples(np.zeros((1, 2)), [1.0], [0.5], [0])
-    with pytest.raises(ParameterError, match="start_method"):
-        MonteCarloOptions(start_method="threads")
-    with pytest.raises(ParameterError):
-        MonteCarloOptions(workers=0)
+def test_results_are_bit_identical_for_every_start_method_and_chunk_size(reference, factory,
+                                                                         judge):
+    samples = _samples(reference, 12, random_start_time=True)
+    base = run_monte_carlo(factory, judge, samples, MonteCarloOptions(workers=1, chunk_size=12))
+    for method, chunk in (("fork", 1), ("forkserver", 5), ("spawn", 7)):
+        other = run_monte_carlo(factory, judge, samples,
+                                MonteCarloOptions(workers=2, chunk_size=chunk,
+                                                  start_method=method))
+        assert other.engine == f"process pool ({method})"
+        np.testing.assert_array_equal(other.metrics, base.metrics)
+        np.testing.assert_array_equal(other.final_states, base.final_states)
+        assert other.verdicts.tolist() == base.verdicts.tolist()
+
+
+def test_zero_samples_raise_instead_of_a_nan_success_rate(factory, judge):
+    empty = MonteCarloSamples(np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(0, int))
+    with pytest.raises(ParameterError, match="samples is empty"):
+        run_monte_carlo(factory, judge, empty, MonteCarloOptions())
+
+
+def test_more_workers_than_cpus_are_clamped_with_a_log_line(reference, factory, judge, caplog):
+    samples = _samples(reference, 4 * (os.cpu_count() or 1) + 4)
+    with caplog.at_level(logging.WARNING, logger="diagrams.monte_carlo"):
+        result = run_monte_carlo(factory, judge, samples,
+                                 MonteCarloOptions(workers=64, chunk_size=1))
+    assert result.workers == os.cpu_count()
+    assert "workers = 64 exceeds" in caplog.text
+
+
+def test_states_of_the_wrong_size_and_bad_arguments_raise(reference, factory, judge):
+    three = MonteCarloSamples(np.zeros((2, 3)), np.zeros(2), np.ones(2), np.zeros(2, int))
+    with pytest.raises(DimensionError, match="3 components; the closed loop's plant has 2"):
+        run_monte_carlo(factory, judge, three, MonteCarloOptions())
+    samples = _samples(reference, 2)
+    with pytest.raises(ParameterError, match="judge"):
+        run_monte_carlo(factory, lambda record: None, samples, MonteCarloOptions())
+    with pytest.raises(ParameterError, match="options"):
+        run_monte_carlo(factory, judge, samples, {"workers": 2})
+
+
+def test_an_unpicklable_judge_is_refused_under_spawn_and_fine_under_fork(reference, factory):
+    samples = _samples(reference, 4)
+    inner = TrackingJudge.for_tracker(factory.tracker, SUCCESS_TOLERANCE)
+    judge = dataclasses.replace(inner)
+    object.__setattr__(judge, "note", lambda: "closures do not pickle")
+    with pytest.raises(ParameterError, match="judge .* cannot be pickled.*start_method 'fork'"):
+        run_monte_carlo(factory, judge, samples, MonteCarloOptions(workers=2, chunk_size=2,
+                                                                   start_method="spawn"))
+    forked = run_monte_carlo(factory, judge, samples, MonteCarloOptions(workers=2, chunk_size=2))
+    assert forked.success_rate == 1.0
+
+
+def test_unsaturated_runs_report_how_often_and_how_far_the_input_left_its_box(reference):
+    # high gains (Q = diag(100, 10), R = 1) from a box of 1: some runs need |u| > 5
+    stiff = _design(reference, np.diag([100.0, 10.0]), saturate=False, R_weight=np.eye(1))
+    free = TrackingClosedLoopFactory(PENDULUM, stiff)
+    judge = TrackingJudge.for_tracker(free.tracker, SUCCESS_TOLERANCE)
+    samples = _samples(reference, 12, radius=1.0, seed=5)
+    result = run_monte_carlo(free, judge, samples, MonteCarloOptions(workers=2, chunk_size=4))
+    summary = result.input_bound_summary()
+    max_input = result.metric("max_abs_input")
+    over = max_input > PENDULUM.input_box.upper[0]
+    assert summary.runs == 12 and summary.runs_over_bound == int(np.count_nonzero(over)) > 0
+    assert summary.max_excess == pytest.approx(np.max(max_input) - 5.0, rel=1e-12)
+    assert 0.0 < summary.mean_fraction_of_steps < 1.0
+    assert "input outside the plant's box in" in summary.describe()
+    saturated = TrackingClosedLoopFactory(PENDULUM, free.tracker.with_saturation(True))
+    clipped = run_monte_carlo(saturated, judge, samples, MonteCarloOptions(workers=2))
+    assert clipped.input_bound_summary().runs_over_bound == 0
+    assert np.max(clipped.metric("max_abs_input")) <= 5.0

@@ -53,3 +53,20 @@ def test_start_times_outside_the_reference_raise():
         estimate_radii(_OpenLoop(), TrackingJudge(np.zeros(1), 1e-2), _rest_at_zero(), [2.0],
                        np.random.default_rng(0), RegionOfAttractionOptions(),
                        MonteCarloOptions())
+
+
+@pytest.mark.parametrize("name, value", [
+    ("samples_per_trial", 2.5), ("samples_per_trial", 0), ("bisection_steps", 100),
+    ("radius_upper", np.inf), ("radius_upper", np.nan), ("settle_time", 0.0),
+    ("settle_time", np.nan), ("region", "sphere"),
+])
+def test_bad_options_raise_typed_errors(name, value):
+    with pytest.raises(ParameterError, match=f"RegionOfAttractionOptions.{name}"):
+        RegionOfAttractionOptions(**{name: value})
+
+
+def test_non_finite_start_times_raise():
+    with pytest.raises(ParameterError, match="start_times must not contain NaN"):
+        estimate_radii(_OpenLoop(), TrackingJudge(np.zeros(1), 1e-2), _rest_at_zero(),
+                       [np.nan], np.random.default_rng(0), RegionOfAttractionOptions(),
+                       MonteCarloOptions())

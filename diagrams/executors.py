@@ -1,0 +1,99 @@
+"""Chunks of runs on a caller's ``concurrent.futures.Executor``, and an in-process executor.
+
+``run_monte_carlo(..., executor=...)`` hands each chunk to the executor as the
+pure call ``simulate_chunk(factory, judge, samples, options, first_index,
+session_key)``: any executor works, e.g. a ``ProcessPoolExecutor`` of your
+own, a ``ThreadPoolExecutor`` or a Dask distributed ``Client``'s executor
+(``client.get_executor()``). The ``session_key`` (one per batch) lets a
+worker that already built the closed loop for this batch reuse it.
+
+What a caller's executor gives up compared with the default supervised pool
+(diagrams/process_pool.py): the runner cannot kill a worker stuck inside one
+Drake integration step (only the run's own monitor budget applies), cannot
+retry work lost with a dead worker (a broken executor's unfinished samples
+become errors with stage "worker"), and on Ctrl-C can only cancel the chunks
+not yet started.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, Executor, Future, wait
+
+from diagrams.process_pool import POLL_S, Batch
+from diagrams.records import STAGE_WORKER, SampleError
+from diagrams.simulation_session import ChunkResult, simulate_chunk
+from systems.errors import ClosedLoopBuildError
+
+_log = logging.getLogger(__name__)
+
+
+class InProcessExecutor(Executor):
+    """Runs each submitted call at once, in the calling thread.
+
+    For debugging and profiling, and for factories or judges that cannot be
+    sent to another process. A run stuck inside one Drake integration step
+    (e.g. a NaN derivative) cannot be stopped here, not even by Ctrl-C: the
+    default process pool can kill it.
+    """
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:  # the Executor interface
+        future = Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except Exception as error:
+            future.set_exception(error)
+        return future
+
+
+def run_on_executor(executor: Executor, batch: Batch, ranges: list[tuple[int, int]],
+                    session_key: str, on_chunk: Callable[[ChunkResult], None]) -> None:
+    """Submit every range to ``executor``; every sample ends in ``on_chunk``."""
+    futures: dict[Future, tuple[int, int]] = {}
+    try:
+        for start, stop in ranges:
+            futures[executor.submit(simulate_chunk, batch.factory, batch.judge,
+                                    batch.samples.take(start, stop), batch.options, start,
+                                    session_key)] = (start, stop)
+        pending, broken = set(futures), False
+        while pending and not broken:
+            done, pending = wait(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
+            for future in done:
+                broken = _deliver(future, futures[future], batch, on_chunk) or broken
+        for future in pending:  # the executor broke: keep what finished, nothing more runs
+            future.cancel()
+            if future.done() and not future.cancelled():
+                _deliver(future, futures[future], batch, on_chunk)
+            else:
+                _errors(futures[future], batch, on_chunk, "BrokenExecutor",
+                        "not run: the executor broke")
+    except BaseException:  # Ctrl-C or a fatal error: cancel what has not started
+        for future in futures:
+            future.cancel()
+        raise
+
+
+def _deliver(future: Future, chunk: tuple[int, int], batch: Batch, on_chunk) -> bool:
+    """Hand one finished chunk to on_chunk; True if the executor is broken."""
+    try:
+        result = future.result()
+    except ClosedLoopBuildError:
+        raise
+    except BrokenExecutor as error:
+        _errors(chunk, batch, on_chunk, type(error).__name__, f"the executor broke: {error}")
+        return True
+    except Exception as error:
+        start, stop = chunk
+        _errors(chunk, batch, on_chunk, type(error).__name__,
+                f"the chunk of samples {start}..{stop - 1} raised: {error}")
+        return False
+    on_chunk(result)
+    return False
+
+
+def _errors(chunk: tuple[int, int], batch: Batch, on_chunk, kind: str, message: str) -> None:
+    start, stop = chunk
+    errors = [SampleError(i, int(batch.samples.seeds[i]), STAGE_WORKER, kind, message)
+              for i in range(start, stop)]
+    on_chunk(ChunkResult.of_errors(errors, batch.samples.num_states, batch.num_metrics))

@@ -1,0 +1,354 @@
+"""Chunks of runs on supervised worker processes: no hang, no lost sample, prompt Ctrl-C.
+
+The runner's default engine, a ``concurrent.futures.ProcessPoolExecutor``
+(a dead worker surfaces as ``BrokenProcessPool``, never as a hang), plus
+what the executor alone does not give:
+
+- **a watchdog.** Each worker writes (pid, sample index, run start) into a
+  shared-memory slot around every run. The parent polls the slots and
+  SIGKILLs a worker whose run has exceeded ``run_wall_budget_s`` plus a grace
+  period (the run's own monitor stops a run that returns to Python; this
+  catches a run stuck inside one Drake integration step, which ignores
+  SIGINT). That sample becomes an error with stage "budget".
+- **retry of lost work.** When the pool breaks, finished chunks are kept; the
+  samples that were running in a worker that died are *suspects*; every
+  other unfinished sample goes to a fresh pool. Each suspect is retried once,
+  alone in a one-worker pool; if its worker dies again it becomes an error
+  with stage "worker" naming the exit code (e.g. -9: SIGKILL, the
+  out-of-memory killer). After ``MAX_CRASHED_SAMPLES`` such samples, or
+  ``MAX_UNEXPLAINED_BREAKS`` deaths outside any run, the remaining samples
+  become errors instead of being retried for ever.
+- **Ctrl-C.** Workers ignore SIGINT (a terminal sends it to the whole process
+  group); the parent, interrupted, SIGKILLs them and re-raises, so nothing
+  is left running. Workers also ask the kernel to kill them if the parent
+  dies (Linux ``PR_SET_PDEATHSIG``).
+
+The factory's closed loop is built once per worker: with "fork" the parent's
+already built session is inherited (nothing pickles); with "spawn" and
+"forkserver" the factory, judge and options are pickled once per worker.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+import signal
+import time
+from collections import deque
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+
+from diagrams.monte_carlo_setup import MonteCarloOptions, MonteCarloSamples
+from diagrams.records import STAGE_BUDGET, STAGE_WORKER, Judge, SampleError
+from diagrams.simulation_session import (
+    ChunkResult,
+    ClosedLoopFactory,
+    SimulationSession,
+    describe,
+)
+from systems.errors import ClosedLoopBuildError
+
+_log = logging.getLogger(__name__)
+
+POLL_S = 0.05
+"""How often the parent looks at the workers' slots while waiting for results."""
+
+KILL_GRACE_S = 2.0
+"""A run is killed at run_wall_budget_s + max(KILL_GRACE_S, budget / 4) of wall clock."""
+
+REAP_S = 2.0
+"""After a break, how long the executor gets to stop the other workers before SIGKILL."""
+
+MAX_CRASHED_SAMPLES = 3
+MAX_UNEXPLAINED_BREAKS = 3
+
+_IDLE, _BUILDING = -1.0, -2.0
+_FIELDS = 3  # pid, sample index (or _IDLE / _BUILDING), time.monotonic() at run start
+
+
+@dataclass(frozen=True, eq=False)
+class Batch:
+    """Everything a worker needs, sent to it once (inherited under fork)."""
+
+    factory: ClosedLoopFactory
+    judge: Judge
+    samples: MonteCarloSamples
+    options: MonteCarloOptions
+    num_metrics: int
+    session: SimulationSession | None = None  # the parent's, inherited under fork only
+
+
+# -- in the worker ----------------------------------------------------------------------
+
+
+class _Worker:
+    batch: Batch | None = None
+    session: SimulationSession | None = None
+    slots = None
+    slot: int = -1
+
+
+class _SlotReporter:
+    """Writes the running sample into this worker's slot (start time before index)."""
+
+    def __init__(self, slots, slot: int):
+        self.slots, self.base = slots, _FIELDS * slot
+
+    def started(self, index: int) -> None:
+        self.slots[self.base + 2] = time.monotonic()
+        self.slots[self.base + 1] = float(index)
+
+    def finished(self) -> None:
+        self.slots[self.base + 1] = _IDLE
+
+
+def _die_with_parent() -> None:
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: the parent still kills us on exit paths
+        pass
+
+
+def _init_worker(batch: Batch, slots, counter) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
+    _die_with_parent()
+    with counter.get_lock():
+        slot = counter.value
+        counter.value += 1
+    slots[_FIELDS * slot] = float(os.getpid())
+    slots[_FIELDS * slot + 1] = _IDLE
+    _Worker.batch, _Worker.session, _Worker.slots, _Worker.slot = batch, batch.session, slots, slot
+
+
+def _pool_task(start: int, stop: int) -> ChunkResult:
+    batch, slots, base = _Worker.batch, _Worker.slots, _FIELDS * _Worker.slot
+    if _Worker.session is None:
+        slots[base + 2], slots[base + 1] = time.monotonic(), _BUILDING
+        _Worker.session = SimulationSession(batch.factory, batch.options)
+        slots[base + 1] = _IDLE
+    return _Worker.session.run_chunk(batch.judge, batch.samples.take(start, stop), start,
+                                     _SlotReporter(slots, _Worker.slot))
+
+
+# -- in the parent ----------------------------------------------------------------------
+
+
+@dataclass
+class _PoolOutcome:
+    broken: bool = False
+    lost: list[tuple[int, int]] = field(default_factory=list)
+    died: dict[int, str] = field(default_factory=dict)  # sample -> how its worker died
+    killed: dict[int, float] = field(default_factory=dict)  # sample -> seconds when killed
+    building: bool = False  # a worker died while building the closed loop
+
+
+class SupervisedPool:
+    """Runs index ranges of one batch on worker processes (see the module docstring)."""
+
+    def __init__(self, batch: Batch, workers: int, on_chunk: Callable[[ChunkResult], None]):
+        self.batch, self.workers, self.on_chunk = batch, workers, on_chunk
+        self.context = multiprocessing.get_context(batch.options.start_method)
+        budget = batch.options.run_wall_budget_s
+        self.kill_after = budget + max(KILL_GRACE_S, 0.25 * budget)
+
+    def run(self, ranges: list[tuple[int, int]]) -> None:
+        """Run every range; every sample ends in on_chunk, as a result or an error record."""
+        queue, suspects = deque(ranges), deque()
+        crashed, unexplained = [], 0
+        while queue or suspects:
+            if len(crashed) >= MAX_CRASHED_SAMPLES or unexplained >= MAX_UNEXPLAINED_BREAKS:
+                self._give_up(queue, suspects, crashed, unexplained)
+                return
+            if suspects:  # a retry, alone in its own pool
+                index = suspects.popleft()
+                outcome = self._run_pool([(index, index + 1)], 1)
+                if outcome.broken:
+                    self._record_broken(outcome)
+                    if index not in outcome.killed:
+                        crashed.append(index)
+                        how = outcome.died.get(index, "its worker process died")
+                        self._error(index, STAGE_WORKER, "WorkerDied",
+                                    f"{how}, also when retried alone; not retried again")
+                continue
+            batch_ranges = list(queue)
+            queue.clear()
+            outcome = self._run_pool(batch_ranges, min(self.workers, len(batch_ranges)))
+            if outcome.broken:
+                self._record_broken(outcome)
+                explained = self._requeue(outcome, queue, suspects)
+                unexplained += 0 if explained else 1
+
+    def _record_broken(self, outcome: _PoolOutcome) -> None:
+        """Raise if a worker died building the closed loop; record the samples it killed."""
+        if outcome.building:
+            raise ClosedLoopBuildError(f"a worker process died while building the closed loop "
+                                       f"of {describe(self.batch.factory)}")
+        for index, seconds in outcome.killed.items():
+            self._error(index, STAGE_BUDGET, "RunBudgetExceeded",
+                        f"the run was still going after {seconds:.1f} s of wall clock (budget "
+                        f"{self.batch.options.run_wall_budget_s:g} s, MonteCarloOptions."
+                        "run_wall_budget_s), stuck inside the simulator: its worker was killed")
+
+    def _requeue(self, outcome: _PoolOutcome, queue: deque, suspects: deque) -> bool:
+        """Split the lost ranges around suspects and killed samples; False if nothing explains
+        the break (a worker died outside any run)."""
+        for start, stop in outcome.lost:
+            cut = start
+            for index in range(start, stop):
+                if index in outcome.died or index in outcome.killed:
+                    if cut < index:
+                        queue.append((cut, index))
+                    if index in outcome.died:
+                        suspects.append(index)
+                    cut = index + 1
+            if cut < stop:
+                queue.append((cut, stop))
+        if outcome.died:
+            _log.warning("a worker process died running samples %s; retrying each alone",
+                         sorted(outcome.died))
+        return bool(outcome.died or outcome.killed)
+
+    def _give_up(self, queue, suspects, crashed, unexplained) -> None:
+        why = (f"worker processes died on samples {crashed} even when retried alone"
+               if len(crashed) >= MAX_CRASHED_SAMPLES else
+               f"worker processes died {unexplained} times outside any run")
+        _log.error("Monte-Carlo: %s; the remaining samples are recorded as errors", why)
+        for start, stop in list(queue) + [(i, i + 1) for i in suspects]:
+            for index in range(start, stop):
+                self._error(index, STAGE_WORKER, "NotRun", f"not run: {why}")
+
+    def _error(self, index: int, stage: str, kind: str, message: str) -> None:
+        seed = int(self.batch.samples.seeds[index])
+        self.on_chunk(ChunkResult.of_errors([SampleError(index, seed, stage, kind, message)],
+                                            self.batch.samples.num_states,
+                                            self.batch.num_metrics))
+
+    # -- one pool ---------------------------------------------------------------
+
+    def _run_pool(self, ranges: list[tuple[int, int]], workers: int) -> _PoolOutcome:
+        slots = self.context.Array("d", _FIELDS * workers, lock=False)
+        for k in range(workers):
+            slots[_FIELDS * k], slots[_FIELDS * k + 1] = -1.0, _IDLE
+        counter = self.context.Value("i", 0)
+        batch = self.batch if self.batch.options.start_method == "fork" else \
+            Batch(self.batch.factory, self.batch.judge, self.batch.samples, self.batch.options,
+                  self.batch.num_metrics)
+        pool = ProcessPoolExecutor(workers, mp_context=self.context, initializer=_init_worker,
+                                   initargs=(batch, slots, counter))
+        futures, outcome = {}, _PoolOutcome()
+        try:
+            for start, stop in ranges:
+                futures[pool.submit(_pool_task, start, stop)] = (start, stop)
+            processes = list(getattr(pool, "_processes", {}).values())
+            self._supervise(futures, slots, workers, outcome)
+        except BaseException:  # Ctrl-C or a fatal error: stop every worker now
+            _kill(processes_of(pool))
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        if outcome.broken:
+            self._diagnose(processes, slots, workers, outcome)
+            outcome.lost = [r for f, r in futures.items() if not _succeeded(f)]
+        pool.shutdown(wait=True)
+        return outcome
+
+    def _supervise(self, futures: dict, slots, workers: int, outcome: _PoolOutcome) -> None:
+        pending = set(futures)
+        while pending and not outcome.broken:
+            done, pending = wait(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
+            for future in done:
+                self._collect(future, futures[future], outcome)
+            if not outcome.broken:
+                self._watch(slots, workers, outcome)
+        for future in pending:  # finished while the pool broke: keep their results
+            if _succeeded(future):
+                self.on_chunk(future.result())
+
+    def _collect(self, future, chunk: tuple[int, int], outcome: _PoolOutcome) -> None:
+        try:
+            result = future.result()
+        except BrokenProcessPool:
+            outcome.broken = True
+            return
+        except ClosedLoopBuildError:
+            raise
+        except Exception as error:  # the chunk itself raised: its samples are errors
+            start, stop = chunk
+            message = f"the chunk of samples {start}..{stop - 1} raised: {error}"
+            for index in range(start, stop):
+                self._error(index, STAGE_WORKER, type(error).__name__, message)
+            return
+        self.on_chunk(result)
+
+    def _watch(self, slots, workers: int, outcome: _PoolOutcome) -> None:
+        now = time.monotonic()
+        for k in range(workers):
+            pid, index = slots[_FIELDS * k], slots[_FIELDS * k + 1]
+            if index < 0 or pid <= 0:
+                continue
+            elapsed = now - slots[_FIELDS * k + 2]
+            if elapsed > self.kill_after and slots[_FIELDS * k + 1] == index:
+                _log.warning("sample %d ran %.1f s (budget %g s): killing its worker %d",
+                             int(index), elapsed, self.batch.options.run_wall_budget_s, int(pid))
+                outcome.killed[int(index)] = elapsed
+                _kill_pid(int(pid))
+
+    def _diagnose(self, processes, slots, workers: int, outcome: _PoolOutcome) -> None:
+        """Which samples were running in a worker that died, and how it died."""
+        deadline = time.monotonic() + REAP_S
+        while any(p.exitcode is None for p in processes) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        _kill(processes)
+        codes = {p.pid: p.exitcode for p in processes}
+        running = {}
+        for k in range(workers):
+            pid, index = int(slots[_FIELDS * k]), slots[_FIELDS * k + 1]
+            if index == _BUILDING:
+                outcome.building = True
+            elif index >= 0 and int(index) not in outcome.killed:
+                running[int(index)] = codes.get(pid)
+        # Once one worker has died the executor stops the others with SIGTERM: a sample whose
+        # worker ended otherwise is a suspect; if none did (the culprit was SIGTERMed from
+        # outside) every running sample is, unless the watchdog's kill explains the break.
+        died = {i: c for i, c in running.items() if c != -signal.SIGTERM}
+        if not died and not outcome.killed:
+            died = running
+        for index, code in died.items():
+            outcome.died[index] = f"its worker process died while running it ({_exit(code)})"
+
+
+def processes_of(pool: ProcessPoolExecutor) -> list:
+    return list((getattr(pool, "_processes", None) or {}).values())
+
+
+def _succeeded(future) -> bool:
+    return future.done() and not future.cancelled() and future.exception() is None
+
+
+def _kill(processes) -> None:
+    for process in processes:
+        if process.exitcode is None:
+            _kill_pid(process.pid)
+
+
+def _kill_pid(pid: int) -> None:
+    try:
+        os.kill(pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def _exit(code) -> str:
+    if code is None:
+        return "exit code unknown"
+    if code < 0:
+        try:
+            return f"exit code {code}: killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"exit code {code}"
+    return f"exit code {code}"

@@ -1,0 +1,96 @@
+"""Any concurrent.futures executor runs the same pure unit of work and gives the same result."""
+
+import dataclasses
+import multiprocessing
+import os
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+
+import numpy as np
+import pytest
+from pydrake.systems.primitives import MatrixGain
+
+from diagrams.closed_loop import TrackingJudge, assemble_closed_loop
+from diagrams.executors import InProcessExecutor
+from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
+from diagrams.records import STAGE_WORKER, SUCCESS
+from systems.box import Box
+from systems.errors import ClosedLoopBuildError, ParameterTypeError
+from systems.plants import Plant
+
+HANG_GUARD_S = 120
+
+
+@dataclasses.dataclass(frozen=True)
+class _Decay:
+    parent_pid: int = 0  # nonzero: build() raises in any other process
+
+    def build(self):
+        if self.parent_pid and os.getpid() != self.parent_pid:
+            raise RuntimeError("this factory builds only in the parent")
+        plant = Plant("decay", _decay, ("x",), ("u",), Box([-np.inf], [np.inf]))
+        return assemble_closed_loop(plant, MatrixGain(np.array([[-1.0]])))
+
+
+def _decay(x, u):
+    return [-x[0] + u[0]]
+
+
+def _samples(count: int = 10) -> MonteCarloSamples:
+    return MonteCarloSamples(np.linspace(-2.0, 2.0, count)[:, None], np.zeros(count),
+                             np.full(count, 5.0), np.arange(count))
+
+
+JUDGE = TrackingJudge(np.zeros(1), 1e-2)
+OPTIONS = MonteCarloOptions(workers=2, chunk_size=3)
+
+
+class _BreaksAfter(Executor):
+    """Runs the first ``good`` calls in process, then behaves like a broken process pool."""
+
+    def __init__(self, good: int):
+        self.good, self.inner = good, InProcessExecutor()
+
+    def submit(self, fn, /, *args, **kwargs):
+        if self.good > 0:
+            self.good -= 1
+            return self.inner.submit(fn, *args, **kwargs)
+        future = Future()
+        future.set_exception(BrokenProcessPool("a worker died"))
+        return future
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_every_executor_gives_the_default_pools_result():
+    expected = run_monte_carlo(_Decay(), JUDGE, _samples(), OPTIONS)
+    context = multiprocessing.get_context("fork")
+    # the process pool forks before the thread pool has threads
+    with ProcessPoolExecutor(2, mp_context=context) as pool, ThreadPoolExecutor(2) as threads:
+        for executor in (InProcessExecutor(), pool, threads):
+            result = run_monte_carlo(_Decay(), JUDGE, _samples(), OPTIONS, executor=executor)
+            assert result.engine == type(executor).__name__ and result.workers == 0
+            np.testing.assert_array_equal(result.metrics, expected.metrics)
+            np.testing.assert_array_equal(result.final_states, expected.final_states)
+            assert result.verdicts.tolist() == expected.verdicts.tolist()
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_a_build_failure_in_an_executors_worker_raises():
+    # (under fork a worker inherits the parent's built session and never builds)
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(2, mp_context=context) as pool:
+        with pytest.raises(ClosedLoopBuildError, match="builds only in the parent"):
+            run_monte_carlo(_Decay(os.getpid()), JUDGE, _samples(), OPTIONS, executor=pool)
+
+
+def test_a_broken_executor_keeps_what_finished_and_records_the_rest():
+    result = run_monte_carlo(_Decay(), JUDGE, _samples(10), OPTIONS, executor=_BreaksAfter(2))
+    assert np.all(result.verdicts[:6] == SUCCESS)
+    assert [e.index for e in result.errors] == [6, 7, 8, 9]
+    assert {e.stage for e in result.errors} == {STAGE_WORKER}
+    assert "the executor broke" in result.errors[0].message
+
+
+def test_an_executor_must_be_an_executor():
+    with pytest.raises(ParameterTypeError, match="executor"):
+        run_monte_carlo(_Decay(), JUDGE, _samples(), OPTIONS, executor="threads")

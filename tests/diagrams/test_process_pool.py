@@ -1,0 +1,302 @@
+"""The supervised worker pool: every case that used to hang the runner with workers=2.
+
+Each test has a timeout (pytest-timeout), so a regression fails instead of
+hanging CI. The closed loop is x' = -x + u with u = -x (or a controller that
+turns NaN for x > NAN_ABOVE, which makes Drake's error-controlled step loop
+for ever inside C++, ignoring SIGINT).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.systems.framework import LeafSystem
+from pydrake.systems.primitives import MatrixGain
+
+from diagrams.closed_loop import TrackingJudge, assemble_closed_loop
+from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
+from diagrams.records import ERROR, STAGE_BUDGET, STAGE_JUDGE, STAGE_WORKER, SUCCESS
+from systems.box import Box
+from systems.errors import ClosedLoopBuildError
+from systems.plants import Plant
+
+HANG_GUARD_S = 120  # pytest-timeout: a regression fails here instead of hanging CI
+NAN_ABOVE = 4.0
+END_TIME = 5.0
+TOLERANCE = 1e-2  # |x(5)| = |x0| e^-10 for the stable loop
+
+
+def _decay() -> Plant:
+    return Plant("decay", lambda x, u: [-x[0] + u[0]], ("x",), ("u",),
+                 Box([-np.inf], [np.inf]))
+
+
+class _NanAbove(LeafSystem):
+    """u = -x, but NaN once x > NAN_ABOVE."""
+
+    def __init__(self):
+        super().__init__()
+        self.DeclareVectorInputPort("x", 1)
+        self.DeclareVectorOutputPort("u", 1, self._calc)
+
+    def _calc(self, context, output):
+        x = self.get_input_port(0).Eval(context)[0]
+        output.SetAtIndex(0, np.nan if x > NAN_ABOVE else -x)
+
+
+@dataclasses.dataclass(frozen=True)
+class _StableLoop:
+    nan_above: bool = False
+
+    def build(self):
+        controller = _NanAbove() if self.nan_above else MatrixGain(np.array([[-1.0]]))
+        return assemble_closed_loop(_decay(), controller)
+
+
+@dataclasses.dataclass(frozen=True)
+class _RaisingFactory:
+    def build(self):
+        raise ValueError("no plant here")
+
+
+@dataclasses.dataclass(frozen=True)
+class _KillingJudge:
+    """Delegates to a TrackingJudge, but SIGKILLs its own worker on sample ``victim``, at most
+    ``times`` times over all processes (counted by marker files)."""
+
+    inner: TrackingJudge
+    victim: int
+    markers: str
+    times: int
+
+    @property
+    def metric_names(self):
+        return self.inner.metric_names
+
+    def __call__(self, record):
+        if record.index == self.victim:
+            done = sorted(Path(self.markers).glob("kill-*"))
+            if len(done) < self.times:
+                (Path(self.markers) / f"kill-{len(done)}-{os.getpid()}").touch()
+                os.kill(os.getpid(), signal.SIGKILL)
+        return self.inner(record)
+
+
+@dataclasses.dataclass(frozen=True)
+class _RaisingJudge:
+    inner: TrackingJudge
+    victim: int
+
+    @property
+    def metric_names(self):
+        return self.inner.metric_names
+
+    def __call__(self, record):
+        if record.index == self.victim:
+            raise ZeroDivisionError("the judge divided by zero")
+        return self.inner(record)
+
+
+def _judge() -> TrackingJudge:
+    return TrackingJudge(goal_state=np.zeros(1), tolerance=TOLERANCE)
+
+
+def _samples(count: int, bad: tuple[int, ...] = ()) -> MonteCarloSamples:
+    x0 = np.linspace(-2.0, 2.0, count)[:, None]
+    for index in bad:
+        x0[index] = 2.0 * NAN_ABOVE
+    return MonteCarloSamples(x0, np.zeros(count), np.full(count, END_TIME),
+                             np.arange(count) + 100)
+
+
+def _options(**changes) -> MonteCarloOptions:
+    return dataclasses.replace(MonteCarloOptions(workers=2, chunk_size=3), **changes)
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_a_factory_whose_build_raises_fails_fast_naming_it():
+    start = time.perf_counter()
+    with pytest.raises(ClosedLoopBuildError, match=r"_RaisingFactory.*ValueError: no plant"):
+        run_monte_carlo(_RaisingFactory(), _judge(), _samples(12), _options())
+    assert time.perf_counter() - start < HANG_GUARD_S / 4  # no respawn loop
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_a_worker_killed_once_is_retried_and_nothing_is_lost(tmp_path):
+    samples = _samples(12)
+    clean = run_monte_carlo(_StableLoop(), _judge(), samples, _options())
+    judge = _KillingJudge(_judge(), victim=4, markers=str(tmp_path), times=1)
+    result = run_monte_carlo(_StableLoop(), judge, samples, _options())
+    assert len(list(tmp_path.glob("kill-*"))) == 1  # it really died once
+    assert result.num_errors == 0 and np.all(result.verdicts == SUCCESS)
+    np.testing.assert_array_equal(result.metrics, clean.metrics)
+    np.testing.assert_array_equal(result.final_states, clean.final_states)
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_a_sample_that_kills_its_worker_twice_is_an_error_and_the_rest_is_kept(tmp_path):
+    samples = _samples(12)
+    judge = _KillingJudge(_judge(), victim=7, markers=str(tmp_path), times=2)
+    result = run_monte_carlo(_StableLoop(), judge, samples, _options())
+    assert len(list(tmp_path.glob("kill-*"))) == 2
+    assert [e.index for e in result.errors] == [7]
+    error = result.errors[0]
+    assert error.stage == STAGE_WORKER and error.seed == 107
+    assert "SIGKILL" in error.message and "retried alone" in error.message
+    assert result.verdicts[7] == ERROR
+    assert np.all(np.delete(result.verdicts, 7) == SUCCESS)
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_a_run_stuck_inside_drake_is_killed_and_recorded():
+    samples = _samples(9, bad=(5,))
+    options = _options(run_wall_budget_s=0.3)
+    result = run_monte_carlo(_StableLoop(nan_above=True), _judge(), samples, options)
+    assert [e.index for e in result.errors] == [5]
+    assert result.errors[0].stage == STAGE_BUDGET
+    assert "stuck inside the simulator" in result.errors[0].message
+    assert np.all(np.delete(result.verdicts, 5) == SUCCESS)
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_a_judge_that_raises_on_one_sample_loses_nothing_else():
+    samples = _samples(10)
+    result = run_monte_carlo(_StableLoop(), _RaisingJudge(_judge(), victim=3), samples,
+                             _options())
+    assert [e.index for e in result.errors] == [3]
+    error = result.errors[0]
+    assert error.stage == STAGE_JUDGE and error.exception_type == "ZeroDivisionError"
+    assert "_RaisingJudge" in error.message and "divided by zero" in error.message
+    assert np.all(np.delete(result.verdicts, 3) == SUCCESS)
+    assert result.success_rate == pytest.approx(0.9)
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_a_worker_that_cannot_build_under_spawn_fails_fast():
+    factory = _BuildsOnlyIn(os.getpid())
+    with pytest.raises(ClosedLoopBuildError, match="only in the parent"):
+        run_monte_carlo(factory, _judge(), _samples(6), _options(start_method="spawn"))
+
+
+@dataclasses.dataclass(frozen=True)
+class _BuildsOnlyIn:
+    parent_pid: int
+
+    def build(self):
+        if os.getpid() != self.parent_pid:
+            raise RuntimeError("this factory builds only in the parent")
+        return _StableLoop().build()
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_no_worker_process_outlives_a_batch():
+    before = _children()
+    run_monte_carlo(_StableLoop(), _judge(), _samples(12), _options())
+    assert _children() <= before
+
+
+def _children() -> set[int]:
+    """Live (not zombie) child processes of this process."""
+    return _children_of(os.getpid())
+
+
+INTERRUPT_SCRIPT = '''
+import sys
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+from diagrams.closed_loop import TrackingJudge, assemble_closed_loop
+from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
+from systems.box import Box
+from systems.errors import MonteCarloInterrupted
+from systems.plants import Plant
+
+
+class NanController(LeafSystem):  # a NaN input: Drake loops for ever inside one step
+    def __init__(self):
+        super().__init__()
+        self.DeclareVectorInputPort("x", 1)
+        self.DeclareVectorOutputPort("u", 1, lambda context, out: out.SetAtIndex(0, np.nan))
+
+
+class Stuck:
+    def build(self):
+        plant = Plant("decay", lambda x, u: [-x[0] + u[0]], ("x",), ("u",),
+                      Box([-np.inf], [np.inf]))
+        return assemble_closed_loop(plant, NanController())
+
+
+samples = MonteCarloSamples(np.ones((8, 1)), np.zeros(8), np.full(8, 5.0), np.arange(8))
+options = MonteCarloOptions(workers=2, chunk_size=1, run_wall_budget_s=600.0)
+try:
+    run_monte_carlo(Stuck(), TrackingJudge(np.zeros(1), 1e-2), samples, options)
+except MonteCarloInterrupted as interrupted:
+    partial = interrupted.partial
+    print("interrupted", partial.num_runs, partial.interrupted,
+          {e.stage for e in partial.errors}, flush=True)
+    sys.exit(3)
+print("not interrupted", flush=True)
+'''
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_ctrl_c_stops_stuck_workers_and_raises_promptly(tmp_path):
+    import subprocess
+    import sys
+
+    script = tmp_path / "interrupt_me.py"
+    script.write_text(INTERRUPT_SCRIPT)
+    root = Path(__file__).resolve().parents[2]
+    child = subprocess.Popen([sys.executable, str(script)], cwd=root, start_new_session=True,
+                             env={**os.environ, "PYTHONPATH": str(root)},
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        workers = _wait_for_children(child.pid, 2, HANG_GUARD_S / 3)
+        time.sleep(0.5)  # let them enter the endless step
+        assert all(_alive(pid) for pid in workers)
+        interrupted_at = time.perf_counter()
+        os.killpg(child.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
+        out, err = child.communicate(timeout=HANG_GUARD_S / 3)
+    finally:
+        if child.poll() is None:
+            os.killpg(child.pid, signal.SIGKILL)
+    assert time.perf_counter() - interrupted_at < 10.0, "Ctrl-C took too long"
+    assert child.returncode == 3, err
+    assert out.startswith("interrupted 8 True {'interrupted'}")
+    assert not any(_alive(pid) for pid in workers)
+
+
+def _wait_for_children(pid: int, count: int, timeout: float) -> set[int]:
+    deadline = time.perf_counter() + timeout
+    while time.perf_counter() < deadline:
+        children = _children_of(pid)
+        if len(children) >= count:
+            return children
+        time.sleep(0.05)
+    raise AssertionError(f"process {pid} never started {count} workers")
+
+
+def _children_of(parent: int) -> set[int]:
+    children = set()
+    for status in Path("/proc").glob("[0-9]*/status"):
+        try:
+            text = status.read_text()
+        except OSError:
+            continue
+        fields = dict(line.split(":\t", 1) for line in text.splitlines() if ":\t" in line)
+        if int(fields.get("PPid", "0")) == parent and not fields["State"].startswith("Z"):
+            children.add(int(status.parent.name))
+    return children
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/status").read_text().split("State:\t", 1)[1]
+    except (OSError, IndexError):
+        return False
+    return not state.startswith("Z")
