@@ -9,6 +9,8 @@ from pathlib import Path
 
 from pydrake.systems.framework import Diagram
 
+from systems.validation import instance_of, positive_integer
+
 _log = logging.getLogger(__name__)
 
 INSTALL_HINT = (
@@ -28,6 +30,9 @@ def render_diagram(diagram: Diagram, path: str | Path, max_depth: int = 1) -> Pa
     Returns the PNG path if it was rendered, else the .dot path (and logs how
     to install Graphviz).
     """
+    instance_of(diagram, "render_diagram diagram", Diagram)
+    max_depth = positive_integer(max_depth, "render_diagram max_depth")
+    instance_of(path, "render_diagram path", (str, Path))
     base = Path(path).with_suffix("")
     base.parent.mkdir(parents=True, exist_ok=True)
     dot_path = base.with_suffix(".dot")

@@ -62,6 +62,9 @@ KILL_GRACE_S = 2.0
 REAP_S = 2.0
 """After a break, how long the executor gets to stop the other workers before SIGKILL."""
 
+THREAD_EXIT_S = 0.2
+"""How long a finished pool's threads get to exit before the next pool forks."""
+
 MAX_CRASHED_SAMPLES = 3
 MAX_UNEXPLAINED_BREAKS = 3
 
@@ -146,6 +149,7 @@ class _PoolOutcome:
     died: dict[int, str] = field(default_factory=dict)  # sample -> how its worker died
     killed: dict[int, float] = field(default_factory=dict)  # sample -> seconds when killed
     building: bool = False  # a worker died while building the closed loop
+    dead_since: float | None = None  # a worker has died but the executor has not noticed
 
 
 class SupervisedPool:
@@ -239,25 +243,29 @@ class SupervisedPool:
         batch = self.batch if self.batch.options.start_method == "fork" else \
             Batch(self.batch.factory, self.batch.judge, self.batch.samples, self.batch.options,
                   self.batch.num_metrics)
+        threads = _os_threads()
         pool = ProcessPoolExecutor(workers, mp_context=self.context, initializer=_init_worker,
                                    initargs=(batch, slots, counter))
         futures, outcome = {}, _PoolOutcome()
         try:
             for start, stop in ranges:
                 futures[pool.submit(_pool_task, start, stop)] = (start, stop)
-            processes = list(getattr(pool, "_processes", {}).values())
-            self._supervise(futures, slots, workers, outcome)
+            processes = processes_of(pool)
+            self._supervise(futures, slots, workers, processes, outcome)
         except BaseException:  # Ctrl-C or a fatal error: stop every worker now
-            _kill(processes_of(pool))
-            pool.shutdown(wait=True, cancel_futures=True)
+            _release(pool, processes_of(pool))
             raise
         if outcome.broken:
             self._diagnose(processes, slots, workers, outcome)
             outcome.lost = [r for f, r in futures.items() if not _succeeded(f)]
-        pool.shutdown(wait=True)
+            _release(pool, processes)
+        else:
+            pool.shutdown(wait=True)
+        _let_threads_exit(threads)
         return outcome
 
-    def _supervise(self, futures: dict, slots, workers: int, outcome: _PoolOutcome) -> None:
+    def _supervise(self, futures: dict, slots, workers: int, processes: list,
+                   outcome: _PoolOutcome) -> None:
         pending = set(futures)
         while pending and not outcome.broken:
             done, pending = wait(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
@@ -265,6 +273,7 @@ class SupervisedPool:
                 self._collect(future, futures[future], outcome)
             if not outcome.broken:
                 self._watch(slots, workers, outcome)
+                _notice_dead_workers(processes, outcome)
         for future in pending:  # finished while the pool broke: keep their results
             if _succeeded(future):
                 self.on_chunk(future.result())
@@ -320,6 +329,50 @@ class SupervisedPool:
             died = running
         for index, code in died.items():
             outcome.died[index] = f"its worker process died while running it ({_exit(code)})"
+
+
+def _notice_dead_workers(processes: list, outcome: _PoolOutcome) -> None:
+    """Declare the pool broken if a worker has been dead for REAP_S and the executor has not
+    noticed (its manager thread blocks reading a result the worker died writing)."""
+    if not any(p.exitcode is not None for p in processes):
+        outcome.dead_since = None
+        return
+    now = time.monotonic()
+    outcome.dead_since = outcome.dead_since or now
+    if now - outcome.dead_since > REAP_S:
+        _log.error("a worker process died and the process pool did not notice; stopping it")
+        outcome.broken = True
+
+
+def _release(pool: ProcessPoolExecutor, processes: list) -> None:
+    """Stop every worker and let the executor's manager thread end, whatever it is doing."""
+    _kill(processes)
+    for process in processes:
+        process.join(timeout=REAP_S)
+    manager = getattr(pool, "_executor_manager_thread", None)
+    if manager is not None:
+        manager.join(timeout=REAP_S)
+        writer = getattr(getattr(pool, "_result_queue", None), "_writer", None)
+        if manager.is_alive() and writer is not None:
+            # It waits for the rest of a message a killed worker never sent; this process
+            # holds the last write end of that pipe: closing it gives the reader EOF.
+            writer.close()
+    pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _os_threads() -> int:
+    try:
+        return len(os.listdir("/proc/self/task"))
+    except OSError:  # not Linux
+        return 0
+
+
+def _let_threads_exit(before: int) -> None:
+    """Wait (at most THREAD_EXIT_S) for the pool's joined threads to leave the OS too: the
+    next pool's fork would otherwise see them and warn that the process is multi-threaded."""
+    deadline = time.monotonic() + THREAD_EXIT_S
+    while _os_threads() > before and time.monotonic() < deadline:
+        time.sleep(0.001)
 
 
 def processes_of(pool: ProcessPoolExecutor) -> list:

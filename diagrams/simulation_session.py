@@ -196,7 +196,7 @@ class SimulationSession:
         budget = self.options.run_wall_budget_s
         deadline = time.perf_counter() + budget
         clock, diagram, succeeded = time.perf_counter, self.loop.diagram, EventStatus.Succeeded()
-        steps = 0
+        every, steps = MONITOR_CHECK_EVERY, 0
 
         def stop(kind: str, reason: str):
             stops.append((kind, reason))
@@ -205,7 +205,7 @@ class SimulationSession:
         def monitor(context):
             nonlocal steps
             steps += 1
-            if steps % MONITOR_CHECK_EVERY:
+            if steps % every:
                 return succeeded
             x = state.CopyToVector()
             squared = x.dot(x)

@@ -1,9 +1,11 @@
 """Diagram rendering writes the .dot text, and a PNG when Graphviz is installed."""
 
+import pytest
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from diagrams.graphviz import dot_available, render_diagram
+from systems.errors import ParameterError, ParameterTypeError
 from systems.plants import Pendulum
 
 
@@ -17,3 +19,15 @@ def test_render_writes_dot_and_png_when_available(tmp_path):
     assert "pendulum" in (tmp_path / "loop.dot").read_text()
     assert out.suffix == (".png" if dot_available() else ".dot")
     assert out.stat().st_size > 0
+
+
+def test_bad_arguments_raise_typed_errors(tmp_path):
+    with pytest.raises(ParameterTypeError, match="render_diagram diagram"):
+        render_diagram(Pendulum().drake_system(), tmp_path / "plant")
+    builder = DiagramBuilder()
+    builder.AddSystem(ConstantVectorSource([0.0]))
+    diagram = builder.Build()
+    with pytest.raises(ParameterError, match="render_diagram max_depth"):
+        render_diagram(diagram, tmp_path / "d", max_depth=0)
+    with pytest.raises(ParameterTypeError, match="render_diagram path"):
+        render_diagram(diagram, None)

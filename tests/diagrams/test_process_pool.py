@@ -300,3 +300,42 @@ def _alive(pid: int) -> bool:
     except (OSError, IndexError):
         return False
     return not state.startswith("Z")
+
+
+@dataclasses.dataclass(frozen=True)
+class _DiesWritingItsResultJudge:
+    """On sample ``victim`` the worker starts a result message it never finishes, then dies:
+    the executor's manager thread then blocks for ever on the rest of the message."""
+
+    inner: TrackingJudge
+    victim: int
+    markers: str
+
+    @property
+    def metric_names(self):
+        return self.inner.metric_names
+
+    def __call__(self, record):
+        if record.index == self.victim and not list(Path(self.markers).glob("died-*")):
+            (Path(self.markers) / f"died-{os.getpid()}").touch()
+            import struct
+            import sys
+
+            frame = sys._getframe()
+            while "result_queue" not in frame.f_locals:
+                frame = frame.f_back
+            writer = frame.f_locals["result_queue"]._writer
+            os.write(writer.fileno(), struct.pack("!i", 2**20) + b"the first bytes")
+            os.kill(os.getpid(), signal.SIGKILL)
+        return self.inner(record)
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_a_worker_killed_while_sending_its_result_does_not_hang_the_pool(tmp_path):
+    samples = _samples(9)
+    clean = run_monte_carlo(_StableLoop(), _judge(), samples, _options())
+    judge = _DiesWritingItsResultJudge(_judge(), victim=4, markers=str(tmp_path))
+    result = run_monte_carlo(_StableLoop(), judge, samples, _options())
+    assert list(tmp_path.glob("died-*"))
+    assert result.num_errors == 0
+    np.testing.assert_array_equal(result.metrics, clean.metrics)
