@@ -1,8 +1,19 @@
-"""The main job: ``python -m studies`` runs every study and writes results/ with the report.
+"""The main job: ``python -m studies`` runs every study into a fresh run directory with its report.
+
+Each run writes only under ``--out`` (default ``results/``), into its own new
+directory ``<out>/run-<UTC time>/`` (studies/run_directory.py): one
+subdirectory per study, ``run.json``, ``report.md`` and ``report.html``.
+The directory holds an ``INCOMPLETE`` marker until every study has run; then
+``<out>/latest`` points at it. An interrupted run (Ctrl-C) keeps its marker,
+reports what it finished, and leaves ``latest`` and every earlier run as they
+were. The README's results block is rewritten only with ``--update-readme``,
+and only from a complete full run of every study that passed.
 
 Chapters run at full size unless ``--quick``; benchmarks always run in their
 quick mode here (``python -m studies.bench_<name>`` runs one at full size).
-Exits non-zero if any study fails one of its own checks.
+
+Exit status: 0 all studies passed, 1 a study failed one of its checks (or
+raised), 2 bad options (nothing is run), 130 interrupted.
 """
 
 from __future__ import annotations
@@ -26,8 +37,16 @@ from studies.common import (
     run_study,
 )
 from studies.report import update_readme, write_html, write_markdown
+from studies.run_directory import (
+    OutDirectoryError,
+    check_out_directory,
+    create_run_directory,
+    mark_complete,
+    mark_incomplete,
+)
 
 README = Path(__file__).resolve().parents[1] / "README.md"
+INTERRUPTED_EXIT = 130
 
 _log = logging.getLogger("studies")
 
@@ -36,21 +55,42 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
     names = [name for name, _ in STUDIES]
     parser = argparse.ArgumentParser(
         prog="python -m studies",
-        description="Run every study of the paper (and beyond) and write the report.",
+        description="Run every study of the paper (and beyond) into a fresh run directory "
+                    "under --out, with its report.",
     )
     add_common_arguments(parser)
     parser.add_argument(
         "--only", action="append", default=[], metavar="NAME",
         help=f"run only these studies (repeat or comma-separate); one of: {', '.join(names)}",
     )
+    parser.add_argument("--update-readme", action="store_true",
+                        help="rewrite README.md's results block from this run (needs a full run "
+                        "of every study; only if all pass)")
     parser.add_argument("--list", action="store_true", help="list the studies and exit")
     args = parser.parse_args(argv)
-    selected = [n.strip() for item in args.only for n in item.split(",") if n.strip()]
+    args.selected = _selected(parser, args.only, names)
+    if args.update_readme and (args.quick or args.only):
+        parser.error("--update-readme needs a full run of every study: drop --quick and --only")
+    if not args.list:
+        try:
+            args.out = check_out_directory(args.out)
+        except OutDirectoryError as error:
+            parser.error(str(error))
+    return args
+
+
+def _selected(parser: argparse.ArgumentParser, only: list[str], names: list[str]) -> list[str]:
+    selected = []
+    for item in only:
+        parts = [part.strip() for part in item.split(",")]
+        if not any(parts) or not all(parts):
+            parser.error(f"--only {item!r} is malformed: give study names separated by "
+                         f"commas, from: {', '.join(names)}")
+        selected += parts
     unknown = [n for n in selected if n not in names]
     if unknown:
         parser.error(f"unknown study {', '.join(unknown)}; choose from: {', '.join(names)}")
-    args.selected = selected or names
-    return args
+    return [name for name in names if name in selected] if selected else names
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -61,36 +101,77 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     config = config_from_arguments(args)
-    config.out_dir.mkdir(parents=True, exist_ok=True)
+    mode = "quick" if config.quick else "full"
+    run_dir = create_run_directory(args.out, {"seed": config.seed, "mode": mode,
+                                              "studies": args.selected})
+    config = replace(config, out_dir=run_dir)
     start = time.perf_counter()
     results: list[StudyResult] = []
-    for name, module_name in STUDIES:
-        if name not in args.selected:
-            continue
-        module = importlib.import_module(module_name)
-        study_config = replace(config, quick=True) if name.startswith("bench_") else config
-        _log.info("running %s", name)
-        results.append(run_study(name, module.run, study_config))
-        _log.info("%s %s in %.1f s", name, "passed" if results[-1].passed else "FAILED",
-                  results[-1].elapsed_s)
-    metadata = environment_metadata(config.seed)
-    metadata["mode"] = "quick" if config.quick else "full"
-    metadata["total_s"] = time.perf_counter() - start
-    (config.out_dir / "run.json").write_text(json.dumps(
-        {"metadata": metadata,
-         "studies": [{"name": r.name, "passed": r.passed, "elapsed_s": r.elapsed_s}
-                     for r in results]}, indent=2))
-    markdown = write_markdown(results, metadata, config.out_dir)
-    html_path = write_html(results, metadata, config.out_dir)
+    try:
+        for name, module_name in STUDIES:
+            if name in args.selected:
+                results.append(_run_one(name, module_name, config))
+    except KeyboardInterrupt:
+        missing = [n for n in args.selected if n not in {r.name for r in results}]
+        _finish(run_dir, results, config, mode, start, missing)
+        mark_incomplete(run_dir, f"interrupted; not run: {', '.join(missing)}")
+        print(f"interrupted: {len(results)} of {len(args.selected)} studies finished; the "
+              f"partial run is {run_dir} (marked INCOMPLETE); earlier runs are unchanged",
+              file=sys.stderr)
+        return INTERRUPTED_EXIT
+    metadata, markdown, html_path = _finish(run_dir, results, config, mode, start, [])
+    latest = _point_latest(run_dir)
     failed = [r.name for r in results if not r.passed]
-    complete = not config.quick and not failed and len(results) == len(STUDIES)
-    if complete and README.exists() and update_readme(README, results, metadata):
-        _log.info("README results table updated from this run")
-    print(f"report: {markdown} and {html_path} ({metadata['total_s']:.1f} s)")
+    if args.update_readme:
+        _update_readme(results, metadata, failed)
+    print(f"report: {markdown} and {html_path} ({metadata['total_s']:.1f} s)"
+          + (f"; {latest} points at this run" if latest else ""))
     if failed:
         print(f"FAILED studies: {', '.join(failed)}", file=sys.stderr)
         return 1
     return 0
+
+
+def _run_one(name: str, module_name: str, config) -> StudyResult:
+    module = importlib.import_module(module_name)
+    study_config = replace(config, quick=True) if name.startswith("bench_") else config
+    _log.info("running %s", name)
+    result = run_study(name, module.run, study_config, getattr(module, "TITLE", name))
+    _log.info("%s %s in %.1f s", name, "passed" if result.passed else "FAILED",
+              result.elapsed_s)
+    return result
+
+
+def _finish(run_dir: Path, results: list[StudyResult], config, mode: str, start: float,
+            missing: list[str]) -> tuple[dict, Path, Path]:
+    """run.json and the report of what ran; ``missing`` studies make it incomplete."""
+    metadata = environment_metadata(config.seed)
+    metadata.update(mode=mode, total_s=time.perf_counter() - start, run_dir=str(run_dir),
+                    complete=not missing, not_run=missing)
+    (run_dir / "run.json").write_text(json.dumps(
+        {"metadata": metadata,
+         "studies": [{"name": r.name, "passed": r.passed, "elapsed_s": r.elapsed_s}
+                     for r in results]}, indent=2))
+    return metadata, write_markdown(results, metadata, run_dir), \
+        write_html(results, metadata, run_dir)
+
+
+def _point_latest(run_dir: Path) -> Path | None:
+    try:
+        return mark_complete(run_dir)
+    except OSError as error:  # e.g. an old results/latest directory, or no symlinks here
+        _log.warning("run complete, but %s/latest could not point at it: %s", run_dir.parent,
+                     error)
+        return None
+
+
+def _update_readme(results: list[StudyResult], metadata: dict, failed: list[str]) -> None:
+    if failed:
+        print(f"README.md not updated: {', '.join(failed)} failed", file=sys.stderr)
+    elif update_readme(README, results, metadata):
+        _log.info("README results block updated from this run")
+    else:
+        print(f"README.md not updated: {README} has no results block", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -2,10 +2,11 @@
 
 ``python -m studies.bench_monte_carlo`` simulates the swing-up reference's
 closed loop from 1000 initial states in the box of half-width 0.5 around
-x_ref(0), each over [0, t_f + 1 s], with 2 worker processes and with 1, and
-writes ``results/benchmarks/monte_carlo.json``: runs, workers, wall_s,
-ms_per_run, success_rate (medians of REPEATS runs) and the same for 1 worker,
-plus the pool start-up cost of each multiprocessing start method.
+x_ref(0), each over [0, t_f + 1 s], with 2 worker processes, with 1, and in
+this process (``InProcessExecutor``: no worker, no supervision), and writes
+``results/benchmarks/monte_carlo.json``: runs, workers, wall_s, ms_per_run,
+success_rate (medians of REPEATS runs) for each, plus the pool start-up cost
+of each multiprocessing start method.
 Target (issue 4): <= 2 s wall for the 1000 runs on 2 cores.
 """
 
@@ -21,7 +22,12 @@ import numpy as np
 
 from diagrams.closed_loop import TrackingClosedLoopFactory, TrackingJudge
 from diagrams.initial_states import samples_around_reference
-from diagrams.monte_carlo import START_METHODS, MonteCarloOptions, run_monte_carlo
+from diagrams.monte_carlo import (
+    START_METHODS,
+    InProcessExecutor,
+    MonteCarloOptions,
+    run_monte_carlo,
+)
 from studies.common import StudyConfig, StudyResult, Table, environment_metadata, study_main
 from studies.problems import INPUT_LIMIT, paper_reference
 from systems.lqr.tracker import TwoStageTrackerOptions, design_two_stage_tracker
@@ -46,7 +52,8 @@ R = np.array([[20.0]])
 def _setup(config: StudyConfig, runs: int):
     plant = Pendulum(PendulumParameters(), INPUT_LIMIT)
     reference = paper_reference("pendulum_swing_up")
-    tracker = design_two_stage_tracker(plant, reference, TwoStageTrackerOptions(Q=Q, R=R))
+    tracker = design_two_stage_tracker(plant, reference,
+                                       TwoStageTrackerOptions(Q=Q, R=R, saturate=False))
     # Only x is logged: final error, success and the largest deviation come from it.
     factory = TrackingClosedLoopFactory(plant=plant, tracker=tracker, log_input=False)
     judge = TrackingJudge.for_tracker(tracker, SUCCESS_TOLERANCE)
@@ -55,12 +62,14 @@ def _setup(config: StudyConfig, runs: int):
     return reference, factory, judge, samples
 
 
-def _measure(factory, judge, samples, options: MonteCarloOptions, repeats: int, progress):
+def _measure(factory, judge, samples, options: MonteCarloOptions, repeats: int, progress,
+             executor=None):
     results = []
+    label = f"{options.workers} worker(s)" if executor is None else "in process"
     for k in range(repeats):
-        results.append(run_monte_carlo(factory, judge, samples, options))
+        results.append(run_monte_carlo(factory, judge, samples, options, executor=executor))
         if progress is not None:
-            progress(f"{options.workers} worker(s)", k + 1, repeats)
+            progress(label, k + 1, repeats)
     walls = np.array([r.wall_s for r in results])
     best = results[int(np.argsort(walls)[len(walls) // 2])]
     return best, walls
@@ -79,7 +88,7 @@ def _summary(result, walls) -> dict:
     return {"runs": result.num_runs, "workers": result.workers, "wall_s": wall,
             "ms_per_run": 1e3 * wall / result.num_runs, "success_rate": result.success_rate,
             "wall_s_repeats": walls.tolist(), "simulation_s": result.simulation_s,
-            "start_method": result.start_method}
+            "engine": result.engine}
 
 
 def run(config: StudyConfig) -> StudyResult:
@@ -89,17 +98,22 @@ def run(config: StudyConfig) -> StudyResult:
     two, two_walls = _measure(factory, judge, samples, base, REPEATS, config.progress)
     one, one_walls = _measure(factory, judge, samples, dataclasses.replace(base, workers=1),
                               REPEATS, config.progress)
+    inline, inline_walls = _measure(factory, judge, samples, base, REPEATS, config.progress,
+                                    InProcessExecutor())
     startup = {method: _startup(factory, judge, samples, method) for method in START_METHODS}
     coarse, coarse_walls = _measure(factory, judge, samples,
                                     dataclasses.replace(base, accuracy=COARSE_ACCURACY), REPEATS,
                                     config.progress)
-    identical = (np.array_equal(one.metrics, two.metrics, equal_nan=True)
-                 and np.array_equal(one.final_states, two.final_states))
+    identical = all(np.array_equal(other.metrics, two.metrics, equal_nan=True)
+                    and np.array_equal(other.final_states, two.final_states)
+                    for other in (one, inline))
     record = {
         **_summary(two, two_walls),
         "single_worker": _summary(one, one_walls),
+        "in_process": _summary(inline, inline_walls),
         "speedup": float(np.median(one_walls) / np.median(two_walls)),
-        "identical_for_1_and_2_workers": bool(identical),
+        "identical_for_2_workers_1_worker_and_in_process": bool(identical),
+        "speedup_vs_in_process": float(np.median(inline_walls) / np.median(two_walls)),
         "pool_startup_s": startup,
         "coarse_accuracy": {
             **_summary(coarse, coarse_walls), "accuracy": COARSE_ACCURACY,
@@ -123,14 +137,16 @@ def run(config: StudyConfig) -> StudyResult:
 
 def _result(record, one, two, identical, path) -> StudyResult:
     result = StudyResult(NAME, TITLE)
-    rows = [[s["workers"], record["integration"]["accuracy"], s["runs"], s["wall_s"],
-             s["ms_per_run"], s["success_rate"]] for s in (record, record["single_worker"])]
+    rows = [[s["engine"], s["workers"], record["integration"]["accuracy"], s["runs"],
+             s["wall_s"], s["ms_per_run"], s["success_rate"]]
+            for s in (record, record["single_worker"], record["in_process"])]
     coarse = record["coarse_accuracy"]
-    rows.append([coarse["workers"], COARSE_ACCURACY, coarse["runs"], coarse["wall_s"],
-                 coarse["ms_per_run"], coarse["success_rate"]])
+    rows.append([coarse["engine"], coarse["workers"], COARSE_ACCURACY, coarse["runs"],
+                 coarse["wall_s"], coarse["ms_per_run"], coarse["success_rate"]])
     result.tables.append(Table(
         f"{record['runs']} pendulum closed-loop runs over [0, t_f + {SETTLE_S} s], median of "
-        f"{REPEATS}", ["workers", "accuracy", "runs", "wall s", "ms/run", "success rate"], rows,
+        f"{REPEATS}", ["engine", "workers", "accuracy", "runs", "wall s", "ms/run",
+                       "success rate"], rows,
         note="pool start-up (2 workers, build + 2 runs): "
         + ", ".join(f"{m} {s:.3f} s" for m, s in record["pool_startup_s"].items())
         + f"; speed-up 2 vs 1 worker {record['speedup']:.2f}; target <= {TARGET_WALL_S} s for "
@@ -138,7 +154,7 @@ def _result(record, one, two, identical, path) -> StudyResult:
         f"accuracy {COARSE_ACCURACY}: same success flags "
         f"{'yes' if coarse['same_success_flags'] else 'no'}, final errors within "
         f"{coarse['max_final_error_difference']:.1e}."))
-    result.check("identical results for 1 and 2 workers", identical)
+    result.check("identical results for 2 workers, 1 worker and in process", identical)
     result.check(f"success rate >= {MIN_SUCCESS_RATE}", two.success_rate >= MIN_SUCCESS_RATE,
                  f"{two.success_rate:.3f}")
     result.notes.append(f"written: {path}")

@@ -10,6 +10,9 @@ For each reference (pendulum swing-up, pendulum moving start, 3-state transfer):
   (Figs. 3.3-3.6, 3.9, 3.10);
 - runs from x_ref(t') + box of half-width 0.3 with t' uniform in [t0, t_f]
   (Figs. 3.7, 3.11);
+- each of these twice on the same samples: unsaturated, as the paper ran them
+  (the table says in how many runs, and by how much, u left |u| <= 5, which
+  the plant cannot apply), and saturated at |u| <= 5, the tracker's default;
 - the largest ball radius r(t') for which all N samples converge, by
   bisection, without and with saturation |u| <= 5, drawn as a funnel.
 
@@ -51,6 +54,8 @@ MIN_SUCCESS_RATE = 0.99
 SETTLE_TIME_CONSTANTS = 6.0
 RANDOM_START_RADIUS = 0.3  # Figs. 3.7, 3.11
 SATURATED_ROA_LIMIT = INPUT_LIMIT  # |u| <= 5
+MC_TABLE_TITLE = "Monte-Carlo closed-loop runs, unsaturated (the paper) and saturated at |u| <= 5"
+INPUT_KINDS = ((False, "unsaturated (paper)"), (True, "|u| <= 5"))
 
 
 @dataclass(frozen=True)
@@ -112,12 +117,16 @@ def run(config: StudyConfig) -> StudyResult:
                     "typo: the symmetric ARE solution has S22 = 10.6640, used here.")
     design_table = Table("Two-stage designs", ["problem", "t_f", "u_ref(t_f)", "u_f",
                          "|K(t_f) - K_inf|", "max |k0|", "stage-2 Riccati s", "settle s"], [])
-    mc_table = Table("Monte-Carlo closed-loop runs (unsaturated, as in the paper)",
-                     ["problem", "figure", "start", "box half-width", "runs", "success rate",
-                      "final error median", "final error max", "max deviation median",
-                      "max deviation max", "max |u|", "wall s", "ms/run"], [],
+    mc_table = Table(MC_TABLE_TITLE,
+                     ["problem", "figure", "start", "box half-width", "input", "runs",
+                      "success rate", "final error median", "final error max",
+                      "max deviation median", "max deviation max", "max |u|",
+                      "runs with |u| > 5", "max |u| - 5", "wall s", "ms/run"], [],
                      note=f"success: |x(t_f + settle) - x_f|_2 <= {SUCCESS_TOLERANCE}; "
-                     "deviation |x - x_ref(t)|_2 at integration steps.")
+                     "deviation |x - x_ref(t)|_2 and |u| at integration steps; both input "
+                     "kinds run on the same samples; the unsaturated runs are the paper's, "
+                     "and need inputs the plant (|u| <= 5) cannot apply where the table says "
+                     "so.")
     roa_table = Table("Region of attraction along the reference (beyond the paper)",
                       ["problem", "t'", "r unsaturated", "r with |u| <= 5", "runs"], [],
                       note="largest ball radius with every sample converging (bisection); "
@@ -134,8 +143,8 @@ def _study_problem(problem, index, config, mc, out, result, tables) -> None:
     s_table, design_table, mc_table, roa_table = tables
     reference = paper_reference(problem.name)
     plant = problem.plant
-    tracker = design_two_stage_tracker(
-        plant, reference, TwoStageTrackerOptions(Q=problem.Q, R=PAPER_R))
+    tracker = design_two_stage_tracker(  # the paper's law is unsaturated
+        plant, reference, TwoStageTrackerOptions(Q=problem.Q, R=PAPER_R, saturate=False))
     tracker.save(out / f"{problem.name}_tracker.npz")
     settle = _settle_time(tracker, plant)
     sizes = _sizes(config.quick, settle)
@@ -155,25 +164,35 @@ def _study_problem(problem, index, config, mc, out, result, tables) -> None:
         rng = config.rng(100 * index + stream)
         samples = samples_around_reference(reference, radius, count, rng, end_time,
                                            region="box", random_start_time=random_start)
-        outcome = run_monte_carlo(factory, judge, samples,
-                                  dataclasses.replace(mc, keep_trajectories=count),
-                                  config.progress, f"{problem.name} {kind}")
-        mc_table.rows.append(_mc_row(problem, kind, start, radius, outcome))
-        if kind != "few" and "not in paper" not in problem.figure_numbers[kind]:
-            converged = int(round(outcome.success_rate * outcome.num_runs))
-            plotted = problem.counts[1]
-            result.compare(f"{problem.label}, Fig. {problem.figure_numbers[kind]}",
-                           f"runs converged ({start}, box {radius})",
-                           f"{plotted}/{plotted} (plotted)" if kind == "many" else "all (plotted)",
-                           f"{converged}/{outcome.num_runs}")
-        result.figures.append(figures.trajectories(reference, outcome, problem, kind, out))
-        failures = sum(1 for f in outcome.failures if f)
-        result.check(f"{problem.name} {kind}: success rate >= {MIN_SUCCESS_RATE}",
-                     outcome.success_rate >= MIN_SUCCESS_RATE and failures == 0,
-                     f"{outcome.success_rate:.3f} of {outcome.num_runs} runs, "
-                     f"{failures} simulator failures")
+        for saturate, input_kind in INPUT_KINDS:
+            loop = dataclasses.replace(factory, tracker=tracker.with_saturation(saturate))
+            outcome = run_monte_carlo(loop, judge, samples,
+                                      dataclasses.replace(mc, keep_trajectories=count),
+                                      config.progress, f"{problem.name} {kind} {input_kind}")
+            mc_table.rows.append(_mc_row(problem, kind, start, radius, input_kind, outcome))
+            _judge_experiment(problem, kind, start, radius, input_kind, outcome, result)
+            if not saturate:
+                result.figures.append(figures.trajectories(reference, outcome, problem, kind,
+                                                           out))
     _region_of_attraction(problem, index, reference, factory, judge, sizes, config, mc,
                           roa_table, result, out)
+
+
+def _judge_experiment(problem, kind, start, radius, input_kind, outcome, result) -> None:
+    """The experiment's check, and for the paper's (unsaturated) runs the headline row."""
+    if input_kind == INPUT_KINDS[0][1] and kind != "few" and \
+            "not in paper" not in problem.figure_numbers[kind]:
+        converged = int(round(outcome.success_rate * outcome.num_runs))
+        plotted = problem.counts[1]
+        result.compare(f"{problem.label}, Fig. {problem.figure_numbers[kind]}",
+                       f"runs converged ({start}, box {radius})",
+                       f"{plotted}/{plotted} (plotted)" if kind == "many" else "all (plotted)",
+                       f"{converged}/{outcome.num_runs}")
+    failures = sum(1 for f in outcome.failures if f)
+    result.check(f"{problem.name} {kind}, {input_kind}: success rate >= {MIN_SUCCESS_RATE}",
+                 outcome.success_rate >= MIN_SUCCESS_RATE and failures == 0,
+                 f"{outcome.success_rate:.3f} of {outcome.num_runs} runs, "
+                 f"{failures} simulator failures, {outcome.num_errors} errors")
 
 
 def _settle_time(tracker: TwoStageTracker, plant: Plant) -> float:
@@ -210,12 +229,15 @@ def _design_row(problem, tracker, reference, settle) -> list:
             k0, tracker.stage2_solve_s, settle]
 
 
-def _mc_row(problem, kind, start, radius, outcome: MonteCarloResult) -> list:
+def _mc_row(problem, kind, start, radius, input_kind, outcome: MonteCarloResult) -> list:
     final, deviation = outcome.metric("final_error"), outcome.metric("max_deviation")
-    return [problem.name, problem.figure_numbers[kind], start, radius, outcome.num_runs,
-            outcome.success_rate, float(np.median(final)), float(np.max(final)),
+    bound = outcome.input_bound_summary()
+    return [problem.name, problem.figure_numbers[kind], start, radius, input_kind,
+            outcome.num_runs, outcome.success_rate, float(np.median(final)), float(np.max(final)),
             float(np.median(deviation)), float(np.max(deviation)),
-            float(np.max(outcome.metric("max_abs_input"))), outcome.wall_s, outcome.ms_per_run]
+            float(np.max(outcome.metric("max_abs_input"))),
+            f"{bound.runs_over_bound}/{bound.runs}", bound.max_excess, outcome.wall_s,
+            outcome.ms_per_run]
 
 
 def _region_of_attraction(problem, index, reference, factory, judge, sizes, config, mc,

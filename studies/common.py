@@ -16,6 +16,7 @@ import os
 import platform
 import sys
 import time
+import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +25,8 @@ import numpy as np
 
 DEFAULT_SEED = 20261213
 DEFAULT_OUT = Path("results")
+SEED_LIMIT = 2**63
+"""Seeds are integers in [0, 2^63): numpy's Generator refuses negative seeds."""
 
 ProgressCallback = Callable[[str, int, int], None]
 """progress(label, done, total): library code calls it on long work; studies draw a bar."""
@@ -225,9 +228,22 @@ class ProgressBar:
         self.stream.flush()
 
 
+def seed_argument(text: str) -> int:
+    """``--seed``: an integer in [0, 2^63) (argparse turns the error into exit status 2)."""
+    try:
+        seed = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if not 0 <= seed < SEED_LIMIT:
+        raise argparse.ArgumentTypeError(f"must lie in [0, 2^63), got {seed}")
+    return seed
+
+
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="small sizes (what the tests run)")
-    parser.add_argument("--seed", type=int, default=DEFAULT_SEED, help="seed of every draw")
+    parser.add_argument("--seed", type=seed_argument, default=DEFAULT_SEED,
+                        help=f"seed of every draw, an integer in [0, 2^63) (default "
+                        f"{DEFAULT_SEED})")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="results directory")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
@@ -274,10 +290,22 @@ def _json_default(value):
 
 
 def run_study(name: str, run: Callable[[StudyConfig], StudyResult],
-              config: StudyConfig) -> StudyResult:
-    """Run one study, time it, write its summary."""
+              config: StudyConfig, title: str = "") -> StudyResult:
+    """Run one study, time it, write its summary.
+
+    A study that raises (an Exception; Ctrl-C still stops everything) becomes a
+    failed result whose check names the exception, so the other studies of a
+    main-job run still run and the report says what broke.
+    """
     start = time.perf_counter()
-    result = run(config)
+    try:
+        result = run(config)
+    except Exception as error:
+        logging.getLogger(f"studies.{name}").error("study %s raised:\n%s", name,
+                                                   traceback.format_exc())
+        result = StudyResult(name, title or name)
+        result.check("ran to the end without an exception", False,
+                     f"{type(error).__name__}: {error}")
     result.elapsed_s = time.perf_counter() - start
     write_study_outputs(result, config)
     return result
@@ -286,12 +314,18 @@ def run_study(name: str, run: Callable[[StudyConfig], StudyResult],
 def study_main(name: str, title: str, run: Callable[[StudyConfig], StudyResult],
                argv: Sequence[str] | None = None) -> int:
     """Command line of one study: ``python -m studies.<name> [--quick] [--seed S] [--out DIR]``."""
+    from studies.run_directory import OutDirectoryError, check_out_directory
+
     parser = argparse.ArgumentParser(prog=f"python -m studies.{name}", description=title)
     add_common_arguments(parser)
     args = parser.parse_args(argv)
+    try:
+        args.out = check_out_directory(args.out)
+    except OutDirectoryError as error:
+        parser.error(str(error))
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     config = config_from_arguments(args)
-    result = run_study(name, run, config)
+    result = run_study(name, run, config, title)
     for table in result.tables:
         print(table.to_markdown(), end="\n\n")
     for check in result.checks:

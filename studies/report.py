@@ -8,7 +8,8 @@ from pathlib import Path
 
 from studies.common import StudyResult, Table, format_cell
 
-README_BEGIN = "<!-- results:begin (written by the last full `python -m studies` run) -->"
+README_BEGIN = ("<!-- results:begin (written by `python -m studies --update-readme` from a "
+                "complete full run) -->")
 README_END = "<!-- results:end -->"
 HEADLINE_COLUMNS = ["experiment", "quantity", "paper", "ours", "ours / paper"]
 
@@ -71,7 +72,12 @@ def _metadata_lines(results: list[StudyResult], metadata: dict) -> list[str]:
     machine = metadata["machine"]
     total = sum(r.elapsed_s for r in results)
     failed = [r.name for r in results if not r.passed]
-    return [
+    lines = []
+    if metadata.get("complete") is False:
+        lines.append(f"- INCOMPLETE run (interrupted): not run: "
+                     f"{', '.join(metadata.get('not_run', [])) or 'unknown'}; only the studies "
+                     "below ran, and their results are the ones beside this report")
+    return lines + [
         f"- run: {metadata['date_utc']}, mode: {metadata.get('mode', 'full')}, "
         f"seed: {metadata['seed']}, total time: {total:.1f} s",
         f"- versions: {versions}",

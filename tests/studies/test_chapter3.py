@@ -24,7 +24,8 @@ def test_quick_run_passes_its_checks(quick_run):
     names = " ".join(c.name for c in result.checks)
     for problem in chapter3.PROBLEMS:
         assert f"{problem.name}: S_stage1 equals paper" in names
-        assert f"{problem.name} many: success rate" in names
+        for _, input_kind in chapter3.INPUT_KINDS:
+            assert f"{problem.name} many, {input_kind}: success rate" in names
 
 
 def test_outputs_exist(quick_run):
@@ -43,11 +44,13 @@ def test_outputs_exist(quick_run):
 def test_tables_hold_every_experiment(quick_run):
     result, _ = quick_run
     titles = [t.title for t in result.tables]
-    monte_carlo = result.tables[titles.index("Monte-Carlo closed-loop runs (unsaturated, as in "
-                                             "the paper)")]
-    assert len(monte_carlo.rows) == 3 * len(chapter3.PROBLEMS)
+    monte_carlo = result.tables[titles.index(chapter3.MC_TABLE_TITLE)]
+    assert len(monte_carlo.rows) == 3 * 2 * len(chapter3.PROBLEMS)  # kinds x input kinds
     for row in monte_carlo.to_records():
         assert row["success rate"] >= chapter3.MIN_SUCCESS_RATE
+        if row["input"] == "|u| <= 5":
+            assert row["max |u|"] <= chapter3.INPUT_LIMIT and row["max |u| - 5"] == 0.0
+            assert row["runs with |u| > 5"].startswith("0/")
     region = result.tables[titles.index("Region of attraction along the reference (beyond the "
                                         "paper)")]
     for row in region.to_records():

@@ -1,29 +1,171 @@
-"""The whole main job in --quick mode: every study runs, the report is written, exit 0."""
+"""The main job: results only under --out, a fresh run directory per run, bad options exit 2.
+
+The whole job runs once in --quick mode; the other tests swap the registry for
+tiny fake studies (a module written to tmp_path) so each runs in milliseconds.
+"""
 
 import json
+import sys
+import textwrap
 
+import pytest
+
+import studies.__main__ as main_job
 from studies import STUDIES
-from studies.__main__ import README, main
+from studies.__main__ import INTERRUPTED_EXIT, README, main
+from studies.report import README_BEGIN, README_END
+from studies.run_directory import LATEST, MARKER
+
+FAKE_STUDIES = textwrap.dedent('''
+    import os
+
+    from studies.common import StudyResult
+
+    TITLE = "a fake study"
 
 
-def test_quick_main_job_writes_the_report_and_leaves_readme_alone(tmp_path, capsys):
+    def _result(config, name):
+        directory = config.study_dir(name)
+        (directory / "data.txt").write_text(f"seed {config.seed}")
+        result = StudyResult(name, TITLE)
+        result.check("ran", True)
+        result.compare("fake experiment", "answer", 42.0, 42.0)
+        return result
+
+
+    def first(config):
+        return _result(config, "first")
+
+
+    def second(config):
+        if os.environ.get("FAKE_STUDY_INTERRUPT"):
+            raise KeyboardInterrupt
+        if os.environ.get("FAKE_STUDY_RAISE"):
+            raise ZeroDivisionError("the second study divided by zero")
+        return _result(config, "second")
+''')
+
+
+@pytest.fixture
+def fake_registry(tmp_path, monkeypatch):
+    """STUDIES = [("first", ...), ("second", ...)], two tiny studies; returns the --out path."""
+    package = tmp_path / "fake_package"
+    package.mkdir()
+    (package / "fake_studies.py").write_text(FAKE_STUDIES)
+    for name in ("first", "second"):
+        (package / f"fake_{name}.py").write_text(
+            f"from fake_studies import TITLE, {name} as run  # noqa: F401\n")
+    monkeypatch.syspath_prepend(str(package))
+    for module in ("fake_studies", "fake_first", "fake_second"):
+        monkeypatch.delitem(sys.modules, module, raising=False)
+    monkeypatch.setattr(main_job, "STUDIES", [("first", "fake_first"), ("second", "fake_second")])
+    return tmp_path / "results"
+
+
+def _runs(out):
+    return sorted(p for p in out.iterdir() if p.name.startswith("run-"))
+
+
+def test_quick_main_job_writes_a_complete_run_and_leaves_readme_alone(tmp_path, capsys):
     readme_before = README.read_text()
     assert main(["--quick", "--no-progress", "--seed", "7", "--out", str(tmp_path)]) == 0
-    run = json.loads((tmp_path / "run.json").read_text())
+    run_dir = (tmp_path / LATEST).resolve()
+    assert run_dir.parent == tmp_path.resolve() and not (run_dir / MARKER).exists()
+    run = json.loads((run_dir / "run.json").read_text())
     assert [s["name"] for s in run["studies"]] == [name for name, _ in STUDIES]
     assert all(s["passed"] for s in run["studies"])
     assert run["metadata"]["seed"] == 7 and run["metadata"]["mode"] == "quick"
-    markdown = (tmp_path / "report.md").read_text()
+    assert run["metadata"]["complete"] is True
+    markdown = (run_dir / "report.md").read_text()
     assert "The paper beside ours" in markdown and "versions: python" in markdown
-    assert "data:image/png;base64," in (tmp_path / "report.html").read_text()
+    assert "data:image/png;base64," in (run_dir / "report.html").read_text()
     for name, _ in STUDIES:
-        assert (tmp_path / name / "summary.json").exists()
-    assert README.read_text() == readme_before  # only a full run rewrites the results block
+        assert (run_dir / name / "summary.json").exists()
+    assert README.read_text() == readme_before
     assert "report:" in capsys.readouterr().out
 
 
-def test_only_runs_the_named_study(tmp_path):
-    assert main(["--quick", "--no-progress", "--only", "bench_monte_carlo",
-                 "--out", str(tmp_path)]) == 0
-    run = json.loads((tmp_path / "run.json").read_text())
-    assert [s["name"] for s in run["studies"]] == ["bench_monte_carlo"]
+def test_each_run_gets_a_fresh_directory_and_latest_follows(fake_registry):
+    assert main(["--no-progress", "--seed", "1", "--out", str(fake_registry)]) == 0
+    assert main(["--no-progress", "--seed", "2", "--out", str(fake_registry)]) == 0
+    first, second = _runs(fake_registry)
+    assert (fake_registry / LATEST).resolve() == second.resolve()
+    assert (first / "first" / "data.txt").read_text() == "seed 1"  # untouched
+    assert json.loads((first / "run.json").read_text())["metadata"]["seed"] == 1
+    assert (second / "second" / "data.txt").read_text() == "seed 2"
+
+
+def test_an_interrupted_rerun_is_marked_and_leaves_the_previous_run_alone(fake_registry,
+                                                                           monkeypatch, capsys):
+    assert main(["--no-progress", "--seed", "1", "--out", str(fake_registry)]) == 0
+    monkeypatch.setenv("FAKE_STUDY_INTERRUPT", "1")
+    assert main(["--no-progress", "--seed", "7", "--out", str(fake_registry)]) == \
+        INTERRUPTED_EXIT
+    complete, partial = _runs(fake_registry)
+    assert (fake_registry / LATEST).resolve() == complete.resolve()
+    assert json.loads((complete / "run.json").read_text())["metadata"]["seed"] == 1
+    assert (complete / "second" / "data.txt").read_text() == "seed 1"
+    marker = json.loads((partial / MARKER).read_text())
+    assert marker["seed"] == 7 and "not run: second" in marker["state"]
+    run = json.loads((partial / "run.json").read_text())
+    assert run["metadata"]["complete"] is False and run["metadata"]["not_run"] == ["second"]
+    assert "INCOMPLETE run (interrupted): not run: second" in (partial / "report.md").read_text()
+    assert not (partial / "second").exists()  # nothing of another run beside this report
+    assert "marked INCOMPLETE" in capsys.readouterr().err
+
+
+def test_a_study_that_raises_fails_the_run_but_the_others_run(fake_registry, monkeypatch):
+    monkeypatch.setenv("FAKE_STUDY_RAISE", "1")
+    assert main(["--no-progress", "--out", str(fake_registry)]) == 1
+    run_dir = (fake_registry / LATEST).resolve()
+    run = json.loads((run_dir / "run.json").read_text())
+    assert [(s["name"], s["passed"]) for s in run["studies"]] == [("first", True),
+                                                                  ("second", False)]
+    assert "ZeroDivisionError: the second study divided by zero" in \
+        (run_dir / "report.md").read_text()
+
+
+def test_readme_is_rewritten_only_with_the_flag(fake_registry, tmp_path, monkeypatch):
+    readme = tmp_path / "README.md"
+    readme.write_text(f"intro\n{README_BEGIN}\nold\n{README_END}\n")
+    monkeypatch.setattr(main_job, "README", readme)
+    assert main(["--no-progress", "--out", str(fake_registry)]) == 0
+    assert "old" in readme.read_text()
+    assert main(["--no-progress", "--update-readme", "--out", str(fake_registry)]) == 0
+    assert "old" not in readme.read_text() and "| fake experiment | answer |" in readme.read_text()
+
+
+def _exit_status(argv, capsys) -> tuple[int, str]:
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    return info.value.code, capsys.readouterr().err
+
+
+@pytest.mark.parametrize("only", [",", "", " , ", "chapter2,,chapter3"])
+def test_an_empty_or_malformed_only_is_an_error(only, tmp_path, capsys):
+    code, err = _exit_status(["--only", only, "--out", str(tmp_path)], capsys)
+    assert code == 2 and "is malformed" in err
+    assert not list(tmp_path.iterdir())  # nothing ran
+
+
+@pytest.mark.parametrize("seed", ["-1", "1.5", "x", str(2**63)])
+def test_a_bad_seed_is_an_error(seed, tmp_path, capsys):
+    code, err = _exit_status(["--seed", seed, "--out", str(tmp_path)], capsys)
+    assert code == 2 and "--seed" in err
+
+
+def test_an_out_that_cannot_hold_a_run_is_an_error(tmp_path, capsys):
+    afile = tmp_path / "a_file"
+    afile.write_text("")
+    cases = [(afile, "is a file, not a directory"), (afile / "below", "which is a file")]
+    if (sys.platform.startswith("linux")):
+        cases.append(("/sys/drake_results_probe", "cannot write to --out"))
+    for out, message in cases:
+        code, err = _exit_status(["--out", str(out)], capsys)
+        assert code == 2 and message in err
+
+
+def test_update_readme_needs_a_full_run_of_everything(tmp_path, capsys):
+    for extra in (["--quick"], ["--only", "chapter2"]):
+        code, err = _exit_status(["--update-readme", "--out", str(tmp_path)] + extra, capsys)
+        assert code == 2 and "--update-readme needs a full run" in err
