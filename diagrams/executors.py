@@ -17,16 +17,14 @@ not yet started.
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, Executor, Future, wait
 
-from diagrams.process_pool import POLL_S, Batch
+from diagrams.pool_worker import Batch
+from diagrams.process_pool import POLL_S
 from diagrams.records import STAGE_WORKER, SampleError
 from diagrams.simulation_session import ChunkResult, simulate_chunk
 from systems.errors import ClosedLoopBuildError
-
-_log = logging.getLogger(__name__)
 
 
 class InProcessExecutor(Executor):

@@ -62,7 +62,8 @@ from diagrams.monte_carlo_setup import (  # noqa: F401 (re-exported)
     MonteCarloOptions,
     MonteCarloSamples,
 )
-from diagrams.process_pool import Batch, SupervisedPool
+from diagrams.pool_worker import Batch
+from diagrams.process_pool import SupervisedPool
 from diagrams.records import (  # noqa: F401 (re-exported)
     ERROR,
     STAGE_INTERRUPTED,
@@ -240,6 +241,9 @@ class _Collector:
         """The chunks in order, the gaps (samples never finished) as interrupted errors."""
         chunks, cursor = [], 0
         for first in sorted(self.chunks) + [len(self.samples)]:
+            if first < cursor:
+                raise RuntimeError(f"Monte-Carlo: sample {first} has two results; this is a bug "
+                                   "of the runner")
             if first > cursor:
                 if not interrupted:
                     raise RuntimeError(f"Monte-Carlo: samples {cursor}..{first - 1} have no "

@@ -1,5 +1,7 @@
 """Chunks of runs on supervised worker processes: no hang, no lost sample, prompt Ctrl-C.
 
+(The worker side, its shared-memory slot and its task, is diagrams/pool_worker.py.)
+
 The runner's default engine, a ``concurrent.futures.ProcessPoolExecutor``
 (a dead worker surfaces as ``BrokenProcessPool``, never as a hang), plus
 what the executor alone does not give:
@@ -41,14 +43,9 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 
-from diagrams.monte_carlo_setup import MonteCarloOptions, MonteCarloSamples
-from diagrams.records import STAGE_BUDGET, STAGE_WORKER, Judge, SampleError
-from diagrams.simulation_session import (
-    ChunkResult,
-    ClosedLoopFactory,
-    SimulationSession,
-    describe,
-)
+from diagrams.pool_worker import BUILDING, FIELDS, IDLE, Batch, init_worker, pool_task
+from diagrams.records import STAGE_BUDGET, STAGE_WORKER, SampleError
+from diagrams.simulation_session import ChunkResult, describe
 from systems.errors import ClosedLoopBuildError
 
 _log = logging.getLogger(__name__)
@@ -67,77 +64,6 @@ THREAD_EXIT_S = 0.2
 
 MAX_CRASHED_SAMPLES = 3
 MAX_UNEXPLAINED_BREAKS = 3
-
-_IDLE, _BUILDING = -1.0, -2.0
-_FIELDS = 3  # pid, sample index (or _IDLE / _BUILDING), time.monotonic() at run start
-
-
-@dataclass(frozen=True, eq=False)
-class Batch:
-    """Everything a worker needs, sent to it once (inherited under fork)."""
-
-    factory: ClosedLoopFactory
-    judge: Judge
-    samples: MonteCarloSamples
-    options: MonteCarloOptions
-    num_metrics: int
-    session: SimulationSession | None = None  # the parent's, inherited under fork only
-
-
-# -- in the worker ----------------------------------------------------------------------
-
-
-class _Worker:
-    batch: Batch | None = None
-    session: SimulationSession | None = None
-    slots = None
-    slot: int = -1
-
-
-class _SlotReporter:
-    """Writes the running sample into this worker's slot (start time before index)."""
-
-    def __init__(self, slots, slot: int):
-        self.slots, self.base = slots, _FIELDS * slot
-
-    def started(self, index: int) -> None:
-        self.slots[self.base + 2] = time.monotonic()
-        self.slots[self.base + 1] = float(index)
-
-    def finished(self) -> None:
-        self.slots[self.base + 1] = _IDLE
-
-
-def _die_with_parent() -> None:
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):  # not Linux: the parent still kills us on exit paths
-        pass
-
-
-def _init_worker(batch: Batch, slots, counter) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
-    _die_with_parent()
-    with counter.get_lock():
-        slot = counter.value
-        counter.value += 1
-    slots[_FIELDS * slot] = float(os.getpid())
-    slots[_FIELDS * slot + 1] = _IDLE
-    _Worker.batch, _Worker.session, _Worker.slots, _Worker.slot = batch, batch.session, slots, slot
-
-
-def _pool_task(start: int, stop: int) -> ChunkResult:
-    batch, slots, base = _Worker.batch, _Worker.slots, _FIELDS * _Worker.slot
-    if _Worker.session is None:
-        slots[base + 2], slots[base + 1] = time.monotonic(), _BUILDING
-        _Worker.session = SimulationSession(batch.factory, batch.options)
-        slots[base + 1] = _IDLE
-    return _Worker.session.run_chunk(batch.judge, batch.samples.take(start, stop), start,
-                                     _SlotReporter(slots, _Worker.slot))
-
 
 # -- in the parent ----------------------------------------------------------------------
 
@@ -236,20 +162,20 @@ class SupervisedPool:
     # -- one pool ---------------------------------------------------------------
 
     def _run_pool(self, ranges: list[tuple[int, int]], workers: int) -> _PoolOutcome:
-        slots = self.context.Array("d", _FIELDS * workers, lock=False)
+        slots = self.context.Array("d", FIELDS * workers, lock=False)
         for k in range(workers):
-            slots[_FIELDS * k], slots[_FIELDS * k + 1] = -1.0, _IDLE
+            slots[FIELDS * k], slots[FIELDS * k + 1] = -1.0, IDLE
         counter = self.context.Value("i", 0)
         batch = self.batch if self.batch.options.start_method == "fork" else \
             Batch(self.batch.factory, self.batch.judge, self.batch.samples, self.batch.options,
                   self.batch.num_metrics)
         threads = _os_threads()
-        pool = ProcessPoolExecutor(workers, mp_context=self.context, initializer=_init_worker,
+        pool = ProcessPoolExecutor(workers, mp_context=self.context, initializer=init_worker,
                                    initargs=(batch, slots, counter))
         futures, outcome = {}, _PoolOutcome()
         try:
             for start, stop in ranges:
-                futures[pool.submit(_pool_task, start, stop)] = (start, stop)
+                futures[pool.submit(pool_task, start, stop)] = (start, stop)
             processes = processes_of(pool)
             self._supervise(futures, slots, workers, processes, outcome)
         except BaseException:  # Ctrl-C or a fatal error: stop every worker now
@@ -297,11 +223,11 @@ class SupervisedPool:
     def _watch(self, slots, workers: int, outcome: _PoolOutcome) -> None:
         now = time.monotonic()
         for k in range(workers):
-            pid, index = slots[_FIELDS * k], slots[_FIELDS * k + 1]
+            pid, index = slots[FIELDS * k], slots[FIELDS * k + 1]
             if index < 0 or pid <= 0:
                 continue
-            elapsed = now - slots[_FIELDS * k + 2]
-            if elapsed > self.kill_after and slots[_FIELDS * k + 1] == index:
+            elapsed = now - slots[FIELDS * k + 2]
+            if elapsed > self.kill_after and slots[FIELDS * k + 1] == index:
                 _log.warning("sample %d ran %.1f s (budget %g s): killing its worker %d",
                              int(index), elapsed, self.batch.options.run_wall_budget_s, int(pid))
                 outcome.killed[int(index)] = elapsed
@@ -316,8 +242,8 @@ class SupervisedPool:
         codes = {p.pid: p.exitcode for p in processes}
         running = {}
         for k in range(workers):
-            pid, index = int(slots[_FIELDS * k]), slots[_FIELDS * k + 1]
-            if index == _BUILDING:
+            pid, index = int(slots[FIELDS * k]), slots[FIELDS * k + 1]
+            if index == BUILDING:
                 outcome.building = True
             elif index >= 0 and int(index) not in outcome.killed:
                 running[int(index)] = codes.get(pid)

@@ -18,6 +18,8 @@ from systems.box import Box
 from systems.errors import ClosedLoopBuildError, ParameterTypeError
 from systems.plants import Plant
 
+pytestmark = pytest.mark.timeout(300)  # a hang guard: a regression fails, CI does not stall
+
 HANG_GUARD_S = 120
 
 

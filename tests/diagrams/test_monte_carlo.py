@@ -23,6 +23,8 @@ from systems.lqr.piecewise import scaled
 from systems.lqr.tracker import TwoStageTrackerOptions, design_two_stage_tracker
 from systems.plants import Pendulum, PendulumParameters, Plant
 
+pytestmark = pytest.mark.timeout(300)  # a hang guard: a regression fails, CI does not stall
+
 Q = np.diag([10.0, 1.0])
 R = np.array([[20.0]])
 SUCCESS_TOLERANCE = 1e-2  # |x(t_f + settle) - x_f|_2

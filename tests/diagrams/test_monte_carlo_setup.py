@@ -6,6 +6,8 @@ import pytest
 from diagrams.monte_carlo_setup import MAX_ABS_TIME, MonteCarloOptions, MonteCarloSamples
 from systems.errors import DimensionError, ParameterError, ParameterTypeError
 
+pytestmark = pytest.mark.timeout(300)  # a hang guard: a regression fails, CI does not stall
+
 
 def _samples(x0=((0.0, 1.0), (2.0, 3.0)), starts=(0.0, 0.0), ends=(1.0, 1.0), seeds=(1, 2)):
     return MonteCarloSamples(np.array(x0, dtype=float), np.array(starts, dtype=float),

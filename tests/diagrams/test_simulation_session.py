@@ -20,6 +20,8 @@ from systems.box import Box
 from systems.errors import ClosedLoopBuildError
 from systems.plants import Plant
 
+pytestmark = pytest.mark.timeout(300)  # a hang guard: a regression fails, CI does not stall
+
 HANG_GUARD_S = 120
 BUDGET_S = 0.3
 BUDGET_OVERRUN_S = 5.0  # the monitor stops a run within a few steps of its budget
