@@ -1,0 +1,333 @@
+"""Chunks of runs on supervised worker processes: no hang, no lost sample, prompt Ctrl-C.
+
+(The worker side, its shared-memory slot and its task, is diagrams/pool_worker.py.)
+
+The runner's default engine, a ``concurrent.futures.ProcessPoolExecutor``
+(a dead worker surfaces as ``BrokenProcessPool``, never as a hang), plus
+what the executor alone does not give:
+
+- **a watchdog.** Each worker writes (pid, sample index, run start) into a
+  shared-memory slot around every run. The parent polls the slots and
+  SIGKILLs a worker whose run has exceeded ``run_wall_budget_s`` plus a grace
+  period (the run's own monitor stops a run that returns to Python; this
+  catches a run stuck inside one Drake integration step, which ignores
+  SIGINT). That sample becomes an error with stage "budget".
+- **retry of lost work.** When the pool breaks, finished chunks are kept; the
+  samples that were running in a worker that died are *suspects*; every
+  other unfinished sample goes to a fresh pool. Each suspect is retried once,
+  alone in a one-worker pool; if its worker dies again it becomes an error
+  with stage "worker" naming the exit code (e.g. -9: SIGKILL, the
+  out-of-memory killer). After ``MAX_CRASHED_SAMPLES`` such samples, or
+  ``MAX_UNEXPLAINED_BREAKS`` deaths outside any run, the remaining samples
+  become errors instead of being retried for ever.
+- **Ctrl-C.** Workers ignore SIGINT (a terminal sends it to the whole process
+  group); the parent, interrupted, SIGKILLs them and re-raises, so nothing
+  is left running. Workers also ask the kernel to kill them if the parent
+  dies (Linux ``PR_SET_PDEATHSIG``).
+
+The factory's closed loop is built once per worker: with "fork" the parent's
+already built session is inherited (nothing pickles); with "spawn" and
+"forkserver" the factory, judge and options are pickled once per worker.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+import signal
+import time
+from collections import deque
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+
+from diagrams.pool_worker import BUILDING, FIELDS, IDLE, Batch, init_worker, pool_task
+from diagrams.records import STAGE_BUDGET, STAGE_WORKER, SampleError
+from diagrams.simulation_session import ChunkResult, describe
+from systems.errors import ClosedLoopBuildError
+
+_log = logging.getLogger(__name__)
+
+POLL_S = 0.05
+"""How often the parent looks at the workers' slots while waiting for results."""
+
+KILL_GRACE_S = 2.0
+"""A run is killed at run_wall_budget_s + max(KILL_GRACE_S, budget / 4) of wall clock."""
+
+REAP_S = 2.0
+"""After a break, how long the executor gets to stop the other workers before SIGKILL."""
+
+THREAD_EXIT_S = 0.2
+"""How long a finished pool's threads get to exit before the next pool forks."""
+
+MAX_CRASHED_SAMPLES = 3
+MAX_UNEXPLAINED_BREAKS = 3
+
+# -- in the parent ----------------------------------------------------------------------
+
+
+@dataclass
+class _PoolOutcome:
+    broken: bool = False
+    lost: list[tuple[int, int]] = field(default_factory=list)
+    died: dict[int, str] = field(default_factory=dict)  # sample -> how its worker died
+    killed: dict[int, float] = field(default_factory=dict)  # sample -> seconds when killed
+    building: bool = False  # a worker died while building the closed loop
+    dead_since: float | None = None  # a worker has died but the executor has not noticed
+
+
+class SupervisedPool:
+    """Runs index ranges of one batch on worker processes (see the module docstring)."""
+
+    def __init__(self, batch: Batch, workers: int, on_chunk: Callable[[ChunkResult], None]):
+        self.batch, self.workers, self.on_chunk = batch, workers, on_chunk
+        self.context = multiprocessing.get_context(batch.options.start_method)
+        budget = batch.options.run_wall_budget_s
+        self.kill_after = budget + max(KILL_GRACE_S, 0.25 * budget)
+
+    def run(self, ranges: list[tuple[int, int]]) -> None:
+        """Run every range; every sample ends in on_chunk, as a result or an error record."""
+        queue, suspects = deque(ranges), deque()
+        crashed, unexplained = [], 0
+        while queue or suspects:
+            if len(crashed) >= MAX_CRASHED_SAMPLES or unexplained >= MAX_UNEXPLAINED_BREAKS:
+                self._give_up(queue, suspects, crashed, unexplained)
+                return
+            if suspects:  # a retry, alone in its own pool
+                index = suspects.popleft()
+                outcome = self._run_pool([(index, index + 1)], 1)
+                if outcome.broken:
+                    self._record_broken(outcome)
+                    if index not in outcome.killed:
+                        crashed.append(index)
+                        how = outcome.died.get(index, "its worker process died")
+                        self._error(index, STAGE_WORKER, "WorkerDied",
+                                    f"{how}, also when retried alone; not retried again")
+                continue
+            batch_ranges = list(queue)
+            queue.clear()
+            outcome = self._run_pool(batch_ranges, min(self.workers, len(batch_ranges)))
+            if outcome.broken:
+                self._record_broken(outcome)
+                explained = self._requeue(outcome, queue, suspects)
+                unexplained += 0 if explained else 1
+
+    def _record_broken(self, outcome: _PoolOutcome) -> None:
+        """Raise if a worker died building the closed loop; record the samples it killed."""
+        if outcome.building:
+            raise ClosedLoopBuildError(f"a worker process died while building the closed loop "
+                                       f"of {describe(self.batch.factory)}")
+        for index, seconds in outcome.killed.items():
+            self._error(index, STAGE_BUDGET, "RunBudgetExceeded",
+                        f"the run was still going after {seconds:.1f} s of wall clock (budget "
+                        f"{self.batch.options.run_wall_budget_s:g} s, MonteCarloOptions."
+                        "run_wall_budget_s), stuck inside the simulator: its worker was killed")
+
+    def _requeue(self, outcome: _PoolOutcome, queue: deque, suspects: deque) -> bool:
+        """Split the lost ranges around suspects and killed samples; False if nothing explains
+        the break (a worker died outside any run)."""
+        for start, stop in outcome.lost:
+            cut = start
+            for index in range(start, stop):
+                if index in outcome.died or index in outcome.killed:
+                    if cut < index:
+                        queue.append((cut, index))
+                    if index in outcome.died:
+                        suspects.append(index)
+                    cut = index + 1
+            if cut < stop:
+                queue.append((cut, stop))
+        if outcome.died:
+            _log.warning("a worker process died running samples %s; retrying each alone",
+                         sorted(outcome.died))
+        return bool(outcome.died or outcome.killed)
+
+    def _give_up(self, queue, suspects, crashed, unexplained) -> None:
+        why = (f"worker processes died on samples {crashed} even when retried alone"
+               if len(crashed) >= MAX_CRASHED_SAMPLES else
+               f"worker processes died {unexplained} times outside any run")
+        _log.error("Monte-Carlo: %s; the remaining samples are recorded as errors", why)
+        for start, stop in list(queue) + [(i, i + 1) for i in suspects]:
+            for index in range(start, stop):
+                self._error(index, STAGE_WORKER, "NotRun", f"not run: {why}")
+
+    def _error(self, index: int, stage: str, kind: str, message: str) -> None:
+        seed = int(self.batch.samples.seeds[index])
+        self.on_chunk(ChunkResult.of_errors([SampleError(index, seed, stage, kind, message)],
+                                            self.batch.samples.num_states,
+                                            self.batch.num_metrics))
+
+    # -- one pool ---------------------------------------------------------------
+
+    def _run_pool(self, ranges: list[tuple[int, int]], workers: int) -> _PoolOutcome:
+        slots = self.context.Array("d", FIELDS * workers, lock=False)
+        for k in range(workers):
+            slots[FIELDS * k], slots[FIELDS * k + 1] = -1.0, IDLE
+        counter = self.context.Value("i", 0)
+        batch = self.batch if self.batch.options.start_method == "fork" else \
+            Batch(self.batch.factory, self.batch.judge, self.batch.samples, self.batch.options,
+                  self.batch.num_metrics)
+        threads = _os_threads()
+        pool = ProcessPoolExecutor(workers, mp_context=self.context, initializer=init_worker,
+                                   initargs=(batch, slots, counter))
+        futures, outcome = {}, _PoolOutcome()
+        try:
+            for start, stop in ranges:
+                futures[pool.submit(pool_task, start, stop)] = (start, stop)
+            processes = processes_of(pool)
+            self._supervise(futures, slots, workers, processes, outcome)
+        except BaseException:  # Ctrl-C or a fatal error: stop every worker now
+            _release(pool, processes_of(pool))
+            raise
+        if outcome.broken:
+            self._diagnose(processes, slots, workers, outcome)
+            outcome.lost = [r for f, r in futures.items() if not _succeeded(f)]
+            _release(pool, processes)
+        else:
+            pool.shutdown(wait=True)
+        _let_threads_exit(threads)
+        return outcome
+
+    def _supervise(self, futures: dict, slots, workers: int, processes: list,
+                   outcome: _PoolOutcome) -> None:
+        pending = set(futures)
+        while pending and not outcome.broken:
+            done, pending = wait(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
+            for future in done:
+                self._collect(future, futures[future], outcome)
+            if not outcome.broken:
+                self._watch(slots, workers, outcome)
+                _notice_dead_workers(processes, outcome)
+        for future in pending:  # finished while the pool broke: keep their results
+            if _succeeded(future):
+                self.on_chunk(future.result())
+
+    def _collect(self, future, chunk: tuple[int, int], outcome: _PoolOutcome) -> None:
+        try:
+            result = future.result()
+        except BrokenProcessPool:
+            outcome.broken = True
+            return
+        except ClosedLoopBuildError:
+            raise
+        except Exception as error:  # the chunk itself raised: its samples are errors
+            start, stop = chunk
+            message = f"the chunk of samples {start}..{stop - 1} raised: {error}"
+            for index in range(start, stop):
+                self._error(index, STAGE_WORKER, type(error).__name__, message)
+            return
+        self.on_chunk(result)
+
+    def _watch(self, slots, workers: int, outcome: _PoolOutcome) -> None:
+        now = time.monotonic()
+        for k in range(workers):
+            pid, index = slots[FIELDS * k], slots[FIELDS * k + 1]
+            if index < 0 or pid <= 0:
+                continue
+            elapsed = now - slots[FIELDS * k + 2]
+            if elapsed > self.kill_after and slots[FIELDS * k + 1] == index:
+                _log.warning("sample %d ran %.1f s (budget %g s): killing its worker %d",
+                             int(index), elapsed, self.batch.options.run_wall_budget_s, int(pid))
+                outcome.killed[int(index)] = elapsed
+                _kill_pid(int(pid))
+
+    def _diagnose(self, processes, slots, workers: int, outcome: _PoolOutcome) -> None:
+        """Which samples were running in a worker that died, and how it died."""
+        deadline = time.monotonic() + REAP_S
+        while any(p.exitcode is None for p in processes) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        _kill(processes)
+        codes = {p.pid: p.exitcode for p in processes}
+        running = {}
+        for k in range(workers):
+            pid, index = int(slots[FIELDS * k]), slots[FIELDS * k + 1]
+            if index == BUILDING:
+                outcome.building = True
+            elif index >= 0 and int(index) not in outcome.killed:
+                running[int(index)] = codes.get(pid)
+        # Once one worker has died the executor stops the others with SIGTERM: a sample whose
+        # worker ended otherwise is a suspect; if none did (the culprit was SIGTERMed from
+        # outside) every running sample is, unless the watchdog's kill explains the break.
+        died = {i: c for i, c in running.items() if c != -signal.SIGTERM}
+        if not died and not outcome.killed:
+            died = running
+        for index, code in died.items():
+            outcome.died[index] = f"its worker process died while running it ({_exit(code)})"
+
+
+def _notice_dead_workers(processes: list, outcome: _PoolOutcome) -> None:
+    """Declare the pool broken if a worker has been dead for REAP_S and the executor has not
+    noticed (its manager thread blocks reading a result the worker died writing)."""
+    if not any(p.exitcode is not None for p in processes):
+        outcome.dead_since = None
+        return
+    now = time.monotonic()
+    outcome.dead_since = outcome.dead_since or now
+    if now - outcome.dead_since > REAP_S:
+        _log.error("a worker process died and the process pool did not notice; stopping it")
+        outcome.broken = True
+
+
+def _release(pool: ProcessPoolExecutor, processes: list) -> None:
+    """Stop every worker and let the executor's manager thread end, whatever it is doing."""
+    _kill(processes)
+    for process in processes:
+        process.join(timeout=REAP_S)
+    manager = getattr(pool, "_executor_manager_thread", None)
+    if manager is not None:
+        manager.join(timeout=REAP_S)
+        writer = getattr(getattr(pool, "_result_queue", None), "_writer", None)
+        if manager.is_alive() and writer is not None:
+            # It waits for the rest of a message a killed worker never sent; this process
+            # holds the last write end of that pipe: closing it gives the reader EOF.
+            writer.close()
+    pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _os_threads() -> int:
+    try:
+        return len(os.listdir("/proc/self/task"))
+    except OSError:  # not Linux
+        return 0
+
+
+def _let_threads_exit(before: int) -> None:
+    """Wait (at most THREAD_EXIT_S) for the pool's joined threads to leave the OS too: the
+    next pool's fork would otherwise see them and warn that the process is multi-threaded."""
+    deadline = time.monotonic() + THREAD_EXIT_S
+    while _os_threads() > before and time.monotonic() < deadline:
+        time.sleep(0.001)
+
+
+def processes_of(pool: ProcessPoolExecutor) -> list:
+    return list((getattr(pool, "_processes", None) or {}).values())
+
+
+def _succeeded(future) -> bool:
+    return future.done() and not future.cancelled() and future.exception() is None
+
+
+def _kill(processes) -> None:
+    for process in processes:
+        if process.exitcode is None:
+            _kill_pid(process.pid)
+
+
+def _kill_pid(pid: int) -> None:
+    try:
+        os.kill(pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def _exit(code) -> str:
+    if code is None:
+        return "exit code unknown"
+    if code < 0:
+        try:
+            return f"exit code {code}: killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"exit code {code}"
+    return f"exit code {code}"
