@@ -121,6 +121,11 @@ def finite_array(value, name: str, shape: Sequence[int | None] | None = None,
     ``shape`` entries that are None match any length; a scalar is accepted
     for shape ``(1,)``. Strings and object arrays raise ParameterTypeError.
     """
+    raw = np.asarray(value) if not isinstance(value, np.ndarray) else value
+    if raw.dtype.kind in "USOb" and not (raw.dtype.kind == "O" and _all_real(raw)):
+        # np.array("10", dtype=float) would quietly accept a numeric string.
+        raise ParameterTypeError(_with_fix(
+            f"{name} must be an array of real numbers, got {_describe(value)}", fix))
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError) as error:
@@ -145,6 +150,12 @@ def finite_array(value, name: str, shape: Sequence[int | None] | None = None,
             f"{name} must not contain {what}; entry {where if len(where) > 1 else where[0]} is "
             f"{array[where]}", fix))
     return array
+
+
+def _all_real(array: np.ndarray) -> bool:
+    """True if every entry of an object array is a real number (not bool, not str)."""
+    return all(isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_)
+               for v in array.reshape(-1))
 
 
 def one_of(value, name: str, choices: Sequence[str]) -> str:

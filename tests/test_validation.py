@@ -71,6 +71,12 @@ def test_finite_array_shape_and_values():
     assert finite_array([math.inf], "bound", allow_inf=True)[0] == math.inf
     with pytest.raises(ParameterTypeError):
         finite_array(["a", "b"], "goal_state")
+    for numeric_text in ("10", ["1", "2"], np.array(["1.5"])):
+        with pytest.raises(ParameterTypeError, match="Q must be an array of real numbers"):
+            finite_array(numeric_text, "Q")
+    with pytest.raises(ParameterTypeError):
+        finite_array([True, False], "mask")
+    np.testing.assert_array_equal(finite_array(np.array([1, 2.5], dtype=object), "x"), [1, 2.5])
 
 
 def test_choices_and_instances():
