@@ -40,7 +40,10 @@ Guarantees
 
 The unit of work is the pure function :func:`simulate_chunk` (factory, judge,
 samples, options -> :class:`ChunkResult`), so ``executor=`` accepts any
-``concurrent.futures.Executor`` (diagrams/executors.py).
+``concurrent.futures.Executor`` (diagrams/executors.py), and a Dask cluster
+through :class:`~systems.executors.DaskExecutor` with the guarantees above as
+far as Dask allows (diagrams/dask_runs.py). The result is the same, bit for
+bit, on every engine.
 """
 
 from __future__ import annotations
@@ -83,6 +86,7 @@ from diagrams.simulation_session import (  # noqa: F401 (re-exported)
     simulate_chunk,
 )
 from systems.errors import DimensionError, MonteCarloInterrupted, ParameterError
+from systems.executors import DaskExecutor
 from systems.validation import instance_of
 
 _log = logging.getLogger(__name__)
@@ -142,10 +146,12 @@ class MonteCarloResult:
     trajectories : tuple of RunRecord
         The first ``keep_trajectories`` runs.
     workers : int
-        Worker processes that ran (after clamping to the CPU count), or 0 with
-        a caller's executor.
+        Worker processes that ran (after clamping to the CPU count), the Dask
+        cluster's workers at the start with a DaskExecutor, or 0 with another
+        executor.
     engine : str
-        "process pool (<start method>)" or the executor's class name.
+        "process pool (<start method>)", the DaskExecutor's description (e.g.
+        "dask LocalCluster (2 workers x 1 thread)") or the executor's class name.
     """
 
     samples: MonteCarloSamples
@@ -278,8 +284,11 @@ def run_monte_carlo(
     label : str
     executor : concurrent.futures.Executor, optional
         Default: a supervised process pool of ``options.workers`` processes.
-        Any other executor runs :func:`simulate_chunk` calls (diagrams/executors.py
-        says what it gives up); ``InProcessExecutor()`` runs in this process.
+        A :class:`~systems.executors.DaskExecutor` (``open_executor`` makes one)
+        runs the chunks on a Dask cluster, supervised (diagrams/dask_runs.py says
+        which guarantees hold there). Any other executor runs
+        :func:`simulate_chunk` calls (diagrams/executors.py says what it gives
+        up); ``InProcessExecutor()`` runs in this process.
 
     Returns
     -------
@@ -293,7 +302,9 @@ def run_monte_carlo(
     ClosedLoopBuildError
         If ``factory.build()`` fails (here or in a worker).
     MonteCarloInterrupted
-        On Ctrl-C, after every worker has stopped; ``.partial`` holds what finished.
+        On Ctrl-C, after every local worker has stopped (on Dask: the chunks not
+        started are cancelled, running ones stop before their next run);
+        ``.partial`` holds what finished.
     """
     names = _check_arguments(factory, judge, samples, options, progress, executor)
     session = SimulationSession(factory, options)  # fails fast, here, on a bad factory
@@ -307,20 +318,9 @@ def run_monte_carlo(
     start = time.perf_counter()
     if progress is not None:
         progress(label, 0, total)
-    workers, engine = 0, type(executor).__name__
+    workers, engine = _engine(executor, options, len(ranges))
     try:
-        if executor is None:
-            workers = _effective_workers(options.workers, len(ranges))
-            engine = f"process pool ({options.start_method})"
-            if options.start_method != "fork":
-                _check_picklable(factory, judge, f"start_method {options.start_method!r}")
-            SupervisedPool(batch, workers, collector.add).run(ranges)
-        else:
-            key = uuid.uuid4().hex
-            remember_session(key, session)  # an in-process executor reuses the built loop
-            if isinstance(executor, ProcessPoolExecutor):
-                _check_picklable(factory, judge, "a ProcessPoolExecutor")
-            run_on_executor(executor, batch, ranges, key, collector.add)
+        _dispatch(executor, batch, ranges, workers, session, collector.add)
     except KeyboardInterrupt:
         partial = collector.result(time.perf_counter() - start, workers, engine, interrupted=True)
         raise MonteCarloInterrupted(f"{label}: interrupted after {collector.done} of {total} "
@@ -328,6 +328,41 @@ def run_monte_carlo(
     result = collector.result(time.perf_counter() - start, workers, engine)
     _log_outcome(label, result)
     return result
+
+
+def _engine(executor: Executor | None, options: MonteCarloOptions,
+            chunks: int) -> tuple[int, str]:
+    """(worker processes or Dask workers, engine name) of the result."""
+    if executor is None:
+        return _effective_workers(options.workers, chunks), \
+            f"process pool ({options.start_method})"
+    if isinstance(executor, DaskExecutor):
+        return executor.worker_count(), executor.description
+    return 0, type(executor).__name__
+
+
+def _dispatch(executor: Executor | None, batch: Batch, ranges: list[tuple[int, int]],
+              workers: int, session: SimulationSession, on_chunk) -> None:
+    """Run every range on the engine; every sample ends in on_chunk."""
+    factory, judge, options = batch.factory, batch.judge, batch.options
+    if executor is None:
+        if options.start_method != "fork":
+            _check_picklable(factory, judge, f"start_method {options.start_method!r}")
+        SupervisedPool(batch, workers, on_chunk).run(ranges)
+    elif isinstance(executor, DaskExecutor):
+        from distributed.protocol.pickle import dumps  # pickle, else cloudpickle
+
+        from diagrams.dask_runs import run_on_dask  # imports distributed: only when used
+
+        _check_picklable(factory, judge, "a Dask cluster", dumps,
+                         "use classes and functions that the workers can import")
+        run_on_dask(executor, batch, ranges, on_chunk)
+    else:
+        key = uuid.uuid4().hex
+        remember_session(key, session)  # an in-process executor reuses the built loop
+        if isinstance(executor, ProcessPoolExecutor):
+            _check_picklable(factory, judge, "a ProcessPoolExecutor")
+        run_on_executor(executor, batch, ranges, key, on_chunk)
 
 
 def _check_arguments(factory, judge, samples, options, progress, executor) -> tuple[str, ...]:
@@ -357,15 +392,16 @@ def _effective_workers(requested: int, chunks: int) -> int:
     return max(1, min(requested, cpus, chunks))
 
 
-def _check_picklable(factory, judge, why: str) -> None:
+def _check_picklable(factory, judge, why: str, dumps=pickle.dumps,
+                     fix: str = "use module-level classes and functions, or start_method "
+                     "'fork'") -> None:
     for what, thing in (("factory", factory), ("judge", judge)):
         try:
-            pickle.dumps(thing)
+            dumps(thing)
         except Exception as error:
             raise ParameterError(
                 f"run_monte_carlo: the {what} {describe(thing)} cannot be pickled ({error}), "
-                f"which {why} needs; use module-level classes and functions, or start_method "
-                "'fork'") from None
+                f"which {why} needs; {fix}") from None
 
 
 def _log_outcome(label: str, result: MonteCarloResult) -> None:

@@ -130,6 +130,15 @@ class ClosedLoopBuildError(ToolkitError, RuntimeError):
     """
 
 
+class ExecutorStartError(ToolkitError, RuntimeError):
+    """The executor chosen by ``ExecutorOptions`` could not start (systems/executors.py).
+
+    E.g. no Dask scheduler answers at the given address, the cluster has no
+    worker within the timeout, or the ``distributed`` package is not installed.
+    The message names the option, the value and the fix.
+    """
+
+
 class MonteCarloInterrupted(KeyboardInterrupt):
     """Ctrl-C (SIGINT) stopped a Monte-Carlo batch; its workers are already stopped.
 

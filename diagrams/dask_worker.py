@@ -1,0 +1,176 @@
+"""The worker side of a Monte-Carlo batch on a Dask cluster: the task, its watchdog, its stop flag.
+
+:func:`dask_chunk` is what the parent (diagrams/dask_runs.py) submits: it runs
+a range of samples on the worker's cached session (built once per batch and
+worker thread, diagrams/simulation_session.py) and returns ChunkResults.
+
+Around it, one watchdog thread per worker process does what the local pool's
+parent does from outside (diagrams/process_pool.py):
+
+- it kills its own worker process (SIGKILL) when a run has been going for
+  ``run_wall_budget_s`` plus the pool's grace period, stuck inside one Drake
+  integration step (``AdvanceTo`` releases the GIL, so this thread runs).
+  Before that it leaves a marker on the scheduler, ``[batch, "killed",
+  index] = seconds`` (``Client.set_metadata``); a rerun of the chunk skips the
+  marked sample and records it as a budget error, as the pool does. Dask's
+  nanny restarts the worker;
+- it polls the scheduler for ``[batch, "stop"]`` (set by the parent on
+  Ctrl-C) every STOP_POLL_S while a chunk runs, and the chunk then stops
+  before its next run: Dask cannot interrupt a running task, so this is how
+  an interrupted batch frees a cluster that this process does not own.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import threading
+import time
+from dataclasses import dataclass
+
+from diagrams.monte_carlo_setup import MonteCarloOptions, MonteCarloSamples
+from diagrams.process_pool import KILL_GRACE_S, POLL_S
+from diagrams.records import STAGE_BUDGET, Judge, SampleError
+from diagrams.simulation_session import ChunkResult, ClosedLoopFactory, cached_session
+
+_log = logging.getLogger(__name__)
+
+KILLED = "killed"
+STOP = "stop"
+STOP_POLL_S = 0.5
+"""How often a worker running a chunk asks the scheduler whether the batch was stopped."""
+
+
+class BatchStopped(Exception):
+    """The parent stopped the batch (Ctrl-C): the chunk ends before its next run."""
+
+
+def kill_after_s(options: MonteCarloOptions) -> float:
+    """Wall clock after which a run counts as stuck: the local pool's rule."""
+    budget = options.run_wall_budget_s
+    return budget + max(KILL_GRACE_S, 0.25 * budget)
+
+
+def budget_error(index: int, seed: int, seconds: float, options: MonteCarloOptions) -> SampleError:
+    return SampleError(index, seed, STAGE_BUDGET, "RunBudgetExceeded",
+                       f"the run was still going after {seconds:.1f} s of wall clock (budget "
+                       f"{options.run_wall_budget_s:g} s, MonteCarloOptions.run_wall_budget_s), "
+                       "stuck inside the simulator: its Dask worker was killed")
+
+
+@dataclass
+class _Watched:
+    """One chunk running in one thread, and its RunReporter: the sample it runs (-1 between
+    runs) and since when (time.monotonic())."""
+
+    key: str
+    kill_after: float
+    index: int = -1
+    since: float = 0.0
+    stop: bool = False
+
+    def started(self, index: int) -> None:
+        if self.stop:
+            raise BatchStopped(f"batch {self.key} was stopped by its caller")
+        self.since = time.monotonic()
+        self.index = index
+
+    def finished(self) -> None:
+        self.index = -1
+
+
+class _Watchdog:
+    """The daemon thread of one worker process; it watches every chunk running in it."""
+
+    _instance: _Watchdog | None = None
+    _create = threading.Lock()
+
+    def __init__(self, client):
+        self.client, self.pid = client, os.getpid()
+        self.watched: dict[int, _Watched] = {}
+        self.lock = threading.Lock()
+        threading.Thread(target=self._loop, name="monte-carlo watchdog", daemon=True).start()
+
+    @classmethod
+    def of_this_process(cls, client) -> _Watchdog:
+        with cls._create:
+            if cls._instance is None or cls._instance.pid != os.getpid():
+                cls._instance = cls(client)
+            return cls._instance
+
+    def watch(self, watched: _Watched) -> None:
+        with self.lock:
+            self.watched[threading.get_ident()] = watched
+
+    def unwatch(self) -> None:
+        with self.lock:
+            self.watched.pop(threading.get_ident(), None)
+
+    def _loop(self) -> None:
+        polled = 0.0
+        while True:
+            time.sleep(POLL_S)
+            now = time.monotonic()
+            with self.lock:
+                chunks = list(self.watched.values())
+            for chunk in chunks:
+                index, since = chunk.index, chunk.since
+                if index >= 0 and now - since > chunk.kill_after and chunk.index == index:
+                    self._kill(chunk.key, index, now - since)
+            if chunks and now - polled > STOP_POLL_S:
+                polled = now
+                self._poll_stop(chunks)
+
+    def _poll_stop(self, chunks: list[_Watched]) -> None:
+        for key in {chunk.key for chunk in chunks}:
+            try:
+                stopped = self.client.get_metadata([key, STOP], default=False)
+            except Exception:  # the scheduler is away: keep running, the parent decides
+                continue
+            if stopped:
+                for chunk in chunks:
+                    chunk.stop = chunk.stop or chunk.key == key
+
+    def _kill(self, key: str, index: int, seconds: float) -> None:
+        _log.error("sample %d of batch %s ran %.1f s inside the simulator: killing this worker "
+                   "(pid %d)", index, key, seconds, os.getpid())
+        try:
+            self.client.set_metadata([key, KILLED, str(index)], float(seconds))
+        finally:
+            os.kill(os.getpid(), signal.SIGKILL)
+
+
+def dask_chunk(factory: ClosedLoopFactory, judge: Judge, samples: MonteCarloSamples,
+               options: MonteCarloOptions, first_index: int,
+               batch_key: str) -> tuple[ChunkResult, ...]:
+    """Samples first_index.. of ``samples`` on this worker, skipping those the watchdog killed.
+
+    Returns the chunk as consecutive ChunkResults (a killed sample is its own
+    one-sample result with a budget error). Raises ClosedLoopBuildError if the
+    closed loop does not build here, BatchStopped if the batch was stopped.
+    """
+    from distributed import get_client
+
+    client = get_client()
+    killed = {int(i): float(s) for i, s in
+              (client.get_metadata([batch_key, KILLED], default=None) or {}).items()}
+    session = cached_session(batch_key, factory, options)
+    watchdog = _Watchdog.of_this_process(client)
+    watched = _Watched(batch_key, kill_after_s(options))
+    watchdog.watch(watched)
+    results, cursor, stop = [], first_index, first_index + len(samples)
+    try:
+        for index in sorted(i for i in killed if first_index <= i < stop) + [stop]:
+            if cursor < index:
+                part = samples.take(cursor - first_index, index - first_index)
+                results.append(session.run_chunk(judge, part, cursor, watched))
+            if index < stop:
+                seed = int(samples.seeds[index - first_index])
+                results.append(ChunkResult.of_errors(
+                    [budget_error(index, seed, killed[index], options)], samples.num_states,
+                    len(judge.metric_names)))
+            cursor = index + 1
+    finally:
+        watchdog.unwatch()
+    return tuple(results)
