@@ -147,17 +147,21 @@ class DaskExecutor(Executor):
     worker_wait_s : float
         See :class:`ExecutorOptions`.
     cluster : distributed.LocalCluster, optional
-        A cluster this executor owns: ``shutdown`` closes it with the client.
-        Without it, ``shutdown`` leaves a caller's client open.
+        A cluster this executor owns: ``shutdown`` closes it (which kills its
+        worker processes) after the client.
     description : str
+    owns_client : bool, optional
+        Whether ``shutdown`` closes the client; default: if it owns a cluster.
+        A caller's own client stays open.
     """
 
     def __init__(self, client, worker_wait_s: float = ExecutorOptions.worker_wait_s,
-                 cluster=None, description: str = ""):
+                 cluster=None, description: str = "", owns_client: bool | None = None):
         self.client = client
         self.worker_wait_s = positive_real(worker_wait_s, "DaskExecutor worker_wait_s")
         self.description = description or f"dask {client.scheduler.address}"
         self._cluster = cluster
+        self._owns_client = cluster is not None if owns_client is None else bool(owns_client)
         self._inner = client.get_executor(pure=False)
 
     def submit(self, fn, /, *args, **kwargs) -> Future:  # the Executor interface
@@ -169,11 +173,12 @@ class DaskExecutor(Executor):
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
         self._inner.shutdown(wait=wait and not cancel_futures)
-        if self._cluster is None:
-            return
-        self.client.close()
-        self._cluster.close()  # kills the worker processes, also those stuck inside Drake
-        self._cluster = None
+        if self._owns_client:
+            self.client.close()
+            self._owns_client = False
+        if self._cluster is not None:
+            self._cluster.close()  # kills the worker processes, also those stuck inside Drake
+            self._cluster = None
 
     def __repr__(self) -> str:
         return f"DaskExecutor({self.description})"
@@ -217,14 +222,7 @@ def start_dask(options: ExecutorOptions) -> DaskExecutor:
             f"ExecutorOptions.kind 'dask' needs the distributed package ({error}); install it "
             "with pip install 'drake-guaranteed-control[dask]'") from None
     if options.scheduler is None:
-        with dask.config.set({"distributed.scheduler.allowed-failures":
-                              LOCAL_CLUSTER_ALLOWED_FAILURES}):
-            cluster = LocalCluster(n_workers=options.local_workers,
-                                   threads_per_worker=options.threads_per_worker,
-                                   processes=True, dashboard_address=LOCAL_CLUSTER_HTTP)
-        client = Client(cluster, set_as_default=False)
-        _log.info("started a Dask LocalCluster: %s", options.describe())
-        return DaskExecutor(client, options.worker_wait_s, cluster, options.describe())
+        return _local_cluster(options, Client, LocalCluster, dask.config)
     try:
         client = Client(options.scheduler, timeout=options.connect_timeout_s,
                         set_as_default=False)
@@ -244,4 +242,22 @@ def start_dask(options: ExecutorOptions) -> DaskExecutor:
             from None
     _log.info("connected to the Dask cluster at %s (%d workers)", options.scheduler,
               len(client.nthreads()))
-    return DaskExecutor(client, options.worker_wait_s, None, options.describe())
+    return DaskExecutor(client, options.worker_wait_s, None, options.describe(),
+                        owns_client=True)
+
+
+def _local_cluster(options: ExecutorOptions, client_class, cluster_class, config) -> DaskExecutor:
+    try:
+        with config.set({"distributed.scheduler.allowed-failures":
+                         LOCAL_CLUSTER_ALLOWED_FAILURES}):
+            cluster = cluster_class(n_workers=options.local_workers,
+                                    threads_per_worker=options.threads_per_worker,
+                                    processes=True, dashboard_address=LOCAL_CLUSTER_HTTP)
+    except Exception as error:  # e.g. a script without `if __name__ == "__main__":`
+        raise ExecutorStartError(
+            f"could not start a Dask LocalCluster of {options.local_workers} workers "
+            f"({type(error).__name__}: {error}); a script that starts one needs its code "
+            "under `if __name__ == '__main__':` (the workers are spawned processes)") from error
+    client = client_class(cluster, set_as_default=False)
+    _log.info("started a Dask LocalCluster: %s", options.describe())
+    return DaskExecutor(client, options.worker_wait_s, cluster, options.describe())
