@@ -13,6 +13,7 @@ times of one bisection step run in one Monte-Carlo call, over its workers.
 
 from __future__ import annotations
 
+from concurrent.futures import Executor
 from dataclasses import dataclass
 
 import numpy as np
@@ -102,8 +103,10 @@ def estimate_radii(
     monte_carlo: MonteCarloOptions,
     progress: ProgressCallback | None = None,
     label: str = "region of attraction",
+    executor: Executor | None = None,
 ) -> RadiusEstimates:
-    """Bisection on r at each start time t' (see module docstring)."""
+    """Bisection on r at each start time t' (see module docstring); every trial's runs go to
+    ``run_monte_carlo(..., executor=executor)`` (None: its local process pool)."""
     instance_of(reference, "estimate_radii reference", Reference)
     instance_of(options, "estimate_radii options", RegionOfAttractionOptions)
     instance_of(monte_carlo, "estimate_radii monte_carlo", MonteCarloOptions)
@@ -130,7 +133,7 @@ def estimate_radii(
             end_times=np.full(starts.size * count, reference.t_f + options.settle_time),
             seeds=seeds.reshape(-1),
         )
-        result = run_monte_carlo(factory, judge, samples, monte_carlo)
+        result = run_monte_carlo(factory, judge, samples, monte_carlo, executor=executor)
         runs += len(samples)
         wall += result.wall_s
         all_converged = result.success.reshape(starts.size, count).all(axis=1)

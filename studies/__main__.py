@@ -12,8 +12,14 @@ and only from a complete full run of every study that passed.
 Chapters run at full size unless ``--quick``; benchmarks always run in their
 quick mode here (``python -m studies.bench_<name>`` runs one at full size).
 
+``--executor dask`` runs the Monte-Carlo batches of every study on one Dask
+LocalCluster started for the run (and stopped at its end); ``--scheduler
+ADDRESS`` on an existing Dask cluster (systems/executors.py). ``run.json``
+records which.
+
 Exit status: 0 all studies passed, 1 a study failed one of its checks (or
-raised), 2 bad options (nothing is run), 130 interrupted.
+raised), 2 bad options or an executor that cannot start (nothing is run),
+130 interrupted.
 """
 
 from __future__ import annotations
@@ -30,11 +36,15 @@ from pathlib import Path
 
 from studies import STUDIES
 from studies.common import (
+    USAGE_EXIT,
+    StudyConfig,
     StudyResult,
     add_common_arguments,
     config_from_arguments,
     environment_metadata,
+    executor_options_from_arguments,
     run_study,
+    study_executor,
 )
 from studies.report import update_readme, write_html, write_markdown
 from studies.run_directory import (
@@ -44,6 +54,7 @@ from studies.run_directory import (
     mark_complete,
     mark_incomplete,
 )
+from systems.errors import ExecutorStartError
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 INTERRUPTED_EXIT = 130
@@ -71,6 +82,7 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
     args.selected = _selected(parser, args.only, names)
     if args.update_readme and (args.quick or args.only):
         parser.error("--update-readme needs a full run of every study: drop --quick and --only")
+    args.executor_options = executor_options_from_arguments(parser, args)
     if not args.list:
         try:
             args.out = check_out_directory(args.out)
@@ -100,7 +112,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"{name:20s} {module}")
         return 0
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    config = config_from_arguments(args)
+    try:
+        with study_executor(config_from_arguments(args)) as config:
+            return _run_all(args, config)
+    except ExecutorStartError as error:  # raised before any study ran
+        print(f"error: {error}", file=sys.stderr)
+        return USAGE_EXIT
+
+
+def _run_all(args: argparse.Namespace, config: StudyConfig) -> int:
+    """Every selected study into a fresh run directory, on ``config.executor``."""
     mode = "quick" if config.quick else "full"
     run_dir = create_run_directory(args.out, {"seed": config.seed, "mode": mode,
                                               "studies": args.selected})
@@ -147,7 +168,8 @@ def _finish(run_dir: Path, results: list[StudyResult], config, mode: str, start:
     """run.json and the report of what ran; ``missing`` studies make it incomplete."""
     metadata = environment_metadata(config.seed)
     metadata.update(mode=mode, total_s=time.perf_counter() - start, run_dir=str(run_dir),
-                    complete=not missing, not_run=missing)
+                    complete=not missing, not_run=missing,
+                    executor=config.executor_options.describe())
     (run_dir / "run.json").write_text(json.dumps(
         {"metadata": metadata,
          "studies": [{"name": r.name, "passed": r.passed, "elapsed_s": r.elapsed_s}

@@ -168,7 +168,8 @@ def _study_problem(problem, index, config, mc, out, result, tables) -> None:
             loop = dataclasses.replace(factory, tracker=tracker.with_saturation(saturate))
             outcome = run_monte_carlo(loop, judge, samples,
                                       dataclasses.replace(mc, keep_trajectories=count),
-                                      config.progress, f"{problem.name} {kind} {input_kind}")
+                                      config.progress, f"{problem.name} {kind} {input_kind}",
+                                      executor=config.executor)
             mc_table.rows.append(_mc_row(problem, kind, start, radius, input_kind, outcome))
             _judge_experiment(problem, kind, start, radius, input_kind, outcome, result)
             if not saturate:
@@ -254,7 +255,8 @@ def _region_of_attraction(problem, index, reference, factory, judge, sizes, conf
         label = f"{problem.name} ROA {'|u|<=5' if saturate else 'unsaturated'}"
         estimates[saturate] = estimate_radii(loop, judge, reference, starts,
                                              config.rng(100 * index + 10 + int(saturate)),
-                                             options, mc, config.progress, label)
+                                             options, mc, config.progress, label,
+                                             executor=config.executor)
     runs_per_start = (estimates[False].runs + estimates[True].runs) // starts.size
     for k, t in enumerate(starts):
         table.rows.append([problem.name, float(t), _radius_cell(estimates[False], k),

@@ -149,7 +149,7 @@ def _monte_carlo(setup, controller, config: StudyConfig, stream: int, kind: str)
     options = MonteCarloOptions(workers=2, chunk_size=max(1, len(x0) // 4),
                                 max_step_size=controller.tau / 4, keep_trajectories=len(x0))
     return run_monte_carlo(factory, judge, samples, options, config.progress,
-                           f"{setup.name} closed loop")
+                           f"{setup.name} closed loop", executor=config.executor)
 
 
 def _figures(loops: dict, directory) -> list:

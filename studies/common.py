@@ -5,6 +5,12 @@ A study is a module with ``run(config: StudyConfig) -> StudyResult`` and
 ``run`` writes figures and data under ``config.out_dir / NAME`` and returns
 tables and checks; ``python -m studies`` collects them into the report.
 A failed check makes the run exit non-zero.
+
+Parallel work goes to ``config.executor`` (``run_monte_carlo(...,
+executor=config.executor)``): None runs each engine's own local process
+pool; ``--executor dask`` (a LocalCluster) or ``--scheduler ADDRESS`` (an
+existing Dask cluster) make :func:`study_executor` open a Dask executor
+(systems/executors.py) for the run, once for all studies of the main job.
 """
 
 from __future__ import annotations
@@ -17,14 +23,21 @@ import platform
 import sys
 import time
 import traceback
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Executor
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from systems.errors import ExecutorStartError, ParameterError
+from systems.executors import DASK, EXECUTOR_KINDS, LOCAL, ExecutorOptions, open_executor
+
 DEFAULT_SEED = 20261213
 DEFAULT_OUT = Path("results")
+USAGE_EXIT = 2
+"""Exit status of bad options, and of an executor that cannot start (nothing is run)."""
 SEED_LIMIT = 2**63
 """Seeds are integers in [0, 2^63): numpy's Generator refuses negative seeds."""
 
@@ -46,12 +59,20 @@ class StudyConfig:
         Small sizes (what the tests run); the full sizes reproduce the paper.
     progress : callable, optional
         ``progress(label, done, total)``; None disables progress output.
+    executor_options : ExecutorOptions
+        Where parallel work runs (``--executor``, ``--scheduler``).
+    executor : concurrent.futures.Executor, optional
+        The executor opened for ``executor_options`` (:func:`study_executor`);
+        None: each engine's own local process pool. Studies pass it to
+        ``run_monte_carlo`` (and to the abstraction once it takes one).
     """
 
     out_dir: Path = DEFAULT_OUT
     seed: int = DEFAULT_SEED
     quick: bool = False
     progress: ProgressCallback | None = None
+    executor_options: ExecutorOptions = ExecutorOptions()
+    executor: Executor | None = None
 
     def study_dir(self, name: str) -> Path:
         path = Path(self.out_dir) / name
@@ -246,6 +267,23 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
                         f"{DEFAULT_SEED})")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="results directory")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.add_argument("--executor", choices=EXECUTOR_KINDS, default=None,
+                        help="where Monte-Carlo runs go: 'local' (default: this machine's "
+                        "process pool) or 'dask' (a Dask LocalCluster, or the cluster of "
+                        "--scheduler)")
+    parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                        help="address of an existing Dask scheduler, e.g. tcp://host:8786 "
+                        "(implies --executor dask)")
+
+
+def executor_options_from_arguments(parser: argparse.ArgumentParser,
+                                    args: argparse.Namespace) -> ExecutorOptions:
+    """``--executor`` / ``--scheduler`` as ExecutorOptions; a bad pair is a usage error (exit 2)."""
+    kind = args.executor or (DASK if args.scheduler is not None else LOCAL)
+    try:
+        return ExecutorOptions(kind=kind, scheduler=args.scheduler)
+    except ParameterError as error:
+        parser.error(f"--executor {kind} --scheduler {args.scheduler}: {error}")
 
 
 def config_from_arguments(args: argparse.Namespace) -> StudyConfig:
@@ -254,7 +292,22 @@ def config_from_arguments(args: argparse.Namespace) -> StudyConfig:
         seed=args.seed,
         quick=args.quick,
         progress=None if args.no_progress else ProgressBar(),
+        executor_options=getattr(args, "executor_options", ExecutorOptions()),
     )
+
+
+@contextmanager
+def study_executor(config: StudyConfig) -> Iterator[StudyConfig]:
+    """``config`` with its executor open (if its options choose Dask and none is open yet);
+    the executor is shut down when the block ends.
+
+    Raises ExecutorStartError if the Dask cluster cannot be started or reached.
+    """
+    if config.executor is not None or config.executor_options.kind == LOCAL:
+        yield config
+        return
+    with open_executor(config.executor_options) as executor:
+        yield replace(config, executor=executor)
 
 
 def write_study_outputs(result: StudyResult, config: StudyConfig) -> Path:
@@ -267,6 +320,7 @@ def write_study_outputs(result: StudyResult, config: StudyConfig) -> Path:
         "elapsed_s": result.elapsed_s,
         "metadata": environment_metadata(config.seed),
         "quick": config.quick,
+        "executor": config.executor_options.describe(),
         "tables": [{"title": t.title, "records": t.to_records(), "note": t.note}
                    for t in result.tables],
         "checks": [{"name": c.name, "passed": c.passed, "detail": c.detail}
@@ -299,7 +353,8 @@ def run_study(name: str, run: Callable[[StudyConfig], StudyResult],
     """
     start = time.perf_counter()
     try:
-        result = run(config)
+        with study_executor(config) as running:
+            result = run(running)
     except Exception as error:
         logging.getLogger(f"studies.{name}").error("study %s raised:\n%s", name,
                                                    traceback.format_exc())
@@ -319,13 +374,19 @@ def study_main(name: str, title: str, run: Callable[[StudyConfig], StudyResult],
     parser = argparse.ArgumentParser(prog=f"python -m studies.{name}", description=title)
     add_common_arguments(parser)
     args = parser.parse_args(argv)
+    args.executor_options = executor_options_from_arguments(parser, args)
     try:
         args.out = check_out_directory(args.out)
     except OutDirectoryError as error:
         parser.error(str(error))
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     config = config_from_arguments(args)
-    result = run_study(name, run, config, title)
+    try:
+        with study_executor(config) as running:
+            result = run_study(name, run, running, title)
+    except ExecutorStartError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return USAGE_EXIT
     for table in result.tables:
         print(table.to_markdown(), end="\n\n")
     for check in result.checks:

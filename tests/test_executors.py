@@ -1,4 +1,4 @@
-"""Choosing the executor: options checked, the local default, a LocalCluster, an existing cluster."""
+"""Choosing the executor: options checked, the local default, an existing or empty cluster."""
 
 import time
 

@@ -1,11 +1,15 @@
-"""The study contract's helpers: tables, memory measurement, seeded streams."""
+"""The study contract's helpers: tables, memory measurement, seeded streams, executor flags."""
 
+import functools
 import subprocess
 import sys
 
 import numpy as np
+import pytest
 
-from studies.common import StudyConfig, Table, peak_rss_mb
+import studies.common
+from studies.common import StudyConfig, Table, peak_rss_mb, study_main
+from systems.executors import ExecutorOptions
 
 PARENT_BALLAST_MB = 300
 CHILD_CEILING_MB = 200  # a bare interpreter importing numpy is far below this
@@ -30,3 +34,24 @@ def test_seeded_streams_are_reproducible_and_independent():
     config = StudyConfig(seed=5)
     assert np.array_equal(config.rng(1).random(3), StudyConfig(seed=5).rng(1).random(3))
     assert not np.array_equal(config.rng(1).random(3), config.rng(2).random(3))
+
+
+def _fake_run(config):
+    raise AssertionError("nothing may run with bad executor options")
+
+
+def test_a_study_command_line_refuses_bad_executor_flags(tmp_path, capsys):
+    with pytest.raises(SystemExit) as info:
+        study_main("fake", "a fake study", _fake_run,
+                   ["--executor", "local", "--scheduler", "tcp://host:8786",
+                    "--out", str(tmp_path)])
+    assert info.value.code == 2 and "needs kind 'dask'" in capsys.readouterr().err
+
+
+def test_a_study_command_line_exits_2_when_the_scheduler_does_not_answer(tmp_path, capsys,
+                                                                         monkeypatch):
+    monkeypatch.setattr(studies.common, "ExecutorOptions",
+                        functools.partial(ExecutorOptions, connect_timeout_s=1.0))
+    code = study_main("fake", "a fake study", _fake_run,
+                      ["--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path)])
+    assert code == 2 and "no Dask scheduler answered" in capsys.readouterr().err

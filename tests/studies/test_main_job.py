@@ -4,6 +4,7 @@ The whole job runs once in --quick mode; the other tests swap the registry for
 tiny fake studies (a module written to tmp_path) so each runs in milliseconds.
 """
 
+import functools
 import json
 import sys
 import textwrap
@@ -11,10 +12,14 @@ import textwrap
 import pytest
 
 import studies.__main__ as main_job
+import studies.common
 from studies import STUDIES
 from studies.__main__ import INTERRUPTED_EXIT, README, main
 from studies.report import README_BEGIN, README_END
 from studies.run_directory import LATEST, MARKER
+from systems.executors import ExecutorOptions
+
+TIMING_COLUMNS = ("wall s", "ms/run", "stage-2 Riccati s")  # differ from run to run
 
 FAKE_STUDIES = textwrap.dedent('''
     import os
@@ -22,9 +27,11 @@ FAKE_STUDIES = textwrap.dedent('''
     from studies.common import StudyResult
 
     TITLE = "a fake study"
+    EXECUTORS = []  # what each study was given, for the tests
 
 
     def _result(config, name):
+        EXECUTORS.append(config.executor)
         directory = config.study_dir(name)
         (directory / "data.txt").write_text(f"seed {config.seed}")
         result = StudyResult(name, TITLE)
@@ -169,3 +176,52 @@ def test_update_readme_needs_a_full_run_of_everything(tmp_path, capsys):
     for extra in (["--quick"], ["--only", "chapter2"]):
         code, err = _exit_status(["--update-readme", "--out", str(tmp_path)] + extra, capsys)
         assert code == 2 and "--update-readme needs a full run" in err
+
+
+def test_quick_chapter3_on_a_local_cluster_gives_the_local_runs_tables(tmp_path):
+    """Every Monte-Carlo batch of the study (and its region-of-attraction bisection) runs on
+    the cluster; same seed, same tables, but for the timings."""
+    tables = {}
+    for executor in ("local", "dask"):
+        out = tmp_path / executor
+        assert main(["--quick", "--no-progress", "--only", "chapter3", "--executor", executor,
+                     "--out", str(out)]) == 0
+        run = json.loads((out / LATEST / "run.json").read_text())
+        summary = json.loads((out / LATEST / "chapter3" / "summary.json").read_text())
+        assert run["metadata"]["executor"] == summary["executor"]
+        tables[summary["executor"]] = [
+            [{k: v for k, v in row.items() if k not in TIMING_COLUMNS}
+             for row in table["records"]] for table in summary["tables"]]
+    assert set(tables) == {"local", "dask LocalCluster (2 workers x 1 thread)"}
+    local, dask = tables.values()
+    assert sum(len(rows) for rows in local) > 10 and local == dask
+
+
+def test_executor_dask_gives_every_study_one_cluster_closed_at_the_end(fake_registry):
+    assert main(["--no-progress", "--executor", "dask", "--out", str(fake_registry)]) == 0
+    seen = sys.modules["fake_studies"].EXECUTORS
+    assert len(seen) == 2 and seen[0] is seen[1] and type(seen[0]).__name__ == "DaskExecutor"
+    assert seen[0].client.status == "closed"
+    run = json.loads(((fake_registry / LATEST) / "run.json").read_text())
+    assert run["metadata"]["executor"].startswith("dask LocalCluster")
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--executor", "local", "--scheduler", "tcp://host:8786"], "needs kind 'dask'"),
+    (["--scheduler", "tcp:// host"], "is not a scheduler address"),
+    (["--executor", "spark"], "invalid choice"),
+])
+def test_bad_executor_flags_are_an_error(flags, message, tmp_path, capsys):
+    code, err = _exit_status(flags + ["--out", str(tmp_path)], capsys)
+    assert code == 2 and message in err
+    assert not list(tmp_path.iterdir())  # nothing ran
+
+
+def test_a_scheduler_that_does_not_answer_exits_2_before_anything_runs(fake_registry,
+                                                                       monkeypatch, capsys):
+    monkeypatch.setattr(studies.common, "ExecutorOptions",
+                        functools.partial(ExecutorOptions, connect_timeout_s=1.0))
+    code = main(["--no-progress", "--scheduler", "tcp://127.0.0.1:9",
+                 "--out", str(fake_registry)])
+    assert code == 2 and "no Dask scheduler answered at" in capsys.readouterr().err
+    assert not fake_registry.exists() or not _runs(fake_registry)
