@@ -40,6 +40,8 @@ from collections import deque
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, CancelledError, Future, wait
 
+from distributed.protocol.pickle import dumps
+
 from diagrams.dask_worker import KILLED, STOP, budget_error, dask_chunk
 from diagrams.pool_worker import Batch
 from diagrams.process_pool import MAX_CRASHED_SAMPLES, POLL_S
@@ -61,6 +63,8 @@ class _DaskBatch:
                  on_chunk: Callable[[ChunkResult], None]):
         self.executor, self.batch, self.on_chunk = executor, batch, on_chunk
         self.key = f"monte-carlo-{uuid.uuid4().hex}"
+        # pickled once here, unpickled once per worker thread: not once per task
+        self.payload = dumps((batch.factory, batch.judge, batch.options))
         self.futures: dict[Future, tuple[int, int, bool]] = {}  # -> (start, stop, alone)
         self.alone: deque[int] = deque()  # samples to retry alone, one at a time
         self.crashed: list[int] = []
@@ -80,10 +84,8 @@ class _DaskBatch:
                 self._forget()
 
     def _submit(self, start: int, stop: int, alone: bool) -> None:
-        batch = self.batch
-        future = self.executor.submit(dask_chunk, batch.factory, batch.judge,
-                                      batch.samples.take(start, stop), batch.options, start,
-                                      self.key)
+        future = self.executor.submit(dask_chunk, self.payload,
+                                      self.batch.samples.take(start, stop), start, self.key)
         self.futures[future] = (start, stop, alone)
 
     def _supervise(self) -> None:

@@ -1,8 +1,10 @@
 """The worker side of a Monte-Carlo batch on a Dask cluster: the task, its watchdog, its stop flag.
 
 :func:`dask_chunk` is what the parent (diagrams/dask_runs.py) submits: it runs
-a range of samples on the worker's cached session (built once per batch and
-worker thread, diagrams/simulation_session.py) and returns ChunkResults.
+a range of samples on the worker's cached session and returns ChunkResults.
+The factory, judge and options travel with every task as one blob pickled
+once by the parent (so a restarted worker needs nothing from a lost one);
+each worker thread unpickles it and builds the closed loop once per batch.
 
 Around it, one watchdog thread per worker process does what the local pool's
 parent does from outside (diagrams/process_pool.py):
@@ -31,8 +33,9 @@ from dataclasses import dataclass
 
 from diagrams.monte_carlo_setup import MonteCarloOptions, MonteCarloSamples
 from diagrams.process_pool import KILL_GRACE_S, POLL_S
-from diagrams.records import STAGE_BUDGET, Judge, SampleError
-from diagrams.simulation_session import ChunkResult, ClosedLoopFactory, cached_session
+from diagrams.records import STAGE_BUDGET, SampleError
+from diagrams.simulation_session import ChunkResult, SimulationSession, describe
+from systems.errors import ClosedLoopBuildError
 
 _log = logging.getLogger(__name__)
 
@@ -40,6 +43,36 @@ KILLED = "killed"
 STOP = "stop"
 STOP_POLL_S = 0.5
 """How often a worker running a chunk asks the scheduler whether the batch was stopped."""
+
+
+class _Batch(threading.local):
+    """This worker thread's batch: its key, judge, options and session."""
+
+    key: str | None = None
+
+
+_batch = _Batch()
+
+
+def _unpacked(payload: bytes, batch_key: str) -> _Batch:
+    """The batch of ``batch_key`` in this thread, unpickled and built on first use."""
+    if _batch.key == batch_key:
+        return _batch
+    from distributed.protocol.pickle import loads
+
+    try:
+        factory, judge, options = loads(payload)
+    except Exception as error:  # e.g. a module the worker does not have
+        raise ClosedLoopBuildError(
+            f"a Dask worker could not unpickle the batch's factory, judge and options "
+            f"({type(error).__name__}: {error}); the workers need the modules that define them "
+            "(this package, and the caller's own), at the caller's versions") from None
+    _batch.key = None  # a build that raises leaves no half-made batch
+    _batch.session = SimulationSession(factory, options)
+    _batch.judge, _batch.options, _batch.key = judge, options, batch_key
+    _log.info("worker %d built the closed loop of %s for batch %s", os.getpid(),
+              describe(factory), batch_key)
+    return _batch
 
 
 class BatchStopped(Exception):
@@ -141,21 +174,23 @@ class _Watchdog:
             os.kill(os.getpid(), signal.SIGKILL)
 
 
-def dask_chunk(factory: ClosedLoopFactory, judge: Judge, samples: MonteCarloSamples,
-               options: MonteCarloOptions, first_index: int,
+def dask_chunk(payload: bytes, samples: MonteCarloSamples, first_index: int,
                batch_key: str) -> tuple[ChunkResult, ...]:
     """Samples first_index.. of ``samples`` on this worker, skipping those the watchdog killed.
 
-    Returns the chunk as consecutive ChunkResults (a killed sample is its own
-    one-sample result with a budget error). Raises ClosedLoopBuildError if the
-    closed loop does not build here, BatchStopped if the batch was stopped.
+    ``payload`` is ``distributed.protocol.pickle.dumps((factory, judge,
+    options))``. Returns the chunk as consecutive ChunkResults (a killed
+    sample is its own one-sample result with a budget error). Raises
+    ClosedLoopBuildError if the payload does not unpickle or the closed loop
+    does not build here, BatchStopped if the batch was stopped.
     """
     from distributed import get_client
 
     client = get_client()
     killed = {int(i): float(s) for i, s in
               (client.get_metadata([batch_key, KILLED], default=None) or {}).items()}
-    session = cached_session(batch_key, factory, options)
+    batch = _unpacked(payload, batch_key)
+    session, judge, options = batch.session, batch.judge, batch.options
     watchdog = _Watchdog.of_this_process(client)
     watched = _Watched(batch_key, kill_after_s(options))
     watchdog.watch(watched)

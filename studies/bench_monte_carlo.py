@@ -2,11 +2,17 @@
 
 ``python -m studies.bench_monte_carlo`` simulates the swing-up reference's
 closed loop from 1000 initial states in the box of half-width 0.5 around
-x_ref(0), each over [0, t_f + 1 s], with 2 worker processes, with 1, and in
-this process (``InProcessExecutor``: no worker, no supervision), and writes
-``results/benchmarks/monte_carlo.json``: runs, workers, wall_s, ms_per_run,
-success_rate (medians of REPEATS runs) for each, plus the pool start-up cost
-of each multiprocessing start method.
+x_ref(0), each over [0, t_f + 1 s], with 2 worker processes, with 1, in
+this process (``InProcessExecutor``: no worker, no supervision), and on a
+2-worker Dask LocalCluster started here, and writes
+``results/benchmarks/monte_carlo.json``: runs, workers, executor ("local"
+or "dask"), wall_s, ms_per_run, success_rate (medians of REPEATS runs) for
+each, the pool start-up cost of each multiprocessing start method, the
+cluster's start-up, and the overhead per task of each engine: the same
+TASK_SAMPLES samples in one-sample chunks and in two chunks,
+(wall(1-sample chunks) - wall(2 chunks)) / (TASK_SAMPLES - 2), medians.
+The Dask runs come last: the cluster's client leaves a thread behind, and
+the local pools fork.
 Target (issue 4): <= 2 s wall for the 1000 runs on 2 cores.
 """
 
@@ -30,6 +36,7 @@ from diagrams.monte_carlo import (
 )
 from studies.common import StudyConfig, StudyResult, Table, environment_metadata, study_main
 from studies.problems import INPUT_LIMIT, paper_reference
+from systems.executors import DASK, ExecutorOptions, executor_kind, open_executor
 from systems.lqr.tracker import TwoStageTrackerOptions, design_two_stage_tracker
 from systems.plants import Pendulum, PendulumParameters
 
@@ -39,6 +46,9 @@ TITLE = "Benchmark: Monte-Carlo closed-loop simulation (1000 pendulum runs)"
 RUNS = 1000
 QUICK_RUNS = 100
 REPEATS = 5
+TASK_SAMPLES = 200
+QUICK_TASK_SAMPLES = 40
+DASK_WORKERS = 2
 RADIUS = 0.5
 SETTLE_S = 1.0
 SUCCESS_TOLERANCE = 1e-2
@@ -65,7 +75,8 @@ def _setup(config: StudyConfig, runs: int):
 def _measure(factory, judge, samples, options: MonteCarloOptions, repeats: int, progress,
              executor=None):
     results = []
-    label = f"{options.workers} worker(s)" if executor is None else "in process"
+    label = f"{options.workers} worker(s)" if executor is None else \
+        getattr(executor, "description", "in process")
     for k in range(repeats):
         results.append(run_monte_carlo(factory, judge, samples, options, executor=executor))
         if progress is not None:
@@ -83,12 +94,48 @@ def _startup(factory, judge, samples, method: str) -> float:
     return time.perf_counter() - start
 
 
-def _summary(result, walls) -> dict:
+def _summary(result, walls, executor=None) -> dict:
     wall = float(np.median(walls))
     return {"runs": result.num_runs, "workers": result.workers, "wall_s": wall,
             "ms_per_run": 1e3 * wall / result.num_runs, "success_rate": result.success_rate,
             "wall_s_repeats": walls.tolist(), "simulation_s": result.simulation_s,
-            "engine": result.engine}
+            "engine": result.engine, "executor": executor_kind(executor)}
+
+
+def _task_overhead(factory, judge, samples, options: MonteCarloOptions, progress,
+                   executor=None) -> dict:
+    """Extra wall time per extra task: one-sample chunks against two chunks, same samples."""
+    count = len(samples)
+    tiny, tiny_walls = _measure(factory, judge, samples,
+                                dataclasses.replace(options, chunk_size=1), REPEATS, progress,
+                                executor)
+    two, two_walls = _measure(factory, judge, samples,
+                              dataclasses.replace(options, chunk_size=(count + 1) // 2),
+                              REPEATS, progress, executor)
+    extra = float(np.median(tiny_walls) - np.median(two_walls))
+    return {"engine": tiny.engine, "executor": executor_kind(executor), "workers": tiny.workers,
+            "samples": count,
+            "wall_s_one_sample_chunks": float(np.median(tiny_walls)),
+            "wall_s_two_chunks": float(np.median(two_walls)),
+            "overhead_per_task_ms": 1e3 * extra / (count - 2),
+            "identical": bool(np.array_equal(tiny.final_states, two.final_states))}
+
+
+def _dask_figures(factory, judge, samples, task_samples, base, progress) -> dict:
+    """A 2-worker LocalCluster: start-up, first batch (workers import and build), medians."""
+    start = time.perf_counter()
+    with open_executor(ExecutorOptions(kind=DASK, workers=DASK_WORKERS)) as executor:
+        startup = time.perf_counter() - start
+        first = run_monte_carlo(factory, judge, samples, base, executor=executor).wall_s
+        result, walls = _measure(factory, judge, samples, base, REPEATS, progress, executor)
+        overhead = _task_overhead(factory, judge, task_samples, base, progress, executor)
+    from distributed.protocol.pickle import dumps
+
+    payload = len(dumps((factory, judge, base, samples.take(0, base.chunk_size))))
+    return {"result": result, "summary": {**_summary(result, walls, executor),
+                                          "cluster_startup_s": startup, "first_batch_s": first,
+                                          "bytes_shipped_per_task": payload},
+            "overhead": overhead}
 
 
 def run(config: StudyConfig) -> StudyResult:
@@ -104,16 +151,24 @@ def run(config: StudyConfig) -> StudyResult:
     coarse, coarse_walls = _measure(factory, judge, samples,
                                     dataclasses.replace(base, accuracy=COARSE_ACCURACY), REPEATS,
                                     config.progress)
+    task_samples = samples.take(0, QUICK_TASK_SAMPLES if config.quick else TASK_SAMPLES)
+    overhead = [_task_overhead(factory, judge, task_samples, options, config.progress)
+                for options in (dataclasses.replace(base, workers=1), base)]
+    dask = _dask_figures(factory, judge, samples, task_samples, base, config.progress)
+    overhead.append(dask["overhead"])
     identical = all(np.array_equal(other.metrics, two.metrics, equal_nan=True)
                     and np.array_equal(other.final_states, two.final_states)
-                    for other in (one, inline))
+                    for other in (one, inline, dask["result"]))
     record = {
         **_summary(two, two_walls),
         "single_worker": _summary(one, one_walls),
-        "in_process": _summary(inline, inline_walls),
+        "in_process": _summary(inline, inline_walls, InProcessExecutor()),
+        "dask_local_cluster": dask["summary"],
         "speedup": float(np.median(one_walls) / np.median(two_walls)),
-        "identical_for_2_workers_1_worker_and_in_process": bool(identical),
+        "identical_for_2_workers_1_worker_in_process_and_dask": bool(identical),
         "speedup_vs_in_process": float(np.median(inline_walls) / np.median(two_walls)),
+        "dask_wall_over_local_2_workers": dask["summary"]["wall_s"] / float(np.median(two_walls)),
+        "overhead_per_task": overhead,
         "pool_startup_s": startup,
         "coarse_accuracy": {
             **_summary(coarse, coarse_walls), "accuracy": COARSE_ACCURACY,
@@ -137,15 +192,16 @@ def run(config: StudyConfig) -> StudyResult:
 
 def _result(record, one, two, identical, path) -> StudyResult:
     result = StudyResult(NAME, TITLE)
-    rows = [[s["engine"], s["workers"], record["integration"]["accuracy"], s["runs"],
-             s["wall_s"], s["ms_per_run"], s["success_rate"]]
-            for s in (record, record["single_worker"], record["in_process"])]
+    rows = [[s["engine"], s["executor"], s["workers"], record["integration"]["accuracy"],
+             s["runs"], s["wall_s"], s["ms_per_run"], s["success_rate"]]
+            for s in (record, record["single_worker"], record["in_process"],
+                      record["dask_local_cluster"])]
     coarse = record["coarse_accuracy"]
-    rows.append([coarse["engine"], coarse["workers"], COARSE_ACCURACY, coarse["runs"],
-                 coarse["wall_s"], coarse["ms_per_run"], coarse["success_rate"]])
+    rows.append([coarse["engine"], coarse["executor"], coarse["workers"], COARSE_ACCURACY,
+                 coarse["runs"], coarse["wall_s"], coarse["ms_per_run"], coarse["success_rate"]])
     result.tables.append(Table(
         f"{record['runs']} pendulum closed-loop runs over [0, t_f + {SETTLE_S} s], median of "
-        f"{REPEATS}", ["engine", "workers", "accuracy", "runs", "wall s", "ms/run",
+        f"{REPEATS}", ["engine", "executor", "workers", "accuracy", "runs", "wall s", "ms/run",
                        "success rate"], rows,
         note="pool start-up (2 workers, build + 2 runs): "
         + ", ".join(f"{m} {s:.3f} s" for m, s in record["pool_startup_s"].items())
@@ -154,11 +210,32 @@ def _result(record, one, two, identical, path) -> StudyResult:
         f"accuracy {COARSE_ACCURACY}: same success flags "
         f"{'yes' if coarse['same_success_flags'] else 'no'}, final errors within "
         f"{coarse['max_final_error_difference']:.1e}."))
-    result.check("identical results for 2 workers, 1 worker and in process", identical)
+    result.tables.append(_overhead_table(record))
+    result.check("identical results for 2 workers, 1 worker, in process and on Dask", identical)
+    result.check("identical results in one-sample chunks and in two chunks, every engine",
+                 all(o["identical"] for o in record["overhead_per_task"]))
     result.check(f"success rate >= {MIN_SUCCESS_RATE}", two.success_rate >= MIN_SUCCESS_RATE,
                  f"{two.success_rate:.3f}")
     result.notes.append(f"written: {path}")
     return result
+
+
+def _overhead_table(record) -> Table:
+    dask = record["dask_local_cluster"]
+    rows = [[o["engine"], o["executor"], o["workers"], o["samples"],
+             o["wall_s_one_sample_chunks"], o["wall_s_two_chunks"], o["overhead_per_task_ms"]]
+            for o in record["overhead_per_task"]]
+    return Table(
+        f"Overhead per task: the same samples in one-sample chunks and in two, median of "
+        f"{REPEATS}", ["engine", "executor", "workers", "samples", "wall s (1-sample chunks)",
+                       "wall s (2 chunks)", "ms per extra task"], rows,
+        note=f"Dask LocalCluster of {DASK_WORKERS} workers: start-up "
+        f"{dask['cluster_startup_s']:.2f} s, first batch {dask['first_batch_s']:.2f} s (workers "
+        "import Drake and build the loop), "
+        f"then {dask['wall_s']:.3f} s per batch of {dask['runs']} runs, "
+        f"{record['dask_wall_over_local_2_workers']:.2f}x the local 2-worker pool; each task "
+        f"ships {dask['bytes_shipped_per_task'] / 1e3:.0f} kB (factory, judge, options, its "
+        "samples; pickled).")
 
 
 def _target_text(meets: bool | None) -> str:

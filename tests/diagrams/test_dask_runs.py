@@ -419,3 +419,17 @@ def _alive(pid: int) -> bool:
     except (OSError, IndexError):
         return False
     return not state.startswith("Z")
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_a_factory_the_workers_cannot_import_fails_fast_naming_the_cause(cluster, tmp_path,
+                                                                        monkeypatch):
+    # the workers were spawned before this module existed on the path: they cannot import it
+    (tmp_path / "only_in_the_parent.py").write_text(
+        "from tests.diagrams.test_dask_runs import _StableLoop\n\n\n"
+        "class ParentOnly(_StableLoop):\n    pass\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    from only_in_the_parent import ParentOnly
+
+    with pytest.raises(ClosedLoopBuildError, match="could not unpickle.*only_in_the_parent"):
+        run_monte_carlo(ParentOnly(), _judge(), _samples(4), _options(), executor=cluster)
