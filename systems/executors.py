@@ -256,8 +256,9 @@ def _local_cluster(options: ExecutorOptions, client_class, cluster_class, config
     except Exception as error:  # e.g. a script without `if __name__ == "__main__":`
         raise ExecutorStartError(
             f"could not start a Dask LocalCluster of {options.local_workers} workers "
-            f"({type(error).__name__}: {error}); a script that starts one needs its code "
-            "under `if __name__ == '__main__':` (the workers are spawned processes)") from error
+            f"({type(error).__name__}: {error}); in a script, the code that starts one must "
+            "be under `if __name__ == '__main__':` (the workers are spawned processes)") \
+            from error
     client = client_class(cluster, set_as_default=False)
     _log.info("started a Dask LocalCluster: %s", options.describe())
     return DaskExecutor(client, options.worker_wait_s, cluster, options.describe())

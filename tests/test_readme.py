@@ -32,3 +32,17 @@ def test_quick_start_runs_and_every_sample_converges(capsys):
     # Hermite-Simpson at N = 20 replays open-loop to ~1e-2 on this unstable plant.
     assert namespace["reference"].replay_final_error < HERMITE_SIMPSON_REPLAY_BOUND
     assert "success 100%" in capsys.readouterr().out
+
+
+def test_dask_example_runs_as_a_script_and_matches_the_local_pool(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    script = tmp_path / "dask_example.py"
+    script.write_text(_example("dask"))
+    root = README.parent
+    done = subprocess.run([sys.executable, str(script)], cwd=root, capture_output=True,
+                          text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(root)})
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip().endswith("dask LocalCluster (2 workers x 1 thread) 1.0")
