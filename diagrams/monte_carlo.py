@@ -337,7 +337,11 @@ def _engine(executor: Executor | None, options: MonteCarloOptions,
         return _effective_workers(options.workers, chunks), \
             f"process pool ({options.start_method})"
     if isinstance(executor, DaskExecutor):
-        return executor.worker_count(), executor.description
+        try:
+            workers = executor.worker_count()
+        except Exception:  # the scheduler does not answer: the batch's supervision decides
+            workers = 0
+        return workers, executor.description
     return 0, type(executor).__name__
 
 

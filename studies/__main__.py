@@ -41,6 +41,7 @@ from studies.common import (
     StudyResult,
     add_common_arguments,
     config_from_arguments,
+    configure_logging,
     environment_metadata,
     executor_options_from_arguments,
     run_study,
@@ -111,7 +112,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for name, module in STUDIES:
             print(f"{name:20s} {module}")
         return 0
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    configure_logging()
     try:
         with study_executor(config_from_arguments(args)) as config:
             return _run_all(args, config)

@@ -286,6 +286,21 @@ def executor_options_from_arguments(parser: argparse.ArgumentParser,
         parser.error(f"--executor {kind} --scheduler {args.scheduler}: {error}")
 
 
+class _WarningsFromDask(logging.Filter):
+    """Passes Dask's records from WARNING up: its scheduler and nannies log every connection
+    at INFO (a filter on the handler: importing distributed resets its loggers' levels)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return record.levelno >= logging.WARNING or not record.name.startswith("distributed")
+
+
+def configure_logging() -> None:
+    """The command lines' logging: INFO from the toolkit, WARNING and above from Dask."""
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    for handler in logging.getLogger().handlers:
+        handler.addFilter(_WarningsFromDask())
+
+
 def config_from_arguments(args: argparse.Namespace) -> StudyConfig:
     return StudyConfig(
         out_dir=args.out,
@@ -379,7 +394,7 @@ def study_main(name: str, title: str, run: Callable[[StudyConfig], StudyResult],
         args.out = check_out_directory(args.out)
     except OutDirectoryError as error:
         parser.error(str(error))
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    configure_logging()
     config = config_from_arguments(args)
     try:
         with study_executor(config) as running:
