@@ -4,15 +4,18 @@
 closed loop from 1000 initial states in the box of half-width 0.5 around
 x_ref(0), each over [0, t_f + 1 s], with 2 worker processes, with 1, in
 this process (``InProcessExecutor``: no worker, no supervision), and on a
-2-worker Dask LocalCluster started here, and writes
+2-worker Dask LocalCluster, and writes
 ``results/benchmarks/monte_carlo.json``: runs, workers, executor ("local"
 or "dask"), wall_s, ms_per_run, success_rate (medians of REPEATS runs) for
 each, the pool start-up cost of each multiprocessing start method, the
 cluster's start-up, and the overhead per task of each engine: the same
 TASK_SAMPLES samples in one-sample chunks and in two chunks,
 (wall(1-sample chunks) - wall(2 chunks)) / (TASK_SAMPLES - 2), medians.
-The Dask runs come last: the cluster's client leaves a thread behind, and
-the local pools fork.
+The Dask figures are measured in a child process (``dask_child``), which
+rebuilds the same samples from the seed and writes its results back: a
+LocalCluster's scheduler runs in the process that starts it and leaves an
+idle thread there, and the studies after this one must not fork a
+multi-threaded process.
 Target (issue 4): <= 2 s wall for the 1000 runs on 2 cores.
 """
 
@@ -21,6 +24,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -36,6 +42,7 @@ from diagrams.monte_carlo import (
 )
 from studies.common import StudyConfig, StudyResult, Table, environment_metadata, study_main
 from studies.problems import INPUT_LIMIT, paper_reference
+from systems.errors import StudyCheckError
 from systems.executors import DASK, ExecutorOptions, executor_kind, open_executor
 from systems.lqr.tracker import TwoStageTrackerOptions, design_two_stage_tracker
 from systems.plants import Pendulum, PendulumParameters
@@ -122,7 +129,8 @@ def _task_overhead(factory, judge, samples, options: MonteCarloOptions, progress
 
 
 def _dask_figures(factory, judge, samples, task_samples, base, progress) -> dict:
-    """A 2-worker LocalCluster: start-up, first batch (workers import and build), medians."""
+    """A 2-worker LocalCluster: start-up, first batch (workers import and build), medians.
+    In the child process (dask_child)."""
     start = time.perf_counter()
     with open_executor(ExecutorOptions(kind=DASK, workers=DASK_WORKERS)) as executor:
         startup = time.perf_counter() - start
@@ -136,6 +144,38 @@ def _dask_figures(factory, judge, samples, task_samples, base, progress) -> dict
                                           "cluster_startup_s": startup, "first_batch_s": first,
                                           "bytes_shipped_per_task": payload},
             "overhead": overhead}
+
+
+def dask_child(argv: list[str]) -> None:
+    """``python -c "...; dask_child(sys.argv[1:])" DIR SEED RUNS TASK_SAMPLES``: the Dask
+    figures of the parent's batch (same seed, same samples), into DIR/dask.json and .npz."""
+    directory, seed, runs, task_count = Path(argv[0]), int(argv[1]), int(argv[2]), int(argv[3])
+    _, factory, judge, samples = _setup(StudyConfig(seed=seed), runs)
+    base = MonteCarloOptions(workers=2, chunk_size=50)
+    figures = _dask_figures(factory, judge, samples, samples.take(0, task_count), base, None)
+    result = figures.pop("result")
+    np.savez(directory / "dask.npz", metrics=result.metrics, final_states=result.final_states,
+             verdicts=result.verdicts)
+    (directory / "dask.json").write_text(json.dumps(figures))
+
+
+def _dask_in_child(config: StudyConfig, runs: int, task_count: int) -> dict:
+    """dask_child's figures and arrays (metrics, final_states, verdicts)."""
+    root = Path(__file__).resolve().parents[1]
+    path = os.pathsep.join([str(root)] + [p for p in [os.environ.get("PYTHONPATH")] if p])
+    with tempfile.TemporaryDirectory() as directory:
+        code = "import sys; from studies.bench_monte_carlo import dask_child; " \
+               "dask_child(sys.argv[1:])"
+        child = subprocess.run([sys.executable, "-c", code, directory, str(config.seed),
+                                str(runs), str(task_count)], capture_output=True, text=True,
+                               env={**os.environ, "PYTHONPATH": path})
+        if child.returncode != 0:
+            raise StudyCheckError(f"the Dask benchmark's child process failed (exit "
+                               f"{child.returncode}): {child.stderr[-2000:]}")
+        figures = json.loads((Path(directory) / "dask.json").read_text())
+        with np.load(Path(directory) / "dask.npz") as arrays:
+            figures["arrays"] = {name: arrays[name] for name in arrays.files}
+    return figures
 
 
 def run(config: StudyConfig) -> StudyResult:
@@ -154,11 +194,15 @@ def run(config: StudyConfig) -> StudyResult:
     task_samples = samples.take(0, QUICK_TASK_SAMPLES if config.quick else TASK_SAMPLES)
     overhead = [_task_overhead(factory, judge, task_samples, options, config.progress)
                 for options in (dataclasses.replace(base, workers=1), base)]
-    dask = _dask_figures(factory, judge, samples, task_samples, base, config.progress)
+    dask = _dask_in_child(config, runs, len(task_samples))
     overhead.append(dask["overhead"])
+    on_dask = dask["arrays"]
     identical = all(np.array_equal(other.metrics, two.metrics, equal_nan=True)
                     and np.array_equal(other.final_states, two.final_states)
-                    for other in (one, inline, dask["result"]))
+                    for other in (one, inline)) and \
+        np.array_equal(on_dask["metrics"], two.metrics, equal_nan=True) and \
+        np.array_equal(on_dask["final_states"], two.final_states) and \
+        on_dask["verdicts"].tolist() == two.verdicts.tolist()
     record = {
         **_summary(two, two_walls),
         "single_worker": _summary(one, one_walls),
