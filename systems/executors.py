@@ -31,6 +31,7 @@ from __future__ import annotations
 import logging
 import os
 import re
+import socket
 from collections.abc import Iterator
 from concurrent.futures import Executor, Future
 from contextlib import contextmanager
@@ -224,6 +225,7 @@ def start_dask(options: ExecutorOptions) -> DaskExecutor:
     if options.scheduler is None:
         return _local_cluster(options, Client, LocalCluster, dask.config)
     try:
+        _check_listening(options.scheduler, options.connect_timeout_s)
         client = Client(options.scheduler, timeout=options.connect_timeout_s,
                         set_as_default=False)
     except (OSError, TimeoutError) as error:
@@ -244,6 +246,19 @@ def start_dask(options: ExecutorOptions) -> DaskExecutor:
               len(client.nthreads()))
     return DaskExecutor(client, options.worker_wait_s, None, options.describe(),
                         owns_client=True)
+
+
+def _check_listening(address: str, timeout_s: float) -> None:
+    """OSError unless something listens at a tcp://host:port address (other schemes pass).
+
+    A plain socket first: a Client that fails to connect leaves its event-loop thread
+    running in this process (distributed 2026.11), and a later fork would copy it."""
+    scheme, _, rest = address.rpartition("://")
+    host, _, port = rest.rpartition(":")
+    if scheme not in ("", "tcp") or not host or not port.isdigit():
+        return
+    with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+        pass
 
 
 def _local_cluster(options: ExecutorOptions, client_class, cluster_class, config) -> DaskExecutor:
