@@ -5,7 +5,9 @@ pure call ``simulate_chunk(factory, judge, samples, options, first_index,
 session_key)``: any executor works, e.g. a ``ProcessPoolExecutor`` of your
 own, a ``ThreadPoolExecutor`` or a Dask distributed ``Client``'s executor
 (``client.get_executor()``). The ``session_key`` (one per batch) lets a
-worker that already built the closed loop for this batch reuse it.
+worker that already built the closed loop for this batch reuse it. (A
+:class:`~systems.executors.DaskExecutor` does not come here: its batches are
+supervised on the cluster, diagrams/dask_runs.py.)
 
 What a caller's executor gives up compared with the default supervised pool
 (diagrams/process_pool.py): the runner cannot kill a worker stuck inside one

@@ -50,23 +50,21 @@ from __future__ import annotations
 
 import logging
 import os
-import pickle
 import time
-import uuid
 from collections.abc import Callable
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor
 from dataclasses import dataclass
 
 import numpy as np
 
-from diagrams.executors import InProcessExecutor, run_on_executor
+from diagrams.engines import run_batch
+from diagrams.executors import InProcessExecutor  # noqa: F401 (re-exported)
 from diagrams.monte_carlo_setup import (  # noqa: F401 (re-exported)
     START_METHODS,
     MonteCarloOptions,
     MonteCarloSamples,
 )
 from diagrams.pool_worker import Batch
-from diagrams.process_pool import SupervisedPool
 from diagrams.records import (  # noqa: F401 (re-exported)
     ERROR,
     STAGE_INTERRUPTED,
@@ -82,7 +80,6 @@ from diagrams.simulation_session import (  # noqa: F401 (re-exported)
     ClosedLoopFactory,
     SimulationSession,
     describe,
-    remember_session,
     simulate_chunk,
 )
 from systems.errors import DimensionError, MonteCarloInterrupted, ParameterError
@@ -320,7 +317,7 @@ def run_monte_carlo(
         progress(label, 0, total)
     workers, engine = _engine(executor, options, len(ranges))
     try:
-        _dispatch(executor, batch, ranges, workers, session, collector.add)
+        run_batch(executor, batch, ranges, workers, session, collector.add)
     except KeyboardInterrupt:
         partial = collector.result(time.perf_counter() - start, workers, engine, interrupted=True)
         raise MonteCarloInterrupted(f"{label}: interrupted after {collector.done} of {total} "
@@ -343,30 +340,6 @@ def _engine(executor: Executor | None, options: MonteCarloOptions,
             workers = 0
         return workers, executor.description
     return 0, type(executor).__name__
-
-
-def _dispatch(executor: Executor | None, batch: Batch, ranges: list[tuple[int, int]],
-              workers: int, session: SimulationSession, on_chunk) -> None:
-    """Run every range on the engine; every sample ends in on_chunk."""
-    factory, judge, options = batch.factory, batch.judge, batch.options
-    if executor is None:
-        if options.start_method != "fork":
-            _check_picklable(factory, judge, f"start_method {options.start_method!r}")
-        SupervisedPool(batch, workers, on_chunk).run(ranges)
-    elif isinstance(executor, DaskExecutor):
-        from distributed.protocol.pickle import dumps  # pickle, else cloudpickle
-
-        from diagrams.dask_runs import run_on_dask  # imports distributed: only when used
-
-        _check_picklable(factory, judge, "a Dask cluster", dumps,
-                         "use classes and functions that the workers can import")
-        run_on_dask(executor, batch, ranges, on_chunk)
-    else:
-        key = uuid.uuid4().hex
-        remember_session(key, session)  # an in-process executor reuses the built loop
-        if isinstance(executor, ProcessPoolExecutor):
-            _check_picklable(factory, judge, "a ProcessPoolExecutor")
-        run_on_executor(executor, batch, ranges, key, on_chunk)
 
 
 def _check_arguments(factory, judge, samples, options, progress, executor) -> tuple[str, ...]:
@@ -394,18 +367,6 @@ def _effective_workers(requested: int, chunks: int) -> int:
         _log.warning("MonteCarloOptions.workers = %d exceeds the %d CPUs of this machine; "
                      "using %d worker processes", requested, cpus, cpus)
     return max(1, min(requested, cpus, chunks))
-
-
-def _check_picklable(factory, judge, why: str, dumps=pickle.dumps,
-                     fix: str = "use module-level classes and functions, or start_method "
-                     "'fork'") -> None:
-    for what, thing in (("factory", factory), ("judge", judge)):
-        try:
-            dumps(thing)
-        except Exception as error:
-            raise ParameterError(
-                f"run_monte_carlo: the {what} {describe(thing)} cannot be pickled ({error}), "
-                f"which {why} needs; {fix}") from None
 
 
 def _log_outcome(label: str, result: MonteCarloResult) -> None:
