@@ -23,16 +23,20 @@ import platform
 import sys
 import time
 import traceback
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
-from contextlib import contextmanager
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from systems.errors import ExecutorStartError, ParameterError
-from systems.executors import DASK, EXECUTOR_KINDS, LOCAL, ExecutorOptions, open_executor
+from studies.environment import (  # noqa: F401 (re-exported)
+    configure_logging,
+    executor_options_from_arguments,
+    study_executor,
+)
+from systems.errors import ExecutorStartError
+from systems.executors import EXECUTOR_KINDS, ExecutorOptions
 
 DEFAULT_SEED = 20261213
 DEFAULT_OUT = Path("results")
@@ -276,31 +280,6 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
                         "(implies --executor dask)")
 
 
-def executor_options_from_arguments(parser: argparse.ArgumentParser,
-                                    args: argparse.Namespace) -> ExecutorOptions:
-    """``--executor`` / ``--scheduler`` as ExecutorOptions; a bad pair is a usage error (exit 2)."""
-    kind = args.executor or (DASK if args.scheduler is not None else LOCAL)
-    try:
-        return ExecutorOptions(kind=kind, scheduler=args.scheduler)
-    except ParameterError as error:
-        parser.error(f"--executor {kind} --scheduler {args.scheduler}: {error}")
-
-
-class _WarningsFromDask(logging.Filter):
-    """Passes Dask's records from WARNING up: its scheduler and nannies log every connection
-    at INFO (a filter on the handler: importing distributed resets its loggers' levels)."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        return record.levelno >= logging.WARNING or not record.name.startswith("distributed")
-
-
-def configure_logging() -> None:
-    """The command lines' logging: INFO from the toolkit, WARNING and above from Dask."""
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    for handler in logging.getLogger().handlers:
-        handler.addFilter(_WarningsFromDask())
-
-
 def config_from_arguments(args: argparse.Namespace) -> StudyConfig:
     return StudyConfig(
         out_dir=args.out,
@@ -309,20 +288,6 @@ def config_from_arguments(args: argparse.Namespace) -> StudyConfig:
         progress=None if args.no_progress else ProgressBar(),
         executor_options=getattr(args, "executor_options", ExecutorOptions()),
     )
-
-
-@contextmanager
-def study_executor(config: StudyConfig) -> Iterator[StudyConfig]:
-    """``config`` with its executor open (if its options choose Dask and none is open yet);
-    the executor is shut down when the block ends.
-
-    Raises ExecutorStartError if the Dask cluster cannot be started or reached.
-    """
-    if config.executor is not None or config.executor_options.kind == LOCAL:
-        yield config
-        return
-    with open_executor(config.executor_options) as executor:
-        yield replace(config, executor=executor)
 
 
 def write_study_outputs(result: StudyResult, config: StudyConfig) -> Path:

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-import studies.common
+import studies.environment
 from studies.common import StudyConfig, Table, peak_rss_mb, study_main
 from systems.executors import ExecutorOptions
 
@@ -50,7 +50,7 @@ def test_a_study_command_line_refuses_bad_executor_flags(tmp_path, capsys):
 
 def test_a_study_command_line_exits_2_when_the_scheduler_does_not_answer(tmp_path, capsys,
                                                                          monkeypatch):
-    monkeypatch.setattr(studies.common, "ExecutorOptions",
+    monkeypatch.setattr(studies.environment, "ExecutorOptions",
                         functools.partial(ExecutorOptions, connect_timeout_s=1.0))
     code = study_main("fake", "a fake study", _fake_run,
                       ["--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path)])

@@ -12,7 +12,7 @@ import textwrap
 import pytest
 
 import studies.__main__ as main_job
-import studies.common
+import studies.environment
 from studies import STUDIES
 from studies.__main__ import INTERRUPTED_EXIT, README, main
 from studies.report import README_BEGIN, README_END
@@ -219,7 +219,7 @@ def test_bad_executor_flags_are_an_error(flags, message, tmp_path, capsys):
 
 def test_a_scheduler_that_does_not_answer_exits_2_before_anything_runs(fake_registry,
                                                                        monkeypatch, capsys):
-    monkeypatch.setattr(studies.common, "ExecutorOptions",
+    monkeypatch.setattr(studies.environment, "ExecutorOptions",
                         functools.partial(ExecutorOptions, connect_timeout_s=1.0))
     code = main(["--no-progress", "--scheduler", "tcp://127.0.0.1:9",
                  "--out", str(fake_registry)])
