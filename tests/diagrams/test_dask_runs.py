@@ -433,3 +433,13 @@ def test_a_factory_the_workers_cannot_import_fails_fast_naming_the_cause(cluster
 
     with pytest.raises(ClosedLoopBuildError, match="could not unpickle.*only_in_the_parent"):
         run_monte_carlo(ParentOnly(), _judge(), _samples(4), _options(), executor=cluster)
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_a_bare_client_executor_takes_the_generic_path_with_the_same_result(cluster):
+    expected = run_monte_carlo(_StableLoop(), _judge(), _samples(8), _options(),
+                               executor=InProcessExecutor())
+    bare = cluster.client.get_executor()
+    result = run_monte_carlo(_StableLoop(), _judge(), _samples(8), _options(), executor=bare)
+    assert result.engine == "ClientExecutor" and result.workers == 0
+    _assert_same(result, expected)
