@@ -1,4 +1,5 @@
-"""The paper's three trajectory problems (section 2.3), shared by the chapter 2-4 studies.
+"""The paper's three trajectory problems (section 2.3), shared by the chapter 2-4 studies,
+and a cart-pole swing-up beyond the paper (a 4-state plant built with the public Plant API).
 
 The paper does not state its objective. It most likely minimised the integral
 of u^2 with free t_f in OptimTraj, where fmincon stopped on a flat stretch, so
@@ -16,8 +17,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from systems.box import Box
 from systems.errors import ParameterError, SolverFailedError
-from systems.plants import Nonlinear3D, Pendulum
+from systems.plants import Nonlinear3D, Pendulum, Plant
 from systems.trajopt import Reference, TrajectoryProblem, solve_trajectory
 
 TIME_WEIGHT = 0.1
@@ -81,14 +83,71 @@ PROBLEMS: dict[str, Callable[..., TrajectoryProblem]] = {
     "pendulum_moving_start": pendulum_moving_start,
     "nonlinear3d_transfer": nonlinear3d_transfer,
 }
+"""The paper's three problems (chapters 2-4 iterate over these)."""
+
+CARTPOLE_MASSES = (1.0, 0.1)
+"""(m_c, m_p) in kg."""
+CARTPOLE_LENGTH = 0.5
+CARTPOLE_GRAVITY = 9.81
+CARTPOLE_FORCE_LIMIT = 10.0
+CARTPOLE_FINAL_TIME = 2.5
+CARTPOLE_SEGMENTS = 40
 
 
-def make_problem(name: str, num_segments: int = NUM_SEGMENTS,
+def cartpole_vector_field(x, u):
+    r"""The textbook cart-pole, theta = 0 hanging down, s = sin theta, c = cos theta:
+
+    .. math::
+
+        \ddot p = \frac{F + m_p s (l \dot\theta^2 + g c)}{m_c + m_p s^2},\qquad
+        \ddot\theta = \frac{-F c - m_p l \dot\theta^2 c s - (m_c + m_p) g s}
+                            {l (m_c + m_p s^2)}.
+
+    State (p, theta, pdot, thetadot), input the force F on the cart.
+    """
+    m_c, m_p = CARTPOLE_MASSES
+    l, g = CARTPOLE_LENGTH, CARTPOLE_GRAVITY
+    s, c = np.sin(x[1]), np.cos(x[1])
+    denominator = m_c + m_p * s * s
+    pdd = (u[0] + m_p * s * (l * x[3] * x[3] + g * c)) / denominator
+    thdd = (-u[0] * c - m_p * l * x[3] * x[3] * c * s - (m_c + m_p) * g * s) / (l * denominator)
+    return [x[2], x[3], pdd, thdd]
+
+
+def cartpole() -> Plant:
+    """The cart-pole of :func:`cartpole_vector_field`, |F| <= 10 N, built as a user would."""
+    return Plant(name="cartpole", vector_field=cartpole_vector_field,
+                 state_names=("p", "theta", "pdot", "thetadot"), input_names=("F",),
+                 input_box=Box([-CARTPOLE_FORCE_LIMIT], [CARTPOLE_FORCE_LIMIT]))
+
+
+def cartpole_swing_up(num_segments: int = CARTPOLE_SEGMENTS, fixed_time: bool = True,
+                      time_weight: float = TIME_WEIGHT) -> TrajectoryProblem:
+    """(0, 0, 0, 0) -> (0, pi, 0, 0), min integral F^2, u(t_f) = 0, t_f = 2.5 s fixed
+    (or free in [1, 5] with cost ``time_weight`` t_f). Beyond the paper."""
+    return TrajectoryProblem(
+        plant=cartpole(), num_segments=num_segments, initial_state=np.zeros(4),
+        goal_state=np.array([0.0, np.pi, 0.0, 0.0]),
+        final_time=CARTPOLE_FINAL_TIME if fixed_time else None, final_time_bounds=(1.0, 5.0),
+        time_weight=0.0 if fixed_time else time_weight, final_time_guess=CARTPOLE_FINAL_TIME,
+        final_input=np.zeros(1), name="cartpole_swing_up" + ("_fixed_time" if fixed_time else ""),
+    )
+
+
+BENCH_PROBLEMS: dict[str, Callable[..., TrajectoryProblem]] = PROBLEMS | {
+    "cartpole_swing_up": cartpole_swing_up}
+"""Every named problem: the paper's three and the cart-pole."""
+
+
+def make_problem(name: str, num_segments: int | None = None,
                  fixed_time: bool = False) -> TrajectoryProblem:
-    """One of :data:`PROBLEMS` by name."""
-    if name not in PROBLEMS:
-        raise ParameterError(f"unknown problem {name!r}; valid names are {sorted(PROBLEMS)}")
-    return PROBLEMS[name](num_segments=num_segments, fixed_time=fixed_time)
+    """One of :data:`BENCH_PROBLEMS` by name (default N: 20, the cart-pole 40)."""
+    if name not in BENCH_PROBLEMS:
+        raise ParameterError(f"unknown problem {name!r}; valid names are "
+                             f"{sorted(BENCH_PROBLEMS)}")
+    if num_segments is None:
+        num_segments = CARTPOLE_SEGMENTS if name == "cartpole_swing_up" else NUM_SEGMENTS
+    return BENCH_PROBLEMS[name](num_segments=num_segments, fixed_time=fixed_time)
 
 
 GOAL_INPUT = 0.0

@@ -1,130 +1,210 @@
-r"""Direct collocation with Drake's DirectCollocation (Hermite-Simpson), paper section 2.2.2.
+r"""Hermite-Simpson direct collocation on MathematicalProgram (paper section 2.2.2).
 
-The state is a cubic Hermite spline through the N + 1 knots with slopes
-f(x_k, u_k), the input is a first-order hold; the defect at each segment
-midpoint
+Decision variables: knots x_0..x_N, inputs u_0..u_N (first-order hold) and,
+when free, t_f; segments have equal length h = t_f / N. The defects
+c_k = 0 (eq. 2.2.5c in Hermite-Simpson form) and their Jacobian are those of
+:mod:`systems.trajopt.hermite_simpson`, evaluated for all segments in one
+numpy call (:class:`~systems.trajopt.sparse_constraint.SparseJacobianConstraint`)
+with derivatives generated from the plant's symbolic form. The running cost is
+integrated by Simpson's rule, exact for u'Ru under the first-order hold:
 
 .. math::
 
-    c_k = -\frac{3}{2h}(x_k - x_{k+1}) - \frac{1}{4}(f_k + f_{k+1})
-          - f\big(\tfrac12(x_k + x_{k+1}) + \tfrac{h}{8}(f_k - f_{k+1}),\;
-                  \tfrac12(u_k + u_{k+1})\big)
+    \int_{t_k}^{t_{k+1}} u^\top R u\,dt = \tfrac{h}{3}(u_k^\top R u_k +
+    u_k^\top R u_{k+1} + u_{k+1}^\top R u_{k+1}),
 
-is constrained to zero (eq. 2.2.5c in Hermite-Simpson form). Segments have
-equal length h = t_f / N. The running cost is integrated by Simpson's rule,
-exact for u'Ru under the first-order hold:
-:math:`\int_{t_k}^{t_{k+1}} u^\top R u\,dt = \tfrac{h}{3}(u_k^\top R u_k +
-u_k^\top R u_{k+1} + u_{k+1}^\top R u_{k+1})`.
+a quadratic cost when t_f is fixed. ``CollocationOptions(derivatives="drake")``
+solves the same NLP with Drake's DirectCollocation instead
+(:mod:`systems.trajopt.collocation_drake`).
 """
 
 from __future__ import annotations
 
-import numpy as np
-from pydrake.planning import DirectCollocation
-from pydrake.symbolic import Expression
-from pydrake.trajectories import PiecewisePolynomial
+from dataclasses import dataclass
 
+import numpy as np
+from pydrake.solvers import MathematicalProgram
+from pydrake.symbolic import Expression
+
+from systems.trajopt.dynamics import dynamics_derivatives
 from systems.trajopt.guess import resample_guess
+from systems.trajopt.hermite_simpson import (
+    block_structure,
+    defects_and_blocks,
+    hermite_simpson_defects,
+)
 from systems.trajopt.options import CollocationOptions
 from systems.trajopt.problem import TrajectoryProblem
-from systems.trajopt.reference import Reference
-from systems.trajopt.solve import (
+from systems.trajopt.program import (
+    Knots,
+    add_box,
     add_final_input,
+    add_final_time,
     add_path_constraints,
     assemble_reference,
+    check_size,
+    initial_guess,
     solve_program,
     timed_build,
 )
+from systems.trajopt.reference import Reference
+from systems.trajopt.sparse_constraint import GradientCost, SegmentConstraint
 
 METHOD = "collocation"
 
 
-def _expressions(variables) -> np.ndarray:
-    return np.array([Expression(v) for v in variables])
+@dataclass
+class _Program:
+    prog: MathematicalProgram
+    t_f: object
+    t_f_var: object
+    X: np.ndarray  # (N + 1, n) knot states
+    U: np.ndarray  # (N + 1, m) knot inputs
+    dynamics: list
+
+    @property
+    def variables(self) -> np.ndarray:
+        """z = [x_0..x_N, u_0..u_N, t_f?], the layout of the defect constraint's columns."""
+        parts = [self.X.reshape(-1), self.U.reshape(-1)]
+        return np.concatenate(parts + ([] if self.t_f_var is None else [[self.t_f_var]]))
 
 
-def _add_running_cost(problem: TrajectoryProblem, dircol: DirectCollocation) -> None:
-    prog = dircol.prog()
-    R = problem.input_weight
-    for k in range(problem.num_segments):
-        h = dircol.time_step(k)[0]
-        ua, ub = dircol.input(k), dircol.input(k + 1)
-        cost = h / 3.0 * (ua @ R @ ua + ua @ R @ ub + ub @ R @ ub)
-        if problem.has_state_cost:
-            xa, xb = _expressions(dircol.state(k)), _expressions(dircol.state(k + 1))
-            fa = problem.plant.vector_field(xa, _expressions(ua))
-            fb = problem.plant.vector_field(xb, _expressions(ub))
-            x_mid = 0.5 * (xa + xb) + h / 8.0 * (fa - fb)
-            Q, g = problem.state_weight, problem.goal_point
-            cost = cost + h / 6.0 * ((xa - g) @ Q @ (xa - g) + 4 * (x_mid - g) @ Q @ (x_mid - g)
-                                     + (xb - g) @ Q @ (xb - g))
-        prog.AddCost(cost).evaluator().set_description(f"running cost [{k}]")
-    if problem.free_final_time and problem.time_weight > 0:
-        steps = np.array([dircol.time_step(k)[0] for k in range(problem.num_segments)])
-        prog.AddLinearCost(problem.time_weight * np.ones(steps.size), 0.0, steps)
+def _local_columns(N: int, n: int, m: int, free_time: bool) -> np.ndarray:
+    """(N, 2n + 2m [+ 1]) columns of (x_k, u_k, x_k+1, u_k+1, t_f) in z."""
+    k = np.arange(N)[:, None]
+    u0 = (N + 1) * n
+    parts = [k * n + np.arange(n), u0 + k * m + np.arange(m),
+             (k + 1) * n + np.arange(n), u0 + (k + 1) * m + np.arange(m)]
+    if free_time:
+        parts.append(np.full((N, 1), u0 + (N + 1) * m))
+    return np.hstack(parts)
 
 
-def _add_bounds(problem: TrajectoryProblem, dircol: DirectCollocation) -> None:
-    prog = dircol.prog()
-    N = problem.num_segments
+def _defect_constraint(problem: TrajectoryProblem) -> SegmentConstraint:
+    N, n, m = problem.num_segments, problem.n, problem.m
+    free = problem.free_final_time
+    dynamics = dynamics_derivatives(problem.plant)
+
+    def evaluate(values: np.ndarray):
+        return defects_and_blocks(dynamics, values, N, free, problem.final_time)
+
+    return SegmentConstraint(_local_columns(N, n, m, free), block_structure(dynamics, free),
+                             evaluate, calls_per_evaluation=3)
+
+
+def simpson_weight(N: int, R: np.ndarray) -> np.ndarray:
+    """W with sum_k (1/3)(u_k'Ru_k + u_k'Ru_k+1 + u_k+1'Ru_k+1) = U'WU, U = [u_0..u_N]."""
+    m = R.shape[0]
+    W = np.zeros(((N + 1) * m, (N + 1) * m))
     for k in range(N + 1):
-        if np.any(np.isfinite(problem.input_box.lower)) or np.any(
-                np.isfinite(problem.input_box.upper)):
-            prog.AddBoundingBoxConstraint(
-                problem.input_box.lower, problem.input_box.upper, dircol.input(k)
-            ).evaluator().set_description(f"input bounds [{k}]")
-        if 0 < k < N and not np.all(np.isinf(np.r_[problem.state_box.lower,
-                                                    problem.state_box.upper])):
-            prog.AddBoundingBoxConstraint(
-                problem.state_box.lower, problem.state_box.upper, dircol.state(k)
-            ).evaluator().set_description(f"state bounds [{k}]")
-        add_path_constraints(prog, problem, _expressions(dircol.state(k)),
-                             _expressions(dircol.input(k)), f"{k}")
-    start, goal = problem.initial_set, problem.goal_set
-    prog.AddBoundingBoxConstraint(start.lower, start.upper, dircol.initial_state()
-                                  ).evaluator().set_description("initial state")
-    prog.AddBoundingBoxConstraint(goal.lower, goal.upper, dircol.final_state()
-                                  ).evaluator().set_description("goal")
-    add_final_input(prog, problem, dircol.input(N))
+        W[k * m:(k + 1) * m, k * m:(k + 1) * m] = (1.0 if k in (0, N) else 2.0) / 3.0 * R
+        if k < N:
+            W[k * m:(k + 1) * m, (k + 1) * m:(k + 2) * m] = R / 6.0
+            W[(k + 1) * m:(k + 2) * m, k * m:(k + 1) * m] = R / 6.0
+    return W
 
 
-def build_collocation(
-    problem: TrajectoryProblem, guess: Reference | None = None
-) -> DirectCollocation:
-    """The DirectCollocation program of ``problem`` with its initial guess set."""
+def _add_input_cost(p: _Program, problem: TrajectoryProblem) -> None:
+    """h U'WU: a quadratic cost for fixed t_f, else (t_f / N) U'WU with its gradient."""
     N = problem.num_segments
-    system = problem.plant.drake_system()
-    context = system.CreateDefaultContext()
-    dircol = DirectCollocation(
-        system, context, num_time_samples=N + 1,
-        minimum_time_step=problem.t_f_lower / N, maximum_time_step=problem.t_f_upper / N,
-        input_port_index=system.get_input_port(0).get_index(),
-    )
-    dircol.AddEqualTimeIntervalsConstraints()
-    _add_bounds(problem, dircol)
-    _add_running_cost(problem, dircol)
-    final_cost = problem.final_cost(_expressions(dircol.final_state()))
+    W = simpson_weight(N, problem.input_weight)
+    U = p.U.reshape(-1)
+    if p.t_f_var is None:
+        h = problem.final_time / N
+        p.prog.AddQuadraticCost(2.0 * h * W, np.zeros(U.size), U, is_convex=True
+                                ).evaluator().set_description("running cost")
+        return
+
+    def evaluate(z: np.ndarray):
+        u, t_f = z[:-1], z[-1]
+        quadratic = float(u @ W @ u)
+        return t_f / N * quadratic, np.append(2.0 * t_f / N * (W @ u), quadratic / N)
+
+    cost = GradientCost(U.size + 1, evaluate)
+    p.prog.AddCost(cost, np.append(U, p.t_f_var), description="running cost")
+
+
+def _expr(variables) -> np.ndarray:
+    return np.array([Expression(v) for v in np.ravel(variables)])
+
+
+def _hermite(problem: TrajectoryProblem, p: _Program, k: int, tau: float):
+    """(x, u) Expressions of the cubic Hermite state and first-order-hold input at t_k + tau h."""
+    h = p.t_f / problem.num_segments
+    xa, xb, ua, ub = _expr(p.X[k]), _expr(p.X[k + 1]), _expr(p.U[k]), _expr(p.U[k + 1])
+    fa, fb = problem.plant.vector_field(xa, ua), problem.plant.vector_field(xb, ub)
+    h00, h10 = 2 * tau**3 - 3 * tau**2 + 1, tau**3 - 2 * tau**2 + tau
+    h01, h11 = -2 * tau**3 + 3 * tau**2, tau**3 - tau**2
+    x = h00 * xa + h10 * h * fa + h01 * xb + h11 * h * fb
+    return x, (1 - tau) * ua + tau * ub
+
+
+def _add_state_cost(p: _Program, problem: TrajectoryProblem) -> None:
+    """Simpson's rule on (x - x_g)'Q(x - x_g) with the Hermite midpoint (Expressions)."""
+    Q, g = problem.state_weight, problem.goal_point
+    h = p.t_f / problem.num_segments
+    for k in range(problem.num_segments):
+        xa, xb = _expr(p.X[k]) - g, _expr(p.X[k + 1]) - g
+        x_mid = _hermite(problem, p, k, 0.5)[0] - g
+        cost = h / 6.0 * (xa @ Q @ xa + 4.0 * (x_mid @ Q @ x_mid) + xb @ Q @ xb)
+        p.prog.AddCost(cost).evaluator().set_description(f"state cost [{k}]")
+
+
+def _add_bounds(p: _Program, problem: TrajectoryProblem) -> None:
+    N = problem.num_segments
+    prog = p.prog
+    box = problem.input_box
+    if np.any(np.isfinite(np.r_[box.lower, box.upper])):
+        prog.AddBoundingBoxConstraint(np.tile(box.lower, N + 1), np.tile(box.upper, N + 1),
+                                      p.U.reshape(-1)).evaluator().set_description("input bounds")
+    for k in range(1, N):
+        add_box(prog, problem.state_box, p.X[k], f"state bounds [{k}]")
+    start, goal = problem.initial_set, problem.goal_set
+    prog.AddBoundingBoxConstraint(start.lower, start.upper, p.X[0]
+                                  ).evaluator().set_description("initial state")
+    prog.AddBoundingBoxConstraint(goal.lower, goal.upper, p.X[N]
+                                  ).evaluator().set_description("goal")
+    add_final_input(prog, problem, p.U[N])
+
+
+def _add_path(p: _Program, problem: TrajectoryProblem) -> None:
+    """h(x, u) >= 0 at every knot and at the requested points inside each segment."""
+    if not problem.path_constraints:
+        return
+    N, P = problem.num_segments, problem.path_points_per_segment
+    for k in range(N + 1):
+        add_path_constraints(p.prog, problem, _expr(p.X[k]), _expr(p.U[k]), f"{k}")
+    for k in range(N):
+        for j in range(1, P + 1):
+            x, u = _hermite(problem, p, k, j / (P + 1))
+            add_path_constraints(p.prog, problem, x, u, f"{k} + {j}/{P + 1}")
+
+
+def build_hermite_simpson(problem: TrajectoryProblem, guess: Reference | None = None
+                          ) -> _Program:
+    """The NLP of the module docstring with its initial guess set."""
+    N, n, m = problem.num_segments, problem.n, problem.m
+    prog = MathematicalProgram()
+    t_f, t_f_var = add_final_time(prog, problem)
+    X = prog.NewContinuousVariables(N + 1, n, "x")
+    U = prog.NewContinuousVariables(N + 1, m, "u")
+    p = _Program(prog, t_f, t_f_var, X, U, [])
+    p.dynamics.extend(_defect_constraint(problem).add_to(
+        prog, p.variables, 0.0, 0.0, "collocation defects"))
+    _add_input_cost(p, problem)
+    if problem.has_state_cost:
+        _add_state_cost(p, problem)
+    final_cost = problem.final_cost(_expr(X[N]))
     if isinstance(final_cost, Expression):
-        dircol.prog().AddCost(final_cost).evaluator().set_description("final cost")
-    fractions = np.linspace(0.0, 1.0, N + 1)
-    t_f, x_guess, u_guess = resample_guess(problem, guess, fractions)
-    times = fractions * t_f
-    dircol.SetInitialTrajectory(PiecewisePolynomial.FirstOrderHold(times, u_guess),
-                                PiecewisePolynomial.FirstOrderHold(times, x_guess))
-    return dircol
-
-
-def hermite_simpson_defects(
-    problem: TrajectoryProblem, times: np.ndarray, states: np.ndarray, inputs: np.ndarray
-) -> np.ndarray:
-    """The midpoint defects c_k (n, N) of the module docstring, evaluated in floats."""
-    f = np.column_stack([problem.plant.f(states[:, k], inputs[:, k]) for k in range(times.size)])
-    h = np.diff(times)
-    x_mid = 0.5 * (states[:, :-1] + states[:, 1:]) + h / 8.0 * (f[:, :-1] - f[:, 1:])
-    u_mid = 0.5 * (inputs[:, :-1] + inputs[:, 1:])
-    f_mid = problem.plant.f_batch(x_mid.T, u_mid.T).T
-    slope_mid = -1.5 / h * (states[:, :-1] - states[:, 1:]) - 0.25 * (f[:, :-1] + f[:, 1:])
-    return slope_mid - f_mid
+        prog.AddCost(final_cost).evaluator().set_description("final cost")
+    _add_bounds(p, problem)
+    _add_path(p, problem)
+    t_guess, x_guess, u_guess = resample_guess(problem, guess, np.linspace(0.0, 1.0, N + 1))
+    if t_f_var is not None:
+        prog.SetInitialGuess(t_f_var, t_guess)
+    prog.SetInitialGuess(X, x_guess.T)
+    prog.SetInitialGuess(U, u_guess.T)
+    return p
 
 
 def solve_collocation(
@@ -133,14 +213,21 @@ def solve_collocation(
 ) -> Reference:
     """Solve by Hermite-Simpson direct collocation; raises SolverFailedError on failure."""
     options = CollocationOptions() if options is None else options
-    dircol, build_s = timed_build(lambda: build_collocation(problem, guess))
-    prog = dircol.prog()
-    outcome = solve_program(prog, prog.GetInitialGuess(prog.decision_variables()),
-                            options.solver, f"collocation of {problem.name or 'problem'}")
+    if options.derivatives == "drake":
+        from systems.trajopt.collocation_drake import solve_drake_collocation
+
+        return solve_drake_collocation(problem, options, guess)
+    N, n, m = problem.num_segments, problem.n, problem.m
+    check_size((N + 1) * (n + m) + int(problem.free_final_time), N * n, options.solver,
+               f"collocation of {problem.name or 'problem'}")
+    p, build_s = timed_build(lambda: build_hermite_simpson(problem, guess))
+    outcome = solve_program(p.prog, initial_guess(p.prog), options.solver,
+                            f"collocation of {problem.name or 'problem'}")
     result = outcome.result
-    times = np.asarray(dircol.GetSampleTimes(result), dtype=float)
-    states = np.asarray(dircol.GetStateSamples(result), dtype=float)
-    inputs = np.asarray(dircol.GetInputSamples(result), dtype=float)
+    t_f = float(result.GetSolution(p.t_f_var)) if p.t_f_var is not None else problem.final_time
+    times = np.linspace(0.0, t_f, problem.num_segments + 1)
+    states = np.asarray(result.GetSolution(p.X), dtype=float).reshape(p.X.shape).T
+    inputs = np.asarray(result.GetSolution(p.U), dtype=float).reshape(p.U.shape).T
     defect = float(np.max(np.abs(hermite_simpson_defects(problem, times, states, inputs))))
-    return assemble_reference(problem, METHOD, (times, states, inputs), "foh", outcome,
-                              build_s, defect)
+    return assemble_reference(problem, METHOD, Knots(times, states, inputs, "foh"), outcome,
+                              build_s, defect, options.solver)

@@ -132,6 +132,10 @@ def autodiff_wrapper(evaluate):
         if z.dtype != object:
             return evaluate(np.asarray(z, dtype=float))[0]
         values, J = evaluate(ExtractValue(z).reshape(-1))
-        return InitializeAutoDiff(values, J @ ExtractGradient(z)).reshape(-1)
+        seed = ExtractGradient(z)
+        # Solvers seed with the identity: skip that product (slow through a threaded BLAS).
+        if seed.shape != (z.size, z.size) or not np.array_equal(seed, np.eye(z.size)):
+            J = J @ seed
+        return InitializeAutoDiff(values, J).reshape(-1)
 
     return wrapped

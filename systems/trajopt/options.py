@@ -2,7 +2,8 @@
 
 One options class per method (Drake's ``...Options`` style), each holding the
 shared :class:`SolverOptions`. Unknown field names raise ``TypeError`` from the
-dataclass constructor, naming the field.
+dataclass constructor, naming the field; wrong types and values raise the
+typed errors of :mod:`systems.validation`, naming the field and the value.
 """
 
 from __future__ import annotations
@@ -10,37 +11,51 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from systems.errors import ParameterError
+from systems.validation import instance_of, one_of, positive_integer, positive_real, real
 
 SOLVER_NAMES = ("snopt", "ipopt")
-"""NLP solvers shipped in the Drake wheel; SNOPT is the default (about 4x faster here)."""
+"""NLP solvers shipped in the Drake wheel; SNOPT is the default."""
 
 COLLOCATION_POINTS = ("legendre", "radau")
 """Legendre-Gauss (interior points) or Radau IIA (right end point included)."""
 
 MAX_COLLOCATION_DEGREE = 5
 
-COLLOCATION_DERIVATIVES = ("symbolic", "vectorized")
+HESSIANS = ("auto", "full", "limited")
+"""SNOPT's quasi-Newton Hessian: dense ("Hessian full memory"), limited-memory, or chosen
+by the number of decision variables (:data:`FULL_HESSIAN_MAX_VARIABLES`)."""
 
-SHOOTING_DERIVATIVES = ("vectorized", "autodiff")
-"""How multiple shooting differentiates its RK4 defects (both exact, forward mode):
-``"vectorized"`` propagates derivatives through RK4 for all segments at once in
-numpy; ``"autodiff"`` runs RK4 on Drake AutoDiffXd per segment. Symbolic
-defects were measured and dropped: with 2 RK4 substeps per segment, building
-the nested Expressions took 15 s (pendulum, N = 20)."""
+FULL_HESSIAN_MAX_VARIABLES = 150
+"""``hessian="auto"`` takes SNOPT's full-memory Hessian up to this many variables.
+
+Measured (studies.bench_trajopt, SNOPT, fixed t_f): full memory takes fewer major
+iterations on the pendulum (N = 20, 62-85 variables) but its dense
+reduced-Hessian algebra makes each iteration cost O(variables^2); on the
+cart-pole (N = 40, 205-685 variables) it took 3-8x longer than limited memory
+and ended at SNOPT info 3 on Hermite-Simpson."""
+
+COLLOCATION_DERIVATIVES = ("generated", "drake")
+"""Hermite-Simpson: our transcription with numpy derivatives generated from the plant's
+symbolic form (all segments in one call), or Drake's DirectCollocation (a cross-check)."""
+
+ORTHOGONAL_DERIVATIVES = ("generated", "symbolic")
+"""Orthogonal collocation: generated numpy derivatives for all segments at once, or one
+Drake Expression constraint per collocation point (differentiated by Drake in C++)."""
+
+SHOOTING_DERIVATIVES = ("generated", "autodiff")
+"""Multiple shooting: derivatives of the RK4 flow propagated for all segments at once from
+the generated Jacobians of f (exact), or RK4 on Drake AutoDiffXd per segment. Symbolic
+defects were measured and dropped: with 2 RK4 substeps per segment, building the nested
+Expressions took 15 s (pendulum, N = 20)."""
 
 METHOD_NAMES = ("collocation", "orthogonal", "multiple_shooting", "single_shooting")
-
-
-def _check_positive(owner: str, name: str, value, integer: bool = False) -> None:
-    if integer and (isinstance(value, bool) or int(value) != value):
-        raise ParameterError(f"{owner}.{name} must be an integer, got {value!r}")
-    if not value > 0:
-        raise ParameterError(f"{owner}.{name} must be > 0, got {value!r}")
+"""``Reference.method`` of each method; orthogonal collocation adds its points and degree
+(``orthogonal_legendre_D3``)."""
 
 
 @dataclass(frozen=True)
 class SolverOptions:
-    """The NLP solver and its stopping tolerances.
+    """The NLP solver, its stopping tolerances, and the acceptance of the result.
 
     Attributes
     ----------
@@ -53,11 +68,9 @@ class SolverOptions:
         SNOPT "Major optimality tolerance" / IPOPT "tol".
     max_iterations : int
         SNOPT "Major iterations limit" / IPOPT "max_iter".
-    snopt_full_hessian : bool
-        SNOPT "Hessian full memory" (a dense quasi-Newton Hessian). SNOPT
-        defaults to limited memory above 75 nonlinear variables; on the
-        free-t_f pendulum swing-up (N = 20) full memory takes 71 major
-        iterations instead of 332 (51 ms instead of 150 ms).
+    hessian : str
+        One of :data:`HESSIANS` (SNOPT only; IPOPT through Drake always uses
+        its limited-memory BFGS, Drake passes it no Hessian).
     snopt_major_step_limit : float
         SNOPT "Major step limit" (its default is 2): the largest first line
         search step, relative to the size of the variables.
@@ -66,32 +79,81 @@ class SolverOptions:
         iteration count; when True the solver writes its log to a temporary
         file and the count is parsed from it (costs a little solve time).
         When False, ``Reference.iterations`` is -1 ("not measured").
+    time_limit_s : float, optional
+        Wall-clock budget of one solve (SNOPT "Time limit", IPOPT
+        "max_wall_time"); a solve that hits it fails with its status.
+    max_variables : int
+        Size guard: a program with more decision variables is refused before
+        it is built, with its size and the fix in the message.
+    replay_tolerance, replay_failure : float
+        Quality verdict of the result (:mod:`systems.trajopt.quality`): the
+        open-loop replay error is "solved" up to ``replay_tolerance`` x the
+        state range of the reference, "acceptable" up to ``replay_failure`` x
+        it, "failed" beyond.
     """
 
     solver: str = "snopt"
     feasibility_tolerance: float = 1e-8
     optimality_tolerance: float = 1e-6
     max_iterations: int = 1000
-    snopt_full_hessian: bool = True
+    hessian: str = "auto"
     snopt_major_step_limit: float = 2.0
     count_iterations: bool = True
+    time_limit_s: float | None = None
+    max_variables: int = 50_000
+    replay_tolerance: float = 0.02
+    replay_failure: float = 0.2
 
     def __post_init__(self):
-        if self.solver not in SOLVER_NAMES:
-            raise ParameterError(
-                f"SolverOptions.solver must be one of {SOLVER_NAMES}, got {self.solver!r}"
-            )
-        _check_positive("SolverOptions", "feasibility_tolerance", self.feasibility_tolerance)
-        _check_positive("SolverOptions", "optimality_tolerance", self.optimality_tolerance)
-        _check_positive("SolverOptions", "max_iterations", self.max_iterations, integer=True)
-        _check_positive("SolverOptions", "snopt_major_step_limit", self.snopt_major_step_limit)
+        one_of(self.solver, "SolverOptions.solver", SOLVER_NAMES)
+        one_of(self.hessian, "SolverOptions.hessian", HESSIANS)
+        set_ = object.__setattr__
+        for name in ("feasibility_tolerance", "optimality_tolerance", "snopt_major_step_limit"):
+            set_(self, name, positive_real(getattr(self, name), f"SolverOptions.{name}"))
+        set_(self, "max_iterations",
+             positive_integer(self.max_iterations, "SolverOptions.max_iterations"))
+        set_(self, "max_variables",
+             positive_integer(self.max_variables, "SolverOptions.max_variables"))
+        instance_of(self.count_iterations, "SolverOptions.count_iterations", bool)
+        if self.time_limit_s is not None:
+            set_(self, "time_limit_s", positive_real(self.time_limit_s,
+                                                     "SolverOptions.time_limit_s"))
+        set_(self, "replay_tolerance", real(self.replay_tolerance,
+             "SolverOptions.replay_tolerance", lower=0.0, lower_open=True))
+        set_(self, "replay_failure", real(self.replay_failure, "SolverOptions.replay_failure",
+             lower=self.replay_tolerance,
+             fix="replay_failure must be >= replay_tolerance"))
+
+    def full_hessian(self, num_variables: int) -> bool:
+        """Whether SNOPT gets "Hessian full memory" for a program of this size."""
+        if self.hessian == "auto":
+            return num_variables <= FULL_HESSIAN_MAX_VARIABLES
+        return self.hessian == "full"
+
+
+def _solver(value, owner: str) -> SolverOptions:
+    return instance_of(value, f"{owner}.solver", SolverOptions,
+                       fix=f"pass {owner}(solver=SolverOptions(solver=...)), e.g. "
+                           "SolverOptions(solver='ipopt')")
 
 
 @dataclass(frozen=True)
 class CollocationOptions:
-    """Drake's DirectCollocation (Hermite-Simpson): cubic state, first-order-hold input."""
+    """Hermite-Simpson collocation: cubic state, first-order-hold input.
+
+    Attributes
+    ----------
+    derivatives : str
+        One of :data:`COLLOCATION_DERIVATIVES`.
+    solver : SolverOptions
+    """
 
     solver: SolverOptions = field(default_factory=SolverOptions)
+    derivatives: str = "generated"
+
+    def __post_init__(self):
+        _solver(self.solver, "CollocationOptions")
+        one_of(self.derivatives, "CollocationOptions.derivatives", COLLOCATION_DERIVATIVES)
 
 
 @dataclass(frozen=True)
@@ -105,36 +167,22 @@ class OrthogonalCollocationOptions:
     points : str
         ``"legendre"`` (Legendre-Gauss) or ``"radau"`` (Radau IIA).
     derivatives : str
-        ``"symbolic"`` (one Drake Expression constraint per collocation
-        point, differentiated in C++) or ``"vectorized"`` (all defects as one
-        constraint, forward-mode derivatives in numpy over all segments). Both
-        give identical iterates; symbolic is faster here (pendulum swing-up,
-        N = 20, D = 3: 56 ms against 89 ms fixed t_f), since the vectorized
-        constraint hands SNOPT one dense block through AutoDiffXd.
+        One of :data:`ORTHOGONAL_DERIVATIVES`; both give the same iterates.
     """
 
     degree: int = 3
     points: str = "legendre"
-    derivatives: str = "symbolic"
+    derivatives: str = "generated"
     solver: SolverOptions = field(default_factory=SolverOptions)
 
     def __post_init__(self):
-        _check_positive("OrthogonalCollocationOptions", "degree", self.degree, integer=True)
-        if self.degree > MAX_COLLOCATION_DEGREE:
-            raise ParameterError(
-                f"OrthogonalCollocationOptions.degree must be in 1..{MAX_COLLOCATION_DEGREE}, "
-                f"got {self.degree}"
-            )
-        if self.derivatives not in COLLOCATION_DERIVATIVES:
-            raise ParameterError(
-                f"OrthogonalCollocationOptions.derivatives must be one of "
-                f"{COLLOCATION_DERIVATIVES}, got {self.derivatives!r}"
-            )
-        if self.points not in COLLOCATION_POINTS:
-            raise ParameterError(
-                f"OrthogonalCollocationOptions.points must be one of {COLLOCATION_POINTS}, "
-                f"got {self.points!r}"
-            )
+        degree = positive_integer(self.degree, "OrthogonalCollocationOptions.degree",
+                                  upper=MAX_COLLOCATION_DEGREE)
+        object.__setattr__(self, "degree", degree)
+        one_of(self.derivatives, "OrthogonalCollocationOptions.derivatives",
+               ORTHOGONAL_DERIVATIVES)
+        one_of(self.points, "OrthogonalCollocationOptions.points", COLLOCATION_POINTS)
+        _solver(self.solver, "OrthogonalCollocationOptions")
 
 
 @dataclass(frozen=True)
@@ -150,23 +198,20 @@ class MultipleShootingOptions:
     solver : SolverOptions
         By default with SNOPT's major step limit 0.5: the RK4 flow is strongly
         nonlinear in the knots, and on the free-t_f 3-state problem (N = 20)
-        the default limit 2 takes 141 major iterations (370 ms) to the same
-        optimum that limit 0.5 reaches in 36 (100 ms); the pendulum problems
-        are unaffected.
+        the default limit 2 took 141 major iterations (370 ms) to the same
+        optimum that limit 0.5 reached in 36 (100 ms).
     """
 
     substeps: int = 4
-    derivatives: str = "vectorized"
+    derivatives: str = "generated"
     solver: SolverOptions = field(
         default_factory=lambda: SolverOptions(snopt_major_step_limit=0.5))
 
     def __post_init__(self):
-        _check_positive("MultipleShootingOptions", "substeps", self.substeps, integer=True)
-        if self.derivatives not in SHOOTING_DERIVATIVES:
-            raise ParameterError(
-                f"MultipleShootingOptions.derivatives must be one of {SHOOTING_DERIVATIVES}, "
-                f"got {self.derivatives!r}"
-            )
+        object.__setattr__(self, "substeps", positive_integer(
+            self.substeps, "MultipleShootingOptions.substeps"))
+        one_of(self.derivatives, "MultipleShootingOptions.derivatives", SHOOTING_DERIVATIVES)
+        _solver(self.solver, "MultipleShootingOptions")
 
 
 @dataclass(frozen=True)
@@ -177,10 +222,22 @@ class SingleShootingOptions:
     solver: SolverOptions = field(default_factory=SolverOptions)
 
     def __post_init__(self):
-        _check_positive("SingleShootingOptions", "substeps", self.substeps, integer=True)
+        object.__setattr__(self, "substeps", positive_integer(
+            self.substeps, "SingleShootingOptions.substeps"))
+        _solver(self.solver, "SingleShootingOptions")
 
 
 MethodOptions = (
     CollocationOptions | OrthogonalCollocationOptions | MultipleShootingOptions
     | SingleShootingOptions
 )
+
+
+def check_method_options(options) -> None:
+    """Raise ParameterTypeError unless ``options`` is one of the method options classes."""
+    if not isinstance(options, CollocationOptions | OrthogonalCollocationOptions
+                      | MultipleShootingOptions | SingleShootingOptions):
+        raise ParameterError(
+            "solve_trajectory: options must be one of CollocationOptions, "
+            "OrthogonalCollocationOptions, MultipleShootingOptions, SingleShootingOptions; got "
+            f"{type(options).__name__}")

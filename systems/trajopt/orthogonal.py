@@ -35,7 +35,7 @@ from pydrake.solvers import MathematicalProgram
 from pydrake.symbolic import Expression
 
 from systems.errors import ParameterError
-from systems.trajopt.forward_jet import ForwardJet, autodiff_wrapper, block_pattern
+from systems.trajopt.dynamics import dynamics_derivatives
 from systems.trajopt.guess import resample_guess
 from systems.trajopt.options import (
     COLLOCATION_POINTS,
@@ -43,17 +43,21 @@ from systems.trajopt.options import (
     OrthogonalCollocationOptions,
 )
 from systems.trajopt.problem import TrajectoryProblem
-from systems.trajopt.reference import Reference
-from systems.trajopt.solve import (
+from systems.trajopt.program import (
+    Knots,
     add_box,
     add_final_input,
     add_final_time,
     add_path_constraints,
     assemble_reference,
+    check_size,
+    initial_guess,
     max_equality_residual,
     solve_program,
     timed_build,
 )
+from systems.trajopt.reference import Reference
+from systems.trajopt.sparse_constraint import GradientCost, SegmentConstraint
 
 
 @dataclass(frozen=True)
@@ -137,60 +141,113 @@ def _add_segment(p: _Program, problem: TrajectoryProblem, k: int, symbolic: bool
     X = _segment_states(p, k)
     u = _expr(p.inputs[k])
     stacked = np.array([_expr(x) for x in X])  # (D + 1, n)
-    cost = 0.0
+    state_cost = 0.0
     for i in range(1, s.degree + 1):
         if symbolic:
             f = problem.plant.vector_field(stacked[i], u)
             binding = prog.AddConstraint(eq(s.differentiation[i - 1] @ stacked - h * f, 0))
             binding.evaluator().set_description(f"collocation defect [{k}, {i}]")
             p.dynamics.append(binding)
-        cost = cost + s.weights[i - 1] * problem.running_cost(stacked[i], u)
+        if problem.has_state_cost:
+            e = stacked[i] - problem.goal_point
+            state_cost = state_cost + s.weights[i - 1] * (e @ problem.state_weight @ e)
         if i < s.degree or s.points == "legendre":
             add_box(prog, problem.state_box, X[i], f"state bounds [{k}, {i}]")
             add_path_constraints(prog, problem, stacked[i], u, f"{k}, {i}")
-    prog.AddCost(h * cost).evaluator().set_description(f"running cost [{k}]")
+    if problem.has_state_cost:
+        prog.AddCost(h * state_cost).evaluator().set_description(f"state cost [{k}]")
+    _add_path_points(p, problem, k, stacked, u)
     if s.points == "legendre":
         end = s.continuity @ stacked
         binding = prog.AddLinearEqualityConstraint(eq(end - _expr(p.knots[k + 1]), 0))
         binding.evaluator().set_description(f"continuity [{k}]")
         p.dynamics.append(binding)
-    add_box(prog, problem.input_box, p.inputs[k], f"input bounds [{k}]")
 
 
-def _add_vectorized_defects(p: _Program, problem: TrajectoryProblem) -> None:
-    """All defects (2.2.5c) as one constraint, forward-mode derivatives over all segments."""
+def _add_path_points(p: _Program, problem: TrajectoryProblem, k: int, stacked, u) -> None:
+    """h(x, u) >= 0 on the collocation polynomial at fractions j / (P + 1) of segment k."""
+    P = problem.path_points_per_segment
+    if not (problem.path_constraints and P):
+        return
+    taus = np.arange(1, P + 1) / (P + 1)
+    for j, row in enumerate(lagrange_matrix(p.scheme.tau, taus)):
+        add_path_constraints(p.prog, problem, row @ stacked, u, f"{k} + {j + 1}/{P + 1}")
+
+
+def _add_input_cost(p: _Program, problem: TrajectoryProblem) -> None:
+    """h sum_k u_k'Ru_k (the quadrature weights sum to 1): quadratic for a fixed t_f."""
+    N = problem.num_segments
+    R = np.kron(np.eye(N), problem.input_weight)
+    U = p.inputs.reshape(-1)
+    if p.t_f_var is None:
+        h = problem.final_time / N
+        p.prog.AddQuadraticCost(2.0 * h * R, np.zeros(U.size), U, is_convex=True
+                                ).evaluator().set_description("running cost")
+        return
+
+    def evaluate(z: np.ndarray):
+        u, t_f = z[:-1], z[-1]
+        quadratic = float(u @ R @ u)
+        return t_f / N * quadratic, np.append(2.0 * t_f / N * (R @ u), quadratic / N)
+
+    p.prog.AddCost(GradientCost(U.size + 1, evaluate), np.append(U, p.t_f_var),
+                   description="running cost")
+
+
+def _defect_structure(p: _Program, problem: TrajectoryProblem, dynamics) -> np.ndarray:
+    """(D, n, (D + 1) n + m [+ 1]) mask of the defect Jacobian block of one segment."""
+    n, D = problem.n, p.scheme.degree
+    SA, SB = dynamics.mask[:, :n], dynamics.mask[:, n:]
+    mask = np.zeros((D, n, (D + 1) * n + problem.m + int(p.t_f_var is not None)), dtype=bool)
+    for i in range(D):
+        for j in range(D + 1):
+            block = np.eye(n, dtype=bool) if p.scheme.differentiation[i, j] != 0 else \
+                np.zeros((n, n), dtype=bool)
+            mask[i, :, j * n:(j + 1) * n] = block | (SA if j == i + 1 else False)
+        mask[i, :, (D + 1) * n:(D + 1) * n + problem.m] = SB
+    if p.t_f_var is not None:
+        mask[:, :, -1] = True
+    return mask
+
+
+def _add_generated_defects(p: _Program, problem: TrajectoryProblem) -> None:
+    """All defects (2.2.5c), derivatives from the generated Jacobians of f, segments in chunks."""
     N, n, m, D = problem.num_segments, problem.n, problem.m, p.scheme.degree
     fixed = p.t_f_var is None
+    dynamics = dynamics_derivatives(problem.plant)
     variables = np.concatenate([p.knots.reshape(-1), p.inner.reshape(-1), p.inputs.reshape(-1)]
                                + ([] if fixed else [[p.t_f_var]]))
     index = {v.get_id(): i for i, v in enumerate(variables)}
     local = [list(np.ravel(_segment_states(p, k))) + list(p.inputs[k])
              + ([] if fixed else [p.t_f_var]) for k in range(N)]
     columns = np.array([[index[v.get_id()] for v in row] for row in local])  # (N, d)
-    rows = np.arange(N * D * n).reshape(N, D * n)
-    Dm, eye = p.scheme.differentiation, np.eye(columns.shape[1])
+    mask = _defect_structure(p, problem, dynamics)
+    Dm = p.scheme.differentiation
+    eye = np.eye(n)
 
-    def evaluate(z: np.ndarray):
-        values = z[columns]
-        jets = [ForwardJet(values[:, a], np.tile(eye[a], (N, 1))) for a in range(eye.shape[0])]
-        X = np.array(jets[:(D + 1) * n], dtype=object).reshape(D + 1, n)
-        u = np.array(jets[(D + 1) * n:(D + 1) * n + m], dtype=object)
-        h = problem.final_time / N if fixed else jets[-1] * (1.0 / N)
-        g, J = np.empty(N * D * n), np.zeros((N * D * n, variables.size))
-        for i in range(1, D + 1):
-            f = problem.plant.vector_field(X[i], u)
-            for c in range(n):
-                defect = sum(Dm[i - 1, j] * X[j, c] for j in range(D + 1)) - h * f[c]
-                r = rows[:, (i - 1) * n + c]
-                g[r] = defect.value
-                J[r[:, None], columns] = defect.gradient
-        return g, J
+    def evaluate(values: np.ndarray):
+        S = values.shape[0]
+        nodes = values[:, :(D + 1) * n].reshape(S, D + 1, n)
+        u = values[:, (D + 1) * n:(D + 1) * n + m]
+        h = (np.full(S, problem.final_time) if fixed else values[:, -1]) / N
+        F, A, B = dynamics(nodes[:, 1:].reshape(S * D, n).T, np.repeat(u, D, axis=0).T)
+        F = F.T.reshape(S, D, n)
+        g = np.einsum("ij,kjc->kic", Dm, nodes) - h[:, None, None] * F
+        block = np.zeros((S, D, n, mask.shape[2]))
+        for j in range(D + 1):
+            block[:, :, :, j * n:(j + 1) * n] = Dm[None, :, j, None, None] * eye
+        A = A.reshape(S, D, n, n)
+        for i in range(D):
+            block[:, i, :, (i + 1) * n:(i + 2) * n] -= h[:, None, None] * A[:, i]
+        block[:, :, :, (D + 1) * n:(D + 1) * n + m] = -h[:, None, None, None] * B.reshape(
+            S, D, n, m)
+        if not fixed:
+            block[:, :, :, -1] = -F / N
+        return g.reshape(S, D * n), block.reshape(S, D * n, mask.shape[2])
 
-    size = N * D * n
-    binding = p.prog.AddConstraint(autodiff_wrapper(evaluate), np.zeros(size), np.zeros(size),
-                                   variables, description="collocation defects")
-    binding.evaluator().SetGradientSparsityPattern(block_pattern(rows, columns))
-    p.dynamics.append(binding)
+    constraint = SegmentConstraint(columns, mask.reshape(D * n, -1), evaluate,
+                                   calls_per_evaluation=2)
+    p.dynamics.extend(constraint.add_to(p.prog, variables, 0.0, 0.0, "collocation defects"))
 
 
 def build_orthogonal_collocation(
@@ -216,8 +273,14 @@ def build_orthogonal_collocation(
         if k > 0:
             add_box(prog, problem.state_box, knots[k], f"state bounds [{k}]")
             add_path_constraints(prog, problem, _expr(knots[k]), _expr(inputs[k]), f"{k}")
+    box = problem.input_box
+    if np.any(np.isfinite(np.r_[box.lower, box.upper])):
+        prog.AddBoundingBoxConstraint(np.tile(box.lower, N), np.tile(box.upper, N),
+                                      inputs.reshape(-1)).evaluator().set_description(
+                                          "input bounds")
+    _add_input_cost(p, problem)
     if not symbolic:
-        _add_vectorized_defects(p, problem)
+        _add_generated_defects(p, problem)
     start, goal = problem.initial_set, problem.goal_set
     prog.AddBoundingBoxConstraint(start.lower, start.upper, knots[0]
                                   ).evaluator().set_description("initial state")
@@ -268,11 +331,11 @@ def _sample_fractions(scheme: CollocationScheme) -> np.ndarray:
     return np.sort(np.concatenate([scheme.tau[scheme.tau < 1.0], mids]))
 
 
-def _knots(p: _Program, problem: TrajectoryProblem, result) -> tuple:
+def _knots(p: _Program, problem: TrajectoryProblem, result) -> Knots:
     """Reference knots: the segment polynomials (eq. 2.2.4) sampled at every node and at the
     midpoints between nodes, so the cubic Hermite x_ref follows the polynomial closely.
 
-    Returns times (K,), states (n, K) and held inputs (m, K)."""
+    Returns the knots with held inputs."""
     N = problem.num_segments
     t_f = float(result.GetSolution(p.t_f_var)) if p.t_f_var is not None else problem.final_time
     taus = _sample_fractions(p.scheme)
@@ -286,7 +349,7 @@ def _knots(p: _Program, problem: TrajectoryProblem, result) -> tuple:
     times.append(t_f)
     states.append(result.GetSolution(p.knots[N]))
     inputs.append(inputs[-1])
-    return np.array(times), np.array(states).T, np.array(inputs).T
+    return Knots(np.array(times), np.array(states).T, np.array(inputs).T, "zoh")
 
 
 def solve_orthogonal_collocation(
@@ -295,11 +358,14 @@ def solve_orthogonal_collocation(
 ) -> Reference:
     """Solve by orthogonal collocation of degree D; raises SolverFailedError on failure."""
     options = OrthogonalCollocationOptions() if options is None else options
-    p, build_s = timed_build(lambda: build_orthogonal_collocation(problem, options, guess))
     what = f"{options.points} collocation (D = {options.degree}) of {problem.name or 'problem'}"
-    outcome = solve_program(p.prog, p.prog.GetInitialGuess(p.prog.decision_variables()),
-                            options.solver, what)
+    N, n, D = problem.num_segments, problem.n, options.degree
+    inner = D - (1 if options.points == "radau" else 0)
+    check_size((N + 1) * n + N * inner * n + N * problem.m + int(problem.free_final_time),
+               N * D * n, options.solver, what)
+    p, build_s = timed_build(lambda: build_orthogonal_collocation(problem, options, guess))
+    outcome = solve_program(p.prog, initial_guess(p.prog), options.solver, what)
     defect = max_equality_residual(outcome.result, p.dynamics)
     method = f"orthogonal_{options.points}_D{options.degree}"
-    return assemble_reference(problem, method, _knots(p, problem, outcome.result), "zoh",
-                              outcome, build_s, defect)
+    return assemble_reference(problem, method, _knots(p, problem, outcome.result), outcome,
+                              build_s, defect, options.solver)

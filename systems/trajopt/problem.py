@@ -24,7 +24,11 @@ import numpy as np
 from systems.box import Box
 from systems.errors import DimensionError, ParameterError
 from systems.plants.plant import Plant
+from systems.validation import integer
 from systems.weights import validated_positive_definite, validated_positive_semidefinite
+
+MAX_PATH_POINTS = 16
+"""Largest ``path_points_per_segment``."""
 
 PathFunction = Callable[[Sequence[Any], Sequence[Any]], Sequence[Any]]
 """h(x, u) -> components that must be >= 0; any scalar type (float, AutoDiffXd, Expression)."""
@@ -119,7 +123,15 @@ class TrajectoryProblem:
     final_time_guess : float, optional
         t_f of the straight-line guess; default the fixed t_f or the mid-bound.
     path_constraints : tuple of PathConstraint
-        h(x, u) >= 0 imposed at every knot and collocation point.
+        h(x, u) >= 0 imposed at every knot (and collocation point).
+    path_points_per_segment : int
+        P >= 0 more points inside each segment, at fractions j / (P + 1), where
+        the path constraints are imposed on the method's own interpolant (the
+        cubic Hermite state and first-order-hold input of collocation, the
+        collocation polynomial of orthogonal collocation, the RK4 flow of
+        multiple shooting). Between constraint points nothing is imposed; the
+        Reference reports the largest violation on a dense sampling
+        (``Reference.path_violation``).
     final_input : (m,), optional
         u(t_f) = u_f, e.g. the equilibrium input at the goal, so that a tracker's
         law is continuous at t_f (eq. 3.3.6 after eq. 3.3.12). First-order-hold
@@ -146,6 +158,7 @@ class TrajectoryProblem:
     path_constraints: tuple[PathConstraint, ...] = field(default_factory=tuple)
     final_input: np.ndarray | None = None
     name: str = ""
+    path_points_per_segment: int = 0
 
     def __post_init__(self):
         n, m = self.plant.n, self.plant.m
@@ -172,6 +185,9 @@ class TrajectoryProblem:
                 raise ParameterError(f"TrajectoryProblem.final_input {u_f.tolist()} lies "
                                      f"outside the input bounds {self.input_box}")
             set_(self, "final_input", u_f)
+        set_(self, "path_points_per_segment", integer(
+            self.path_points_per_segment, "TrajectoryProblem.path_points_per_segment", lower=0,
+            upper=MAX_PATH_POINTS))
         set_(self, "path_constraints", tuple(self.path_constraints))
         for c in self.path_constraints:
             if not isinstance(c, PathConstraint):

@@ -3,16 +3,39 @@
 from __future__ import annotations
 
 import dataclasses
+import numbers
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
-from systems.errors import DimensionError, ParameterError
+from systems.errors import DimensionError, ParameterError, ParameterTypeError
+from systems.fileformat import check_identity, load_arrays, save_arrays
+from systems.validation import finite_array, integer, one_of, real
 
 INPUT_INTERPOLATIONS = ("zoh", "foh")
 """u_ref between knots: zero-order hold (shooting) or first-order hold (collocation)."""
+
+QUALITIES = ("solved", "acceptable", "failed")
+"""Quality verdicts, best first (see systems.trajopt.quality); "" means not assessed."""
+
+FILE_KIND = "reference"
+FORMAT_VERSION = 1
+
+_TEXT_FIELDS = ("input_interpolation", "method", "solver", "status", "quality",
+                "quality_detail")
+_DIAGNOSTICS = ("cost", "build_s", "solve_s", "max_defect", "replay_final_error",
+                "replay_max_deviation", "replay_tolerance", "path_violation")
+
+
+def _diagnostic(value, name: str) -> float:
+    """A diagnostic figure: a real number, NaN meaning "not measured"."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real | np.ndarray):
+        raise ParameterTypeError(f"{name} must be a real number, got {value!r}")
+    number = float(value)
+    return number if np.isnan(number) else real(number, name, allow_inf=True)
 
 
 @dataclass(frozen=True)
@@ -33,6 +56,15 @@ class Reference:
     the replay errors come from simulating the plant open-loop under u_ref
     with a tight-tolerance integrator: ``replay_final_error`` =
     |x(t_f) - goal|_2, ``replay_max_deviation`` = max_t |x(t) - x_ref(t)|_2.
+
+    ``quality`` is the verdict of :mod:`systems.trajopt.quality` ("solved",
+    "acceptable", "failed"; "" for a reference not produced by a solve), with
+    the reasons in ``quality_detail``, the replay tolerance it used in
+    ``replay_tolerance`` and the largest path-constraint violation found on a
+    dense sampling in ``path_violation`` (NaN without path constraints).
+    ``num_segments`` is the N of the transcription (0 if unknown) and
+    ``plant_identity`` the ``Plant.identity()`` of the plant it was solved
+    for ({} if unknown), checked by :meth:`check_plant` and on load.
     """
 
     times: np.ndarray
@@ -52,16 +84,22 @@ class Reference:
     replay_max_deviation: float = float("nan")
     goal: np.ndarray = field(default_factory=lambda: np.zeros(0))
     left_state_derivatives: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    quality: str = ""
+    quality_detail: str = ""
+    replay_tolerance: float = float("nan")
+    path_violation: float = float("nan")
+    num_segments: int = 0
+    plant_identity: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        t = np.asarray(self.times, dtype=float)
-        x = np.asarray(self.states, dtype=float)
-        xd = np.asarray(self.state_derivatives, dtype=float)
-        u = np.asarray(self.inputs, dtype=float)
+        t = finite_array(self.times, "Reference.times")
         if t.ndim != 1 or t.size < 2:
             raise DimensionError(f"Reference.times must be 1-D with >= 2 knots, got {t.shape}")
         if np.any(np.diff(t) <= 0):
             raise ParameterError("Reference.times must be strictly increasing")
+        x = finite_array(self.states, "Reference.states")
+        xd = finite_array(self.state_derivatives, "Reference.state_derivatives")
+        u = finite_array(self.inputs, "Reference.inputs")
         if x.ndim != 2 or x.shape[1] != t.size or xd.shape != x.shape:
             raise DimensionError(
                 f"Reference.states and state_derivatives must be (n, {t.size}); got {x.shape}"
@@ -69,24 +107,37 @@ class Reference:
             )
         if u.ndim != 2 or u.shape[1] != t.size:
             raise DimensionError(f"Reference.inputs must be (m, {t.size}), got {u.shape}")
-        if self.input_interpolation not in INPUT_INTERPOLATIONS:
-            raise ParameterError(
-                f"Reference.input_interpolation must be one of {INPUT_INTERPOLATIONS}, got "
-                f"{self.input_interpolation!r}"
-            )
-        left = np.asarray(self.left_state_derivatives, dtype=float)
+        one_of(self.input_interpolation, "Reference.input_interpolation", INPUT_INTERPOLATIONS)
+        left = finite_array(self.left_state_derivatives, "Reference.left_state_derivatives")
         if left.size == 0:
             left = np.zeros((0, 0))
         elif left.shape != x.shape:
             raise DimensionError(
                 f"Reference.left_state_derivatives must be empty or {x.shape}, got {left.shape}"
             )
-        for name, value in (("times", t), ("states", x), ("state_derivatives", xd), ("inputs", u),
-                            ("left_state_derivatives", left)):
+        goal = finite_array(self.goal, "Reference.goal").reshape(-1)
+        if goal.size not in (0, x.shape[0]):
+            raise DimensionError(f"Reference.goal must be empty or ({x.shape[0]},), got "
+                                 f"{goal.shape}")
+        for name in _TEXT_FIELDS:
+            if not isinstance(getattr(self, name), str):
+                raise ParameterTypeError(f"Reference.{name} must be a str, got "
+                                         f"{getattr(self, name)!r}")
+        if self.quality not in QUALITIES + ("",):
+            raise ParameterError(f"Reference.quality must be one of {QUALITIES} or '', got "
+                                 f"{self.quality!r}")
+        if not isinstance(self.plant_identity, Mapping):
+            raise ParameterTypeError(f"Reference.plant_identity must be a dict, got "
+                                     f"{type(self.plant_identity).__name__}")
+        values = {"times": t, "states": x, "state_derivatives": xd, "inputs": u,
+                  "left_state_derivatives": left, "goal": goal,
+                  "iterations": integer(self.iterations, "Reference.iterations", lower=-1),
+                  "num_segments": integer(self.num_segments, "Reference.num_segments", lower=0),
+                  "plant_identity": dict(self.plant_identity)}
+        values |= {name: _diagnostic(getattr(self, name), f"Reference.{name}")
+                   for name in _DIAGNOSTICS}
+        for name, value in values.items():
             object.__setattr__(self, name, value)
-        object.__setattr__(self, "goal", np.asarray(self.goal, dtype=float).reshape(-1))
-
-    # -- the trajectories ---------------------------------------------------------
 
     @property
     def t0(self) -> float:
@@ -159,35 +210,75 @@ class Reference:
     # -- persistence --------------------------------------------------------------
 
     def save(self, path: str | Path) -> Path:
-        """Write to ``.npz`` (plain arrays, no pickle)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        data = {f.name: np.asarray(getattr(self, f.name)) for f in dataclasses.fields(self)}
-        np.savez(path, **data)
-        return path if path.suffix == ".npz" else path.with_suffix(path.suffix + ".npz")
+        """Write ``.npz`` (plain arrays, no pickle), kind "reference", with the plant identity."""
+        arrays = {f.name: np.asarray(getattr(self, f.name)) for f in dataclasses.fields(self)
+                  if f.name != "plant_identity"}
+        return save_arrays(path, FILE_KIND, FORMAT_VERSION, arrays, self.plant_identity)
 
     @classmethod
-    def load(cls, path: str | Path) -> Reference:
-        with np.load(Path(path), allow_pickle=False) as data:
-            values = {}
-            for f in dataclasses.fields(cls):
-                if f.name == "left_state_derivatives" and f.name not in data:
-                    continue  # written before the field existed: continuous slopes
-                if f.name not in data:
-                    raise ParameterError(f"Reference.load: {path} has no field {f.name!r}")
-                values[f.name] = data[f.name]
-        for name in ("input_interpolation", "method", "solver", "status"):
-            values[name] = str(values[name])
-        values["iterations"] = int(values["iterations"])
-        for name in ("cost", "build_s", "solve_s", "max_defect"):
-            values[name] = float(values[name])
-        values["replay_final_error"] = float(values["replay_final_error"])
-        values["replay_max_deviation"] = float(values["replay_max_deviation"])
-        return cls(**values)
+    def load(cls, path: str | Path, plant=None, allow_identity_mismatch: bool = False
+             ) -> Reference:
+        """Read a file written by :meth:`save`; every field is checked.
+
+        With ``plant`` the stored identity must match ``plant.identity()``
+        (:meth:`check_plant`).
+
+        Raises
+        ------
+        FileFormatError
+            Unreadable file, another kind or version, a missing or invalid field
+            (naming the file and the field).
+        IdentityMismatchError
+            The reference was made for another plant.
+        """
+        stored = load_arrays(path, FILE_KIND, (FORMAT_VERSION,))
+        times = stored.array("times", ndim=1)
+        K = times.size
+        values = {
+            "times": times,
+            "states": stored.array("states", ndim=2, shape=(None, K)),
+            "inputs": stored.array("inputs", ndim=2, shape=(None, K)),
+            "goal": stored.array("goal", ndim=1),
+            "left_state_derivatives": stored.array("left_state_derivatives", ndim=2),
+            "iterations": stored.integer("iterations", lower=-1),
+            "num_segments": stored.integer("num_segments", lower=0),
+        }
+        n = values["states"].shape[0]
+        values["state_derivatives"] = stored.array("state_derivatives", shape=(n, K))
+        values["input_interpolation"] = stored.text("input_interpolation", INPUT_INTERPOLATIONS)
+        values["quality"] = stored.text("quality", QUALITIES + ("",))
+        for name in ("method", "solver", "status", "quality_detail"):
+            values[name] = stored.text(name)
+        for name in _DIAGNOSTICS:
+            values[name] = stored.real(name, finite=False)
+        try:
+            reference = cls(**values, plant_identity=stored.identity)
+        except (ParameterError, DimensionError) as error:
+            raise stored.error("(fields together)", f"are inconsistent: {error}") from None
+        if plant is not None:
+            reference.check_plant(plant, allow_identity_mismatch)
+        return reference
+
+    def check_plant(self, plant, allow_mismatch: bool = False) -> None:
+        """Refuse a plant other than the one this reference was solved for.
+
+        Checks n and m, and the stored ``plant_identity`` (name, names, bounds,
+        a hash of the dynamics) against ``plant.identity()``; a reference with
+        no identity (built by hand) is checked on n and m only.
+
+        Raises
+        ------
+        DimensionError, IdentityMismatchError
+        """
+        if self.num_states != plant.n or self.num_inputs != plant.m:
+            raise DimensionError(
+                f"reference has n = {self.num_states}, m = {self.num_inputs} but {plant.name} "
+                f"has n = {plant.n}, m = {plant.m}; use a reference of this plant")
+        check_identity(plant.identity(), self.plant_identity, "Reference", allow_mismatch)
 
 
 def _sample(trajectory: PiecewisePolynomial, t, t0: float, t_f: float) -> np.ndarray:
     if np.ndim(t) == 0:
-        return trajectory.value(float(np.clip(t, t0, t_f))).reshape(-1)
-    ts = np.clip(np.asarray(t, dtype=float), t0, t_f)
+        return trajectory.value(float(np.clip(real(t, "Reference time t"), t0, t_f))).reshape(-1)
+    ts = np.clip(finite_array(t, "Reference times t", shape=(None,)), t0, t_f)
     return np.column_stack([trajectory.value(ti).reshape(-1) for ti in ts])

@@ -11,8 +11,9 @@ segment, the continuity defects are
 where :math:`\Phi_h` is the RK4 flow. The running cost rides along as an
 extra quadrature state :math:`\dot c = \ell(x, u)` when there is a state
 weight; otherwise :math:`\int u^\top R u\,dt = h\,u_k^\top R u_k` exactly.
-Derivatives are exact: either the defects are Drake Expressions (Drake
-differentiates them in C++) or a Python callback runs RK4 on AutoDiffXd.
+Derivatives are exact: the RK4 flow and its forward sensitivities for all
+segments in one numpy pass (:mod:`systems.trajopt.rk4_sensitivity`, from the
+generated Jacobians of f), or RK4 on Drake AutoDiffXd per segment.
 """
 
 from __future__ import annotations
@@ -23,21 +24,26 @@ import numpy as np
 from pydrake.solvers import MathematicalProgram
 from pydrake.symbolic import Expression
 
-from systems.trajopt.forward_jet import ForwardJet, autodiff_wrapper, block_pattern
+from systems.trajopt.dynamics import dynamics_derivatives
 from systems.trajopt.guess import resample_guess
 from systems.trajopt.options import MultipleShootingOptions
 from systems.trajopt.problem import TrajectoryProblem
-from systems.trajopt.reference import Reference
-from systems.trajopt.solve import (
+from systems.trajopt.program import (
+    Knots,
     add_box,
     add_final_input,
     add_final_time,
     add_path_constraints,
     assemble_reference,
+    check_size,
+    initial_guess,
     max_equality_residual,
     solve_program,
     timed_build,
 )
+from systems.trajopt.reference import Reference
+from systems.trajopt.rk4_sensitivity import rk4_sensitivity
+from systems.trajopt.sparse_constraint import GradientCost, SegmentConstraint
 
 METHOD = "multiple_shooting"
 
@@ -101,20 +107,6 @@ def _add_input_cost(p: _Program, problem: TrajectoryProblem, k: int) -> None:
                    ).evaluator().set_description(f"running cost [{k}]")
 
 
-def _segment_jets(problem: TrajectoryProblem, z: np.ndarray, fixed: bool):
-    """Knots (N + 1, n), and jets of x_k, u_k, h seeded with directions (x_k, u_k, t_f)."""
-    N, n, m = problem.num_segments, problem.n, problem.m
-    d = n + m + (0 if fixed else 1)
-    X = z[:(N + 1) * n].reshape(N + 1, n)
-    U = z[(N + 1) * n:(N + 1) * n + N * m].reshape(N, m)
-    eye = np.eye(d)
-    x = np.array([ForwardJet(X[:N, i], np.tile(eye[i], (N, 1))) for i in range(n)], dtype=object)
-    u = np.array([ForwardJet(U[:, j], np.tile(eye[n + j], (N, 1))) for j in range(m)], dtype=object)
-    h = problem.final_time / N if fixed else ForwardJet(np.full(N, z[-1] / N),
-                                                  np.tile(eye[n + m] / N, (N, 1)))
-    return X, x, u, h
-
-
 def _local_columns(problem: TrajectoryProblem, fixed: bool) -> np.ndarray:
     """(N, d) program columns of each segment's directions (x_k, u_k, t_f)."""
     N, n, m = problem.num_segments, problem.n, problem.m
@@ -125,60 +117,87 @@ def _local_columns(problem: TrajectoryProblem, fixed: bool) -> np.ndarray:
     return np.hstack(columns)
 
 
-def _vectorized_defects(problem: TrajectoryProblem, substeps: int, fixed: bool):
-    """g(z) = [x_{k+1} - Phi(x_k, u_k)]_k and its Jacobian, all segments at once."""
-    N, n = problem.num_segments, problem.n
-    columns = _local_columns(problem, fixed)
-    num_vars = (N + 1) * n + N * problem.m + (0 if fixed else 1)
-    rows = (np.arange(N)[:, None] * n + np.arange(n)).reshape(N, n)
+def _split(problem: TrajectoryProblem, z: np.ndarray, fixed: bool):
+    """Knots (N + 1, n), held inputs (N, m) and h of the decision vector z."""
+    N, n, m = problem.num_segments, problem.n, problem.m
+    X = z[:(N + 1) * n].reshape(N + 1, n)
+    U = z[(N + 1) * n:(N + 1) * n + N * m].reshape(N, m)
+    return X, U, (problem.final_time if fixed else z[-1]) / N
 
-    def evaluate(z: np.ndarray):
-        X, x, u, h = _segment_jets(problem, z, fixed)
-        end, _ = rk4_flow(problem, x, u, h, substeps, False)
-        values = (X[1:] - np.column_stack([e.value for e in end])).reshape(-1)
-        J = np.zeros((N * n, num_vars))
-        for i, e in enumerate(end):
-            J[rows[:, i][:, None], columns] = -e.gradient
-            J[rows[:, i], (np.arange(N) + 1) * n + i] = 1.0
-        return values, J
 
+def _generated_defects(problem: TrajectoryProblem, substeps: int, fixed: bool
+                       ) -> SegmentConstraint:
+    """x_{k+1} - Phi(x_k, u_k) for each segment, local variables (x_k, u_k, x_k+1[, t_f])."""
+    N, n, m = problem.num_segments, problem.n, problem.m
+    dynamics = dynamics_derivatives(problem.plant)
+    local = _local_columns(problem, fixed)
     next_knots = (np.arange(N)[:, None] + 1) * n + np.arange(n)
-    return evaluate, block_pattern(rows, np.hstack([columns, next_knots]))
+    columns = np.hstack([local[:, :n + m], next_knots] + ([] if fixed else [local[:, -1:]]))
+    mask = np.ones((n, 2 * n + m + int(not fixed)), dtype=bool)
+    mask[:, n + m:2 * n + m] = np.eye(n, dtype=bool)
+    eye = np.eye(n)
+
+    def evaluate(values: np.ndarray):
+        S = values.shape[0]
+        X, U = values[:, :n], values[:, n:n + m]
+        h = (np.full(S, problem.final_time) if fixed else values[:, -1]) / N
+        flow = rk4_sensitivity(dynamics, problem, X, U, h, substeps, not fixed)
+        sensitivity = -flow.sensitivities[-1]
+        block = np.concatenate([sensitivity[:, :, :n + m], np.broadcast_to(eye, (S, n, n)),
+                                sensitivity[:, :, n + m:]], axis=2)
+        return values[:, n + m:2 * n + m] - flow.states[-1], block
+
+    return SegmentConstraint(columns, mask, evaluate, calls_per_evaluation=5 * substeps)
 
 
-def _vectorized_cost(problem: TrajectoryProblem, substeps: int, fixed: bool):
-    """The running cost sum_k integral l(x, u) dt (RK4 quadrature state) and its gradient."""
+def _generated_cost(problem: TrajectoryProblem, substeps: int, fixed: bool) -> GradientCost:
+    """sum_k integral l(x, u) dt over the RK4 flow (quadrature state) and its gradient."""
+    N, n, m = problem.num_segments, problem.n, problem.m
+    dynamics = dynamics_derivatives(problem.plant)
     columns = _local_columns(problem, fixed)
-    num_vars = columns.max() + 1 if not fixed else (
-        (problem.num_segments + 1) * problem.n + problem.num_segments * problem.m)
+    num_vars = (N + 1) * n + N * m + (0 if fixed else 1)
 
     def evaluate(z: np.ndarray):
-        _, x, u, h = _segment_jets(problem, z, fixed)
-        _, cost = rk4_flow(problem, x, u, h, substeps, True)
+        X, U, h = _split(problem, z, fixed)
+        flow = rk4_sensitivity(dynamics, problem, X[:-1], U, h, substeps, not fixed, True)
         gradient = np.zeros(num_vars)
-        np.add.at(gradient, columns, cost.gradient)
-        return np.array([cost.value.sum()]), gradient[None, :]
+        np.add.at(gradient, columns, flow.cost_gradient)
+        return float(flow.cost.sum()), gradient
 
-    return evaluate
+    return GradientCost(num_vars, evaluate)
 
 
-def _add_vectorized_segments(p: _Program, problem: TrajectoryProblem, substeps: int) -> None:
+def _add_generated_segments(p: _Program, problem: TrajectoryProblem, substeps: int) -> None:
     fixed = p.t_f_var is None
     variables = np.concatenate([p.knots.reshape(-1), p.inputs.reshape(-1)]
                                + ([] if fixed else [[p.t_f_var]]))
-    evaluate, pattern = _vectorized_defects(problem, substeps, fixed)
-    size = problem.num_segments * problem.n
-    binding = p.prog.AddConstraint(autodiff_wrapper(evaluate), np.zeros(size), np.zeros(size),
-                                   variables, description="shooting defects")
-    binding.evaluator().SetGradientSparsityPattern(pattern)
-    p.dynamics.append(binding)
+    constraint = _generated_defects(problem, substeps, fixed)
+    p.dynamics.extend(constraint.add_to(p.prog, variables, 0.0, 0.0, "shooting defects"))
     if problem.has_state_cost:
-        cost = _vectorized_cost(problem, substeps, fixed)
-        wrapped = autodiff_wrapper(cost)
-        p.prog.AddCost(lambda z: wrapped(z)[0], variables, description="running cost")
+        p.prog.AddCost(_generated_cost(problem, substeps, fixed), variables,
+                       description="running cost")
     else:
-        for k in range(problem.num_segments):
-            _add_input_cost(p, problem, k)
+        _add_held_input_cost(p, problem)
+
+
+def _add_held_input_cost(p: _Program, problem: TrajectoryProblem) -> None:
+    """h sum_k u_k'Ru_k, exact for held inputs: quadratic for a fixed t_f."""
+    N = problem.num_segments
+    R = np.kron(np.eye(N), problem.input_weight)
+    U = p.inputs.reshape(-1)
+    if p.t_f_var is None:
+        h = problem.final_time / N
+        p.prog.AddQuadraticCost(2.0 * h * R, np.zeros(U.size), U, is_convex=True
+                                ).evaluator().set_description("running cost")
+        return
+
+    def evaluate(z: np.ndarray):
+        u, t_f = z[:-1], z[-1]
+        quadratic = float(u @ R @ u)
+        return t_f / N * quadratic, np.append(2.0 * t_f / N * (R @ u), quadratic / N)
+
+    p.prog.AddCost(GradientCost(U.size + 1, evaluate), np.append(U, p.t_f_var),
+                   description="running cost")
 
 
 def _add_autodiff_segment(p: _Program, problem: TrajectoryProblem, k: int,
@@ -220,12 +239,16 @@ def build_multiple_shooting(
     knots = prog.NewContinuousVariables(N + 1, n, "x")
     inputs = prog.NewContinuousVariables(N, m, "u")
     p = _Program(prog, t_f, t_f_var, knots, inputs, [])
-    if options.derivatives == "vectorized":
-        _add_vectorized_segments(p, problem, options.substeps)
+    if options.derivatives == "generated":
+        _add_generated_segments(p, problem, options.substeps)
+    box = problem.input_box
+    if np.any(np.isfinite(np.r_[box.lower, box.upper])):
+        prog.AddBoundingBoxConstraint(np.tile(box.lower, N), np.tile(box.upper, N),
+                                      inputs.reshape(-1)).evaluator().set_description(
+                                          "input bounds")
     for k in range(N):
         if options.derivatives == "autodiff":
             _add_autodiff_segment(p, problem, k, options.substeps)
-        add_box(prog, problem.input_box, inputs[k], f"input bounds [{k}]")
         if k > 0:
             add_box(prog, problem.state_box, knots[k], f"state bounds [{k}]")
             add_path_constraints(prog, problem, _expr(knots[k]), _expr(inputs[k]), f"{k}")
@@ -249,8 +272,8 @@ def build_multiple_shooting(
 
 
 def dense_knots(problem: TrajectoryProblem, t_f: float, knots: np.ndarray, inputs: np.ndarray,
-                substeps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Reference knots at every RK4 substep (times, states (n, K), held inputs (m, K)).
+                substeps: int) -> Knots:
+    """Reference knots at every RK4 substep, with held inputs.
 
     ``knots`` is (N + 1, n) or just the start (1, n): segments are re-integrated
     from their own knot, so the reference is the NLP's model exactly.
@@ -269,7 +292,7 @@ def dense_knots(problem: TrajectoryProblem, t_f: float, knots: np.ndarray, input
     times.append(t_f)
     states.append(knots[N] if knots.shape[0] == N + 1 else x)
     held.append(inputs[-1])
-    return np.array(times), np.array(states).T, np.array(held).T
+    return Knots(np.array(times), np.array(states).T, np.array(held).T, "zoh")
 
 
 def solve_multiple_shooting(
@@ -278,15 +301,17 @@ def solve_multiple_shooting(
 ) -> Reference:
     """Solve by direct multiple shooting; raises SolverFailedError on failure."""
     options = MultipleShootingOptions() if options is None else options
+    what = f"multiple shooting of {problem.name or 'problem'}"
+    N, n = problem.num_segments, problem.n
+    check_size((N + 1) * n + N * problem.m + int(problem.free_final_time), N * n,
+               options.solver, what)
     p, build_s = timed_build(lambda: build_multiple_shooting(problem, options, guess))
-    outcome = solve_program(p.prog, p.prog.GetInitialGuess(p.prog.decision_variables()),
-                            options.solver, f"multiple shooting of {problem.name or 'problem'}")
+    outcome = solve_program(p.prog, initial_guess(p.prog), options.solver, what)
     result = outcome.result
     t_f = float(result.GetSolution(p.t_f_var)) if p.t_f_var is not None else problem.final_time
     knots = np.asarray(result.GetSolution(p.knots), dtype=float).reshape(p.knots.shape)
     inputs = np.asarray(result.GetSolution(p.inputs), dtype=float).reshape(p.inputs.shape)
     defect = max_equality_residual(result, p.dynamics)
-    method = f"{METHOD}_{options.derivatives}"
-    return assemble_reference(problem, method,
-                              dense_knots(problem, t_f, knots, inputs, options.substeps), "zoh",
-                              outcome, build_s, defect)
+    return assemble_reference(problem, METHOD,
+                              dense_knots(problem, t_f, knots, inputs, options.substeps),
+                              outcome, build_s, defect, options.solver)

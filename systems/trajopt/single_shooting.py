@@ -23,16 +23,18 @@ from systems.trajopt.forward_jet import ForwardJet, autodiff_wrapper
 from systems.trajopt.guess import resample_guess
 from systems.trajopt.options import SingleShootingOptions
 from systems.trajopt.problem import TrajectoryProblem
-from systems.trajopt.reference import Reference
-from systems.trajopt.shooting import dense_knots, rk4_flow
-from systems.trajopt.solve import (
+from systems.trajopt.program import (
     add_box,
     add_final_input,
     add_final_time,
     assemble_reference,
+    check_size,
+    initial_guess,
     solve_program,
     timed_build,
 )
+from systems.trajopt.reference import Reference
+from systems.trajopt.shooting import dense_knots, rk4_flow
 
 METHOD = "single_shooting"
 
@@ -152,12 +154,14 @@ def solve_single_shooting(
 ) -> Reference:
     """Solve by direct single shooting; raises SolverFailedError on failure."""
     options = SingleShootingOptions() if options is None else options
+    what = f"single shooting of {problem.name or 'problem'}"
+    layout = _Layout(problem)
+    check_size(layout.size, problem.num_segments * problem.n, options.solver, what)
     (prog, layout, z), build_s = timed_build(lambda: build_single_shooting(problem, options, guess))
-    outcome = solve_program(prog, prog.GetInitialGuess(prog.decision_variables()),
-                            options.solver, f"single shooting of {problem.name or 'problem'}")
+    outcome = solve_program(prog, initial_guess(prog), options.solver, what)
     values = np.asarray(outcome.result.GetSolution(z), dtype=float)
     inputs = values[:layout.N * layout.m].reshape(layout.N, layout.m)
     t_f = values[layout.N * layout.m] if layout.free_time else problem.final_time
     x0 = values[-problem.n:] if layout.free_start else problem.initial_state
     knots = dense_knots(problem, float(t_f), x0[None, :], inputs, options.substeps)
-    return assemble_reference(problem, METHOD, knots, "zoh", outcome, build_s, 0.0)
+    return assemble_reference(problem, METHOD, knots, outcome, build_s, 0.0, options.solver)

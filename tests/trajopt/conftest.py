@@ -5,7 +5,7 @@ import pytest
 
 from systems.box import Box
 from systems.plants.plant import Plant
-from systems.trajopt import TrajectoryProblem
+from systems.trajopt import SolverOptions, TrajectoryProblem
 
 HORIZON = 1.0
 """T of the rest-to-rest transfer over unit distance."""
@@ -43,6 +43,11 @@ def rest_to_rest():
 
     return make
 
+
+CLOSED_FORM_SOLVER = SolverOptions(optimality_tolerance=1e-9)
+"""The closed-form checks ask SNOPT for more than its default 1e-6 optimality: with the
+limited-memory Hessian (programs above 75 variables) the inputs of the 92-variable Legendre
+program stopped 1.1e-4 from the closed form at 1e-6 (the cost within 1e-9)."""
 
 INPUT_TOLERANCE = 1e-4
 """|u - u*|: SNOPT stops at optimality tolerance 1e-6 on a cost of curvature ~h, which leaves

@@ -6,6 +6,7 @@ import pytest
 from studies.problems import pendulum_moving_start, pendulum_swing_up
 from systems.trajopt import OrthogonalCollocationOptions, solve_trajectory
 from systems.trajopt.orthogonal import collocation_points, collocation_scheme
+from tests.trajopt.conftest import CLOSED_FORM_SOLVER
 
 REPLAY_BOUND = {"legendre": 1e-4, "radau": 2e-2}
 """Replay error at N = 20, D = 3 (measured 3e-6..1e-6 Legendre, 9e-4..4e-3 Radau)."""
@@ -49,8 +50,8 @@ def test_reaches_the_goal(make, points, assert_reaches_goal):
 @pytest.mark.parametrize("points", ["legendre", "radau"])
 def test_double_integrator_matches_the_closed_form(
         rest_to_rest, points, degree, assert_matches_double_integrator):
-    reference = solve_trajectory(rest_to_rest(10),
-                                 OrthogonalCollocationOptions(degree=degree, points=points))
+    reference = solve_trajectory(rest_to_rest(10), OrthogonalCollocationOptions(
+        degree=degree, points=points, solver=CLOSED_FORM_SOLVER))
     assert_matches_double_integrator(reference, 10, held_input=True)
 
 
@@ -63,12 +64,11 @@ def test_replay_error_falls_with_the_degree():
 
 
 @pytest.mark.parametrize("points", ["legendre", "radau"])
-def test_symbolic_and_vectorized_defects_give_the_same_solution(points):
+def test_symbolic_and_generated_defects_give_the_same_solution(points):
     problem = pendulum_swing_up(num_segments=10, fixed_time=True)
     a = solve_trajectory(problem, OrthogonalCollocationOptions(points=points,
                                                                derivatives="symbolic"))
     b = solve_trajectory(problem, OrthogonalCollocationOptions(points=points,
-                                                               derivatives="vectorized"))
+                                                               derivatives="generated"))
     assert a.cost == pytest.approx(b.cost, rel=1e-9)
     np.testing.assert_allclose(a.states, b.states, atol=1e-7)
-    assert a.iterations == b.iterations

@@ -19,9 +19,9 @@ def test_reaches_the_goal(make, assert_reaches_goal):
     assert reference.input_interpolation == "zoh"
 
 
-def test_vectorized_and_autodiff_derivatives_give_the_same_solution():
+def test_generated_and_autodiff_derivatives_give_the_same_solution():
     problem = pendulum_swing_up(num_segments=10, fixed_time=True)
-    a = solve_trajectory(problem, MultipleShootingOptions(derivatives="vectorized"))
+    a = solve_trajectory(problem, MultipleShootingOptions(derivatives="generated"))
     b = solve_trajectory(problem, MultipleShootingOptions(derivatives="autodiff"))
     assert a.cost == pytest.approx(b.cost, rel=1e-9)
     np.testing.assert_allclose(a.inputs, b.inputs, atol=1e-6)
@@ -35,7 +35,7 @@ def test_rk4_is_fourth_order():
     assert 14 < errors[0] / errors[1] < 19
 
 
-@pytest.mark.parametrize("derivatives", ["vectorized", "autodiff"])
+@pytest.mark.parametrize("derivatives", ["generated", "autodiff"])
 def test_double_integrator_matches_the_closed_form(
         rest_to_rest, derivatives, assert_matches_double_integrator):
     reference = solve_trajectory(rest_to_rest(10), MultipleShootingOptions(derivatives=derivatives))
@@ -47,7 +47,7 @@ def test_state_cost_rides_along_as_a_quadrature_state(rest_to_rest):
     import dataclasses
 
     problem = dataclasses.replace(rest_to_rest(8), state_weight=np.diag([1.0, 0.0]))
-    a = solve_trajectory(problem, MultipleShootingOptions(derivatives="vectorized"))
+    a = solve_trajectory(problem, MultipleShootingOptions(derivatives="generated"))
     b = solve_trajectory(problem, MultipleShootingOptions(derivatives="autodiff"))
     assert a.cost == pytest.approx(b.cost, rel=1e-8)
     assert a.cost > 12.0
