@@ -1,26 +1,38 @@
-"""Benchmark: time every trajectory-optimization method on the paper's three problems.
+"""Benchmark: every trajectory-optimization method beside CasADi + IPOPT, in the same run.
 
-``python -m studies.bench_trajopt [--quick]`` solves each (problem, method) at
-N = 20 several times (median of >= 5, after one untimed warm-up solve, so
-imports and first-call costs are excluded), with build and solve timed apart,
-and writes ``results/benchmarks/trajopt.json``: a list of records with problem,
-method, N, D, build_s, solve_s, iterations, t_f, cost, replay_error, success.
+``python -m studies.bench_trajopt [--quick]`` solves, for each problem and
+method, the NLP by this toolkit and the same transcription by CasADi + IPOPT
+with exact Hessians (:mod:`studies.casadi_baseline`), from the same
+straight-line guess: the paper's three problems at N = 20 with t_f fixed to
+the paper's value and the cart-pole swing-up at N = 40 (t_f = 2.5), all min
+integral u^2 (the full run adds the paper's problems with free t_f, cost
+u^2 + 0.1 t_f). Build and solve are timed apart; solve times are medians of 5
+solves after one untimed solve that also counts the iterations (the log file
+costs time). The table gives the ratio ours / CasADi per (problem, method),
+the iterations of both, the time per iteration, and where our solve time goes
+(evaluation of constraints and derivatives in our callbacks vs the NLP solver
+and Drake). The full run also solves CasADi with IPOPT's limited-memory BFGS
+Hessian, which measures what the exact Hessian is worth (Drake passes no
+Hessian to SNOPT or IPOPT, so ours are always quasi-Newton).
 
-Timed solves run with ``count_iterations=False`` (the SNOPT log file costs
-time); the iteration count comes from one extra solve that writes the log.
-Targets on the 2-core machine: pendulum collocation solve <= 30 ms, multiple
-shooting <= 100 ms; 3-state problem <= 200 ms for both.
+Records go to ``results/benchmarks/trajopt.json``: problem, objective ("fixed
+t_f" / "free t_f"), method, N, D, build_s, solve_s, iterations, t_f, cost,
+replay_error, quality, success, and the CasADi figures. If casadi cannot be
+imported the benchmark says so and times ours alone. Timings on a shared
+machine are noisy: compare the ratios of one run.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import statistics
 from collections.abc import Sequence
 
+from studies.casadi_baseline import benchmark_casadi, casadi_version
 from studies.common import StudyConfig, StudyResult, Table, environment_metadata, study_main
-from studies.problems import PAPER_CPU_SECONDS, PROBLEMS, make_problem
+from studies.problems import PROBLEMS, make_problem
 from systems.errors import SolverFailedError
 from systems.trajopt import (
     CollocationOptions,
@@ -31,30 +43,27 @@ from systems.trajopt import (
 )
 
 NAME = "bench_trajopt"
-TITLE = "Benchmark: trajectory optimization solve times (N = 20)"
+TITLE = "Benchmark: trajectory optimization beside CasADi + IPOPT (exact Hessians)"
 
 METHODS = {
     "collocation": CollocationOptions(),
+    "collocation_midpoint": CollocationOptions(midpoint_input=True),
     "legendre_D3": OrthogonalCollocationOptions(degree=3),
     "radau_D3": OrthogonalCollocationOptions(degree=3, points="radau"),
     "multiple_shooting": MultipleShootingOptions(),
     "single_shooting": SingleShootingOptions(),
 }
-TARGET_SOLVE_S = {
-    ("pendulum", "collocation"): 0.030, ("pendulum", "multiple_shooting"): 0.100,
-    ("nonlinear3d", "collocation"): 0.200, ("nonlinear3d", "multiple_shooting"): 0.200,
-}
-LIMITS = {
-    "collocation": "SNOPT iterations; constraints evaluated in C++ (Drake DirectCollocation)",
-    "legendre_D3": "SNOPT iterations x Drake symbolic-Expression constraint evaluation "
-                   "(D = 3 defects per segment)",
-    "radau_D3": "as legendre_D3",
-    "multiple_shooting": "SNOPT iterations x Python evaluation of the vectorized RK4 defects "
-                         "(about 0.6 ms pendulum, 1.1 ms 3-state per evaluation)",
-    "single_shooting": "Python forward-mode RK4 through all 80 substeps per evaluation",
-}
+QUICK_METHODS = ("collocation", "legendre_D3", "multiple_shooting")
+TARGET_RATIO = 2.0
+"""The issue's target: every method within 2x of CasADi's solve time, same transcription."""
 REPEATS = 5
-NUM_SEGMENTS = 20
+SEGMENTS = {"cartpole_swing_up": 40}
+DEFAULT_SEGMENTS = 20
+SINGLE_SHOOTING_PROBLEMS = ("pendulum_swing_up", "pendulum_moving_start")
+"""Single shooting fails on the 3-state system (see studies.chapter2); CasADi has no
+counterpart here, so it is timed for ours alone."""
+
+_log = logging.getLogger(__name__)
 
 
 def _untimed_logging(options):
@@ -62,74 +71,134 @@ def _untimed_logging(options):
                                solver=dataclasses.replace(options.solver, count_iterations=False))
 
 
-def _cases(config: StudyConfig):
-    for name in PROBLEMS:
-        for fixed in ((False,) if config.quick else (False, True)):
-            for label in METHODS:
-                if config.quick and label not in ("collocation", "multiple_shooting"):
+def cases(quick: bool) -> list[tuple[str, bool, str]]:
+    """(problem, fixed t_f, method) of one run."""
+    names = list(PROBLEMS) + ["cartpole_swing_up"]
+    out = []
+    for name in names:
+        objectives = (True,) if quick or name == "cartpole_swing_up" else (True, False)
+        for fixed in objectives:
+            for label in (QUICK_METHODS if quick else METHODS):
+                if label == "single_shooting" and name not in SINGLE_SHOOTING_PROBLEMS:
                     continue
-                if label == "single_shooting" and name == "nonlinear3d_transfer":
-                    continue  # fails (SNOPT infeasible), see studies.chapter2
-                yield name, fixed, label
+                if quick and name == "nonlinear3d_transfer" and label != "collocation":
+                    continue
+                out.append((name, fixed, label))
+    return out
 
 
-def benchmark_case(name: str, fixed: bool, label: str, repeats: int) -> dict:
-    """Median build and solve time of one (problem, method) over ``repeats`` solves."""
-    problem = make_problem(name, NUM_SEGMENTS, fixed)
+def _ours(name: str, fixed: bool, label: str, repeats: int) -> dict:
+    problem = make_problem(name, SEGMENTS.get(name, DEFAULT_SEGMENTS), fixed)
     options = METHODS[label]
-    record = {"problem": name, "objective": "fixed t_f" if fixed else "free t_f",
-              "method": label, "N": NUM_SEGMENTS, "D": getattr(options, "degree", None)}
     try:
         counted = solve_trajectory(problem, options)  # warm-up, and the iteration count
         timed = [solve_trajectory(problem, _untimed_logging(options)) for _ in range(repeats)]
     except SolverFailedError as error:
-        return record | {"success": False, "status": error.status}
-    build = statistics.median(r.build_s for r in timed)
+        return {"success": False, "status": error.status, "quality": "failed"}
     solve = statistics.median(r.solve_s for r in timed)
-    plant = "nonlinear3d" if name.startswith("nonlinear3d") else "pendulum"
-    target = TARGET_SOLVE_S.get((plant, label))
-    paper = PAPER_CPU_SECONDS[name]["multiple_shooting" if "shooting" in label
-                                    else "collocation"]
-    return record | {
-        "success": True, "status": counted.status, "build_s": build, "solve_s": solve,
+    evaluation = statistics.median(r.evaluation_s for r in timed)
+    return {
+        "success": True, "status": counted.status, "quality": counted.quality,
+        "quality_detail": counted.quality_detail,
+        "build_s": statistics.median(r.build_s for r in timed), "solve_s": solve,
         "solve_runs_s": [r.solve_s for r in timed], "iterations": counted.iterations,
         "solve_per_iteration_ms": 1e3 * solve / max(counted.iterations, 1),
+        "evaluations": counted.evaluations, "evaluation_s": evaluation,
+        "solver_and_drake_s": solve - evaluation,
         "t_f": counted.t_f, "cost": counted.cost, "replay_error": counted.replay_final_error,
-        "target_solve_s": target, "meets_target": None if target is None else solve <= target,
-        "paper_cpu_s": paper, "paper_over_ours": paper / (build + solve),
-        "limited_by": LIMITS[label],
     }
+
+
+def _casadi(name: str, fixed: bool, label: str, repeats: int, hessian: str) -> dict:
+    problem = make_problem(name, SEGMENTS.get(name, DEFAULT_SEGMENTS), fixed)
+    record = benchmark_casadi(problem, label, repeats, hessian)
+    return {"solve_s": record.solve_s, "build_s": record.build_s,
+            "iterations": record.iterations, "cost": record.cost, "t_f": record.t_f,
+            "status": record.status, "success": record.success}
+
+
+def benchmark_case(name: str, fixed: bool, label: str, repeats: int, with_casadi: bool,
+                   limited_memory: bool) -> dict:
+    """Ours and CasADi's figures for one (problem, objective, method)."""
+    N = SEGMENTS.get(name, DEFAULT_SEGMENTS)
+    options = METHODS[label]
+    record = {"problem": name, "objective": "fixed t_f" if fixed else "free t_f",
+              "method": label, "N": N, "D": getattr(options, "degree", None)}
+    record |= _ours(name, fixed, label, repeats)
+    if not with_casadi or label == "single_shooting":
+        return record
+    exact = _casadi(name, fixed, label, repeats, "exact")
+    record["casadi"] = exact
+    if limited_memory:
+        record["casadi_limited_memory"] = _casadi(name, fixed, label, repeats, "limited-memory")
+    if record["success"] and exact["success"]:
+        record["ratio"] = record["solve_s"] / exact["solve_s"]
+        record["within_target"] = record["ratio"] <= TARGET_RATIO
+        record["same_optimum"] = abs(record["cost"] - exact["cost"]) <= 1e-4 * abs(exact["cost"])
+    return record
+
+
+def _row(r: dict) -> list:
+    casadi = r.get("casadi", {})
+    lm = r.get("casadi_limited_memory", {})
+    nan = float("nan")
+    return [r["problem"], r["objective"], r["method"], r["N"], r.get("quality", "-"),
+            r.get("cost", nan), casadi.get("cost", nan), r.get("iterations", "-"),
+            casadi.get("iterations", "-"), lm.get("iterations", "-"),
+            1e3 * r.get("solve_s", nan), 1e3 * casadi.get("solve_s", nan),
+            1e3 * lm.get("solve_s", nan), r.get("ratio", nan), r.get("within_target"),
+            r.get("solve_per_iteration_ms", nan), 1e3 * r.get("evaluation_s", nan),
+            1e3 * r.get("solver_and_drake_s", nan), 1e3 * r.get("build_s", nan)]
+
+
+COLUMNS = ["problem", "objective", "method", "N", "quality", "cost", "casadi_cost",
+           "iterations", "casadi_iterations", "casadi_lm_iterations", "solve_ms",
+           "casadi_solve_ms", "casadi_lm_solve_ms", "ours/casadi", "within_2x",
+           "ms_per_iteration", "evaluation_ms", "solver_and_drake_ms", "build_ms"]
+
+
+def _checks(result: StudyResult, records: list[dict]) -> None:
+    """Stop on a failed reference; warn (note) on an acceptable one."""
+    for r in records:
+        label = f"{r['problem']} ({r['objective']}) {r['method']}"
+        result.check(f"{label}: solved, quality not failed",
+                     r["success"] and r["quality"] != "failed",
+                     f"{r.get('status', '')} {r.get('quality_detail', '')}")
+        if r.get("quality") == "acceptable":
+            _log.warning("%s is only acceptable: %s", label, r.get("quality_detail"))
+            result.notes.append(f"warning: {label} is only acceptable: {r['quality_detail']}")
 
 
 def run(config: StudyConfig) -> StudyResult:
     result = StudyResult(NAME, TITLE)
-    cases = list(_cases(config))
+    version = casadi_version()
+    if version is None:
+        result.notes.append("casadi cannot be imported (pip install -e '.[bench]'): the CasADi "
+                            "baseline is skipped and only our solve times are reported")
+    todo = cases(config.quick)
     records = []
-    for i, (name, fixed, label) in enumerate(cases):
-        config.report("trajopt benchmark", i, len(cases))
-        records.append(benchmark_case(name, fixed, label, REPEATS))
-    config.report("trajopt benchmark", len(cases), len(cases))
+    for i, (name, fixed, label) in enumerate(todo):
+        config.report("trajopt benchmark", i, len(todo))
+        records.append(benchmark_case(name, fixed, label, REPEATS, version is not None,
+                                      not config.quick))
+    config.report("trajopt benchmark", len(todo), len(todo))
     path = config.study_dir("benchmarks") / "trajopt.json"
-    # A plain list of records, as the issue asks; seed, versions and machine are in
-    # results/bench_trajopt/summary.json (written by study_main) and in each record.
     machine = environment_metadata(config.seed)
     path.write_text(json.dumps([r | {"repeats": REPEATS, "machine": machine["machine"],
-                                     "versions": machine["versions"]} for r in records],
-                               indent=2))
-    rows = [[r["problem"], r["objective"], r["method"], r.get("iterations", "-"),
-             1e3 * r.get("build_s", float("nan")), 1e3 * r.get("solve_s", float("nan")),
-             r.get("target_solve_s"), r.get("meets_target"), r.get("paper_cpu_s"),
-             r.get("paper_over_ours", float("nan")), r["success"]] for r in records]
+                                     "versions": machine["versions"],
+                                     "casadi_version": version} for r in records], indent=2))
+    ratios = [r["ratio"] for r in records if "ratio" in r]
     result.tables.append(Table(
-        "Trajectory optimization at N = 20: median of 5 solves", ["problem", "objective",
-        "method", "iterations", "build_ms", "solve_ms", "target_s", "meets_target",
-        "paper_cpu_s", "paper/ours", "success"], rows,
-        note="Limits: " + "; ".join(f"{k}: {v}" for k, v in LIMITS.items())
-             + ". Free t_f is flat in these problems, which costs SNOPT iterations."))
-    for r in records:
-        if r["method"] in ("collocation", "multiple_shooting"):
-            result.check(f"{r['problem']} ({r['objective']}) {r['method']}: solved", r["success"],
-                         r.get("status", ""))
+        f"Solve time beside CasADi {version or '(not available)'} + IPOPT, median of "
+        f"{REPEATS} solves", COLUMNS, [_row(r) for r in records],
+        note="ours: SNOPT (quasi-Newton Hessian: Drake passes none), derivatives generated "
+             "from the plant's symbolic form; CasADi: IPOPT with exact Hessians, and with its "
+             "limited-memory BFGS (casadi_lm_*). Same transcription and straight-line guess on "
+             "both sides; same_optimum in the JSON says whether both reached the same cost. "
+             "evaluation_ms is the time in our numpy callbacks, solver_and_drake_ms the rest "
+             f"of the solve. Target ours/casadi <= {TARGET_RATIO}: "
+             f"{sum(r <= TARGET_RATIO for r in ratios)} of {len(ratios)} cases meet it."))
+    _checks(result, records)
     result.notes.append(f"records written to {path}")
     return result
 

@@ -5,8 +5,10 @@ two sides solve the same NLP from the same straight-line guess and only the
 machinery differs:
 
 - ``collocation``: Hermite-Simpson on N + 1 knots (x_k, u_k), first-order-hold
-  input, the midpoint defect of ``systems.trajopt.collocation`` and Simpson's
+  input, the midpoint defect of ``systems.trajopt.hermite_simpson`` and Simpson's
   rule for the cost, exact for u'Ru under the first-order hold;
+- ``collocation_midpoint``: the same with the midpoint inputs as variables
+  (OptimTraj's separated form), cost h/6 (u_k'Ru_k + 4 u_m'Ru_m + u_k+1'Ru_k+1);
 - ``legendre_D3`` / ``radau_D3``: orthogonal collocation of degree 3 with a held
   input per segment, the matrices of ``systems.trajopt.orthogonal``;
 - ``multiple_shooting``: RK4 with 4 substeps per held-input segment,
@@ -31,7 +33,8 @@ from systems.trajopt.guess import resample_guess
 from systems.trajopt.orthogonal import collocation_scheme
 from systems.trajopt.problem import TrajectoryProblem
 
-CASADI_METHODS = ("collocation", "legendre_D3", "radau_D3", "multiple_shooting")
+CASADI_METHODS = ("collocation", "collocation_midpoint", "legendre_D3", "radau_D3",
+                  "multiple_shooting")
 HESSIANS = ("exact", "limited-memory")
 RK4_SUBSTEPS = 4
 
@@ -114,10 +117,11 @@ def _input_variable(nlp: _Nlp, problem: TrajectoryProblem, name: str, guess, las
     return nlp.variable(name, guess, lower, upper)
 
 
-def _hermite_simpson(nlp: _Nlp, problem: TrajectoryProblem):
+def _hermite_simpson(nlp: _Nlp, problem: TrajectoryProblem, midpoint: bool):
     N = problem.num_segments
     fractions = np.linspace(0.0, 1.0, N + 1)
     t_guess, x_guess, u_guess = resample_guess(problem, None, fractions)
+    _, _, u_mids = resample_guess(problem, None, (np.arange(N) + 0.5) / N)
     t_f = _endpoints_and_time(nlp, problem, t_guess)
     h = t_f / N
     which = {0: "start", N: "goal"}
@@ -129,11 +133,18 @@ def _hermite_simpson(nlp: _Nlp, problem: TrajectoryProblem):
     for k in range(N):
         xa, xb, fa, fb = (np.array(v, dtype=object) for v in (X[k], X[k + 1], F[k], F[k + 1]))
         x_mid = 0.5 * (xa + xb) + h / 8.0 * (fa - fb)
-        u_mid = 0.5 * (np.array(U[k], dtype=object) + np.array(U[k + 1], dtype=object))
+        ua, ub = np.array(U[k], dtype=object), np.array(U[k + 1], dtype=object)
+        if midpoint:
+            box = problem.input_box
+            u_mid = np.array(nlp.variable(f"um{k}", u_mids[:, k], box.lower, box.upper),
+                             dtype=object)
+            nlp.cost = nlp.cost + h / 6.0 * (ua @ R @ ua + 4.0 * (u_mid @ R @ u_mid)
+                                             + ub @ R @ ub)
+        else:
+            u_mid = 0.5 * (ua + ub)
+            nlp.cost = nlp.cost + h / 3.0 * (ua @ R @ ua + ua @ R @ ub + ub @ R @ ub)
         slope = -1.5 / h * (xa - xb) - 0.25 * (fa + fb)
         nlp.equal(slope - np.array(_f(problem, x_mid, u_mid), dtype=object))
-        ua, ub = np.array(U[k], dtype=object), np.array(U[k + 1], dtype=object)
-        nlp.cost = nlp.cost + h / 3.0 * (ua @ R @ ua + ua @ R @ ub + ub @ R @ ub)
     return t_f
 
 
@@ -209,8 +220,8 @@ def build_casadi(problem: TrajectoryProblem, method: str, hessian: str = "exact"
         raise ValueError(f"method must be one of {CASADI_METHODS}, got {method!r}")
     ca.GlobalOptions.setNumpyMode(-1)  # numpy functions on SX: CasADi's own (silently)
     nlp = _Nlp(ca)
-    if method == "collocation":
-        t_f = _hermite_simpson(nlp, problem)
+    if method.startswith("collocation"):
+        t_f = _hermite_simpson(nlp, problem, method == "collocation_midpoint")
     elif method == "multiple_shooting":
         t_f = _multiple_shooting(nlp, problem)
     else:

@@ -13,6 +13,7 @@ for the 3-state system.
 from __future__ import annotations
 
 import dataclasses
+import logging
 from collections.abc import Callable
 
 import numpy as np
@@ -20,7 +21,13 @@ import numpy as np
 from systems.box import Box
 from systems.errors import ParameterError, SolverFailedError
 from systems.plants import Nonlinear3D, Pendulum, Plant
-from systems.trajopt import Reference, TrajectoryProblem, solve_trajectory
+from systems.trajopt import (
+    CollocationOptions,
+    MultiStartOptions,
+    Reference,
+    TrajectoryProblem,
+    solve_multistart,
+)
 
 TIME_WEIGHT = 0.1
 """w in the objective integral(u^2) + w t_f."""
@@ -153,19 +160,34 @@ def make_problem(name: str, num_segments: int | None = None,
 GOAL_INPUT = 0.0
 """u_f of every paper goal: (pi, 0) and (0, 0, 0) are equilibria with u = 0."""
 
+REFERENCE_STARTS = MultiStartOptions(starts=6, seed=0)
+"""Multi-start of :func:`paper_reference`: the straight line and 5 seeded guesses."""
+
+_log = logging.getLogger(__name__)
+
 
 def paper_reference(name: str, num_segments: int = NUM_SEGMENTS,
                     fixed_time: bool = False) -> Reference:
     """The reference of one paper problem by the default method (collocation, SNOPT), ending
     at the goal equilibrium (x_f, u_f = 0), so that the tracker's law is continuous at t_f.
 
-    This is the reference the chapter-3 and chapter-4 studies track; chapter 2 compares the
-    methods without the terminal-input constraint. Raises SolverFailedError if the solve
-    fails (it never returns a bad reference).
+    It is the best of :data:`REFERENCE_STARTS` (seeded, so deterministic): the lowest cost
+    whose quality is not "failed". This is the reference the chapter-3 and chapter-4
+    studies track; chapter 2 compares the methods without the terminal-input constraint.
+
+    Raises
+    ------
+    SolverFailedError
+        Every start failed, or the best reference's quality is "failed" (it never
+        returns a bad reference). An "acceptable" one is returned with a logged warning.
     """
     problem = make_problem(name, num_segments, fixed_time)
     problem = dataclasses.replace(problem, final_input=np.full(problem.m, GOAL_INPUT))
-    reference = solve_trajectory(problem)
-    if not np.isfinite(reference.replay_final_error):
-        raise SolverFailedError(f"paper_reference({name!r}): replay failed", reference.status)
+    reference = solve_multistart(problem, CollocationOptions(), REFERENCE_STARTS).best
+    if reference.quality == "failed":
+        raise SolverFailedError(f"paper_reference({name!r}): quality failed: "
+                                f"{reference.quality_detail}", reference.status)
+    if reference.quality == "acceptable":
+        _log.warning("paper_reference(%r) is only acceptable: %s", name,
+                     reference.quality_detail)
     return reference

@@ -1,9 +1,13 @@
 """Trajectory optimization (chapter 2): problems, methods, and the Reference they return.
 
 ``solve_trajectory(problem, options, guess)`` runs the method that the type of
-``options`` selects: Drake's Hermite-Simpson DirectCollocation, orthogonal
+``options`` selects: Hermite-Simpson collocation (first-order-hold input as in
+Drake's DirectCollocation, or OptimTraj's midpoint input), orthogonal
 (Legendre-Gauss / Radau) collocation of degree D, direct multiple shooting or
-direct single shooting. Each returns a :class:`Reference` with its replay error.
+direct single shooting. Each returns a :class:`Reference` with its replay
+error and its quality verdict (solved / acceptable / failed). Multi-start
+(``solve_multistart``) keeps the best of several local optima; ``refine_mesh``
+grows N until the replay error meets a tolerance.
 """
 
 from systems.trajopt.collocation import solve_collocation
@@ -18,28 +22,48 @@ from systems.trajopt.options import (
     SingleShootingOptions,
     SolverOptions,
 )
+from systems.trajopt.multistart import (
+    START_COLUMNS,
+    MultiStartOptions,
+    MultiStartResult,
+    StartRecord,
+    solve_multistart,
+)
+from systems.trajopt.path_check import PathViolation, path_violations
 from systems.trajopt.problem import PathConstraint, TrajectoryProblem, circular_obstacle
-from systems.trajopt.reference import Reference
+from systems.trajopt.reference import QUALITIES, Reference
+from systems.trajopt.refine import RefinementOptions, RefinementResult, refine_mesh
 from systems.trajopt.replay import ReplayResult, replay, with_replay
 from systems.trajopt.solve import solve_trajectory
 
 __all__ = [
     "COLLOCATION_POINTS",
     "METHOD_NAMES",
+    "QUALITIES",
     "SOLVER_NAMES",
+    "START_COLUMNS",
     "CollocationOptions",
+    "MultiStartOptions",
+    "MultiStartResult",
     "MultipleShootingOptions",
     "OrthogonalCollocationOptions",
     "PathConstraint",
+    "PathViolation",
     "Reference",
+    "RefinementOptions",
+    "RefinementResult",
     "ReplayResult",
     "SingleShootingOptions",
     "SolverOptions",
+    "StartRecord",
     "TrajectoryProblem",
     "circular_obstacle",
     "guess_from_samples",
+    "path_violations",
+    "refine_mesh",
     "replay",
     "solve_collocation",
+    "solve_multistart",
     "solve_trajectory",
     "straight_line",
     "with_replay",

@@ -16,6 +16,14 @@ integrated by Simpson's rule, exact for u'Ru under the first-order hold:
 a quadratic cost when t_f is fixed. ``CollocationOptions(derivatives="drake")``
 solves the same NLP with Drake's DirectCollocation instead
 (:mod:`systems.trajopt.collocation_drake`).
+
+``CollocationOptions(midpoint_input=True)`` is the separated Hermite-Simpson
+form of OptimTraj (the paper's tool): the midpoint inputs u_{m,k} are decision
+variables, the input is the quadratic through (u_k, u_{m,k}, u_{k+1}) and the
+cost is Simpson's rule :math:`\tfrac{h}{6}(u_k^\top R u_k + 4 u_{m,k}^\top R
+u_{m,k} + u_{k+1}^\top R u_{k+1})`. It has more freedom, so its optimum costs
+less (cart-pole swing-up, N = 40: 33.79 against 34.05). Its Reference has knots
+at the segment ends and midpoints and the same quadratic input.
 """
 
 from __future__ import annotations
@@ -51,6 +59,7 @@ from systems.trajopt.reference import Reference
 from systems.trajopt.sparse_constraint import GradientCost, SegmentConstraint
 
 METHOD = "collocation"
+MIDPOINT_METHOD = "collocation_midpoint"
 
 
 @dataclass
@@ -60,55 +69,76 @@ class _Program:
     t_f_var: object
     X: np.ndarray  # (N + 1, n) knot states
     U: np.ndarray  # (N + 1, m) knot inputs
+    Um: np.ndarray | None  # (N, m) midpoint inputs (separated form) or None
     dynamics: list
 
     @property
+    def all_inputs(self) -> np.ndarray:
+        return self.U.reshape(-1) if self.Um is None else np.concatenate(
+            [self.U.reshape(-1), self.Um.reshape(-1)])
+
+    @property
     def variables(self) -> np.ndarray:
-        """z = [x_0..x_N, u_0..u_N, t_f?], the layout of the defect constraint's columns."""
-        parts = [self.X.reshape(-1), self.U.reshape(-1)]
+        """z = [x_0..x_N, u_0..u_N, u_m?, t_f?], the layout of the defect constraint's columns."""
+        parts = [self.X.reshape(-1), self.all_inputs]
         return np.concatenate(parts + ([] if self.t_f_var is None else [[self.t_f_var]]))
 
 
-def _local_columns(N: int, n: int, m: int, free_time: bool) -> np.ndarray:
-    """(N, 2n + 2m [+ 1]) columns of (x_k, u_k, x_k+1, u_k+1, t_f) in z."""
+def _local_columns(N: int, n: int, m: int, free_time: bool, midpoint: bool) -> np.ndarray:
+    """(N, 2n + 2m [+ m] [+ 1]) columns of (x_k, u_k, x_k+1, u_k+1, u_m, t_f) in z."""
     k = np.arange(N)[:, None]
     u0 = (N + 1) * n
     parts = [k * n + np.arange(n), u0 + k * m + np.arange(m),
              (k + 1) * n + np.arange(n), u0 + (k + 1) * m + np.arange(m)]
+    end = u0 + (N + 1) * m
+    if midpoint:
+        parts.append(end + k * m + np.arange(m))
+        end += N * m
     if free_time:
-        parts.append(np.full((N, 1), u0 + (N + 1) * m))
+        parts.append(np.full((N, 1), end))
     return np.hstack(parts)
 
 
-def _defect_constraint(problem: TrajectoryProblem) -> SegmentConstraint:
+def _defect_constraint(problem: TrajectoryProblem, midpoint: bool) -> SegmentConstraint:
     N, n, m = problem.num_segments, problem.n, problem.m
     free = problem.free_final_time
     dynamics = dynamics_derivatives(problem.plant)
 
     def evaluate(values: np.ndarray):
-        return defects_and_blocks(dynamics, values, N, free, problem.final_time)
+        return defects_and_blocks(dynamics, values, N, free, problem.final_time, midpoint)
 
-    return SegmentConstraint(_local_columns(N, n, m, free), block_structure(dynamics, free),
-                             evaluate, calls_per_evaluation=3)
+    return SegmentConstraint(_local_columns(N, n, m, free, midpoint),
+                             block_structure(dynamics, free, midpoint), evaluate,
+                             calls_per_evaluation=3)
 
 
-def simpson_weight(N: int, R: np.ndarray) -> np.ndarray:
-    """W with sum_k (1/3)(u_k'Ru_k + u_k'Ru_k+1 + u_k+1'Ru_k+1) = U'WU, U = [u_0..u_N]."""
+def simpson_weight(N: int, R: np.ndarray, midpoint: bool = False) -> np.ndarray:
+    """W of the running cost h U'WU.
+
+    First-order hold, U = [u_0..u_N]: sum_k (1/3)(u_k'Ru_k + u_k'Ru_k+1 + u_k+1'Ru_k+1);
+    midpoint inputs, U = [u_0..u_N, u_m0..u_m,N-1]: sum_k (1/6)(u_k'Ru_k + 4 u_mk'Ru_mk +
+    u_k+1'Ru_k+1).
+    """
     m = R.shape[0]
-    W = np.zeros(((N + 1) * m, (N + 1) * m))
+    size = (N + 1) * m + (N * m if midpoint else 0)
+    W = np.zeros((size, size))
     for k in range(N + 1):
-        W[k * m:(k + 1) * m, k * m:(k + 1) * m] = (1.0 if k in (0, N) else 2.0) / 3.0 * R
-        if k < N:
+        end = 1.0 if k in (0, N) else 2.0
+        W[k * m:(k + 1) * m, k * m:(k + 1) * m] = end / (6.0 if midpoint else 3.0) * R
+        if k < N and not midpoint:
             W[k * m:(k + 1) * m, (k + 1) * m:(k + 2) * m] = R / 6.0
             W[(k + 1) * m:(k + 2) * m, k * m:(k + 1) * m] = R / 6.0
+        if k < N and midpoint:
+            j = (N + 1 + k) * m
+            W[j:j + m, j:j + m] = 4.0 / 6.0 * R
     return W
 
 
 def _add_input_cost(p: _Program, problem: TrajectoryProblem) -> None:
     """h U'WU: a quadratic cost for fixed t_f, else (t_f / N) U'WU with its gradient."""
     N = problem.num_segments
-    W = simpson_weight(N, problem.input_weight)
-    U = p.U.reshape(-1)
+    W = simpson_weight(N, problem.input_weight, p.Um is not None)
+    U = p.all_inputs
     if p.t_f_var is None:
         h = problem.final_time / N
         p.prog.AddQuadraticCost(2.0 * h * W, np.zeros(U.size), U, is_convex=True
@@ -136,7 +166,11 @@ def _hermite(problem: TrajectoryProblem, p: _Program, k: int, tau: float):
     h00, h10 = 2 * tau**3 - 3 * tau**2 + 1, tau**3 - 2 * tau**2 + tau
     h01, h11 = -2 * tau**3 + 3 * tau**2, tau**3 - tau**2
     x = h00 * xa + h10 * h * fa + h01 * xb + h11 * h * fb
-    return x, (1 - tau) * ua + tau * ub
+    if p.Um is None:
+        return x, (1 - tau) * ua + tau * ub
+    um = _expr(p.Um[k])  # the quadratic through (0, u_k), (1/2, u_m), (1, u_k+1)
+    return x, (2 * (tau - 0.5) * (tau - 1) * ua - 4 * tau * (tau - 1) * um
+               + 2 * tau * (tau - 0.5) * ub)
 
 
 def _add_state_cost(p: _Program, problem: TrajectoryProblem) -> None:
@@ -155,8 +189,9 @@ def _add_bounds(p: _Program, problem: TrajectoryProblem) -> None:
     prog = p.prog
     box = problem.input_box
     if np.any(np.isfinite(np.r_[box.lower, box.upper])):
-        prog.AddBoundingBoxConstraint(np.tile(box.lower, N + 1), np.tile(box.upper, N + 1),
-                                      p.U.reshape(-1)).evaluator().set_description("input bounds")
+        count = p.all_inputs.size // problem.m
+        prog.AddBoundingBoxConstraint(np.tile(box.lower, count), np.tile(box.upper, count),
+                                      p.all_inputs).evaluator().set_description("input bounds")
     for k in range(1, N):
         add_box(prog, problem.state_box, p.X[k], f"state bounds [{k}]")
     start, goal = problem.initial_set, problem.goal_set
@@ -180,16 +215,17 @@ def _add_path(p: _Program, problem: TrajectoryProblem) -> None:
             add_path_constraints(p.prog, problem, x, u, f"{k} + {j}/{P + 1}")
 
 
-def build_hermite_simpson(problem: TrajectoryProblem, guess: Reference | None = None
-                          ) -> _Program:
+def build_hermite_simpson(problem: TrajectoryProblem, guess: Reference | None = None,
+                          midpoint: bool = False) -> _Program:
     """The NLP of the module docstring with its initial guess set."""
     N, n, m = problem.num_segments, problem.n, problem.m
     prog = MathematicalProgram()
     t_f, t_f_var = add_final_time(prog, problem)
     X = prog.NewContinuousVariables(N + 1, n, "x")
     U = prog.NewContinuousVariables(N + 1, m, "u")
-    p = _Program(prog, t_f, t_f_var, X, U, [])
-    p.dynamics.extend(_defect_constraint(problem).add_to(
+    Um = prog.NewContinuousVariables(N, m, "um") if midpoint else None
+    p = _Program(prog, t_f, t_f_var, X, U, Um, [])
+    p.dynamics.extend(_defect_constraint(problem, midpoint).add_to(
         prog, p.variables, 0.0, 0.0, "collocation defects"))
     _add_input_cost(p, problem)
     if problem.has_state_cost:
@@ -204,6 +240,8 @@ def build_hermite_simpson(problem: TrajectoryProblem, guess: Reference | None = 
         prog.SetInitialGuess(t_f_var, t_guess)
     prog.SetInitialGuess(X, x_guess.T)
     prog.SetInitialGuess(U, u_guess.T)
+    if midpoint:
+        prog.SetInitialGuess(Um, resample_guess(problem, guess, (np.arange(N) + 0.5) / N)[2].T)
     return p
 
 
@@ -218,16 +256,35 @@ def solve_collocation(
 
         return solve_drake_collocation(problem, options, guess)
     N, n, m = problem.num_segments, problem.n, problem.m
-    check_size((N + 1) * (n + m) + int(problem.free_final_time), N * n, options.solver,
-               f"collocation of {problem.name or 'problem'}")
-    p, build_s = timed_build(lambda: build_hermite_simpson(problem, guess))
-    outcome = solve_program(p.prog, initial_guess(p.prog), options.solver,
-                            f"collocation of {problem.name or 'problem'}")
+    midpoint = options.midpoint_input
+    what = f"collocation of {problem.name or 'problem'}"
+    check_size((N + 1) * (n + m) + (N * m if midpoint else 0) + int(problem.free_final_time),
+               N * n, options.solver, what)
+    p, build_s = timed_build(lambda: build_hermite_simpson(problem, guess, midpoint))
+    outcome = solve_program(p.prog, initial_guess(p.prog), options.solver, what)
     result = outcome.result
     t_f = float(result.GetSolution(p.t_f_var)) if p.t_f_var is not None else problem.final_time
     times = np.linspace(0.0, t_f, problem.num_segments + 1)
     states = np.asarray(result.GetSolution(p.X), dtype=float).reshape(p.X.shape).T
     inputs = np.asarray(result.GetSolution(p.U), dtype=float).reshape(p.U.shape).T
-    defect = float(np.max(np.abs(hermite_simpson_defects(problem, times, states, inputs))))
-    return assemble_reference(problem, METHOD, Knots(times, states, inputs, "foh"), outcome,
-                              build_s, defect, options.solver)
+    mids = None if not midpoint else np.asarray(result.GetSolution(p.Um),
+                                                dtype=float).reshape(p.Um.shape).T
+    defects = hermite_simpson_defects(problem, times, states, inputs, mids)
+    knots = Knots(times, states, inputs, "foh") if not midpoint else \
+        _with_midpoints(problem, times, states, inputs, mids)
+    return assemble_reference(problem, MIDPOINT_METHOD if midpoint else METHOD, knots, outcome,
+                              build_s, float(np.max(np.abs(defects))), options.solver)
+
+
+def _with_midpoints(problem: TrajectoryProblem, times, states, inputs, mids) -> Knots:
+    """Knots at the segment ends and midpoints: x_m is the Hermite midpoint, u_m the variable."""
+    f = problem.plant.f_batch(states.T, inputs.T).T
+    h = np.diff(times)
+    x_mid = 0.5 * (states[:, :-1] + states[:, 1:]) + h / 8.0 * (f[:, :-1] - f[:, 1:])
+    K = 2 * times.size - 1
+    all_times, all_states, all_inputs = np.empty(K), np.empty((problem.n, K)), \
+        np.empty((problem.m, K))
+    all_times[0::2], all_times[1::2] = times, 0.5 * (times[:-1] + times[1:])
+    all_states[:, 0::2], all_states[:, 1::2] = states, x_mid
+    all_inputs[:, 0::2], all_inputs[:, 1::2] = inputs, mids
+    return Knots(all_times, all_states, all_inputs, "quadratic")

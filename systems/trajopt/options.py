@@ -145,15 +145,25 @@ class CollocationOptions:
     ----------
     derivatives : str
         One of :data:`COLLOCATION_DERIVATIVES`.
+    midpoint_input : bool
+        The separated form (OptimTraj's): the input at each segment midpoint is a
+        decision variable, the input quadratic on each segment
+        (:mod:`systems.trajopt.collocation`); default the first-order hold of
+        Drake's DirectCollocation.
     solver : SolverOptions
     """
 
     solver: SolverOptions = field(default_factory=SolverOptions)
     derivatives: str = "generated"
+    midpoint_input: bool = False
 
     def __post_init__(self):
         _solver(self.solver, "CollocationOptions")
         one_of(self.derivatives, "CollocationOptions.derivatives", COLLOCATION_DERIVATIVES)
+        instance_of(self.midpoint_input, "CollocationOptions.midpoint_input", bool)
+        if self.midpoint_input and self.derivatives == "drake":
+            raise ParameterError("CollocationOptions: Drake's DirectCollocation has no midpoint "
+                                 "input; use derivatives='generated' with midpoint_input=True")
 
 
 @dataclass(frozen=True)

@@ -40,6 +40,7 @@ from systems.trajopt.problem import TrajectoryProblem
 from systems.trajopt.quality import assess
 from systems.trajopt.reference import Reference
 from systems.trajopt.replay import replay
+from systems.trajopt.sparse_constraint import CLOCK
 
 _log = logging.getLogger(__name__)
 
@@ -67,6 +68,8 @@ class SolverOutcome:
     verdict: str
     iterations: int
     solve_s: float
+    evaluations: int = -1
+    evaluation_s: float = float("nan")
 
 
 def _drake_options(options: SolverOptions, log_path: str | None, num_variables: int):
@@ -182,10 +185,12 @@ def solve_program(
     with tempfile.TemporaryDirectory(prefix="trajopt_") as tmp:
         log_path = os.path.join(tmp, "solver.log") if options.count_iterations else None
         solver, drake_options = _drake_options(options, log_path, prog.num_vars())
+        calls, seconds = CLOCK.read()
         start = time.perf_counter()
         with _interruptible():
             result = solver.Solve(prog, initial_guess, drake_options)
         solve_s = time.perf_counter() - start
+        evaluations, evaluation_s = CLOCK.calls - calls, CLOCK.seconds - seconds
         iterations = _iterations(log_path, options.solver)
     status = _status(result, options.solver)
     verdict = solver_verdict(result, options.solver)
@@ -205,7 +210,8 @@ def solve_program(
     if verdict == "acceptable":
         _log.warning("%s: %s is not a clean success (accuracy not certified)", what, status)
     _log.debug("%s: %s in %.1f ms, %d iterations", what, status, 1e3 * solve_s, iterations)
-    return SolverOutcome(result, options.solver, status, verdict, iterations, solve_s)
+    return SolverOutcome(result, options.solver, status, verdict, iterations, solve_s,
+                         evaluations, evaluation_s)
 
 
 @dataclass(frozen=True)
@@ -243,7 +249,8 @@ def assemble_reference(
         cost=float(outcome.result.get_optimal_cost()), build_s=build_s,
         solve_s=outcome.solve_s, max_defect=max_defect, goal=goal,
         left_state_derivatives=left, num_segments=problem.num_segments,
-        plant_identity=problem.plant.identity(),
+        plant_identity=problem.plant.identity(), evaluations=outcome.evaluations,
+        evaluation_s=outcome.evaluation_s,
     )
     replayed = replay(reference, problem.plant)
     reference = reference.with_diagnostics(replay_final_error=replayed.final_error,

@@ -15,8 +15,10 @@ from systems.errors import DimensionError, ParameterError, ParameterTypeError
 from systems.fileformat import check_identity, load_arrays, save_arrays
 from systems.validation import finite_array, integer, one_of, real
 
-INPUT_INTERPOLATIONS = ("zoh", "foh")
-"""u_ref between knots: zero-order hold (shooting) or first-order hold (collocation)."""
+INPUT_INTERPOLATIONS = ("zoh", "foh", "quadratic")
+"""u_ref between knots: zero-order hold (shooting), first-order hold (collocation), or the
+quadratic through each three knots t_2j, t_2j+1, t_2j+2 (odd count; Hermite-Simpson with
+midpoint inputs, whose odd knots are the segment midpoints)."""
 
 QUALITIES = ("solved", "acceptable", "failed")
 """Quality verdicts, best first (see systems.trajopt.quality); "" means not assessed."""
@@ -27,7 +29,7 @@ FORMAT_VERSION = 1
 _TEXT_FIELDS = ("input_interpolation", "method", "solver", "status", "quality",
                 "quality_detail")
 _DIAGNOSTICS = ("cost", "build_s", "solve_s", "max_defect", "replay_final_error",
-                "replay_max_deviation", "replay_tolerance", "path_violation")
+                "replay_max_deviation", "replay_tolerance", "path_violation", "evaluation_s")
 
 
 def _diagnostic(value, name: str) -> float:
@@ -65,6 +67,9 @@ class Reference:
     ``num_segments`` is the N of the transcription (0 if unknown) and
     ``plant_identity`` the ``Plant.identity()`` of the plant it was solved
     for ({} if unknown), checked by :meth:`check_plant` and on load.
+    ``evaluations`` and ``evaluation_s`` count the calls of, and the time
+    spent in, the transcription's Python callbacks during the solve (the
+    rest of ``solve_s`` is the NLP solver and Drake; -1 / NaN when unknown).
     """
 
     times: np.ndarray
@@ -90,6 +95,8 @@ class Reference:
     path_violation: float = float("nan")
     num_segments: int = 0
     plant_identity: dict = field(default_factory=dict)
+    evaluations: int = -1
+    evaluation_s: float = float("nan")
 
     def __post_init__(self):
         t = finite_array(self.times, "Reference.times")
@@ -108,6 +115,9 @@ class Reference:
         if u.ndim != 2 or u.shape[1] != t.size:
             raise DimensionError(f"Reference.inputs must be (m, {t.size}), got {u.shape}")
         one_of(self.input_interpolation, "Reference.input_interpolation", INPUT_INTERPOLATIONS)
+        if self.input_interpolation == "quadratic" and t.size % 2 == 0:
+            raise DimensionError(f"Reference: a quadratic input needs an odd number of knots "
+                                 f"(segment ends and midpoints), got {t.size}")
         left = finite_array(self.left_state_derivatives, "Reference.left_state_derivatives")
         if left.size == 0:
             left = np.zeros((0, 0))
@@ -133,6 +143,7 @@ class Reference:
                   "left_state_derivatives": left, "goal": goal,
                   "iterations": integer(self.iterations, "Reference.iterations", lower=-1),
                   "num_segments": integer(self.num_segments, "Reference.num_segments", lower=0),
+                  "evaluations": integer(self.evaluations, "Reference.evaluations", lower=-1),
                   "plant_identity": dict(self.plant_identity)}
         values |= {name: _diagnostic(getattr(self, name), f"Reference.{name}")
                    for name in _DIAGNOSTICS}
@@ -182,9 +193,19 @@ class Reference:
         return whole
 
     def input_trajectory(self) -> PiecewisePolynomial:
-        """u_ref as a Drake PiecewisePolynomial (zero- or first-order hold)."""
+        """u_ref as a Drake PiecewisePolynomial (zero- or first-order hold, or quadratic)."""
         if self.input_interpolation == "zoh":
             return PiecewisePolynomial.ZeroOrderHold(self.times, self.inputs)
+        if self.input_interpolation == "quadratic":
+            whole = None
+            for j in range(0, self.times.size - 1, 2):
+                piece = PiecewisePolynomial.LagrangeInterpolatingPolynomial(
+                    self.times[j:j + 3], self.inputs[:, j:j + 3])
+                if whole is None:
+                    whole = piece
+                else:
+                    whole.ConcatenateInTime(piece)
+            return whole
         return PiecewisePolynomial.FirstOrderHold(self.times, self.inputs)
 
     def x(self, t) -> np.ndarray:
@@ -242,6 +263,7 @@ class Reference:
             "left_state_derivatives": stored.array("left_state_derivatives", ndim=2),
             "iterations": stored.integer("iterations", lower=-1),
             "num_segments": stored.integer("num_segments", lower=0),
+            "evaluations": stored.integer("evaluations", lower=-1),
         }
         n = values["states"].shape[0]
         values["state_derivatives"] = stored.array("state_derivatives", shape=(n, K))

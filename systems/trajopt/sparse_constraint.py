@@ -1,10 +1,11 @@
 r"""A constraint g(z) with a Jacobian of fixed sparsity, evaluated by numpy for all knots at once.
 
-The transcriptions state their dynamics defects as one vector function
-g(z) of all decision variables, computed together with the nonzero entries
-of its Jacobian, :math:`\partial g_{r_i} / \partial z_{c_i}` for a fixed list
-of (row, column) pairs. Drake calls a Python constraint with AutoDiffXd
-arguments; :class:`SparseJacobianConstraint` converts once per call:
+The transcriptions state their dynamics defects segment by segment: g_k is a
+function of segment k's own variables, computed for many segments at once
+together with its Jacobian block, whose structure (which entries may be
+nonzero) is fixed. Drake calls a Python constraint with AutoDiffXd arguments;
+:class:`SegmentConstraint` binds the segments in chunks and converts once per
+call:
 
 - the gradient of the arguments is the identity whenever a solver evaluates
   (SNOPT and IPOPT seed it so); that case is recognised and the chain-rule
@@ -21,6 +22,7 @@ back into KeyboardInterrupt.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 import numpy as np
@@ -31,7 +33,7 @@ SparseEvaluate = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 """z -> (g(z), Jacobian values at the (rows, columns) pairs, in their order)."""
 
 
-CONVERSION_S_PER_ENTRY = 8e-9
+CONVERSION_S_PER_ENTRY = 25e-9
 """Measured cost of Drake's AutoDiffXd round trip per (row x variable) and (variable x variable)
 entry of one binding (extracting values and the seed, building the result; 4-state cart-pole)."""
 
@@ -52,17 +54,40 @@ SegmentEvaluate = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 """values (S, d) of the local variables of S segments -> (g (S, r), Jacobian blocks (S, r, d))."""
 
 
+class EvaluationClock:
+    """Calls of, and wall time spent in, the transcriptions' Python callbacks (profiling).
+
+    One per process (:data:`CLOCK`); ``solve_program`` reads it around each solve, so a
+    Reference reports how much of its solve time went into evaluating the constraints,
+    costs and their derivatives (the rest is the NLP solver and Drake).
+    """
+
+    def __init__(self):
+        self.calls, self.seconds = 0, 0.0
+
+    def read(self) -> tuple[int, float]:
+        return self.calls, self.seconds
+
+
+CLOCK = EvaluationClock()
+
+
 def _autodiff_call(z: np.ndarray, evaluate, size: int, rows, columns, eye) -> np.ndarray:
     """Drake's float / AutoDiffXd calling convention around a (g, Jacobian values) function."""
-    if z.dtype != object:
-        return evaluate(np.asarray(z, dtype=float))[0]
-    g, values = evaluate(ExtractValue(z).reshape(-1))
-    dense = np.zeros((size, eye.shape[0]))
-    dense[rows, columns] = values
-    seed = ExtractGradient(z)
-    if seed.shape != eye.shape or not np.array_equal(seed, eye):
-        dense = dense @ seed
-    return InitializeAutoDiff(g, dense).reshape(-1)
+    start = time.perf_counter()
+    try:
+        if z.dtype != object:
+            return evaluate(np.asarray(z, dtype=float))[0]
+        g, values = evaluate(ExtractValue(z).reshape(-1))
+        dense = np.zeros((size, eye.shape[0]))
+        dense[rows, columns] = values
+        seed = ExtractGradient(z)
+        if seed.shape != eye.shape or not np.array_equal(seed, eye):
+            dense = dense @ seed
+        return InitializeAutoDiff(g, dense).reshape(-1)
+    finally:
+        CLOCK.calls += 1
+        CLOCK.seconds += time.perf_counter() - start
 
 
 class _Chunk:
@@ -160,11 +185,16 @@ class GradientCost:
         self._eye = np.eye(self.num_vars)
 
     def __call__(self, z: np.ndarray):
-        if z.dtype != object:
-            return float(self.evaluate(np.asarray(z, dtype=float))[0])
-        value, gradient = self.evaluate(ExtractValue(z).reshape(-1))
-        gradient = np.asarray(gradient, dtype=float).reshape(1, -1)
-        seed = ExtractGradient(z)
-        if seed.shape != self._eye.shape or not np.array_equal(seed, self._eye):
-            gradient = gradient @ seed
-        return InitializeAutoDiff(np.array([value]), gradient)[0, 0]
+        start = time.perf_counter()
+        try:
+            if z.dtype != object:
+                return float(self.evaluate(np.asarray(z, dtype=float))[0])
+            value, gradient = self.evaluate(ExtractValue(z).reshape(-1))
+            gradient = np.asarray(gradient, dtype=float).reshape(1, -1)
+            seed = ExtractGradient(z)
+            if seed.shape != self._eye.shape or not np.array_equal(seed, self._eye):
+                gradient = gradient @ seed
+            return InitializeAutoDiff(np.array([value]), gradient)[0, 0]
+        finally:
+            CLOCK.calls += 1
+            CLOCK.seconds += time.perf_counter() - start
