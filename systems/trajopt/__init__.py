@@ -12,6 +12,13 @@ grows N until the replay error meets a tolerance.
 
 from systems.trajopt.collocation import solve_collocation
 from systems.trajopt.guess import guess_from_samples, straight_line
+from systems.trajopt.multistart import (
+    START_COLUMNS,
+    MultiStartOptions,
+    MultiStartResult,
+    StartRecord,
+    solve_multistart,
+)
 from systems.trajopt.options import (
     COLLOCATION_POINTS,
     METHOD_NAMES,
@@ -21,13 +28,6 @@ from systems.trajopt.options import (
     OrthogonalCollocationOptions,
     SingleShootingOptions,
     SolverOptions,
-)
-from systems.trajopt.multistart import (
-    START_COLUMNS,
-    MultiStartOptions,
-    MultiStartResult,
-    StartRecord,
-    solve_multistart,
 )
 from systems.trajopt.path_check import PathViolation, path_violations
 from systems.trajopt.problem import PathConstraint, TrajectoryProblem, circular_obstacle
