@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from systems.trajopt.forward_jet import ForwardJet
 from systems.trajopt.problem import TrajectoryProblem
 from systems.trajopt.reference import Reference
 
@@ -89,3 +90,28 @@ def path_violations(reference: Reference, problem: TrajectoryProblem,
 def worst_violation(violations: tuple[PathViolation, ...]) -> float:
     """The largest max(0, -h) among ``violations`` (0 when there are none)."""
     return max((v.violation for v in violations), default=0.0)
+
+
+def path_jacobian(problem: TrajectoryProblem, X: np.ndarray, U: np.ndarray):
+    """h (K, c) of every path-constraint component at K points X (K, n), U (K, m), with
+    dh/dx (K, c, n) and dh/du (K, c, m), by forward-mode jets through the user's h."""
+    K, n = X.shape
+    m = U.shape[1]
+    eye = np.eye(n + m)
+    x = np.array([ForwardJet(X[:, i], np.tile(eye[i], (K, 1))) for i in range(n)], dtype=object)
+    u = np.array([ForwardJet(U[:, j], np.tile(eye[n + j], (K, 1))) for j in range(m)],
+                 dtype=object)
+    values, gradients = [], []
+    for constraint in problem.path_constraints:
+        with np.errstate(invalid="ignore"):
+            out = list(constraint.function(x, u))
+        for component in out:
+            if isinstance(component, ForwardJet):
+                values.append(component.value)
+                gradients.append(component.gradient)
+            else:  # constant component
+                values.append(np.full(K, float(component)))
+                gradients.append(np.zeros((K, n + m)))
+    H = np.stack(values, axis=1)
+    G = np.stack(gradients, axis=1)
+    return H, G[:, :, :n], G[:, :, n:]

@@ -22,9 +22,15 @@ from typing import Any
 import numpy as np
 
 from systems.box import Box
-from systems.errors import DimensionError, ParameterError
+from systems.errors import DimensionError, ParameterError, ParameterTypeError
 from systems.plants.plant import Plant
-from systems.validation import integer
+from systems.validation import (
+    finite_array,
+    integer,
+    nonnegative_real,
+    positive_integer,
+    positive_real,
+)
 from systems.weights import validated_positive_definite, validated_positive_semidefinite
 
 MAX_PATH_POINTS = 16
@@ -36,17 +42,30 @@ PathFunction = Callable[[Sequence[Any], Sequence[Any]], Sequence[Any]]
 
 @dataclass(frozen=True)
 class PathConstraint:
-    """h(x, u) >= 0 at every knot and collocation point (eq. 2.1.3d)."""
+    """h(x, u) >= 0 (eq. 2.1.3d), imposed as h >= ``margin`` at the constraint points.
+
+    The transcriptions impose it at their knots (and collocation points, and
+    ``TrajectoryProblem.path_points_per_segment`` more points per segment);
+    between those points a trajectory can still cut into the set h < 0, by an
+    amount the Reference reports (``path_violation``, from a dense sampling of
+    h itself, not of h - margin). A ``margin`` at least that large (in the
+    units of h) makes h >= 0 hold between the points too.
+    """
 
     name: str
     function: PathFunction
     size: int = 1
+    margin: float = 0.0
 
     def __post_init__(self):
-        if not self.name:
+        if not isinstance(self.name, str) or not self.name:
             raise ParameterError("PathConstraint.name must be non-empty (it names violations)")
-        if int(self.size) != self.size or self.size < 1:
-            raise ParameterError(f"PathConstraint.size must be an integer >= 1, got {self.size}")
+        if not callable(self.function):
+            raise ParameterTypeError(f"PathConstraint.function must be callable h(x, u), got "
+                                     f"{type(self.function).__name__}")
+        object.__setattr__(self, "size", positive_integer(self.size, "PathConstraint.size"))
+        object.__setattr__(self, "margin", nonnegative_real(self.margin,
+                                                            "PathConstraint.margin"))
 
     def evaluate(self, x, u) -> np.ndarray:
         values = np.array(list(self.function(x, u)))
@@ -59,21 +78,22 @@ class PathConstraint:
 
 def circular_obstacle(
     center: Sequence[float], radius: float, state_indices: tuple[int, int] = (0, 1),
-    name: str = "obstacle",
+    name: str = "obstacle", margin: float = 0.0,
 ) -> PathConstraint:
-    """Keep (x_i, x_j) outside the disc |(x_i, x_j) - center| < radius: h = |.|^2 - r^2 >= 0."""
-    c = np.asarray(center, dtype=float)
-    if c.shape != (2,):
-        raise DimensionError(f"circular_obstacle: center must have 2 components, got {c.shape}")
-    if not radius > 0:
-        raise ParameterError(f"circular_obstacle: radius must be > 0, got {radius}")
+    """Keep (x_i, x_j) outside the disc |(x_i, x_j) - center| < radius: h = |.|^2 - r^2 >= 0.
+
+    A cut of depth delta into the disc is h ~ -2 r delta; ``margin`` (units of h) is
+    imposed at the constraint points (see :class:`PathConstraint`).
+    """
+    c = finite_array(center, "circular_obstacle: center", shape=(2,))
+    radius = positive_real(radius, "circular_obstacle: radius")
     i, j = state_indices
     r2 = float(radius) ** 2
 
     def h(x, u):
         return [(x[i] - c[0]) ** 2 + (x[j] - c[1]) ** 2 - r2]
 
-    return PathConstraint(name=name, function=h, size=1)
+    return PathConstraint(name=name, function=h, size=1, margin=margin)
 
 
 def _vector(value, size: int, name: str) -> np.ndarray:
@@ -316,6 +336,11 @@ class TrajectoryProblem:
             return 0.0
         e = np.asarray(x) - self.goal_point
         return e @ self.final_state_weight @ e
+
+    @property
+    def path_margins(self) -> np.ndarray:
+        """The margin of every path-constraint component, stacked like :meth:`path_values`."""
+        return np.array([c.margin for c in self.path_constraints for _ in range(c.size)])
 
     def path_values(self, x, u) -> np.ndarray:
         """All path-constraint components h(x, u) stacked (empty when there are none)."""

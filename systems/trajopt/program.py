@@ -297,13 +297,27 @@ def add_final_input(prog: MathematicalProgram, problem: TrajectoryProblem, u_las
                                       ).evaluator().set_description("final input")
 
 
+@contextmanager
+def _quiet_drake():
+    """Drake warns that it cannot classify the Hessian of a quadratic path constraint (an
+    obstacle's |p - c|^2 - r^2 >= 0 is nonconvex on purpose); the warning says nothing."""
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    drake_log.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        drake_log.setLevel(level)
+
+
 def add_path_constraints(prog: MathematicalProgram, problem: TrajectoryProblem, x, u,
                          label: str) -> None:
     """h(x, u) >= 0 for each path constraint, on Expressions of the decision variables."""
-    for c in problem.path_constraints:
-        for i, h in enumerate(c.evaluate(x, u)):
-            prog.AddConstraint(h, 0.0, np.inf).evaluator().set_description(
-                f"{c.name}[{i}] [{label}]")
+    with _quiet_drake():
+        for c in problem.path_constraints:
+            for i, h in enumerate(c.evaluate(x, u)):
+                prog.AddConstraint(h, c.margin, np.inf).evaluator().set_description(
+                    f"{c.name}[{i}] [{label}]")
 
 
 def max_equality_residual(result: MathematicalProgramResult, bindings) -> float:

@@ -24,9 +24,11 @@ import numpy as np
 from pydrake.solvers import MathematicalProgram
 from pydrake.symbolic import Expression
 
+from systems.errors import ParameterError
 from systems.trajopt.dynamics import dynamics_derivatives
 from systems.trajopt.guess import resample_guess
 from systems.trajopt.options import MultipleShootingOptions
+from systems.trajopt.path_check import path_jacobian
 from systems.trajopt.problem import TrajectoryProblem
 from systems.trajopt.program import (
     Knots,
@@ -150,6 +152,39 @@ def _generated_defects(problem: TrajectoryProblem, substeps: int, fixed: bool
     return SegmentConstraint(columns, mask, evaluate, calls_per_evaluation=5 * substeps)
 
 
+def _path_point_constraint(problem: TrajectoryProblem, substeps: int, fixed: bool
+                           ) -> SegmentConstraint:
+    """h(x, u_k) >= 0 at the RK4 substep states at fractions j / (P + 1) of each segment."""
+    N, n, m, P = problem.num_segments, problem.n, problem.m, problem.path_points_per_segment
+    if substeps % (P + 1):
+        raise ParameterError(
+            f"multiple shooting imposes path constraints at RK4 substep states: "
+            f"path_points_per_segment + 1 = {P + 1} must divide MultipleShootingOptions."
+            f"substeps = {substeps}; use substeps={(P + 1) * max(1, substeps // (P + 1))}")
+    dynamics = dynamics_derivatives(problem.plant)
+    columns = _local_columns(problem, fixed)
+    c = problem.path_values(problem.start_point, np.zeros(m)).size
+    picks = [j * substeps // (P + 1) for j in range(1, P + 1)]
+    du = np.zeros((m, columns.shape[1]))
+    du[:, n:n + m] = np.eye(m)
+
+    def evaluate(values: np.ndarray):
+        S = values.shape[0]
+        X, U = values[:, :n], values[:, n:n + m]
+        h = (np.full(S, problem.final_time) if fixed else values[:, -1]) / N
+        flow = rk4_sensitivity(dynamics, problem, X, U, h, substeps, not fixed)
+        states = flow.states[picks].reshape(P * S, n)
+        H, Hx, Hu = path_jacobian(problem, states, np.tile(U, (P, 1)))
+        Z = flow.sensitivities[picks].reshape(P * S, n, -1)
+        J = Hx @ Z + Hu @ du
+        # rows of segment s: points j = 1..P, each with its c components
+        return (H.reshape(P, S, c).transpose(1, 0, 2).reshape(S, P * c),
+                J.reshape(P, S, c, -1).transpose(1, 0, 2, 3).reshape(S, P * c, -1))
+
+    mask = np.ones((P * c, columns.shape[1]), dtype=bool)
+    return SegmentConstraint(columns, mask, evaluate, calls_per_evaluation=5 * substeps)
+
+
 def _generated_cost(problem: TrajectoryProblem, substeps: int, fixed: bool) -> GradientCost:
     """sum_k integral l(x, u) dt over the RK4 flow (quadrature state) and its gradient."""
     N, n, m = problem.num_segments, problem.n, problem.m
@@ -173,6 +208,10 @@ def _add_generated_segments(p: _Program, problem: TrajectoryProblem, substeps: i
                                + ([] if fixed else [[p.t_f_var]]))
     constraint = _generated_defects(problem, substeps, fixed)
     p.dynamics.extend(constraint.add_to(p.prog, variables, 0.0, 0.0, "shooting defects"))
+    if problem.path_constraints and problem.path_points_per_segment:
+        margins = np.tile(problem.path_margins, problem.path_points_per_segment)
+        _path_point_constraint(problem, substeps, fixed).add_to(
+            p.prog, variables, margins, np.inf, "path constraints between knots")
     if problem.has_state_cost:
         p.prog.AddCost(_generated_cost(problem, substeps, fixed), variables,
                        description="running cost")
@@ -239,6 +278,9 @@ def build_multiple_shooting(
     knots = prog.NewContinuousVariables(N + 1, n, "x")
     inputs = prog.NewContinuousVariables(N, m, "u")
     p = _Program(prog, t_f, t_f_var, knots, inputs, [])
+    if problem.path_points_per_segment and options.derivatives != "generated":
+        raise ParameterError("MultipleShootingOptions: path_points_per_segment needs "
+                             "derivatives='generated'")
     if options.derivatives == "generated":
         _add_generated_segments(p, problem, options.substeps)
     box = problem.input_box

@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.solvers import MathematicalProgram
 
+from systems.errors import ParameterError
 from systems.trajopt.forward_jet import ForwardJet, autodiff_wrapper
 from systems.trajopt.guess import resample_guess
 from systems.trajopt.options import SingleShootingOptions
@@ -107,7 +108,7 @@ def _constraint_bounds(problem: TrajectoryProblem) -> tuple[np.ndarray, np.ndarr
         lower.append(box.lower)
         upper.append(box.upper)
         if path_size and k < problem.num_segments - 1:
-            lower.append(np.zeros(path_size))
+            lower.append(problem.path_margins)
             upper.append(np.full(path_size, np.inf))
     return np.concatenate(lower), np.concatenate(upper)
 
@@ -155,6 +156,10 @@ def solve_single_shooting(
     """Solve by direct single shooting; raises SolverFailedError on failure."""
     options = SingleShootingOptions() if options is None else options
     what = f"single shooting of {problem.name or 'problem'}"
+    if problem.path_constraints and problem.path_points_per_segment:
+        raise ParameterError(f"{what}: path_points_per_segment is not offered by single "
+                             "shooting (its path constraints hold at the knots); use "
+                             "collocation, orthogonal collocation or multiple shooting")
     layout = _Layout(problem)
     check_size(layout.size, problem.num_segments * problem.n, options.solver, what)
     (prog, layout, z), build_s = timed_build(lambda: build_single_shooting(problem, options, guess))

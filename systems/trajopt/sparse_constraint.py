@@ -149,12 +149,17 @@ class SegmentConstraint:
 
     def add_to(self, prog: MathematicalProgram, variables: np.ndarray, lower, upper,
                description: str) -> list:
-        """Bind every chunk to its slice of ``variables`` (the global layout); the bindings."""
+        """Bind every chunk to its slice of ``variables`` (the global layout); the bindings.
+
+        ``lower`` and ``upper`` are scalars or (r,) bounds of one segment's rows.
+        """
         bindings = []
         r = self.mask.shape[0]
+        lower = np.broadcast_to(np.asarray(lower, dtype=float), (r,))
+        upper = np.broadcast_to(np.asarray(upper, dtype=float), (r,))
         for chunk in self.chunks:
-            lo = np.broadcast_to(np.asarray(lower, dtype=float), (chunk.size,)).copy()
-            hi = np.broadcast_to(np.asarray(upper, dtype=float), (chunk.size,)).copy()
+            lo = np.tile(lower, chunk.last - chunk.first)
+            hi = np.tile(upper, chunk.last - chunk.first)
             binding = prog.AddConstraint(
                 chunk, lo, hi, np.asarray(variables)[chunk.variables],
                 description=f"{description} [{chunk.first}..{chunk.last - 1}]")
