@@ -12,12 +12,17 @@ substeps), single shooting. Every reference is replayed open-loop.
 Every method starts from the straight-line guess ("cold"). These problems
 have several local optima, so cold starts may land in different ones; the
 cost agreement check therefore also solves every method warm-started from the
-collocation reference, i.e. in the same basin.
+collocation reference, i.e. in the same basin. A multi-start table reports the
+best optimum found from several seeded guesses and the spread of the optima
+(free t_f), and a mesh-refinement table the N at which the replay error meets a
+tolerance. Every reference carries a quality verdict: the study fails on
+"failed" and warns (a note and a logged warning) on "acceptable".
 """
 
 from __future__ import annotations
 
 import dataclasses
+import logging
 from collections.abc import Sequence
 
 import matplotlib
@@ -36,15 +41,22 @@ from studies.problems import (  # noqa: E402
 )
 from systems.errors import SolverFailedError  # noqa: E402
 from systems.trajopt import (  # noqa: E402
+    START_COLUMNS,
     CollocationOptions,
     MultipleShootingOptions,
+    MultiStartOptions,
     OrthogonalCollocationOptions,
     Reference,
+    RefinementOptions,
     SingleShootingOptions,
     TrajectoryProblem,
+    refine_mesh,
     replay,
+    solve_multistart,
     solve_trajectory,
 )
+
+_log = logging.getLogger(__name__)
 
 NAME = "chapter2"
 TITLE = "Chapter 2: trajectory optimization by collocation, orthogonal collocation and shooting"
@@ -70,6 +82,14 @@ AGREEMENT_TOLERANCE = 0.03
 MESH_SEGMENTS = (10, 20, 40, 80)
 MESH_DEGREES = (1, 2, 3, 4, 5)
 
+MULTISTART = MultiStartOptions(starts=8, seed=0)
+QUICK_MULTISTART = MultiStartOptions(starts=3, seed=0)
+
+REFINEMENT = {"pendulum_swing_up": RefinementOptions(tolerance=1e-4),
+              "cartpole_swing_up": RefinementOptions(tolerance=1e-3)}
+"""Replay-error targets of the mesh-refinement table (collocation, t_f fixed)."""
+QUICK_REFINEMENT = {"pendulum_swing_up": RefinementOptions(tolerance=1e-3)}
+
 
 def _paper_method(label: str) -> str:
     return "multiple_shooting" if "shooting" in label else "collocation"
@@ -86,17 +106,18 @@ def _row(problem_name, objective, label, guess_name, reference, failure, N):
     degree = METHODS[label].degree if hasattr(METHODS[label], "degree") else "-"
     paper_s = PAPER_CPU_SECONDS[problem_name][_paper_method(label)]
     if reference is None:
-        return [problem_name, objective, label, guess_name, N, degree, False, failure] + [
-            float("nan")] * 8 + [paper_s, float("nan")]
+        return [problem_name, objective, label, guess_name, N, degree, False, failure,
+                "failed"] + [float("nan")] * 8 + [paper_s, float("nan")]
     ours = reference.build_s + reference.solve_s
     return [problem_name, objective, label, guess_name, N, degree, True, reference.status,
-            reference.t_f, reference.cost, reference.iterations, reference.build_s,
-            reference.solve_s, reference.replay_final_error, reference.replay_max_deviation,
-            PAPER_FINAL_TIME[problem_name], paper_s, paper_s / ours]
+            reference.quality, reference.t_f, reference.cost, reference.iterations,
+            reference.build_s, reference.solve_s, reference.replay_final_error,
+            reference.replay_max_deviation, PAPER_FINAL_TIME[problem_name], paper_s,
+            paper_s / ours]
 
 
-COLUMNS = ["problem", "objective", "method", "guess", "N", "D", "success", "status", "t_f",
-           "cost", "iterations", "build_s", "solve_s", "replay_final", "replay_max_dev",
+COLUMNS = ["problem", "objective", "method", "guess", "N", "D", "success", "status", "quality",
+           "t_f", "cost", "iterations", "build_s", "solve_s", "replay_final", "replay_max_dev",
            "paper_t_f", "paper_cpu_s", "paper/ours"]
 
 
@@ -146,7 +167,17 @@ def _solve_all(config: StudyConfig, result: StudyResult, directory):
     return rows, references
 
 
+def check_quality(result: StudyResult, what: str, reference: Reference) -> None:
+    """Fail the study on a "failed" reference; warn (note and log) on an "acceptable" one."""
+    result.check(f"{what}: quality not failed", reference.quality != "failed",
+                 f"{reference.quality}: {reference.quality_detail}")
+    if reference.quality == "acceptable":
+        _log.warning("%s is only acceptable: %s", what, reference.quality_detail)
+        result.notes.append(f"warning: {what} is only acceptable: {reference.quality_detail}")
+
+
 def _check_reference(result: StudyResult, problem, label: str, reference: Reference) -> None:
+    check_quality(result, f"{problem.name} {label}", reference)
     final_gap = float(np.max(np.abs(reference.x_final - problem.goal_state)))
     result.check(f"{problem.name} {label}: reaches the goal", final_gap < GOAL_TOLERANCE and
                  reference.replay_final_error < REPLAY_BOUND[label],
@@ -205,7 +236,7 @@ def _mesh_study(config: StudyConfig, result: StudyResult, seed: Reference):
             r = solve_trajectory(problem, options, seed)
             series.setdefault(label, []).append((N, r.cost, r.t_f, r.replay_final_error))
             degree = getattr(options, "degree", "-")
-            rows.append([label, N, degree, r.t_f, r.cost, r.iterations, r.solve_s,
+            rows.append([label, N, degree, r.quality, r.t_f, r.cost, r.iterations, r.solve_s,
                          r.replay_final_error, r.replay_max_deviation])
     config.report("chapter 2 mesh study", total, total)
     for label, values in series.items():
@@ -218,7 +249,7 @@ def _mesh_study(config: StudyConfig, result: StudyResult, seed: Reference):
             result.check(f"mesh study {label}: cost converges", changes[-1] < changes[0],
                          f"|cost change| {changes[0]:.2e} -> {changes[-1]:.2e}")
     table = Table("Mesh study: free-t_f pendulum swing-up against N and D",
-                  ["method", "N", "D", "t_f", "cost", "iterations", "solve_s",
+                  ["method", "N", "D", "quality", "t_f", "cost", "iterations", "solve_s",
                    "replay_final", "replay_max_dev"], rows,
                   note="All warm-started from the N = 20 collocation reference (one local "
                        "optimum). D is the orthogonal collocation degree. The held-input "
@@ -226,6 +257,61 @@ def _mesh_study(config: StudyConfig, result: StudyResult, seed: Reference):
                        "their cost error is that of a piecewise-constant u, O(1/N^2), whatever "
                        "D; D sets how exactly the dynamics are met (the replay error).")
     return table, series
+
+
+def _multistart(config: StudyConfig, result: StudyResult) -> list[Table]:
+    """Best optimum and spread over seeded starts on the paper's free-t_f problems."""
+    multistart = QUICK_MULTISTART if config.quick else MULTISTART
+    names = ("pendulum_swing_up",) if config.quick else tuple(PROBLEMS)
+    summary, starts = [], []
+    for i, name in enumerate(names):
+        config.report("chapter 2 multi-start", i, len(names))
+        problem = make_problem(name)
+        outcome = solve_multistart(problem, CollocationOptions(), multistart)
+        first = outcome.starts[0]
+        best = outcome.best
+        check_quality(result, f"{problem.name} multi-start best", best)
+        result.check(f"{problem.name}: multi-start no worse than the straight-line start",
+                     not first.usable or best.cost <= first.cost + 1e-9,
+                     f"best {best.cost:.6g} (start {outcome.best_index}), straight line "
+                     f"{first.cost:.6g}")
+        summary.append([problem.name, multistart.starts, int(outcome.costs.size), best.cost,
+                        best.t_f, outcome.best_index, outcome.starts[outcome.best_index].kind,
+                        first.cost, first.t_f, float(outcome.costs.min()),
+                        float(outcome.costs.max()), outcome.spread])
+        starts.extend([problem.name] + row for row in outcome.rows())
+    config.report("chapter 2 multi-start", len(names), len(names))
+    return [
+        Table("Multi-start: the best local optimum of the free-t_f problems (collocation)",
+              ["problem", "starts", "usable", "best_cost", "best_t_f", "best_start",
+               "best_guess", "straight_line_cost", "straight_line_t_f", "min_cost",
+               "max_cost", "spread"], summary,
+              note=f"Starts: the straight line, then seeded rollouts, perturbed guesses and "
+                   f"t_f spreads (seed {multistart.seed}); usable = quality solved or "
+                   "acceptable. The chapter 3-4 references are the best start of "
+                   "studies.problems.paper_reference."),
+        Table("Multi-start: every start", ["problem"] + START_COLUMNS, starts),
+    ]
+
+
+def _refinement(config: StudyConfig, result: StudyResult) -> Table:
+    """Mesh refinement (collocation, t_f fixed) until the replay error meets a tolerance."""
+    targets = QUICK_REFINEMENT if config.quick else REFINEMENT
+    rows = []
+    for name, refinement in targets.items():
+        problem = make_problem(name, fixed_time=True)
+        outcome = refine_mesh(problem, CollocationOptions(), refinement)
+        result.check(f"{problem.name}: mesh refinement reaches replay error "
+                     f"{refinement.tolerance:g}", outcome.reached,
+                     f"N = {outcome.num_segments}, replay "
+                     f"{outcome.reference.replay_final_error:.2e}")
+        for step in outcome.steps:
+            rows.append([problem.name, refinement.tolerance, step.num_segments,
+                         step.replay_error, step.cost, step.quality, step.iterations,
+                         step.solve_s])
+    return Table("Mesh refinement: N doubled, warm-started, until the replay error meets the "
+                 "tolerance", ["problem", "tolerance", "N", "replay_error", "cost", "quality",
+                               "iterations", "solve_s"], rows)
 
 
 def _plot_problem(path, name: str, references: dict, plant) -> None:
@@ -311,6 +397,8 @@ def run(config: StudyConfig) -> StudyResult:
     mesh_table, series = _mesh_study(config, result,
                                      references[("pendulum_swing_up", False, "collocation")])
     result.tables.append(mesh_table)
+    result.tables.extend(_multistart(config, result))
+    result.tables.append(_refinement(config, result))
     for name in PROBLEMS:
         problem = make_problem(name)
         chosen = {label: references[(name, False, label)] for label in METHODS
