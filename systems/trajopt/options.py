@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from systems.errors import ParameterError
+from systems.errors import ParameterError, ParameterTypeError
 from systems.validation import instance_of, one_of, positive_integer, positive_real, real
 
 SOLVER_NAMES = ("snopt", "ipopt")
@@ -247,7 +247,7 @@ def check_method_options(options) -> None:
     """Raise ParameterTypeError unless ``options`` is one of the method options classes."""
     if not isinstance(options, CollocationOptions | OrthogonalCollocationOptions
                       | MultipleShootingOptions | SingleShootingOptions):
-        raise ParameterError(
+        raise ParameterTypeError(
             "solve_trajectory: options must be one of CollocationOptions, "
             "OrthogonalCollocationOptions, MultipleShootingOptions, SingleShootingOptions; got "
             f"{type(options).__name__}")

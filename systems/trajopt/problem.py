@@ -26,10 +26,12 @@ from systems.errors import DimensionError, ParameterError, ParameterTypeError
 from systems.plants.plant import Plant
 from systems.validation import (
     finite_array,
+    instance_of,
     integer,
     nonnegative_real,
     positive_integer,
     positive_real,
+    real,
 )
 from systems.weights import validated_positive_definite, validated_positive_semidefinite
 
@@ -97,12 +99,7 @@ def circular_obstacle(
 
 
 def _vector(value, size: int, name: str) -> np.ndarray:
-    v = np.atleast_1d(np.asarray(value, dtype=float))
-    if v.shape != (size,):
-        raise DimensionError(f"TrajectoryProblem.{name} must have shape ({size},), got {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ParameterError(f"TrajectoryProblem.{name} must be finite, got {v.tolist()}")
-    return v
+    return finite_array(value, f"TrajectoryProblem.{name}", shape=(size,))
 
 
 def _weight(value, size: int, name: str, definite: bool) -> np.ndarray:
@@ -181,15 +178,15 @@ class TrajectoryProblem:
     path_points_per_segment: int = 0
 
     def __post_init__(self):
+        instance_of(self.plant, "TrajectoryProblem.plant", Plant)
+        instance_of(self.name, "TrajectoryProblem.name", str)
+        for name in ("initial_box", "goal_box", "state_box", "input_box"):
+            if getattr(self, name) is not None:
+                instance_of(getattr(self, name), f"TrajectoryProblem.{name}", Box)
         n, m = self.plant.n, self.plant.m
-        if isinstance(self.num_segments, bool) or int(self.num_segments) != self.num_segments:
-            raise ParameterError(f"TrajectoryProblem.num_segments must be an integer, got "
-                                 f"{self.num_segments!r}")
-        if self.num_segments < 2:
-            raise ParameterError(
-                f"TrajectoryProblem.num_segments must be >= 2, got {self.num_segments}")
         set_ = object.__setattr__
-        set_(self, "num_segments", int(self.num_segments))
+        set_(self, "num_segments", integer(self.num_segments, "TrajectoryProblem.num_segments",
+                                           lower=2))
         set_(self, "state_box", self._box(self.state_box, self.plant.state_box, n, "state_box"))
         set_(self, "input_box", self._box(self.input_box, self.plant.input_box, m, "input_box"))
         self._set_endpoints(n)
@@ -208,6 +205,9 @@ class TrajectoryProblem:
         set_(self, "path_points_per_segment", integer(
             self.path_points_per_segment, "TrajectoryProblem.path_points_per_segment", lower=0,
             upper=MAX_PATH_POINTS))
+        if isinstance(self.path_constraints, PathConstraint | str):
+            raise ParameterTypeError("TrajectoryProblem.path_constraints must be a tuple of "
+                                     "PathConstraint objects, e.g. (circular_obstacle(...),)")
         set_(self, "path_constraints", tuple(self.path_constraints))
         for c in self.path_constraints:
             if not isinstance(c, PathConstraint):
@@ -248,10 +248,12 @@ class TrajectoryProblem:
                                      f"bounds {self.state_box}")
 
     def _set_time(self) -> None:
-        lo, hi = (float(v) for v in self.final_time_bounds)
-        if not (np.isfinite(lo) and np.isfinite(hi)):
-            raise ParameterError(f"TrajectoryProblem.final_time_bounds must be finite, got "
-                                 f"{(lo, hi)}")
+        bounds = self.final_time_bounds
+        if isinstance(bounds, str) or np.ndim(bounds) != 1 or len(bounds) != 2:
+            raise ParameterTypeError(f"TrajectoryProblem.final_time_bounds must be a pair "
+                                     f"(lower, upper), got {bounds!r}")
+        lo = real(bounds[0], "TrajectoryProblem.final_time_bounds[0]")
+        hi = real(bounds[1], "TrajectoryProblem.final_time_bounds[1]")
         if lo > hi:
             raise ParameterError(f"TrajectoryProblem.final_time_bounds = {(lo, hi)} are inverted "
                                  f"(lower > upper); swap them")
@@ -259,14 +261,14 @@ class TrajectoryProblem:
             raise ParameterError(f"TrajectoryProblem.final_time_bounds lower must be > 0, got {lo}")
         object.__setattr__(self, "final_time_bounds", (lo, hi))
         if self.final_time is not None:
-            if not (np.isfinite(self.final_time) and self.final_time > 0):
-                raise ParameterError(f"TrajectoryProblem.final_time must be finite and > 0, got "
-                                     f"{self.final_time}")
-            object.__setattr__(self, "final_time", float(self.final_time))
-        if not (np.isfinite(self.time_weight) and self.time_weight >= 0):
-            raise ParameterError(f"TrajectoryProblem.time_weight must be >= 0, got "
-                                 f"{self.time_weight}")
+            object.__setattr__(self, "final_time", positive_real(
+                self.final_time, "TrajectoryProblem.final_time"))
+        object.__setattr__(self, "time_weight", nonnegative_real(
+            self.time_weight, "TrajectoryProblem.time_weight"))
         guess = self.final_time_guess
+        if guess is not None:
+            guess = real(guess, "TrajectoryProblem.final_time_guess")
+            object.__setattr__(self, "final_time_guess", guess)
         if guess is not None and not (self.t_f_lower <= guess <= self.t_f_upper):
             raise ParameterError(f"TrajectoryProblem.final_time_guess = {guess} lies outside "
                                  f"[{self.t_f_lower}, {self.t_f_upper}]")

@@ -15,9 +15,10 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorC
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource
 
-from systems.errors import DimensionError, ParameterError
+from systems.errors import DimensionError
 from systems.plants.plant import Plant
 from systems.trajopt.reference import Reference
+from systems.validation import positive_integer, real
 
 REPLAY_ACCURACY = 1e-10
 """Target accuracy of the error-controlled fifth-order Runge-Kutta integrator."""
@@ -59,8 +60,10 @@ def replay(
             f"replay: reference is (n, m) = ({reference.num_states}, {reference.num_inputs}), "
             f"plant {plant.name} is ({plant.n}, {plant.m})"
         )
-    if not (0 < accuracy < 1e-2) or samples_per_interval < 1:
-        raise ParameterError("replay: need 0 < accuracy < 1e-2 and samples_per_interval >= 1")
+    accuracy = real(accuracy, "replay: accuracy", lower=0.0, lower_open=True, upper=1e-2,
+                    upper_open=True)
+    samples_per_interval = positive_integer(samples_per_interval,
+                                            "replay: samples_per_interval")
     zoh = reference.input_interpolation == "zoh"
     builder = DiagramBuilder()
     system = builder.AddSystem(plant.drake_system())
