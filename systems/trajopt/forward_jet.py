@@ -85,6 +85,9 @@ class ForwardJet:
         inverse = ForwardJet(1.0 / self.value, -self.gradient / (self.value**2)[:, None])
         return inverse * other
 
+    def __abs__(self):
+        return ForwardJet(np.abs(self.value), np.sign(self.value)[:, None] * self.gradient)
+
     def __pow__(self, exponent):
         return ForwardJet(self.value**exponent,
                           (exponent * self.value ** (exponent - 1))[:, None] * self.gradient)
@@ -95,6 +98,7 @@ class ForwardJet:
         np.exp: (np.exp, np.exp),
         np.tanh: (np.tanh, lambda v: 1.0 - np.tanh(v) ** 2),
         np.sqrt: (np.sqrt, lambda v: 0.5 / np.sqrt(v)),
+        np.abs: (np.abs, np.sign),
     }
     _BINARY = {np.add: ("__add__", "__radd__"), np.subtract: ("__sub__", "__rsub__"),
                np.multiply: ("__mul__", "__rmul__"),
