@@ -92,6 +92,11 @@ class _Nlp:
         self.ubg.extend(np.broadcast_to(upper, (len(expressions),)).tolist())
 
 
+def _times(array, scalar) -> np.ndarray:
+    """array * scalar elementwise (an SX scalar times a numpy array would be converted)."""
+    return np.array([a * scalar for a in np.ravel(array)], dtype=object)
+
+
 def _f(problem: TrajectoryProblem, x, u):
     return list(problem.plant.vector_field(np.array(x, dtype=object), np.array(u, dtype=object)))
 
@@ -132,18 +137,18 @@ def _hermite_simpson(nlp: _Nlp, problem: TrajectoryProblem, midpoint: bool):
     R = problem.input_weight
     for k in range(N):
         xa, xb, fa, fb = (np.array(v, dtype=object) for v in (X[k], X[k + 1], F[k], F[k + 1]))
-        x_mid = 0.5 * (xa + xb) + h / 8.0 * (fa - fb)
+        x_mid = 0.5 * (xa + xb) + _times(fa - fb, h / 8.0)
         ua, ub = np.array(U[k], dtype=object), np.array(U[k + 1], dtype=object)
         if midpoint:
             box = problem.input_box
             u_mid = np.array(nlp.variable(f"um{k}", u_mids[:, k], box.lower, box.upper),
                              dtype=object)
-            nlp.cost = nlp.cost + h / 6.0 * (ua @ R @ ua + 4.0 * (u_mid @ R @ u_mid)
-                                             + ub @ R @ ub)
+            nlp.cost = nlp.cost + (ua @ R @ ua + 4.0 * (u_mid @ R @ u_mid)
+                                   + ub @ R @ ub) * (h / 6.0)
         else:
             u_mid = 0.5 * (ua + ub)
-            nlp.cost = nlp.cost + h / 3.0 * (ua @ R @ ua + ua @ R @ ub + ub @ R @ ub)
-        slope = -1.5 / h * (xa - xb) - 0.25 * (fa + fb)
+            nlp.cost = nlp.cost + (ua @ R @ ua + ua @ R @ ub + ub @ R @ ub) * (h / 3.0)
+        slope = _times(xa - xb, -1.5 / h) - 0.25 * (fa + fb)
         nlp.equal(slope - np.array(_f(problem, x_mid, u_mid), dtype=object))
     return t_f
 
@@ -170,8 +175,8 @@ def _orthogonal(nlp: _Nlp, problem: TrajectoryProblem, points: str):
         stacked = np.array(nodes, dtype=object)
         for i in range(1, D + 1):
             f = np.array(_f(problem, nodes[i], u), dtype=object)
-            nlp.equal(scheme.differentiation[i - 1] @ stacked - h * f)
-            nlp.cost = nlp.cost + h * scheme.weights[i - 1] * (u @ R @ u)
+            nlp.equal(scheme.differentiation[i - 1] @ stacked - _times(f, h))
+            nlp.cost = nlp.cost + (u @ R @ u) * (h * scheme.weights[i - 1])
         if radau:
             x_k = list(inner[-1])
         else:
@@ -187,10 +192,10 @@ def _rk4(problem: TrajectoryProblem, x, u, h):
     step = h / RK4_SUBSTEPS
     for _ in range(RK4_SUBSTEPS):
         k1 = np.array(_f(problem, x, u), dtype=object)
-        k2 = np.array(_f(problem, x + 0.5 * step * k1, u), dtype=object)
-        k3 = np.array(_f(problem, x + 0.5 * step * k2, u), dtype=object)
-        k4 = np.array(_f(problem, x + step * k3, u), dtype=object)
-        x = x + step / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        k2 = np.array(_f(problem, x + _times(k1, 0.5 * step), u), dtype=object)
+        k3 = np.array(_f(problem, x + _times(k2, 0.5 * step), u), dtype=object)
+        k4 = np.array(_f(problem, x + _times(k3, step), u), dtype=object)
+        x = x + _times(k1 + 2.0 * k2 + 2.0 * k3 + k4, step / 6.0)
     return x
 
 
@@ -208,7 +213,7 @@ def _multiple_shooting(nlp: _Nlp, problem: TrajectoryProblem):
         u = np.array(_input_variable(nlp, problem, f"u{k}", u_mid[:, k], k == N - 1),
                      dtype=object)
         nlp.equal(np.array(X[k + 1], dtype=object) - _rk4(problem, X[k], u, h))
-        nlp.cost = nlp.cost + h * (u @ R @ u)
+        nlp.cost = nlp.cost + (u @ R @ u) * h
     return t_f
 
 

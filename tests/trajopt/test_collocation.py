@@ -5,7 +5,7 @@ import pytest
 
 from studies.problems import pendulum_moving_start, pendulum_swing_up
 from systems.trajopt import CollocationOptions, SolverOptions, solve_trajectory
-from systems.trajopt.collocation import hermite_simpson_defects
+from systems.trajopt.hermite_simpson import hermite_simpson_defects
 
 REPLAY_BOUND_FIXED_TIME = 1e-2
 """Open-loop replay error of an N = 20 Hermite-Simpson reference at the paper's t_f
@@ -55,3 +55,44 @@ def test_defects_vanish_at_the_solution_and_not_elsewhere():
     perturbed = r.states.copy()
     perturbed[0, 5] += 0.1
     assert np.max(np.abs(hermite_simpson_defects(problem, r.times, perturbed, r.inputs))) > 0.1
+
+
+AGREEMENT = 1e-7
+"""Our transcription and Drake's DirectCollocation solve the same NLP from the same guess."""
+
+
+@pytest.mark.parametrize("fixed", [True, False], ids=["fixed_t_f", "free_t_f"])
+def test_generated_and_drake_directcollocation_reach_the_same_optimum(fixed):
+    problem = pendulum_swing_up(num_segments=20, fixed_time=fixed)
+    ours = solve_trajectory(problem, CollocationOptions())
+    drake = solve_trajectory(problem, CollocationOptions(derivatives="drake"))
+    assert ours.cost == pytest.approx(drake.cost, rel=AGREEMENT)
+    np.testing.assert_allclose(ours.states, drake.states, atol=1e-5)
+    np.testing.assert_allclose(ours.inputs, drake.inputs, atol=1e-4)
+    assert ours.evaluations > 0 and ours.evaluation_s > 0 and drake.evaluations == 0
+
+
+def test_each_local_optimum_of_one_is_a_local_optimum_of_the_other():
+    """At N = 12 with free t_f the two land in different optima (8.748 at t_f 2.42, 8.826 at
+    3.42) from the straight line; each, warm-started from the other's, stays there."""
+    problem = pendulum_swing_up(num_segments=12)
+    ours = solve_trajectory(problem, CollocationOptions())
+    drake = solve_trajectory(problem, CollocationOptions(derivatives="drake"))
+    assert solve_trajectory(problem, CollocationOptions(), drake).cost == pytest.approx(
+        drake.cost, rel=AGREEMENT)
+    assert solve_trajectory(problem, CollocationOptions(derivatives="drake"), ours
+                            ).cost == pytest.approx(ours.cost, rel=AGREEMENT)
+
+
+def test_midpoint_input_form_has_its_quadratic_input_and_costs_no_more():
+    problem = pendulum_swing_up(num_segments=20, fixed_time=True)
+    linear = solve_trajectory(problem, CollocationOptions())
+    midpoint = solve_trajectory(problem, CollocationOptions(midpoint_input=True))
+    assert midpoint.method == "collocation_midpoint"
+    assert midpoint.input_interpolation == "quadratic" and midpoint.times.size == 41
+    assert midpoint.cost <= linear.cost + 1e-9  # more freedom, same basin
+    mids = midpoint.inputs[:, 1::2]
+    defects = hermite_simpson_defects(problem, midpoint.times[0::2], midpoint.states[:, 0::2],
+                                      midpoint.inputs[:, 0::2], mids)
+    assert np.max(np.abs(defects)) < 1e-6
+    assert midpoint.replay_final_error < REPLAY_BOUND_FIXED_TIME

@@ -5,9 +5,14 @@ import pytest
 
 from studies.problems import pendulum_swing_up
 from systems.box import Box
-from systems.errors import DimensionError, MatrixConditionError, ParameterError
+from systems.errors import (
+    DimensionError,
+    MatrixConditionError,
+    ParameterError,
+    ParameterTypeError,
+)
 from systems.plants import Pendulum
-from systems.trajopt import TrajectoryProblem, circular_obstacle
+from systems.trajopt import PathConstraint, TrajectoryProblem, circular_obstacle
 
 
 def _problem(**changes):
@@ -80,3 +85,34 @@ def test_final_input_is_validated():
         _problem(final_input=[0.0, 1.0])
     with pytest.raises(ParameterError, match="final_input .* outside the input bounds"):
         _problem(final_input=[6.0])
+
+
+@pytest.mark.parametrize("changes, error, match", [
+    (dict(goal_state=[np.nan, 0.0]), ParameterError, "goal_state must not contain NaN"),
+    (dict(initial_state=[0.0, np.inf]), ParameterError, "initial_state"),
+    (dict(num_segments="20"), ParameterTypeError, "num_segments must be an integer"),
+    (dict(final_time="2"), ParameterTypeError, "final_time must be a real number"),
+    (dict(final_time=np.nan), ParameterError, "final_time"),
+    (dict(time_weight=np.nan), ParameterError, "time_weight"),
+    (dict(final_time_bounds=(np.nan, 3.0)), ParameterError, "final_time_bounds"),
+    (dict(final_time_bounds=3.0), ParameterTypeError, "final_time_bounds must be a pair"),
+    (dict(final_time_guess="1"), ParameterTypeError, "final_time_guess"),
+    (dict(path_points_per_segment=-1), ParameterError, "path_points_per_segment"),
+    (dict(path_points_per_segment=1.5), ParameterTypeError, "path_points_per_segment"),
+    (dict(plant="pendulum"), ParameterTypeError, "TrajectoryProblem.plant"),
+    (dict(state_box=[0.0, 1.0]), ParameterTypeError, "TrajectoryProblem.state_box"),
+    (dict(path_constraints=circular_obstacle([1.0, 0.0], 0.5)), ParameterTypeError,
+     "path_constraints must be a tuple"),
+])
+def test_non_finite_and_wrong_typed_fields_are_refused(changes, error, match):
+    with pytest.raises(error, match=match):
+        _problem(**changes)
+
+
+def test_path_constraint_fields_are_checked():
+    with pytest.raises(ParameterError, match="margin"):
+        circular_obstacle([0.0, 0.0], 1.0, margin=-0.1)
+    with pytest.raises(ParameterError, match="center"):
+        circular_obstacle([np.nan, 0.0], 1.0)
+    with pytest.raises(ParameterTypeError, match="callable"):
+        PathConstraint("h", function=3.0)

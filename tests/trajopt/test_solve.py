@@ -7,9 +7,10 @@ import pytest
 
 from studies.problems import pendulum_swing_up
 from systems.box import Box
-from systems.errors import ParameterError, SolverFailedError
+from systems.errors import ParameterTypeError, SolverFailedError
 from systems.plants import Pendulum
 from systems.trajopt import (
+    METHOD_NAMES,
     CollocationOptions,
     MultipleShootingOptions,
     OrthogonalCollocationOptions,
@@ -20,9 +21,39 @@ from systems.trajopt import (
     guess_from_samples,
     solve_trajectory,
 )
+from tests.trajopt.conftest import CLOSED_FORM_SOLVER
 
 ALL_METHODS = [CollocationOptions(), OrthogonalCollocationOptions(), MultipleShootingOptions(),
                SingleShootingOptions()]
+
+EVERY_VARIANT = {
+    "collocation": (CollocationOptions(solver=CLOSED_FORM_SOLVER), False),
+    "collocation_drake": (CollocationOptions(solver=CLOSED_FORM_SOLVER, derivatives="drake"),
+                          False),
+    "collocation_midpoint": (CollocationOptions(solver=CLOSED_FORM_SOLVER, midpoint_input=True),
+                             False),
+    "legendre_D3": (OrthogonalCollocationOptions(solver=CLOSED_FORM_SOLVER), True),
+    "legendre_D3_symbolic": (OrthogonalCollocationOptions(solver=CLOSED_FORM_SOLVER,
+                                                          derivatives="symbolic"), True),
+    "radau_D3": (OrthogonalCollocationOptions(points="radau", solver=CLOSED_FORM_SOLVER), True),
+    "multiple_shooting": (MultipleShootingOptions(solver=CLOSED_FORM_SOLVER), True),
+    "multiple_shooting_autodiff": (MultipleShootingOptions(solver=CLOSED_FORM_SOLVER,
+                                                           derivatives="autodiff"), True),
+    "single_shooting": (SingleShootingOptions(solver=CLOSED_FORM_SOLVER), True),
+}
+"""Every method and derivative source, with whether its input is held (the closed form then
+is the discrete one of ``held_input_factor``)."""
+
+
+@pytest.mark.parametrize("label", EVERY_VARIANT)
+def test_double_integrator_closed_form_holds_for_every_method(
+        label, rest_to_rest, assert_matches_double_integrator):
+    options, held = EVERY_VARIANT[label]
+    reference = solve_trajectory(rest_to_rest(10), options)
+    assert_matches_double_integrator(reference, 10, held_input=held)
+    assert reference.quality == "solved"
+    assert reference.method == {"collocation_midpoint": "collocation_midpoint"}.get(
+        label, reference.method)
 
 AGREEMENT_COEFFICIENT = 40.0
 """Methods agree on the fixed-t_f swing-up cost within AGREEMENT_COEFFICIENT / N^2 (relative):
@@ -46,8 +77,21 @@ def test_infeasible_problem_raises_with_status_and_violations(options):
 
 
 def test_unknown_options_type_raises():
-    with pytest.raises(ParameterError, match="CollocationOptions"):
+    with pytest.raises(ParameterTypeError, match="CollocationOptions"):
         solve_trajectory(pendulum_swing_up(), SolverOptions())
+    with pytest.raises(ParameterTypeError, match="guess must be a Reference"):
+        solve_trajectory(pendulum_swing_up(), CollocationOptions(), guess=np.zeros((2, 3)))
+    with pytest.raises(ParameterTypeError, match="problem must be a TrajectoryProblem"):
+        solve_trajectory("pendulum", CollocationOptions())
+
+
+def test_method_names_are_those_of_method_names():
+    """One name per method (issue 9, 6b: it was multiple_shooting_vectorized)."""
+    problem = pendulum_swing_up(num_segments=6, fixed_time=True)
+    names = {solve_trajectory(problem, options).method for options in ALL_METHODS}
+    assert names == {"collocation", "orthogonal_legendre_D3", "multiple_shooting",
+                     "single_shooting"}
+    assert {n.split("_legendre")[0] for n in names} <= set(METHOD_NAMES)
 
 
 @pytest.mark.parametrize("options", ALL_METHODS, ids=lambda o: type(o).__name__)
