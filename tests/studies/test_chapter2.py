@@ -53,7 +53,42 @@ def test_failed_check_fails_the_study(monkeypatch, tmp_path):
     monkeypatch.setattr(chapter2, "PROBLEMS", {"pendulum_swing_up": PROBLEMS["pendulum_swing_up"]})
     monkeypatch.setattr(chapter2, "_mesh_study", lambda config, result, seed: (
         chapter2.Table("mesh", ["x"], []), {}))
+    monkeypatch.setattr(chapter2, "_multistart", lambda config, result: [])
+    monkeypatch.setattr(chapter2, "_refinement", lambda config, result: chapter2.Table(
+        "refinement", ["x"], []))
     monkeypatch.setattr(chapter2, "_plot_problem", lambda *args: None)
     monkeypatch.setattr(chapter2, "_plot_mesh", lambda *args: None)
     result = chapter2.run(StudyConfig(out_dir=tmp_path, quick=True))
     assert not result.passed
+
+
+def test_multistart_and_refinement_tables(quick_run):
+    result, _ = quick_run
+    titles = [t.title for t in result.tables]
+    assert any(t.startswith("Multi-start: the best local optimum") for t in titles)
+    assert any(t.startswith("Mesh refinement") for t in titles)
+    names = " ".join(c.name for c in result.checks)
+    assert "multi-start no worse than the straight-line start" in names
+    assert "mesh refinement reaches replay error" in names
+
+
+def test_a_failed_reference_fails_the_study(monkeypatch, tmp_path):
+    """A reference whose quality is "failed" (here: a replay tolerance nothing meets) must stop
+    the study, not pass with a warning."""
+    from systems.trajopt import CollocationOptions, SolverOptions
+
+    strict = SolverOptions(replay_tolerance=1e-14, replay_failure=1e-14)
+    monkeypatch.setattr(chapter2, "METHODS", {"collocation": CollocationOptions(strict)})
+    monkeypatch.setattr(chapter2, "PROBLEMS", {"pendulum_swing_up": PROBLEMS["pendulum_swing_up"]})
+    monkeypatch.setattr(chapter2, "_mesh_study", lambda config, result, seed: (
+        chapter2.Table("mesh", ["x"], []), {}))
+    monkeypatch.setattr(chapter2, "_multistart", lambda config, result: [])
+    monkeypatch.setattr(chapter2, "_refinement", lambda config, result: chapter2.Table(
+        "refinement", ["x"], []))
+    monkeypatch.setattr(chapter2, "_plot_problem", lambda *args: None)
+    monkeypatch.setattr(chapter2, "_plot_mesh", lambda *args: None)
+    monkeypatch.setattr(chapter2, "_agreement", lambda config, result, refs: chapter2.Table(
+        "agreement", ["x"], []))
+    result = chapter2.run(StudyConfig(out_dir=tmp_path, quick=True))
+    failed = [c for c in result.checks if not c.passed]
+    assert failed and all("quality not failed" in c.name for c in failed)
