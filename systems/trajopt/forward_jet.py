@@ -1,12 +1,15 @@
-"""Forward-mode derivatives vectorized over segments, for Drake evaluator constraints.
+"""Forward-mode derivatives vectorized over many points, through any numpy-written function.
 
-A :class:`ForwardJet` carries values (N,) and gradients (N, d) through the
-plant's numpy vector field, so the RK4 defects of all N segments and their
-exact Jacobians come out of one pass (2-3x faster than a per-segment
-AutoDiffXd callback, same solution). :func:`autodiff_wrapper` lifts such a
-(values, Jacobian) function to the float / AutoDiffXd form that
-``MathematicalProgram.AddConstraint`` calls, and :func:`block_pattern` gives
-its structural sparsity.
+A :class:`ForwardJet` carries values (N,) and gradients (N, d) through a
+function written with numpy operations (the plant's vector field, a path
+constraint h(x, u)), so values and exact derivatives at N points come out of
+one pass. The toolkit uses it where no symbolic form is translated: the
+fallback of :mod:`systems.trajopt.dynamics` for plants whose symbolic
+Jacobian has nodes the code generator does not write, the derivatives of path
+constraints (:func:`systems.trajopt.path_check.path_jacobian`), and single
+shooting. :func:`autodiff_wrapper` lifts a (values, Jacobian) function to the
+float / AutoDiffXd form that ``MathematicalProgram.AddConstraint`` calls, and
+:func:`block_pattern` gives its structural sparsity.
 """
 
 from __future__ import annotations

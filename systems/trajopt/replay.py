@@ -15,7 +15,6 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorC
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource
 
-from systems.errors import DimensionError
 from systems.plants.plant import Plant
 from systems.trajopt.reference import Reference
 from systems.validation import positive_integer, real
@@ -49,17 +48,16 @@ def replay(
 ) -> ReplayResult:
     """Simulate ``plant.drake_system()`` from x_ref(t0) under u_ref; compare with x_ref.
 
+    Raises DimensionError or IdentityMismatchError if the reference was made for
+    another plant (:meth:`Reference.check_plant`).
+
     A first-order-hold input comes from a TrajectorySource of
     ``reference.input_trajectory()``. A zero-order-hold input is applied as a
     fixed input value per knot interval instead: a Runge-Kutta step that ends
     on a knot evaluates a stage at the knot, where a held input has already
     jumped to the next value, which would blur the discontinuity.
     """
-    if reference.num_states != plant.n or reference.num_inputs != plant.m:
-        raise DimensionError(
-            f"replay: reference is (n, m) = ({reference.num_states}, {reference.num_inputs}), "
-            f"plant {plant.name} is ({plant.n}, {plant.m})"
-        )
+    reference.check_plant(plant)  # n, m, and the identity it was solved for (if recorded)
     accuracy = real(accuracy, "replay: accuracy", lower=0.0, lower_open=True, upper=1e-2,
                     upper_open=True)
     samples_per_interval = positive_integer(samples_per_interval,

@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
-from systems.errors import DimensionError
-from systems.plants import Nonlinear3D
-from systems.trajopt import Reference, replay
+from studies.problems import pendulum_swing_up
+from systems.errors import DimensionError, IdentityMismatchError
+from systems.plants import Nonlinear3D, Pendulum, PendulumParameters
+from systems.trajopt import Reference, replay, solve_trajectory
 
 
 def _double_integrator_reference(plant, hold: str) -> Reference:
@@ -49,3 +50,9 @@ def test_dimension_mismatch_raises(rest_to_rest):
     ref = _double_integrator_reference(rest_to_rest().plant, "zoh")
     with pytest.raises(DimensionError, match="nonlinear3d"):
         replay(ref, Nonlinear3D())
+
+
+def test_replay_refuses_a_reference_of_another_plant():
+    reference = solve_trajectory(pendulum_swing_up(num_segments=6, fixed_time=True))
+    with pytest.raises(IdentityMismatchError, match="dynamics_sha256"):
+        replay(reference, Pendulum(PendulumParameters(mass=2.0)))
