@@ -34,6 +34,7 @@ import numpy as np
 from pydrake.solvers import MathematicalProgram
 from pydrake.symbolic import Expression
 
+from systems.trajopt.collocation_drake import solve_drake_collocation
 from systems.trajopt.dynamics import dynamics_derivatives
 from systems.trajopt.guess import resample_guess
 from systems.trajopt.hermite_simpson import (
@@ -252,8 +253,6 @@ def solve_collocation(
     """Solve by Hermite-Simpson direct collocation; raises SolverFailedError on failure."""
     options = CollocationOptions() if options is None else options
     if options.derivatives == "drake":
-        from systems.trajopt.collocation_drake import solve_drake_collocation
-
         return solve_drake_collocation(problem, options, guess)
     N, n, m = problem.num_segments, problem.n, problem.m
     midpoint = options.midpoint_input

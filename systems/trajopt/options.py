@@ -80,8 +80,11 @@ class SolverOptions:
         file and the count is parsed from it (costs a little solve time).
         When False, ``Reference.iterations`` is -1 ("not measured").
     time_limit_s : float, optional
-        Wall-clock budget of one solve (SNOPT "Time limit", IPOPT
-        "max_wall_time"); a solve that hits it fails with its status.
+        Wall-clock budget of one solve: the transcriptions' callbacks stop the
+        solve once it is spent (and IPOPT's "max_wall_time"); the solve then
+        raises SolverFailedError with status "time limit". Drake's own
+        DirectCollocation (``CollocationOptions(derivatives="drake")``) has no
+        Python callback to stop it.
     max_variables : int
         Size guard: a program with more decision variables is refused before
         it is built, with its size and the fix in the message.

@@ -40,7 +40,7 @@ from systems.trajopt.problem import TrajectoryProblem
 from systems.trajopt.quality import assess
 from systems.trajopt.reference import Reference
 from systems.trajopt.replay import replay
-from systems.trajopt.sparse_constraint import CLOCK
+from systems.trajopt.sparse_constraint import CLOCK, TimeLimitReached
 
 _log = logging.getLogger(__name__)
 
@@ -85,8 +85,6 @@ def _drake_options(options: SolverOptions, log_path: str | None, num_variables: 
             drake_options.SetOption(sid, "Hessian full memory", "")
         else:
             drake_options.SetOption(sid, "Hessian limited memory", "")
-        if options.time_limit_s is not None:
-            drake_options.SetOption(sid, "Time limit", float(options.time_limit_s))
         if log_path is not None:
             # Drake opens SNOPT's print file only through the common option.
             drake_options.SetOption(CommonSolverOption.kPrintFileName, log_path)
@@ -187,8 +185,21 @@ def solve_program(
         solver, drake_options = _drake_options(options, log_path, prog.num_vars())
         calls, seconds = CLOCK.read()
         start = time.perf_counter()
-        with _interruptible():
-            result = solver.Solve(prog, initial_guess, drake_options)
+        budget = options.time_limit_s
+        CLOCK.deadline = float("inf") if budget is None else start + budget
+        try:
+            with _interruptible():
+                result = solver.Solve(prog, initial_guess, drake_options)
+        except (TimeLimitReached, RuntimeError) as error:
+            # SNOPT's wrapper reports the callback's exception as a RuntimeError naming it
+            if not (isinstance(error, TimeLimitReached) or "TimeLimitReached" in str(error)):
+                raise
+            raise SolverFailedError(
+                f"{what}: stopped after {time.perf_counter() - start:.1f} s, past "
+                f"SolverOptions.time_limit_s = {budget} ({type(error).__name__}); raise the "
+                "limit, or give a better guess", status="time limit") from None
+        finally:
+            CLOCK.deadline = float("inf")
         solve_s = time.perf_counter() - start
         evaluations, evaluation_s = CLOCK.calls - calls, CLOCK.seconds - seconds
         iterations = _iterations(log_path, options.solver)

@@ -64,9 +64,22 @@ class EvaluationClock:
 
     def __init__(self):
         self.calls, self.seconds = 0, 0.0
+        self.deadline = float("inf")
 
     def read(self) -> tuple[int, float]:
         return self.calls, self.seconds
+
+    def tick(self, start: float) -> None:
+        """Count one call that began at ``start``; past the deadline, stop the solve."""
+        now = time.perf_counter()
+        self.calls += 1
+        self.seconds += now - start
+        if now > self.deadline:
+            raise TimeLimitReached("trajectory optimization reached SolverOptions.time_limit_s")
+
+
+class TimeLimitReached(RuntimeError):
+    """Raised from a callback once the solve's wall-clock budget is spent."""
 
 
 CLOCK = EvaluationClock()
@@ -86,8 +99,7 @@ def _autodiff_call(z: np.ndarray, evaluate, size: int, rows, columns, eye) -> np
             dense = dense @ seed
         return InitializeAutoDiff(g, dense).reshape(-1)
     finally:
-        CLOCK.calls += 1
-        CLOCK.seconds += time.perf_counter() - start
+        CLOCK.tick(start)
 
 
 class _Chunk:
@@ -201,5 +213,4 @@ class GradientCost:
                 gradient = gradient @ seed
             return InitializeAutoDiff(np.array([value]), gradient)[0, 0]
         finally:
-            CLOCK.calls += 1
-            CLOCK.seconds += time.perf_counter() - start
+            CLOCK.tick(start)

@@ -4,11 +4,18 @@ import subprocess
 import sys
 import textwrap
 
+import numpy as np
 import pytest
 
-from studies.problems import pendulum_swing_up
-from systems.errors import ParameterError
-from systems.trajopt import OrthogonalCollocationOptions, SolverOptions, solve_trajectory
+from studies.problems import make_problem, pendulum_swing_up
+from systems.errors import ParameterError, SolverFailedError
+from systems.trajopt import (
+    MultipleShootingOptions,
+    OrthogonalCollocationOptions,
+    SolverOptions,
+    guess_from_samples,
+    solve_trajectory,
+)
 
 
 def test_size_guard_refuses_before_building_and_says_the_cost():
@@ -42,3 +49,19 @@ def test_ctrl_c_stops_a_long_solve():
     done = subprocess.run([sys.executable, "-c", CTRL_C_SCRIPT], capture_output=True,
                           text=True, timeout=120, cwd=".")
     assert "INTERRUPTED" in done.stdout, done.stdout + done.stderr
+
+
+@pytest.mark.parametrize("solver", ["snopt", "ipopt"])
+def test_time_limit_stops_the_solve_with_its_status(solver):
+    problem = make_problem("cartpole_swing_up", 40, fixed_time=True)
+    with pytest.raises(SolverFailedError) as info:
+        solve_trajectory(problem, MultipleShootingOptions(
+            solver=SolverOptions(solver=solver, time_limit_s=0.02)))
+    assert info.value.status == "time limit" or "Wall time" in info.value.status
+
+
+def test_a_nan_guess_is_refused_before_the_solve():
+    """Issue 10: a NaN guess solved to 'kSolutionFound' with t_f = 10 and replay error 5.5."""
+    t = np.linspace(0.0, 2.0, 5)
+    with pytest.raises(ParameterError, match="states must not contain NaN"):
+        guess_from_samples(t, np.vstack([np.full(5, np.nan), np.zeros(5)]), np.zeros((1, 5)))
