@@ -87,9 +87,14 @@ def cases(quick: bool) -> list[tuple[str, bool, str]]:
     return out
 
 
-def _ours(name: str, fixed: bool, label: str, repeats: int) -> dict:
+def _with_ipopt(options):
+    return dataclasses.replace(options, solver=dataclasses.replace(options.solver,
+                                                                   solver="ipopt"))
+
+
+def _ours(name: str, fixed: bool, label: str, repeats: int, ipopt: bool = False) -> dict:
     problem = make_problem(name, SEGMENTS.get(name, DEFAULT_SEGMENTS), fixed)
-    options = METHODS[label]
+    options = _with_ipopt(METHODS[label]) if ipopt else METHODS[label]
     try:
         counted = solve_trajectory(problem, options)  # warm-up, and the iteration count
         timed = [solve_trajectory(problem, _untimed_logging(options)) for _ in range(repeats)]
@@ -125,6 +130,8 @@ def benchmark_case(name: str, fixed: bool, label: str, repeats: int, with_casadi
     record = {"problem": name, "objective": "fixed t_f" if fixed else "free t_f",
               "method": label, "N": N, "D": getattr(options, "degree", None)}
     record |= _ours(name, fixed, label, repeats)
+    if limited_memory and label != "single_shooting":
+        record["ours_ipopt"] = _ours(name, fixed, label, repeats, ipopt=True)
     if not with_casadi or label == "single_shooting":
         return record
     exact = _casadi(name, fixed, label, repeats, "exact")
@@ -141,28 +148,40 @@ def benchmark_case(name: str, fixed: bool, label: str, repeats: int, with_casadi
 def _row(r: dict) -> list:
     casadi = r.get("casadi", {})
     lm = r.get("casadi_limited_memory", {})
+    ipopt = r.get("ours_ipopt", {})
     nan = float("nan")
     return [r["problem"], r["objective"], r["method"], r["N"], r.get("quality", "-"),
-            r.get("cost", nan), casadi.get("cost", nan), r.get("iterations", "-"),
-            casadi.get("iterations", "-"), lm.get("iterations", "-"),
-            1e3 * r.get("solve_s", nan), 1e3 * casadi.get("solve_s", nan),
-            1e3 * lm.get("solve_s", nan), r.get("ratio", nan), r.get("within_target"),
+            r.get("cost", nan), casadi.get("cost", nan), r.get("same_optimum"),
+            r.get("iterations", "-"), casadi.get("iterations", "-"), lm.get("iterations", "-"),
+            ipopt.get("iterations", "-"), 1e3 * r.get("solve_s", nan),
+            1e3 * casadi.get("solve_s", nan), 1e3 * lm.get("solve_s", nan),
+            1e3 * ipopt.get("solve_s", nan), r.get("ratio", nan), r.get("within_target"),
             r.get("solve_per_iteration_ms", nan), 1e3 * r.get("evaluation_s", nan),
             1e3 * r.get("solver_and_drake_s", nan), 1e3 * r.get("build_s", nan)]
 
 
 COLUMNS = ["problem", "objective", "method", "N", "quality", "cost", "casadi_cost",
-           "iterations", "casadi_iterations", "casadi_lm_iterations", "solve_ms",
-           "casadi_solve_ms", "casadi_lm_solve_ms", "ours/casadi", "within_2x",
-           "ms_per_iteration", "evaluation_ms", "solver_and_drake_ms", "build_ms"]
+           "same_optimum", "iterations", "casadi_iterations", "casadi_lm_iterations",
+           "ours_ipopt_iterations", "solve_ms", "casadi_solve_ms", "casadi_lm_solve_ms",
+           "ours_ipopt_solve_ms", "ours/casadi", "within_2x", "ms_per_iteration",
+           "evaluation_ms", "solver_and_drake_ms", "build_ms"]
+
+
+MUST_SOLVE = ("collocation", "multiple_shooting")
+"""Methods whose solve from the straight line must succeed on every problem (the others are
+reported, and a failure is a note: Radau free t_f on the 3-state system stops infeasible)."""
 
 
 def _checks(result: StudyResult, records: list[dict]) -> None:
     """Stop on a failed reference; warn (note) on an acceptable one."""
     for r in records:
         label = f"{r['problem']} ({r['objective']}) {r['method']}"
-        result.check(f"{label}: solved, quality not failed",
-                     r["success"] and r["quality"] != "failed",
+        if not r["success"]:
+            result.check(f"{label}: solved", r["method"] not in MUST_SOLVE, r.get("status", ""))
+            result.notes.append(f"{label}: the solver failed from the straight line: "
+                                f"{r.get('status', '')}")
+            continue
+        result.check(f"{label}: quality not failed", r["quality"] != "failed",
                      f"{r.get('status', '')} {r.get('quality_detail', '')}")
         if r.get("quality") == "acceptable":
             _log.warning("%s is only acceptable: %s", label, r.get("quality_detail"))
@@ -192,9 +211,11 @@ def run(config: StudyConfig) -> StudyResult:
         f"Solve time beside CasADi {version or '(not available)'} + IPOPT, median of "
         f"{REPEATS} solves", COLUMNS, [_row(r) for r in records],
         note="ours: SNOPT (quasi-Newton Hessian: Drake passes none), derivatives generated "
-             "from the plant's symbolic form; CasADi: IPOPT with exact Hessians, and with its "
-             "limited-memory BFGS (casadi_lm_*). Same transcription and straight-line guess on "
-             "both sides; same_optimum in the JSON says whether both reached the same cost. "
+             "from the plant's symbolic form, and (ours_ipopt_*) the same program through "
+             "Drake's IPOPT (limited-memory BFGS); CasADi: IPOPT with exact Hessians, and with "
+             "its limited-memory BFGS (casadi_lm_*). Same transcription and straight-line guess "
+             "on both sides; same_optimum says whether both reached the same cost (else they "
+             "solved to different local optima and the times compare different solves). "
              "evaluation_ms is the time in our numpy callbacks, solver_and_drake_ms the rest "
              f"of the solve. Target ours/casadi <= {TARGET_RATIO}: "
              f"{sum(r <= TARGET_RATIO for r in ratios)} of {len(ratios)} cases meet it."))

@@ -14,8 +14,12 @@ float / AutoDiffXd form that ``MathematicalProgram.AddConstraint`` calls, and
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+
+from systems.trajopt.sparse_constraint import CLOCK
 
 
 class ForwardJet:
@@ -136,13 +140,17 @@ def autodiff_wrapper(evaluate):
     """Lift a (values, Jacobian) function to Drake's float / AutoDiffXd evaluator form."""
 
     def wrapped(z):
-        if z.dtype != object:
-            return evaluate(np.asarray(z, dtype=float))[0]
-        values, J = evaluate(ExtractValue(z).reshape(-1))
-        seed = ExtractGradient(z)
-        # Solvers seed with the identity: skip that product (slow through a threaded BLAS).
-        if seed.shape != (z.size, z.size) or not np.array_equal(seed, np.eye(z.size)):
-            J = J @ seed
-        return InitializeAutoDiff(values, J).reshape(-1)
+        start = time.perf_counter()
+        try:
+            if z.dtype != object:
+                return evaluate(np.asarray(z, dtype=float))[0]
+            values, J = evaluate(ExtractValue(z).reshape(-1))
+            seed = ExtractGradient(z)
+            # Solvers seed with the identity: skip that product (slow through a threaded BLAS).
+            if seed.shape != (z.size, z.size) or not np.array_equal(seed, np.eye(z.size)):
+                J = J @ seed
+            return InitializeAutoDiff(values, J).reshape(-1)
+        finally:
+            CLOCK.tick(start)
 
     return wrapped
