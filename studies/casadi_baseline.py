@@ -225,12 +225,14 @@ def build_casadi(problem: TrajectoryProblem, method: str, hessian: str = "exact"
         raise ValueError(f"method must be one of {CASADI_METHODS}, got {method!r}")
     ca.GlobalOptions.setNumpyMode(-1)  # numpy functions on SX: CasADi's own (silently)
     nlp = _Nlp(ca)
-    if method.startswith("collocation"):
-        t_f = _hermite_simpson(nlp, problem, method == "collocation_midpoint")
-    elif method == "multiple_shooting":
-        t_f = _multiple_shooting(nlp, problem)
-    else:
-        t_f = _orthogonal(nlp, problem, method.split("_")[0])
+    # numpy's object-array loops report stale floating-point flags; they say nothing here
+    with np.errstate(invalid="ignore"):
+        if method.startswith("collocation"):
+            t_f = _hermite_simpson(nlp, problem, method == "collocation_midpoint")
+        elif method == "multiple_shooting":
+            t_f = _multiple_shooting(nlp, problem)
+        else:
+            t_f = _orthogonal(nlp, problem, method.split("_")[0])
     w = ca.vertcat(*nlp.w)
     options = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                "ipopt.hessian_approximation": hessian}
