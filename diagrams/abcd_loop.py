@@ -6,14 +6,25 @@ and a :class:`~diagrams.disturbance.BoundedDisturbance`, logging x, u and the
 controller's "status" and "value". It reuses ``diagrams.closed_loop`` (the
 ``ClosedLoop`` handles) and the Monte-Carlo runner ``diagrams.monte_carlo``:
 :class:`AbcdClosedLoopFactory` and :class:`AbcdJudge` are the picklable pieces
-that runner needs.
+that runner needs. Both refuse a controller made for another plant (its
+recorded identity, or inputs outside the plant's box) unless
+``allow_identity_mismatch=True``.
 
-What is judged, and why at the sampling instants: the abstraction's
-guarantee (Theorem 4.1.1) is about the sampled system x(k tau). The judge
-checks, at every sample t = k tau, that x is in the domain (tube / safe set)
-and never in the avoid set, and that a goal cell is reached within the
-initial cell's value V(x0) samples; it also counts the integration steps
-between samples that lie outside the domain (reported, not guaranteed).
+What is judged. The abstraction's guarantee (Theorem 4.1.1) is about the
+sampled system x(k tau); the judge checks it at every sample t = k tau, with
+the criterion of the controller's specification:
+
+- reach / reach_avoid: a goal cell within V(x0) samples, every sample up to
+  it in the domain and out of the avoid set (nothing is promised after);
+- reach_stay / reach_avoid_stay: the same, then every later sample in the goal;
+- safe: every sample in the domain and out of the avoid set.
+
+Between samples it checks every logged integration step over the same
+horizon (``steps_outside_domain``, ``steps_in_avoid``); their density is the
+runner's ``max_step_size`` and is reported (``largest_gap_s``, the longest
+time between two logged states). These count against success only for a
+controller that claims them (``inter_sample``, from
+``AbstractionOptions(inter_sample=True)``).
 """
 
 from __future__ import annotations
@@ -28,8 +39,10 @@ from diagrams.records import RunRecord, Verdict
 from systems.abcd.controller import Controller
 from systems.abcd.grid import UniformGrid
 from systems.abcd.lookup_controller import LookupController, LookupControllerOptions
+from systems.abcd.synthesis import SPECIFICATIONS
 from systems.errors import DimensionError, ParameterError
 from systems.plants.plant import Plant
+from systems.validation import instance_of, one_of, positive_real
 
 STATUS_SIGNAL = "status"
 VALUE_SIGNAL = "value"
@@ -39,14 +52,18 @@ SAMPLE_TIME_TOLERANCE = 1e-9
 
 def build_abcd_closed_loop(plant: Plant, controller: Controller,
                            disturbance: BoundedDisturbance | None = None,
-                           options: LookupControllerOptions | None = None) -> ClosedLoop:
-    """Plant (disturbed if ``disturbance``) + lookup controller + loggers of x, u, status, value."""
+                           options: LookupControllerOptions | None = None,
+                           allow_identity_mismatch: bool = False) -> ClosedLoop:
+    """Plant (disturbed if ``disturbance``) + lookup controller + loggers of x, u, status, value.
+
+    Raises IdentityMismatchError if ``controller`` was made for another plant
+    (see ``Controller.check_plant``) and ``allow_identity_mismatch`` is False.
+    """
+    instance_of(plant, "build_abcd_closed_loop: plant", Plant)
+    instance_of(controller, "build_abcd_closed_loop: controller", Controller)
     options = LookupControllerOptions() if options is None else options
-    if controller.grid.dim != plant.n or controller.inputs.shape[1] != plant.m:
-        raise DimensionError(f"controller is for n = {controller.grid.dim}, m = "
-                             f"{controller.inputs.shape[1]}; {plant.name} has n = {plant.n}, "
-                             f"m = {plant.m}")
-    lookup = LookupController(controller, options)
+    lookup = LookupController(controller, options, plant=plant,
+                              allow_identity_mismatch=allow_identity_mismatch)
     lookup.set_name("lookup_controller")
     return assemble_closed_loop(plant, lookup, disturbance,
                                 logged_controller_outputs=(STATUS_SIGNAL, VALUE_SIGNAL))
@@ -56,17 +73,24 @@ def build_abcd_closed_loop(plant: Plant, controller: Controller,
 class AbcdClosedLoopFactory:
     """Picklable recipe of the closed loop; each Monte-Carlo worker calls ``build()``.
 
-    Plants pickle by reconstruction (``Plant.__reduce__``).
+    Plants pickle by reconstruction (``Plant.__reduce__``). The plant binding
+    is checked here, in the caller's process, before any worker starts.
     """
 
     plant: Plant
     controller: Controller
     disturbance: BoundedDisturbance | None = None
     options: LookupControllerOptions | None = None
+    allow_identity_mismatch: bool = False
+
+    def __post_init__(self):
+        instance_of(self.plant, "AbcdClosedLoopFactory.plant", Plant)
+        instance_of(self.controller, "AbcdClosedLoopFactory.controller", Controller)
+        self.controller.check_plant(self.plant, self.allow_identity_mismatch)
 
     def build(self) -> ClosedLoop:
         return build_abcd_closed_loop(self.plant, self.controller, self.disturbance,
-                                      self.options)
+                                      self.options, self.allow_identity_mismatch)
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,23 +117,41 @@ class AbcdJudge:
     """Verdict of one run of an abstraction-based controller (see module docstring).
 
     Metrics: ``goal_sample`` (first sample index in the goal, NaN if never),
-    ``samples_outside_domain``, ``samples_in_avoid``, ``steps_outside_domain``
-    (integration steps between samples), ``value_at_start`` (V(x0)).
-    Success: no simulator failure, every sample in the domain and out of the
-    avoid set, status never "outside", and, if ``goal`` is given, a goal
-    sample no later than V(x0).
+    ``samples_outside_domain``, ``samples_in_avoid``, ``samples_left_goal``
+    (reach-and-stay: samples after the first goal sample outside the goal),
+    ``steps_outside_domain``, ``steps_in_avoid`` (logged integration steps
+    between samples), ``logged_states``, ``largest_gap_s``, ``value_at_start``
+    (V(x0)). Success: no simulator failure, the status never "outside", and
+    the criterion of ``specification`` over its horizon; with
+    ``inter_sample`` also no step outside the domain or in the avoid set.
     """
 
     tau: float
     domain: CellRegion
     goal: CellRegion | None = None
     avoid: CellRegion | None = None
+    specification: str = "reach"
+    inter_sample: bool = False
     metric_names: tuple[str, ...] = ("goal_sample", "samples_outside_domain", "samples_in_avoid",
-                                     "steps_outside_domain", "value_at_start")
+                                     "samples_left_goal", "steps_outside_domain",
+                                     "steps_in_avoid", "logged_states", "largest_gap_s",
+                                     "value_at_start")
 
     def __post_init__(self):
-        if not self.tau > 0:
-            raise ParameterError(f"AbcdJudge.tau must be > 0, got {self.tau}")
+        object.__setattr__(self, "tau", positive_real(self.tau, "AbcdJudge.tau"))
+        one_of(self.specification, "AbcdJudge.specification", SPECIFICATIONS)
+        instance_of(self.domain, "AbcdJudge.domain", CellRegion)
+        if self.specification != "safe" and self.goal is None:
+            raise ParameterError(f"AbcdJudge: a {self.specification!r} controller is judged "
+                                 "against its goal; give goal=CellRegion(...)")
+
+    @classmethod
+    def for_controller(cls, controller: Controller, domain: CellRegion,
+                       goal: CellRegion | None = None,
+                       avoid: CellRegion | None = None) -> AbcdJudge:
+        """The judge of ``controller``'s own specification and between-samples claim."""
+        return cls(controller.tau, domain, goal, avoid, controller.specification,
+                   controller.inter_sample)
 
     def __call__(self, record: RunRecord) -> Verdict:
         states = record.signals[STATE_SIGNAL]
@@ -118,25 +160,46 @@ class AbcdJudge:
             return Verdict(False, (np.nan,) * len(self.metric_names))
         phase = (times - record.start_time) / self.tau
         at_sample = np.abs(phase - np.round(phase)) * self.tau <= SAMPLE_TIME_TOLERANCE
-        k = np.round(phase[at_sample]).astype(np.int64)
-        k, first = np.unique(k, return_index=True)
+        k, first = np.unique(np.round(phase[at_sample]).astype(np.int64), return_index=True)
         xs = x[at_sample][first]
-        outside = int(np.count_nonzero(~self.domain.contains(xs)))
-        steps_outside = int(np.count_nonzero(~self.domain.contains(x)))
-        in_avoid = 0 if self.avoid is None else int(np.count_nonzero(self.avoid.contains(xs)))
-        status = record.signals[STATUS_SIGNAL].values.reshape(-1)
         value = record.signals[VALUE_SIGNAL].values.reshape(-1)
         v0 = float(value[0]) if value.size else np.nan
-        goal_sample = np.nan
-        if self.goal is not None:
-            hits = np.flatnonzero(self.goal.contains(xs))
-            goal_sample = float(k[hits[0]]) if hits.size else np.nan
-        success = (not record.failure) and outside == 0 and in_avoid == 0 \
-            and not np.any(status < 0)
-        if self.goal is not None:
+        goal_sample, left_goal = self._goal(k, xs)
+        # The horizon of the guarantee: up to the goal for reach, the whole run otherwise.
+        reach_only = self.specification in ("reach", "reach_avoid")
+        end = goal_sample if reach_only and np.isfinite(goal_sample) else np.inf
+        in_horizon = k <= end
+        outside = int(np.count_nonzero(~self.domain.contains(xs[in_horizon])))
+        in_avoid = 0 if self.avoid is None else int(np.count_nonzero(
+            self.avoid.contains(xs[in_horizon])))
+        steps = (times - record.start_time) <= end * self.tau + SAMPLE_TIME_TOLERANCE
+        steps_outside = int(np.count_nonzero(~self.domain.contains(x[steps])))
+        steps_avoid = 0 if self.avoid is None else int(np.count_nonzero(
+            self.avoid.contains(x[steps])))
+        status = record.signals[STATUS_SIGNAL]
+        status_ok = not np.any(status.values.reshape(-1)[
+            status.times - record.start_time <= end * self.tau + SAMPLE_TIME_TOLERANCE] < 0)
+        success = (not record.failure) and status_ok and outside == 0 and in_avoid == 0
+        if self.specification != "safe":
             success = success and np.isfinite(goal_sample) and goal_sample <= v0
+        if not reach_only and self.specification != "safe":
+            success = success and left_goal == 0
+        if self.inter_sample:
+            success = success and steps_outside == 0 and steps_avoid == 0
+        gap = float(np.max(np.diff(times))) if times.size > 1 else 0.0
         return Verdict(bool(success), (goal_sample, float(outside), float(in_avoid),
-                                       float(steps_outside), v0))
+                                       float(left_goal), float(steps_outside), float(steps_avoid),
+                                       float(np.count_nonzero(steps)), gap, v0))
+
+    def _goal(self, k: np.ndarray, xs: np.ndarray) -> tuple[float, int]:
+        """(first goal sample or NaN, samples after it outside the goal)."""
+        if self.goal is None:
+            return np.nan, 0
+        in_goal = self.goal.contains(xs)
+        hits = np.flatnonzero(in_goal)
+        if hits.size == 0:
+            return np.nan, 0
+        return float(k[hits[0]]), int(np.count_nonzero(~in_goal[hits[0]:]))
 
 
 def winning_cell_centers(controller: Controller, count: int | None,

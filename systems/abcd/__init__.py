@@ -1,8 +1,11 @@
 """Abstraction-based control design (paper chapter 4), SCOTS v0.2 style, numpy core.
 
-grid (X2, U2) -> growth_bound (beta) + successor (phi) -> abstraction (F2, Algorithm 4)
--> synthesis (reach / reach-avoid / safe) -> controller (plain data) -> lookup_controller
-(Drake LeafSystem). tube builds GAMARA's workspace around a reference.
+grid (X2, U2) -> growth_bound (beta) + successor (phi) -> abstraction (F2, Algorithm 4;
+between_samples for guarantees on [0, tau]) -> synthesis (reach / reach-avoid / reach-and-stay /
+safe) -> controller (plain data; files: checked .npz) -> lookup_controller (Drake LeafSystem);
+verify checks a controller independently by fine simulation. tube builds GAMARA's workspace
+around a reference; cells, region and memory keep every array proportional to the domain and
+refuse what does not fit before allocating it.
 """
 
 from systems.abcd.abstraction import Abstraction, AbstractionOptions, compute_abstraction
@@ -11,10 +14,19 @@ from systems.abcd.grid import UniformGrid
 from systems.abcd.growth_bound import GrowthBound, expm
 from systems.abcd.lookup_controller import LookupController, LookupControllerOptions
 from systems.abcd.plant_abstraction import PlantAbstractionOptions, abstract_plant
-from systems.abcd.synthesis import SynthesisOptions, SynthesisResult, solve_reach, solve_safe
+from systems.abcd.synthesis import (
+    SPECIFICATIONS,
+    SynthesisOptions,
+    SynthesisResult,
+    solve_reach,
+    solve_reach_stay,
+    solve_safe,
+)
 from systems.abcd.tube import Tube, TubeOptions, build_tube
+from systems.abcd.verify import VerificationOptions, VerificationResult, verify_controller
 
 __all__ = [
+    "SPECIFICATIONS",
     "Abstraction",
     "AbstractionOptions",
     "Controller",
@@ -27,10 +39,14 @@ __all__ = [
     "Tube",
     "TubeOptions",
     "UniformGrid",
+    "VerificationOptions",
+    "VerificationResult",
     "abstract_plant",
     "build_tube",
     "compute_abstraction",
     "expm",
     "solve_reach",
+    "solve_reach_stay",
     "solve_safe",
+    "verify_controller",
 ]

@@ -12,6 +12,10 @@ the post is out of the domain when ``left <= first - eta/2`` or
 ``right >= last + eta/2``; its index range is
 ``floor((left - first + eta/2) / eta) .. floor((right - first + eta/2) / eta)``.
 
+With ``inter_sample=True`` a pair is also emptied when its reach set over the
+whole interval [0, tau] (``between_samples``) could meet the avoid set or
+leave the domain, so those sets hold for all t, not only at the samples.
+
 Storage: F2(x2, u) is always an index box, so instead of SCOTS's explicit
 predecessor lists (4 bytes per transition plus 16 bytes per (cell, input)) we
 keep, per (cell, input), the box's lower corner relative to the source cell
@@ -19,36 +23,40 @@ keep, per (cell, input), the box's lower corner relative to the source cell
 empty set): 4 n bytes per (cell, input) whatever the number of transitions
 (SCOTS's vehicle: 12 bytes per pair, 1.5 bytes per transition).
 Pairs are numbered ``cell * M + input`` (SCOTS's ``i * M + j``) over the
-sorted list of domain cells.
+sorted list of domain cells. The memory needed is estimated, and a problem
+that does not fit refused with MemoryLimitError, before anything proportional
+to the cells is allocated (``memory``).
 """
 
 from __future__ import annotations
 
 import logging
-import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from systems.abcd.boxcount import BoxCounter
+from systems.abcd.between_samples import hulls_and_displacements, pieces_pass
+from systems.abcd.cells import CellSet, cell_set
 from systems.abcd.grid import UniformGrid
 from systems.abcd.growth_bound import GrowthBound
+from systems.abcd.memory import (
+    BYTES_PER_PAIR_PER_DIM,
+    abstraction_bytes,
+    memory_limit,
+    refuse_if_over,
+)
 from systems.abcd.posts import exact_post_boxes, invariant_table, store_exact, table_posts
+from systems.abcd.region import DomainRegion
 from systems.abcd.successor import BatchVectorField, successor_displacements
-from systems.errors import DimensionError, MemoryLimitError, ParameterError
+from systems.errors import DimensionError, ParameterError, ParameterTypeError
+from systems.validation import finite_array, instance_of, positive_integer, positive_real
 
 _log = logging.getLogger(__name__)
 
 ProgressCallback = Callable[[str, int, int], None]
-
-BYTES_PER_PAIR_PER_DIM = 4
-"""int16 lower-corner offset + uint16 extent, per dimension, per (cell, input)."""
-
-_TEMPORARY_FLOATS_PER_PAIR_DIM = 14
-"""Peak float64 temporaries of one chunk (RK4 stages, post bounds), per pair and dimension."""
 
 
 @dataclass(frozen=True)
@@ -58,11 +66,11 @@ class AbstractionOptions:
     Attributes
     ----------
     tau : float
-        Sampling time (> 0).
+        Sampling time (finite, > 0).
     substeps : int
         RK4 steps per tau for the nominal successor (SCOTS's vehicle: 10).
     measurement_error : ndarray (n,), optional
-        z; default eta / 1e10 (SCOTS's rounding guard).
+        z >= 0; default eta / 1e10 (SCOTS's rounding guard).
     use_translation_invariance : bool
         Integrate only one representative per class of cells that differ in
         dimensions f does not depend on (exact, see ``successor``).
@@ -70,7 +78,11 @@ class AbstractionOptions:
         (cell, input) pairs processed at once; bounds the temporaries.
     memory_limit_bytes : int, optional
         Refuse problems whose estimated footprint exceeds it; default 80 % of
-        the memory available now.
+        the memory available now (``memory.memory_limit``).
+    inter_sample : bool
+        Also empty the pairs whose reach set over [0, tau] could meet the
+        avoid set or leave the domain (``between_samples``); needs a
+        growth-bound matrix L(u).
     """
 
     tau: float
@@ -79,14 +91,29 @@ class AbstractionOptions:
     use_translation_invariance: bool = True
     chunk_pairs: int = 1 << 19
     memory_limit_bytes: int | None = None
+    inter_sample: bool = False
 
     def __post_init__(self):
-        if not self.tau > 0:
-            raise ParameterError(f"AbstractionOptions.tau must be > 0, got {self.tau}")
-        if int(self.substeps) < 1:
-            raise ParameterError(f"AbstractionOptions.substeps must be >= 1, got {self.substeps}")
-        if int(self.chunk_pairs) < 1:
-            raise ParameterError("AbstractionOptions.chunk_pairs must be >= 1")
+        object.__setattr__(self, "tau", positive_real(
+            self.tau, "AbstractionOptions.tau", fix="give the sampling time in seconds"))
+        object.__setattr__(self, "substeps",
+                           positive_integer(self.substeps, "AbstractionOptions.substeps"))
+        object.__setattr__(self, "chunk_pairs",
+                           positive_integer(self.chunk_pairs, "AbstractionOptions.chunk_pairs"))
+        if self.memory_limit_bytes is not None:
+            object.__setattr__(self, "memory_limit_bytes", positive_integer(
+                self.memory_limit_bytes, "AbstractionOptions.memory_limit_bytes",
+                fix="give a byte count, or None for 80 % of the available memory"))
+        if self.measurement_error is not None:
+            z = finite_array(self.measurement_error, "AbstractionOptions.measurement_error")
+            if z.ndim != 1 or np.any(z < 0):
+                raise ParameterError(f"AbstractionOptions.measurement_error must be (n,) >= 0, "
+                                     f"got {z.tolist()}")
+            object.__setattr__(self, "measurement_error", z)
+        for name in ("use_translation_invariance", "inter_sample"):
+            if not isinstance(getattr(self, name), bool | np.bool_):
+                raise ParameterTypeError(f"AbstractionOptions.{name} must be a bool, got "
+                                         f"{getattr(self, name)!r}")
 
 
 @dataclass(frozen=True)
@@ -100,7 +127,7 @@ class Abstraction:
     inputs : ndarray (M, m)
         The input alphabet U2.
     tau : float
-    domain_cells : ndarray of int64 (D,)
+    domain_cells : ndarray (D,) of ``grid.index_dtype``
         Sorted flat indices of the domain cells.
     avoid_cells : ndarray of bool (D,)
         Domain cells whose transitions were emptied (avoid set).
@@ -117,6 +144,10 @@ class Abstraction:
         Smallest lower offset and largest upper offset over non-empty posts.
     seconds : float
         Wall time of the computation.
+    inter_sample : bool
+        Whether the avoid set and the domain hold between samples too.
+    plant_identity : dict
+        ``Plant.identity()`` of the plant it was made for ({} if unknown).
     """
 
     grid: UniformGrid
@@ -132,6 +163,8 @@ class Abstraction:
     offset_min: np.ndarray
     offset_max: np.ndarray
     seconds: float
+    inter_sample: bool = False
+    plant_identity: dict = field(default_factory=dict)
 
     @property
     def num_cells(self) -> int:
@@ -153,6 +186,10 @@ class Abstraction:
     @property
     def bytes_per_transition(self) -> float:
         return self.storage_bytes / max(self.num_transitions, 1)
+
+    def domain_set(self) -> CellSet:
+        """The domain as a CellSet (no grid-sized array)."""
+        return cell_set(self.grid, self.domain_cells, "Abstraction.domain_cells", True)
 
     def domain_mask(self) -> np.ndarray:
         """(num grid cells,) bool: the domain X2-bar."""
@@ -183,59 +220,23 @@ class Abstraction:
         multi = np.stack([a.reshape(-1) for a in np.meshgrid(*axes, indexing="ij")], axis=1)
         return np.sort(self.grid.multi_to_flat(multi))
 
-    _ARRAYS = ("inputs", "domain_cells", "avoid_cells", "post_offset", "post_extent", "radii",
-               "measurement_error", "offset_min", "offset_max")
-
     def save(self, path: str | Path) -> Path:
-        """Write to ``.npz`` (plain arrays, no pickle), so synthesis can rerun from it."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        arrays = {name: getattr(self, name) for name in self._ARRAYS}
-        np.savez(path, tau=np.array(self.tau), num_transitions=np.array(self.num_transitions),
-                 seconds=np.array(self.seconds), **arrays, **self.grid.as_arrays("grid"))
-        return path if path.suffix == ".npz" else path.with_suffix(path.suffix + ".npz")
+        """Write to ``.npz`` with kind, format version and identity (``files``)."""
+        from systems.abcd.files import save_abstraction
+
+        return save_abstraction(self, path)
 
     @classmethod
     def load(cls, path: str | Path) -> Abstraction:
-        with np.load(Path(path), allow_pickle=False) as data:
-            missing = [k for k in (*cls._ARRAYS, "tau", "grid_origin") if k not in data]
-            if missing:
-                raise ParameterError(f"Abstraction.load: {path} lacks {missing}")
-            return cls(grid=UniformGrid.from_arrays(data, "grid"), inputs=data["inputs"],
-                       tau=float(data["tau"]), domain_cells=data["domain_cells"],
-                       avoid_cells=data["avoid_cells"], post_offset=data["post_offset"],
-                       post_extent=data["post_extent"], radii=data["radii"],
-                       measurement_error=data["measurement_error"],
-                       num_transitions=int(data["num_transitions"]),
-                       offset_min=data["offset_min"], offset_max=data["offset_max"],
-                       seconds=float(data["seconds"]))
+        """Read and check a file written by ``save`` (FileFormatError naming the field)."""
+        from systems.abcd.files import load_abstraction
 
-
-def available_memory_bytes() -> int:
-    """MemAvailable from /proc/meminfo (Linux), else physical memory."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return int(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
-
-
-def estimate_bytes(num_cells: int, num_inputs: int, dim: int, grid_cells: int,
-                   chunk_pairs: int) -> int:
-    """Footprint of ``compute_abstraction``: the stored boxes plus one chunk's temporaries."""
-    pairs = num_cells * num_inputs
-    stored = pairs * dim * BYTES_PER_PAIR_PER_DIM + num_cells * 9 + grid_cells * 9
-    chunk = min(pairs, chunk_pairs) * dim * 8 * _TEMPORARY_FLOATS_PER_PAIR_DIM
-    return int(stored + chunk)
+        return load_abstraction(path)
 
 
 def compute_abstraction(vector_field: BatchVectorField, grid: UniformGrid, inputs: np.ndarray,
                         growth_bound: GrowthBound, options: AbstractionOptions, *,
-                        domain: np.ndarray | None = None, avoid: np.ndarray | None = None,
-                        invariant_dims: tuple[int, ...] = (),
+                        domain=None, avoid=None, invariant_dims: tuple[int, ...] = (),
                         progress: ProgressCallback | None = None) -> Abstraction:
     """Algorithm 4: F2 over the domain cells of ``grid`` for the input alphabet ``inputs``.
 
@@ -245,12 +246,14 @@ def compute_abstraction(vector_field: BatchVectorField, grid: UniformGrid, input
         f(X (N, n), U (N, m)) -> (N, n), vectorized (``plant.f_batch``).
     grid : UniformGrid
     inputs : ndarray (M, m)
+        Finite.
     growth_bound : GrowthBound
     options : AbstractionOptions
-    domain : ndarray of bool (num grid cells,), optional
+    domain : bool mask (num grid cells,) or int flat indices, optional
         X2-bar; default every cell. Posts leaving it give F2 = empty.
-    avoid : ndarray of bool (num grid cells,), optional
-        Source cells whose F2 is emptied (reach-avoid, as SCOTS's ``avoid``).
+    avoid : bool mask (num grid cells,) or int flat indices, optional
+        Source cells whose F2 is emptied (reach-avoid, as SCOTS's ``avoid``);
+        with ``inter_sample`` also the cells no state may meet between samples.
     invariant_dims : tuple of int
         Dimensions f does not depend on (``successor.invariant_dimensions``).
 
@@ -260,63 +263,137 @@ def compute_abstraction(vector_field: BatchVectorField, grid: UniformGrid, input
         Before allocating, if the estimate exceeds ``options.memory_limit_bytes``.
     """
     start = time.perf_counter()
-    n = grid.dim
-    inputs = np.atleast_2d(np.asarray(inputs, dtype=float))
-    M = inputs.shape[0]
-    domain_mask = _cell_mask(domain, grid, "domain", default=True)
-    avoid_mask = _cell_mask(avoid, grid, "avoid", default=False)
-    domain_cells = np.flatnonzero(domain_mask).astype(np.int64)
-    D = domain_cells.size
-    if D == 0:
-        raise ParameterError("compute_abstraction: the domain has no cell")
-    _check_memory(D, M, n, grid.num_cells, options)
-    z = _measurement_error(options, grid)
-    radii = growth_bound.radii(0.5 * grid.eta + z, inputs, options.tau)
-    if radii.shape != (M, n):
-        raise DimensionError(f"compute_abstraction: radii have shape {radii.shape}, need "
-                             f"({M}, {n})")
-    invariant = tuple(sorted(set(int(j) for j in invariant_dims)))
-    if any(j < 0 or j >= n for j in invariant):
-        raise DimensionError(f"compute_abstraction: invariant_dims {invariant} outside 0..{n - 1}")
-    spread = radii + z
-    table = None
-    if options.use_translation_invariance and invariant:
-        table = invariant_table(vector_field, grid, domain_cells, inputs, invariant, spread,
-                                 options)
-    counter = None if domain_mask.all() else BoxCounter(grid, ~domain_mask, grid.counts)
-    offset = np.zeros((D * M, n), dtype=np.int16)
-    extent = np.zeros((D * M, n), dtype=np.uint16)
-    stats = _Stats(n)
-    cells_per_chunk = max(1, int(options.chunk_pairs) // M)
-    work = _Work(vector_field, grid, inputs, domain_cells, avoid_mask, counter, table, spread,
-                 options, offset, extent, stats)
+    problem = _Problem.of(vector_field, grid, inputs, growth_bound, options, domain, avoid,
+                          invariant_dims)
+    problem.refuse_if_too_big()
+    work = problem.allocate()
+    D = work.domain_cells.size
+    cells_per_chunk = max(1, options.chunk_pairs // problem.inputs.shape[0])
     for first in range(0, D, cells_per_chunk):
         local = np.arange(first, min(first + cells_per_chunk, D))
         work.fill(local)
         if progress is not None:
             progress("abstraction", int(local[-1] + 1), D)
     seconds = time.perf_counter() - start
-    _log.info("abstraction: %d cells x %d inputs, %d transitions, %.2f s", D, M,
-              stats.transitions, seconds)
-    return Abstraction(grid=grid, inputs=inputs, tau=float(options.tau), domain_cells=domain_cells,
-                       avoid_cells=avoid_mask[domain_cells], post_offset=offset,
-                       post_extent=extent, radii=radii, measurement_error=z,
-                       num_transitions=int(stats.transitions), offset_min=stats.offset_min,
-                       offset_max=stats.offset_max, seconds=seconds)
+    _log.info("abstraction: %d cells x %d inputs, %d transitions, %.2f s", D,
+              problem.inputs.shape[0], work.stats.transitions, seconds)
+    return Abstraction(grid=grid, inputs=problem.inputs, tau=options.tau,
+                       domain_cells=work.domain_cells, avoid_cells=work.avoid_of_domain,
+                       post_offset=work.offset, post_extent=work.extent, radii=work.radii,
+                       measurement_error=work.z, num_transitions=int(work.stats.transitions),
+                       offset_min=work.stats.offset_min, offset_max=work.stats.offset_max,
+                       seconds=seconds, inter_sample=options.inter_sample)
+
+
+@dataclass(frozen=True, eq=False)
+class _Problem:
+    """The validated arguments of ``compute_abstraction``, before anything big is allocated."""
+
+    f: BatchVectorField
+    grid: UniformGrid
+    inputs: np.ndarray
+    growth: GrowthBound
+    options: AbstractionOptions
+    domain: CellSet
+    avoid: CellSet
+    invariant: tuple[int, ...]
+    window: tuple[np.ndarray, np.ndarray]
+
+    @classmethod
+    def of(cls, f, grid, inputs, growth, options, domain, avoid, invariant_dims) -> _Problem:
+        if not callable(f):
+            raise ParameterTypeError(f"compute_abstraction: vector_field must be callable, got "
+                                     f"{type(f).__name__}")
+        instance_of(grid, "compute_abstraction: grid", UniformGrid)
+        instance_of(growth, "compute_abstraction: growth_bound", GrowthBound)
+        instance_of(options, "compute_abstraction: options", AbstractionOptions)
+        inputs = np.atleast_2d(finite_array(inputs, "compute_abstraction: inputs"))
+        if inputs.ndim != 2 or inputs.shape[0] == 0:
+            raise DimensionError(f"compute_abstraction: inputs must be (M, m) with M >= 1, got "
+                                 f"shape {inputs.shape}")
+        invariant = tuple(sorted(set(int(j) for j in invariant_dims)))
+        if any(j < 0 or j >= grid.dim for j in invariant):
+            raise DimensionError(f"compute_abstraction: invariant_dims {invariant} outside "
+                                 f"0..{grid.dim - 1}")
+        if options.inter_sample and growth.matrix is None:
+            raise ParameterError("compute_abstraction: inter_sample=True needs a growth-bound "
+                                 "matrix L(u) (GrowthBound(matrix=...)), not a radius_post")
+        domain_set = cell_set(grid, domain, "compute_abstraction: domain", True)
+        if domain_set.count == 0:
+            raise ParameterError("compute_abstraction: the domain has no cell")
+        avoid_set = cell_set(grid, avoid, "compute_abstraction: avoid", False)
+        return cls(f, grid, inputs, growth, options, domain_set, avoid_set, invariant,
+                   domain_set.window())
+
+    @property
+    def uses_table(self) -> bool:
+        return self.options.use_translation_invariance and bool(self.invariant)
+
+    def refuse_if_too_big(self) -> None:
+        grid, options = self.grid, self.options
+        D, M, n = self.domain.count, self.inputs.shape[0], grid.dim
+        counts = self.window[1] - self.window[0] + 1
+        classes = 0
+        if self.uses_table:
+            free = [j for j in range(n) if j not in self.invariant]
+            classes = min(D, int(np.prod(counts[free], dtype=float))) if free else 1
+        need = abstraction_bytes(
+            D, M, n, int(np.prod(counts, dtype=float)),
+            index_itemsize=np.dtype(grid.index_dtype).itemsize,
+            domain_table=not self.domain.is_all,
+            avoid_table=options.inter_sample and self.avoid.count > 0,
+            chunk_pairs=options.chunk_pairs, inter_sample=options.inter_sample,
+            classes=classes, periodic=grid.periodic, window_counts=counts,
+            substeps=options.substeps)
+        refuse_if_over(
+            need, memory_limit(options.memory_limit_bytes),
+            f"compute_abstraction: {D:,} cells x {M} inputs ({D * M:,} pairs, "
+            f"{BYTES_PER_PAIR_PER_DIM * n} bytes each, on a window of "
+            f"{int(np.prod(counts, dtype=float)):,} cells)",
+            "coarsen eta, shrink the domain (a tube) or the inputs, or raise "
+            "AbstractionOptions.memory_limit_bytes")
+
+    def allocate(self) -> _Work:
+        grid, options = self.grid, self.options
+        z = _measurement_error(options, grid)
+        radii = self.growth.radii(0.5 * grid.eta + z, self.inputs, options.tau)
+        if radii.shape != (self.inputs.shape[0], grid.dim):
+            raise DimensionError(f"compute_abstraction: radii have shape {radii.shape}, need "
+                                 f"({self.inputs.shape[0]}, {grid.dim})")
+        interval = None
+        if options.inter_sample:
+            interval = self.growth.interval_radii(0.5 * grid.eta + z, self.inputs, options.tau,
+                                                  options.substeps)
+        domain_cells = self.domain.indices()
+        region = DomainRegion(grid, self.domain, self.avoid, *self.window,
+                              avoid_boxes=options.inter_sample)
+        spread = radii + z
+        table = None
+        if self.uses_table:
+            table = invariant_table(self.f, grid, domain_cells, self.inputs, self.invariant,
+                                    spread, options, interval, z)
+        D, M, n = domain_cells.size, self.inputs.shape[0], grid.dim
+        return _Work(self.f, grid, self.inputs, domain_cells, self.avoid.member(domain_cells),
+                     region, table, spread, interval, z, radii, options,
+                     np.zeros((D * M, n), dtype=np.int16), np.zeros((D * M, n), dtype=np.uint16),
+                     _Stats(n))
 
 
 @dataclass
 class _Work:
     """What every chunk of Algorithm 4 needs, and where it writes."""
 
-    vector_field: BatchVectorField
+    f: BatchVectorField
     grid: UniformGrid
     inputs: np.ndarray
     domain_cells: np.ndarray
-    avoid_mask: np.ndarray
-    counter: BoxCounter | None
-    table: tuple | None
+    avoid_of_domain: np.ndarray
+    region: DomainRegion
+    table: object
     spread: np.ndarray
+    interval: np.ndarray | None
+    z: np.ndarray
+    radii: np.ndarray
     options: AbstractionOptions
     offset: np.ndarray
     extent: np.ndarray
@@ -330,20 +407,56 @@ class _Work:
         rows = slice(local[0] * M, (local[-1] + 1) * M)
         off = self.offset[rows].reshape(local.size, M, n)
         ext = self.extent[rows].reshape(local.size, M, n)
-        if self.table is not None:
-            table_posts(self.table, grid, local, k, centers, self.spread, off, ext, self.stats,
-                        self.vector_field, self.inputs, self.options)
-        else:
-            displacement = successor_displacements(
-                self.vector_field, centers, self.inputs, self.options.tau, self.options.substeps,
-                self.options.chunk_pairs)
-            lo, e = exact_post_boxes(grid, centers, displacement, self.spread)
-            store_exact(off, ext, lo - k[:, None, :], e, self.stats)
-        ext[self.avoid_mask[self.domain_cells[local]]] = 0
-        if self.counter is not None:
-            _drop_posts_leaving(self.counter, grid, off + k[:, None, :], ext)
+        hull = self.posts(local, k, centers, off, ext)
+        ext[self.avoid_of_domain[local]] = 0
+        if hull is not None:
+            self.drop_between_samples(local, centers, hull, ext)
+        if self.region.checks_domain:
+            _drop_posts_leaving(self.region, off + k[:, None, :], ext)
         off[ext[:, :, 0] == 0] = 0
         self.stats.transitions += int(np.prod(ext, axis=2, dtype=np.int64).sum())
+
+    def posts(self, local, k, centers, off, ext):
+        """The post boxes of a chunk (the one per-(cell, input) computation), and the hulls.
+
+        Writes offsets and extents into ``off``, ``ext`` (C, M, n); returns
+        the between-samples hulls (lower, upper) (C, M, n) or None.
+        """
+        if self.table is not None:
+            table_posts(self.table, self.grid, local, k, centers, self.spread, off, ext,
+                        self.stats, self.f, self.inputs, self.options)
+            return self.table.hulls(local, centers)
+        hull = None
+        if self.interval is not None:
+            low, high, displacement = hulls_and_displacements(
+                self.f, centers, self.inputs, self.options.tau, self.options.substeps,
+                self.interval, self.z, self.options.chunk_pairs)
+            hull = (low, high)
+        else:
+            displacement = successor_displacements(
+                self.f, centers, self.inputs, self.options.tau, self.options.substeps,
+                self.options.chunk_pairs)
+        lo, e = exact_post_boxes(self.grid, centers, displacement, self.spread)
+        store_exact(off, ext, lo - k[:, None, :], e, self.stats)
+        return hull
+
+    def drop_between_samples(self, local, centers, hull, ext) -> None:
+        """Empty the live pairs whose reach set over [0, tau] fails (hull first, then pieces)."""
+        cell, j = np.nonzero(ext[:, :, 0] > 0)
+        if cell.size == 0:
+            return
+        low, high = hull[0][cell, j], hull[1][cell, j]
+        failed = np.flatnonzero(~self.region.boxes_ok(low, high))
+        if failed.size == 0:
+            return
+        cell, j = cell[failed], j[failed]
+        if self.table is not None:
+            ok = self.table.pieces_pass(local[cell], j, centers[cell], self.region.boxes_ok)
+        else:
+            ok = pieces_pass(self.f, centers[cell], self.inputs[j], self.options.tau,
+                             self.options.substeps, self.interval, j, self.z,
+                             self.region.boxes_ok)
+        ext[cell[~ok], j[~ok]] = 0
 
 
 class _Stats:
@@ -353,45 +466,22 @@ class _Stats:
         self.offset_max = np.zeros(n, dtype=np.int64)
 
 
-def _cell_mask(mask, grid: UniformGrid, name: str, default: bool) -> np.ndarray:
-    if mask is None:
-        return np.full(grid.num_cells, default, dtype=bool)
-    mask = np.asarray(mask)
-    if mask.dtype != bool or mask.shape != (grid.num_cells,):
-        raise DimensionError(f"compute_abstraction: {name} must be a bool mask of shape "
-                             f"({grid.num_cells},), got {mask.dtype} {mask.shape}")
-    return mask
-
-
 def _measurement_error(options: AbstractionOptions, grid: UniformGrid) -> np.ndarray:
     if options.measurement_error is None:
         return grid.eta / 1e10
-    z = np.asarray(options.measurement_error, dtype=float).reshape(-1)
-    if z.shape != (grid.dim,) or np.any(~(z >= 0)):
-        raise ParameterError(f"AbstractionOptions.measurement_error must be (n,) >= 0, got {z}")
+    z = options.measurement_error.reshape(-1)
+    if z.shape != (grid.dim,):
+        raise DimensionError(f"AbstractionOptions.measurement_error has shape {z.shape}; the "
+                             f"grid has dimension {grid.dim}")
     return z
 
 
-def _check_memory(D: int, M: int, n: int, grid_cells: int, options: AbstractionOptions) -> None:
-    limit = options.memory_limit_bytes
-    limit = int(0.8 * available_memory_bytes()) if limit is None else int(limit)
-    need = estimate_bytes(D, M, n, grid_cells, int(options.chunk_pairs))
-    if need > limit:
-        raise MemoryLimitError(
-            f"compute_abstraction: {D} cells x {M} inputs need about {need / 2**20:.0f} MiB "
-            f"({BYTES_PER_PAIR_PER_DIM * n} bytes per (cell, input)), more than the limit "
-            f"{limit / 2**20:.0f} MiB; coarsen eta, shrink the domain (a tube) or the inputs",
-            required_bytes=need, limit_bytes=limit)
-
-
-def _drop_posts_leaving(counter: BoxCounter, grid: UniformGrid, lo, ext) -> None:
+def _drop_posts_leaving(region: DomainRegion, lo, ext) -> None:
     """Empty the posts that meet a cell outside the domain (Algorithm 4, line 6)."""
-    flat_ext = ext.reshape(-1, grid.dim)
+    n = region.grid.dim
+    flat_ext = ext.reshape(-1, n)
     live = np.flatnonzero(flat_ext[:, 0] > 0)
     if live.size == 0:
         return
-    lower = lo.reshape(-1, grid.dim)[live]
-    periodic = np.array(grid.periodic)
-    lower[:, periodic] %= grid.counts[periodic]
-    outside = counter.count(lower, flat_ext[live]) > 0
+    outside = region.leaving(lo.reshape(-1, n)[live], flat_ext[live])
     flat_ext[live[outside]] = 0

@@ -12,6 +12,13 @@ the count in the box [lo, lo + e - 1] is the inclusion-exclusion sum over the
 O(2^n) per box whatever its size. Periodic dimensions are handled by padding
 the indicator with wrapped copies. Arrays follow ``UniformGrid.shape``
 (C order, dimension 0 last/fastest).
+
+Dtypes: the table holds counts, so int32 suffices while it has fewer than
+2^31 entries (int64 beyond); every table *index* is computed in int64, and
+post extents (stored as uint16) and offsets (int16) are widened to int64
+before they are multiplied by a stride -- NumPy keeps ``uint16 * int`` in
+uint16 and wraps silently, which once made 4-D posts look inside the winning
+set. Each query checks that its corner indices lie in the table.
 """
 
 from __future__ import annotations
@@ -29,8 +36,9 @@ class BoxCounter:
     Parameters
     ----------
     grid : UniformGrid
-    indicator : ndarray of bool, shape (num_cells,) or ``grid.shape``
-        The cells to count.
+    indicator : ndarray of bool
+        The cells to count: shape (num_cells,) or ``grid.shape`` (the whole
+        grid), or, with ``window``, the window's own C-ordered shape.
     periodic_pad : ndarray of int (n,), optional
         For each periodic dimension, the largest box extent to be queried
         (boxes may wrap around); ignored for non-periodic dimensions.
@@ -47,16 +55,24 @@ class BoxCounter:
         if periodic_pad is not None:
             pad = np.where(periodic, np.asarray(periodic_pad, dtype=np.int64), 0)
         pad = np.minimum(pad, grid.counts)
-        a = np.asarray(indicator, dtype=bool).reshape(grid.shape)
+        a = np.asarray(indicator, dtype=bool)
         w_lo = np.zeros(n, dtype=np.int64)
         if window is not None:
             w_lo = np.where(periodic, 0, np.maximum(np.asarray(window[0], dtype=np.int64), 0))
             w_hi = np.where(periodic, grid.counts - 1,
                             np.minimum(np.asarray(window[1], dtype=np.int64), grid.counts - 1))
-            a = a[tuple(slice(int(w_lo[j]), int(w_hi[j]) + 1) for j in range(n - 1, -1, -1))]
+            window_shape = tuple(int(c) for c in (w_hi - w_lo + 1)[::-1])
+            if a.size == int(np.prod(window_shape, dtype=np.int64)):
+                a = a.reshape(window_shape)
+            else:
+                a = a.reshape(grid.shape)[tuple(slice(int(w_lo[j]), int(w_hi[j]) + 1)
+                                                for j in range(n - 1, -1, -1))]
+        else:
+            a = a.reshape(grid.shape)
         if np.any(pad > 0):
             a = np.pad(a, [(int(p), int(p)) for p in pad[::-1]], mode="wrap")
-        table = np.zeros(tuple(s + 1 for s in a.shape), dtype=np.int32)
+        table_shape = tuple(s + 1 for s in a.shape)
+        table = np.zeros(table_shape, dtype=table_dtype(int(np.prod(table_shape, dtype=float))))
         table[(slice(1, None),) * n] = a
         for axis in range(n):
             np.cumsum(table, axis=axis, out=table)
@@ -76,14 +92,15 @@ class BoxCounter:
         lo = np.asarray(lower)
         e = np.asarray(extent)
         n = lo.shape[1]
-        base = (lo[:, 0] + int(self._shift[0])).astype(np.int64)
-        if self._strides[0] != 1:
-            base *= int(self._strides[0])
-        for j in range(1, n):
-            base += (lo[:, j] + int(self._shift[j])) * int(self._strides[j])
-        steps = [e[:, j] * int(self._strides[j]) for j in range(n)]
+        base = np.zeros(lo.shape[0], dtype=np.int64)
+        steps = []
+        for j in range(n):
+            corner = lo[:, j].astype(np.int64)
+            corner += int(self._shift[j])
+            corner *= int(self._strides[j])
+            base += corner
+            steps.append(e[:, j].astype(np.int64) * int(self._strides[j]))
         return self._sum_corners(base, steps)
-
 
     def count_posts(self, source, offset, extent, counts, periodic) -> np.ndarray:
         """Counts in the boxes [source + offset, + extent - 1] for sources (C, n), (C, M, n) boxes.
@@ -96,13 +113,14 @@ class BoxCounter:
         base = np.zeros((C, M), dtype=np.int64)
         steps = []
         for j in range(n):
-            lower = offset[:, :, j] + source[:, j:j + 1].astype(np.int64)
+            lower = offset[:, :, j].astype(np.int64)
+            lower += source[:, j:j + 1].astype(np.int64)
             if periodic[j]:
                 lower %= int(counts[j])
             lower += int(self._shift[j])
             lower *= int(self._strides[j])
             base += lower
-            steps.append(extent[:, :, j] * int(self._strides[j]))
+            steps.append(extent[:, :, j].astype(np.int64) * int(self._strides[j]))
         return self._sum_corners(base, steps)
 
     def _sum_corners(self, base: np.ndarray, steps: list) -> np.ndarray:
@@ -112,6 +130,15 @@ class BoxCounter:
         the index offset of its extent along dimension j (arrays of base's shape).
         """
         table = self._table
+        if base.size:
+            far = base.copy()
+            for step in steps:
+                far += step
+            if int(base.min()) < 0 or int(far.max()) >= table.size:
+                raise IndexError(
+                    f"BoxCounter: a queried box reaches table index {int(base.min())}.."
+                    f"{int(far.max())} outside 0..{table.size - 1} (a box outside the window the "
+                    "table was built for)")
         total = np.zeros(base.shape, dtype=np.int64)
         for corner, sign in zip(self._corners, self._signs, strict=True):
             index = base.copy()
@@ -122,6 +149,20 @@ class BoxCounter:
             else:
                 total -= table[index]
         return total
+
+
+def table_dtype(entries: float) -> type:
+    """Dtype of a summed-area table with ``entries`` cells: int32 below 2^31, else int64."""
+    return np.int32 if entries < 2**31 else np.int64
+
+
+def table_bytes(window_counts, periodic, pad) -> int:
+    """Bytes ``BoxCounter`` allocates over a window: the table and the padded indicator copy."""
+    counts = np.asarray(window_counts, dtype=float)
+    padded = counts + np.where(np.asarray(periodic, dtype=bool),
+                               2 * np.minimum(np.asarray(pad, dtype=float), counts), 0.0)
+    entries = float(np.prod(padded + 1.0))
+    return int(entries * (np.dtype(table_dtype(entries)).itemsize + 1))
 
 
 def dilate(shape_counts, periodic, mask: np.ndarray, before, after) -> np.ndarray:

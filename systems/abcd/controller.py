@@ -5,25 +5,39 @@ and per winning cell its worst-case value and chosen input (and, for safety,
 every allowed input). The refined controller C1 = C2 o Q (Theorem 4.1.1)
 quantizes a state to its cell (Q, ``UniformGrid.point_to_flat``) and looks the
 cell up here.
+
+What each specification promises from a winning cell x0 (sampled system):
+
+- ``reach`` / ``reach_avoid``: a goal cell (value 0) within V(x0) samples
+  (and, with avoid, no avoid cell before); nothing after -- on goal cells the
+  held ``goal_input`` need not keep the state there;
+- ``reach_stay`` / ``reach_avoid_stay``: a value-0 cell within V(x0) samples,
+  and every later sample in a value-0 cell (a safety controller runs there);
+- ``safe``: every sample in a winning cell.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import logging
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from systems.abcd.abstraction import Abstraction
 from systems.abcd.grid import UniformGrid
-from systems.abcd.synthesis import SynthesisResult
-from systems.errors import DimensionError, ParameterError
+from systems.abcd.synthesis import SPECIFICATIONS, SynthesisResult
+from systems.errors import DimensionError, IdentityMismatchError, ParameterError
+from systems.fileformat import check_identity
+from systems.validation import finite_array, instance_of, one_of, positive_real
+
+_log = logging.getLogger(__name__)
 
 STATUS_ACTIVE = 0
 """The state is in a winning cell that needs an input."""
 
 STATUS_GOAL = 1
-"""The state is in a goal cell (value 0 of a reach controller)."""
+"""The state is in a goal cell (value 0 of a reach or reach-and-stay controller)."""
 
 STATUS_OUTSIDE = -1
 """The state is outside the winning domain."""
@@ -36,22 +50,27 @@ class Controller:
     Attributes
     ----------
     specification : str
-        "reach", "reach_avoid" or "safe".
+        One of ``synthesis.SPECIFICATIONS`` (see the module docstring).
     grid : UniformGrid
     inputs : ndarray (M, m)
         The input alphabet.
     tau : float
         Sampling time: the input is held for tau.
-    cells : ndarray of int64 (W,)
+    cells : ndarray (W,)
         Sorted flat indices of the winning cells.
     value : ndarray of int32 (W,)
         Worst-case steps to the goal (0 on the goal; 0 everywhere for safety).
     input_index : ndarray of int32 (W,)
-        Chosen input (-1 on goal cells).
+        Chosen input (-1 on the goal cells of a reach controller).
     allowed : ndarray of bool (W, M)
-        Safety: every allowed input; reach: only the chosen one.
+        Safety (and the kept goal of reach-and-stay): every allowed input;
+        elsewhere only the chosen one.
     goal_input : ndarray (m,)
-        Applied on goal cells (Algorithm 5's u0).
+        Applied on the goal cells of a reach controller (Algorithm 5's u0).
+    inter_sample : bool
+        The abstraction kept the avoid set and the domain between samples too.
+    plant_identity : dict
+        ``Plant.identity()`` of the plant it was made for ({} if unknown).
     """
 
     specification: str
@@ -63,19 +82,43 @@ class Controller:
     input_index: np.ndarray
     allowed: np.ndarray
     goal_input: np.ndarray
+    inter_sample: bool = False
+    plant_identity: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        one_of(self.specification, "Controller.specification", SPECIFICATIONS)
+        instance_of(self.grid, "Controller.grid", UniformGrid)
+        object.__setattr__(self, "tau", positive_real(self.tau, "Controller.tau"))
+        inputs = np.atleast_2d(finite_array(self.inputs, "Controller.inputs"))
+        object.__setattr__(self, "inputs", inputs)
+        goal = finite_array(self.goal_input, "Controller.goal_input", shape=(inputs.shape[1],))
+        object.__setattr__(self, "goal_input", goal)
+        W = np.shape(self.cells)[0] if np.ndim(self.cells) == 1 else -1
+        M = inputs.shape[0]
+        for name, shape in (("cells", (W,)), ("value", (W,)), ("input_index", (W,)),
+                            ("allowed", (W, M))):
+            if np.shape(getattr(self, name)) != shape:
+                raise DimensionError(f"Controller.{name} has shape "
+                                     f"{np.shape(getattr(self, name))}, expected {shape} "
+                                     "(cells must be 1-D)")
+        if not isinstance(self.plant_identity, dict):
+            raise ParameterError("Controller.plant_identity must be a dict")
 
     @classmethod
     def from_synthesis(cls, abstraction: Abstraction, result: SynthesisResult,
                        goal_input=None) -> Controller:
         """Keep the winning part of a result; goal_input defaults to the smallest input."""
+        instance_of(abstraction, "Controller.from_synthesis: abstraction", Abstraction)
+        instance_of(result, "Controller.from_synthesis: result", SynthesisResult)
+        if result.winning.shape != (abstraction.num_cells,):
+            raise DimensionError(f"Controller.from_synthesis: the result has "
+                                 f"{result.winning.size} cells, the abstraction "
+                                 f"{abstraction.num_cells}; pass the abstraction it was solved on")
         win = np.flatnonzero(result.winning)
         inputs = abstraction.inputs
         if goal_input is None:
             goal_input = inputs[np.argmin(np.linalg.norm(inputs, axis=1))]
-        goal_input = np.asarray(goal_input, dtype=float).reshape(-1)
-        if goal_input.shape != (inputs.shape[1],):
-            raise DimensionError(f"Controller: goal_input has shape {goal_input.shape}, inputs "
-                                 f"have {inputs.shape[1]} components")
+        goal_input = finite_array(goal_input, "Controller.from_synthesis: goal_input").reshape(-1)
         if result.allowed is not None:
             allowed = result.allowed[win].copy()
         else:
@@ -84,11 +127,17 @@ class Controller:
             allowed[np.flatnonzero(chosen >= 0), chosen[chosen >= 0]] = True
         return cls(result.specification, abstraction.grid, inputs.copy(), abstraction.tau,
                    abstraction.domain_cells[win].copy(), result.value[win].copy(),
-                   result.input_index[win].copy(), allowed, goal_input)
+                   result.input_index[win].copy(), allowed, goal_input,
+                   abstraction.inter_sample, dict(abstraction.plant_identity))
 
     @property
     def num_winning(self) -> int:
         return int(self.cells.size)
+
+    @property
+    def num_goal(self) -> int:
+        """Winning cells of value 0 (for reach specifications, the target cells)."""
+        return 0 if self.specification == "safe" else int(np.count_nonzero(self.value == 0))
 
     def winning_index(self, points) -> np.ndarray:
         """Position in ``cells`` of each point's cell (N,), -1 outside the winning domain."""
@@ -102,38 +151,60 @@ class Controller:
         """(inputs (N, m), status (N,), value (N,)) for states (N, n); NaN inputs outside."""
         pos = self.winning_index(points)
         inside = pos >= 0
-        index = np.where(inside, self.input_index[np.maximum(pos, 0)], -1)
+        safe_pos = np.maximum(pos, 0)
+        index = np.where(inside, self.input_index[safe_pos], -1)
+        value = np.where(inside, self.value[safe_pos], -1)
+        goal = inside & (value == 0) & (self.specification != "safe")
         status = np.where(~inside, STATUS_OUTSIDE,
-                          np.where(index < 0, STATUS_GOAL, STATUS_ACTIVE)).astype(np.int64)
+                          np.where(goal, STATUS_GOAL, STATUS_ACTIVE)).astype(np.int64)
         u = np.full((pos.size, self.inputs.shape[1]), np.nan)
-        u[status == STATUS_ACTIVE] = self.inputs[index[status == STATUS_ACTIVE]]
-        u[status == STATUS_GOAL] = self.goal_input
-        value = np.where(inside, self.value[np.maximum(pos, 0)], -1)
+        has_input = inside & (index >= 0)
+        u[has_input] = self.inputs[index[has_input]]
+        u[inside & (index < 0)] = self.goal_input
         return u, status, value
+
+    def check_plant(self, plant, allow_identity_mismatch: bool = False) -> tuple[str, ...]:
+        """Refuse to bind this controller to ``plant`` unless it was made for it.
+
+        Checks n and m, the stored plant identity (``Plant.identity()``: name,
+        bounds, a hash of the dynamics) and that every input of the alphabet
+        lies in the plant's input box. With ``allow_identity_mismatch`` the
+        differences are logged and returned instead (dimensions must match).
+
+        Raises
+        ------
+        DimensionError, IdentityMismatchError
+        """
+        if self.grid.dim != plant.n or self.inputs.shape[1] != plant.m:
+            raise DimensionError(f"controller is for n = {self.grid.dim}, m = "
+                                 f"{self.inputs.shape[1]}; {plant.name} has n = {plant.n}, "
+                                 f"m = {plant.m}")
+        differences = list(check_identity(plant.identity(), self.plant_identity, "controller",
+                                          allow_identity_mismatch))
+        box = plant.input_box
+        outside = ~box.contains(self.inputs, tolerance=1e-12 * (1.0 + np.abs(self.inputs)).max())
+        if np.any(outside):
+            message = (f"controller inputs {self.inputs[outside][:3].tolist()} lie outside "
+                       f"{plant.name}'s input box {box}")
+            if not allow_identity_mismatch:
+                raise IdentityMismatchError(message + "; use the plant it was synthesized for, "
+                                            "or pass allow_identity_mismatch=True",
+                                            ("input_box",))
+            _log.warning("%s (allowed by the caller)", message)
+            differences.append("input_box")
+        return tuple(differences)
 
     # -- persistence --------------------------------------------------------------
 
     def save(self, path: str | Path) -> Path:
-        """Write to ``.npz`` (plain arrays, no pickle)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez(path, specification=np.array(self.specification), inputs=self.inputs,
-                 tau=np.array(self.tau), cells=self.cells, value=self.value,
-                 input_index=self.input_index, allowed=np.packbits(self.allowed, axis=1),
-                 allowed_columns=np.array(self.allowed.shape[1]), goal_input=self.goal_input,
-                 **self.grid.as_arrays("grid"))
-        return path if path.suffix == ".npz" else path.with_suffix(path.suffix + ".npz")
+        """Write to ``.npz`` with kind, format version and identity (``files``)."""
+        from systems.abcd.files import save_controller
+
+        return save_controller(self, path)
 
     @classmethod
     def load(cls, path: str | Path) -> Controller:
-        with np.load(Path(path), allow_pickle=False) as data:
-            required = ("specification", "inputs", "tau", "cells", "value", "input_index",
-                        "allowed", "allowed_columns", "goal_input", "grid_origin")
-            missing = [k for k in required if k not in data]
-            if missing:
-                raise ParameterError(f"Controller.load: {path} lacks {missing}")
-            columns = int(data["allowed_columns"])
-            allowed = np.unpackbits(data["allowed"], axis=1, count=columns).astype(bool)
-            return cls(str(data["specification"]), UniformGrid.from_arrays(data, "grid"),
-                       data["inputs"], float(data["tau"]), data["cells"], data["value"],
-                       data["input_index"], allowed, data["goal_input"])
+        """Read and check a file written by ``save`` (FileFormatError naming the field)."""
+        from systems.abcd.files import load_controller
+
+        return load_controller(path)

@@ -12,6 +12,16 @@ exactly: ``(ub - lb) / eta`` must be an integer count, the centres are
 ``lb + (k + 1/2) eta`` and indices wrap around modulo the count.
 
 A point outside every cell maps to the overflow symbol, index ``-1``.
+
+Index dtypes (chosen once per grid, from its size, at construction):
+
+- flat cell indices are *stored* as ``index_dtype`` (int32 while the grid has
+  at most 2^31 - 1 cells, else int64) and always *computed* in int64
+  (``multi @ strides``, summed-area table offsets, ``extent * stride``);
+- multi-indices are stored as ``multi_index_dtype`` (int32 while every count
+  plus the largest post offset fits, else int64);
+- a grid of more than ``MAX_CELLS`` = 2^62 cells cannot be indexed in int64
+  with room for that arithmetic and is refused with a ParameterError.
 """
 
 from __future__ import annotations
@@ -22,6 +32,7 @@ import numpy as np
 
 from systems.box import Box
 from systems.errors import DimensionError, ParameterError
+from systems.validation import finite_array, instance_of
 
 OVERFLOW = -1
 """The overflow symbol: the flat index of a point outside the grid."""
@@ -29,10 +40,14 @@ OVERFLOW = -1
 GRID_ROUNDING = 1e-9
 """Relative slack of the bound-to-index rounding (SCOTS uses eta / 1e10 in ``UniformGrid``)."""
 
-MAX_CELLS = 2**31 - 1
-"""Flat cell indices are int32 in the abstraction; larger grids are refused."""
+MAX_CELLS = 2**62
+"""The largest grid: flat indices, and sums of a flat index and a few strides, stay in int64."""
 
+INT32_CELLS = 2**31 - 1
+"""Grids up to this many cells store flat indices as int32."""
 
+MULTI_INDEX_HEADROOM = 2**16
+"""Room above every count for a multi-index plus a post offset (int16) in int32."""
 @dataclass(frozen=True)
 class UniformGrid:
     """A uniform grid of ``prod(counts)`` cells of size ``eta``.
@@ -55,28 +70,39 @@ class UniformGrid:
     periodic: tuple[bool, ...]
 
     def __post_init__(self):
-        origin = np.asarray(self.origin, dtype=float).reshape(-1)
-        eta = np.asarray(self.eta, dtype=float).reshape(-1)
-        counts = np.asarray(self.counts, dtype=np.int64).reshape(-1)
+        origin = finite_array(self.origin, "UniformGrid.origin").reshape(-1)
+        eta = finite_array(self.eta, "UniformGrid.eta").reshape(-1)
+        raw = np.asarray(self.counts).reshape(-1)
+        if raw.dtype.kind not in "iu" and not (raw.dtype.kind == "f" and np.all(
+                np.isfinite(raw)) and np.all(raw == np.round(raw))):
+            raise ParameterError(f"UniformGrid.counts must be integers, got {raw.tolist()}")
+        counts = raw.astype(np.int64)
         periodic = tuple(bool(p) for p in self.periodic)
         if not (origin.shape == eta.shape == counts.shape) or len(periodic) != origin.size:
             raise DimensionError(
                 f"UniformGrid: origin {origin.shape}, eta {eta.shape}, counts {counts.shape} and "
                 f"periodic ({len(periodic)}) must all have length n"
             )
+        if origin.size == 0:
+            raise DimensionError("UniformGrid: a grid needs at least one dimension")
         if np.any(~(eta > 0)):
             raise ParameterError(f"UniformGrid: eta must be > 0 in every dimension, got {eta}")
         if np.any(counts < 1):
             raise ParameterError(f"UniformGrid: every dimension needs >= 1 cell, got {counts}")
-        if int(np.prod(counts.astype(float))) > MAX_CELLS:
+        cells = 1
+        for c in counts.tolist():  # Python ints: no overflow on the way
+            cells *= int(c)
+        if cells > MAX_CELLS:
             raise ParameterError(
-                f"UniformGrid: {int(np.prod(counts.astype(float)))} cells exceed {MAX_CELLS}; "
-                "use a coarser eta or a smaller box"
+                f"UniformGrid: counts {counts.tolist()} make {cells:.3e} cells, more than "
+                f"{MAX_CELLS:.3e} (2^62), which int64 flat indices cannot address; use a coarser "
+                "eta or a smaller box"
             )
         for name, value in (("origin", origin), ("eta", eta), ("counts", counts)):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
         object.__setattr__(self, "periodic", periodic)
+        object.__setattr__(self, "_num_cells", cells)
 
     # -- construction -------------------------------------------------------------
 
@@ -87,14 +113,16 @@ class UniformGrid:
         Raises ParameterError for eta <= 0, an unbounded box, a box holding no
         grid point, or a periodic dimension whose width is not a multiple of eta.
         """
-        eta = np.atleast_1d(np.asarray(eta, dtype=float))
+        instance_of(box, "UniformGrid.from_box: box", Box)
+        eta = np.atleast_1d(finite_array(eta, "UniformGrid.from_box: eta"))
         if eta.shape != (box.dim,):
             raise DimensionError(f"UniformGrid.from_box: eta has shape {eta.shape}, box has "
                                  f"dimension {box.dim}")
         if np.any(~(eta > 0)):
             raise ParameterError(f"UniformGrid.from_box: eta must be > 0, got {eta.tolist()}")
         if not box.is_bounded:
-            raise ParameterError("UniformGrid.from_box: the box must be bounded")
+            raise ParameterError(f"UniformGrid.from_box: the box {box} must be bounded (finite "
+                                 "bounds in every dimension)")
         periodic = (False,) * box.dim if periodic is None else tuple(bool(p) for p in periodic)
         if len(periodic) != box.dim:
             raise DimensionError(f"UniformGrid.from_box: periodic has {len(periodic)} entries, "
@@ -110,6 +138,9 @@ class UniformGrid:
                         f"UniformGrid.from_box: periodic dimension {j} has width {hi - lo}, not a "
                         f"multiple of eta[{j}] = {e}; choose eta = width / integer"
                     )
+                if round(cells) > MAX_CELLS:
+                    raise ParameterError(f"UniformGrid.from_box: periodic dimension {j} would have "
+                                         f"{cells:.3e} cells; use a coarser eta[{j}]")
                 origin[j], counts[j] = lo + 0.5 * e, round(cells)
                 continue
             k_lo = int(np.ceil(lo / e - GRID_ROUNDING))
@@ -119,6 +150,10 @@ class UniformGrid:
                     f"UniformGrid.from_box: [{lo}, {hi}] holds no multiple of eta[{j}] = {e}; "
                     "widen the bounds or refine eta"
                 )
+            if k_hi - k_lo + 1 > MAX_CELLS:
+                raise ParameterError(
+                    f"UniformGrid.from_box: dimension {j} alone would have {k_hi - k_lo + 1:.3e} "
+                    f"cells, more than 2^62; use a coarser eta[{j}] than {e}")
             origin[j], counts[j] = k_lo * e, k_hi - k_lo + 1
         return cls(origin, eta, counts, periodic)
 
@@ -130,11 +165,22 @@ class UniformGrid:
 
     @property
     def num_cells(self) -> int:
-        return int(np.prod(self.counts))
+        return self._num_cells
+
+    @property
+    def index_dtype(self) -> type:
+        """Storage dtype of flat cell indices: int32 up to 2^31 - 1 cells, else int64."""
+        return np.int32 if self._num_cells <= INT32_CELLS else np.int64
+
+    @property
+    def multi_index_dtype(self) -> type:
+        """Storage dtype of multi-indices: int32 while counts + 2^16 fit, else int64."""
+        return np.int32 if int(self.counts.max()) + MULTI_INDEX_HEADROOM <= INT32_CELLS \
+            else np.int64
 
     @property
     def strides(self) -> np.ndarray:
-        """Flat-index strides, dimension 0 fastest (SCOTS's NN)."""
+        """Flat-index strides (int64), dimension 0 fastest (SCOTS's NN)."""
         return np.concatenate([[1], np.cumprod(self.counts[:-1])]).astype(np.int64)
 
     @property
@@ -262,4 +308,5 @@ class UniformGrid:
                 and np.array_equal(self.counts, other.counts))
 
     def __hash__(self) -> int:
-        return hash((self.origin.tobytes(), self.eta.tobytes(), self.counts.tobytes()))
+        return hash((self.origin.tobytes(), self.eta.tobytes(), self.counts.tobytes(),
+                     self.periodic))

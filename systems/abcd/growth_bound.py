@@ -20,6 +20,17 @@ of a ``LinearSystem``.
 
 Alternatively the caller gives its own ``radius_post(r, u) -> r'`` (SCOTS's
 ``radius_post`` lambda), evaluated once per input.
+
+Between samples (``interval_radii``): the bound holds at every t in [0, tau],
+beta(t) = e^{Lt} r + int_0^t e^{Ls} w ds. It need not be monotone in t (a
+negative diagonal of L shrinks it), so over a substep [t_k, t_k + h] we use
+the Metzler comparison e^{Ls} <= e^{L^+ s} <= e^{L^+ h} (0 <= s <= h) with
+L^+ = L with its diagonal clipped at 0 (a nonnegative matrix, so e^{L^+ s} is
+entrywise nondecreasing in s):
+
+.. math::
+
+    \max_{0 \le s \le h} \beta(t_k + s) \le e^{L^+ h} (\beta(t_k) + h w).
 """
 
 from __future__ import annotations
@@ -30,7 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from systems.box import Box
-from systems.errors import DimensionError, ParameterError
+from systems.errors import DimensionError, ParameterError, ParameterTypeError
+from systems.validation import finite_array, instance_of, positive_integer, positive_real
 
 RadiusPost = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """radius_post(r (n,), u (m,)) -> r' (n,): a user growth bound for one input."""
@@ -118,26 +130,44 @@ class GrowthBound:
         if (self.matrix is None) == (self.radius_post is None):
             raise ParameterError("GrowthBound: give exactly one of matrix=L(u, box) or "
                                  "radius_post=beta(r, u)")
+        for name in ("matrix", "radius_post"):
+            value = getattr(self, name)
+            if value is not None and not callable(value):
+                raise ParameterTypeError(f"GrowthBound.{name} must be callable, got "
+                                         f"{type(value).__name__}")
+        if self.box is not None:
+            instance_of(self.box, "GrowthBound.box", Box)
         if self.disturbance_bound is not None:
-            w = np.asarray(self.disturbance_bound, dtype=float).reshape(-1)
-            if np.any(~(w >= 0)):
+            w = finite_array(self.disturbance_bound, "GrowthBound.disturbance_bound").reshape(-1)
+            if np.any(w < 0):
                 raise ParameterError(f"GrowthBound: disturbance_bound must be >= 0, got {w}")
             if self.radius_post is not None and np.any(w > 0):
                 raise ParameterError("GrowthBound: with radius_post, include w in it and leave "
                                      "disturbance_bound=None")
             object.__setattr__(self, "disturbance_bound", w)
 
-    def radii(self, radius, inputs, tau: float) -> np.ndarray:
-        """beta(radius, u) for every input row u: shape (M, n)."""
-        inputs = np.atleast_2d(np.asarray(inputs, dtype=float))
-        r = np.asarray(radius, dtype=float).reshape(-1)
-        n = r.size
-        if not tau > 0:
-            raise ParameterError(f"GrowthBound.radii: tau must be > 0, got {tau}")
+    def _matrix(self, u, n: int) -> np.ndarray:
+        L = np.asarray(self.matrix(u, self.box), dtype=float)
+        if L.shape != (n, n):
+            raise DimensionError(f"GrowthBound: L(u) has shape {L.shape}, expected ({n}, {n})")
+        if not np.all(np.isfinite(L)):
+            raise ParameterError(f"GrowthBound: L(u) at u = {u.tolist()} has non-finite entries")
+        return L
+
+    def _disturbance(self, n: int) -> np.ndarray:
         w = np.zeros(n) if self.disturbance_bound is None else self.disturbance_bound
         if w.shape != (n,):
             raise DimensionError(f"GrowthBound: disturbance_bound has shape {w.shape}, the "
                                  f"state has dimension {n}")
+        return w
+
+    def radii(self, radius, inputs, tau: float) -> np.ndarray:
+        """beta(radius, u) for every input row u: shape (M, n)."""
+        inputs = np.atleast_2d(finite_array(inputs, "GrowthBound.radii: inputs"))
+        r = finite_array(radius, "GrowthBound.radii: radius").reshape(-1)
+        n = r.size
+        tau = positive_real(tau, "GrowthBound.radii: tau")
+        w = self._disturbance(n)
         out = np.empty((inputs.shape[0], n))
         for k, u in enumerate(inputs):
             if self.radius_post is not None:
@@ -147,12 +177,47 @@ class GrowthBound:
                                          f"expected ({n},)")
                 out[k] = value
                 continue
-            L = np.asarray(self.matrix(u, self.box), dtype=float)
-            if L.shape != (n, n):
-                raise DimensionError(f"GrowthBound: L(u) has shape {L.shape}, expected ({n}, {n})")
-            E, drift = growth_bound_operator(L, tau, w)
+            E, drift = growth_bound_operator(self._matrix(u, n), tau, w)
             out[k] = E @ r + drift
         if np.any(~np.isfinite(out)) or np.any(out < 0):
             raise ParameterError("GrowthBound: beta gave a negative or non-finite radius; L(u) "
                                  "must satisfy eq. (4.1.16)")
+        return out
+
+    def interval_radii(self, radius, inputs, tau: float, substeps: int) -> np.ndarray:
+        """Bounds of beta(t, u) over each substep [k h, (k+1) h], h = tau / substeps: (M, S, n).
+
+        See the module docstring; needs the matrix form (a ``radius_post``
+        only knows beta at tau).
+        """
+        if self.matrix is None:
+            raise ParameterError("GrowthBound.interval_radii: the between-samples bound needs "
+                                 "the matrix form L(u); a radius_post only gives beta at tau")
+        inputs = np.atleast_2d(finite_array(inputs, "GrowthBound.interval_radii: inputs"))
+        r = finite_array(radius, "GrowthBound.interval_radii: radius").reshape(-1)
+        n = r.size
+        tau = positive_real(tau, "GrowthBound.interval_radii: tau")
+        S = positive_integer(substeps, "GrowthBound.interval_radii: substeps")
+        h = tau / S
+        w = self._disturbance(n)
+        out = np.empty((inputs.shape[0], S, n))
+        for i, u in enumerate(inputs):
+            L = self._matrix(u, n)
+            off = L - np.diag(np.diag(L))
+            if np.any(off < 0):
+                raise ParameterError(f"GrowthBound: L(u) at u = {u.tolist()} is not Metzler "
+                                     "(a negative off-diagonal entry); eq. (4.1.16) needs "
+                                     "L_ij >= |D_j f_i|")
+            nonnegative = off + np.diag(np.maximum(np.diag(L), 0.0))  # L^+
+            upper = expm(nonnegative * h)
+            for k in range(S):
+                if k == 0:
+                    beta = r
+                else:
+                    E, drift = growth_bound_operator(L, k * h, w)
+                    beta = E @ r + drift
+                out[i, k] = upper @ (beta + h * w)
+        if np.any(~np.isfinite(out)) or np.any(out < 0):
+            raise ParameterError("GrowthBound: the between-samples bound is negative or "
+                                 "non-finite; L(u) must satisfy eq. (4.1.16)")
         return out

@@ -13,6 +13,10 @@ Outside the winning domain the guarantee is void. ``on_outside="raise"``
 stops the simulation with OutsideDomainError; ``"hold"`` (the stated
 fallback) keeps the last input and raises the status flag, so a
 Monte-Carlo run can record the failure and go on.
+
+Given the ``plant`` it will drive, the system refuses a controller made for
+another plant (``Controller.check_plant``) unless
+``allow_identity_mismatch=True``.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from systems.abcd.controller import STATUS_OUTSIDE, Controller
 from systems.errors import OutsideDomainError, ParameterError
+from systems.validation import finite_array, instance_of, one_of
 
 ON_OUTSIDE = ("raise", "hold")
 
@@ -42,24 +47,30 @@ class LookupControllerOptions:
     initial_input: np.ndarray | None = None
 
     def __post_init__(self):
-        if self.on_outside not in ON_OUTSIDE:
-            raise ParameterError(f"LookupControllerOptions.on_outside must be one of "
-                                 f"{ON_OUTSIDE}, got {self.on_outside!r}")
+        one_of(self.on_outside, "LookupControllerOptions.on_outside", ON_OUTSIDE)
+        if self.initial_input is not None:
+            object.__setattr__(self, "initial_input", finite_array(
+                self.initial_input, "LookupControllerOptions.initial_input").reshape(-1))
 
 
 class LookupController(LeafSystem):
     """Sample-and-hold lookup of a synthesized controller; input port "x", outputs "u", "status"."""
 
-    def __init__(self, controller: Controller, options: LookupControllerOptions | None = None):
+    def __init__(self, controller: Controller, options: LookupControllerOptions | None = None,
+                 plant=None, allow_identity_mismatch: bool = False):
         super().__init__()
-        options = LookupControllerOptions() if options is None else options
+        instance_of(controller, "LookupController: controller", Controller)
+        options = LookupControllerOptions() if options is None else instance_of(
+            options, "LookupController: options", LookupControllerOptions)
+        if plant is not None:
+            controller.check_plant(plant, allow_identity_mismatch)
         self._controller = controller
         self._options = options
         n, m = controller.grid.dim, controller.inputs.shape[1]
-        u0 = np.zeros(m) if options.initial_input is None else np.asarray(
-            options.initial_input, dtype=float).reshape(-1)
+        u0 = np.zeros(m) if options.initial_input is None else options.initial_input
         if u0.shape != (m,):
-            raise ParameterError(f"LookupController: initial_input must have shape ({m},)")
+            raise ParameterError(f"LookupController: initial_input must have shape ({m},), got "
+                                 f"{u0.shape}")
         self._m = m
         self.DeclareVectorInputPort("x", n)
         # Discrete state: [u (m), status, value].

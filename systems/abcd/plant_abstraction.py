@@ -5,21 +5,28 @@ trajectory piece of duration tau from a domain cell (eq. 4.1.16). By default
 K' is the domain's bounding box enlarged in each dimension by tau times the
 largest |f_i| over the domain cells' centres and the inputs, plus one cell
 (a stated heuristic: it assumes the sampled |f| bounds the speed over tau).
+
+The memory the abstraction needs is checked before anything is computed
+(the default K' alone evaluates f at every domain cell), and the result
+records the plant's identity, so a controller made from it refuses to drive
+another plant.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from systems.abcd.abstraction import Abstraction, AbstractionOptions, compute_abstraction
+from systems.abcd.abstraction import Abstraction, AbstractionOptions, _Problem, compute_abstraction
+from systems.abcd.cells import cell_set
 from systems.abcd.grid import UniformGrid
 from systems.abcd.growth_bound import GrowthBound, RadiusPost
 from systems.abcd.successor import invariant_dimensions
 from systems.box import Box
-from systems.errors import DimensionError
+from systems.errors import DimensionError, ParameterError, ParameterTypeError
 from systems.plants.plant import Plant
+from systems.validation import finite_array, instance_of
 
 _SPEED_CHUNK = 1 << 18
 
@@ -30,7 +37,7 @@ class PlantAbstractionOptions:
     ----------
     abstraction : AbstractionOptions
     disturbance_bound : ndarray (n,), optional
-        W of eq. (4.0.1), used in the growth bound (eq. 4.1.15).
+        W of eq. (4.0.1), finite and >= 0, used in the growth bound (eq. 4.1.15).
     growth_box : Box, optional
         K' for L(u); default as in the module docstring.
     radius_post : callable, optional
@@ -42,50 +49,93 @@ class PlantAbstractionOptions:
     growth_box: Box | None = None
     radius_post: RadiusPost | None = None
 
+    def __post_init__(self):
+        instance_of(self.abstraction, "PlantAbstractionOptions.abstraction", AbstractionOptions)
+        if self.disturbance_bound is not None:
+            w = finite_array(self.disturbance_bound,
+                             "PlantAbstractionOptions.disturbance_bound").reshape(-1)
+            if np.any(w < 0):
+                raise ParameterError(f"PlantAbstractionOptions.disturbance_bound must be >= 0, "
+                                     f"got {w.tolist()}")
+            object.__setattr__(self, "disturbance_bound", w)
+        if self.growth_box is not None:
+            instance_of(self.growth_box, "PlantAbstractionOptions.growth_box", Box)
+        if self.radius_post is not None and not callable(self.radius_post):
+            raise ParameterTypeError("PlantAbstractionOptions.radius_post must be callable")
+
 
 def abstract_plant(plant: Plant, grid: UniformGrid, input_grid: UniformGrid,
-                   options: PlantAbstractionOptions, domain: np.ndarray | None = None,
-                   avoid: np.ndarray | None = None, progress=None) -> Abstraction:
-    """F2 of ``plant`` on ``grid`` (domain, avoid masks as in ``compute_abstraction``)."""
+                   options: PlantAbstractionOptions, domain=None, avoid=None,
+                   progress=None) -> Abstraction:
+    """F2 of ``plant`` on ``grid`` (domain, avoid as in ``compute_abstraction``).
+
+    Raises MemoryLimitError before any work if the problem does not fit.
+    """
+    instance_of(plant, "abstract_plant: plant", Plant)
+    instance_of(grid, "abstract_plant: grid", UniformGrid)
+    instance_of(input_grid, "abstract_plant: input_grid", UniformGrid)
+    instance_of(options, "abstract_plant: options", PlantAbstractionOptions)
     if grid.dim != plant.n or input_grid.dim != plant.m:
         raise DimensionError(f"abstract_plant: grid has dimension {grid.dim} and input grid "
                              f"{input_grid.dim}; {plant.name} has n = {plant.n}, m = {plant.m}")
-    inputs = input_grid.centers()
+    if options.disturbance_bound is not None and options.disturbance_bound.shape != (plant.n,):
+        raise DimensionError(f"abstract_plant: disturbance_bound has shape "
+                             f"{options.disturbance_bound.shape}, {plant.name} has n = {plant.n}")
+    invariant = invariant_dimensions(plant)
     if options.radius_post is not None:
         growth = GrowthBound(radius_post=options.radius_post)
     else:
-        box = options.growth_box
-        if box is None:
-            box = default_growth_box(plant, grid, inputs, options.abstraction.tau, domain)
-        growth = GrowthBound(matrix=plant.growth_bound_matrix, box=box,
+        growth = GrowthBound(matrix=plant.growth_bound_matrix, box=options.growth_box,
                              disturbance_bound=options.disturbance_bound)
-    return compute_abstraction(plant.f_batch, grid, inputs, growth, options.abstraction,
-                               domain=domain, avoid=avoid,
-                               invariant_dims=invariant_dimensions(plant), progress=progress)
+    # Refuse first: the input alphabet and the default growth box are the first big costs.
+    _refuse_if_inputs_too_many(input_grid, grid, options.abstraction)
+    inputs = input_grid.centers()
+    _Problem.of(plant.f_batch, grid, inputs, growth, options.abstraction, domain, avoid,
+                invariant).refuse_if_too_big()
+    if options.radius_post is None and options.growth_box is None:
+        box = default_growth_box(plant, grid, inputs, options.abstraction.tau, domain)
+        growth = replace(growth, box=box)
+    abstraction = compute_abstraction(plant.f_batch, grid, inputs, growth, options.abstraction,
+                                      domain=domain, avoid=avoid, invariant_dims=invariant,
+                                      progress=progress)
+    return replace(abstraction, plant_identity=plant.identity())
+
+
+def _refuse_if_inputs_too_many(input_grid: UniformGrid, grid: UniformGrid,
+                               options: AbstractionOptions) -> None:
+    """The input alphabet alone (M x m floats) is allocated before the main estimate."""
+    from systems.abcd.memory import memory_limit, refuse_if_over
+
+    refuse_if_over(input_grid.num_cells * (input_grid.dim * 8 + 4 * grid.dim),
+                   memory_limit(options.memory_limit_bytes),
+                   f"abstract_plant: an input alphabet of {input_grid.num_cells:,} inputs",
+                   "coarsen the input grid")
 
 
 def default_growth_box(plant: Plant, grid: UniformGrid, inputs: np.ndarray, tau: float,
-                       domain: np.ndarray | None) -> Box:
+                       domain) -> Box:
     """The domain's bounding box enlarged by tau * max |f| + eta (see module docstring)."""
-    cells = np.arange(grid.num_cells) if domain is None else np.flatnonzero(domain)
-    multi = grid.flat_to_multi(cells)
-    lower = grid.origin + multi.min(axis=0) * grid.eta - 0.5 * grid.eta
-    upper = grid.origin + multi.max(axis=0) * grid.eta + 0.5 * grid.eta
+    cells = cell_set(grid, domain, "default_growth_box: domain", True)
+    lo, hi = cells.window()
+    lower = grid.origin + lo * grid.eta - 0.5 * grid.eta
+    upper = grid.origin + hi * grid.eta + 0.5 * grid.eta
     # f does not depend on the invariant dimensions: one centre per class suffices (exact).
-    free = [j for j in range(grid.dim) if j not in invariant_dimensions(plant)]
-    centers = grid.origin + multi * grid.eta
-    if free:
-        _, first_of_class = np.unique(multi[:, free], axis=0, return_index=True)
-        centers = centers[first_of_class]
-    else:
-        centers = centers[:1]
-    speed = np.zeros(grid.dim)
+    invariant = invariant_dimensions(plant)
+    free = [j for j in range(grid.dim) if j not in invariant]
     M = inputs.shape[0]
-    step = max(1, _SPEED_CHUNK // M)
-    for first in range(0, centers.shape[0], step):
-        x = centers[first:first + step]
+    speed = np.zeros(grid.dim)
+    for flat in cells.chunks(max(1, _SPEED_CHUNK // M)):
+        multi = grid.flat_to_multi(flat)
+        if invariant and free:
+            multi = np.unique(multi[:, free], axis=0)
+            x = np.zeros((multi.shape[0], grid.dim))
+            x[:, free] = grid.origin[free] + multi * grid.eta[free]
+        else:
+            x = grid.origin + (multi if free else multi[:1]) * grid.eta
         X = np.repeat(x, M, axis=0)
         U = np.tile(inputs, (x.shape[0], 1))
         speed = np.maximum(speed, np.max(np.abs(plant.f_batch(X, U)), axis=0))
+        if not free:
+            break
     margin = tau * speed + grid.eta
     return Box(lower - margin, upper + margin)

@@ -18,8 +18,11 @@ Two ways, with the same answer:
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from systems.abcd.between_samples import hulls_and_displacements
 from systems.abcd.grid import UniformGrid
 from systems.abcd.successor import rk4_flow, successor_displacements
 from systems.errors import ParameterError
@@ -49,27 +52,73 @@ def exact_post_boxes(grid: UniformGrid, centers, displacement, spread):
 
 def _exact_dimension(grid: UniformGrid, j: int, center, displacement, spread):
     """SCOTS's recipe in dimension j: (lo, extent, out of the domain or not finite)."""
-    half = 0.5 * grid.eta[j]
     phi = displacement + center
-    left = phi - spread
-    right = phi + spread
-    bad = ~np.isfinite(phi)
+    return _index_range_dimension(grid, j, phi - spread, phi + spread)
+
+
+def _index_range_dimension(grid: UniformGrid, j: int, left: np.ndarray, right: np.ndarray,
+                           interior: bool = False):
+    """Cells meeting [left, right] in dimension j (overwrites both): (lo, extent, bad).
+
+    SCOTS's closed recipe by default; with ``interior`` the cells whose
+    *interior* meets the interval (an edge exactly on a cell boundary does
+    not count), and "bad" only outside the grid's closed extent.
+    """
+    half = 0.5 * grid.eta[j]
+    bad = ~(np.isfinite(left) & np.isfinite(right))
     if not grid.periodic[j]:
-        bad |= left <= grid.origin[j] - half
-        bad |= right >= grid.last[j] + half
+        if interior:
+            bad |= left < grid.origin[j] - half
+            bad |= right > grid.last[j] + half
+        else:
+            bad |= left <= grid.origin[j] - half
+            bad |= right >= grid.last[j] + half
     shift = half - grid.origin[j]
     left += shift
     left /= grid.eta[j]
     right += shift
     right /= grid.eta[j]
     np.floor(left, out=left)
-    np.floor(right, out=right)
-    np.nan_to_num(left, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
-    np.nan_to_num(right, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
+    if interior:
+        np.ceil(right, out=right)
+        right -= 1.0
+        np.maximum(right, left, out=right)
+    else:
+        np.floor(right, out=right)
+    # Far outside the grid the floors need not fit in int64; those rows are bad anyway.
+    limit = float(2**62)
+    np.clip(np.nan_to_num(left, copy=False, nan=0.0), -limit, limit, out=left)
+    np.clip(np.nan_to_num(right, copy=False, nan=0.0), -limit, limit, out=right)
     lo = left.astype(np.int64)
     ext = right.astype(np.int64) - lo + 1
     if grid.periodic[j]:
         np.minimum(ext, grid.counts[j], out=ext)
+        np.maximum(ext, 1, out=ext)
+    elif interior:
+        np.minimum(ext, grid.counts[j] - lo, out=ext)  # an edge on the grid's outer boundary
+    lo[bad] = 0
+    ext[bad] = 0
+    return lo, ext, bad
+
+
+def box_index_ranges(grid: UniformGrid, lower, upper, interior: bool = False):
+    """(lo, extent, bad) multi-index boxes of the cells meeting float boxes (P, n).
+
+    SCOTS's closed recipe, or with ``interior`` the cells whose interior meets
+    the box; ``bad`` rows leave the grid (or are not finite); periodic ``lo``
+    is not wrapped.
+    """
+    lower = np.array(lower, dtype=float, copy=True)
+    upper = np.array(upper, dtype=float, copy=True)
+    lo = np.empty(lower.shape, dtype=np.int64)
+    ext = np.empty(lower.shape, dtype=np.int64)
+    bad = np.zeros(lower.shape[:-1], dtype=bool)
+    for j in range(grid.dim):
+        lo[..., j], ext[..., j], bad_j = _index_range_dimension(
+            grid, j, lower[..., j], upper[..., j], interior)
+        bad |= bad_j
+    ext[bad] = 0
+    lo[bad] = 0
     return lo, ext, bad
 
 
@@ -133,7 +182,7 @@ class InvariantPostTable:
         _check_small(self.offset, self.extent)
         self.offset = self.offset.astype(np.int16)
         self.extent = self.extent.astype(np.uint16)
-        self.upper = [self.upper[:, :, j].astype(np.int32) for j in range(n)]
+        self.upper = [self.upper[:, :, j].astype(np.int64) for j in range(n)]
         live = self.extent[:, :, 0] > 0
         hi = self.offset.astype(np.int64) + self.extent - 1
         self.offset_min = np.min(np.where(live[..., None], self.offset, 0), axis=(0, 1))
@@ -151,7 +200,7 @@ class InvariantPostTable:
         for j in self.invariant:
             if self.grid.periodic[j]:
                 continue
-            k = cell_index[:, j:j + 1].astype(np.int32)
+            k = cell_index[:, j:j + 1].astype(np.int64)
             out_low = offset_out[:, :, j] < -k
             out_high = np.take(self.upper[j], classes, axis=0) > self.grid.counts[j] - 1 - k
             step = out_low | out_high
@@ -170,9 +219,43 @@ def _check_small(offset, extent) -> None:
                              "source; coarsen eta or shorten tau")
 
 
+@dataclass(frozen=True, eq=False)
+class ClassTable:
+    """The translation-invariance shortcut: post table, class of each domain cell, and, between
+    samples, each class's hull and boxes B_k relative to its point (R, M, n), (R, M, S, n)."""
+
+    posts: InvariantPostTable
+    classes: np.ndarray
+    hull_lower: np.ndarray | None = None
+    hull_upper: np.ndarray | None = None
+    piece_lower: np.ndarray | None = None
+    piece_upper: np.ndarray | None = None
+
+    def hulls(self, local: np.ndarray, centers: np.ndarray):
+        """Between-samples hulls (lower, upper) (C, M, n) of the cells ``local``, or None."""
+        if self.hull_lower is None:
+            return None
+        cls = self.classes[local]
+        return (centers[:, None, :] + self.hull_lower[cls],
+                centers[:, None, :] + self.hull_upper[cls])
+
+    def pieces_pass(self, local_cells, inputs, centers, box_ok) -> np.ndarray:
+        """(P,) bool: every box B_k of the pairs (domain cells, input indices) passes ``box_ok``."""
+        cls = self.classes[local_cells]
+        ok = np.ones(cls.size, dtype=bool)
+        for k in range(self.piece_lower.shape[2]):
+            rows = np.flatnonzero(ok)
+            if rows.size == 0:
+                break
+            low = centers[rows] + self.piece_lower[cls[rows], inputs[rows], k]
+            high = centers[rows] + self.piece_upper[cls[rows], inputs[rows], k]
+            ok[rows] = box_ok(low, high)
+        return ok
+
+
 def invariant_table(f, grid: UniformGrid, domain_cells, inputs, invariant, spread,
-                    options) -> tuple:
-    """(InvariantPostTable, class displacements (R, M, n), class of each domain cell (D,))."""
+                    options, interval=None, z=None) -> ClassTable:
+    """The class table of the domain cells; with ``interval`` (M, S, n) also the class boxes."""
     free = np.array([j for j in range(grid.dim) if j not in invariant], dtype=np.int64)
     k = grid.flat_to_multi(domain_cells)
     if free.size == 0:
@@ -185,22 +268,31 @@ def invariant_table(f, grid: UniformGrid, domain_cells, inputs, invariant, sprea
     if free.size:
         index[:, free] = k[first][:, free]
         points[:, free] = grid.origin[free] + index[:, free] * grid.eta[free]
+    del k
     # Invariant coordinates start at 0, so their "displacement" is phi itself: exact sums.
-    displacement = successor_displacements(f, points, inputs, options.tau, options.substeps,
-                                           options.chunk_pairs)
+    between = ()
+    if interval is None:
+        displacement = successor_displacements(f, points, inputs, options.tau, options.substeps,
+                                               options.chunk_pairs)
+    else:
+        low, high, displacement, (piece_low, piece_high) = hulls_and_displacements(
+            f, points, inputs, options.tau, options.substeps, interval, z, options.chunk_pairs,
+            keep_pieces=True)
+        p = points[:, None, :]
+        between = (low - p, high - p, piece_low - p[:, :, None, :], piece_high - p[:, :, None, :])
     table = InvariantPostTable(grid, points, index, displacement, spread, invariant)
-    return table, displacement, classes.astype(np.int64).reshape(-1)
+    return ClassTable(table, classes.astype(np.int64).reshape(-1), *between)
 
 
-def table_posts(table, grid: UniformGrid, local, k, centers, spread, off, ext, stats,
-                f, inputs, options) -> None:
+def table_posts(table: ClassTable, grid: UniformGrid, local, k, centers, spread, off, ext,
+                stats, f, inputs, options) -> None:
     """Fill a chunk's posts from the class table; ties recomputed by SCOTS's recipe.
 
     At a tie the per-pair floating-point answer depends on the cell, so those
     pairs are integrated from their own centre, exactly as without the table.
     """
-    post_table, _, classes = table
-    cls = classes[local]
+    post_table = table.posts
+    cls = table.classes[local]
     tie = post_table.posts_into(cls, k, off, ext)
     stats.offset_min = np.minimum(stats.offset_min, post_table.offset_min)
     stats.offset_max = np.maximum(stats.offset_max, post_table.offset_max)

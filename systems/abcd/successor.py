@@ -18,7 +18,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from systems.errors import DimensionError, ParameterError
+from systems.errors import DimensionError
+from systems.validation import positive_integer, positive_real
 
 BatchVectorField = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """f(X (N, n), U (N, m)) -> Xdot (N, n), e.g. ``plant.f_batch``."""
@@ -27,25 +28,40 @@ BatchVectorField = Callable[[np.ndarray, np.ndarray], np.ndarray]
 def rk4_flow(f: BatchVectorField, X: np.ndarray, U: np.ndarray, tau: float,
              substeps: int) -> np.ndarray:
     """x(tau) from x(0) = X under constant U, by ``substeps`` RK4 steps (all rows at once)."""
-    if not tau > 0:
-        raise ParameterError(f"rk4_flow: tau must be > 0, got {tau}")
-    if int(substeps) < 1:
-        raise ParameterError(f"rk4_flow: substeps must be >= 1, got {substeps}")
-    h = float(tau) / int(substeps)
+    tau = positive_real(tau, "rk4_flow: tau")
+    substeps = positive_integer(substeps, "rk4_flow: substeps")
+    h = tau / substeps
     x = np.array(X, dtype=float, copy=True)
-    for _ in range(int(substeps)):
-        k1 = f(x, U)
-        k2 = f(x + (0.5 * h) * k1, U)
-        k3 = f(x + (0.5 * h) * k2, U)
-        k4 = f(x + h * k3, U)
-        k2 += k3
-        k2 *= 2.0
-        k1 += k2
-        k1 += k4
-        x += (h / 6.0) * k1
+    for _ in range(substeps):
+        rk4_step(f, x, U, h)
     if x.shape != np.shape(X):
         raise DimensionError(f"rk4_flow: f returned shape {x.shape}, expected {np.shape(X)}")
     return x
+
+
+def rk4_step(f: BatchVectorField, x: np.ndarray, U: np.ndarray, h: float,
+             slopes: bool = False) -> np.ndarray | None:
+    """One classical RK4 step of length h, in place on x (N, n).
+
+    With ``slopes`` returns max(|k1|, |k2|, |k3|, |k4|) per row and component:
+    the largest of the step's four slope samples (used between samples).
+    """
+    k1 = f(x, U)
+    if k1.shape != x.shape:
+        raise DimensionError(f"rk4: f returned shape {k1.shape}, expected {x.shape}")
+    k2 = f(x + (0.5 * h) * k1, U)
+    k3 = f(x + (0.5 * h) * k2, U)
+    k4 = f(x + h * k3, U)
+    largest = None
+    if slopes:
+        largest = np.maximum(np.maximum(np.abs(k1), np.abs(k2)),
+                             np.maximum(np.abs(k3), np.abs(k4)))
+    k2 += k3
+    k2 *= 2.0
+    k1 += k2
+    k1 += k4
+    x += (h / 6.0) * k1
+    return largest
 
 
 def invariant_dimensions(plant) -> tuple[int, ...]:

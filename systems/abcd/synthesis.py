@@ -25,6 +25,16 @@ never won, and their own transitions are unusable), as SCOTS does through
 Safety / invariance (greatest fixed point): Y_0 = S2,
 Y_{i+1} = Y_i n pre(Y_i); the controller is set-valued, every input whose
 post stays in the fixed point.
+
+Reach-and-stay (``solve_reach_stay``): a reach controller promises nothing
+once the goal is reached (its held goal input may drift out). Reach-and-stay
+first solves safety on the goal -- the largest part G* of the goal that can
+be kept invariant -- then reachability of G*; on G* it applies the safety
+controller, so the state reaches the goal within V(x0) samples and stays in
+it for ever.
+
+Every working array spans the domain's window (``cells``), not the whole
+grid, and the memory the game needs is estimated and checked first.
 """
 
 from __future__ import annotations
@@ -38,7 +48,9 @@ import numpy as np
 
 from systems.abcd.abstraction import Abstraction
 from systems.abcd.boxcount import BoxCounter, dilate
+from systems.abcd.memory import memory_limit, refuse_if_over, synthesis_bytes
 from systems.errors import DimensionError, ParameterError
+from systems.validation import finite_array, instance_of, positive_integer
 
 _log = logging.getLogger(__name__)
 
@@ -46,6 +58,12 @@ ProgressCallback = Callable[[str, int, int], None]
 
 UNREACHED = -1
 """Value of a cell that is not in the winning domain."""
+
+SPECIFICATIONS = ("reach", "reach_avoid", "reach_stay", "reach_avoid_stay", "safe")
+"""The specification names a synthesis result (and a controller) can carry."""
+
+STAY_SPECIFICATIONS = ("reach_stay", "reach_avoid_stay")
+"""Specifications whose value-0 cells hold a safety controller that keeps the state there."""
 
 
 @dataclass(frozen=True)
@@ -58,9 +76,26 @@ class SynthesisOptions:
         Tie-break among the inputs that attain a cell's value: the cheapest
         wins (then the lowest index). None takes the lowest index, as SCOTS
         takes the first input it finds. E.g. |u|^2 for least effort.
+    chunk_pairs : int
+        (cell, input) pairs examined at once; bounds the temporaries.
+    memory_limit_bytes : int, optional
+        Refuse games whose estimated footprint exceeds it (default 80 % of
+        the available memory).
     """
 
     input_cost: np.ndarray | None = None
+    chunk_pairs: int = 1 << 20
+    memory_limit_bytes: int | None = None
+
+    def __post_init__(self):
+        if self.input_cost is not None:
+            cost = finite_array(self.input_cost, "SynthesisOptions.input_cost").reshape(-1)
+            object.__setattr__(self, "input_cost", cost)
+        object.__setattr__(self, "chunk_pairs",
+                           positive_integer(self.chunk_pairs, "SynthesisOptions.chunk_pairs"))
+        if self.memory_limit_bytes is not None:
+            object.__setattr__(self, "memory_limit_bytes", positive_integer(
+                self.memory_limit_bytes, "SynthesisOptions.memory_limit_bytes"))
 
 
 @dataclass(frozen=True)
@@ -70,14 +105,17 @@ class SynthesisResult:
     Attributes
     ----------
     specification : str
-        "reach", "reach_avoid" or "safe".
+        One of ``SPECIFICATIONS``.
     winning : ndarray of bool (D,)
     value : ndarray of int32 (D,)
         Worst-case steps to the goal (reach); 0 on winning cells (safe); -1 outside.
     input_index : ndarray of int32 (D,)
-        Chosen input per winning cell (-1 elsewhere; -1 on goal cells, which need none).
+        Chosen input per winning cell (-1 elsewhere; -1 on the goal cells of a
+        reach controller, which need none; the safety input on the kept goal
+        of a reach-and-stay controller).
     allowed : ndarray of bool (D, M) or None
-        Safety: every input that keeps the post in the winning domain.
+        Safety (and the kept goal of reach-and-stay): every input that keeps
+        the post in the winning domain.
     iterations : int
         Fixed-point iterations.
     seconds : float
@@ -95,6 +133,11 @@ class SynthesisResult:
     def num_winning(self) -> int:
         return int(np.count_nonzero(self.winning))
 
+    @property
+    def num_goal(self) -> int:
+        """Winning cells of value 0 (the target cells a reach game starts from)."""
+        return int(np.count_nonzero(self.winning & (self.value == 0)))
+
 
 def _cell_set(mask, abstraction: Abstraction, name: str) -> np.ndarray:
     """A set of cells given on the grid (num grid cells,) or on the domain (D,) -> (D,) bool."""
@@ -111,30 +154,47 @@ def _cell_set(mask, abstraction: Abstraction, name: str) -> np.ndarray:
 
 
 class _Game:
-    """What every fixed-point step needs, computed once: source multi-indices, windows, maps."""
+    """What every fixed-point step needs, computed once, over the domain's window.
 
-    def __init__(self, abstraction: Abstraction):
+    ``compact`` is the grid cropped to the window; ``source`` the domain
+    cells' multi-indices in it; ``member`` the current set Y on it.
+    """
+
+    def __init__(self, abstraction: Abstraction, options: SynthesisOptions, safety: bool):
+        instance_of(abstraction, "synthesis: abstraction", Abstraction)
         self.abstraction = abstraction
         grid = abstraction.grid
-        self.grid = grid
-        self.M = abstraction.num_inputs
-        self.source = grid.flat_to_multi(abstraction.domain_cells).astype(np.int32)
-        self.local_of_flat = np.full(grid.num_cells, -1, dtype=np.int64)
-        self.local_of_flat[abstraction.domain_cells] = np.arange(abstraction.num_cells)
-        self.periodic = np.array(grid.periodic)
+        lower, upper = abstraction.domain_set().window()
+        D, M = abstraction.num_cells, abstraction.num_inputs
+        refuse_if_over(
+            synthesis_bytes(D, M, grid.dim, upper - lower + 1, grid.periodic,
+                            chunk_pairs=options.chunk_pairs, safety=safety),
+            memory_limit(options.memory_limit_bytes),
+            f"synthesis on {D:,} cells x {M} inputs",
+            "shrink the domain, coarsen the grid, or raise SynthesisOptions.memory_limit_bytes")
+        compact = grid.crop(lower, upper)
+        self.compact = compact
+        self.M = M
+        self.chunk_cells = max(1, options.chunk_pairs // M)
+        self.source = (grid.flat_to_multi(abstraction.domain_cells) - lower).astype(
+            compact.multi_index_dtype)
+        local_dtype = np.int32 if D < 2**31 - 1 else np.int64
+        self.local_of_flat = np.full(compact.num_cells, -1, dtype=local_dtype)
+        self.local_of_flat[self.source @ compact.strides] = np.arange(D, dtype=local_dtype)
+        self.periodic = np.array(compact.periodic)
         # Posts of x lie in x + [offset_min, offset_max]; a post meets y only if
         # x in y + [-offset_max, -offset_min], i.e. y in x + [offset_min, offset_max].
         self.before = np.maximum(-abstraction.offset_min, 0)
         self.after = np.maximum(abstraction.offset_max, 0)
-        self.member = np.zeros(grid.num_cells, dtype=bool)  # the current set Y on the grid
+        self.member = np.zeros(compact.num_cells, dtype=bool)
 
     def set_member(self, local: np.ndarray, value: bool) -> None:
-        self.member[self.abstraction.domain_cells[local]] = value
+        self.member[self.source[local] @ self.compact.strides] = value
 
     def near(self, local: np.ndarray) -> np.ndarray:
         """Domain cells whose posts can meet the given cells (a windowed box dilation)."""
-        grid = self.grid
-        y = self.source[local]
+        grid = self.compact
+        y = self.source[local].astype(np.int64)
         lo = np.where(self.periodic, 0, np.maximum(y.min(axis=0) - self.after, 0))
         hi = np.where(self.periodic, grid.counts - 1,
                       np.minimum(y.max(axis=0) + self.before, grid.counts - 1))
@@ -143,25 +203,35 @@ class _Game:
         window[tuple((y - lo)[:, j] for j in range(grid.dim - 1, -1, -1))] = True
         # x is near if some y lies in x + [offset_min, offset_max].
         grown = dilate(counts, grid.periodic, window, self.before, self.after)
-        hits = np.argwhere(grown)[:, ::-1] + lo
-        local_hits = self.local_of_flat[hits @ grid.strides]
-        return local_hits[local_hits >= 0]
+        slices = tuple(slice(int(lo[j]), int(hi[j]) + 1) for j in range(grid.dim - 1, -1, -1))
+        local_hits = self.local_of_flat.reshape(grid.shape)[slices][grown]
+        return local_hits[local_hits >= 0].astype(np.int64)
 
     def posts_inside(self, local_cells: np.ndarray, usable: np.ndarray) -> np.ndarray:
         """(len(local_cells), M) bool: F2(x2, u) usable and inside the current set Y."""
-        a = self.abstraction
-        D, M, n = a.num_cells, self.M, self.grid.dim
+        out = np.zeros((local_cells.size, self.M), dtype=bool)
+        for first in range(0, local_cells.size, self.chunk_cells):
+            part = slice(first, first + self.chunk_cells)
+            out[part] = self._posts_inside(local_cells[part], usable)
+        return out
+
+    def _posts_inside(self, local_cells: np.ndarray, usable: np.ndarray) -> np.ndarray:
+        a, grid = self.abstraction, self.compact
+        D, M, n = a.num_cells, self.M, grid.dim
         use = usable.reshape(D, M)[local_cells]
         if not use.any():
             return use
         x = self.source[local_cells]
         offset = a.post_offset.reshape(D, M, n)[local_cells]
         extent = a.post_extent.reshape(D, M, n)[local_cells]
-        window = (x.min(axis=0) + a.offset_min, x.max(axis=0) + a.offset_max)
-        counter = BoxCounter(self.grid, ~self.member, self.grid.counts, window=window)
-        count = counter.count_posts(x, offset, extent, self.grid.counts, self.grid.periodic)
+        lo = np.where(self.periodic, 0, np.maximum(x.min(axis=0) + a.offset_min, 0))
+        hi = np.where(self.periodic, grid.counts - 1,
+                      np.minimum(x.max(axis=0) + a.offset_max, grid.counts - 1))
+        slices = tuple(slice(int(lo[j]), int(hi[j]) + 1) for j in range(n - 1, -1, -1))
+        outside_y = ~self.member.reshape(grid.shape)[slices]
+        counter = BoxCounter(grid, outside_y, grid.counts, window=(lo, hi))
+        count = counter.count_posts(x, offset, extent, grid.counts, grid.periodic)
         return use & (count == 0)
-
 
 def solve_reach(abstraction: Abstraction, target, avoid=None,
                 options: SynthesisOptions | None = None,
@@ -172,6 +242,8 @@ def solve_reach(abstraction: Abstraction, target, avoid=None,
     domain's cells; avoid cells are removed from the target.
     """
     start = time.perf_counter()
+    options = _options(options)
+    game = _Game(abstraction, options, safety=False)
     D, M = abstraction.num_cells, abstraction.num_inputs
     goal = _cell_set(target, abstraction, "target")
     blocked = np.zeros(D, dtype=bool) if avoid is None else _cell_set(avoid, abstraction, "avoid")
@@ -180,7 +252,6 @@ def solve_reach(abstraction: Abstraction, target, avoid=None,
     if not goal.any():
         raise ParameterError("solve_reach: the target holds no domain cell (outside the grid or "
                              "the domain, or entirely in the avoid set); enlarge it")
-    game = _Game(abstraction)
     cost = _input_cost(options, M)
     usable = abstraction.valid_pairs & ~np.repeat(blocked, M)
     value = np.full(D, UNREACHED, dtype=np.int32)
@@ -211,13 +282,19 @@ def solve_reach(abstraction: Abstraction, target, avoid=None,
                            level, seconds)
 
 
-def _input_cost(options: SynthesisOptions | None, M: int) -> np.ndarray:
-    if options is None or options.input_cost is None:
+def _options(options: SynthesisOptions | None) -> SynthesisOptions:
+    if options is None:
+        return SynthesisOptions()
+    return instance_of(options, "synthesis: options", SynthesisOptions)
+
+
+def _input_cost(options: SynthesisOptions, M: int) -> np.ndarray:
+    if options.input_cost is None:
         return np.arange(M, dtype=float)  # lowest index first
-    cost = np.asarray(options.input_cost, dtype=float).reshape(-1)
-    if cost.shape != (M,) or not np.all(np.isfinite(cost)):
-        raise DimensionError(f"SynthesisOptions.input_cost must be {M} finite values, got "
-                             f"shape {cost.shape}")
+    cost = options.input_cost
+    if cost.shape != (M,):
+        raise DimensionError(f"SynthesisOptions.input_cost must have one finite value per input "
+                             f"({M}), got shape {cost.shape}")
     # The rank of each input in (cost, index) order: ties go to the lowest index.
     order = np.argsort(cost, kind="stable")
     rank = np.empty(M)
@@ -229,9 +306,10 @@ def solve_safe(abstraction: Abstraction, safe, options: SynthesisOptions | None 
                progress: ProgressCallback | None = None) -> SynthesisResult:
     """Safety / invariance: the greatest fixed point Y = Y n pre(Y) inside ``safe``, set-valued."""
     start = time.perf_counter()
+    options = _options(options)
+    game = _Game(abstraction, options, safety=True)
     D, M = abstraction.num_cells, abstraction.num_inputs
     keep = _cell_set(safe, abstraction, "safe") & ~abstraction.avoid_cells
-    game = _Game(abstraction)
     game.set_member(np.flatnonzero(keep), True)
     usable = abstraction.valid_pairs
     allowed = np.zeros((D, M), dtype=bool)
@@ -258,3 +336,37 @@ def solve_safe(abstraction: Abstraction, safe, options: SynthesisOptions | None 
     _log.info("safe: %d of %d cells win, %d iterations, %.3f s", keep.sum(), D, iterations,
               seconds)
     return SynthesisResult("safe", keep, value, choice, allowed, iterations, seconds)
+
+
+def solve_reach_stay(abstraction: Abstraction, target, avoid=None,
+                     options: SynthesisOptions | None = None,
+                     progress: ProgressCallback | None = None) -> SynthesisResult:
+    """Reach-and-stay: safety on the goal (G*), then reach G*; see the module docstring.
+
+    Value 0 marks G*, where the safety controller's input (the cheapest
+    allowed) is applied; elsewhere the reach values and inputs of G*.
+
+    Raises
+    ------
+    ParameterError
+        If no cell of the target can be kept in it (G* is empty).
+    """
+    start = time.perf_counter()
+    goal = _cell_set(target, abstraction, "target")
+    if avoid is not None:
+        goal &= ~_cell_set(avoid, abstraction, "avoid")
+    kept = solve_safe(abstraction, goal, options, progress)
+    if not kept.winning.any():
+        raise ParameterError("solve_reach_stay: no cell of the target can be kept in it under "
+                             "every admissible disturbance (the safety game on the target is "
+                             "empty); enlarge the target or refine the grid")
+    reach = solve_reach(abstraction, kept.winning, avoid, options, progress)
+    stay = kept.winning
+    choice = np.where(stay, kept.input_index, reach.input_index).astype(np.int32)
+    allowed = np.zeros_like(kept.allowed)
+    allowed[stay] = kept.allowed[stay]
+    chosen = np.flatnonzero(~stay & (choice >= 0))
+    allowed[chosen, choice[chosen]] = True
+    name = "reach_stay" if avoid is None else "reach_avoid_stay"
+    return SynthesisResult(name, reach.winning, reach.value, choice, allowed,
+                           kept.iterations + reach.iterations, time.perf_counter() - start)

@@ -21,9 +21,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from systems.abcd.grid import UniformGrid
+from systems.abcd.memory import memory_limit, refuse_if_over
 from systems.box import Box
 from systems.errors import DimensionError, ParameterError
 from systems.trajopt.reference import Reference
+from systems.validation import finite_array, instance_of, integer, positive_real, real
+
+MAX_NODES = 10**6
+"""Most tube nodes: each is one evaluation of x_ref and one box (about 10 us each)."""
 
 
 @dataclass(frozen=True)
@@ -52,24 +57,29 @@ class TubeOptions:
     goal_radius_cells: np.ndarray | None = None
 
     def __post_init__(self):
-        eta = np.atleast_1d(np.asarray(self.eta, dtype=float))
+        eta = np.atleast_1d(finite_array(self.eta, "TubeOptions.eta"))
         radius = np.atleast_1d(np.asarray(self.radius_cells))
         if radius.shape != eta.shape:
             raise DimensionError(f"TubeOptions: radius_cells {radius.shape} and eta {eta.shape} "
                                  "must have the same length")
         if np.any(~(eta > 0)):
             raise ParameterError(f"TubeOptions.eta must be > 0, got {eta.tolist()}")
-        if np.any(radius < 0) or np.any(radius != np.round(radius)):
-            raise ParameterError(f"TubeOptions.radius_cells must be integers >= 0, got {radius}")
-        if not self.node_spacing > 0:
-            raise ParameterError(f"TubeOptions.node_spacing must be > 0, got {self.node_spacing}")
+        radius = np.array([integer(r, f"TubeOptions.radius_cells[{i}]", lower=0)
+                           for i, r in enumerate(radius.tolist())], dtype=np.int64)
+        object.__setattr__(self, "node_spacing", positive_real(
+            self.node_spacing, "TubeOptions.node_spacing", fix="use the sampling time tau"))
+        for name in ("t_start", "t_end"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, real(getattr(self, name), f"TubeOptions.{name}"))
         goal = radius if self.goal_radius_cells is None else np.atleast_1d(
             np.asarray(self.goal_radius_cells))
-        if goal.shape != eta.shape or np.any(goal < 0):
+        if goal.shape != eta.shape:
             raise ParameterError(f"TubeOptions.goal_radius_cells must be (n,) >= 0, got {goal}")
+        goal = np.array([integer(r, f"TubeOptions.goal_radius_cells[{i}]", lower=0)
+                         for i, r in enumerate(goal.tolist())], dtype=np.int64)
         object.__setattr__(self, "eta", eta)
-        object.__setattr__(self, "radius_cells", radius.astype(np.int64))
-        object.__setattr__(self, "goal_radius_cells", goal.astype(np.int64))
+        object.__setattr__(self, "radius_cells", radius)
+        object.__setattr__(self, "goal_radius_cells", goal)
 
 
 @dataclass(frozen=True)
@@ -124,6 +134,10 @@ def build_tube(reference: Reference, options: TubeOptions, state_box: Box | None
     Raises ParameterError if a node box leaves ``state_box`` (then pass
     ``state_box=None`` to use the tube's bounding box).
     """
+    instance_of(reference, "build_tube: reference", Reference)
+    instance_of(options, "build_tube: options", TubeOptions)
+    if state_box is not None:
+        instance_of(state_box, "build_tube: state_box", Box)
     if options.eta.size != reference.num_states:
         raise DimensionError(f"build_tube: eta has {options.eta.size} entries, the reference has "
                              f"{reference.num_states} states")
@@ -138,6 +152,10 @@ def build_tube(reference: Reference, options: TubeOptions, state_box: Box | None
                              "state_box=None to grid the tube's bounding box")
     full = UniformGrid.from_box(box, options.eta)
     lo, hi = _meeting_index_ranges(full, states - delta, states + delta)
+    cells = float(np.prod(hi.max(axis=0) - lo.min(axis=0) + 1, dtype=float))
+    refuse_if_over(int(cells * 3), memory_limit(None),
+                   f"build_tube: the tube's bounding grid of {cells:.3g} cells",
+                   "coarsen eta or shorten the covered part of the reference")
     grid = full.crop(lo.min(axis=0), hi.max(axis=0))
     base = lo.min(axis=0)
     domain = np.zeros(grid.shape, dtype=bool)
@@ -160,6 +178,12 @@ def _nodes(reference: Reference, options: TubeOptions) -> tuple[np.ndarray, np.n
         raise ParameterError(f"build_tube: need {reference.t0} <= t_start = {t0} < t_end = {t1} "
                              f"<= {reference.t_f}")
     count = int(np.floor((t1 - t0) / options.node_spacing + 1e-9))
+    if count + 1 > MAX_NODES:
+        raise ParameterError(
+            f"build_tube: node_spacing = {options.node_spacing:g} s over [{t0:g}, {t1:g}] makes "
+            f"{count + 1:.3g} nodes (about {(count + 1) * 1e-5:.3g} s of reference evaluations "
+            f"and a box each), more than {MAX_NODES:.0e}; use node_spacing = tau, the sampling "
+            "time (a finer spacing adds no cells)")
     times = t0 + options.node_spacing * np.arange(count + 1)
     if times[-1] < t1 - 1e-12:
         times = np.append(times, t1)

@@ -44,12 +44,13 @@ SCOTS_VEHICLE_OBSTACLES = np.array([
     [8.4, 9.3, 5.9, 6.1],
     [9.3, 10.0, 4.7, 4.9],
     [8.4, 9.3, 3.5, 3.7],
-    [9.3, 10.0, 1.3, 1.5],
+    [9.3, 10.0, 2.3, 2.5],
 ])
 """SCOTS's 15 obstacles, rows (x_lo, x_hi, y_lo, y_hi) (``H[15][4]`` in vehicle.cc)."""
 
 SCOTS_VEHICLE_TARGET = Box([9.0, 0.0, -np.inf], [9.5, 0.5, np.inf])
-"""SCOTS's target: cells inside [9, 9.5] x [0, 0.5] (any heading)."""
+"""SCOTS's target: cells inside [9, 9.5] x [0, 0.5] (any heading): vehicle.cc's
+``9 <= x - eta/2, x + eta/2 <= 9.5, 0 <= y - eta/2, y + eta/2 <= 0.5`` on the centres."""
 
 
 class ScotsVehicle(Plant):

@@ -152,7 +152,8 @@ def test_save_load_round_trip_is_exact_and_synthesis_reruns(line_abstraction, tm
     path = line_abstraction.save(tmp_path / "line")
     loaded = Abstraction.load(path)
     assert loaded.grid == line_abstraction.grid and loaded.tau == line_abstraction.tau
-    for name in Abstraction._ARRAYS:
+    for name in ("inputs", "domain_cells", "avoid_cells", "post_offset", "post_extent", "radii",
+                 "measurement_error", "offset_min", "offset_max"):
         np.testing.assert_array_equal(getattr(loaded, name), getattr(line_abstraction, name))
     assert loaded.num_transitions == line_abstraction.num_transitions
     target = np.zeros(line_abstraction.grid.num_cells, dtype=bool)

@@ -71,5 +71,5 @@ def test_bad_input_is_named():
         UniformGrid.from_box(Box([0.0, 0.0], [1.0, 1.0]), [0.1])
     with pytest.raises(ParameterError, match="holds no multiple"):
         UniformGrid.from_box(Box([0.01], [0.02]), [0.1])
-    with pytest.raises(ParameterError, match="exceed"):
-        UniformGrid.from_box(Box([0, 0, 0], [1, 1, 1]), [1e-4, 1e-4, 1e-4])
+    with pytest.raises(ParameterError, match="int64 flat indices cannot address"):
+        UniformGrid.from_box(Box([0] * 5, [1] * 5), [1e-4] * 5)
