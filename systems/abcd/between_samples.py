@@ -35,7 +35,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from systems.abcd.successor import BatchVectorField, rk4_step
+from systems.abcd.successor import RK4_BATCH, BatchVectorField, rk4_step
 
 BoxCheck = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """ok(lower (P, n), upper (P, n)) -> (P,) bool: the box is in the domain, misses the avoid set."""
@@ -110,7 +110,7 @@ def hulls_and_displacements(f: BatchVectorField, points: np.ndarray, inputs: np.
     upper = np.empty((P * M, n))
     displacement = np.empty((P * M, n))
     boxes = (np.empty((P * M, S, n)), np.empty((P * M, S, n))) if keep_pieces else None
-    step = max(1, int(chunk_pairs))
+    step = max(1, min(int(chunk_pairs), RK4_BATCH))
     for start in range(0, P * M, step):
         rows = np.arange(start, min(start + step, P * M))
         X = points[rows // M]

@@ -39,8 +39,9 @@ _CHUNK_INTS_PER_PAIR_DIM = 4
 _INTER_SAMPLE_FLOATS_PER_PAIR_DIM = 10
 """Extra float64 temporaries of the between-samples hull per pair and dimension."""
 
-_SYNTHESIS_INTS_PER_PAIR = 6
-"""int64 temporaries per (cell, input) pair of one synthesis chunk (corner indices, counts)."""
+_SYNTHESIS_INTS_PER_PAIR = 8
+"""int64 temporaries per (cell, input) pair of one synthesis chunk besides the n extent steps
+(lower corner, its temporary, far corner, corner index, gathered counts, total, ...)."""
 
 
 def available_memory_bytes() -> int:
@@ -134,9 +135,9 @@ def synthesis_bytes(cells: int, inputs: int, dim: int, window_counts, periodic, 
     pairs = int(cells) * int(inputs)
     window_cells = int(np.prod(np.asarray(window_counts, dtype=float)))
     per_cell = 4 + 4 + 4 + dim * 8 + 8 * 3  # value, input, flags, source, candidates
-    per_pair = 1 + (2 if safety else 1)  # usable, allowed / chosen, winners
+    per_pair = 3 + (2 if safety else 1)  # valid, usable (+ its mask); allowed / winners
     pad = np.where(np.asarray(periodic, dtype=bool), np.asarray(window_counts), 0)
     per_window = 1 + 8 + 3  # member, local index, dilation copies
     table = table_bytes(window_counts, periodic, pad)
-    chunk = min(pairs, int(chunk_pairs)) * (dim * 4 + 8 * _SYNTHESIS_INTS_PER_PAIR + 2 * 8)
+    chunk = min(pairs, int(chunk_pairs)) * (dim * 4 + 8 * dim + 8 * _SYNTHESIS_INTS_PER_PAIR)
     return int(cells * per_cell + pairs * per_pair + window_cells * per_window + table + chunk)

@@ -24,6 +24,9 @@ from systems.validation import positive_integer, positive_real
 BatchVectorField = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """f(X (N, n), U (N, m)) -> Xdot (N, n), e.g. ``plant.f_batch``."""
 
+RK4_BATCH = 1 << 14
+"""Rows integrated at once: the RK4 temporaries stay in cache (about 2x faster than 2^18 rows)."""
+
 
 def rk4_flow(f: BatchVectorField, X: np.ndarray, U: np.ndarray, tau: float,
              substeps: int) -> np.ndarray:
@@ -86,7 +89,7 @@ def successor_displacements(f: BatchVectorField, points: np.ndarray, inputs: np.
     M = inputs.shape[0]
     out = np.empty((P, M, n))
     flat = out.reshape(P * M, n)
-    step = max(1, int(chunk_points))
+    step = max(1, min(int(chunk_points), RK4_BATCH))
     for start in range(0, P * M, step):
         rows = np.arange(start, min(start + step, P * M))
         X = points[rows // M]

@@ -328,9 +328,9 @@ def solve_safe(abstraction: Abstraction, safe, options: SynthesisOptions | None 
         if progress is not None:
             progress("safety", D - int(keep.sum()), D)
     allowed[~keep] = False
-    cost = _input_cost(options, M)
-    best = np.argmin(np.where(allowed, cost[None, :], np.inf), axis=1)
-    choice = np.where(keep, best, -1).astype(np.int32)
+    choice = np.full(D, -1, dtype=np.int32)
+    for j in np.argsort(_input_cost(options, M))[::-1]:  # the cheapest allowed input is kept
+        choice[allowed[:, j]] = j
     value = np.where(keep, 0, UNREACHED).astype(np.int32)
     seconds = time.perf_counter() - start
     _log.info("safe: %d of %d cells win, %d iterations, %.3f s", keep.sum(), D, iterations,

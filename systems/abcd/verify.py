@@ -39,7 +39,12 @@ from systems.abcd.controller import Controller
 from systems.abcd.grid import UniformGrid
 from systems.abcd.successor import rk4_step
 from systems.abcd.synthesis import STAY_SPECIFICATIONS
-from systems.errors import DimensionError, IdentityMismatchError, SolverFailedError
+from systems.errors import (
+    DimensionError,
+    IdentityMismatchError,
+    ParameterError,
+    SolverFailedError,
+)
 from systems.plants.plant import Plant
 from systems.validation import finite_array, instance_of, integer, positive_integer, real
 
@@ -224,7 +229,7 @@ def _draw(controller: Controller, samples: int, W, options, rng) -> dict:
         needs = controller.value > 0
     candidates = np.flatnonzero(needs)
     if candidates.size == 0:
-        raise DimensionError("verify_controller: the controller has no winning cell that "
+        raise ParameterError("verify_controller: the controller has no winning cell that "
                              "needs an input; nothing to verify")
     pos = candidates[rng.integers(0, candidates.size, size=samples)]
     cells = controller.cells[pos].astype(np.int64)

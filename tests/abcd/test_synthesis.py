@@ -214,3 +214,144 @@ def test_fast_fixed_points_match_brute_force(periodic):
     assert r.num_winning > 20
     safe = grid.cells_inside(Box([0.5, -0.8], [5.5, 0.8]))[a.domain_cells]
     np.testing.assert_array_equal(solve_safe(a, safe).winning, _naive_safe(a, safe))
+
+
+def _planar_double_integrator(X, U):
+    """px' = vx, py' = vy, vx' = ux, vy' = uy (state order px, py, vx, vy)."""
+    out = np.empty_like(X)
+    out[:, :2] = X[:, 2:]
+    out[:, 2:] = U
+    return out
+
+
+def test_4d_double_integrator_with_the_reported_strides_is_sound():
+    """Issue 9.1: strides [1, 89, 1691, 49039]; uint16 extents times strides wrapped silently.
+
+    On the old code this grid gave 212,072 "winning" cells of which sampled exact
+    successors left the winning set or failed to lower the value (131 of 300).
+    """
+    grid = UniformGrid.from_box(Box([0, 0, -1.4, -0.5], [8.8, 1.8, 1.4, 0.5]),
+                                [0.1, 0.1, 0.1, 0.25])
+    assert grid.strides.tolist() == [1, 89, 1691, 49039]
+    inputs = UniformGrid.from_box(Box([-1, -1], [1, 1]), [1, 1]).centers()
+    L = np.zeros((4, 4))
+    L[0, 2] = L[1, 3] = 1.0
+    a = compute_abstraction(_planar_double_integrator, grid, inputs,
+                            GrowthBound(matrix=lambda u, box: L), AbstractionOptions(tau=0.3))
+    r = solve_reach(a, grid.cells_inside(Box([7.5, 0.5, -0.5, -0.5], [8.5, 1.5, 0.5, 0.5])))
+    c = Controller.from_synthesis(a, r)
+    rng = np.random.default_rng(0)
+    cells = rng.choice(c.cells[c.value > 0], 300)
+    x = grid.centers(cells) + rng.uniform(-0.5, 0.5, size=(300, 4)) * grid.eta
+    u, _, v = c.lookup(x)
+    x1 = rk4_flow(_planar_double_integrator, x, u, 0.3, 100)  # exact for this system
+    _, status, v1 = c.lookup(x1)
+    assert np.count_nonzero(status < 0) == 0
+    assert np.count_nonzero(v1 >= v) == 0
+    assert r.num_winning < 150_000  # the sound fixed point (87,873 here), not 212,072
+
+
+def test_reach_and_stay_keeps_the_state_in_the_goal(line_abstraction):
+    from systems.abcd import solve_reach_stay
+
+    target = np.zeros(11, dtype=bool)
+    target[[4, 5, 6]] = True
+    r = solve_reach_stay(line_abstraction, target)
+    assert r.specification == "reach_stay"
+    # Posts: u = -1 -> {k-2, k-1}, u = 0 -> {k-1, k, k+1}, u = +1 -> {k+1, k+2}.
+    assert np.flatnonzero(r.value == 0).tolist() == [4, 5, 6]
+    assert r.allowed[4].tolist() == [False, False, True]
+    assert r.allowed[5].tolist() == [False, True, False]
+    assert r.allowed[6].tolist() == [True, False, False]
+    assert r.input_index[[4, 5, 6]].tolist() == [2, 1, 0]
+    reach = solve_reach(line_abstraction, target)
+    assert reach.input_index[5] == -1  # a reach controller needs no input there
+    c = Controller.from_synthesis(line_abstraction, r)
+    u, status, value = c.lookup(np.array([[0.5]]))
+    assert status[0] == 1 and u[0, 0] == 0.0 and value[0] == 0
+    # From every winning cell: reach the kept goal within V samples, then stay there.
+    for cell in np.flatnonzero(r.winning):
+        k, steps = cell, 0
+        while r.value[k] > 0:
+            post = line_abstraction.post_cells(k, r.input_index[k])
+            assert np.all(r.winning[post]) and np.all(r.value[post] < r.value[k])
+            k, steps = int(post.max()), steps + 1
+        assert steps <= r.value[cell]
+        post = line_abstraction.post_cells(k, r.input_index[k])
+        assert np.all(r.value[post] == 0)
+
+
+def test_reach_and_stay_refuses_a_goal_that_cannot_be_kept(line_abstraction):
+    from systems.abcd import solve_reach_stay
+
+    target = np.zeros(11, dtype=bool)
+    target[[4, 5]] = True  # no input keeps 4 or 5 inside {4, 5}
+    with pytest.raises(ParameterError, match="no cell of the target can be kept"):
+        solve_reach_stay(line_abstraction, target)
+
+
+def test_synthesis_options_and_memory_are_checked(line_abstraction):
+    from systems.abcd import SynthesisOptions
+    from systems.errors import DimensionError, MemoryLimitError, ParameterTypeError
+
+    with pytest.raises(ParameterError, match="input_cost"):
+        SynthesisOptions(input_cost=np.array([1.0, np.nan, 0.0]))
+    with pytest.raises(ParameterTypeError, match="chunk_pairs"):
+        SynthesisOptions(chunk_pairs=2.5)
+    with pytest.raises(ParameterError, match="memory_limit_bytes"):
+        SynthesisOptions(memory_limit_bytes=-1)
+    target = np.zeros(11, dtype=bool)
+    target[10] = True
+    with pytest.raises(DimensionError, match="one finite value per input"):
+        solve_reach(line_abstraction, target, options=SynthesisOptions(input_cost=np.ones(2)))
+    with pytest.raises(MemoryLimitError, match="synthesis on 11 cells x 3 inputs") as info:
+        solve_reach(line_abstraction, target, options=SynthesisOptions(memory_limit_bytes=100))
+    assert info.value.required_bytes > 100
+    with pytest.raises(ParameterTypeError, match="abstraction"):
+        solve_safe("not an abstraction", target)
+
+
+def test_small_chunks_give_the_same_fixed_points():
+    from systems.abcd import SynthesisOptions
+
+    grid = UniformGrid.from_box(Box([0.0, 0.0], [2.0, 2.0]), [0.1, 0.1])
+    inputs = UniformGrid.from_box(Box([-1.0, -1.0], [1.0, 1.0]), [1.0, 1.0]).centers()
+    growth = GrowthBound(matrix=lambda u, box: np.zeros((2, 2)),
+                         disturbance_bound=np.array([0.05, 0.05]))
+    a = compute_abstraction(lambda X, U: U.copy(), grid, inputs, growth,
+                            AbstractionOptions(tau=0.15))
+    target = grid.cells_inside(Box([1.5, 0.0], [2.0, 0.5]))
+    whole, chunked = (solve_reach(a, target, options=SynthesisOptions(chunk_pairs=c))
+                      for c in (1 << 20, 7))
+    np.testing.assert_array_equal(whole.value, chunked.value)
+    np.testing.assert_array_equal(whole.input_index, chunked.input_index)
+    safe = grid.cells_inside(Box([0.2, 0.2], [1.8, 1.8]))
+    np.testing.assert_array_equal(solve_safe(a, safe).allowed,
+                                  solve_safe(a, safe, SynthesisOptions(chunk_pairs=5)).allowed)
+
+
+@pytest.mark.parametrize("n, counts", [(2, [120, 100]), (3, [30, 30, 25]), (4, [10, 11, 12, 9])])
+def test_the_synthesis_estimate_bounds_the_measured_peak(n, counts):
+    import tracemalloc
+
+    from systems.abcd.memory import synthesis_bytes
+
+    grid = UniformGrid(np.zeros(n), np.full(n, 0.1), counts, (False,) * n)
+    inputs = np.vstack([np.zeros(n), np.eye(n), -np.eye(n)])  # rest, and +-1 along each axis
+    growth = GrowthBound(matrix=lambda u, box: -0.2 * np.eye(n),
+                         disturbance_bound=np.full(n, 0.01))
+    center = grid.origin + 0.5 * (grid.counts - 1) * grid.eta
+    a = compute_abstraction(lambda X, U: -0.2 * (X - center) + 0.3 * U, grid, inputs, growth,
+                            AbstractionOptions(tau=0.3))
+    target = grid.cells_inside(Box(center - 0.25, center + 0.25))
+    for solve, safety in ((lambda: solve_reach(a, target), False),
+                          (lambda: solve_safe(a, grid.cells_inside(Box(center - 1, center + 1))),
+                           True)):
+        tracemalloc.start()
+        result = solve()
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        estimate = synthesis_bytes(a.num_cells, a.num_inputs, n, grid.counts, grid.periodic,
+                                   chunk_pairs=1 << 20, safety=safety)
+        assert result.num_winning > 0
+        assert peak <= estimate
