@@ -137,8 +137,10 @@ def load_abstraction(path: str | Path) -> Abstraction:
 def _check_posts(stored, grid, domain_cells, offset, extent, M, offset_min, offset_max) -> None:
     """Every non-empty post lies in the grid and within [offset_min, offset_max] of its source."""
     live = extent[:, 0] > 0
-    if np.any(extent[live] == 0) or np.any(offset[~live] != 0) or np.any(extent[~live] != 0):
+    if np.any(extent[live] == 0) or np.any(extent[~live] != 0):
         raise stored.error("post_extent", "mixes empty and non-empty dimensions in one post")
+    if np.any(offset[~live] != 0):
+        raise stored.error("post_offset", "is not zero on an empty post")
     periodic = np.array(grid.periodic)
     step = 1 << 20
     for start in range(0, domain_cells.size, max(1, step // max(M, 1))):

@@ -5,7 +5,7 @@ import pytest
 
 from systems.abcd.grid import OVERFLOW, UniformGrid
 from systems.box import Box
-from systems.errors import DimensionError, ParameterError
+from systems.errors import DimensionError, ParameterError, ParameterTypeError
 
 
 def test_scots_vehicle_grid_has_scots_counts():
@@ -73,3 +73,36 @@ def test_bad_input_is_named():
         UniformGrid.from_box(Box([0.01], [0.02]), [0.1])
     with pytest.raises(ParameterError, match="int64 flat indices cannot address"):
         UniformGrid.from_box(Box([0] * 5, [1] * 5), [1e-4] * 5)
+
+
+def test_index_dtypes_follow_the_grid_size():
+    small = UniformGrid(np.zeros(2), np.ones(2), [1000, 1000], (False, False))
+    assert small.index_dtype is np.int32 and small.multi_index_dtype is np.int32
+    huge = UniformGrid(np.zeros(3), np.ones(3), [2**16 + 7, 2**15 + 1, 5], (False,) * 3)
+    assert huge.num_cells > 2**31 and huge.index_dtype is np.int64
+    assert int(huge.strides[-1]) == (2**16 + 7) * (2**15 + 1)
+    far = np.array([[2**16 + 6, 2**15, 4]])
+    flat = huge.multi_to_flat(far)
+    assert flat[0] == huge.num_cells - 1 and flat.dtype == np.int64
+    np.testing.assert_array_equal(huge.flat_to_multi(flat), far)
+    point = huge.centers(flat)
+    assert huge.point_to_flat(point)[0] == huge.num_cells - 1
+    long_axis = UniformGrid(np.zeros(1), np.ones(1), [2**40], (False,))
+    assert long_axis.multi_index_dtype is np.int64
+
+
+def test_grid_construction_validates_every_field():
+    with pytest.raises(ParameterError, match="origin must not contain"):
+        UniformGrid([np.nan], [0.1], [3], (False,))
+    with pytest.raises(ParameterError, match="counts must be integers"):
+        UniformGrid([0.0], [0.1], [2.7], (False,))
+    with pytest.raises(DimensionError, match="at least one dimension"):
+        UniformGrid([], [], [], ())
+    with pytest.raises(ParameterError, match="eta must not contain"):
+        UniformGrid.from_box(Box([0.0], [1.0]), [np.inf])
+    with pytest.raises(ParameterTypeError, match="eta must be an array of real numbers"):
+        UniformGrid.from_box(Box([0.0], [1.0]), "fine")
+    with pytest.raises(ParameterError, match="must be bounded"):
+        UniformGrid.from_box(Box([0.0], [np.inf]), [0.1])
+    with pytest.raises(ParameterError, match="alone would have"):
+        UniformGrid.from_box(Box([0.0], [1.0]), [1e-20])

@@ -71,3 +71,23 @@ def test_radii_per_input_and_user_radius_post():
         GrowthBound()
     with pytest.raises(ParameterError, match=">= 0"):
         GrowthBound(matrix=lambda u, b: np.zeros((1, 1)), disturbance_bound=np.array([-1.0]))
+
+
+@pytest.mark.parametrize("bound, match", [
+    ([np.nan, 0.0], "must not contain NaN"), ([np.inf, 0.0], "must not contain NaN or inf"),
+    ([-0.1, 0.0], ">= 0"), ("small", "real numbers"),
+])
+def test_disturbance_bounds_are_validated(bound, match):
+    with pytest.raises(ParameterError, match=match):
+        GrowthBound(matrix=lambda u, box: np.zeros((2, 2)), disturbance_bound=bound)
+
+
+def test_radii_refuse_bad_tau_and_non_finite_matrices():
+    bound = GrowthBound(matrix=lambda u, box: np.array([[np.nan, 0.0], [0.0, 0.0]]))
+    with pytest.raises(ParameterError, match="non-finite entries"):
+        bound.radii(np.ones(2), np.zeros((1, 1)), 0.1)
+    good = GrowthBound(matrix=lambda u, box: np.zeros((2, 2)))
+    with pytest.raises(ParameterError, match="tau must be a finite"):
+        good.radii(np.ones(2), np.zeros((1, 1)), float("inf"))
+    with pytest.raises(ParameterError, match="inputs must not contain"):
+        good.radii(np.ones(2), np.array([[np.nan]]), 0.1)

@@ -47,3 +47,19 @@ def test_outside_flags_and_holds_or_raises(line_abstraction):
         _run(c, 5.0, LookupControllerOptions(on_outside="raise"), 0.2)
     with pytest.raises(ParameterError):
         LookupControllerOptions(on_outside="ignore")
+
+
+def test_binding_to_another_plant_is_refused(line_abstraction):
+    from systems.box import Box
+    from systems.errors import IdentityMismatchError
+    from systems.plants.plant import Plant
+
+    c = _controller(line_abstraction)  # inputs -1, 0, 1
+    weak = Plant("weak_line", lambda x, u: [u[0]], ("x",), ("u",), Box([-0.1], [0.1]))
+    with pytest.raises(IdentityMismatchError, match="outside weak_line's input box"):
+        LookupController(c, plant=weak)
+    LookupController(c, plant=weak, allow_identity_mismatch=True)
+    with pytest.raises(ParameterError, match="initial_input must not contain"):
+        LookupControllerOptions(initial_input=np.array([np.nan]))
+    with pytest.raises(ParameterError, match="on_outside must be one of"):
+        LookupControllerOptions(on_outside="ignore")

@@ -40,3 +40,44 @@ def test_bad_tube_options():
     with pytest.raises(DimensionError):
         build_tube(unicycle_reference(1.0, 1.0),
                    TubeOptions(eta=[0.1, 0.1], radius_cells=[1, 1], node_spacing=0.1))
+
+
+_TINY_SPACING = """
+from studies.bench_abcd import unicycle_reference
+from systems.abcd.tube import TubeOptions, build_tube
+from systems.errors import ParameterError
+try:
+    options = TubeOptions(eta=[0.025, 0.025, 0.03], radius_cells=[7, 7, 7], node_spacing=1e-9)
+    build_tube(unicycle_reference(1.0, 1.03), options)
+except ParameterError as error:
+    print("refused:", error)
+"""
+
+
+def test_a_tiny_node_spacing_is_refused_with_its_cost():
+    """node_spacing = 1e-9 ran for more than 60 s; now refused at once, naming the count.
+
+    Run in a subprocess whose timeout is a hang guard, so a regression fails instead of hanging.
+    """
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    done = subprocess.run([sys.executable, "-c", _TINY_SPACING], capture_output=True, text=True,
+                          timeout=300, cwd=Path(__file__).resolve().parents[2])
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "refused:" in done.stdout and "1.03e+09 nodes" in done.stdout
+    assert "use node_spacing = tau" in done.stdout
+
+
+@pytest.mark.parametrize("arguments, match", [
+    ({"node_spacing": float("nan")}, "node_spacing must be a finite"),
+    ({"node_spacing": float("inf")}, "node_spacing must be a finite"),
+    ({"radius_cells": [1.5, 1, 1]}, "radius_cells.0. must be an integer"),
+    ({"eta": [0.1, np.nan, 0.1]}, "eta must not contain NaN"),
+    ({"t_start": float("nan")}, "t_start must be a finite"),
+])
+def test_tube_options_are_validated(arguments, match):
+    values = {"eta": [0.1, 0.1, 0.1], "radius_cells": [1, 1, 1], "node_spacing": 0.1, **arguments}
+    with pytest.raises(ParameterError, match=match):
+        TubeOptions(**values)

@@ -20,7 +20,9 @@ from systems.abcd import (
     AbstractionOptions,
     Controller,
     GrowthBound,
+    PlantAbstractionOptions,
     UniformGrid,
+    abstract_plant,
     compute_abstraction,
     solve_reach,
 )
@@ -111,3 +113,105 @@ def test_monte_carlo_from_every_winning_cell(line_setup):
                              MonteCarloOptions(workers=1, max_step_size=TAU / 4))
     assert result.success_rate == 1.0
     assert np.all(result.metric("goal_sample") <= values)
+
+
+def _record(times, states, status=None, value=None, start=0.0):
+    from diagrams.records import LoggedSignal, RunRecord
+
+    states = np.atleast_2d(np.asarray(states, dtype=float))
+    status = np.zeros(times.size) if status is None else status
+    value = np.full(times.size, 3.0) if value is None else value
+    signals = {"state": LoggedSignal(times, states), "status": LoggedSignal(times, status[None]),
+               "value": LoggedSignal(times, value[None])}
+    return RunRecord(0, start, float(times[-1]), states[:, 0], states[:, -1], signals)
+
+
+@pytest.fixture
+def regions():
+    grid = UniformGrid.from_box(Box([0.0], [1.0]), [0.1])
+    domain = np.ones(11, dtype=bool)
+    goal = np.zeros(11, dtype=bool)
+    goal[[8, 9]] = True
+    avoid = np.zeros(11, dtype=bool)
+    avoid[4] = True
+    return CellRegion(grid, domain), CellRegion(grid, goal), CellRegion(grid, avoid)
+
+
+def test_the_judge_follows_the_specification(regions):
+    domain, goal, avoid = regions
+    times = np.arange(0, 6) * TAU
+    reach_then_drift = _record(times, [[0.5, 0.62, 0.74, 0.86, 0.98, 1.1]])  # goal at sample 3
+    reach_then_stay = _record(times, [[0.5, 0.62, 0.74, 0.86, 0.88, 0.87]])
+    reach = AbcdJudge(TAU, domain, goal, avoid, "reach")
+    stay = AbcdJudge(TAU, domain, goal, avoid, "reach_stay")
+    names = reach.metric_names
+    # A reach controller promises nothing after the goal: drifting out is no failure.
+    verdict = reach(reach_then_drift)
+    assert verdict.success and verdict.metrics[names.index("goal_sample")] == 3.0
+    assert not stay(reach_then_drift).success
+    assert stay(reach_then_drift).metrics[names.index("samples_left_goal")] == 2.0
+    assert stay(reach_then_stay).success and reach(reach_then_stay).success
+    late = _record(times, [[0.5, 0.55, 0.6, 0.65, 0.7, 0.86]])  # goal at 5 > V(x0) = 3
+    assert not reach(late).success
+    safe = AbcdJudge(TAU, CellRegion(domain.grid, ~avoid.mask), specification="safe")
+    assert safe(_record(times, [[0.5, 0.6, 0.7, 0.6, 0.5, 0.6]])).success
+    assert not safe(_record(times, [[0.5, 0.45, 0.4, 0.5, 0.6, 0.6]])).success
+    with pytest.raises(ParameterError, match="give goal"):
+        AbcdJudge(TAU, domain, specification="reach")
+
+
+def test_the_judge_counts_steps_between_samples_and_fails_only_a_claimed_guarantee(regions):
+    domain, goal, avoid = regions
+    times = np.array([0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0]) * TAU
+    # Samples at 0.35, 0.55, 0.86: the step at t = 0.5 tau is in the avoid cell (0.4).
+    record = _record(times, [[0.35, 0.41, 0.55, 0.7, 0.86, 0.87, 0.88]])
+    plain = AbcdJudge(TAU, domain, goal, avoid, "reach")
+    claimed = AbcdJudge(TAU, domain, goal, avoid, "reach", inter_sample=True)
+    names = plain.metric_names
+    assert plain(record).success and not claimed(record).success
+    metrics = plain(record).metrics
+    assert metrics[names.index("samples_in_avoid")] == 0.0
+    assert metrics[names.index("steps_in_avoid")] == 1.0
+    assert metrics[names.index("largest_gap_s")] == pytest.approx(0.5 * TAU)
+    assert metrics[names.index("logged_states")] == 5.0  # up to the goal sample (2)
+
+
+def test_a_controller_for_another_plant_is_refused_by_the_factory(line_setup):
+    from systems.errors import IdentityMismatchError
+
+    _, _, controller = line_setup  # inputs -1, 0, 1
+    weak = Plant("line", _line_field, ("x",), ("u",), Box([-0.1], [0.1]),
+                 growth_bound=_no_growth)
+    with pytest.raises(IdentityMismatchError, match="input box"):
+        AbcdClosedLoopFactory(weak, controller)
+    with pytest.raises(IdentityMismatchError):
+        build_abcd_closed_loop(weak, controller)
+    factory = AbcdClosedLoopFactory(weak, controller, allow_identity_mismatch=True)
+    assert factory.build().diagram is not None
+
+
+def test_between_samples_violations_vanish_with_the_option():
+    """x' = u jumps a one-cell obstacle between samples unless inter_sample; measured in Drake."""
+    grid = UniformGrid.from_box(Box([0.0], [4.0]), [0.1])
+    avoid = grid.cells_meeting(Box([2.0], [2.0]))
+    target = grid.cells_inside(Box([3.0], [4.0]))
+    plant = make_line_plant()
+    steps = {}
+    for inter in (False, True):
+        a = abstract_plant(plant, grid, UniformGrid.from_box(plant.input_box, [1.0]),
+                           PlantAbstractionOptions(AbstractionOptions(tau=0.5,
+                                                                      inter_sample=inter)),
+                           avoid=avoid)
+        c = Controller.from_synthesis(a, solve_reach(a, target, avoid=avoid))
+        x0 = grid.centers(c.cells[c.value > 0])
+        values = c.lookup(x0)[2]
+        samples = MonteCarloSamples(x0, np.zeros(len(x0)), (values + 1.0) * c.tau,
+                                    np.arange(len(x0)))
+        judge = AbcdJudge.for_controller(c, CellRegion(grid, np.ones(grid.num_cells, bool)),
+                                         CellRegion(grid, target), CellRegion(grid, avoid))
+        result = run_monte_carlo(AbcdClosedLoopFactory(plant, c), judge, samples,
+                                 MonteCarloOptions(workers=1, max_step_size=c.tau / 20))
+        assert result.success_rate == 1.0
+        assert np.all(result.metric("largest_gap_s") <= c.tau / 20 + 1e-12)
+        steps[inter] = int(result.metric("steps_in_avoid").sum())
+    assert steps[False] > 0 and steps[True] == 0
