@@ -3,15 +3,22 @@
 ``python -m studies.bench_abcd [--quick]`` runs every case ``REPEATS`` times,
 each in a fresh Python process (so peak RSS is per case, not cumulative),
 prints the medians and writes ``results/benchmarks/abcd.json``: one record
-per case with case, cells, inputs, transitions, abstraction_s, synthesis_s,
-peak_rss_mb, winning_cells, initial_winning (and the reference figures).
+per case with case, cells, inputs, transitions, bytes_per_transition,
+abstraction_s, synthesis_s, peak_rss_mb, winning_cells (the paper's fixed
+point: target cells included), winning_cells_scots (SCOTS's
+``WinningDomain::get_size``: target cells excluded), initial_winning, and
+verification: ``verify_controller``'s independent check (violations of
+samples; fine RK4, not timed with the synthesis).
 
-Cases (``CASES``): the paper's pendulum and unicycle tubes with and without
-disturbance (chapter 4.3) and SCOTS v0.2's vehicle example (reach-avoid),
-the latter also with the translation-invariance shortcut off ("full RK4"),
-to compare like for like with SCOTS, which integrates every (cell, input).
-The child mode ``--case NAME --record PATH [--controller PATH]`` runs one case
-and is what the parent and ``studies.chapter4`` call.
+Cases (``case_names``): the paper's pendulum and unicycle tubes with and
+without disturbance (chapter 4.3) and SCOTS v0.2's vehicle example
+(reach-avoid), the latter also with the translation-invariance shortcut off
+("full RK4"), to compare like for like with SCOTS, which integrates every
+(cell, input); and, with the suffix ``_inter``, the disturbed tubes and the
+vehicle with ``AbstractionOptions(inter_sample=True)`` (the avoid set and
+the domain hold between samples too). The child mode ``--case NAME --record
+PATH [--controller PATH] [--abstraction PATH] [--seed S]`` runs one case and
+is what the parent and ``studies.chapter4`` call.
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from studies.common import (
+    DEFAULT_SEED,
     StudyConfig,
     StudyResult,
     Table,
@@ -48,6 +56,15 @@ PAPER = {
     "scots_vehicle": {"abstraction_s": 4.34, "synthesis_s": 0.31, "ram_gb": 0.266},
     "scots_vehicle_full_rk4": {"abstraction_s": 4.34, "synthesis_s": 0.31, "ram_gb": 0.266},
 }
+NO_REFERENCE = {"abstraction_s": float("nan"), "synthesis_s": float("nan"), "ram_gb": float("nan")}
+"""Between-samples cases: neither the paper nor SCOTS has them."""
+
+INTER_SUFFIX = "_inter"
+INTER_CASES = ("pendulum_w", "unicycle_w", "scots_vehicle")
+"""Cases also run with ``inter_sample=True`` (the paper's disturbed tubes and SCOTS's vehicle)."""
+
+VERIFY_SAMPLES = {True: 300, False: 2000}
+"""Points ``verify_controller`` checks per case (quick, full)."""
 """The paper's CPU times and RAM (GAMARA, Xeon 2.4 GHz); SCOTS v0.2 measured on this machine."""
 
 PENDULUM_WINDOW = 0.95
@@ -77,7 +94,12 @@ class CaseSetup:
 
 def case_names(quick: bool) -> list[str]:
     names = ["pendulum", "pendulum_w", "unicycle", "unicycle_w", "scots_vehicle"]
+    names += [n + INTER_SUFFIX for n in INTER_CASES]
     return names if quick else names + ["scots_vehicle_full_rk4"]
+
+
+def paper_figures(name: str) -> dict:
+    return PAPER.get(name, NO_REFERENCE)
 
 
 def unicycle_reference(length: float, duration: float):
@@ -93,7 +115,19 @@ def unicycle_reference(length: float, duration: float):
 
 
 def setup_case(name: str, quick: bool) -> CaseSetup:
-    """Build one case (plant, tube or grid, options) by name."""
+    """Build one case (plant, tube or grid, options) by name (``_inter``: between samples too)."""
+    from dataclasses import replace
+
+    if name.endswith(INTER_SUFFIX) and name.removesuffix(INTER_SUFFIX) in INTER_CASES:
+        base = _setup_base_case(name.removesuffix(INTER_SUFFIX), quick)
+        options = replace(base.options, abstraction=replace(base.options.abstraction,
+                                                            inter_sample=True))
+        return replace(base, name=name, options=options,
+                       note=base.note + "; avoid set and domain hold between samples")
+    return _setup_base_case(name, quick)
+
+
+def _setup_base_case(name: str, quick: bool) -> CaseSetup:
     from systems.abcd import AbstractionOptions, PlantAbstractionOptions, UniformGrid
     from systems.abcd.tube import TubeOptions, build_tube
     from systems.box import Box
@@ -151,8 +185,9 @@ def setup_case(name: str, quick: bool) -> CaseSetup:
     raise ParameterError(f"unknown case {name!r}; cases are {case_names(False)}")
 
 
-def run_case(name: str, quick: bool, controller_path: Path | None = None) -> dict:
-    """Abstraction + reach(-avoid) synthesis of one case, timed; optionally save the controller."""
+def run_case(name: str, quick: bool, controller_path: Path | None = None,
+             abstraction_path: Path | None = None, seed: int = DEFAULT_SEED) -> dict:
+    """Abstraction + reach(-avoid) synthesis of one case, timed, then verified; optionally saved."""
     from systems.abcd import Controller, SynthesisOptions, abstract_plant, solve_reach
 
     setup = setup_case(name, quick)
@@ -163,34 +198,62 @@ def run_case(name: str, quick: bool, controller_path: Path | None = None) -> dic
     start = time.perf_counter()
     # Least effort among the inputs of equal worst-case value (SCOTS takes the first).
     least_effort = SynthesisOptions(input_cost=np.sum(abstraction.inputs**2, axis=1))
-    result = solve_reach(abstraction, setup.target, options=least_effort)
+    result = solve_reach(abstraction, setup.target, avoid=setup.avoid, options=least_effort)
     synthesis_s = time.perf_counter() - start
+    peak = peak_rss_mb()
     controller = Controller.from_synthesis(abstraction, result)
     if controller_path is not None:
         controller.save(controller_path)
+    if abstraction_path is not None:
+        abstraction.save(abstraction_path)
     initial = bool(controller.winning_index(setup.initial_state[None, :])[0] >= 0)
     return {"case": name, "quick": quick, "cells": abstraction.num_cells,
             "inputs": abstraction.num_inputs, "transitions": abstraction.num_transitions,
             "storage_mb": abstraction.storage_bytes / 2**20,
             "bytes_per_transition": abstraction.bytes_per_transition,
             "abstraction_s": abstraction_s, "synthesis_s": synthesis_s,
-            "peak_rss_mb": peak_rss_mb(), "winning_cells": result.num_winning,
-            "initial_winning": initial, "levels": result.iterations,
+            "peak_rss_mb": peak, "winning_cells": result.num_winning,
+            "winning_cells_scots": result.num_winning - result.num_goal,
+            "target_cells": result.num_goal, "initial_winning": initial,
+            "levels": result.iterations,
             "initial_value": int(controller.lookup(setup.initial_state[None, :])[2][0]),
+            "inter_sample": bool(abstraction.inter_sample),
+            "verification": _verify(setup, abstraction, controller, quick, seed),
             "note": setup.note}
 
 
+def _verify(setup: CaseSetup, abstraction, controller, quick: bool, seed: int) -> dict:
+    """``verify_controller`` on the case (not part of the timed synthesis)."""
+    from systems.abcd import verify_controller
+
+    if not np.any(controller.value > 0):
+        return {"samples": 0, "violations": 0, "summary": "nothing to verify (no cell needs "
+                "an input)"}
+    v = verify_controller(setup.plant, abstraction, controller, samples=VERIFY_SAMPLES[quick],
+                          disturbance=setup.options.disturbance_bound,
+                          rng=np.random.default_rng([seed, 7]))
+    return {"samples": v.checked, "violations": v.violations, "by_kind": v.by_kind,
+            "between_samples_violations": v.between_samples_violations,
+            "inter_sample_checked": v.inter_sample_checked, "substeps": v.substeps,
+            "tolerance_cells": v.tolerance_cells, "seconds": v.seconds,
+            "offending_cells": v.offending_cells[:20].tolist(), "summary": v.summary()}
+
+
 def run_case_in_subprocess(name: str, quick: bool, workdir: Path,
-                           controller_path: Path | None = None) -> dict:
+                           controller_path: Path | None = None,
+                           abstraction_path: Path | None = None,
+                           seed: int = DEFAULT_SEED) -> dict:
     """``run_case`` in a fresh interpreter, so that peak RSS is this case's alone."""
     workdir.mkdir(parents=True, exist_ok=True)
     record_path = workdir / f"{name}_record.json"
     command = [sys.executable, "-m", "studies.bench_abcd", "--case", name, "--record",
-               str(record_path)]
+               str(record_path), "--seed", str(int(seed))]
     if quick:
         command.append("--quick")
     if controller_path is not None:
         command += ["--controller", str(controller_path)]
+    if abstraction_path is not None:
+        command += ["--abstraction", str(abstraction_path)]
     completed = subprocess.run(command, capture_output=True, text=True, check=False)
     if completed.returncode != 0:
         raise RuntimeError(f"case {name} failed:\n{completed.stderr[-4000:]}")
@@ -203,7 +266,7 @@ def median_record(records: list[dict]) -> dict:
         out[key] = float(np.median([r[key] for r in records]))
         out[f"{key}_all"] = [r[key] for r in records]
     out["total_s"] = out["abstraction_s"] + out["synthesis_s"]
-    paper = PAPER[out["case"]]
+    paper = paper_figures(out["case"])
     out["paper_total_s"] = paper["abstraction_s"] + paper["synthesis_s"]
     out["paper_ram_gb"] = paper["ram_gb"]
     out["repeats"] = len(records)
@@ -216,30 +279,38 @@ def run(config: StudyConfig) -> StudyResult:
     records = []
     names = case_names(config.quick)
     for i, name in enumerate(names):
-        runs = [run_case_in_subprocess(name, config.quick, directory / "runs")
+        runs = [run_case_in_subprocess(name, config.quick, directory / "runs", seed=config.seed)
                 for _ in range(REPEATS)]
         records.append(median_record(runs))
         config.report("bench_abcd cases", i + 1, len(names))
-    rows = [[r["case"], r["cells"], r["inputs"], r["transitions"], r["abstraction_s"],
-             r["synthesis_s"], r["total_s"], r["paper_total_s"],
+    rows = [[r["case"], r["cells"], r["inputs"], r["transitions"], r["bytes_per_transition"],
+             r["abstraction_s"], r["synthesis_s"], r["total_s"], r["paper_total_s"],
              r["total_s"] / r["paper_total_s"], r["peak_rss_mb"], r["paper_ram_gb"] * 1024,
-             r["winning_cells"], r["initial_winning"]] for r in records]
+             r["winning_cells"], r["winning_cells_scots"], r["initial_winning"],
+             r["verification"]["summary"]] for r in records]
     result.tables.append(Table(
         f"Abstraction + synthesis, median of {REPEATS} fresh processes"
         + (" (quick sizes)" if config.quick else ""),
-        ["case", "cells", "inputs", "transitions", "abstraction s", "synthesis s", "total s",
-         "paper/SCOTS total s", "ratio", "peak RSS MB", "paper/SCOTS MB", "winning cells",
-         "initial wins"], rows,
+        ["case", "cells", "inputs", "transitions", "bytes / transition", "abstraction s",
+         "synthesis s", "total s", "paper/SCOTS total s", "ratio", "peak RSS MB",
+         "paper/SCOTS MB", "winning cells (with target)", "winning cells (SCOTS: without)",
+         "initial wins", "verification"], rows,
         note="Paper: GAMARA on a 2.4 GHz Xeon (CPU s); scots_vehicle: SCOTS v0.2 measured on "
-             "this machine. Peak RSS includes the Python + Drake interpreter."))
+             "this machine. Peak RSS includes the Python + Drake interpreter. Winning cells: "
+             "the paper's fixed point counts the target cells, SCOTS's get_size does not. "
+             "Verification: verify_controller, fine RK4 of the true dynamics under admissible "
+             "disturbances from points in winning cells (not timed)."))
     out = Path(config.out_dir) / "benchmarks"
     out.mkdir(parents=True, exist_ok=True)
     payload = {"metadata": environment_metadata(config.seed), "records": records}
     (out / "abcd.json").write_text(json.dumps(payload, indent=2))
     result.notes.append(f"records written to {out / 'abcd.json'}")
     for r in records:
-        result.check(f"{r['case']}: initial state wins", r["initial_winning"] or
-                     r["case"].startswith("scots"), f"value {r['initial_value']}")
+        if not (r["inter_sample"] or r["case"].startswith("scots")):
+            result.check(f"{r['case']}: initial state wins", r["initial_winning"],
+                         f"value {r['initial_value']}")
+        result.check(f"{r['case']}: verify_controller finds no violation",
+                     r["verification"]["violations"] == 0, r["verification"]["summary"])
     return result
 
 
@@ -248,10 +319,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--case")
     parser.add_argument("--record", type=Path)
     parser.add_argument("--controller", type=Path)
+    parser.add_argument("--abstraction", type=Path)
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--seed", type=int, default=DEFAULT_SEED)
     known, rest = parser.parse_known_args(argv)
     if known.case is not None:
-        record = run_case(known.case, known.quick, known.controller)
+        record = run_case(known.case, known.quick, known.controller, known.abstraction,
+                          known.seed)
         known.record.write_text(json.dumps(record))
         return 0
     forwarded = list(rest) + (["--quick"] if known.quick else [])
