@@ -1,6 +1,6 @@
 """Benchmark of the abstraction core: abstraction + synthesis time and peak memory per case.
 
-``python -m studies.bench_abcd [--quick]`` runs every case ``REPEATS`` times,
+``python -m studies.bench_abcd [--quick]`` runs every case ``REPEATS`` times (5; 2 quick),
 each in a fresh Python process (so peak RSS is per case, not cumulative),
 prints the medians and writes ``results/benchmarks/abcd.json``: one record
 per case with case, cells, inputs, transitions, bytes_per_transition,
@@ -46,7 +46,8 @@ from studies.common import (
 
 NAME = "bench_abcd"
 TITLE = "Abstraction-based control: abstraction and synthesis cost per case"
-REPEATS = 5
+REPEATS = {True: 2, False: 5}
+"""Fresh processes per case whose medians are reported (quick, full)."""
 
 PAPER = {
     "pendulum": {"abstraction_s": 0.8127, "synthesis_s": 0.01404, "ram_gb": 0.068},
@@ -280,7 +281,7 @@ def run(config: StudyConfig) -> StudyResult:
     names = case_names(config.quick)
     for i, name in enumerate(names):
         runs = [run_case_in_subprocess(name, config.quick, directory / "runs", seed=config.seed)
-                for _ in range(REPEATS)]
+                for _ in range(REPEATS[config.quick])]
         records.append(median_record(runs))
         config.report("bench_abcd cases", i + 1, len(names))
     rows = [[r["case"], r["cells"], r["inputs"], r["transitions"], r["bytes_per_transition"],
@@ -289,7 +290,7 @@ def run(config: StudyConfig) -> StudyResult:
              r["winning_cells"], r["winning_cells_scots"], r["initial_winning"],
              r["verification"]["summary"]] for r in records]
     result.tables.append(Table(
-        f"Abstraction + synthesis, median of {REPEATS} fresh processes"
+        f"Abstraction + synthesis, median of {REPEATS[config.quick]} fresh processes"
         + (" (quick sizes)" if config.quick else ""),
         ["case", "cells", "inputs", "transitions", "bytes / transition", "abstraction s",
          "synthesis s", "total s", "paper/SCOTS total s", "ratio", "peak RSS MB",

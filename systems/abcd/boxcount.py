@@ -95,11 +95,10 @@ class BoxCounter:
         base = np.zeros(lo.shape[0], dtype=np.int64)
         steps = []
         for j in range(n):
-            corner = lo[:, j].astype(np.int64)
-            corner += int(self._shift[j])
+            corner = np.add(lo[:, j], int(self._shift[j]), dtype=np.int64)
             corner *= int(self._strides[j])
             base += corner
-            steps.append(e[:, j].astype(np.int64) * int(self._strides[j]))
+            steps.append(np.multiply(e[:, j], int(self._strides[j]), dtype=np.int64))
         return self._sum_corners(base, steps)
 
     def count_posts(self, source, offset, extent, counts, periodic) -> np.ndarray:
@@ -110,17 +109,25 @@ class BoxCounter:
         dimension on (C, M) arrays. Periodic dimensions are wrapped here.
         """
         C, M, n = offset.shape
-        base = np.zeros((C, M), dtype=np.int64)
+        # The source's share of the lower corner is one number per cell (C, 1); a periodic
+        # dimension wraps the whole corner, so it is summed per pair.
+        strides = self._strides.astype(np.int64)
+        free = ~np.asarray(periodic, dtype=bool)
+        source = np.asarray(source, dtype=np.int64)
+        base = np.empty((C, M), dtype=np.int64)
+        base[...] = ((source[:, free] + self._shift[free]) @ strides[free])[:, None]
+        lower = np.empty((C, M), dtype=np.int64)
         steps = []
         for j in range(n):
-            lower = offset[:, :, j].astype(np.int64)
-            lower += source[:, j:j + 1].astype(np.int64)
-            if periodic[j]:
+            if free[j]:
+                np.multiply(offset[:, :, j], int(strides[j]), out=lower, dtype=np.int64)
+            else:
+                np.add(offset[:, :, j], source[:, j:j + 1], out=lower, dtype=np.int64)
                 lower %= int(counts[j])
-            lower += int(self._shift[j])
-            lower *= int(self._strides[j])
+                lower += int(self._shift[j])
+                lower *= int(strides[j])
             base += lower
-            steps.append(extent[:, :, j].astype(np.int64) * int(self._strides[j]))
+            steps.append(np.multiply(extent[:, :, j], int(strides[j]), dtype=np.int64))
         return self._sum_corners(base, steps)
 
     def _sum_corners(self, base: np.ndarray, steps: list) -> np.ndarray:
@@ -128,26 +135,32 @@ class BoxCounter:
 
         ``base`` holds the flat table index of each box's lower corner, ``steps[j]``
         the index offset of its extent along dimension j (arrays of base's shape).
+        Every corner index is at least ``base``: a negative one (which numpy would
+        wrap silently) is refused here, one past the table by ``np.take``.
         """
         table = self._table
-        if base.size:
-            far = base.copy()
-            for step in steps:
-                far += step
-            if int(base.min()) < 0 or int(far.max()) >= table.size:
-                raise IndexError(
-                    f"BoxCounter: a queried box reaches table index {int(base.min())}.."
-                    f"{int(far.max())} outside 0..{table.size - 1} (a box outside the window the "
-                    "table was built for)")
+        if base.size and int(base.min()) < 0:
+            raise IndexError(f"BoxCounter: a queried box starts at table index {int(base.min())} "
+                             "< 0 (a box outside the window the table was built for)")
+        index = np.empty(base.shape, dtype=np.int64)
+        gathered = np.empty(base.shape, dtype=table.dtype)
         total = np.zeros(base.shape, dtype=np.int64)
         for corner, sign in zip(self._corners, self._signs, strict=True):
-            index = base.copy()
-            for j in np.flatnonzero(corner):
-                index += steps[j]
+            bits = np.flatnonzero(corner)
+            if bits.size:
+                np.add(base, steps[bits[0]], out=index)
+                for j in bits[1:]:
+                    index += steps[j]
+            try:
+                np.take(table, index if bits.size else base, out=gathered)
+            except IndexError:
+                raise IndexError(f"BoxCounter: a queried box reaches past the table's "
+                                 f"{table.size} entries (a box outside the window the table was "
+                                 "built for)") from None
             if sign > 0:
-                total += table[index]
+                total += gathered
             else:
-                total -= table[index]
+                total -= gathered
         return total
 
 
