@@ -38,8 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
-from systems.abcd.between_samples import hulls_and_displacements, pieces_pass
 from systems.abcd.cells import CellSet, cell_set
+from systems.abcd.chunk import ChunkWork, Stats
 from systems.abcd.grid import UniformGrid
 from systems.abcd.growth_bound import GrowthBound
 from systems.abcd.memory import (
@@ -48,9 +48,9 @@ from systems.abcd.memory import (
     memory_limit,
     refuse_if_over,
 )
-from systems.abcd.posts import exact_post_boxes, invariant_table, store_exact, table_posts
+from systems.abcd.posts import invariant_table
 from systems.abcd.region import DomainRegion
-from systems.abcd.successor import BatchVectorField, successor_displacements
+from systems.abcd.successor import BatchVectorField
 from systems.errors import DimensionError, ParameterError, ParameterTypeError
 from systems.validation import finite_array, instance_of, positive_integer, positive_real
 
@@ -285,6 +285,19 @@ def compute_abstraction(vector_field: BatchVectorField, grid: UniformGrid, input
                        seconds=seconds, inter_sample=options.inter_sample)
 
 
+def check_abstraction_size(vector_field: BatchVectorField, grid: UniformGrid,
+                           inputs: np.ndarray, growth_bound: GrowthBound,
+                           options: AbstractionOptions, domain=None, avoid=None,
+                           invariant_dims: tuple[int, ...] = ()) -> None:
+    """Validate the arguments of ``compute_abstraction`` and refuse what does not fit.
+
+    Allocates nothing proportional to the cells; raises what ``compute_abstraction``
+    would raise before its first big allocation (MemoryLimitError, ParameterError, ...).
+    """
+    _Problem.of(vector_field, grid, inputs, growth_bound, options, domain, avoid,
+                invariant_dims).refuse_if_too_big()
+
+
 @dataclass(frozen=True, eq=False)
 class _Problem:
     """The validated arguments of ``compute_abstraction``, before anything big is allocated."""
@@ -353,7 +366,7 @@ class _Problem:
             "coarsen eta, shrink the domain (a tube) or the inputs, or raise "
             "AbstractionOptions.memory_limit_bytes")
 
-    def allocate(self) -> _Work:
+    def allocate(self) -> ChunkWork:
         grid, options = self.grid, self.options
         z = _measurement_error(options, grid)
         radii = self.growth.radii(0.5 * grid.eta + z, self.inputs, options.tau)
@@ -373,97 +386,10 @@ class _Problem:
             table = invariant_table(self.f, grid, domain_cells, self.inputs, self.invariant,
                                     spread, options, interval, z)
         D, M, n = domain_cells.size, self.inputs.shape[0], grid.dim
-        return _Work(self.f, grid, self.inputs, domain_cells, self.avoid.member(domain_cells),
-                     region, table, spread, interval, z, radii, options,
-                     np.zeros((D * M, n), dtype=np.int16), np.zeros((D * M, n), dtype=np.uint16),
-                     _Stats(n))
-
-
-@dataclass
-class _Work:
-    """What every chunk of Algorithm 4 needs, and where it writes."""
-
-    f: BatchVectorField
-    grid: UniformGrid
-    inputs: np.ndarray
-    domain_cells: np.ndarray
-    avoid_of_domain: np.ndarray
-    region: DomainRegion
-    table: object
-    spread: np.ndarray
-    interval: np.ndarray | None
-    z: np.ndarray
-    radii: np.ndarray
-    options: AbstractionOptions
-    offset: np.ndarray
-    extent: np.ndarray
-    stats: _Stats
-
-    def fill(self, local: np.ndarray) -> None:
-        """Lines 2-9 of Algorithm 4 for the domain cells ``local`` and every input."""
-        grid, M, n = self.grid, self.inputs.shape[0], self.grid.dim
-        k = grid.flat_to_multi(self.domain_cells[local])
-        centers = grid.origin + k * grid.eta
-        rows = slice(local[0] * M, (local[-1] + 1) * M)
-        off = self.offset[rows].reshape(local.size, M, n)
-        ext = self.extent[rows].reshape(local.size, M, n)
-        hull = self.posts(local, k, centers, off, ext)
-        ext[self.avoid_of_domain[local]] = 0
-        if hull is not None:
-            self.drop_between_samples(local, centers, hull, ext)
-        if self.region.checks_domain:
-            _drop_posts_leaving(self.region, off + k[:, None, :], ext)
-        off[ext[:, :, 0] == 0] = 0
-        self.stats.transitions += int(np.prod(ext, axis=2, dtype=np.int64).sum())
-
-    def posts(self, local, k, centers, off, ext):
-        """The post boxes of a chunk (the one per-(cell, input) computation), and the hulls.
-
-        Writes offsets and extents into ``off``, ``ext`` (C, M, n); returns
-        the between-samples hulls (lower, upper) (C, M, n) or None.
-        """
-        if self.table is not None:
-            table_posts(self.table, self.grid, local, k, centers, self.spread, off, ext,
-                        self.stats, self.f, self.inputs, self.options)
-            return self.table.hulls(local, centers)
-        hull = None
-        if self.interval is not None:
-            low, high, displacement = hulls_and_displacements(
-                self.f, centers, self.inputs, self.options.tau, self.options.substeps,
-                self.interval, self.z, self.options.chunk_pairs)
-            hull = (low, high)
-        else:
-            displacement = successor_displacements(
-                self.f, centers, self.inputs, self.options.tau, self.options.substeps,
-                self.options.chunk_pairs)
-        lo, e = exact_post_boxes(self.grid, centers, displacement, self.spread)
-        store_exact(off, ext, lo - k[:, None, :], e, self.stats)
-        return hull
-
-    def drop_between_samples(self, local, centers, hull, ext) -> None:
-        """Empty the live pairs whose reach set over [0, tau] fails (hull first, then pieces)."""
-        cell, j = np.nonzero(ext[:, :, 0] > 0)
-        if cell.size == 0:
-            return
-        low, high = hull[0][cell, j], hull[1][cell, j]
-        failed = np.flatnonzero(~self.region.boxes_ok(low, high))
-        if failed.size == 0:
-            return
-        cell, j = cell[failed], j[failed]
-        if self.table is not None:
-            ok = self.table.pieces_pass(local[cell], j, centers[cell], self.region.boxes_ok)
-        else:
-            ok = pieces_pass(self.f, centers[cell], self.inputs[j], self.options.tau,
-                             self.options.substeps, self.interval, j, self.z,
-                             self.region.boxes_ok)
-        ext[cell[~ok], j[~ok]] = 0
-
-
-class _Stats:
-    def __init__(self, n: int):
-        self.transitions = 0
-        self.offset_min = np.zeros(n, dtype=np.int64)
-        self.offset_max = np.zeros(n, dtype=np.int64)
+        return ChunkWork(self.f, grid, self.inputs, domain_cells, self.avoid.member(domain_cells),
+                         region, table, spread, interval, z, radii, options,
+                         np.zeros((D * M, n), dtype=np.int16),
+                         np.zeros((D * M, n), dtype=np.uint16), Stats(n))
 
 
 def _measurement_error(options: AbstractionOptions, grid: UniformGrid) -> np.ndarray:
@@ -474,14 +400,3 @@ def _measurement_error(options: AbstractionOptions, grid: UniformGrid) -> np.nda
         raise DimensionError(f"AbstractionOptions.measurement_error has shape {z.shape}; the "
                              f"grid has dimension {grid.dim}")
     return z
-
-
-def _drop_posts_leaving(region: DomainRegion, lo, ext) -> None:
-    """Empty the posts that meet a cell outside the domain (Algorithm 4, line 6)."""
-    n = region.grid.dim
-    flat_ext = ext.reshape(-1, n)
-    live = np.flatnonzero(flat_ext[:, 0] > 0)
-    if live.size == 0:
-        return
-    outside = region.leaving(lo.reshape(-1, n)[live], flat_ext[live])
-    flat_ext[live[outside]] = 0

@@ -18,7 +18,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from systems.abcd.abstraction import Abstraction, AbstractionOptions, _Problem, compute_abstraction
+from systems.abcd.abstraction import (
+    Abstraction,
+    AbstractionOptions,
+    check_abstraction_size,
+    compute_abstraction,
+)
 from systems.abcd.cells import cell_set
 from systems.abcd.grid import UniformGrid
 from systems.abcd.growth_bound import GrowthBound, RadiusPost
@@ -90,8 +95,8 @@ def abstract_plant(plant: Plant, grid: UniformGrid, input_grid: UniformGrid,
     # Refuse first: the input alphabet and the default growth box are the first big costs.
     _refuse_if_inputs_too_many(input_grid, grid, options.abstraction)
     inputs = input_grid.centers()
-    _Problem.of(plant.f_batch, grid, inputs, growth, options.abstraction, domain, avoid,
-                invariant).refuse_if_too_big()
+    check_abstraction_size(plant.f_batch, grid, inputs, growth, options.abstraction, domain,
+                           avoid, invariant)
     if options.radius_post is None and options.growth_box is None:
         box = default_growth_box(plant, grid, inputs, options.abstraction.tau, domain)
         growth = replace(growth, box=box)
