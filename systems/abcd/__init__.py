@@ -8,7 +8,12 @@ around a reference; cells, region and memory keep every array proportional to th
 refuse what does not fit before allocating it.
 """
 
-from systems.abcd.abstraction import Abstraction, AbstractionOptions, compute_abstraction
+from systems.abcd.abstraction import (
+    Abstraction,
+    AbstractionOptions,
+    check_abstraction_size,
+    compute_abstraction,
+)
 from systems.abcd.controller import Controller
 from systems.abcd.grid import UniformGrid
 from systems.abcd.growth_bound import GrowthBound, expm
@@ -43,6 +48,7 @@ __all__ = [
     "VerificationResult",
     "abstract_plant",
     "build_tube",
+    "check_abstraction_size",
     "compute_abstraction",
     "expm",
     "solve_reach",
