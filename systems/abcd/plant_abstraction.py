@@ -100,6 +100,9 @@ def abstract_plant(plant: Plant, grid: UniformGrid, input_grid: UniformGrid,
     if options.radius_post is None and options.growth_box is None:
         box = default_growth_box(plant, grid, inputs, options.abstraction.tau, domain)
         growth = replace(growth, box=box)
+    if options.radius_post is None and plant.has_growth_bound:
+        # A hand-written L(u) may be unsound: set it beside the derived one and warn.
+        plant.check_growth_bound(growth.box, inputs)
     abstraction = compute_abstraction(plant.f_batch, grid, inputs, growth, options.abstraction,
                                       domain=domain, avoid=avoid, invariant_dims=invariant,
                                       progress=progress)
