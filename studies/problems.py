@@ -1,4 +1,5 @@
-"""The paper's three trajectory problems (section 2.3), shared by the chapter 2-4 studies.
+"""The paper's three trajectory problems (section 2.3), shared by the chapter 2-4 studies,
+and a cart-pole swing-up beyond the paper (a 4-state plant built with the public Plant API).
 
 The paper does not state its objective. It most likely minimised the integral
 of u^2 with free t_f in OptimTraj, where fmincon stopped on a flat stretch, so
@@ -12,13 +13,21 @@ for the 3-state system.
 from __future__ import annotations
 
 import dataclasses
+import logging
 from collections.abc import Callable
 
 import numpy as np
 
+from systems.box import Box
 from systems.errors import ParameterError, SolverFailedError
-from systems.plants import Nonlinear3D, Pendulum
-from systems.trajopt import Reference, TrajectoryProblem, solve_trajectory
+from systems.plants import Nonlinear3D, Pendulum, Plant
+from systems.trajopt import (
+    CollocationOptions,
+    MultiStartOptions,
+    Reference,
+    TrajectoryProblem,
+    solve_multistart,
+)
 
 TIME_WEIGHT = 0.1
 """w in the objective integral(u^2) + w t_f."""
@@ -81,18 +90,80 @@ PROBLEMS: dict[str, Callable[..., TrajectoryProblem]] = {
     "pendulum_moving_start": pendulum_moving_start,
     "nonlinear3d_transfer": nonlinear3d_transfer,
 }
+"""The paper's three problems (chapters 2-4 iterate over these)."""
+
+CARTPOLE_MASSES = (1.0, 0.1)
+"""(m_c, m_p) in kg."""
+CARTPOLE_LENGTH = 0.5
+CARTPOLE_GRAVITY = 9.81
+CARTPOLE_FORCE_LIMIT = 10.0
+CARTPOLE_FINAL_TIME = 2.5
+CARTPOLE_SEGMENTS = 40
 
 
-def make_problem(name: str, num_segments: int = NUM_SEGMENTS,
+def cartpole_vector_field(x, u):
+    r"""The textbook cart-pole, theta = 0 hanging down, s = sin theta, c = cos theta:
+
+    .. math::
+
+        \ddot p = \frac{F + m_p s (l \dot\theta^2 + g c)}{m_c + m_p s^2},\qquad
+        \ddot\theta = \frac{-F c - m_p l \dot\theta^2 c s - (m_c + m_p) g s}
+                            {l (m_c + m_p s^2)}.
+
+    State (p, theta, pdot, thetadot), input the force F on the cart.
+    """
+    m_c, m_p = CARTPOLE_MASSES
+    l, g = CARTPOLE_LENGTH, CARTPOLE_GRAVITY
+    s, c = np.sin(x[1]), np.cos(x[1])
+    denominator = m_c + m_p * s * s
+    pdd = (u[0] + m_p * s * (l * x[3] * x[3] + g * c)) / denominator
+    thdd = (-u[0] * c - m_p * l * x[3] * x[3] * c * s - (m_c + m_p) * g * s) / (l * denominator)
+    return [x[2], x[3], pdd, thdd]
+
+
+def cartpole() -> Plant:
+    """The cart-pole of :func:`cartpole_vector_field`, |F| <= 10 N, built as a user would."""
+    return Plant(name="cartpole", vector_field=cartpole_vector_field,
+                 state_names=("p", "theta", "pdot", "thetadot"), input_names=("F",),
+                 input_box=Box([-CARTPOLE_FORCE_LIMIT], [CARTPOLE_FORCE_LIMIT]))
+
+
+def cartpole_swing_up(num_segments: int = CARTPOLE_SEGMENTS, fixed_time: bool = True,
+                      time_weight: float = TIME_WEIGHT) -> TrajectoryProblem:
+    """(0, 0, 0, 0) -> (0, pi, 0, 0), min integral F^2, u(t_f) = 0, t_f = 2.5 s fixed
+    (or free in [1, 5] with cost ``time_weight`` t_f). Beyond the paper."""
+    return TrajectoryProblem(
+        plant=cartpole(), num_segments=num_segments, initial_state=np.zeros(4),
+        goal_state=np.array([0.0, np.pi, 0.0, 0.0]),
+        final_time=CARTPOLE_FINAL_TIME if fixed_time else None, final_time_bounds=(1.0, 5.0),
+        time_weight=0.0 if fixed_time else time_weight, final_time_guess=CARTPOLE_FINAL_TIME,
+        final_input=np.zeros(1), name="cartpole_swing_up" + ("_fixed_time" if fixed_time else ""),
+    )
+
+
+BENCH_PROBLEMS: dict[str, Callable[..., TrajectoryProblem]] = PROBLEMS | {
+    "cartpole_swing_up": cartpole_swing_up}
+"""Every named problem: the paper's three and the cart-pole."""
+
+
+def make_problem(name: str, num_segments: int | None = None,
                  fixed_time: bool = False) -> TrajectoryProblem:
-    """One of :data:`PROBLEMS` by name."""
-    if name not in PROBLEMS:
-        raise ParameterError(f"unknown problem {name!r}; valid names are {sorted(PROBLEMS)}")
-    return PROBLEMS[name](num_segments=num_segments, fixed_time=fixed_time)
+    """One of :data:`BENCH_PROBLEMS` by name (default N: 20, the cart-pole 40)."""
+    if name not in BENCH_PROBLEMS:
+        raise ParameterError(f"unknown problem {name!r}; valid names are "
+                             f"{sorted(BENCH_PROBLEMS)}")
+    if num_segments is None:
+        num_segments = CARTPOLE_SEGMENTS if name == "cartpole_swing_up" else NUM_SEGMENTS
+    return BENCH_PROBLEMS[name](num_segments=num_segments, fixed_time=fixed_time)
 
 
 GOAL_INPUT = 0.0
 """u_f of every paper goal: (pi, 0) and (0, 0, 0) are equilibria with u = 0."""
+
+REFERENCE_STARTS = MultiStartOptions(starts=6, seed=0)
+"""Multi-start of :func:`paper_reference`: the straight line and 5 seeded guesses."""
+
+_log = logging.getLogger(__name__)
 
 
 def paper_reference(name: str, num_segments: int = NUM_SEGMENTS,
@@ -100,13 +171,23 @@ def paper_reference(name: str, num_segments: int = NUM_SEGMENTS,
     """The reference of one paper problem by the default method (collocation, SNOPT), ending
     at the goal equilibrium (x_f, u_f = 0), so that the tracker's law is continuous at t_f.
 
-    This is the reference the chapter-3 and chapter-4 studies track; chapter 2 compares the
-    methods without the terminal-input constraint. Raises SolverFailedError if the solve
-    fails (it never returns a bad reference).
+    It is the best of :data:`REFERENCE_STARTS` (seeded, so deterministic): the lowest cost
+    whose quality is not "failed". This is the reference the chapter-3 and chapter-4
+    studies track; chapter 2 compares the methods without the terminal-input constraint.
+
+    Raises
+    ------
+    SolverFailedError
+        Every start failed, or the best reference's quality is "failed" (it never
+        returns a bad reference). An "acceptable" one is returned with a logged warning.
     """
     problem = make_problem(name, num_segments, fixed_time)
     problem = dataclasses.replace(problem, final_input=np.full(problem.m, GOAL_INPUT))
-    reference = solve_trajectory(problem)
-    if not np.isfinite(reference.replay_final_error):
-        raise SolverFailedError(f"paper_reference({name!r}): replay failed", reference.status)
+    reference = solve_multistart(problem, CollocationOptions(), REFERENCE_STARTS).best
+    if reference.quality == "failed":
+        raise SolverFailedError(f"paper_reference({name!r}): quality failed: "
+                                f"{reference.quality_detail}", reference.status)
+    if reference.quality == "acceptable":
+        _log.warning("paper_reference(%r) is only acceptable: %s", name,
+                     reference.quality_detail)
     return reference

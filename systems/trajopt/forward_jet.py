@@ -1,18 +1,25 @@
-"""Forward-mode derivatives vectorized over segments, for Drake evaluator constraints.
+"""Forward-mode derivatives vectorized over many points, through any numpy-written function.
 
-A :class:`ForwardJet` carries values (N,) and gradients (N, d) through the
-plant's numpy vector field, so the RK4 defects of all N segments and their
-exact Jacobians come out of one pass (2-3x faster than a per-segment
-AutoDiffXd callback, same solution). :func:`autodiff_wrapper` lifts such a
-(values, Jacobian) function to the float / AutoDiffXd form that
-``MathematicalProgram.AddConstraint`` calls, and :func:`block_pattern` gives
-its structural sparsity.
+A :class:`ForwardJet` carries values (N,) and gradients (N, d) through a
+function written with numpy operations (the plant's vector field, a path
+constraint h(x, u)), so values and exact derivatives at N points come out of
+one pass. The toolkit uses it where no symbolic form is translated: the
+fallback of :mod:`systems.trajopt.dynamics` for plants whose symbolic
+Jacobian has nodes the code generator does not write, the derivatives of path
+constraints (:func:`systems.trajopt.path_check.path_jacobian`), and single
+shooting. :func:`autodiff_wrapper` lifts a (values, Jacobian) function to the
+float / AutoDiffXd form that ``MathematicalProgram.AddConstraint`` calls, and
+:func:`block_pattern` gives its structural sparsity.
 """
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+
+from systems.trajopt.sparse_constraint import CLOCK
 
 
 class ForwardJet:
@@ -85,6 +92,9 @@ class ForwardJet:
         inverse = ForwardJet(1.0 / self.value, -self.gradient / (self.value**2)[:, None])
         return inverse * other
 
+    def __abs__(self):
+        return ForwardJet(np.abs(self.value), np.sign(self.value)[:, None] * self.gradient)
+
     def __pow__(self, exponent):
         return ForwardJet(self.value**exponent,
                           (exponent * self.value ** (exponent - 1))[:, None] * self.gradient)
@@ -95,6 +105,7 @@ class ForwardJet:
         np.exp: (np.exp, np.exp),
         np.tanh: (np.tanh, lambda v: 1.0 - np.tanh(v) ** 2),
         np.sqrt: (np.sqrt, lambda v: 0.5 / np.sqrt(v)),
+        np.abs: (np.abs, np.sign),
     }
     _BINARY = {np.add: ("__add__", "__radd__"), np.subtract: ("__sub__", "__rsub__"),
                np.multiply: ("__mul__", "__rmul__"),
@@ -129,9 +140,17 @@ def autodiff_wrapper(evaluate):
     """Lift a (values, Jacobian) function to Drake's float / AutoDiffXd evaluator form."""
 
     def wrapped(z):
-        if z.dtype != object:
-            return evaluate(np.asarray(z, dtype=float))[0]
-        values, J = evaluate(ExtractValue(z).reshape(-1))
-        return InitializeAutoDiff(values, J @ ExtractGradient(z)).reshape(-1)
+        start = time.perf_counter()
+        try:
+            if z.dtype != object:
+                return evaluate(np.asarray(z, dtype=float))[0]
+            values, J = evaluate(ExtractValue(z).reshape(-1))
+            seed = ExtractGradient(z)
+            # Solvers seed with the identity: skip that product (slow through a threaded BLAS).
+            if seed.shape != (z.size, z.size) or not np.array_equal(seed, np.eye(z.size)):
+                J = J @ seed
+            return InitializeAutoDiff(values, J).reshape(-1)
+        finally:
+            CLOCK.tick(start)
 
     return wrapped

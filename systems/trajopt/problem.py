@@ -22,9 +22,21 @@ from typing import Any
 import numpy as np
 
 from systems.box import Box
-from systems.errors import DimensionError, ParameterError
+from systems.errors import DimensionError, ParameterError, ParameterTypeError
 from systems.plants.plant import Plant
+from systems.validation import (
+    finite_array,
+    instance_of,
+    integer,
+    nonnegative_real,
+    positive_integer,
+    positive_real,
+    real,
+)
 from systems.weights import validated_positive_definite, validated_positive_semidefinite
+
+MAX_PATH_POINTS = 16
+"""Largest ``path_points_per_segment``."""
 
 PathFunction = Callable[[Sequence[Any], Sequence[Any]], Sequence[Any]]
 """h(x, u) -> components that must be >= 0; any scalar type (float, AutoDiffXd, Expression)."""
@@ -32,17 +44,30 @@ PathFunction = Callable[[Sequence[Any], Sequence[Any]], Sequence[Any]]
 
 @dataclass(frozen=True)
 class PathConstraint:
-    """h(x, u) >= 0 at every knot and collocation point (eq. 2.1.3d)."""
+    """h(x, u) >= 0 (eq. 2.1.3d), imposed as h >= ``margin`` at the constraint points.
+
+    The transcriptions impose it at their knots (and collocation points, and
+    ``TrajectoryProblem.path_points_per_segment`` more points per segment);
+    between those points a trajectory can still cut into the set h < 0, by an
+    amount the Reference reports (``path_violation``, from a dense sampling of
+    h itself, not of h - margin). A ``margin`` at least that large (in the
+    units of h) makes h >= 0 hold between the points too.
+    """
 
     name: str
     function: PathFunction
     size: int = 1
+    margin: float = 0.0
 
     def __post_init__(self):
-        if not self.name:
+        if not isinstance(self.name, str) or not self.name:
             raise ParameterError("PathConstraint.name must be non-empty (it names violations)")
-        if int(self.size) != self.size or self.size < 1:
-            raise ParameterError(f"PathConstraint.size must be an integer >= 1, got {self.size}")
+        if not callable(self.function):
+            raise ParameterTypeError(f"PathConstraint.function must be callable h(x, u), got "
+                                     f"{type(self.function).__name__}")
+        object.__setattr__(self, "size", positive_integer(self.size, "PathConstraint.size"))
+        object.__setattr__(self, "margin", nonnegative_real(self.margin,
+                                                            "PathConstraint.margin"))
 
     def evaluate(self, x, u) -> np.ndarray:
         values = np.array(list(self.function(x, u)))
@@ -55,30 +80,26 @@ class PathConstraint:
 
 def circular_obstacle(
     center: Sequence[float], radius: float, state_indices: tuple[int, int] = (0, 1),
-    name: str = "obstacle",
+    name: str = "obstacle", margin: float = 0.0,
 ) -> PathConstraint:
-    """Keep (x_i, x_j) outside the disc |(x_i, x_j) - center| < radius: h = |.|^2 - r^2 >= 0."""
-    c = np.asarray(center, dtype=float)
-    if c.shape != (2,):
-        raise DimensionError(f"circular_obstacle: center must have 2 components, got {c.shape}")
-    if not radius > 0:
-        raise ParameterError(f"circular_obstacle: radius must be > 0, got {radius}")
+    """Keep (x_i, x_j) outside the disc |(x_i, x_j) - center| < radius: h = |.|^2 - r^2 >= 0.
+
+    A cut of depth delta into the disc is h ~ -2 r delta; ``margin`` (units of h) is
+    imposed at the constraint points (see :class:`PathConstraint`).
+    """
+    c = finite_array(center, "circular_obstacle: center", shape=(2,))
+    radius = positive_real(radius, "circular_obstacle: radius")
     i, j = state_indices
     r2 = float(radius) ** 2
 
     def h(x, u):
         return [(x[i] - c[0]) ** 2 + (x[j] - c[1]) ** 2 - r2]
 
-    return PathConstraint(name=name, function=h, size=1)
+    return PathConstraint(name=name, function=h, size=1, margin=margin)
 
 
 def _vector(value, size: int, name: str) -> np.ndarray:
-    v = np.atleast_1d(np.asarray(value, dtype=float))
-    if v.shape != (size,):
-        raise DimensionError(f"TrajectoryProblem.{name} must have shape ({size},), got {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ParameterError(f"TrajectoryProblem.{name} must be finite, got {v.tolist()}")
-    return v
+    return finite_array(value, f"TrajectoryProblem.{name}", shape=(size,))
 
 
 def _weight(value, size: int, name: str, definite: bool) -> np.ndarray:
@@ -119,7 +140,15 @@ class TrajectoryProblem:
     final_time_guess : float, optional
         t_f of the straight-line guess; default the fixed t_f or the mid-bound.
     path_constraints : tuple of PathConstraint
-        h(x, u) >= 0 imposed at every knot and collocation point.
+        h(x, u) >= 0 imposed at every knot (and collocation point).
+    path_points_per_segment : int
+        P >= 0 more points inside each segment, at fractions j / (P + 1), where
+        the path constraints are imposed on the method's own interpolant (the
+        cubic Hermite state and first-order-hold input of collocation, the
+        collocation polynomial of orthogonal collocation, the RK4 flow of
+        multiple shooting). Between constraint points nothing is imposed; the
+        Reference reports the largest violation on a dense sampling
+        (``Reference.path_violation``).
     final_input : (m,), optional
         u(t_f) = u_f, e.g. the equilibrium input at the goal, so that a tracker's
         law is continuous at t_f (eq. 3.3.6 after eq. 3.3.12). First-order-hold
@@ -146,17 +175,18 @@ class TrajectoryProblem:
     path_constraints: tuple[PathConstraint, ...] = field(default_factory=tuple)
     final_input: np.ndarray | None = None
     name: str = ""
+    path_points_per_segment: int = 0
 
     def __post_init__(self):
+        instance_of(self.plant, "TrajectoryProblem.plant", Plant)
+        instance_of(self.name, "TrajectoryProblem.name", str)
+        for name in ("initial_box", "goal_box", "state_box", "input_box"):
+            if getattr(self, name) is not None:
+                instance_of(getattr(self, name), f"TrajectoryProblem.{name}", Box)
         n, m = self.plant.n, self.plant.m
-        if isinstance(self.num_segments, bool) or int(self.num_segments) != self.num_segments:
-            raise ParameterError(f"TrajectoryProblem.num_segments must be an integer, got "
-                                 f"{self.num_segments!r}")
-        if self.num_segments < 2:
-            raise ParameterError(
-                f"TrajectoryProblem.num_segments must be >= 2, got {self.num_segments}")
         set_ = object.__setattr__
-        set_(self, "num_segments", int(self.num_segments))
+        set_(self, "num_segments", integer(self.num_segments, "TrajectoryProblem.num_segments",
+                                           lower=2))
         set_(self, "state_box", self._box(self.state_box, self.plant.state_box, n, "state_box"))
         set_(self, "input_box", self._box(self.input_box, self.plant.input_box, m, "input_box"))
         self._set_endpoints(n)
@@ -172,6 +202,12 @@ class TrajectoryProblem:
                 raise ParameterError(f"TrajectoryProblem.final_input {u_f.tolist()} lies "
                                      f"outside the input bounds {self.input_box}")
             set_(self, "final_input", u_f)
+        set_(self, "path_points_per_segment", integer(
+            self.path_points_per_segment, "TrajectoryProblem.path_points_per_segment", lower=0,
+            upper=MAX_PATH_POINTS))
+        if isinstance(self.path_constraints, PathConstraint | str):
+            raise ParameterTypeError("TrajectoryProblem.path_constraints must be a tuple of "
+                                     "PathConstraint objects, e.g. (circular_obstacle(...),)")
         set_(self, "path_constraints", tuple(self.path_constraints))
         for c in self.path_constraints:
             if not isinstance(c, PathConstraint):
@@ -212,10 +248,12 @@ class TrajectoryProblem:
                                      f"bounds {self.state_box}")
 
     def _set_time(self) -> None:
-        lo, hi = (float(v) for v in self.final_time_bounds)
-        if not (np.isfinite(lo) and np.isfinite(hi)):
-            raise ParameterError(f"TrajectoryProblem.final_time_bounds must be finite, got "
-                                 f"{(lo, hi)}")
+        bounds = self.final_time_bounds
+        if isinstance(bounds, str) or np.ndim(bounds) != 1 or len(bounds) != 2:
+            raise ParameterTypeError(f"TrajectoryProblem.final_time_bounds must be a pair "
+                                     f"(lower, upper), got {bounds!r}")
+        lo = real(bounds[0], "TrajectoryProblem.final_time_bounds[0]")
+        hi = real(bounds[1], "TrajectoryProblem.final_time_bounds[1]")
         if lo > hi:
             raise ParameterError(f"TrajectoryProblem.final_time_bounds = {(lo, hi)} are inverted "
                                  f"(lower > upper); swap them")
@@ -223,14 +261,14 @@ class TrajectoryProblem:
             raise ParameterError(f"TrajectoryProblem.final_time_bounds lower must be > 0, got {lo}")
         object.__setattr__(self, "final_time_bounds", (lo, hi))
         if self.final_time is not None:
-            if not (np.isfinite(self.final_time) and self.final_time > 0):
-                raise ParameterError(f"TrajectoryProblem.final_time must be finite and > 0, got "
-                                     f"{self.final_time}")
-            object.__setattr__(self, "final_time", float(self.final_time))
-        if not (np.isfinite(self.time_weight) and self.time_weight >= 0):
-            raise ParameterError(f"TrajectoryProblem.time_weight must be >= 0, got "
-                                 f"{self.time_weight}")
+            object.__setattr__(self, "final_time", positive_real(
+                self.final_time, "TrajectoryProblem.final_time"))
+        object.__setattr__(self, "time_weight", nonnegative_real(
+            self.time_weight, "TrajectoryProblem.time_weight"))
         guess = self.final_time_guess
+        if guess is not None:
+            guess = real(guess, "TrajectoryProblem.final_time_guess")
+            object.__setattr__(self, "final_time_guess", guess)
         if guess is not None and not (self.t_f_lower <= guess <= self.t_f_upper):
             raise ParameterError(f"TrajectoryProblem.final_time_guess = {guess} lies outside "
                                  f"[{self.t_f_lower}, {self.t_f_upper}]")
@@ -300,6 +338,11 @@ class TrajectoryProblem:
             return 0.0
         e = np.asarray(x) - self.goal_point
         return e @ self.final_state_weight @ e
+
+    @property
+    def path_margins(self) -> np.ndarray:
+        """The margin of every path-constraint component, stacked like :meth:`path_values`."""
+        return np.array([c.margin for c in self.path_constraints for _ in range(c.size)])
 
     def path_values(self, x, u) -> np.ndarray:
         """All path-constraint components h(x, u) stacked (empty when there are none)."""
