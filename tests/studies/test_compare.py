@@ -1,0 +1,131 @@
+"""The LQR-versus-ABCD study: its judge on runs built by hand, its cases, and a quick run."""
+
+import numpy as np
+import pytest
+
+from diagrams.abcd_loop import CellRegion
+from diagrams.records import INPUT_SIGNAL, STATE_SIGNAL, LoggedSignal, RunRecord
+from studies import STUDIES, compare
+from studies.common import StudyConfig, environment_metadata, run_study
+from studies.compare_cases import (
+    comparison_case,
+    design_lqr,
+    shifted_tracker,
+)
+from studies.compare_judge import TubeJudge
+from studies.compare_runs import winning_ball_radius
+from studies.report import write_markdown
+from systems.abcd import Controller, UniformGrid
+from systems.abcd.diagnostics_measures import tube_connectivity
+from systems.box import Box
+
+TAU = 0.1
+
+
+def line_judge() -> TubeJudge:
+    """A tube of cells |x2| <= 0.25 around x1 in [0, 1]; the goal x1 >= 0.8."""
+    grid = UniformGrid.from_box(Box([0.0, -0.5], [1.0, 0.5]), [0.1, 0.1])
+    centers = grid.centers()
+    domain = np.abs(centers[:, 1]) <= 0.25
+    goal = domain & (centers[:, 0] >= 0.8)
+    s = np.linspace(0.0, 1.0, 101)
+    return TubeJudge(tau=TAU, domain=CellRegion(grid, domain), goal=CellRegion(grid, goal),
+                     reference_times=s, reference_states=np.column_stack([s, 0.0 * s]),
+                     delta=np.array([0.25, 0.25]), goal_center=np.array([0.9, 0.0]),
+                     goal_half_width=np.array([0.1, 0.25]), window=1.0)
+
+
+def record(x2_of_s, duration=1.0, speed=1.0) -> RunRecord:
+    s = np.linspace(0.0, duration, 201)
+    x = np.vstack([speed * s, x2_of_s(s)])
+    return RunRecord(0, 0.0, duration, x[:, 0], x[:, -1], {
+        STATE_SIGNAL: LoggedSignal(s, x), INPUT_SIGNAL: LoggedSignal(s, np.ones((1, s.size)))})
+
+
+def test_the_judge_scores_samples_steps_goal_and_effort():
+    judge = line_judge()
+    inside = judge(record(lambda s: 0.0 * s))
+    m = dict(zip(judge.metric_names, inside.metrics, strict=True))
+    assert inside.success and m["in_tube_samples"] == m["in_tube_dense"] == 1.0
+    assert m["goal_time_s"] == pytest.approx(0.8) and m["effort"] == pytest.approx(1.0)
+    assert m["tracking_max"] == pytest.approx(0.0, abs=1e-12)
+    # out of the tube between the samples 0.3 and 0.4 only: the dense check catches it
+    bump = judge(record(lambda s: np.where(np.abs(s - 0.35) < 0.02, 0.4, 0.0)))
+    m = dict(zip(judge.metric_names, bump.metrics, strict=True))
+    assert not bump.success and m["in_tube_samples"] == 1.0 and m["in_tube_dense"] == 0.0
+    # after the goal nothing counts (a reach guarantee ends there)
+    late = judge(record(lambda s: np.where(s > 0.85, 0.4, 0.0)))
+    assert late.success
+
+
+def test_the_badness_exceeds_one_exactly_when_a_run_fails():
+    judge = line_judge()
+    assert judge.badness(record(lambda s: 0.1 + 0.0 * s)) == pytest.approx(0.4)
+    assert judge.badness(record(lambda s: 0.0 * s + 0.3)) == pytest.approx(1.2)
+    slow = record(lambda s: 0.0 * s, speed=0.5)  # never reaches x1 >= 0.8
+    assert not judge(slow).success and judge.badness(slow) > 1.0
+
+
+def test_the_paper_pendulum_tube_has_gaps_that_the_connected_case_closes():
+    paper = comparison_case("pendulum_w", quick=False)
+    connected = comparison_case("pendulum_w_connected", quick=False)
+    gaps = tube_connectivity(paper.tube, paper.tau, paper.setup.reference)
+    closed = tube_connectivity(connected.tube, connected.tau, connected.setup.reference)
+    assert not gaps.connected and gaps.reference_outside > 0
+    assert closed.connected and closed.reference_outside == 0.0
+    assert closed.node_spacing < gaps.node_spacing == pytest.approx(paper.tau)
+
+
+def test_the_unicycle_has_no_two_stage_design_and_says_why():
+    case = comparison_case("unicycle_w", quick=True)
+    variant = case.lqr_variants[0]
+    design = design_lqr(case, variant)
+    assert "no two-stage design" in design.note and "controllability rank 2 < n = 3" in design.note
+    tracker = design.tracker
+    s = 0.5 * case.window
+    x_ref = tracker.x_ref.value(s).reshape(-1)
+    assert np.allclose(tracker.control(s, x_ref), tracker.u_ref.value(s).reshape(-1), atol=1e-6)
+    u = tracker.control(s, x_ref + np.array([0.05, 0.0, 0.0]))
+    assert u[1] > 0  # off to the right (x1 > 0) while heading +x2: turn left, omega > 0
+
+
+def test_a_shifted_tracker_is_the_same_law_on_run_time():
+    case = comparison_case("pendulum_w", quick=True)
+    design = design_lqr(case, case.lqr_variants[1])
+    original = shifted_tracker(design.tracker, -case.t_start)
+    x = case.tube.node_states[0] + 0.003
+    assert np.allclose(design.tracker.control(0.1, x), original.control(case.t_start + 0.1, x))
+
+
+def test_the_certified_ball_of_a_hand_made_controller():
+    grid = UniformGrid.from_box(Box([0.0, 0.0], [1.0, 1.0]), [0.1, 0.1])
+    cells = np.flatnonzero(np.all(np.abs(grid.centers() - 0.5) <= 0.2 + 1e-9, axis=1))
+    controller = Controller("reach", grid, np.array([[0.0]]), 0.1, cells,
+                            np.zeros(cells.size, dtype=np.int32),
+                            np.full(cells.size, -1, dtype=np.int32),
+                            np.zeros((cells.size, 1), dtype=bool), np.array([0.0]))
+    # the winning cells cover [0.25, 0.75]^2: from the centre, 0.25 to the nearest losing cell
+    assert winning_ball_radius(controller, np.array([0.5, 0.5])) == pytest.approx(0.25)
+    assert winning_ball_radius(controller, np.array([0.05, 0.05])) == 0.0
+
+
+def test_compare_quick_writes_the_report_section(tmp_path):
+    assert ("compare", "studies.compare") in STUDIES
+    result = run_study(compare.NAME, compare.run, StudyConfig(out_dir=tmp_path, quick=True))
+    assert result.passed, [c for c in result.checks if not c.passed]
+    titles = [t.title for t in result.tables]
+    assert titles[0].startswith("LQR against ABCD") and len(titles) == 4
+    runs = result.tables[0]
+    controllers = {row[1] for row in runs.rows}
+    assert {"lqr_paper", "lqr_bryson", "abcd", "abcd_inter"} <= controllers
+    assert {row[2] for row in runs.rows} == {"none", "uniform", "vertex"}
+    worst = result.tables[1]
+    assert {row[1] for row in worst.rows} == controllers
+    assert all(row[4] > 0 and row[6] >= row[5] for row in worst.rows)  # searched, never below w=0
+    assert any("guarantee" in c.name for c in result.checks)
+    assert all(path.exists() for path, _ in result.figures) and len(result.figures) == 2
+    markdown = write_markdown([result], environment_metadata(0), tmp_path).read_text()
+    assert f"## {compare.TITLE}" in markdown
+    for title in titles:
+        assert f"**{title}**" in markdown
+    assert "| pendulum_w | lqr_bryson | vertex |" in markdown
