@@ -163,9 +163,10 @@ def _check_abcd(result, case_name, controller_name, kind, mc, values) -> None:
     if controller_name == "abcd_inter":
         ok &= mc.metric("in_tube_dense") > 0
     ok &= mc.verdicts != "error"
+    detail = (f"{int(np.count_nonzero(ok[wins]))} of {int(np.count_nonzero(wins))}" if wins.any()
+              else "no initial state wins: nothing is promised (see the synthesis diagnostics)")
     result.check(f"{case_name} {controller_name} (w: {kind}): every run from a winning initial "
-                 "state meets the guarantee", bool(np.all(ok[wins])),
-                 f"{int(np.count_nonzero(ok[wins]))} of {int(np.count_nonzero(wins))}")
+                 "state meets the guarantee", bool(np.all(ok[wins])), detail)
 
 
 def _design(case, controller_name, controller, records, end, sizes, rng) -> list:

@@ -32,3 +32,12 @@ def test_quick_start_runs_and_every_sample_converges(capsys):
     # Hermite-Simpson at N = 20 replays open-loop to ~1e-2 on this unstable plant.
     assert namespace["reference"].replay_final_error < HERMITE_SIMPSON_REPLAY_BOUND
     assert "success 100%" in capsys.readouterr().out
+
+
+def test_tuning_example_names_tau_and_the_proposed_tau_wins(capsys):
+    namespace: dict = {}
+    exec(compile(_example("tuning"), "README.md", "exec"), namespace)
+    assert namespace["diagnostics"].binding == "tau"
+    assert not namespace["diagnostics"].initial.wins and namespace["effect"].initial_wins
+    assert namespace["effect"].winning > namespace["result"].num_winning
+    assert "change tau: (0.005) -> (0.03)" in capsys.readouterr().out

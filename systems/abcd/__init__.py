@@ -3,7 +3,8 @@
 grid (X2, U2) -> growth_bound (beta) + successor (phi) -> abstraction (F2, Algorithm 4;
 between_samples for guarantees on [0, tau]) -> synthesis (reach / reach-avoid / reach-and-stay /
 safe) -> controller (plain data; files: checked .npz) -> lookup_controller (Drake LeafSystem);
-verify checks a controller independently by fine simulation. tube builds GAMARA's workspace
+verify checks a controller independently by fine simulation; diagnostics says why a synthesis
+wins too little and tuning measures a suggested change. tube builds GAMARA's workspace
 around a reference; cells, region and memory keep every array proportional to the domain and
 refuse what does not fit before allocating it.
 """
@@ -15,6 +16,7 @@ from systems.abcd.abstraction import (
     compute_abstraction,
 )
 from systems.abcd.controller import Controller
+from systems.abcd.diagnostics import DiagnosticsOptions, SynthesisDiagnostics, diagnose_synthesis
 from systems.abcd.grid import UniformGrid
 from systems.abcd.growth_bound import GrowthBound, expm
 from systems.abcd.lookup_controller import LookupController, LookupControllerOptions
@@ -28,6 +30,7 @@ from systems.abcd.synthesis import (
     solve_safe,
 )
 from systems.abcd.tube import Tube, TubeOptions, build_tube
+from systems.abcd.tuning import TuningProblem, measure_suggestion
 from systems.abcd.verify import VerificationOptions, VerificationResult, verify_controller
 
 __all__ = [
@@ -35,14 +38,17 @@ __all__ = [
     "Abstraction",
     "AbstractionOptions",
     "Controller",
+    "DiagnosticsOptions",
     "GrowthBound",
     "LookupController",
     "LookupControllerOptions",
     "PlantAbstractionOptions",
     "SynthesisOptions",
+    "SynthesisDiagnostics",
     "SynthesisResult",
     "Tube",
     "TubeOptions",
+    "TuningProblem",
     "UniformGrid",
     "VerificationOptions",
     "VerificationResult",
@@ -50,7 +56,9 @@ __all__ = [
     "build_tube",
     "check_abstraction_size",
     "compute_abstraction",
+    "diagnose_synthesis",
     "expm",
+    "measure_suggestion",
     "solve_reach",
     "solve_reach_stay",
     "solve_safe",

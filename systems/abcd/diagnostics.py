@@ -211,7 +211,8 @@ def _messages(d: SynthesisDiagnostics, abstraction: Abstraction, w) -> list[str]
     last = d.cells_per_layer[-3:].tolist()
     lines = [f"winning: {d.num_winning} of {d.num_cells} domain cells "
              f"({d.winning_fraction:.1%}), {d.num_goal} of them goal cells; the fixed point grew "
-             f"{d.layers} layers (cells added by the last three: {last})"]
+             f"{d.layers} layer{'' if d.layers == 1 else 's'} (cells added by the last three: "
+             f"{last})"]
     disturbance = ""
     if w is not None:
         disturbance = (f"; the disturbance alone adds 2 W tau / eta = "
