@@ -26,7 +26,8 @@ parameter), each from a measurement of ``diagnostics_measures``:
    post by its growth bound (``bound_cells``, known even when every post leaves
    the domain); proposed n_i = 2 p_i there, so a post spans a quarter.
 5. ``tau`` down or ``inputs``: fewer than ``USABLE_FLOOR`` of the losing cells'
-   pairs are usable (their posts leave the domain). If a step moves more cells
+   pairs are usable (their posts leave the domain), and neither too-wide posts
+   nor binding gaps explain it. If a step moves more cells
    than the tube's half-width, tau is too large (proposed tau / 2); else the
    input grid is too coarse (proposed half its spacing).
 6. ``eta``: none of the above, yet the set is small or x0 loses: the posts of
@@ -140,8 +141,9 @@ def suggestions_for(abstraction: Abstraction, posts: PostStatistics,
         wide = width >= WIDE_POST * (2 * radius + 1)
         if np.any(wide):
             found.append(_tube_too_narrow(posts, width, radius, wide))
-    if worried and posts.cells and posts.usable_fraction < USABLE_FLOOR and not any(
-            s.parameter == "radius_cells" for s in found):
+    explained = any(s.parameter == "radius_cells" or (s.parameter == "node_spacing" and s.binding)
+                    for s in found)  # too-wide posts or gaps already explain unusable pairs
+    if worried and posts.cells and posts.usable_fraction < USABLE_FLOOR and not explained:
         found.append(_posts_leave(posts, abstraction, radius))
     if worried and not any(s.binding for s in found):
         found.append(_finer_eta(posts, eta))
