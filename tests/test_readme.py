@@ -46,3 +46,12 @@ def test_dask_example_runs_as_a_script_and_matches_the_local_pool(tmp_path):
                           text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(root)})
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.strip().endswith("dask LocalCluster (2 workers x 1 thread) 1.0")
+
+
+def test_tuning_example_names_tau_and_the_proposed_tau_wins(capsys):
+    namespace: dict = {}
+    exec(compile(_example("tuning"), "README.md", "exec"), namespace)
+    assert namespace["diagnostics"].binding == "tau"
+    assert not namespace["diagnostics"].initial.wins and namespace["effect"].initial_wins
+    assert namespace["effect"].winning > namespace["result"].num_winning
+    assert "change tau: (0.005) -> (0.03)" in capsys.readouterr().out
