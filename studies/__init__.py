@@ -9,6 +9,7 @@ STUDIES: list[tuple[str, str]] = [
     ("chapter2", "studies.chapter2"),
     ("chapter3", "studies.chapter3"),
     ("chapter4", "studies.chapter4"),
+    ("beyond", "studies.beyond"),
     ("bench_trajopt", "studies.bench_trajopt"),
     ("bench_monte_carlo", "studies.bench_monte_carlo"),
     ("bench_abcd", "studies.bench_abcd"),
