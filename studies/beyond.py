@@ -7,7 +7,7 @@ constructors, and is then used as any other ``Plant``:
   (``Plant.from_multibody``; m_cart 10 kg, m_pole 1 kg, l 0.5 m, checked
   against the textbook equations): swing-up references by multiple shooting
   and collocation, fixed and free t_f, with multi-start; the two-stage tracker
-  saturated at the actuator limit the SDF does not have (imposed: |F| <= 100 N);
+  saturated at the actuator limit the SDF does not have (imposed: |F| <= 80 N);
   Monte-Carlo from 1000 initial states (per-state box half-widths, the track
   |p| <= 1.5 m judged on every step); a sampled region of attraction; and a
   4-D abstraction-based reach-avoid controller in a tube around the upright

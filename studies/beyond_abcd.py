@@ -227,7 +227,7 @@ def _growth_bound_table(plant, tube, abstraction, domain, config, result) -> Tab
                  f"{JACOBIAN_SAMPLES} points of the growth box")
     return Table(
         "Cart-pole: L(u) derived by interval arithmetic beside the largest sampled Jacobian entry",
-        ["entry", "derived L over the box (all |F| <= 100)", "largest sampled",
+        ["entry", "derived L over the box and the input range", "largest sampled",
          "derived / sampled"],
         rows,
         note=f"Growth box (abstract_plant's default K': the tube's bounding box enlarged by "

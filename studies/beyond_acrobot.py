@@ -92,7 +92,8 @@ def check_agreement(system: Plant, urdf: Plant, rng, result) -> None:
 def swing_up_problem(plant: Plant) -> TrajectoryProblem:
     return TrajectoryProblem(
         plant=plant, num_segments=SEGMENTS, initial_state=np.zeros(4),
-        goal_state=np.array([np.pi, 0.0, 0.0, 0.0]), final_time=FINAL_TIME, final_input=np.zeros(1), name="acrobot_swing_up")
+        goal_state=np.array([np.pi, 0.0, 0.0, 0.0]), final_time=FINAL_TIME,
+        final_input=np.zeros(1), name="acrobot_swing_up")
 
 
 def run_acrobot(config, sizes, out, result, tables) -> None:
@@ -134,7 +135,7 @@ def run_acrobot(config, sizes, out, result, tables) -> None:
     gap = float(np.max(np.abs(ours.final_states - outcomes[urdf.name].final_states)))
     result.check("acrobot: the same runs with Acrobot.urdf in the loop end in the same states",
                  gap <= TRAJECTORY_AGREEMENT, f"max |x_final difference| = {gap:.2e}")
-    result.figures.append(figures.closed_loop_runs(reference, ours, STATE_NAMES,
+    result.figures.append(figures.closed_loop_runs(reference, ours, STATE_NAMES, ("tau [N m]",),
                                                    "acrobot, saturated tracker",
                                                    out / "acrobot_runs.png"))
     result.compare("acrobot (AcrobotPlant and Acrobot.urdf, beyond the paper)",

@@ -66,8 +66,8 @@ CART_POLE_URL = "package://drake/examples/multibody/cart_pole/cart_pole.sdf"
 SDF_PARAMETERS = {"m_cart": 10.0, "m_pole": 1.0, "length": 0.5, "gravity": 9.81}
 """What cart_pole.sdf holds (the pole's mass sits at its tip, l = 0.5 m from the pin)."""
 
-FORCE_LIMIT = 100.0
-"""|F| <= 100 N, imposed: the SDF's actuator has no effort limit (from_multibody: unbounded)."""
+FORCE_LIMIT = 80.0
+"""|F| <= 80 N, imposed: the SDF's actuator has no effort limit (from_multibody: unbounded)."""
 REFERENCE_FORCE_LIMIT = 70.0
 TRACK_HALF_LENGTH = 1.5
 FINAL_TIME = 2.5
@@ -78,7 +78,7 @@ SEGMENTS = 40
 STATE_NAMES = ("p [m]", "theta [rad]", "p_dot [m/s]", "theta_dot [rad/s]")
 Q = np.diag([10.0, 10.0, 1.0, 1.0])
 R = np.array([[0.01]])
-MC_HALF_WIDTHS = np.array([0.2, 0.3, 0.3, 0.5])
+MC_HALF_WIDTHS = np.array([0.3, 0.45, 0.45, 0.75])
 ROA_RADIUS_UPPER = 2.0
 TEXTBOOK_AGREEMENT = 1e-12
 """Relative agreement of from_multibody's f with the textbook equations."""
@@ -163,6 +163,10 @@ def solve_references(plant: Plant, sizes, result, table) -> list[SolvedReference
     for item in solved:
         table.rows.append(reference_row(item))
         check_reference(result, item, WHY_ACCEPTABLE)
+        if item.final_time == "fixed":
+            result.compare("cart-pole swing-up (cart_pole.sdf, N = 40, beyond the paper)",
+                           f"{item.method} build + solve s of the best start (t_f fixed)",
+                           "not in the paper", item.reference.build_s + item.reference.solve_s)
     for item in solved[2:]:
         result.check(f"cart-pole {item.method}: free t_f is cheaper than fixed (integral F^2 + "
                      f"{TIME_WEIGHT:g} t_f at the fixed solution)",
@@ -208,9 +212,9 @@ def run_cart_pole(config, sizes, out, result, tables) -> CartPoleOutcome:
                                              half_widths(MC_HALF_WIDTHS), outcomes[saturate]))
     _judge(result, outcomes)
     config.report("beyond: cart-pole", 2, 4)
-    result.figures.append(figures.closed_loop_runs(base.reference, outcomes[True], STATE_NAMES,
-                                                   "cart-pole, saturated tracker",
-                                                   out / "cart_pole_runs.png"))
+    result.figures.append(figures.closed_loop_runs(
+        base.reference, outcomes[True], STATE_NAMES, ("F [N]",), "cart-pole, saturated tracker",
+        out / "cart_pole_runs.png"))
     _region_of_attraction(config, sizes, plant, tracker, judge, base, settle, out, result)
     config.report("beyond: cart-pole", 4, 4)
     result.compare("cart-pole (cart_pole.sdf, beyond the paper)",

@@ -85,7 +85,7 @@ class Sizes:
 QUICK = Sizes(starts=2, warm_starts=2, acrobot_starts=4, multistart_workers=1,
               cart_pole_runs=40, acrobot_runs=20, quadrotor_runs=10,
               roa_samples=6, roa_steps=3, roa_start_times=2,
-              abcd_window=0.2, abcd_radius_cells=4, abcd_input_step=20.0,
+              abcd_window=0.2, abcd_radius_cells=4, abcd_input_step=16.0,
               verify_samples=300, abcd_runs=12, handover_runs=20)
 FULL = Sizes(starts=6, warm_starts=3, acrobot_starts=6, multistart_workers=2,
              cart_pole_runs=1000, acrobot_runs=1000, quadrotor_runs=200,

@@ -63,7 +63,7 @@ def references(solved: list, state_names, input_names, title: str,
     return _save(figure, path), caption
 
 
-def closed_loop_runs(reference, outcome, state_names, title: str,
+def closed_loop_runs(reference, outcome, state_names, input_names, title: str,
                      path: Path) -> tuple[Path, str]:
     """Kept closed-loop runs x_i(t) and u(t) beside the reference (held after t_f)."""
     states = list(range(min(len(state_names), MAX_PANELS)))
@@ -86,7 +86,7 @@ def closed_loop_runs(reference, outcome, state_names, title: str,
         axes[k].set_ylabel(state_names[i])
     for j in range(m):
         axes[len(states) + j].plot(t, u_ref[j], **REFERENCE_STYLE)
-        axes[len(states) + j].set_ylabel(f"u{j + 1}")
+        axes[len(states) + j].set_ylabel(f"input {input_names[j]}")
     for axis in axes:
         axis.axvline(reference.t_f, color="k", ls=":", lw=0.8)
         axis.set_xlabel("t [s]")

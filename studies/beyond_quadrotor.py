@@ -48,6 +48,7 @@ from systems.trajopt import CollocationOptions, MultipleShootingOptions, Traject
 
 STATE_NAMES = ("x [m]", "y [m]", "z [m]", "roll", "pitch", "yaw", "x_dot", "y_dot", "z_dot",
                "roll_dot", "pitch_dot", "yaw_dot")
+INPUT_NAMES = tuple(f"F{k + 1} [N]" for k in range(4))
 FORCE_LIMIT = 4.0
 GOAL_POSITION = np.array([1.0, 1.0, 0.5])
 FINAL_TIME = 3.0
@@ -80,8 +81,7 @@ def run_quadrotor(config, sizes, out, result, tables) -> None:
     for item in solved:
         reference_table.rows.append(reference_row(item))
         check_reference(result, item, WHY_ACCEPTABLE)
-    result.figures.append(figures.references(solved, STATE_NAMES, [f"F{k + 1} [N]" for k in
-                                                                   range(4)],
+    result.figures.append(figures.references(solved, STATE_NAMES, INPUT_NAMES,
                                              "quadrotor point to point",
                                              out / "quadrotor_references.png"))
     config.report("beyond: quadrotor", 1, 3)
@@ -117,9 +117,9 @@ def run_quadrotor(config, sizes, out, result, tables) -> None:
             result.compare("quadrotor (QuadrotorPlant, 12 states, beyond the paper)",
                            "stage-1 LQR runs converged", "not in the paper", converged(outcome))
         else:
-            result.figures.append(figures.closed_loop_runs(reference, outcome, STATE_NAMES,
-                                                           "quadrotor, two-stage tracker",
-                                                           out / "quadrotor_runs.png"))
+            result.figures.append(figures.closed_loop_runs(
+                reference, outcome, STATE_NAMES, INPUT_NAMES, "quadrotor, two-stage tracker",
+                out / "quadrotor_runs.png"))
     config.report("beyond: quadrotor", 2, 3)
     _abstraction_refused(plant, result)
     config.report("beyond: quadrotor", 3, 3)
