@@ -11,10 +11,13 @@ saturates (the reference found needs much less, see its max |u|).
 
 Swing-up (0, 0, 0, 0) -> (pi, 0, 0, 0), min integral tau^2 with tau(t_f) = 0,
 t_f = ``FINAL_TIME``, by multiple shooting (RK4, ``SUBSTEPS`` substeps per
-segment) from seeded multi-starts. Hermite-Simpson collocation at this N was
-tried and replays the swing-up open-loop to no better than ~6 rad at the goal
-(the acrobot amplifies the transcription's error over 3 s), so it is not used
-here.
+segment) from seeded multi-starts. The optimum matters to the tracker: the
+straight-line start ends at a cost of 150 whose tracker converged from only 79
+of 100 samples of the same box (measured while building this study); the
+fourth start, a pumping rollout, reaches the cost-81 optimum, tracked from all
+of them. Hermite-Simpson collocation (N = 50-60, t_f = 3-4 s) was tried: its
+open-loop replay missed the goal by 6 to 10 rad (the acrobot amplifies the
+transcription's error over seconds), so it is not used here.
 """
 
 from __future__ import annotations
