@@ -65,8 +65,8 @@ class _BreaksAfter(Executor):
 @pytest.mark.timeout(HANG_GUARD_S)
 def test_every_executor_gives_the_default_pools_result():
     expected = run_monte_carlo(_Decay(), JUDGE, _samples(), OPTIONS)
-    context = multiprocessing.get_context("fork")
-    # the process pool forks before the thread pool has threads
+    # forkserver: a fork-context pool would fork after starting its own manager thread
+    context = multiprocessing.get_context("forkserver")
     with ProcessPoolExecutor(2, mp_context=context) as pool, ThreadPoolExecutor(2) as threads:
         for executor in (InProcessExecutor(), pool, threads):
             result = run_monte_carlo(_Decay(), JUDGE, _samples(), OPTIONS, executor=executor)
