@@ -39,6 +39,7 @@ from diagrams.disturbance import BoundedDisturbance
 from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import MonteCarloSamples, run_monte_carlo
 from studies import beyond_figures as figures
+from studies.bench_abcd import CaseSetup
 from studies.beyond_common import SUCCESS_TOLERANCE, monte_carlo_options
 from studies.common import Table, peak_rss_mb
 from systems.abcd import (
@@ -68,9 +69,15 @@ JACOBIAN_SAMPLES = 5000
 STATE_NAMES = ("p [m]", "theta [rad]", "p_dot [m/s]", "theta_dot [rad/s]")
 
 
-def run_abstraction(config, sizes, out, result, cart_pole) -> None:
-    """Tube, abstraction, reach-avoid synthesis, verification, closed loops, LQR hand-over."""
-    plant, reference = cart_pole.plant, cart_pole.reference.reference
+def cart_pole_tube_case(plant, reference, sizes, name: str = "cart_pole_w") -> CaseSetup:
+    """The 4-D reach-avoid problem: tube, input alphabet, domain, goal and abstraction options.
+
+    The tube covers the last ``sizes.abcd_window`` s of ``reference`` at node
+    spacing tau, ``sizes.abcd_radius_cells`` cells wide on each side; inputs
+    every ``sizes.abcd_input_step`` N of the plant's box; |w| <= DISTURBANCE.
+    Shared with the comparison study (``studies.compare_cases``), which runs
+    the LQR tracker and this abstraction on the same tube.
+    """
     window = sizes.abcd_window
     tube = build_tube(reference, TubeOptions(
         eta=ETA, radius_cells=np.full(4, sizes.abcd_radius_cells), node_spacing=TAU,
@@ -81,6 +88,18 @@ def run_abstraction(config, sizes, out, result, cart_pole) -> None:
     domain = np.flatnonzero(tube.domain)
     options = PlantAbstractionOptions(AbstractionOptions(tau=TAU, substeps=SUBSTEPS),
                                       disturbance_bound=DISTURBANCE)
+    note = (f"cart_pole.sdf, tube over the last {window:g} s of the swing-up, eta = "
+            f"{tuple(ETA.tolist())}, inputs every {sizes.abcd_input_step:g} N")
+    return CaseSetup(name, plant, tube.grid, inputs, domain, tube.goal, None, options,
+                     tube.node_states[0], tube, reference, note)
+
+
+def run_abstraction(config, sizes, out, result, cart_pole) -> None:
+    """Tube, abstraction, reach-avoid synthesis, verification, closed loops, LQR hand-over."""
+    plant, reference = cart_pole.plant, cart_pole.reference.reference
+    window = sizes.abcd_window
+    setup = cart_pole_tube_case(plant, reference, sizes)
+    tube, inputs, domain, options = setup.tube, setup.input_grid, setup.domain, setup.options
     start = time.perf_counter()
     abstraction = abstract_plant(plant, tube.grid, inputs, options, domain=domain)
     abstraction_s = time.perf_counter() - start

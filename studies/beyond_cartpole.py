@@ -145,12 +145,22 @@ def check_against_textbook(plant: Plant, result, rng) -> None:
                  error <= TEXTBOOK_AGREEMENT, f"max relative difference {error:.2e}")
 
 
+def swing_up_reference(plant: Plant, sizes) -> SolvedReference:
+    """The reference the tracker and the 4-D tube are built on: fixed t_f, multiple shooting.
+
+    ``sizes.starts`` seeded multi-starts (the first the straight line), on
+    ``sizes.multistart_workers`` processes; deterministic for given sizes.
+    The comparison study (``studies.compare_cases``) tracks the same one.
+    """
+    return solve_reference(swing_up_problem(plant, False), MultipleShootingOptions(), "cart-pole",
+                           "multiple shooting", sizes.starts, sizes.multistart_workers)
+
+
 def solve_references(plant: Plant, sizes, result, table) -> list[SolvedReference]:
     """Multiple shooting (cold multi-start) and collocation, fixed and free t_f (warm)."""
     fixed, free = swing_up_problem(plant, False), swing_up_problem(plant, True)
     workers = sizes.multistart_workers
-    shooting = solve_reference(fixed, MultipleShootingOptions(), "cart-pole", "multiple shooting",
-                               sizes.starts, workers)
+    shooting = swing_up_reference(plant, sizes)
     warm = "multiple shooting, fixed t_f"
     collocation = solve_reference(fixed, CollocationOptions(), "cart-pole", "collocation",
                                   sizes.warm_starts, workers, shooting.reference, warm)

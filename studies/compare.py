@@ -1,10 +1,13 @@
 """Which controller, when? The two-stage LQR against ABCD on the same tube, under the same w.
 
-For the paper's disturbed pendulum and unicycle tube cases (``studies.bench_abcd``)
-and, in the full run, the pendulum tube rebuilt at the node spacing the synthesis
+For the paper's disturbed pendulum and unicycle tube cases (``studies.bench_abcd``),
+the cart-pole of ``cart_pole.sdf`` in the beyond study's 4-D tube over the end
+of its swing-up (``cart_pole_w``: the same reference, tube, inputs and |w|;
+its reference is solved once here and handed to every design process) and,
+in the full run, the pendulum tube rebuilt at the node spacing the synthesis
 diagnostics propose (``pendulum_w_connected``), every controller of
-``studies.compare_cases`` -- the saturated two-stage LQR tracker (paper
-weights, Bryson's rule) and the abstraction controller (sampled guarantee,
+``studies.compare_cases`` -- the saturated two-stage LQR tracker (the case's
+own weights, Bryson's rule) and the abstraction controller (sampled guarantee,
 guarantee between samples) -- runs from the same initial states under the
 same disturbance classes: none, uniform, vertex (bang-bang), and a worst case
 searched for each controller (``diagrams.worst_case``). One judge
@@ -24,6 +27,7 @@ sampled reference stays inside it.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Sequence
 
@@ -31,7 +35,12 @@ import numpy as np
 
 from diagrams.worst_case import WorstCaseOptions
 from studies.common import StudyConfig, StudyResult, study_main
-from studies.compare_cases import ABCD_VARIANTS, CASE_NAMES, comparison_case
+from studies.compare_cases import (
+    ABCD_VARIANTS,
+    CASE_NAMES,
+    SOLVED_REFERENCE_CASES,
+    comparison_case,
+)
 from studies.compare_designs import run_design_in_subprocess
 from studies.compare_figures import runs_figure
 from studies.compare_runs import (
@@ -69,6 +78,10 @@ SIZES = {
 }
 """Per case (quick, full): initial states, worst-case starts and search, ROA sampling."""
 
+CASE_RUNS = {"cart_pole_w": {True: 8, False: 120}}
+"""Initial states where a case needs other than ``SIZES``: the cart-pole's abcd wins about one
+in eight states of its first node box, so its 'where abcd wins x0' column needs more draws."""
+
 FIGURE_RUNS = 12
 """Runs per controller drawn in the figures."""
 
@@ -80,7 +93,9 @@ def run(config: StudyConfig) -> StudyResult:
     tables = {"runs": [], "worst": [], "designs": [], "diagnostics": []}
     names = CASE_NAMES[config.quick]
     for i, name in enumerate(names):
-        _run_case(name, config, sizes, directory, result, tables, stream=100 * (i + 1))
+        runs = CASE_RUNS.get(name, {}).get(config.quick, sizes.runs)
+        _run_case(name, config, dataclasses.replace(sizes, runs=runs), directory, result, tables,
+                  stream=100 * (i + 1))
         config.report("compare cases", i + 1, len(names))
     result.tables += [runs_table(tables["runs"], config.quick), worst_table(tables["worst"],
                                                                             sizes.worst),
@@ -94,10 +109,12 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
     from systems.lqr import TwoStageTracker
 
     case = comparison_case(name, config.quick)
+    reference_path = _shared_reference(case, directory / "designs", result)
     records, controllers = {}, {}
     for controller in case.controllers:
         record, path = run_design_in_subprocess(name, controller, config.quick,
-                                                directory / "designs", config.seed)
+                                                directory / "designs", config.seed,
+                                                reference_path)
         records[controller] = record
         controllers[controller] = (Controller.load(path) if controller in ABCD_VARIANTS
                                    else TwoStageTracker.load(path))
@@ -125,6 +142,19 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
             _check_design(result, name, controller_name, records[controller_name])
     result.figures.append(runs_figure(case, panels, directory))
     (directory / f"{name}_designs.json").write_text(json.dumps(records, indent=2))
+
+
+def _shared_reference(case, directory, result: StudyResult):
+    """A solved reference, saved for the design processes (None: the case builds its own)."""
+    if case.name not in SOLVED_REFERENCE_CASES:
+        return None
+    directory.mkdir(parents=True, exist_ok=True)
+    reference = case.setup.reference
+    result.notes.append(
+        f"{case.name}: reference {reference.method} ({reference.quality}, t_f = "
+        f"{reference.t_f:g} s, replay |x(t_f) - x_g| = {reference.replay_final_error:.2g}), "
+        "solved once and given to every design process; " + case.setup.note)
+    return reference.save(directory / f"{case.name}_reference.npz")
 
 
 def kind_index(kind: str) -> int:

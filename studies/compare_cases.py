@@ -1,9 +1,13 @@
 """The comparison's cases and the designs of each: the two-stage LQR trackers and the abstractions.
 
 A case is one of ``studies.bench_abcd``'s disturbed tube cases (the paper's
-pendulum and unicycle tubes, |w| <= W) or ``<case>_connected``: the same
+pendulum and unicycle tubes, |w| <= W), ``<case>_connected``: the same
 tube rebuilt at the node spacing the synthesis diagnostics propose when its
-node boxes leave gaps (``diagnostics_rules.connecting_node_spacing``). Every
+node boxes leave gaps (``diagnostics_rules.connecting_node_spacing``), or
+``cart_pole_w``: the beyond study's 4-D cart-pole problem (``cart_pole.sdf``,
+its fixed-t_f multiple-shooting swing-up, the tube over the swing-up's end,
+|w| <= (0, 0, 0.2, 0.2) on the accelerations; ``studies.beyond_cartpole.
+swing_up_reference`` and ``studies.beyond_abcd.cart_pole_tube_case``). Every
 controller of a case sees the same plant, reference, tube, goal, initial
 states and disturbances.
 
@@ -11,6 +15,8 @@ Controllers:
 
 - ``lqr_paper`` (the pendulum only): the two-stage tracker with the paper's
   chapter-3 weights Q = diag(10, 1), R = 20;
+- ``lqr_beyond`` (the cart-pole only): the beyond study's tracker weights
+  Q = diag(10, 10, 1, 1), R = 0.01;
 - ``lqr_bryson``: Bryson's rule for the tube, Q = diag(1 / delta_i^2),
   R = diag(1 / u_max,j^2): a state error of one tube half-width costs what the
   full input costs;
@@ -51,9 +57,14 @@ from studies.compare_judge import TubeJudge
 from systems.errors import NotAnEquilibriumError, ParameterError, SolverFailedError
 
 CONNECTED_SUFFIX = "_connected"
-CASE_NAMES = {True: ("pendulum_w", "unicycle_w"),
-              False: ("pendulum_w", "pendulum_w" + CONNECTED_SUFFIX, "unicycle_w")}
+CART_POLE = "cart_pole_w"
+CASE_NAMES = {True: ("pendulum_w", "unicycle_w", CART_POLE),
+              False: ("pendulum_w", "pendulum_w" + CONNECTED_SUFFIX, "unicycle_w", CART_POLE)}
 """Cases run (quick, full)."""
+
+SOLVED_REFERENCE_CASES = (CART_POLE,)
+"""Cases whose reference is solved (seconds, not a stored table): the study solves it once
+and hands it to every design process (``comparison_case(..., reference=...)``)."""
 
 ABCD_VARIANTS = ("abcd", "abcd_inter")
 
@@ -154,27 +165,50 @@ class ComparisonCase:
             goal_half_width=0.5 * tube.goal_box.width, window=self.window)
 
 
-def comparison_case(name: str, quick: bool) -> ComparisonCase:
-    """The case ``name`` (``CASE_NAMES``) at quick or full size."""
-    base = name.removesuffix(CONNECTED_SUFFIX)
-    if base not in ("pendulum_w", "unicycle_w") or (name != base and base != "pendulum_w"):
+def comparison_case(name: str, quick: bool, reference=None) -> ComparisonCase:
+    """The case ``name`` (``CASE_NAMES``) at quick or full size.
+
+    ``reference``: for a case of ``SOLVED_REFERENCE_CASES``, its reference as
+    solved before (it must belong to the case's plant); None solves it here.
+    """
+    if name not in CASE_NAMES[False]:
         raise ParameterError(f"comparison_case: unknown case {name!r}; cases are "
                              f"{CASE_NAMES[False]}")
-    setup = setup_case(base, quick)
+    if reference is not None and name not in SOLVED_REFERENCE_CASES:
+        raise ParameterError(f"comparison_case: case {name!r} builds its own reference; pass "
+                             f"reference=None (only {SOLVED_REFERENCE_CASES} take one)")
+    base = name.removesuffix(CONNECTED_SUFFIX)
+    setup = cart_pole_setup(quick, reference) if base == CART_POLE else setup_case(base, quick)
     if name != base:
         setup = connected_setup(setup)
     tube = setup.tube
     t_start, window = float(tube.node_times[0]), float(tube.node_times[-1] - tube.node_times[0])
-    variants = lqr_variants(setup)
+    variants = lqr_variants(setup, base)
+    lqr_reference = setup.reference
     if base == "unicycle_w":
         length, duration = ((QUICK_UNICYCLE_LENGTH, QUICK_UNICYCLE_TIME) if quick
                             else (UNICYCLE_LENGTH, UNICYCLE_TIME))
         lqr_reference = unicycle_reference(length * (1 + UNICYCLE_EXTENSION),
                                            duration * (1 + UNICYCLE_EXTENSION))
-        variants = tuple(v for v in variants if v.name != "lqr_paper")
-    else:
-        lqr_reference = setup.reference
     return ComparisonCase(name, setup, t_start, window, lqr_reference, variants)
+
+
+def cart_pole_setup(quick: bool, reference=None) -> CaseSetup:
+    """The beyond study's cart-pole tube case; ``reference`` None solves its swing-up."""
+    from studies.beyond_abcd import cart_pole_tube_case
+    from studies.beyond_cartpole import cart_pole_plant, swing_up_reference
+    from studies.beyond_common import sizes
+
+    plant, size = cart_pole_plant(), sizes(quick)
+    if reference is None:
+        reference = swing_up_reference(plant, size).reference
+    else:
+        reference.check_plant(plant)
+    if reference.quality not in ("solved", "acceptable"):
+        raise SolverFailedError(f"cart_pole_setup: the swing-up reference is {reference.quality}"
+                                f" ({reference.quality_detail}); nothing to compare on",
+                                status=reference.status)
+    return cart_pole_tube_case(plant, reference, size, CART_POLE)
 
 
 def connected_setup(setup: CaseSetup) -> CaseSetup:
@@ -197,14 +231,22 @@ def connected_setup(setup: CaseSetup) -> CaseSetup:
         note=setup.note + f"; node spacing {spacing:g} s (closes the tube's gaps)")
 
 
-def lqr_variants(setup: CaseSetup) -> tuple[LqrVariant, ...]:
+def lqr_variants(setup: CaseSetup, base: str) -> tuple[LqrVariant, ...]:
+    """The case's own weights (the paper's, the beyond study's; none for the unicycle), Bryson's."""
     delta = setup.tube.delta
     u_max = np.maximum(np.abs(setup.plant.input_box.lower), np.abs(setup.plant.input_box.upper))
     bryson = LqrVariant("lqr_bryson", np.diag(1.0 / delta**2), np.diag(1.0 / u_max**2),
                         "Bryson's rule: Q = diag(1/delta^2), R = diag(1/u_max^2)")
-    paper = LqrVariant("lqr_paper", PAPER_WEIGHTS[0], PAPER_WEIGHTS[1],
-                       "the paper's chapter-3 weights Q = diag(10, 1), R = 20")
-    return (paper, bryson)
+    if base == "pendulum_w":
+        return (LqrVariant("lqr_paper", PAPER_WEIGHTS[0], PAPER_WEIGHTS[1],
+                           "the paper's chapter-3 weights Q = diag(10, 1), R = 20"), bryson)
+    if base == CART_POLE:
+        from studies.beyond_cartpole import Q, R
+
+        return (LqrVariant("lqr_beyond", Q, R, "the beyond study's cart-pole weights Q = diag("
+                           f"{', '.join(f'{q:g}' for q in np.diag(Q))}), R = {R[0, 0]:g}"),
+                bryson)
+    return (bryson,)
 
 
 @dataclass(frozen=True, eq=False)

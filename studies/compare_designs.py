@@ -1,7 +1,8 @@
 """Each design of the comparison in a fresh process: its time, its peak memory, its stored size.
 
 ``python -m studies.compare_designs --case NAME --controller C --record PATH --out PATH
-[--quick] [--seed S]`` builds the case (``compare_cases``), designs controller C
+[--reference PATH] [--quick] [--seed S]`` builds the case (``compare_cases``; with the
+reference the parent solved and saved, for the cases that solve one), designs controller C
 (an LQR variant or an ABCD variant), saves it to ``--out`` (a tracker or a
 controller ``.npz``) and writes a JSON record: design time, the process's peak
 resident memory before and after the design (VmHWM: the interpreter, Drake
@@ -32,9 +33,17 @@ VERIFY_SAMPLES = {True: 300, False: 2000}
 
 
 def design_record(case_name: str, controller: str, quick: bool, out: Path,
-                  seed: int = DEFAULT_SEED) -> dict:
-    """Design one controller of one case (this process), save it to ``out``, return its record."""
-    case = comparison_case(case_name, quick)
+                  seed: int = DEFAULT_SEED, reference_path: Path | None = None) -> dict:
+    """Design one controller of one case (this process), save it to ``out``, return its record.
+
+    ``reference_path``: the case's saved reference (``SOLVED_REFERENCE_CASES``), or None.
+    """
+    reference = None
+    if reference_path is not None:
+        from systems.trajopt import Reference
+
+        reference = Reference.load(reference_path)
+    case = comparison_case(case_name, quick, reference)
     if controller in ABCD_VARIANTS:
         return _abcd_record(case, controller, quick, out, seed)
     import systems.lqr  # noqa: F401 (imported before the peak is read: not the design's memory)
@@ -116,7 +125,8 @@ def _diagnostics(case, setup, abstraction, result) -> dict:
 
 
 def run_design_in_subprocess(case_name: str, controller: str, quick: bool, directory: Path,
-                             seed: int = DEFAULT_SEED) -> tuple[dict, Path]:
+                             seed: int = DEFAULT_SEED,
+                             reference_path: Path | None = None) -> tuple[dict, Path]:
     """``design_record`` in a fresh interpreter (peak memory of this design alone)."""
     directory.mkdir(parents=True, exist_ok=True)
     record_path = directory / f"{case_name}_{controller}_record.json"
@@ -124,6 +134,8 @@ def run_design_in_subprocess(case_name: str, controller: str, quick: bool, direc
     command = [sys.executable, "-m", "studies.compare_designs", "--case", case_name,
                "--controller", controller, "--record", str(record_path), "--out", str(out),
                "--seed", str(int(seed))] + (["--quick"] if quick else [])
+    if reference_path is not None:
+        command += ["--reference", str(reference_path)]
     completed = subprocess.run(command, capture_output=True, text=True, check=False)
     if completed.returncode != 0:
         raise RuntimeError(f"design {case_name}/{controller} failed:\n{completed.stderr[-4000:]}")
@@ -137,10 +149,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--controller", required=True)
     parser.add_argument("--record", type=Path, required=True)
     parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--reference", type=Path, default=None)
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--seed", type=int, default=DEFAULT_SEED)
     args = parser.parse_args(argv)
-    record = design_record(args.case, args.controller, args.quick, args.out, args.seed)
+    record = design_record(args.case, args.controller, args.quick, args.out, args.seed,
+                           args.reference)
     args.record.write_text(json.dumps(record, default=_json_default))
     return 0
 

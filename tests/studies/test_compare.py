@@ -6,18 +6,28 @@ import pytest
 from diagrams.abcd_loop import CellRegion
 from diagrams.records import INPUT_SIGNAL, STATE_SIGNAL, LoggedSignal, RunRecord
 from studies import STUDIES, compare
+from studies.beyond_abcd import DISTURBANCE, ETA
+from studies.beyond_abcd import TAU as CART_POLE_TAU
+from studies.beyond_cartpole import FINAL_TIME, cart_pole_plant, swing_up_reference
+from studies.beyond_cartpole import Q as BEYOND_Q
+from studies.beyond_common import QUICK
 from studies.common import StudyConfig, environment_metadata, run_study
 from studies.compare_cases import (
+    CART_POLE,
     comparison_case,
     design_lqr,
     shifted_tracker,
 )
+from studies.compare_designs import design_record
 from studies.compare_judge import TubeJudge
 from studies.compare_runs import winning_ball_radius
 from studies.report import write_markdown
 from systems.abcd import Controller, UniformGrid
 from systems.abcd.diagnostics_measures import tube_connectivity
 from systems.box import Box
+from systems.errors import IdentityMismatchError, ParameterError
+from systems.lqr import TwoStageTracker
+from systems.plants import Pendulum
 
 TAU = 0.1
 
@@ -109,6 +119,55 @@ def test_the_certified_ball_of_a_hand_made_controller():
     assert winning_ball_radius(controller, np.array([0.05, 0.05])) == 0.0
 
 
+@pytest.fixture(scope="module")
+def cart_pole_reference():
+    """The beyond study's swing-up at quick sizes (fixed t_f, multiple shooting)."""
+    return swing_up_reference(cart_pole_plant(), QUICK).reference
+
+
+def test_the_cart_pole_case_is_the_beyond_studys_tube_problem(cart_pole_reference):
+    case = comparison_case(CART_POLE, quick=True, reference=cart_pole_reference)
+    reference = case.setup.reference
+    assert reference is cart_pole_reference and reference.t_f == pytest.approx(FINAL_TIME)
+    assert case.lqr_reference is reference  # the trackers track the same swing-up
+    tube = case.tube
+    np.testing.assert_allclose(tube.delta, QUICK.abcd_radius_cells * ETA)
+    assert case.t_start == pytest.approx(FINAL_TIME - QUICK.abcd_window)
+    assert case.window == pytest.approx(QUICK.abcd_window)
+    np.testing.assert_allclose(tube.node_states[0], reference.x(case.t_start).reshape(-1),
+                               atol=1e-12)
+    np.testing.assert_array_equal(case.setup.domain, np.flatnonzero(tube.domain))
+    assert case.tau == CART_POLE_TAU
+    np.testing.assert_array_equal(case.disturbance_bound, DISTURBANCE)
+    assert [v.name for v in case.lqr_variants] == ["lqr_beyond", "lqr_bryson"]
+    np.testing.assert_array_equal(case.lqr_variants[0].Q, BEYOND_Q)
+    np.testing.assert_allclose(np.diag(case.lqr_variants[1].Q), 1.0 / tube.delta**2)
+    assert case.controllers == ("lqr_beyond", "lqr_bryson", "abcd", "abcd_inter")
+
+
+def test_a_case_refuses_a_reference_it_cannot_use(cart_pole_reference):
+    with pytest.raises(ParameterError, match="builds its own reference"):
+        comparison_case("pendulum_w", quick=True, reference=cart_pole_reference)
+    foreign = cart_pole_reference.with_diagnostics(
+        plant_identity=Pendulum(input_limit=4.0).identity())
+    with pytest.raises(IdentityMismatchError):
+        comparison_case(CART_POLE, quick=True, reference=foreign)
+    with pytest.raises(ParameterError, match="unknown case"):
+        comparison_case("cart_pole_w_connected", quick=True)
+
+
+def test_a_design_process_uses_the_reference_it_is_given(cart_pole_reference, tmp_path):
+    path = cart_pole_reference.save(tmp_path / "reference.npz")
+    record = design_record(CART_POLE, "lqr_beyond", True, tmp_path / "tracker.npz",
+                           reference_path=path)
+    assert "the beyond study's cart-pole weights" in record["note"]
+    tracker = TwoStageTracker.load(tmp_path / "tracker.npz")
+    t_start = FINAL_TIME - QUICK.abcd_window
+    for s in (0.0, 0.1, QUICK.abcd_window):  # run time s = t - t_start
+        np.testing.assert_allclose(tracker.x_ref.value(s).reshape(-1),
+                                   cart_pole_reference.x(s + t_start).reshape(-1), atol=1e-9)
+
+
 def test_compare_quick_writes_the_report_section(tmp_path):
     assert ("compare", "studies.compare") in STUDIES
     result = run_study(compare.NAME, compare.run, StudyConfig(out_dir=tmp_path, quick=True))
@@ -117,15 +176,19 @@ def test_compare_quick_writes_the_report_section(tmp_path):
     assert titles[0].startswith("LQR against ABCD") and len(titles) == 4
     runs = result.tables[0]
     controllers = {row[1] for row in runs.rows}
-    assert {"lqr_paper", "lqr_bryson", "abcd", "abcd_inter"} <= controllers
+    assert {"lqr_paper", "lqr_beyond", "lqr_bryson", "abcd", "abcd_inter"} <= controllers
+    assert {row[0] for row in runs.rows} == {"pendulum_w", "unicycle_w", CART_POLE}
     assert {row[2] for row in runs.rows} == {"none", "uniform", "vertex"}
     worst = result.tables[1]
     assert {row[1] for row in worst.rows} == controllers
     assert all(row[4] > 0 and row[6] >= row[5] for row in worst.rows)  # searched, never below w=0
     assert any("guarantee" in c.name for c in result.checks)
-    assert all(path.exists() for path, _ in result.figures) and len(result.figures) == 2
+    assert all(path.exists() for path, _ in result.figures) and len(result.figures) == 3
     markdown = write_markdown([result], environment_metadata(0), tmp_path).read_text()
     assert f"## {compare.TITLE}" in markdown
     for title in titles:
         assert f"**{title}**" in markdown
     assert "| pendulum_w | lqr_bryson | vertex |" in markdown
+    assert f"| {CART_POLE} | lqr_beyond | vertex |" in markdown
+    cart_pole_checks = [c.name for c in result.checks if c.name.startswith(CART_POLE)]
+    assert any("verify_controller finds no violation" in name for name in cart_pole_checks)
