@@ -20,9 +20,11 @@ sampled region of attraction; each abstraction gets its synthesis diagnostics.
 
 Checks: every ABCD run from a winning initial state, under every class and
 the worst case found, meets its guarantee (the goal, in the tube at every
-sample; also between samples for ``abcd_inter``); verify_controller finds no
-violation; the diagnostics call a tube connected exactly when the densely
-sampled reference stays inside it.
+sample; also between samples for the ``inter_sample`` variants); verify_controller
+finds no violation; the diagnostics call a tube connected exactly when the densely
+sampled reference stays inside it; a variant built on the input grid another's
+diagnostics propose (``abcd_inter_fine``) uses the proposed step and wins every
+cell the other wins (its inputs contain the other's).
 """
 
 from __future__ import annotations
@@ -36,7 +38,6 @@ import numpy as np
 from diagrams.worst_case import WorstCaseOptions
 from studies.common import StudyConfig, StudyResult, study_main
 from studies.compare_cases import (
-    ABCD_VARIANTS,
     CASE_NAMES,
     SOLVED_REFERENCE_CASES,
     comparison_case,
@@ -116,7 +117,7 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
                                                 directory / "designs", config.seed,
                                                 reference_path)
         records[controller] = record
-        controllers[controller] = (Controller.load(path) if controller in ABCD_VARIANTS
+        controllers[controller] = (Controller.load(path) if case.abcd_variant(controller)
                                    else TwoStageTracker.load(path))
     states = initial_states(case, sizes.runs, config.rng(stream))
     values = winning_values(controllers, states)
@@ -129,17 +130,18 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
             mc = run_class(case, controller, kind, states, end, config.rng(stream + 1 + kind_index(
                 kind)), FIGURE_RUNS if kind == "vertex" else 0, config.progress)
             tables["runs"].append(run_row(name, controller_name, kind, mc, abcd_wins))
-            _check_abcd(result, name, controller_name, kind, mc, values)
+            _check_abcd(result, case, controller_name, kind, mc, values)
             kept = mc if kind == "vertex" else kept
         worst = _worst_cases(case, controller_name, controller, states, end, sizes,
                              config.rng(stream + 10 + c), values, tables, result)
         panels[controller_name] = (kept, worst)
         tables["designs"].append(_design(case, controller_name, controller, records, end, sizes,
                                          config.rng(stream + 20 + c)))
-        if controller_name in ABCD_VARIANTS:
+        if case.abcd_variant(controller_name):
             tables["diagnostics"].append(diagnostics_row(name, controller_name,
                                                          records[controller_name]))
             _check_design(result, name, controller_name, records[controller_name])
+    _check_follows(result, case, records, controllers)
     result.figures.append(runs_figure(case, panels, directory))
     (directory / f"{name}_designs.json").write_text(json.dumps(records, indent=2))
 
@@ -172,9 +174,10 @@ def _worst_cases(case, controller_name, controller, states, end, sizes, rng, val
         tables["worst"].append(worst_row(case.name, controller_name, index, wins, worst,
                                          metrics))
         records.append(worst.record)
-        if controller_name in ABCD_VARIANTS and values[controller_name][index] >= 0:
+        variant = case.abcd_variant(controller_name)
+        if variant and values[controller_name][index] >= 0:
             ok = metrics["reached_goal"] > 0 and metrics["in_tube_samples"] > 0
-            if controller_name == "abcd_inter":
+            if variant.inter_sample:
                 ok = ok and metrics["in_tube_dense"] > 0
             result.check(f"{case.name} {controller_name}: the worst w found from initial state "
                          f"{index} does not break its guarantee", ok,
@@ -182,27 +185,28 @@ def _worst_cases(case, controller_name, controller, states, end, sizes, rng, val
     return records
 
 
-def _check_abcd(result, case_name, controller_name, kind, mc, values) -> None:
-    """ABCD's own guarantee on its winning initial states (dense only for abcd_inter)."""
-    if controller_name not in ABCD_VARIANTS:
+def _check_abcd(result, case, controller_name, kind, mc, values) -> None:
+    """ABCD's own guarantee on its winning initial states (dense with inter_sample only)."""
+    variant = case.abcd_variant(controller_name)
+    if variant is None:
         return
     wins = values[controller_name] >= 0
     reached = mc.metric("reached_goal") > 0
     sampled = mc.metric("in_tube_samples") > 0
     ok = reached & sampled
-    if controller_name == "abcd_inter":
+    if variant.inter_sample:
         ok &= mc.metric("in_tube_dense") > 0
     ok &= mc.verdicts != "error"
     detail = (f"{int(np.count_nonzero(ok[wins]))} of {int(np.count_nonzero(wins))}" if wins.any()
               else "no initial state wins: nothing is promised (see the synthesis diagnostics)")
-    result.check(f"{case_name} {controller_name} (w: {kind}): every run from a winning initial "
+    result.check(f"{case.name} {controller_name} (w: {kind}): every run from a winning initial "
                  "state meets the guarantee", bool(np.all(ok[wins])), detail)
 
 
 def _design(case, controller_name, controller, records, end, sizes, rng) -> list:
     record = records[controller_name]
     center = case.tube.node_states[0]
-    if controller_name in ABCD_VARIANTS:
+    if case.abcd_variant(controller_name):
         radius = winning_ball_radius(controller, center)
         initial = (f"V(x_ref(t0)) = {record['initial_value']}" if record["initial_wins"]
                    else "x_ref(t0) loses")
@@ -217,6 +221,26 @@ def _design(case, controller_name, controller, records, end, sizes, rng) -> list
                  + f" ({roa.runs} runs)")
     return design_row(case.name, controller_name, record, guarantee, float(roa.radii[0]),
                       "sampled estimate")
+
+
+def _check_follows(result, case, records, controllers) -> None:
+    """A variant on the input grid another's diagnostics propose: that grid, and no cell lost."""
+    for variant in case.abcd_variants:
+        if not variant.follows:
+            continue
+        diagnostics = records[variant.follows]["diagnostics"]
+        proposed = diagnostics["binding_proposed"]
+        result.check(f"{case.name} {variant.name}: its input step is the one {variant.follows}'s "
+                     "diagnostics propose", diagnostics["binding"] == "inputs" and proposed is
+                     not None and np.allclose(proposed, variant.input_step),
+                     f"binding {diagnostics['binding']}, proposed {proposed}, used "
+                     f"{list(variant.input_step)}")
+        coarse, fine = controllers[variant.follows], controllers[variant.name]
+        kept = np.isin(coarse.cells, fine.cells)
+        result.check(f"{case.name} {variant.name}: wins every cell {variant.follows} wins (its "
+                     f"inputs hold {variant.follows}'s)", bool(np.all(kept)),
+                     f"{fine.num_winning} cells win against {coarse.num_winning}; "
+                     f"{int(np.count_nonzero(~kept))} of {variant.follows}'s lost")
 
 
 def _check_design(result, case_name, controller_name, record) -> None:

@@ -1,4 +1,4 @@
-"""The comparison's cases and the designs of each: the two-stage LQR trackers and the abstractions.
+"""The comparison's cases: plant, reference, tube, goal, |w|, and the controllers of each.
 
 A case is one of ``studies.bench_abcd``'s disturbed tube cases (the paper's
 pendulum and unicycle tubes, |w| <= W), ``<case>_connected``: the same
@@ -11,35 +11,19 @@ swing_up_reference`` and ``studies.beyond_abcd.cart_pole_tube_case``). Every
 controller of a case sees the same plant, reference, tube, goal, initial
 states and disturbances.
 
-Controllers:
+Controllers: the trackers of ``studies.compare_lqr`` (the case's own weights
+and Bryson's rule) and the abstraction variants below:
 
-- ``lqr_paper`` (the pendulum only): the two-stage tracker with the paper's
-  chapter-3 weights Q = diag(10, 1), R = 20;
-- ``lqr_beyond`` (the cart-pole only): the beyond study's tracker weights
-  Q = diag(10, 10, 1, 1), R = 0.01;
-- ``lqr_bryson``: Bryson's rule for the tube, Q = diag(1 / delta_i^2),
-  R = diag(1 / u_max,j^2): a state error of one tube half-width costs what the
-  full input costs;
 - ``abcd``: the reach controller of the abstraction (sampled guarantee);
-- ``abcd_inter``: the same with ``inter_sample=True`` (guarantee between samples).
-
-Both trackers are saturated at the plant's input box and shifted in time by
--t_start, so that s = 0 is the tube's first node for every controller.
-
-Where no two-stage design exists the case says so: the unicycle's reference
-ends moving, (x_f, u_f = (v, 0)) is no equilibrium, and at rest (u_f = 0)
-its linearization A = 0, B of rank 2 < 3 is not stabilizable. Its tracker is
-then stage 2 along the straight reference extended past the tube's end, with
-S(t_f) the algebraic Riccati solution of the error dynamics along the line
-(time-invariant: A and B are constant on a straight line at constant speed),
-and the runs end before the extension does.
+- ``abcd_inter``: the same with ``inter_sample=True`` (guarantee between samples);
+- ``abcd_inter_fine`` (the full cart-pole only): ``abcd_inter`` on the input grid
+  its synthesis diagnostics propose (the binding parameter: inputs every 5 N
+  instead of 10 N; the finer grid holds every input of the coarser one).
 """
 
 from __future__ import annotations
 
-import copy
 import dataclasses
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,7 +38,8 @@ from studies.bench_abcd import (
     unicycle_reference,
 )
 from studies.compare_judge import TubeJudge
-from systems.errors import NotAnEquilibriumError, ParameterError, SolverFailedError
+from studies.compare_lqr import UNICYCLE_EXTENSION, LqrVariant, lqr_variants
+from systems.errors import ParameterError, SolverFailedError
 
 CONNECTED_SUFFIX = "_connected"
 CART_POLE = "cart_pole_w"
@@ -66,27 +51,37 @@ SOLVED_REFERENCE_CASES = (CART_POLE,)
 """Cases whose reference is solved (seconds, not a stored table): the study solves it once
 and hands it to every design process (``comparison_case(..., reference=...)``)."""
 
-ABCD_VARIANTS = ("abcd", "abcd_inter")
 
-UNICYCLE_EXTENSION = 0.5
-"""The unicycle tracker's reference runs this fraction of the tube's length past its end."""
+@dataclass(frozen=True)
+class AbcdVariant:
+    """A named abstraction design of a case.
+
+    Attributes
+    ----------
+    name : str
+    inter_sample : bool
+        ``AbstractionOptions.inter_sample``: the domain holds between samples too.
+    input_step : tuple of float, optional
+        Input cell widths (one per input); None keeps the case's input grid.
+    follows : str
+        The variant whose synthesis diagnostics proposed ``input_step`` ("" if none).
+    """
+
+    name: str
+    inter_sample: bool
+    input_step: tuple[float, ...] | None = None
+    follows: str = ""
+
+
+ABCD_VARIANTS = ("abcd", "abcd_inter")
+"""The abstraction variants of every case (sampled guarantee, guarantee between samples)."""
+
+CART_POLE_FINE_INPUT_STEP = {False: 5.0}
+"""abcd_inter_fine's input step in N (full run only: at quick sizes the proposed 8 N still
+loses x_ref(t0), and quick mode stays small)."""
 
 REFERENCE_POINTS_PER_TAU = 10
 """Dense samples of x_ref per sampling time for the judge's tracking error."""
-
-PAPER_WEIGHTS = (np.diag([10.0, 1.0]), np.array([[20.0]]))
-"""Q, R of the paper's pendulum experiments (chapter 3)."""
-
-
-@dataclass(frozen=True)
-class LqrVariant:
-    """A named choice of weights for the two-stage tracker."""
-
-    name: str
-    Q: np.ndarray
-    R: np.ndarray
-    note: str
-
 
 @dataclass(frozen=True, eq=False)
 class ComparisonCase:
@@ -104,6 +99,7 @@ class ComparisonCase:
     lqr_reference : Reference
         What the trackers track (the unicycle's extended line).
     lqr_variants : tuple of LqrVariant
+    abcd_variants : tuple of AbcdVariant
     """
 
     name: str
@@ -112,6 +108,8 @@ class ComparisonCase:
     window: float
     lqr_reference: object
     lqr_variants: tuple[LqrVariant, ...]
+    abcd_variants: tuple[AbcdVariant, ...] = (AbcdVariant("abcd", False),
+                                              AbcdVariant("abcd_inter", True))
 
     @property
     def plant(self):
@@ -131,19 +129,31 @@ class ComparisonCase:
 
     @property
     def controllers(self) -> tuple[str, ...]:
-        return tuple(v.name for v in self.lqr_variants) + ABCD_VARIANTS
+        return tuple(v.name for v in self.lqr_variants) + tuple(v.name for v in
+                                                                 self.abcd_variants)
 
-    def abcd_setup(self, variant: str) -> CaseSetup:
-        """The case's setup, with ``inter_sample=True`` for ``abcd_inter``."""
-        if variant not in ABCD_VARIANTS:
-            raise ParameterError(f"abcd_setup: variant must be one of {ABCD_VARIANTS}, got "
-                                 f"{variant!r}")
-        if variant == "abcd":
-            return self.setup
+    def abcd_variant(self, name: str) -> AbcdVariant | None:
+        """The abstraction variant ``name``, or None (an LQR variant or unknown)."""
+        return next((v for v in self.abcd_variants if v.name == name), None)
+
+    def abcd_setup(self, name: str) -> CaseSetup:
+        """The case's setup with variant ``name``'s ``inter_sample`` and input grid."""
+        from systems.abcd import UniformGrid
+
+        variant = self.abcd_variant(name)
+        if variant is None:
+            raise ParameterError(f"abcd_setup: variant must be one of "
+                                 f"{[v.name for v in self.abcd_variants]}, got {name!r}")
         options = self.setup.options
-        inter = dataclasses.replace(options, abstraction=dataclasses.replace(
-            options.abstraction, inter_sample=True))
-        return dataclasses.replace(self.setup, options=inter)
+        options = dataclasses.replace(options, abstraction=dataclasses.replace(
+            options.abstraction, inter_sample=variant.inter_sample))
+        setup = dataclasses.replace(self.setup, options=options)
+        if variant.input_step is None:
+            return setup
+        grid = UniformGrid.from_box(self.plant.input_box, list(variant.input_step))
+        return dataclasses.replace(setup, input_grid=grid, note=setup.note + (
+            f"; here input step {', '.join(f'{e:g}' for e in variant.input_step)} instead (as "
+            f"{variant.follows}'s diagnostics propose)"))
 
     def window_reference(self):
         """The reference on run time s = t - t_start (s in [-t_start, window])."""
@@ -185,12 +195,16 @@ def comparison_case(name: str, quick: bool, reference=None) -> ComparisonCase:
     t_start, window = float(tube.node_times[0]), float(tube.node_times[-1] - tube.node_times[0])
     variants = lqr_variants(setup, base)
     lqr_reference = setup.reference
+    abcd = (AbcdVariant("abcd", False), AbcdVariant("abcd_inter", True))
+    if base == CART_POLE and quick in CART_POLE_FINE_INPUT_STEP:
+        abcd += (AbcdVariant("abcd_inter_fine", True, (CART_POLE_FINE_INPUT_STEP[quick],),
+                             follows="abcd_inter"),)
     if base == "unicycle_w":
         length, duration = ((QUICK_UNICYCLE_LENGTH, QUICK_UNICYCLE_TIME) if quick
                             else (UNICYCLE_LENGTH, UNICYCLE_TIME))
         lqr_reference = unicycle_reference(length * (1 + UNICYCLE_EXTENSION),
                                            duration * (1 + UNICYCLE_EXTENSION))
-    return ComparisonCase(name, setup, t_start, window, lqr_reference, variants)
+    return ComparisonCase(name, setup, t_start, window, lqr_reference, variants, abcd)
 
 
 def cart_pole_setup(quick: bool, reference=None) -> CaseSetup:
@@ -229,114 +243,3 @@ def connected_setup(setup: CaseSetup) -> CaseSetup:
         setup, name=setup.name + CONNECTED_SUFFIX, grid=tube.grid, domain=tube.domain,
         target=tube.goal, tube=tube, initial_state=tube.node_states[0],
         note=setup.note + f"; node spacing {spacing:g} s (closes the tube's gaps)")
-
-
-def lqr_variants(setup: CaseSetup, base: str) -> tuple[LqrVariant, ...]:
-    """The case's own weights (the paper's, the beyond study's; none for the unicycle), Bryson's."""
-    delta = setup.tube.delta
-    u_max = np.maximum(np.abs(setup.plant.input_box.lower), np.abs(setup.plant.input_box.upper))
-    bryson = LqrVariant("lqr_bryson", np.diag(1.0 / delta**2), np.diag(1.0 / u_max**2),
-                        "Bryson's rule: Q = diag(1/delta^2), R = diag(1/u_max^2)")
-    if base == "pendulum_w":
-        return (LqrVariant("lqr_paper", PAPER_WEIGHTS[0], PAPER_WEIGHTS[1],
-                           "the paper's chapter-3 weights Q = diag(10, 1), R = 20"), bryson)
-    if base == CART_POLE:
-        from studies.beyond_cartpole import Q, R
-
-        return (LqrVariant("lqr_beyond", Q, R, "the beyond study's cart-pole weights Q = diag("
-                           f"{', '.join(f'{q:g}' for q in np.diag(Q))}), R = {R[0, 0]:g}"),
-                bryson)
-    return (bryson,)
-
-
-@dataclass(frozen=True, eq=False)
-class LqrDesign:
-    """A tracker on run time (shifted by -t_start), its design time and how it was made."""
-
-    tracker: object
-    design_s: float
-    note: str
-
-
-def design_lqr(case: ComparisonCase, variant: LqrVariant) -> LqrDesign:
-    """The two-stage tracker of ``variant`` on the case, or the stated replacement."""
-    from systems.lqr import TwoStageTrackerOptions, design_two_stage_tracker
-
-    plant, reference = case.plant, case.lqr_reference
-    start = time.perf_counter()
-    try:
-        tracker = design_two_stage_tracker(plant, reference,
-                                           TwoStageTrackerOptions(Q=variant.Q, R=variant.R))
-        note = f"two-stage LQR ({variant.note}), saturated at the input box"
-    except (NotAnEquilibriumError, SolverFailedError) as moving:
-        tracker = moving_goal_tracker(plant, reference, variant.Q, variant.R)
-        note = (f"no two-stage design: {why_no_stage1(plant, reference, variant, moving)}. "
-                f"Instead: stage 2 along the reference extended {UNICYCLE_EXTENSION:.0%} past "
-                f"the tube, S(t_f) = the Riccati solution of the error dynamics along the line "
-                f"({variant.note}), saturated")
-    design_s = time.perf_counter() - start
-    return LqrDesign(shifted_tracker(tracker, case.t_start), design_s, note)
-
-
-def why_no_stage1(plant, reference, variant: LqrVariant, error: Exception) -> str:
-    """Why stage 1 fails at the reference's end: with u_f = u_ref(t_f) and at rest (u_f = 0)."""
-    from systems.lqr import TwoStageTrackerOptions, design_two_stage_tracker
-
-    x_f, u_f = reference.x_final, reference.u_final
-    residual = float(np.max(np.abs(plant.f(x_f, u_f))))
-    A, B = plant.jacobians(x_f, np.zeros(plant.m))
-    n = plant.n
-    controllability = np.hstack([np.linalg.matrix_power(A, k) @ B for k in range(n)])
-    rank = int(np.linalg.matrix_rank(controllability))
-    try:
-        design_two_stage_tracker(plant, reference, TwoStageTrackerOptions(
-            Q=variant.Q, R=variant.R, goal_input=np.zeros(plant.m)))
-        at_rest = "a design exists"
-    except (NotAnEquilibriumError, SolverFailedError) as rest:
-        at_rest = f"{type(rest).__name__} (controllability rank {rank} < n = {n})"
-    return (f"u_f = u_ref(t_f) = {np.round(u_f, 4).tolist()} is no equilibrium "
-            f"(|f(x_f, u_f)|_inf = {residual:.3g}, {type(error).__name__}); at rest, u_f = 0: "
-            f"{at_rest}")
-
-
-def moving_goal_tracker(plant, reference, Q, R):
-    """Stage 2 along a trim reference with S(t_f) from the Riccati equation of its error dynamics.
-
-    Raises SolverFailedError unless (A, B) are the same at the reference's two
-    ends (a trim trajectory: the error dynamics are time-invariant).
-    """
-    from pydrake.systems.controllers import LinearQuadraticRegulator
-
-    from systems.lqr.stage2 import design_stage2
-    from systems.lqr.tracker import TwoStageTracker
-    from systems.weights import validated_weights
-
-    Q, R = validated_weights(Q, R, plant.n, plant.m)
-    x_f, u_f = reference.x_final, reference.u_final
-    A, B = plant.jacobians(x_f, u_f)
-    A0, B0 = plant.jacobians(reference.states[:, 0], reference.inputs[:, 0])
-    if not (np.allclose(A, A0, atol=1e-9) and np.allclose(B, B0, atol=1e-9)):
-        raise SolverFailedError("moving_goal_tracker: the linearization differs along the "
-                                "reference; it is not a trim trajectory", status="not_trim")
-    K, S = LinearQuadraticRegulator(A, B, Q, R)
-    S = 0.5 * (S + S.T)
-    stage2 = design_stage2(plant, reference, Q, R, S)
-    return TwoStageTracker(
-        Q=Q, R=R, Qf=S.copy(), x_f=x_f, u_f=u_f, K_stage1=np.asarray(K), S_stage1=S, K=stage2.K,
-        S=stage2.S, k0=stage2.k0, x_ref=reference.state_trajectory(),
-        u_ref=reference.input_trajectory(), t0=reference.t0, t_f=reference.t_f,
-        input_lower=np.array(plant.input_box.lower), input_upper=np.array(plant.input_box.upper),
-        saturate=True, stage2_solve_s=stage2.solve_s, plant_identity=plant.identity())
-
-
-def shifted_tracker(tracker, shift: float):
-    """The same tracker on time t - shift (every trajectory moved left by ``shift``)."""
-    def moved(trajectory):
-        copied = copy.deepcopy(trajectory)
-        copied.shiftRight(-float(shift))
-        return copied
-
-    return dataclasses.replace(
-        tracker, K=moved(tracker.K), S=moved(tracker.S), k0=moved(tracker.k0),
-        x_ref=moved(tracker.x_ref), u_ref=moved(tracker.u_ref), t0=tracker.t0 - shift,
-        t_f=tracker.t_f - shift)

@@ -26,7 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from studies.common import DEFAULT_SEED, peak_rss_mb
-from studies.compare_cases import ABCD_VARIANTS, comparison_case, design_lqr
+from studies.compare_cases import comparison_case
+from studies.compare_lqr import design_lqr
 
 VERIFY_SAMPLES = {True: 300, False: 2000}
 """Points ``verify_controller`` checks per ABCD design (quick, full)."""
@@ -44,7 +45,7 @@ def design_record(case_name: str, controller: str, quick: bool, out: Path,
 
         reference = Reference.load(reference_path)
     case = comparison_case(case_name, quick, reference)
-    if controller in ABCD_VARIANTS:
+    if case.abcd_variant(controller) is not None:
         return _abcd_record(case, controller, quick, out, seed)
     import systems.lqr  # noqa: F401 (imported before the peak is read: not the design's memory)
 
@@ -115,7 +116,9 @@ def _diagnostics(case, setup, abstraction, result) -> dict:
                                           setup.input_grid, setup.options, setup.initial_state)
         diagnostics = diagnostics.with_measured([measure_suggestion(problem, binding[0])])
     tube = diagnostics.tube
-    return {"binding": diagnostics.binding, "messages": list(diagnostics.messages),
+    return {"binding": diagnostics.binding,
+            "binding_proposed": list(binding[0].proposed) if binding else None,
+            "messages": list(diagnostics.messages),
             "suggestions": [s.describe() for s in diagnostics.suggestions],
             "measured": [e.describe() for e in diagnostics.measured],
             "layers": diagnostics.layers, "winning_fraction": diagnostics.winning_fraction,

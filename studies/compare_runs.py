@@ -27,7 +27,7 @@ from diagrams.disturbance import BoundedDisturbance
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
 from diagrams.region_of_attraction import RegionOfAttractionOptions, estimate_radii
 from diagrams.worst_case import WorstCaseOptions, search_worst_disturbance
-from studies.compare_cases import ABCD_VARIANTS, ComparisonCase
+from studies.compare_cases import ComparisonCase
 from systems.abcd.controller import Controller
 from systems.errors import ParameterError
 
@@ -58,7 +58,8 @@ def initial_states(case: ComparisonCase, count: int, rng: np.random.Generator) -
 
 def winning_values(controllers: dict, states: np.ndarray) -> dict[str, np.ndarray]:
     """V(x0) of every ABCD controller at every state (-1 where it loses)."""
-    return {name: c.lookup(states)[2] for name, c in controllers.items() if name in ABCD_VARIANTS}
+    return {name: c.lookup(states)[2] for name, c in controllers.items()
+            if isinstance(c, Controller)}
 
 
 def horizon(case: ComparisonCase, values: dict[str, np.ndarray]) -> float:

@@ -11,15 +11,12 @@ from studies.beyond_abcd import TAU as CART_POLE_TAU
 from studies.beyond_cartpole import FINAL_TIME, cart_pole_plant, swing_up_reference
 from studies.beyond_cartpole import Q as BEYOND_Q
 from studies.beyond_common import QUICK
-from studies.common import StudyConfig, environment_metadata, run_study
-from studies.compare_cases import (
-    CART_POLE,
-    comparison_case,
-    design_lqr,
-    shifted_tracker,
-)
+from studies.common import StudyConfig, StudyResult, environment_metadata, run_study
+from studies.compare import _check_follows
+from studies.compare_cases import CART_POLE, AbcdVariant, comparison_case
 from studies.compare_designs import design_record
 from studies.compare_judge import TubeJudge
+from studies.compare_lqr import design_lqr, shifted_tracker
 from studies.compare_runs import winning_ball_radius
 from studies.report import write_markdown
 from systems.abcd import Controller, UniformGrid
@@ -107,13 +104,18 @@ def test_a_shifted_tracker_is_the_same_law_on_run_time():
     assert np.allclose(design.tracker.control(0.1, x), original.control(case.t_start + 0.1, x))
 
 
-def test_the_certified_ball_of_a_hand_made_controller():
+def _hand_controller(half_width: float) -> Controller:
+    """Winning cells: the centres within ``half_width`` of (0.5, 0.5) on a 10 x 10 grid."""
     grid = UniformGrid.from_box(Box([0.0, 0.0], [1.0, 1.0]), [0.1, 0.1])
-    cells = np.flatnonzero(np.all(np.abs(grid.centers() - 0.5) <= 0.2 + 1e-9, axis=1))
-    controller = Controller("reach", grid, np.array([[0.0]]), 0.1, cells,
-                            np.zeros(cells.size, dtype=np.int32),
-                            np.full(cells.size, -1, dtype=np.int32),
-                            np.zeros((cells.size, 1), dtype=bool), np.array([0.0]))
+    cells = np.flatnonzero(np.all(np.abs(grid.centers() - 0.5) <= half_width + 1e-9, axis=1))
+    return Controller("reach", grid, np.array([[0.0]]), 0.1, cells,
+                      np.zeros(cells.size, dtype=np.int32),
+                      np.full(cells.size, -1, dtype=np.int32),
+                      np.zeros((cells.size, 1), dtype=bool), np.array([0.0]))
+
+
+def test_the_certified_ball_of_a_hand_made_controller():
+    controller = _hand_controller(0.2)
     # the winning cells cover [0.25, 0.75]^2: from the centre, 0.25 to the nearest losing cell
     assert winning_ball_radius(controller, np.array([0.5, 0.5])) == pytest.approx(0.25)
     assert winning_ball_radius(controller, np.array([0.05, 0.05])) == 0.0
@@ -166,6 +168,41 @@ def test_a_design_process_uses_the_reference_it_is_given(cart_pole_reference, tm
     for s in (0.0, 0.1, QUICK.abcd_window):  # run time s = t - t_start
         np.testing.assert_allclose(tracker.x_ref.value(s).reshape(-1),
                                    cart_pole_reference.x(s + t_start).reshape(-1), atol=1e-9)
+
+
+def test_the_full_cart_pole_case_adds_abcd_inter_on_the_finer_input_grid(cart_pole_reference):
+    case = comparison_case(CART_POLE, quick=False, reference=cart_pole_reference)
+    assert case.controllers[-3:] == ("abcd", "abcd_inter", "abcd_inter_fine")
+    coarse, fine = case.abcd_setup("abcd_inter"), case.abcd_setup("abcd_inter_fine")
+    assert not case.abcd_setup("abcd").options.abstraction.inter_sample
+    assert coarse.options.abstraction.inter_sample and fine.options.abstraction.inter_sample
+    fine_points, coarse_points = fine.input_grid.centers(), coarse.input_grid.centers()
+    assert fine_points.shape[0] == 2 * coarse_points.shape[0] - 1  # every 5 N, every 10 N
+    assert np.all(np.isin(coarse_points, fine_points))  # the finer alphabet holds the coarser
+    assert fine.grid is coarse.grid and fine.tube is coarse.tube
+    quick = comparison_case(CART_POLE, True, cart_pole_reference)
+    assert "abcd_inter_fine" not in quick.controllers
+    with pytest.raises(ParameterError, match="variant must be one of"):
+        case.abcd_setup("lqr_beyond")
+
+
+def test_a_variant_that_follows_the_diagnostics_is_checked_against_them():
+    class Case:
+        name = "hand"
+        abcd_variants = (AbcdVariant("coarse", True), AbcdVariant("fine", True, (5.0,),
+                                                                   follows="coarse"))
+
+    def checks(binding, proposed, fine_half_width):
+        result = StudyResult("t", "t")
+        records = {"coarse": {"diagnostics": {"binding": binding, "binding_proposed": proposed}}}
+        controllers = {"coarse": _hand_controller(0.2), "fine": _hand_controller(fine_half_width)}
+        _check_follows(result, Case(), records, controllers)
+        return [c.passed for c in result.checks]
+
+    assert checks("inputs", [5.0], 0.3) == [True, True]
+    assert checks("inputs", [4.0], 0.3) == [False, True]  # not the step proposed
+    assert checks("tau", [0.02], 0.3) == [False, True]  # inputs were not the binding parameter
+    assert checks("inputs", [5.0], 0.1) == [True, False]  # a cell of the coarse grid lost
 
 
 def test_compare_quick_writes_the_report_section(tmp_path):
