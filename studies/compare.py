@@ -1,10 +1,13 @@
 """Which controller, when? The two-stage LQR against ABCD on the same tube, under the same w.
 
-For the paper's disturbed pendulum and unicycle tube cases (``studies.bench_abcd``)
-and, in the full run, the pendulum tube rebuilt at the node spacing the synthesis
+For the paper's disturbed pendulum and unicycle tube cases (``studies.bench_abcd``),
+the cart-pole of ``cart_pole.sdf`` in the beyond study's 4-D tube over the end
+of its swing-up (``cart_pole_w``: the same reference, tube, inputs and |w|;
+its reference is solved once here and handed to every design process) and,
+in the full run, the pendulum tube rebuilt at the node spacing the synthesis
 diagnostics propose (``pendulum_w_connected``), every controller of
-``studies.compare_cases`` -- the saturated two-stage LQR tracker (paper
-weights, Bryson's rule) and the abstraction controller (sampled guarantee,
+``studies.compare_cases`` -- the saturated two-stage LQR tracker (the case's
+own weights, Bryson's rule) and the abstraction controller (sampled guarantee,
 guarantee between samples) -- runs from the same initial states under the
 same disturbance classes: none, uniform, vertex (bang-bang), and a worst case
 searched for each controller (``diagrams.worst_case``). One judge
@@ -17,13 +20,16 @@ sampled region of attraction; each abstraction gets its synthesis diagnostics.
 
 Checks: every ABCD run from a winning initial state, under every class and
 the worst case found, meets its guarantee (the goal, in the tube at every
-sample; also between samples for ``abcd_inter``); verify_controller finds no
-violation; the diagnostics call a tube connected exactly when the densely
-sampled reference stays inside it.
+sample; also between samples for the ``inter_sample`` variants); verify_controller
+finds no violation; the diagnostics call a tube connected exactly when the densely
+sampled reference stays inside it; a variant built on the input grid another's
+diagnostics propose (``abcd_inter_fine``) uses the proposed step and wins every
+cell the other wins (its inputs contain the other's).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Sequence
 
@@ -31,7 +37,11 @@ import numpy as np
 
 from diagrams.worst_case import WorstCaseOptions
 from studies.common import StudyConfig, StudyResult, study_main
-from studies.compare_cases import ABCD_VARIANTS, CASE_NAMES, comparison_case
+from studies.compare_cases import (
+    CASE_NAMES,
+    SOLVED_REFERENCE_CASES,
+    comparison_case,
+)
 from studies.compare_designs import run_design_in_subprocess
 from studies.compare_figures import runs_figure
 from studies.compare_runs import (
@@ -69,6 +79,10 @@ SIZES = {
 }
 """Per case (quick, full): initial states, worst-case starts and search, ROA sampling."""
 
+CASE_RUNS = {"cart_pole_w": {True: 8, False: 120}}
+"""Initial states where a case needs other than ``SIZES``: the cart-pole's abcd wins about one
+in eight states of its first node box, so its 'where abcd wins x0' column needs more draws."""
+
 FIGURE_RUNS = 12
 """Runs per controller drawn in the figures."""
 
@@ -80,7 +94,9 @@ def run(config: StudyConfig) -> StudyResult:
     tables = {"runs": [], "worst": [], "designs": [], "diagnostics": []}
     names = CASE_NAMES[config.quick]
     for i, name in enumerate(names):
-        _run_case(name, config, sizes, directory, result, tables, stream=100 * (i + 1))
+        runs = CASE_RUNS.get(name, {}).get(config.quick, sizes.runs)
+        _run_case(name, config, dataclasses.replace(sizes, runs=runs), directory, result, tables,
+                  stream=100 * (i + 1))
         config.report("compare cases", i + 1, len(names))
     result.tables += [runs_table(tables["runs"], config.quick), worst_table(tables["worst"],
                                                                             sizes.worst),
@@ -94,12 +110,14 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
     from systems.lqr import TwoStageTracker
 
     case = comparison_case(name, config.quick)
+    reference_path = _shared_reference(case, directory / "designs", result)
     records, controllers = {}, {}
     for controller in case.controllers:
         record, path = run_design_in_subprocess(name, controller, config.quick,
-                                                directory / "designs", config.seed)
+                                                directory / "designs", config.seed,
+                                                reference_path)
         records[controller] = record
-        controllers[controller] = (Controller.load(path) if controller in ABCD_VARIANTS
+        controllers[controller] = (Controller.load(path) if case.abcd_variant(controller)
                                    else TwoStageTracker.load(path))
     states = initial_states(case, sizes.runs, config.rng(stream))
     values = winning_values(controllers, states)
@@ -112,19 +130,33 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
             mc = run_class(case, controller, kind, states, end, config.rng(stream + 1 + kind_index(
                 kind)), FIGURE_RUNS if kind == "vertex" else 0, config.progress)
             tables["runs"].append(run_row(name, controller_name, kind, mc, abcd_wins))
-            _check_abcd(result, name, controller_name, kind, mc, values)
+            _check_abcd(result, case, controller_name, kind, mc, values)
             kept = mc if kind == "vertex" else kept
         worst = _worst_cases(case, controller_name, controller, states, end, sizes,
                              config.rng(stream + 10 + c), values, tables, result)
         panels[controller_name] = (kept, worst)
         tables["designs"].append(_design(case, controller_name, controller, records, end, sizes,
                                          config.rng(stream + 20 + c)))
-        if controller_name in ABCD_VARIANTS:
+        if case.abcd_variant(controller_name):
             tables["diagnostics"].append(diagnostics_row(name, controller_name,
                                                          records[controller_name]))
             _check_design(result, name, controller_name, records[controller_name])
+    _check_follows(result, case, records, controllers)
     result.figures.append(runs_figure(case, panels, directory))
     (directory / f"{name}_designs.json").write_text(json.dumps(records, indent=2))
+
+
+def _shared_reference(case, directory, result: StudyResult):
+    """A solved reference, saved for the design processes (None: the case builds its own)."""
+    if case.name not in SOLVED_REFERENCE_CASES:
+        return None
+    directory.mkdir(parents=True, exist_ok=True)
+    reference = case.setup.reference
+    result.notes.append(
+        f"{case.name}: reference {reference.method} ({reference.quality}, t_f = "
+        f"{reference.t_f:g} s, replay |x(t_f) - x_g| = {reference.replay_final_error:.2g}), "
+        "solved once and given to every design process; " + case.setup.note)
+    return reference.save(directory / f"{case.name}_reference.npz")
 
 
 def kind_index(kind: str) -> int:
@@ -142,9 +174,10 @@ def _worst_cases(case, controller_name, controller, states, end, sizes, rng, val
         tables["worst"].append(worst_row(case.name, controller_name, index, wins, worst,
                                          metrics))
         records.append(worst.record)
-        if controller_name in ABCD_VARIANTS and values[controller_name][index] >= 0:
+        variant = case.abcd_variant(controller_name)
+        if variant and values[controller_name][index] >= 0:
             ok = metrics["reached_goal"] > 0 and metrics["in_tube_samples"] > 0
-            if controller_name == "abcd_inter":
+            if variant.inter_sample:
                 ok = ok and metrics["in_tube_dense"] > 0
             result.check(f"{case.name} {controller_name}: the worst w found from initial state "
                          f"{index} does not break its guarantee", ok,
@@ -152,27 +185,28 @@ def _worst_cases(case, controller_name, controller, states, end, sizes, rng, val
     return records
 
 
-def _check_abcd(result, case_name, controller_name, kind, mc, values) -> None:
-    """ABCD's own guarantee on its winning initial states (dense only for abcd_inter)."""
-    if controller_name not in ABCD_VARIANTS:
+def _check_abcd(result, case, controller_name, kind, mc, values) -> None:
+    """ABCD's own guarantee on its winning initial states (dense with inter_sample only)."""
+    variant = case.abcd_variant(controller_name)
+    if variant is None:
         return
     wins = values[controller_name] >= 0
     reached = mc.metric("reached_goal") > 0
     sampled = mc.metric("in_tube_samples") > 0
     ok = reached & sampled
-    if controller_name == "abcd_inter":
+    if variant.inter_sample:
         ok &= mc.metric("in_tube_dense") > 0
     ok &= mc.verdicts != "error"
     detail = (f"{int(np.count_nonzero(ok[wins]))} of {int(np.count_nonzero(wins))}" if wins.any()
               else "no initial state wins: nothing is promised (see the synthesis diagnostics)")
-    result.check(f"{case_name} {controller_name} (w: {kind}): every run from a winning initial "
+    result.check(f"{case.name} {controller_name} (w: {kind}): every run from a winning initial "
                  "state meets the guarantee", bool(np.all(ok[wins])), detail)
 
 
 def _design(case, controller_name, controller, records, end, sizes, rng) -> list:
     record = records[controller_name]
     center = case.tube.node_states[0]
-    if controller_name in ABCD_VARIANTS:
+    if case.abcd_variant(controller_name):
         radius = winning_ball_radius(controller, center)
         initial = (f"V(x_ref(t0)) = {record['initial_value']}" if record["initial_wins"]
                    else "x_ref(t0) loses")
@@ -187,6 +221,26 @@ def _design(case, controller_name, controller, records, end, sizes, rng) -> list
                  + f" ({roa.runs} runs)")
     return design_row(case.name, controller_name, record, guarantee, float(roa.radii[0]),
                       "sampled estimate")
+
+
+def _check_follows(result, case, records, controllers) -> None:
+    """A variant on the input grid another's diagnostics propose: that grid, and no cell lost."""
+    for variant in case.abcd_variants:
+        if not variant.follows:
+            continue
+        diagnostics = records[variant.follows]["diagnostics"]
+        proposed = diagnostics["binding_proposed"]
+        result.check(f"{case.name} {variant.name}: its input step is the one {variant.follows}'s "
+                     "diagnostics propose", diagnostics["binding"] == "inputs" and proposed is
+                     not None and np.allclose(proposed, variant.input_step),
+                     f"binding {diagnostics['binding']}, proposed {proposed}, used "
+                     f"{list(variant.input_step)}")
+        coarse, fine = controllers[variant.follows], controllers[variant.name]
+        kept = np.isin(coarse.cells, fine.cells)
+        result.check(f"{case.name} {variant.name}: wins every cell {variant.follows} wins (its "
+                     f"inputs hold {variant.follows}'s)", bool(np.all(kept)),
+                     f"{fine.num_winning} cells win against {coarse.num_winning}; "
+                     f"{int(np.count_nonzero(~kept))} of {variant.follows}'s lost")
 
 
 def _check_design(result, case_name, controller_name, record) -> None:
