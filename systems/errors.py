@@ -139,6 +139,11 @@ class ExecutorStartError(ToolkitError, RuntimeError):
     """
 
 
+class VisualizerStartError(ToolkitError, RuntimeError):
+    """Meshcat could not start for an animation (diagrams/animation.py), e.g. no free port in
+    7000-7099 on localhost. The message names the cause and the fix."""
+
+
 class MonteCarloInterrupted(KeyboardInterrupt):
     """Ctrl-C (SIGINT) stopped a Monte-Carlo batch; its workers are already stopped.
 
