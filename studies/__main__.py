@@ -146,6 +146,7 @@ def _run_all(args: argparse.Namespace, config: StudyConfig) -> int:
     failed = [r.name for r in results if not r.passed]
     if args.update_readme:
         _update_readme(results, metadata, failed)
+    print("\n".join(summary_lines(results)))
     print(f"report: {markdown} and {html_path} ({metadata['total_s']:.1f} s)"
           + (f"; {latest} points at this run" if latest else ""))
     if failed:
@@ -158,10 +159,31 @@ def _run_one(name: str, module_name: str, config) -> StudyResult:
     module = importlib.import_module(module_name)
     study_config = replace(config, quick=True) if name.startswith("bench_") else config
     _log.info("running %s", name)
-    result = run_study(name, module.run, study_config, getattr(module, "TITLE", name))
+    try:
+        result = run_study(name, module.run, study_config, getattr(module, "TITLE", name))
+    finally:
+        close = getattr(config.progress, "close", None)
+        if close is not None:  # a bar left open by the study (it need not reach its total)
+            close()
     _log.info("%s %s in %.1f s", name, "passed" if result.passed else "FAILED",
               result.elapsed_s)
     return result
+
+
+def summary_lines(results: list[StudyResult]) -> list[str]:
+    """One line per study: status, time, checks, what it produced, its first failed check."""
+    width = max((len(r.name) for r in results), default=0)
+    lines = []
+    for r in results:
+        failed = [c for c in r.checks if not c.passed]
+        line = (f"{r.name:<{width}}  {'passed' if r.passed else 'FAILED'}  "
+                f"{r.elapsed_s:7.1f} s  checks {len(r.checks) - len(failed)}/{len(r.checks)}  "
+                f"tables {len(r.tables)}  figures {len(r.figures)}  "
+                f"animations {len(r.animations)}")
+        if failed:
+            line += f"  first failed: {failed[0].name}"
+        lines.append(line)
+    return lines
 
 
 def _finish(run_dir: Path, results: list[StudyResult], config, mode: str, start: float,

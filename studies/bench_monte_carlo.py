@@ -245,8 +245,8 @@ def _result(record, one, two, identical, path) -> StudyResult:
                  coarse["runs"], coarse["wall_s"], coarse["ms_per_run"], coarse["success_rate"]])
     result.tables.append(Table(
         f"{record['runs']} pendulum closed-loop runs over [0, t_f + {SETTLE_S} s], median of "
-        f"{REPEATS}", ["engine", "executor", "workers", "accuracy", "runs", "wall s", "ms/run",
-                       "success rate"], rows,
+        f"{REPEATS}", ["engine", "executor", "workers", "accuracy", "runs", "wall [s]",
+                       "per run [ms]", "success rate"], rows,
         note="pool start-up (2 workers, build + 2 runs): "
         + ", ".join(f"{m} {s:.3f} s" for m, s in record["pool_startup_s"].items())
         + f"; speed-up 2 vs 1 worker {record['speedup']:.2f}; target <= {TARGET_WALL_S} s for "
@@ -271,8 +271,9 @@ def _overhead_table(record) -> Table:
             for o in record["overhead_per_task"]]
     return Table(
         f"Overhead per task: the same samples in one-sample chunks and in two, median of "
-        f"{REPEATS}", ["engine", "executor", "workers", "samples", "wall s (1-sample chunks)",
-                       "wall s (2 chunks)", "ms per extra task"], rows,
+        f"{REPEATS}", ["engine", "executor", "workers", "samples",
+                       "wall, 1-sample chunks [s]", "wall, 2 chunks [s]",
+                       "per extra task [ms]"], rows,
         note=f"Dask LocalCluster of {DASK_WORKERS} workers: start-up "
         f"{dask['cluster_startup_s']:.2f} s, first batch {dask['first_batch_s']:.2f} s (workers "
         "import Drake and build the loop), "

@@ -235,7 +235,7 @@ def _tables(record: dict, quick: bool) -> StudyResult:
     result.tables.append(Table(
         f"f_batch on {evaluator[0]['points']:,} points: hand-written vs compiled from "
         f"Expressions (CPU time, median of {REPEATS}, interleaved)",
-        ["plant", "hand ms", "compiled ms", "compiled / hand", "max rel. difference",
+        ["plant", "hand [ms]", "compiled [ms]", "compiled / hand", "max rel. difference",
          "source lines"],
         [[r["plant"], 1e3 * r["hand_s"], 1e3 * r["compiled_s"], r["ratio"],
           r["max_relative_difference"], r["source_lines"]] for r in evaluator],
@@ -243,7 +243,8 @@ def _tables(record: dict, quick: bool) -> StudyResult:
              "its compiled one comes from cart_pole.sdf (MultibodyPlant)."))
     result.tables.append(Table(
         "Growth bound L(u): hand-written beside derived (interval arithmetic on the Jacobian)",
-        ["plant", "box", "u", "hand L", "derived L", "max rel. excess", "derived ms/call"],
+        ["plant", "box", "u", "hand L", "derived L", "max rel. excess",
+         "derived, per call [ms]"],
         [[r["plant"], r["box"], _matrix_text(r["u"]), _matrix_text(r["hand"]),
           _matrix_text(r["derived"]), r["max_relative_excess"], r["derived_ms"]]
          for r in record["hand_vs_derived"]],
@@ -251,14 +252,15 @@ def _tables(record: dict, quick: bool) -> StudyResult:
              "one is tighter; SCOTS's vehicle bound holds on every heading box)."))
     result.tables.append(Table(
         "Derived L(u) / largest sampled |Jacobian| entry (plants without a hand bound)",
-        ["plant", "box", "ratio", "sound", "ms/call", "ratio splits=4", "sound", "ms/call"],
+        ["plant", "box", "ratio", "sound", "per call [ms]", "ratio splits=4", "sound",
+         "per call, splits=4 [ms]"],
         [[r["plant"], r["box"], r["ratio_splits1"], r["sound_splits1"], r["derived_ms_splits1"],
           r["ratio_splits4"], r["sound_splits4"], r["derived_ms_splits4"]]
          for r in record["derived_vs_sampled"]],
         note="ratio: max over off-diagonal entries of derived / sampled max (>= 1 by soundness; "
              "closer to 1 is tighter), sampled at uniform random points of the box."))
     result.tables.append(Table(
-        "Constructors", ["constructor", "n", "m", "seconds", "source lines"],
+        "Constructors", ["constructor", "n", "m", "build [s]", "source lines"],
         [[r["constructor"], r["n"], r["m"], r["seconds"], r["source_lines"]]
          for r in record["constructors"]]))
     _checks(result, record, quick)

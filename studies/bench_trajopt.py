@@ -160,11 +160,11 @@ def _row(r: dict) -> list:
             1e3 * r.get("solver_and_drake_s", nan), 1e3 * r.get("build_s", nan)]
 
 
-COLUMNS = ["problem", "objective", "method", "N", "quality", "cost", "casadi_cost",
-           "same_optimum", "iterations", "casadi_iterations", "casadi_lm_iterations",
-           "ours_ipopt_iterations", "solve_ms", "casadi_solve_ms", "casadi_lm_solve_ms",
-           "ours_ipopt_solve_ms", "ours/casadi", "within_2x", "ms_per_iteration",
-           "evaluation_ms", "solver_and_drake_ms", "build_ms"]
+COLUMNS = ["problem", "objective", "method", "N", "quality", "cost", "casadi cost",
+           "same optimum", "iterations", "casadi iterations", "casadi_lm iterations",
+           "ours_ipopt iterations", "solve [ms]", "casadi solve [ms]", "casadi_lm solve [ms]",
+           "ours_ipopt solve [ms]", "ours / casadi", "within 2x", "per iteration [ms]",
+           "evaluation [ms]", "solver and Drake [ms]", "build [ms]"]
 
 
 MUST_SOLVE = ("collocation", "multiple_shooting")

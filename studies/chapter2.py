@@ -117,8 +117,10 @@ def _row(problem_name, objective, label, guess_name, reference, failure, N):
 
 
 COLUMNS = ["problem", "objective", "method", "guess", "N", "D", "success", "status", "quality",
-           "t_f", "cost", "iterations", "build_s", "solve_s", "replay_final", "replay_max_dev",
-           "paper_t_f", "paper_cpu_s", "paper/ours"]
+           "t_f [s]", "cost", "iterations", "build [s]", "solve [s]", "replay final error",
+           "replay max deviation", "paper t_f [s]", "paper CPU [s]", "paper/ours"]
+SIGNIFICANT = {"paper t_f [s]": 5}
+"""The paper prints t_f with 4 decimals (1.9514 s)."""
 
 
 SINGLE_SHOOTING_SKIPPED = ("nonlinear3d_transfer",)
@@ -204,7 +206,7 @@ def _agreement(config: StudyConfig, result: StudyResult, references) -> Table:
                          bool(np.all(np.isfinite(values))) and spread < AGREEMENT_TOLERANCE,
                          f"relative spread {spread:.2e} (tolerance {AGREEMENT_TOLERANCE})")
     return Table("Cost of each method warm-started from the collocation reference (N = 20)",
-                 ["problem", "method", "cost", "t_f"], rows,
+                 ["problem", "method", "cost", "t_f [s]"], rows,
                  note="Same local optimum for all methods; the remaining spread is the "
                       "discretization (first-order-hold vs held input).")
 
@@ -249,8 +251,8 @@ def _mesh_study(config: StudyConfig, result: StudyResult, seed: Reference):
             result.check(f"mesh study {label}: cost converges", changes[-1] < changes[0],
                          f"|cost change| {changes[0]:.2e} -> {changes[-1]:.2e}")
     table = Table("Mesh study: free-t_f pendulum swing-up against N and D",
-                  ["method", "N", "D", "quality", "t_f", "cost", "iterations", "solve_s",
-                   "replay_final", "replay_max_dev"], rows,
+                  ["method", "N", "D", "quality", "t_f [s]", "cost", "iterations", "solve [s]",
+                   "replay final error", "replay max deviation"], rows,
                   note="All warm-started from the N = 20 collocation reference (one local "
                        "optimum). D is the orthogonal collocation degree. The held-input "
                        "methods (orthogonal collocation, shooting) share one cost sequence: "
@@ -283,9 +285,9 @@ def _multistart(config: StudyConfig, result: StudyResult) -> list[Table]:
     config.report("chapter 2 multi-start", len(names), len(names))
     return [
         Table("Multi-start: the best local optimum of the free-t_f problems (collocation)",
-              ["problem", "starts", "usable", "best_cost", "best_t_f", "best_start",
-               "best_guess", "straight_line_cost", "straight_line_t_f", "min_cost",
-               "max_cost", "spread"], summary,
+              ["problem", "starts", "usable", "best cost", "best t_f [s]", "best start",
+               "best guess", "straight-line cost", "straight-line t_f [s]", "min cost",
+               "max cost", "spread"], summary,
               note=f"Starts: the straight line, then seeded rollouts, perturbed guesses and "
                    f"t_f spreads (seed {multistart.seed}); usable = quality solved or "
                    "acceptable. The chapter 3-4 references are the best start of "
@@ -310,8 +312,8 @@ def _refinement(config: StudyConfig, result: StudyResult) -> Table:
                          step.replay_error, step.cost, step.quality, step.iterations,
                          step.solve_s])
     return Table("Mesh refinement: N doubled, warm-started, until the replay error meets the "
-                 "tolerance", ["problem", "tolerance", "N", "replay_error", "cost", "quality",
-                               "iterations", "solve_s"], rows)
+                 "tolerance", ["problem", "tolerance", "N", "replay error", "cost", "quality",
+                               "iterations", "solve [s]"], rows)
 
 
 def _plot_problem(path, name: str, references: dict, plant) -> None:
@@ -386,6 +388,7 @@ def run(config: StudyConfig) -> StudyResult:
     rows, references = _solve_all(config, result, directory)
     result.tables.append(Table(
         "References by every method at N = 20 (paper Tables 2.2-2.4)", COLUMNS, rows,
+        significant=SIGNIFICANT,
         note=f"Objective: integral u^2 + {TIME_WEIGHT} t_f with free t_f, and min-effort with "
              "t_f fixed to the paper's value. |u| <= 5 for all three problems (the paper bounds "
              "u for the pendulum only). paper_cpu_s: OptimTraj/MATLAB on an i7-8565U (its "

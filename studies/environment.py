@@ -2,7 +2,8 @@
 
 ``--executor`` / ``--scheduler`` become :class:`~systems.executors.ExecutorOptions`
 (:func:`executor_options_from_arguments`); :func:`study_executor` opens the
-executor they choose for a study or for a whole main-job run.
+executor they choose for a study or for a whole main-job run;
+:func:`configure_logging` sets up the command lines' log lines.
 """
 
 from __future__ import annotations
@@ -39,9 +40,16 @@ class _WarningsFromDask(logging.Filter):
         return record.levelno >= logging.WARNING or not record.name.startswith("distributed")
 
 
+LOG_FORMAT = "%(levelname)s %(name)s: %(message)s"
+
+
 def configure_logging() -> None:
-    """The command lines' logging: INFO from the toolkit, WARNING and above from Dask."""
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    """The command lines' logging: INFO from the toolkit, WARNING and above from Dask, each
+    record on a line of its own above the progress bar (studies/console.py), on stderr."""
+    from studies.console import TqdmLoggingHandler
+
+    logging.basicConfig(level=logging.INFO, format=LOG_FORMAT,
+                        handlers=[TqdmLoggingHandler()])
     for handler in logging.getLogger().handlers:
         handler.addFilter(_WarningsFromDask())
 
