@@ -32,11 +32,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from diagrams.animation import animate_runs
+from diagrams.animation_scenes import scene_for_plant
 from diagrams.closed_loop import TrackingClosedLoopFactory, TrackingJudge
 from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloResult, run_monte_carlo
 from diagrams.region_of_attraction import RegionOfAttractionOptions, estimate_radii
 from studies import chapter3_figures as figures
+from studies.animations import record_safely
 from studies.common import StudyConfig, StudyResult, Table, study_main
 from studies.problems import INPUT_LIMIT, paper_reference
 from systems.lqr.tracker import TwoStageTracker, TwoStageTrackerOptions, design_two_stage_tracker
@@ -114,21 +117,23 @@ def run(config: StudyConfig) -> StudyResult:
     s_table = Table("Stage-1 S at the goal beside the paper",
                     ["problem", "entry", "computed", "paper", "|difference|"],
                     [], note=f"Paper eq. (3.4.2) prints S22 = {PAPER_S22_PRINTED} (= S11), a "
-                    "typo: the symmetric ARE solution has S22 = 10.6640, used here.")
-    design_table = Table("Two-stage designs", ["problem", "t_f", "u_ref(t_f)", "u_f",
-                         "|K(t_f) - K_inf|", "max |k0|", "stage-2 Riccati s", "settle s"], [])
+                    "typo: the symmetric ARE solution has S22 = 10.6640, used here.",
+                    significant={"computed": 7, "paper": 7})
+    design_table = Table("Two-stage designs", ["problem", "t_f [s]", "u_ref(t_f)", "u_f",
+                         "|K(t_f) - K_inf|", "max |k0|", "stage-2 Riccati [s]", "settle [s]"],
+                         [])
     mc_table = Table(MC_TABLE_TITLE,
                      ["problem", "figure", "start", "box half-width", "input", "runs",
                       "success rate", "final error median", "final error max",
                       "max deviation median", "max deviation max", "max |u|",
-                      "runs with |u| > 5", "max |u| - 5", "wall s", "ms/run"], [],
+                      "runs with |u| > 5", "max |u| - 5", "wall [s]", "per run [ms]"], [],
                      note=f"success: |x(t_f + settle) - x_f|_2 <= {SUCCESS_TOLERANCE}; "
                      "deviation |x - x_ref(t)|_2 and |u| at integration steps; both input "
                      "kinds run on the same samples; the unsaturated runs are the paper's, "
                      "and need inputs the plant (|u| <= 5) cannot apply where the table says "
                      "so.")
     roa_table = Table("Region of attraction along the reference (beyond the paper)",
-                      ["problem", "t'", "r unsaturated", "r with |u| <= 5", "runs"], [],
+                      ["problem", "t' [s]", "r unsaturated", "r with |u| <= 5", "runs"], [],
                       note="largest ball radius with every sample converging (bisection); "
                       "a sampled estimate, not a certificate; '>= r': no sample failed up to "
                       "the largest radius tried.")
@@ -160,6 +165,7 @@ def _study_problem(problem, index, config, mc, out, result, tables) -> None:
     experiments = (("few", "t0", problem.radius, few, False),
                    ("many", "t0", problem.radius, many, False),
                    ("random", "t' uniform", RANDOM_START_RADIUS, sizes.random_start_runs, True))
+    replays = []  # the first run of the "few" experiment, per input kind
     for stream, (kind, start, radius, count, random_start) in enumerate(experiments):
         rng = config.rng(100 * index + stream)
         samples = samples_around_reference(reference, radius, count, rng, end_time,
@@ -175,8 +181,25 @@ def _study_problem(problem, index, config, mc, out, result, tables) -> None:
             if not saturate:
                 result.figures.append(figures.trajectories(reference, outcome, problem, kind,
                                                            out))
+            if kind == "few":
+                replays.append((outcome.trajectories[0], input_kind))
+    record_safely(result, lambda: _animation(problem, reference, replays, out))
     _region_of_attraction(problem, index, reference, factory, judge, sizes, config, mc,
                           roa_table, result, out)
+
+
+def _animation(problem, reference, replays, out):
+    """Run 0 of the box around x_ref(t0), unsaturated (the paper) beside |u| <= 5."""
+    scene = scene_for_plant(problem.plant, reference=reference)
+    return animate_runs(scene, [run for run, _ in replays], out / f"animation_{problem.name}.html",
+                        f"{problem.label}: the two-stage LQR tracker from one initial state "
+                        f"of the box of half-width {problem.radius} around x_ref(t0)",
+                        [f"{kind}, final error {_final_error(run, reference):.2g}"
+                         for run, kind in replays])
+
+
+def _final_error(run, reference) -> float:
+    return float(np.linalg.norm(run.final_state - reference.x_final))
 
 
 def _judge_experiment(problem, kind, start, radius, input_kind, outcome, result) -> None:

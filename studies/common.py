@@ -30,10 +30,16 @@ from pathlib import Path
 
 import numpy as np
 
+from studies.console import TqdmProgress
 from studies.environment import (  # noqa: F401 (re-exported)
     configure_logging,
     executor_options_from_arguments,
     study_executor,
+)
+from studies.formatting import (  # noqa: F401 (format_cell re-exported)
+    SIGNIFICANT_FIGURES,
+    column_header,
+    format_cell,
 )
 from systems.errors import ExecutorStartError
 from systems.executors import EXECUTOR_KINDS, ExecutorOptions
@@ -94,21 +100,39 @@ class StudyConfig:
 
 @dataclass
 class Table:
-    """A result table; ``rows`` hold numbers or strings, formatted on output."""
+    """A result table; ``rows`` hold numbers or strings, formatted on output.
+
+    Numbers are written with ``SIGNIFICANT_FIGURES`` (3) significant figures,
+    or ``significant[column]`` for a column that needs more (e.g. a value set
+    beside a paper's 4-decimal one); headers carry their unit in brackets,
+    ``"solve [ms]"``, and a header with its unit as the last word ("wall s")
+    is shown that way (studies/formatting.py). ``to_records`` keeps the raw
+    values and the column names as written.
+    """
 
     title: str
     columns: list[str]
     rows: list[list]
     note: str = ""
+    significant: dict[str, int] = field(default_factory=dict)
+
+    def headers(self) -> list[str]:
+        """The column names as shown, with their units in brackets."""
+        return [column_header(c) for c in self.columns]
+
+    def formatted_rows(self) -> list[list[str]]:
+        """Every cell as shown in the report."""
+        figures = [self.significant.get(c, SIGNIFICANT_FIGURES) for c in self.columns]
+        return [[format_cell(v, figures[k] if k < len(figures) else SIGNIFICANT_FIGURES)
+                 for k, v in enumerate(row)] for row in self.rows]
 
     def to_markdown(self) -> str:
         lines = [f"**{self.title}**", ""]
-        lines.append("| " + " | ".join(self.columns) + " |")
+        lines.append("| " + " | ".join(self.headers()) + " |")
         lines.append("|" + "---|" * len(self.columns))
-        for row in self.rows:
+        for row in self.formatted_rows():
             # a "|" inside a cell (e.g. "|w| <= 0.01") would split it into columns
-            cells = (format_cell(v).replace("|", "\\|") for v in row)
-            lines.append("| " + " | ".join(cells) + " |")
+            lines.append("| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |")
         if self.note:
             lines += ["", self.note]
         return "\n".join(lines)
@@ -132,6 +156,9 @@ class StudyResult:
     title: str
     tables: list[Table] = field(default_factory=list)
     figures: list[tuple[Path, str]] = field(default_factory=list)  # (path, caption)
+    animations: list = field(default_factory=list)
+    """``diagrams.animation.Animation`` records (path, caption, frames): Meshcat replays of
+    the study's closed loops, linked (not embedded) by the report."""
     checks: list[Check] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     elapsed_s: float = float("nan")
@@ -154,23 +181,6 @@ class StudyResult:
         if not passed:
             logging.getLogger(f"studies.{self.name}").error("check failed: %s %s", name, detail)
         return bool(passed)
-
-
-def format_cell(value) -> str:
-    if isinstance(value, bool | np.bool_):
-        return "yes" if value else "no"
-    if isinstance(value, int | np.integer):
-        return str(int(value))
-    if isinstance(value, float | np.floating):
-        v = float(value)
-        if not np.isfinite(v):
-            return "-" if np.isnan(v) else str(v)
-        if v == 0:
-            return "0"
-        if abs(v) >= 1e4 or abs(v) < 1e-3:
-            return f"{v:.3e}"
-        return f"{v:.6g}"  # enough digits to set the paper's 4-decimal values beside ours
-    return "" if value is None else str(value)
 
 
 def environment_metadata(seed: int) -> dict:
@@ -232,27 +242,6 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-class ProgressBar:
-    """A one-line text progress bar on stderr: the studies' progress callback."""
-
-    def __init__(self, stream=None, width: int = 30):
-        self.stream = stream if stream is not None else sys.stderr
-        self.width = width
-        self._last = ("", -1)
-
-    def __call__(self, label: str, done: int, total: int) -> None:
-        total = max(int(total), 1)
-        filled = int(self.width * min(done, total) / total)
-        key = (label, filled)
-        if key == self._last and done < total:
-            return
-        self._last = key
-        bar = "#" * filled + "." * (self.width - filled)
-        end = "\n" if done >= total else ""
-        self.stream.write(f"\r  {label:<40.40s} [{bar}] {done}/{total}{end}")
-        self.stream.flush()
-
-
 def seed_argument(text: str) -> int:
     """``--seed``: an integer in [0, 2^63) (argparse turns the error into exit status 2)."""
     try:
@@ -285,7 +274,7 @@ def config_from_arguments(args: argparse.Namespace) -> StudyConfig:
         out_dir=args.out,
         seed=args.seed,
         quick=args.quick,
-        progress=None if args.no_progress else ProgressBar(),
+        progress=None if args.no_progress else TqdmProgress(),
         executor_options=getattr(args, "executor_options", ExecutorOptions()),
     )
 
@@ -306,6 +295,11 @@ def write_study_outputs(result: StudyResult, config: StudyConfig) -> Path:
         "checks": [{"name": c.name, "passed": c.passed, "detail": c.detail}
                    for c in result.checks],
         "figures": [str(p) for p, _ in result.figures],
+        "animations": [{"path": str(a.path), "caption": a.caption, "frames": a.frames,
+                        "frames_per_second": a.frames_per_second,
+                        "playback_speed": a.playback_speed,
+                        "simulated_interval": list(a.simulated_interval)}
+                       for a in result.animations],
         "notes": result.notes,
         "headline": result.headline,
     }
@@ -329,12 +323,17 @@ def run_study(name: str, run: Callable[[StudyConfig], StudyResult],
 
     A study that raises (an Exception; Ctrl-C still stops everything) becomes a
     failed result whose check names the exception, so the other studies of a
-    main-job run still run and the report says what broke.
+    main-job run still run and the report says what broke. A study whose
+    closed loops are replayed from what it saved gets its animations here
+    (studies/animations.py).
     """
+    from studies.animations import report_animations
+
     start = time.perf_counter()
     try:
         with study_executor(config) as running:
             result = run(running)
+        report_animations(name, result, running)
     except Exception as error:
         logging.getLogger(f"studies.{name}").error("study %s raised:\n%s", name,
                                                    traceback.format_exc())

@@ -1,4 +1,15 @@
-"""The report of a main-job run: Markdown and self-contained HTML (figures embedded)."""
+"""The report of a main-job run: Markdown and self-contained HTML (figures embedded).
+
+Animations (Meshcat replays, ~2.2 MB each) are linked, not embedded: the links
+are relative to the run directory, beside which they were written.
+
+Numbers follow studies/formatting.py. In the headline table (the paper beside
+ours) the paper's value is written as the paper printed it (up to
+``HEADLINE_MAX_FIGURES`` significant figures); where ours agrees with it to
+``AGREEMENT`` (a reproduced number, e.g. S = 230.8806) ours gets as many
+significant figures as the paper's, elsewhere 3 (2.01 s beside 0.0223 s);
+the ratio has 3, more only where it would otherwise read as exactly 1.
+"""
 
 from __future__ import annotations
 
@@ -6,18 +17,42 @@ import base64
 import html
 from pathlib import Path
 
-from studies.common import StudyResult, Table, format_cell
+from studies.common import StudyResult, Table
+from studies.formatting import SIGNIFICANT_FIGURES, format_cell, significant_digits
 
 README_BEGIN = ("<!-- results:begin (written by `python -m studies --update-readme` from a "
                 "complete full run) -->")
 README_END = "<!-- results:end -->"
+ANIMATIONS_INTRO = ("Animations: Meshcat replays of the closed loops (standalone HTML files that "
+                    "play offline in a browser; drag to turn the view, Animations menu to pause "
+                    "or scrub):")
 HEADLINE_COLUMNS = ["experiment", "quantity", "paper", "ours", "ours / paper"]
+HEADLINE_MAX_FIGURES = 7
+AGREEMENT = 0.01
+"""Relative difference below which ours is shown with the paper's precision."""
 
 
 def headline_table(results: list[StudyResult]) -> Table:
-    """Every study's paper-vs-ours rows in one table."""
-    rows = [row for result in results for row in result.headline]
+    """Every study's paper-vs-ours rows in one table, their numbers formatted (module doc)."""
+    rows = [_headline_row(row) for result in results for row in result.headline]
     return Table("The paper beside ours", HEADLINE_COLUMNS, rows)
+
+
+def _headline_row(row: list) -> list:
+    experiment, quantity, paper, ours, ratio = row
+    figures = SIGNIFICANT_FIGURES
+    if _is_number(paper):
+        printed = float(f"{float(paper):.{HEADLINE_MAX_FIGURES}g}")  # 4.6499999999999995: 4.65
+        if _is_number(ours) and abs(float(ours) - printed) <= AGREEMENT * abs(printed):
+            figures = max(significant_digits(printed), SIGNIFICANT_FIGURES)
+        paper = format_cell(printed, HEADLINE_MAX_FIGURES)
+    if _is_number(ours):
+        ours = format_cell(float(ours), figures)
+    return [experiment, quantity, paper, ours, ratio]
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 def update_readme(readme: Path, results: list[StudyResult], metadata: dict) -> bool:
@@ -62,6 +97,10 @@ def write_markdown(results: list[StudyResult], metadata: dict, out_dir: Path) ->
             lines += [f"- [{'x' if c.passed else ' '}] {c.name}: {c.detail}" for c in result.checks]
         for path, caption in result.figures:
             lines += ["", f"![{caption}]({_relative(path, out_dir)})", "", f"*{caption}*"]
+        if result.animations:
+            lines += ["", ANIMATIONS_INTRO, ""]
+            lines += [f"- [{a.caption}]({_relative(a.path, out_dir)}) ({a.describe()})"
+                      for a in result.animations]
     path = out_dir / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
@@ -115,17 +154,23 @@ def write_html(results: list[StudyResult], metadata: dict, out_dir: Path) -> Pat
             parts.append("</ul>")
         for path, caption in result.figures:
             parts.append(_html_figure(Path(path), caption))
+        if result.animations:
+            parts.append(f"<p>{html.escape(ANIMATIONS_INTRO)}</p><ul>")
+            parts += [f"<li><a href='{html.escape(_relative(a.path, out_dir))}'>"
+                      f"{html.escape(a.caption)}</a> ({html.escape(a.describe())})</li>"
+                      for a in result.animations]
+            parts.append("</ul>")
     parts.append("</body></html>")
     path = out_dir / "report.html"
     path.write_text("\n".join(parts))
     return path
 
 
-def _html_table(table) -> str:
-    head = "".join(f"<th>{html.escape(c)}</th>" for c in table.columns)
+def _html_table(table: Table) -> str:
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in table.headers())
     body = "".join(
-        "<tr>" + "".join(f"<td>{html.escape(format_cell(v))}</td>" for v in row) + "</tr>"
-        for row in table.rows
+        "<tr>" + "".join(f"<td>{html.escape(cell)}</td>" for cell in row) + "</tr>"
+        for row in table.formatted_rows()
     )
     note = f"<p><small>{html.escape(table.note)}</small></p>" if table.note else ""
     return (f"<h4>{html.escape(table.title)}</h4><table><tr>{head}</tr>{body}</table>{note}")

@@ -8,6 +8,7 @@ import functools
 import json
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -19,7 +20,7 @@ from studies.report import README_BEGIN, README_END
 from studies.run_directory import LATEST, MARKER
 from systems.executors import ExecutorOptions
 
-TIMING_COLUMNS = ("wall s", "ms/run", "stage-2 Riccati s")  # differ from run to run
+TIMING_COLUMNS = ("wall [s]", "per run [ms]", "stage-2 Riccati [s]")  # differ from run to run
 
 FAKE_STUDIES = textwrap.dedent('''
     import os
@@ -89,7 +90,17 @@ def test_quick_main_job_writes_a_complete_run_and_leaves_readme_alone(tmp_path, 
     for name, _ in STUDIES:
         assert (run_dir / name / "summary.json").exists()
     assert README.read_text() == readme_before
-    assert "report:" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "report:" in out
+    summary = [line for line in out.splitlines() if line.split(" ", 1)[0] in dict(STUDIES)]
+    assert [line.split()[:2] for line in summary] == [[name, "passed"] for name, _ in STUDIES]
+    for study, replays in (("chapter3", 3), ("chapter4", 3)):  # the report links each replay
+        records = json.loads((run_dir / study / "summary.json").read_text())["animations"]
+        assert len(records) == replays and all(r["frames"] > 1 for r in records)
+        for record in records:
+            path = Path(record["path"])
+            assert path.parent == run_dir / study and path.stat().st_size > 1_000_000
+            assert f"({study}/{path.name})" in markdown
 
 
 def test_each_run_gets_a_fresh_directory_and_latest_follows(fake_registry):
@@ -121,9 +132,15 @@ def test_an_interrupted_rerun_is_marked_and_leaves_the_previous_run_alone(fake_r
     assert "marked INCOMPLETE" in capsys.readouterr().err
 
 
-def test_a_study_that_raises_fails_the_run_but_the_others_run(fake_registry, monkeypatch):
+def test_a_study_that_raises_fails_the_run_but_the_others_run(fake_registry, monkeypatch,
+                                                               capsys):
     monkeypatch.setenv("FAKE_STUDY_RAISE", "1")
     assert main(["--no-progress", "--out", str(fake_registry)]) == 1
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[:2] for line in lines[:2]] == [["first", "passed"], ["second", "FAILED"]]
+    assert lines[0].split("checks ")[1].startswith("1/1") and "first failed" not in lines[0]
+    assert "checks 0/1" in lines[1] and \
+        lines[1].endswith("first failed: ran to the end without an exception")
     run_dir = (fake_registry / LATEST).resolve()
     run = json.loads((run_dir / "run.json").read_text())
     assert [(s["name"], s["passed"]) for s in run["studies"]] == [("first", True),

@@ -5,6 +5,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from diagrams.animation import Animation  # noqa: E402
 from studies.common import StudyResult, Table, environment_metadata  # noqa: E402
 from studies.report import README_BEGIN, README_END, update_readme, write_html, write_markdown  # noqa: E402,E501
 
@@ -55,3 +56,28 @@ def test_update_readme_replaces_only_the_block(tmp_path):
     plain = tmp_path / "plain.md"
     plain.write_text("no block")
     assert not update_readme(plain, [], metadata)
+
+
+def test_animations_are_linked_not_embedded(tmp_path):
+    metadata = environment_metadata(7)
+    result = _result(tmp_path)
+    (tmp_path / "demo").mkdir()
+    page = tmp_path / "demo" / "animation_demo.html"
+    page.write_text("<html>" + "x" * 10_000 + "</html>")
+    result.animations.append(Animation(page, "a replay", 61, 30.0, 1.0, (0.0, 2.0)))
+    markdown = write_markdown([result], metadata, tmp_path).read_text()
+    assert "- [a replay](demo/animation_demo.html) (61 frames at 30 fps" in markdown
+    html = write_html([result], metadata, tmp_path).read_text()
+    assert "<a href='demo/animation_demo.html'>a replay</a>" in html
+    assert "x" * 1000 not in html
+
+
+def test_the_headline_sets_ours_to_the_papers_printed_precision(tmp_path):
+    result = StudyResult("x", "X")
+    result.compare("pendulum", "S_stage1[1,1]", 230.8806, 230.88064512)
+    result.compare("pendulum", "CPU s", 2.01, 0.0223473)
+    result.compare("pendulum", "runs", "1000/1000 (plotted)", "1000/1000")
+    markdown = write_markdown([result], environment_metadata(1), tmp_path).read_text()
+    assert "| pendulum | S_stage1[1,1] | 230.8806 | 230.8806 | 1.0000002 |" in markdown
+    assert "| pendulum | CPU s | 2.01 | 0.0223 | 0.0111 |" in markdown
+    assert "| pendulum | runs | 1000/1000 (plotted) | 1000/1000 | - |" in markdown
