@@ -1,6 +1,8 @@
 """The notebooks under diagrams/notebooks execute top to bottom (so they cannot rot)."""
 
+import base64
 import os
+import re
 from pathlib import Path
 
 import nbformat
@@ -10,6 +12,8 @@ from nbclient import NotebookClient
 ROOT = Path(__file__).resolve().parents[2]
 NOTEBOOKS = sorted((ROOT / "diagrams" / "notebooks").glob("*.ipynb"))
 CELL_TIMEOUT_S = 600  # a hang guard, not a performance limit
+WRITTEN = {"cartpole_sdf": ("cart_pole_sdf_runs.html",)}
+"""Files a notebook writes into its working directory (the animations: checked for frames)."""
 
 
 def test_there_are_notebooks():
@@ -28,3 +32,11 @@ def test_notebook_executes(path, tmp_path, monkeypatch):
     errors = [output for cell in notebook.cells if cell.cell_type == "code"
               for output in cell.get("outputs", []) if output.get("output_type") == "error"]
     assert not errors
+    for name in WRITTEN.get(path.stem, ()):
+        page = (tmp_path / name).read_text()
+        blobs = re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", page)
+        assert any(b"set_animation" in base64.b64decode(blob) for blob in blobs)
+
+
+def test_the_cart_pole_notebook_is_among_them():
+    assert "cartpole_sdf" in [p.stem for p in NOTEBOOKS]
