@@ -317,3 +317,17 @@ def test_a_tube_scene_draws_its_cells_reference_and_goal():
     scene = PlanarVehicleScene.for_tube(tube)
     assert len(scene.region_points) == tube.num_cells and scene.reference.shape == (3, 11)
     assert isinstance(scene.target, Box)
+
+
+def test_the_readme_example_records_both_runs(capsys):
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    example = re.search(r"<!-- readme-example: animation -->\s*```python\n(.*?)```", text, re.S)
+    namespace: dict = {}
+    exec(compile(example.group(1), "README.md", "exec"), namespace)
+    replay = namespace["replay"]
+    assert replay.labels == ("run 0", "run 1") and replay.frames > 100
+    assert set(_tracks(replay.path)) >= {"/drake/visualizer/pendulum/arm",
+                                         "/drake/visualizer/pendulum_1/arm"}
+    assert "30 fps" in capsys.readouterr().out
