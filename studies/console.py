@@ -9,6 +9,9 @@ file or a pipe holds the log lines and the results, not bar redraws.
 which clears the bar, prints the record on a line of its own and redraws the
 bar below it: a log line never lands in the middle of a bar
 ("[####....] 1/5INFO ...").
+
+tqdm's monitor thread is switched off (``tqdm.monitor_interval = 0``): the
+studies fork Monte-Carlo worker pools while a bar is open.
 """
 
 from __future__ import annotations
@@ -17,6 +20,10 @@ import logging
 import sys
 
 from tqdm import tqdm
+
+tqdm.monitor_interval = 0
+"""No tqdm monitor thread: the studies fork worker pools while a bar is open, and a fork of a
+multi-threaded process can deadlock (Python 3.12 warns)."""
 
 BAR_FORMAT = "  {desc:<40.40} {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}]"
 

@@ -226,12 +226,16 @@ def test_a_long_run_is_recorded_at_a_lower_rate_and_a_short_one_slowed(tmp_path)
     assert f"{0.95 / 4.0:.3g}x real time" in result.describe()
 
 
-def test_one_meshcat_per_session_and_its_thread_stops_after_it():
+def test_one_meshcat_per_session_and_its_thread_stops_after_it(tmp_path):
     before = threading.active_count(), _os_threads()
     with meshcat_session() as outer:
         with meshcat_session() as inner:
             assert inner is outer and outer.port() >= 7000
         del inner, outer
+    assert (threading.active_count(), _os_threads()) == before
+    # a recording's replay diagram (its MeshcatVisualizer holds the Meshcat) goes with it too
+    record_animation(cart_pole_scene(), [ReplayTrack(TIMES, np.zeros((4, 41)))],
+                     tmp_path / "x.html", "x")
     assert (threading.active_count(), _os_threads()) == before
 
 
