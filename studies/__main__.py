@@ -17,6 +17,11 @@ LocalCluster started for the run (and stopped at its end); ``--scheduler
 ADDRESS`` on an existing Dask cluster (systems/executors.py). ``run.json``
 records which.
 
+On a terminal, progress bars (tqdm) with the log lines above them
+(studies/console.py); the job ends with one summary line per study
+(:func:`summary_lines`) and the report's path. The report links each study's
+animations (Meshcat replays of its closed loops, studies/animations.py).
+
 Exit status: 0 all studies passed, 1 a study failed one of its checks (or
 raised), 2 bad options or an executor that cannot start (nothing is run),
 130 interrupted.

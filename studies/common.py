@@ -4,7 +4,10 @@ A study is a module with ``run(config: StudyConfig) -> StudyResult`` and
 ``main(argv=None) -> int`` (``return study_main(NAME, TITLE, run, argv)``).
 ``run`` writes figures and data under ``config.out_dir / NAME`` and returns
 tables and checks; ``python -m studies`` collects them into the report.
-A failed check makes the run exit non-zero.
+A failed check makes the run exit non-zero. ``StudyResult.animations`` holds
+the study's Meshcat replays (``diagrams.animation.animate_runs``), which the
+report links; tables format their numbers and headers through
+studies/formatting.py.
 
 Parallel work goes to ``config.executor`` (``run_monte_carlo(...,
 executor=config.executor)``): None runs each engine's own local process
