@@ -34,11 +34,14 @@ from dataclasses import replace
 import numpy as np
 
 from diagrams.abcd_loop import AbcdClosedLoopFactory, AbcdJudge, CellRegion
+from diagrams.animation import animate_runs
+from diagrams.animation_scenes import cart_pole_scene
 from diagrams.closed_loop import TrackingClosedLoopFactory, TrackingJudge
 from diagrams.disturbance import BoundedDisturbance
 from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import MonteCarloSamples, run_monte_carlo
 from studies import beyond_figures as figures
+from studies.animations import record_safely
 from studies.bench_abcd import CaseSetup
 from studies.beyond_common import SUCCESS_TOLERANCE, monte_carlo_options
 from studies.common import Table, peak_rss_mb
@@ -201,6 +204,9 @@ def _closed_loops(config, sizes, plant, controller, tube, out, result) -> tuple[
     result.figures.append(figures.abstraction_runs(tube, kept, STATE_NAMES,
                                                    "cart-pole 4-D lookup controller (w uniform)",
                                                    out / "cart_pole_abcd_runs.png"))
+    record_safely(result, lambda: animate_runs(
+        cart_pole_scene(), kept.trajectories[:1], out / "animation_cart_pole_abcd.html",
+        "cart-pole 4-D lookup controller from x_ref(t_f - window), w uniform"))
     return successes, total
 
 

@@ -25,10 +25,13 @@ from __future__ import annotations
 import numpy as np
 from pydrake.examples import AcrobotPlant
 
+from diagrams.animation import animate_runs
+from diagrams.animation_scenes import acrobot_scene
 from diagrams.closed_loop import TrackingClosedLoopFactory, TrackingJudge
 from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import run_monte_carlo
 from studies import beyond_figures as figures
+from studies.animations import record_safely
 from studies.beyond_common import (
     MIN_SUCCESS_RATE,
     SUCCESS_TOLERANCE,
@@ -141,6 +144,9 @@ def run_acrobot(config, sizes, out, result, tables) -> None:
     result.figures.append(figures.closed_loop_runs(reference, ours, STATE_NAMES, ("tau [N m]",),
                                                    "acrobot, saturated tracker",
                                                    out / "acrobot_runs.png"))
+    record_safely(result, lambda: animate_runs(
+        acrobot_scene(), ours.trajectories[:2], out / "animation_acrobot.html",
+        f"acrobot: saturated two-stage tracker (|tau| <= {TORQUE_LIMIT:g} N m), runs 0 and 1"))
     result.compare("acrobot (AcrobotPlant and Acrobot.urdf, beyond the paper)",
                    f"tracker runs converged (|tau| <= {TORQUE_LIMIT:g})", "not in the paper",
                    converged(ours))

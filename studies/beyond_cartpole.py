@@ -34,11 +34,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from diagrams.animation import animate_runs
+from diagrams.animation_scenes import cart_pole_scene
 from diagrams.closed_loop import TrackingClosedLoopFactory, TrackingJudge
 from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import run_monte_carlo
 from diagrams.region_of_attraction import RegionOfAttractionOptions, estimate_radii
 from studies import beyond_figures as figures
+from studies.animations import record_safely
 from studies.beyond_common import (
     SUCCESS_TOLERANCE,
     SolvedReference,
@@ -225,6 +228,9 @@ def run_cart_pole(config, sizes, out, result, tables) -> CartPoleOutcome:
     result.figures.append(figures.closed_loop_runs(
         base.reference, outcomes[True], STATE_NAMES, ("F [N]",), "cart-pole, saturated tracker",
         out / "cart_pole_runs.png"))
+    record_safely(result, lambda: animate_runs(
+        cart_pole_scene(), outcomes[True].trajectories[:2], out / "animation_cart_pole.html",
+        f"cart_pole.sdf: saturated two-stage tracker (|F| <= {FORCE_LIMIT:g} N), runs 0 and 1"))
     _region_of_attraction(config, sizes, plant, tracker, judge, base, settle, out, result)
     config.report("beyond: cart-pole", 4, 4)
     result.compare("cart-pole (cart_pole.sdf, beyond the paper)",

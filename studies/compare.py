@@ -35,7 +35,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from diagrams.animation import animate_runs
+from diagrams.animation_scenes import scene_for_plant
 from diagrams.worst_case import WorstCaseOptions
+from studies.animations import record_safely
 from studies.common import StudyConfig, StudyResult, study_main
 from studies.compare_cases import (
     CASE_NAMES,
@@ -143,6 +146,13 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
             _check_design(result, name, controller_name, records[controller_name])
     _check_follows(result, case, records, controllers)
     result.figures.append(runs_figure(case, panels, directory))
+    runs = [(label, kept.trajectories[0]) for label, (kept, _) in panels.items()
+            if kept is not None and kept.trajectories]
+    record_safely(result, lambda: animate_runs(
+        scene_for_plant(case.setup.plant, tube=case.setup.tube), [run for _, run in runs],
+        directory / f"animation_{name}.html",
+        f"{name}: the same first initial state under vertex w, one run per controller",
+        [label for label, _ in runs]))
     (directory / f"{name}_designs.json").write_text(json.dumps(records, indent=2))
 
 

@@ -94,7 +94,8 @@ def test_quick_main_job_writes_a_complete_run_and_leaves_readme_alone(tmp_path, 
     assert "report:" in out
     summary = [line for line in out.splitlines() if line.split(" ", 1)[0] in dict(STUDIES)]
     assert [line.split()[:2] for line in summary] == [[name, "passed"] for name, _ in STUDIES]
-    for study, replays in (("chapter3", 3), ("chapter4", 3)):  # the report links each replay
+    for study, replays in (("chapter3", 3), ("chapter4", 3), ("beyond", 3), ("compare", 3)):
+        # the report links each replay
         records = json.loads((run_dir / study / "summary.json").read_text())["animations"]
         assert len(records) == replays and all(r["frames"] > 1 for r in records)
         for record in records:
