@@ -33,6 +33,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -40,6 +41,7 @@ import numpy as np
 
 from systems.abcd.cells import CellSet, cell_set
 from systems.abcd.chunk import ChunkWork, Stats
+from systems.abcd.distribute import IN_FLIGHT, fill_on_executor
 from systems.abcd.grid import UniformGrid
 from systems.abcd.growth_bound import GrowthBound
 from systems.abcd.memory import (
@@ -52,11 +54,20 @@ from systems.abcd.posts import invariant_table
 from systems.abcd.region import DomainRegion
 from systems.abcd.successor import BatchVectorField
 from systems.errors import DimensionError, ParameterError, ParameterTypeError
-from systems.validation import finite_array, instance_of, positive_integer, positive_real
+from systems.validation import (
+    finite_array,
+    instance_of,
+    one_of,
+    positive_integer,
+    positive_real,
+)
 
 _log = logging.getLogger(__name__)
 
 ProgressCallback = Callable[[str, int, int], None]
+
+ENGINES = ("auto", "compiled", "numpy")
+"""``AbstractionOptions.engine`` values."""
 
 
 @dataclass(frozen=True)
@@ -83,6 +94,12 @@ class AbstractionOptions:
         Also empty the pairs whose reach set over [0, tau] could meet the
         avoid set or leave the domain (``between_samples``); needs a
         growth-bound matrix L(u).
+    engine : str
+        How the generic path (no invariance table) computes its posts:
+        ``"compiled"`` the numba kernel (``kernel``; needs a ``CompiledField``,
+        as ``abstract_plant`` gives, and ``inter_sample=False``), ``"numpy"``
+        the vectorized numpy path, ``"auto"`` (default) the kernel where it
+        applies, else numpy. All give the same transitions.
     """
 
     tau: float
@@ -92,6 +109,7 @@ class AbstractionOptions:
     chunk_pairs: int = 1 << 19
     memory_limit_bytes: int | None = None
     inter_sample: bool = False
+    engine: str = "auto"
 
     def __post_init__(self):
         object.__setattr__(self, "tau", positive_real(
@@ -110,6 +128,7 @@ class AbstractionOptions:
                 raise ParameterError(f"AbstractionOptions.measurement_error must be (n,) >= 0, "
                                      f"got {z.tolist()}")
             object.__setattr__(self, "measurement_error", z)
+        one_of(self.engine, "AbstractionOptions.engine", ENGINES)
         for name in ("use_translation_invariance", "inter_sample"):
             if not isinstance(getattr(self, name), bool | np.bool_):
                 raise ParameterTypeError(f"AbstractionOptions.{name} must be a bool, got "
@@ -237,13 +256,15 @@ class Abstraction:
 def compute_abstraction(vector_field: BatchVectorField, grid: UniformGrid, inputs: np.ndarray,
                         growth_bound: GrowthBound, options: AbstractionOptions, *,
                         domain=None, avoid=None, invariant_dims: tuple[int, ...] = (),
-                        progress: ProgressCallback | None = None) -> Abstraction:
+                        progress: ProgressCallback | None = None,
+                        executor: Executor | None = None) -> Abstraction:
     """Algorithm 4: F2 over the domain cells of ``grid`` for the input alphabet ``inputs``.
 
     Parameters
     ----------
     vector_field : callable
-        f(X (N, n), U (N, m)) -> (N, n), vectorized (``plant.f_batch``).
+        f(X (N, n), U (N, m)) -> (N, n), vectorized (``plant.f_batch``), or a
+        ``kernel.CompiledField`` (f with its compiled kernel).
     grid : UniformGrid
     inputs : ndarray (M, m)
         Finite.
@@ -256,6 +277,10 @@ def compute_abstraction(vector_field: BatchVectorField, grid: UniformGrid, input
         with ``inter_sample`` also the cells no state may meet between samples.
     invariant_dims : tuple of int
         Dimensions f does not depend on (``successor.invariant_dimensions``).
+    executor : concurrent.futures.Executor, optional
+        Runs the chunks of cells (``distribute``); None computes in this
+        process. The result is the same either way. The translation-invariance
+        shortcut always runs in process.
 
     Raises
     ------
@@ -264,19 +289,23 @@ def compute_abstraction(vector_field: BatchVectorField, grid: UniformGrid, input
     """
     start = time.perf_counter()
     problem = _Problem.of(vector_field, grid, inputs, growth_bound, options, domain, avoid,
-                          invariant_dims)
+                          invariant_dims, executor)
     problem.refuse_if_too_big()
     work = problem.allocate()
     D = work.domain_cells.size
     cells_per_chunk = max(1, options.chunk_pairs // problem.inputs.shape[0])
-    for first in range(0, D, cells_per_chunk):
-        local = np.arange(first, min(first + cells_per_chunk, D))
-        work.fill(local)
-        if progress is not None:
-            progress("abstraction", int(local[-1] + 1), D)
+    chunks = [np.arange(first, min(first + cells_per_chunk, D))
+              for first in range(0, D, cells_per_chunk)]
+    if executor is not None and work.table is None:
+        fill_on_executor(executor, work, chunks, progress)
+    else:
+        for local in chunks:
+            work.fill(local)
+            if progress is not None:
+                progress("abstraction", int(local[-1] + 1), D)
     seconds = time.perf_counter() - start
-    _log.info("abstraction: %d cells x %d inputs, %d transitions, %.2f s", D,
-              problem.inputs.shape[0], work.stats.transitions, seconds)
+    _log.info("abstraction: %d cells x %d inputs, %d transitions, %.2f s (%s)", D,
+              problem.inputs.shape[0], work.stats.transitions, seconds, problem.engine)
     return Abstraction(grid=grid, inputs=problem.inputs, tau=options.tau,
                        domain_cells=work.domain_cells, avoid_cells=work.avoid_of_domain,
                        post_offset=work.offset, post_extent=work.extent, radii=work.radii,
@@ -288,14 +317,15 @@ def compute_abstraction(vector_field: BatchVectorField, grid: UniformGrid, input
 def check_abstraction_size(vector_field: BatchVectorField, grid: UniformGrid,
                            inputs: np.ndarray, growth_bound: GrowthBound,
                            options: AbstractionOptions, domain=None, avoid=None,
-                           invariant_dims: tuple[int, ...] = ()) -> None:
+                           invariant_dims: tuple[int, ...] = (),
+                           executor: Executor | None = None) -> None:
     """Validate the arguments of ``compute_abstraction`` and refuse what does not fit.
 
     Allocates nothing proportional to the cells; raises what ``compute_abstraction``
     would raise before its first big allocation (MemoryLimitError, ParameterError, ...).
     """
     _Problem.of(vector_field, grid, inputs, growth_bound, options, domain, avoid,
-                invariant_dims).refuse_if_too_big()
+                invariant_dims, executor).refuse_if_too_big()
 
 
 @dataclass(frozen=True, eq=False)
@@ -311,9 +341,12 @@ class _Problem:
     avoid: CellSet
     invariant: tuple[int, ...]
     window: tuple[np.ndarray, np.ndarray]
+    engine: str
+    distributed: bool
 
     @classmethod
-    def of(cls, f, grid, inputs, growth, options, domain, avoid, invariant_dims) -> _Problem:
+    def of(cls, f, grid, inputs, growth, options, domain, avoid, invariant_dims,
+           executor=None) -> _Problem:
         if not callable(f):
             raise ParameterTypeError(f"compute_abstraction: vector_field must be callable, got "
                                      f"{type(f).__name__}")
@@ -335,12 +368,16 @@ class _Problem:
         if domain_set.count == 0:
             raise ParameterError("compute_abstraction: the domain has no cell")
         avoid_set = cell_set(grid, avoid, "compute_abstraction: avoid", False)
+        if executor is not None:
+            instance_of(executor, "compute_abstraction: executor", Executor)
+        uses_table = options.use_translation_invariance and bool(invariant)
+        engine = _engine(f, options, uses_table)
         return cls(f, grid, inputs, growth, options, domain_set, avoid_set, invariant,
-                   domain_set.window())
+                   domain_set.window(), engine, executor is not None and not uses_table)
 
     @property
     def uses_table(self) -> bool:
-        return self.options.use_translation_invariance and bool(self.invariant)
+        return self.engine == "table"
 
     def refuse_if_too_big(self) -> None:
         grid, options = self.grid, self.options
@@ -357,7 +394,7 @@ class _Problem:
             avoid_table=options.inter_sample and self.avoid.count > 0,
             chunk_pairs=options.chunk_pairs, inter_sample=options.inter_sample,
             classes=classes, periodic=grid.periodic, window_counts=counts,
-            substeps=options.substeps)
+            substeps=options.substeps, in_flight=IN_FLIGHT if self.distributed else 0)
         refuse_if_over(
             need, memory_limit(options.memory_limit_bytes),
             f"compute_abstraction: {D:,} cells x {M} inputs ({D * M:,} pairs, "
@@ -386,10 +423,33 @@ class _Problem:
             table = invariant_table(self.f, grid, domain_cells, self.inputs, self.invariant,
                                     spread, options, interval, z)
         D, M, n = domain_cells.size, self.inputs.shape[0], grid.dim
+        compiled = self.engine == "compiled"
+        if compiled and not self.distributed:
+            self.f.prepare()  # compiles (or loads) the kernel once, before the first chunk
         return ChunkWork(self.f, grid, self.inputs, domain_cells, self.avoid.member(domain_cells),
                          region, table, spread, interval, z, radii, options,
                          np.zeros((D * M, n), dtype=np.int16),
-                         np.zeros((D * M, n), dtype=np.uint16), Stats(n))
+                         np.zeros((D * M, n), dtype=np.uint16), Stats(n), compiled)
+
+
+def _engine(f, options: AbstractionOptions, uses_table: bool) -> str:
+    """The engine of the posts: "table", "compiled" or "numpy" (``AbstractionOptions.engine``)."""
+    from systems.abcd.kernel import CompiledField
+
+    if options.engine == "compiled":
+        if not isinstance(f, CompiledField):
+            raise ParameterError("AbstractionOptions(engine='compiled') needs the vector field "
+                                 "as a kernel.CompiledField (abstract_plant builds one from the "
+                                 "plant); give engine='numpy' or 'auto' for a bare callable")
+        if options.inter_sample:
+            raise ParameterError("AbstractionOptions(engine='compiled') does not check between "
+                                 "samples yet; give engine='auto' (numpy with inter_sample) or "
+                                 "inter_sample=False")
+    if uses_table:
+        return "table"
+    if options.engine != "numpy" and isinstance(f, CompiledField) and not options.inter_sample:
+        return "compiled"
+    return "numpy"
 
 
 def _measurement_error(options: AbstractionOptions, grid: UniformGrid) -> np.ndarray:

@@ -1,11 +1,15 @@
-"""One chunk of Algorithm 4: post boxes, the avoid set, between samples, the domain.
+"""One chunk of Algorithm 4: post boxes (a pure task), then avoid set, between samples, domain.
 
-``ChunkWork.fill`` runs lines 2-9 of Algorithm 4 for a block of domain cells
-and every input, writing the offsets and extents of their posts into the
-abstraction's arrays. ``ChunkWork.posts`` is the single per-(cell, input)
-computation of the post boxes (a compiled kernel can replace it); the avoid
-sources, the between-samples check and the posts leaving the domain are
-applied to its output.
+``compute_posts(PostTask)`` is the per-(cell, input) computation -- successor,
+growth-bound spread, post box -- for a block of domain cells and every input:
+by the compiled kernel (``kernel``) or by numpy (``successor``, ``posts``),
+with the same answer pair for pair. It is a pure function of its task, so
+any ``concurrent.futures.Executor`` can run it (``distribute``).
+``ChunkWork.fill`` then applies, in the calling process, what needs the
+domain: the avoid sources, the between-samples check and the posts leaving
+the domain (Algorithm 4, lines 2-9), and writes the abstraction's arrays.
+The translation-invariance shortcut (``posts.ClassTable``) fills its chunks
+in process: its work is per class, not per cell.
 """
 
 from __future__ import annotations
@@ -16,18 +20,104 @@ import numpy as np
 
 from systems.abcd.between_samples import hulls_and_displacements, pieces_pass
 from systems.abcd.grid import UniformGrid
-from systems.abcd.posts import exact_post_boxes, store_exact, table_posts
+from systems.abcd.posts import exact_post_boxes, recompute_pairs, store_exact, table_posts
 from systems.abcd.region import DomainRegion
 from systems.abcd.successor import BatchVectorField, successor_displacements
 
 
 class Stats:
-    """Running totals of a computation: transitions and the post offset bounds."""
+    """Running totals of a computation: transitions and the post offset bounds (live posts)."""
 
     def __init__(self, n: int):
         self.transitions = 0
         self.offset_min = np.zeros(n, dtype=np.int64)
         self.offset_max = np.zeros(n, dtype=np.int64)
+
+    def add(self, off: np.ndarray, ext: np.ndarray) -> None:
+        """Count the transitions of final posts (C, M, n) and widen the offset bounds."""
+        n = off.shape[-1]
+        off = off.reshape(-1, n)
+        ext = ext.reshape(-1, n)
+        live = ext[:, 0] > 0
+        self.transitions += int(np.prod(ext[live], axis=1, dtype=np.int64).sum())
+        if live.any():
+            low = off[live].min(axis=0).astype(np.int64)
+            high = (off[live].astype(np.int64) + ext[live] - 1).max(axis=0)
+            self.offset_min = np.minimum(self.offset_min, low)
+            self.offset_max = np.maximum(self.offset_max, high)
+
+
+@dataclass(frozen=True, eq=False)
+class PostTask:
+    """Everything the posts of one block of cells need (small, picklable).
+
+    ``cells`` are flat grid indices; ``skip`` marks avoid sources (their F2 is
+    empty, nothing is integrated); ``interval`` (M, S, n) asks for the
+    between-samples hulls too; ``compiled`` selects the kernel.
+    """
+
+    field: BatchVectorField
+    grid: UniformGrid
+    inputs: np.ndarray
+    cells: np.ndarray
+    skip: np.ndarray
+    spread: np.ndarray
+    z: np.ndarray
+    interval: np.ndarray | None
+    tau: float
+    substeps: int
+    chunk_pairs: int
+    compiled: bool
+
+
+@dataclass(frozen=True, eq=False)
+class PostChunk:
+    """Posts of a task: offsets (C, M, n) int16, extents (C, M, n) uint16, hulls or None."""
+
+    offset: np.ndarray
+    extent: np.ndarray
+    hull: tuple[np.ndarray, np.ndarray] | None
+
+
+def compute_posts(task: PostTask) -> PostChunk:
+    """The post boxes of ``task.cells`` under every input (module docstring)."""
+    grid, inputs = task.grid, task.inputs
+    k = grid.flat_to_multi(task.cells)
+    C, M, n = k.shape[0], inputs.shape[0], grid.dim
+    if task.compiled:
+        from systems.abcd.kernel import run_posts
+
+        off, ext, ties = run_posts(task.field, grid, k, task.skip, inputs, task.spread,
+                                   task.tau, task.substeps)
+        off, ext = off.reshape(C, M, n), ext.reshape(C, M, n)
+        if ties.size:
+            centers = grid.origin + k * grid.eta
+            recompute_pairs(task.field, grid, inputs, k, centers, ties // M, ties % M,
+                            task.spread, task.tau, task.substeps, task.chunk_pairs, off, ext)
+        return PostChunk(off, ext, None)
+    off = np.zeros((C, M, n), dtype=np.int16)
+    ext = np.zeros((C, M, n), dtype=np.uint16)
+    hull = None
+    if task.interval is not None:
+        hull = (np.zeros((C, M, n)), np.zeros((C, M, n)))
+    live = np.flatnonzero(~task.skip)
+    if live.size == 0:
+        return PostChunk(off, ext, hull)
+    centers = grid.origin + k[live] * grid.eta
+    if task.interval is not None:
+        low, high, displacement = hulls_and_displacements(
+            task.field, centers, inputs, task.tau, task.substeps, task.interval, task.z,
+            task.chunk_pairs)
+        hull[0][live], hull[1][live] = low, high
+    else:
+        displacement = successor_displacements(task.field, centers, inputs, task.tau,
+                                               task.substeps, task.chunk_pairs)
+    lo, e = exact_post_boxes(grid, centers, displacement, task.spread)
+    live_off = np.empty((live.size, M, n), dtype=np.int16)
+    live_ext = np.empty((live.size, M, n), dtype=np.uint16)
+    store_exact(live_off, live_ext, lo - k[live][:, None, :], e)
+    off[live], ext[live] = live_off, live_ext
+    return PostChunk(off, ext, hull)
 
 
 @dataclass
@@ -49,47 +139,42 @@ class ChunkWork:
     offset: np.ndarray
     extent: np.ndarray
     stats: Stats
+    compiled: bool = False
 
-    def fill(self, local: np.ndarray) -> None:
-        """Lines 2-9 of Algorithm 4 for the domain cells ``local`` and every input."""
+    def task(self, local: np.ndarray) -> PostTask:
+        """The pure part of the chunk ``local`` (positions in ``domain_cells``)."""
+        o = self.options
+        return PostTask(self.f, self.grid, self.inputs, self.domain_cells[local].astype(np.int64),
+                        self.avoid_of_domain[local], self.spread, self.z, self.interval, o.tau,
+                        o.substeps, o.chunk_pairs, self.compiled)
+
+    def fill(self, local: np.ndarray, chunk: PostChunk | None = None) -> None:
+        """Lines 2-9 of Algorithm 4 for the domain cells ``local`` and every input.
+
+        ``chunk`` holds the posts computed by ``compute_posts(self.task(local))``
+        (possibly elsewhere); None computes them here (or reads the class table).
+        """
         grid, M, n = self.grid, self.inputs.shape[0], self.grid.dim
         k = grid.flat_to_multi(self.domain_cells[local])
         centers = grid.origin + k * grid.eta
         rows = slice(local[0] * M, (local[-1] + 1) * M)
         off = self.offset[rows].reshape(local.size, M, n)
         ext = self.extent[rows].reshape(local.size, M, n)
-        hull = self.posts(local, k, centers, off, ext)
+        if self.table is not None:
+            table_posts(self.table, grid, local, k, centers, self.spread, off, ext, self.f,
+                        self.inputs, self.options)
+            hull = self.table.hulls(local, centers)
+        else:
+            chunk = compute_posts(self.task(local)) if chunk is None else chunk
+            off[...], ext[...] = chunk.offset, chunk.extent
+            hull = chunk.hull
         ext[self.avoid_of_domain[local]] = 0
         if hull is not None:
             self.drop_between_samples(local, centers, hull, ext)
         if self.region.checks_domain:
             _drop_posts_leaving(self.region, off + k[:, None, :], ext)
         off[ext[:, :, 0] == 0] = 0
-        self.stats.transitions += int(np.prod(ext, axis=2, dtype=np.int64).sum())
-
-    def posts(self, local, k, centers, off, ext):
-        """The post boxes of a chunk (the one per-(cell, input) computation), and the hulls.
-
-        Writes offsets and extents into ``off``, ``ext`` (C, M, n); returns
-        the between-samples hulls (lower, upper) (C, M, n) or None.
-        """
-        if self.table is not None:
-            table_posts(self.table, self.grid, local, k, centers, self.spread, off, ext,
-                        self.stats, self.f, self.inputs, self.options)
-            return self.table.hulls(local, centers)
-        hull = None
-        if self.interval is not None:
-            low, high, displacement = hulls_and_displacements(
-                self.f, centers, self.inputs, self.options.tau, self.options.substeps,
-                self.interval, self.z, self.options.chunk_pairs)
-            hull = (low, high)
-        else:
-            displacement = successor_displacements(
-                self.f, centers, self.inputs, self.options.tau, self.options.substeps,
-                self.options.chunk_pairs)
-        lo, e = exact_post_boxes(self.grid, centers, displacement, self.spread)
-        store_exact(off, ext, lo - k[:, None, :], e, self.stats)
-        return hull
+        self.stats.add(off, ext)
 
     def drop_between_samples(self, local, centers, hull, ext) -> None:
         """Empty the live pairs whose reach set over [0, tau] fails (hull first, then pieces)."""

@@ -91,7 +91,7 @@ def refuse_if_over(need: int, limit: int, what: str, fix: str) -> None:
 def abstraction_bytes(cells: int, inputs: int, dim: int, window_cells: int, *,
                       index_itemsize: int, domain_table: bool, avoid_table: bool,
                       chunk_pairs: int, inter_sample: bool, classes: int, periodic,
-                      window_counts, substeps: int) -> int:
+                      window_counts, substeps: int, in_flight: int = 0) -> int:
     """Peak bytes of ``compute_abstraction`` (stored relation + masks + tables + one chunk).
 
     Parameters
@@ -106,6 +106,9 @@ def abstraction_bytes(cells: int, inputs: int, dim: int, window_cells: int, *,
         Whether a table of the cells outside the domain / of the avoid cells is built.
     classes : int
         Representatives integrated by the translation-invariance shortcut (0 if unused).
+    in_flight : int
+        Chunks an executor may hold computed and not yet applied (0 in process):
+        each holds its posts (and hulls) twice, as arrays and as their pickle.
     """
     pairs = int(cells) * int(inputs)
     stored = pairs * dim * BYTES_PER_PAIR_PER_DIM + cells * (index_itemsize + 1)
@@ -120,7 +123,8 @@ def abstraction_bytes(cells: int, inputs: int, dim: int, window_cells: int, *,
         per_pair += dim * 8 * _INTER_SAMPLE_FLOATS_PER_PAIR_DIM
     temporaries = chunk * per_pair + cells * dim * 8 * 2  # + multi-indices of a chunk's cells
     shortcut = classes * inputs * dim * 8 * (6 + (2 * substeps if inter_sample else 0))
-    return int(stored + window + tables + temporaries + shortcut)
+    returned = in_flight * chunk * dim * 2 * (BYTES_PER_PAIR_PER_DIM + (16 if inter_sample else 0))
+    return int(stored + window + tables + temporaries + shortcut + returned)
 
 
 def synthesis_bytes(cells: int, inputs: int, dim: int, window_counts, periodic, *,

@@ -14,6 +14,7 @@ another plant.
 
 from __future__ import annotations
 
+from concurrent.futures import Executor
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -27,6 +28,7 @@ from systems.abcd.abstraction import (
 from systems.abcd.cells import cell_set
 from systems.abcd.grid import UniformGrid
 from systems.abcd.growth_bound import GrowthBound, RadiusPost
+from systems.abcd.kernel import CompiledField
 from systems.abcd.successor import invariant_dimensions
 from systems.box import Box
 from systems.errors import DimensionError, ParameterError, ParameterTypeError
@@ -71,10 +73,13 @@ class PlantAbstractionOptions:
 
 def abstract_plant(plant: Plant, grid: UniformGrid, input_grid: UniformGrid,
                    options: PlantAbstractionOptions, domain=None, avoid=None,
-                   progress=None) -> Abstraction:
-    """F2 of ``plant`` on ``grid`` (domain, avoid as in ``compute_abstraction``).
+                   progress=None, executor: Executor | None = None) -> Abstraction:
+    """F2 of ``plant`` on ``grid`` (domain, avoid, executor as in ``compute_abstraction``).
 
-    Raises MemoryLimitError before any work if the problem does not fit.
+    The vector field is handed over as a ``kernel.CompiledField`` (``plant.f_batch``
+    with the plant's compiled kernel), so the generic path runs compiled unless
+    ``AbstractionOptions.engine`` says "numpy". Raises MemoryLimitError before
+    any work if the problem does not fit.
     """
     instance_of(plant, "abstract_plant: plant", Plant)
     instance_of(grid, "abstract_plant: grid", UniformGrid)
@@ -96,16 +101,17 @@ def abstract_plant(plant: Plant, grid: UniformGrid, input_grid: UniformGrid,
     _refuse_if_inputs_too_many(input_grid, grid, options.abstraction)
     inputs = input_grid.centers()
     check_abstraction_size(plant.f_batch, grid, inputs, growth, options.abstraction, domain,
-                           avoid, invariant)
+                           avoid, invariant, executor)
     if options.radius_post is None and options.growth_box is None:
         box = default_growth_box(plant, grid, inputs, options.abstraction.tau, domain)
         growth = replace(growth, box=box)
     if options.radius_post is None and plant.has_growth_bound:
         # A hand-written L(u) may be unsound: set it beside the derived one and warn.
         plant.check_growth_bound(growth.box, inputs)
-    abstraction = compute_abstraction(plant.f_batch, grid, inputs, growth, options.abstraction,
+    field = plant.f_batch if options.abstraction.engine == "numpy" else CompiledField(plant)
+    abstraction = compute_abstraction(field, grid, inputs, growth, options.abstraction,
                                       domain=domain, avoid=avoid, invariant_dims=invariant,
-                                      progress=progress)
+                                      progress=progress, executor=executor)
     return replace(abstraction, plant_identity=plant.identity())
 
 

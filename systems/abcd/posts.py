@@ -285,31 +285,40 @@ def invariant_table(f, grid: UniformGrid, domain_cells, inputs, invariant, sprea
 
 
 def table_posts(table: ClassTable, grid: UniformGrid, local, k, centers, spread, off, ext,
-                stats, f, inputs, options) -> None:
+                f, inputs, options) -> None:
     """Fill a chunk's posts from the class table; ties recomputed by SCOTS's recipe.
 
     At a tie the per-pair floating-point answer depends on the cell, so those
     pairs are integrated from their own centre, exactly as without the table.
     """
-    post_table = table.posts
-    cls = table.classes[local]
-    tie = post_table.posts_into(cls, k, off, ext)
-    stats.offset_min = np.minimum(stats.offset_min, post_table.offset_min)
-    stats.offset_max = np.maximum(stats.offset_max, post_table.offset_max)
+    tie = table.posts.posts_into(table.classes[local], k, off, ext)
     if tie.any():
         cell, j = np.nonzero(tie)
-        x = centers[cell]
-        displacement = rk4_flow(f, x, inputs[j], options.tau, options.substeps) - x
-        lo, e = exact_post_boxes(grid, x, displacement[:, None, :], spread[j][:, None, :])
-        tie_off = np.zeros((cell.size, 1, grid.dim), dtype=np.int16)
-        tie_ext = np.zeros((cell.size, 1, grid.dim), dtype=np.uint16)
-        store_exact(tie_off, tie_ext, lo - k[cell][:, None, :], e, stats)
-        off[cell, j] = tie_off[:, 0]
-        ext[cell, j] = tie_ext[:, 0]
+        recompute_pairs(f, grid, inputs, k, centers, cell, j, spread, options.tau,
+                        options.substeps, options.chunk_pairs, off, ext)
 
 
-def store_exact(off_out, ext_out, off, ext, stats) -> None:
-    """Check that a chunk fits int16/uint16, update the offset bounds, write it."""
+def recompute_pairs(f, grid: UniformGrid, inputs, k, centers, cell, j, spread, tau: float,
+                    substeps: int, batch: int, off, ext) -> None:
+    """Posts of the pairs (cell[p], j[p]) of a chunk by the numpy recipe, written into
+    ``off``, ``ext`` (C, M, n); at most ``batch`` pairs are integrated at once."""
+    cell = np.asarray(cell, dtype=np.int64)
+    j = np.asarray(j, dtype=np.int64)
+    step = max(1, int(batch))
+    for first in range(0, cell.size, step):
+        c, u = cell[first:first + step], j[first:first + step]
+        x = centers[c]
+        displacement = rk4_flow(f, x, inputs[u], tau, substeps) - x
+        lo, e = exact_post_boxes(grid, x, displacement[:, None, :], spread[u][:, None, :])
+        pair_off = np.zeros((c.size, 1, grid.dim), dtype=np.int16)
+        pair_ext = np.zeros((c.size, 1, grid.dim), dtype=np.uint16)
+        store_exact(pair_off, pair_ext, lo - k[c][:, None, :], e)
+        off[c, u] = pair_off[:, 0]
+        ext[c, u] = pair_ext[:, 0]
+
+
+def store_exact(off_out, ext_out, off, ext) -> None:
+    """Check that the posts (C, M, n) fit int16/uint16, write them."""
     live = ext[:, :, 0] > 0
     if live.any():
         low = np.where(live[..., None], off, 0).min(axis=(0, 1))
@@ -318,7 +327,5 @@ def store_exact(off_out, ext_out, off, ext, stats) -> None:
                 ext.max() > np.iinfo(np.uint16).max:
             raise ParameterError("compute_abstraction: a post lies more than 32767 cells from "
                                  "its source; coarsen eta or shorten tau")
-        stats.offset_min = np.minimum(stats.offset_min, low)
-        stats.offset_max = np.maximum(stats.offset_max, high)
     off_out[...] = off
     ext_out[...] = ext
