@@ -35,7 +35,7 @@ from numba import njit, prange
 # -- generated: begin --------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rhs(x, u, q):  # pragma: no cover - replaced by the plant's vector field
     return (u[0] + q[0] + x[0],)
 
@@ -44,28 +44,7 @@ def rhs(x, u, q):  # pragma: no cover - replaced by the plant's vector field
 
 INT16_MIN, INT16_MAX, UINT16_MAX = -32768, 32767, 65535
 INDEX_LIMIT = float(2**62)
-
-
-@njit(cache=True)
-def flow(x, u, q, h, substeps, k1, k2, k3, stage):
-    """x <- x(tau) by ``substeps`` classical RK4 steps of length h (in place)."""
-    n = x.size
-    for _ in range(substeps):
-        a = rhs(x, u, q)
-        for i in range(n):
-            k1[i] = a[i]
-            stage[i] = x[i] + (0.5 * h) * k1[i]
-        b = rhs(stage, u, q)
-        for i in range(n):
-            k2[i] = b[i]
-            stage[i] = x[i] + (0.5 * h) * k2[i]
-        c = rhs(stage, u, q)
-        for i in range(n):
-            k3[i] = c[i]
-            stage[i] = x[i] + h * k3[i]
-        d = rhs(stage, u, q)
-        for i in range(n):
-            x[i] = x[i] + (h / 6.0) * ((k1[i] + (k2[i] + k3[i]) * 2.0) + d[i])
+TIE, TOO_FAR = 2, 3
 
 
 @njit(cache=True)
@@ -79,47 +58,8 @@ def _clipped_floor(value):
     return min(max(np.floor(value), -INDEX_LIMIT), INDEX_LIMIT)
 
 
-@njit(cache=True)
-def post_of_pair(x, center, multi_row, spread_row, origin, eta, last, counts, periodic, tie,
-                 lo_out, ext_out):
-    """Post box of one successor x: 0 = box, 1 = empty (leaves the grid), 2 = tie, 3 = too far.
-
-    ``lo_out`` receives the lower corner minus the source cell, ``ext_out`` the extents.
-    """
-    n = x.size
-    status = 0
-    for i in range(n):
-        d = x[i] - center[i]
-        phi = d + center[i]
-        left = phi - spread_row[i]
-        right = phi + spread_row[i]
-        if not (np.isfinite(left) and np.isfinite(right)):
-            return 1
-        half = 0.5 * eta[i]
-        if not periodic[i]:
-            low_edge = origin[i] - half
-            high_edge = last[i] + half
-            if abs(left - low_edge) <= tie * eta[i] or abs(right - high_edge) <= tie * eta[i]:
-                status = 2
-            elif left <= low_edge or right >= high_edge:
-                return 1
-        shift = half - origin[i]
-        a = (left + shift) / eta[i]
-        b = (right + shift) / eta[i]
-        if _near_integer(a, tie) or _near_integer(b, tie):
-            status = 2
-        lo = np.int64(_clipped_floor(a))
-        ext = np.int64(_clipped_floor(b)) - lo + 1
-        if periodic[i]:
-            ext = max(min(ext, counts[i]), 1)
-        lo_out[i] = lo - multi_row[i]
-        ext_out[i] = ext
-    if status == 0:
-        for i in range(n):
-            if lo_out[i] < INT16_MIN or lo_out[i] + ext_out[i] - 1 > INT16_MAX \
-                    or ext_out[i] > UINT16_MAX:
-                return 3
-    return status
+# The per-pair loops below are written out in full, not as helper calls: numba counts the
+# references of every array passed to a call, which cost more than the RK4 step itself.
 
 
 @njit(parallel=True, cache=True)
@@ -129,7 +69,7 @@ def posts(multi, skip, inputs, q, spread, origin, eta, last, counts, periodic, h
 
     Writes rows c * M + j of ``offset`` (int16) and ``extent`` (uint16), zero for
     F2 = empty and for ``skip`` cells (the avoid set); ``flags`` (C * M) receives
-    2 at ties (rows left zero, to be recomputed) and 3 where a post lies more than
+    TIE (rows left zero, to be recomputed) and TOO_FAR where a post lies more than
     32767 cells from its source.
     """
     C, n = multi.shape
@@ -153,22 +93,70 @@ def posts(multi, skip, inputs, q, spread, origin, eta, last, counts, periodic, h
                 extent[row, i] = 0
             if skip[c]:
                 continue
+            u, qj = inputs[j], q[j]
             for i in range(n):
                 x[i] = center[i]
-            flow(x, inputs[j], q[j], h, substeps, k1, k2, k3, stage)
-            status = post_of_pair(x, center, multi[c], spread[j], origin, eta, last, counts,
-                                  periodic, tie, lo, ext)
+            for _ in range(substeps):  # classical RK4, as successor.rk4_step
+                a = rhs(x, u, qj)
+                for i in range(n):
+                    k1[i] = a[i]
+                    stage[i] = x[i] + (0.5 * h) * k1[i]
+                b = rhs(stage, u, qj)
+                for i in range(n):
+                    k2[i] = b[i]
+                    stage[i] = x[i] + (0.5 * h) * k2[i]
+                d3 = rhs(stage, u, qj)
+                for i in range(n):
+                    k3[i] = d3[i]
+                    stage[i] = x[i] + h * k3[i]
+                d4 = rhs(stage, u, qj)
+                for i in range(n):
+                    x[i] = x[i] + (h / 6.0) * ((k1[i] + (k2[i] + k3[i]) * 2.0) + d4[i])
+            status = 0  # the post box, as posts.exact_post_boxes: 0 box, 1 empty, TIE, TOO_FAR
+            for i in range(n):
+                d = x[i] - center[i]
+                phi = d + center[i]
+                left = phi - spread[j, i]
+                right = phi + spread[j, i]
+                if not (np.isfinite(left) and np.isfinite(right)):
+                    status = 1
+                    break
+                half = 0.5 * eta[i]
+                if not periodic[i]:
+                    low_edge = origin[i] - half
+                    high_edge = last[i] + half
+                    if abs(left - low_edge) <= tie * eta[i] or \
+                            abs(right - high_edge) <= tie * eta[i]:
+                        status = TIE
+                    elif left <= low_edge or right >= high_edge:
+                        status = 1
+                        break
+                shift = half - origin[i]
+                a_i = (left + shift) / eta[i]
+                b_i = (right + shift) / eta[i]
+                if _near_integer(a_i, tie) or _near_integer(b_i, tie):
+                    status = TIE
+                lo[i] = np.int64(_clipped_floor(a_i))
+                ext[i] = np.int64(_clipped_floor(b_i)) - lo[i] + 1
+                if periodic[i]:
+                    ext[i] = max(min(ext[i], counts[i]), 1)
+                lo[i] -= multi[c, i]
+            if status == 0:
+                for i in range(n):
+                    if lo[i] < INT16_MIN or lo[i] + ext[i] - 1 > INT16_MAX \
+                            or ext[i] > UINT16_MAX:
+                        status = TOO_FAR
             if status == 0:
                 for i in range(n):
                     offset[row, i] = lo[i]
                     extent[row, i] = ext[i]
-            elif status >= 2:
+            elif status != 1:
                 flags[row] = status
 
 
 @njit(parallel=True, cache=True)
 def successors(points, which, inputs, q, h, substeps, out):
-    """x(tau) from each point (P, n) under input ``which[p]``: the kernel's own flow (tests)."""
+    """x(tau) from each point (P, n) under input ``which[p]``: the kernel's RK4 (tests)."""
     P, n = points.shape
     for p in prange(P):
         x = points[p].copy()
@@ -176,5 +164,21 @@ def successors(points, which, inputs, q, h, substeps, out):
         k2 = np.empty(n)
         k3 = np.empty(n)
         stage = np.empty(n)
-        flow(x, inputs[which[p]], q[which[p]], h, substeps, k1, k2, k3, stage)
+        u, qj = inputs[which[p]], q[which[p]]
+        for _ in range(substeps):
+            a = rhs(x, u, qj)
+            for i in range(n):
+                k1[i] = a[i]
+                stage[i] = x[i] + (0.5 * h) * k1[i]
+            b = rhs(stage, u, qj)
+            for i in range(n):
+                k2[i] = b[i]
+                stage[i] = x[i] + (0.5 * h) * k2[i]
+            d3 = rhs(stage, u, qj)
+            for i in range(n):
+                k3[i] = d3[i]
+                stage[i] = x[i] + h * k3[i]
+            d4 = rhs(stage, u, qj)
+            for i in range(n):
+                x[i] = x[i] + (h / 6.0) * ((k1[i] + (k2[i] + k3[i]) * 2.0) + d4[i])
         out[p] = x

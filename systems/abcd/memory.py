@@ -128,18 +128,25 @@ def abstraction_bytes(cells: int, inputs: int, dim: int, window_cells: int, *,
 
 
 def synthesis_bytes(cells: int, inputs: int, dim: int, window_counts, periodic, *,
-                    chunk_pairs: int, safety: bool) -> int:
+                    chunk_pairs: int, safety: bool, compiled: bool = False) -> int:
     """Peak bytes of one synthesis (reach, safety, or both for reach-and-stay).
 
     Per cell: value, input, flags and the source multi-index; per pair: the
     usable flags (and the allowed inputs of a safety game); per window cell:
-    the current set, the local-index map and a summed-area table; per chunk
-    of candidate pairs: the gathered post boxes and the corner indices.
+    the current set and the local-index map. The numpy engine adds a
+    summed-area table over the window and, per chunk of candidate pairs, the
+    gathered post boxes and corner indices; the compiled engine
+    (``compiled_game``) a witness and a watch-list link per pair, and a stamp,
+    candidate slots and a watch-list head per cell.
     """
     pairs = int(cells) * int(inputs)
     window_cells = int(np.prod(np.asarray(window_counts, dtype=float)))
     per_cell = 4 + 4 + 4 + dim * 8 + 8 * 3  # value, input, flags, source, candidates
     per_pair = 3 + (2 if safety else 1)  # valid, usable (+ its mask); allowed / winners
+    if compiled:
+        per_cell += 8 * 5  # stamp, candidate buffer, watch-list head, best input, winners
+        per_pair += 0 if safety else 16  # witness + watch-list link (4 + 4, 8 + 8 at most)
+        return int(cells * per_cell + pairs * per_pair + window_cells * (1 + 8))
     pad = np.where(np.asarray(periodic, dtype=bool), np.asarray(window_counts), 0)
     per_window = 1 + 8 + 3  # member, local index, dilation copies
     table = table_bytes(window_counts, periodic, pad)

@@ -100,15 +100,15 @@ def abstract_plant(plant: Plant, grid: UniformGrid, input_grid: UniformGrid,
     # Refuse first: the input alphabet and the default growth box are the first big costs.
     _refuse_if_inputs_too_many(input_grid, grid, options.abstraction)
     inputs = input_grid.centers()
-    check_abstraction_size(plant.f_batch, grid, inputs, growth, options.abstraction, domain,
-                           avoid, invariant, executor)
+    field = plant.f_batch if options.abstraction.engine == "numpy" else CompiledField(plant)
+    check_abstraction_size(field, grid, inputs, growth, options.abstraction, domain, avoid,
+                           invariant, executor)
     if options.radius_post is None and options.growth_box is None:
         box = default_growth_box(plant, grid, inputs, options.abstraction.tau, domain)
         growth = replace(growth, box=box)
     if options.radius_post is None and plant.has_growth_bound:
         # A hand-written L(u) may be unsound: set it beside the derived one and warn.
         plant.check_growth_bound(growth.box, inputs)
-    field = plant.f_batch if options.abstraction.engine == "numpy" else CompiledField(plant)
     abstraction = compute_abstraction(field, grid, inputs, growth, options.abstraction,
                                       domain=domain, avoid=avoid, invariant_dims=invariant,
                                       progress=progress, executor=executor)
