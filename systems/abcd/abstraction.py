@@ -69,6 +69,9 @@ ProgressCallback = Callable[[str, int, int], None]
 ENGINES = ("auto", "compiled", "numpy")
 """``AbstractionOptions.engine`` values."""
 
+AUTO_COMPILED_PAIRS = 1 << 20
+"""``engine="auto"`` compiles the kernel from this many (cell, input) pairs on."""
+
 
 @dataclass(frozen=True)
 class AbstractionOptions:
@@ -99,7 +102,10 @@ class AbstractionOptions:
         ``"compiled"`` the numba kernel (``kernel``; needs a ``CompiledField``,
         as ``abstract_plant`` gives, and ``inter_sample=False``), ``"numpy"``
         the vectorized numpy path, ``"auto"`` (default) the kernel where it
-        applies, else numpy. All give the same transitions.
+        applies and the problem has at least ``AUTO_COMPILED_PAIRS`` (cell,
+        input) pairs (below, compiling a new plant's kernel, ~5 s once per
+        plant and machine, costs more than numpy), else numpy. All give the
+        same transitions.
     """
 
     tau: float
@@ -371,7 +377,7 @@ class _Problem:
         if executor is not None:
             instance_of(executor, "compute_abstraction: executor", Executor)
         uses_table = options.use_translation_invariance and bool(invariant)
-        engine = _engine(f, options, uses_table)
+        engine = _engine(f, options, uses_table, domain_set.count * inputs.shape[0])
         return cls(f, grid, inputs, growth, options, domain_set, avoid_set, invariant,
                    domain_set.window(), engine, executor is not None and not uses_table)
 
@@ -432,7 +438,7 @@ class _Problem:
                          np.zeros((D * M, n), dtype=np.uint16), Stats(n), compiled)
 
 
-def _engine(f, options: AbstractionOptions, uses_table: bool) -> str:
+def _engine(f, options: AbstractionOptions, uses_table: bool, pairs: int) -> str:
     """The engine of the posts: "table", "compiled" or "numpy" (``AbstractionOptions.engine``)."""
     from systems.abcd.kernel import CompiledField
 
@@ -447,9 +453,11 @@ def _engine(f, options: AbstractionOptions, uses_table: bool) -> str:
                                  "inter_sample=False")
     if uses_table:
         return "table"
-    if options.engine != "numpy" and isinstance(f, CompiledField) and not options.inter_sample:
-        return "compiled"
-    return "numpy"
+    if options.engine == "numpy" or not isinstance(f, CompiledField) or options.inter_sample:
+        return "numpy"
+    if options.engine == "auto" and pairs < AUTO_COMPILED_PAIRS:
+        return "numpy"
+    return "compiled"
 
 
 def _measurement_error(options: AbstractionOptions, grid: UniformGrid) -> np.ndarray:

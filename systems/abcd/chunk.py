@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from systems.abcd.array_kernel import tally
 from systems.abcd.between_samples import hulls_and_displacements, pieces_pass
 from systems.abcd.grid import UniformGrid
 from systems.abcd.posts import exact_post_boxes, recompute_pairs, store_exact, table_posts
@@ -34,17 +35,11 @@ class Stats:
         self.offset_max = np.zeros(n, dtype=np.int64)
 
     def add(self, off: np.ndarray, ext: np.ndarray) -> None:
-        """Count the transitions of final posts (C, M, n) and widen the offset bounds."""
+        """Close final posts (C, M, n): zero the offsets of empty ones, count the transitions,
+        widen the offset bounds (``array_kernel.tally``)."""
         n = off.shape[-1]
-        off = off.reshape(-1, n)
-        ext = ext.reshape(-1, n)
-        live = ext[:, 0] > 0
-        self.transitions += int(np.prod(ext[live], axis=1, dtype=np.int64).sum())
-        if live.any():
-            low = off[live].min(axis=0).astype(np.int64)
-            high = (off[live].astype(np.int64) + ext[live] - 1).max(axis=0)
-            self.offset_min = np.minimum(self.offset_min, low)
-            self.offset_max = np.maximum(self.offset_max, high)
+        self.transitions += int(tally(off.reshape(-1, n), ext.reshape(-1, n), self.offset_min,
+                                      self.offset_max))
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,24 +74,30 @@ class PostChunk:
     hull: tuple[np.ndarray, np.ndarray] | None
 
 
-def compute_posts(task: PostTask) -> PostChunk:
-    """The post boxes of ``task.cells`` under every input (module docstring)."""
+def compute_posts(task: PostTask, off: np.ndarray | None = None,
+                  ext: np.ndarray | None = None) -> PostChunk:
+    """The post boxes of ``task.cells`` under every input (module docstring).
+
+    ``off``, ``ext`` (C, M, n) int16 / uint16, if given, receive them (no copy).
+    """
     grid, inputs = task.grid, task.inputs
     k = grid.flat_to_multi(task.cells)
     C, M, n = k.shape[0], inputs.shape[0], grid.dim
+    if off is None:
+        off = np.zeros((C, M, n), dtype=np.int16)
+        ext = np.zeros((C, M, n), dtype=np.uint16)
     if task.compiled:
         from systems.abcd.kernel import run_posts
 
-        off, ext, ties = run_posts(task.field, grid, k, task.skip, inputs, task.spread,
-                                   task.tau, task.substeps)
-        off, ext = off.reshape(C, M, n), ext.reshape(C, M, n)
+        ties = run_posts(task.field, grid, k, task.skip, inputs, task.spread, task.tau,
+                         task.substeps, off.reshape(C * M, n), ext.reshape(C * M, n))
         if ties.size:
             centers = grid.origin + k * grid.eta
             recompute_pairs(task.field, grid, inputs, k, centers, ties // M, ties % M,
                             task.spread, task.tau, task.substeps, task.chunk_pairs, off, ext)
         return PostChunk(off, ext, None)
-    off = np.zeros((C, M, n), dtype=np.int16)
-    ext = np.zeros((C, M, n), dtype=np.uint16)
+    off[...] = 0
+    ext[...] = 0
     hull = None
     if task.interval is not None:
         hull = (np.zeros((C, M, n)), np.zeros((C, M, n)))
@@ -164,8 +165,9 @@ class ChunkWork:
             table_posts(self.table, grid, local, k, centers, self.spread, off, ext, self.f,
                         self.inputs, self.options)
             hull = self.table.hulls(local, centers)
+        elif chunk is None:
+            hull = compute_posts(self.task(local), off, ext).hull
         else:
-            chunk = compute_posts(self.task(local)) if chunk is None else chunk
             off[...], ext[...] = chunk.offset, chunk.extent
             hull = chunk.hull
         ext[self.avoid_of_domain[local]] = 0
@@ -173,7 +175,6 @@ class ChunkWork:
             self.drop_between_samples(local, centers, hull, ext)
         if self.region.checks_domain:
             _drop_posts_leaving(self.region, off + k[:, None, :], ext)
-        off[ext[:, :, 0] == 0] = 0
         self.stats.add(off, ext)
 
     def drop_between_samples(self, local, centers, hull, ext) -> None:

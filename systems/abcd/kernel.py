@@ -34,6 +34,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from systems.abcd.grid import UniformGrid
@@ -51,7 +52,11 @@ _MODULES: dict[str, object] = {}
 """Kernel modules loaded in this process, by key."""
 
 TIE, TOO_FAR = 2, 3
-"""Flags the kernel sets on a pair (``kernel_driver.post_of_pair``)."""
+"""Flags the kernel sets on a pair (``kernel_driver.posts``)."""
+
+PARALLEL_CHUNK_CELLS = 16
+"""Cells a numba thread takes at a time: dynamic scheduling, so a thread that gets less of a
+shared machine does less of the work."""
 
 
 def kernel_directory() -> Path:
@@ -155,6 +160,10 @@ class CompiledField:
         inputs = np.zeros((1, m))
         run_posts(self, grid, np.ones((1, n), dtype=np.int64), np.zeros(1, dtype=bool), inputs,
                   np.ones((1, n)), 0.1, 1)
+        from systems.abcd import array_kernel
+
+        array_kernel.tally(np.zeros((1, n), dtype=np.int16), np.ones((1, n), dtype=np.uint16),
+                           np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64))
         self.successors(np.zeros((1, n)), np.zeros(1, dtype=np.int64), inputs, 0.1, 1)
         self.compile_seconds = time.perf_counter() - start
         _log.info("kernel %s for %s ready in %.2f s", self.key, self.plant.name,
@@ -174,25 +183,28 @@ class CompiledField:
 
 def run_posts(field: CompiledField, grid: UniformGrid, multi: np.ndarray, skip: np.ndarray,
               inputs: np.ndarray, spread: np.ndarray, tau: float, substeps: int,
-              terms: np.ndarray | None = None):
-    """The kernel over cells ``multi`` (C, n) x every input: (offset (C*M, n) int16,
-    extent (C*M, n) uint16, tie rows (T,)); tie rows are left empty for the caller.
+              offset: np.ndarray | None = None, extent: np.ndarray | None = None):
+    """The kernel over cells ``multi`` (C, n) x every input, written into ``offset``
+    (C*M, n) int16 and ``extent`` (C*M, n) uint16 (allocated if not given); returns the
+    tie rows (T,), left empty for the caller to recompute.
 
     Raises ParameterError if a post lies more than 32767 cells from its source.
     """
     C, n = multi.shape
     M = inputs.shape[0]
-    offset = np.empty((C * M, n), dtype=np.int16)
-    extent = np.empty((C * M, n), dtype=np.uint16)
+    if offset is None:
+        offset = np.empty((C * M, n), dtype=np.int16)
+        extent = np.empty((C * M, n), dtype=np.uint16)
     flags = np.empty(C * M, dtype=np.uint8)
-    q = field.input_terms(inputs) if terms is None else terms
-    field.module.posts(
-        np.ascontiguousarray(multi, dtype=np.int64), np.ascontiguousarray(skip, dtype=bool),
-        np.ascontiguousarray(inputs, dtype=float), q, np.ascontiguousarray(spread, dtype=float),
-        grid.origin, grid.eta, np.ascontiguousarray(grid.last, dtype=float), grid.counts,
-        np.array(grid.periodic, dtype=bool), float(tau) / int(substeps), int(substeps),
-        TIE_CELLS, offset, extent, flags)
+    with numba.parallel_chunksize(PARALLEL_CHUNK_CELLS):
+        field.module.posts(
+            np.ascontiguousarray(multi, dtype=np.int64), np.ascontiguousarray(skip, dtype=bool),
+            np.ascontiguousarray(inputs, dtype=float), field.input_terms(inputs),
+            np.ascontiguousarray(spread, dtype=float), grid.origin, grid.eta,
+            np.ascontiguousarray(grid.last, dtype=float), grid.counts,
+            np.array(grid.periodic, dtype=bool), float(tau) / int(substeps), int(substeps),
+            TIE_CELLS, offset, extent, flags)
     if np.any(flags == TOO_FAR):
         raise ParameterError("compute_abstraction: a post lies more than 32767 cells from its "
                              "source; coarsen eta or shorten tau")
-    return offset, extent, np.flatnonzero(flags == TIE)
+    return np.flatnonzero(flags == TIE)

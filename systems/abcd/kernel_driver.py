@@ -24,9 +24,9 @@ centre). fastmath stays off (no reassociation, no fused multiply-add), so
 each floating-point operation rounds as written. The compiled vector field
 may still differ from numpy's in the last bits (numpy's SIMD tan, arctan,
 exp, log are not libm's), so a pair whose index arguments lie within
-``tie`` cells of an integer, or whose bounds lie that close to the grid's
-edge, is flagged and recomputed by the numpy recipe: the kernel's
-transitions are those of the numpy path, pair for pair.
+``tie`` cells plus 64 ulps of their size of an integer, or whose bounds lie
+that close to the grid's edge, is flagged and recomputed by the numpy
+recipe: the kernel's transitions are those of the numpy path, pair for pair.
 """
 
 import numpy as np
@@ -45,12 +45,20 @@ def rhs(x, u, q):  # pragma: no cover - replaced by the plant's vector field
 INT16_MIN, INT16_MAX, UINT16_MAX = -32768, 32767, 65535
 INDEX_LIMIT = float(2**62)
 TIE, TOO_FAR = 2, 3
+ULPS = 64.0 * 2.220446049250313e-16
+
+
+@njit(cache=True)
+def _tolerance(value, tie):
+    """The tie band around an index argument: ``tie`` cells, and 64 ulps of its size."""
+    return tie + ULPS * (abs(value) + 1.0)
 
 
 @njit(cache=True)
 def _near_integer(value, tie):
     frac = value - np.floor(value)
-    return frac < tie or 1.0 - frac < tie
+    band = _tolerance(value, tie)
+    return frac < band or 1.0 - frac < band
 
 
 @njit(cache=True)
@@ -122,18 +130,18 @@ def posts(multi, skip, inputs, q, spread, origin, eta, last, counts, periodic, h
                     status = 1
                     break
                 half = 0.5 * eta[i]
+                shift = half - origin[i]
+                a_i = (left + shift) / eta[i]
+                b_i = (right + shift) / eta[i]
                 if not periodic[i]:
                     low_edge = origin[i] - half
                     high_edge = last[i] + half
-                    if abs(left - low_edge) <= tie * eta[i] or \
-                            abs(right - high_edge) <= tie * eta[i]:
+                    if abs(left - low_edge) <= _tolerance(a_i, tie) * eta[i] or \
+                            abs(right - high_edge) <= _tolerance(b_i, tie) * eta[i]:
                         status = TIE
                     elif left <= low_edge or right >= high_edge:
                         status = 1
                         break
-                shift = half - origin[i]
-                a_i = (left + shift) / eta[i]
-                b_i = (right + shift) / eta[i]
                 if _near_integer(a_i, tie) or _near_integer(b_i, tie):
                     status = TIE
                 lo[i] = np.int64(_clipped_floor(a_i))
@@ -154,11 +162,11 @@ def posts(multi, skip, inputs, q, spread, origin, eta, last, counts, periodic, h
                 flags[row] = status
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def successors(points, which, inputs, q, h, substeps, out):
     """x(tau) from each point (P, n) under input ``which[p]``: the kernel's RK4 (tests)."""
     P, n = points.shape
-    for p in prange(P):
+    for p in range(P):
         x = points[p].copy()
         k1 = np.empty(n)
         k2 = np.empty(n)

@@ -138,18 +138,39 @@ def default_growth_box(plant: Plant, grid: UniformGrid, inputs: np.ndarray, tau:
     free = [j for j in range(grid.dim) if j not in invariant]
     M = inputs.shape[0]
     speed = np.zeros(grid.dim)
-    for flat in cells.chunks(max(1, _SPEED_CHUNK // M)):
-        multi = grid.flat_to_multi(flat)
-        if invariant and free:
-            multi = np.unique(multi[:, free], axis=0)
-            x = np.zeros((multi.shape[0], grid.dim))
-            x[:, free] = grid.origin[free] + multi * grid.eta[free]
-        else:
-            x = grid.origin + (multi if free else multi[:1]) * grid.eta
+    for x in _speed_points(grid, cells, free, max(1, _SPEED_CHUNK // M)):
         X = np.repeat(x, M, axis=0)
         U = np.tile(inputs, (x.shape[0], 1))
         speed = np.maximum(speed, np.max(np.abs(plant.f_batch(X, U)), axis=0))
-        if not free:
-            break
     margin = tau * speed + grid.eta
     return Box(lower - margin, upper + margin)
+
+
+def _speed_points(grid: UniformGrid, cells, free: list[int], chunk: int):
+    """Blocks of points, one per class of domain cells that agree in the ``free`` dimensions."""
+    if not free:
+        yield grid.origin[None, :].copy()
+        return
+    counts = grid.counts[free]
+    classes = int(np.prod(counts, dtype=float))
+    if len(free) == grid.dim or classes > _SPEED_CHUNK * 64:
+        for flat in cells.chunks(chunk):
+            multi = grid.flat_to_multi(flat)
+            if len(free) < grid.dim:
+                multi = np.unique(multi[:, free], axis=0)
+                x = np.zeros((multi.shape[0], grid.dim))
+                x[:, free] = grid.origin[free] + multi * grid.eta[free]
+                yield x
+            else:
+                yield grid.origin + multi * grid.eta
+        return
+    strides = np.concatenate([[1], np.cumprod(counts[:-1])]).astype(np.int64)
+    seen = np.zeros(classes, dtype=bool)
+    for flat in cells.chunks():
+        seen[grid.flat_to_multi(flat)[:, free] @ strides] = True
+    keys = np.flatnonzero(seen)
+    for start in range(0, keys.size, chunk):
+        multi = (keys[start:start + chunk, None] // strides) % counts
+        x = np.zeros((multi.shape[0], grid.dim))
+        x[:, free] = grid.origin[free] + multi * grid.eta[free]
+        yield x
