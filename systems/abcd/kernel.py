@@ -21,7 +21,7 @@ Agreement with the numpy path: ties (see ``kernel_driver``) are recomputed
 with ``plant.f_batch`` by the numpy recipe, so both paths give the same
 transitions pair for pair; ``TIE_CELLS`` is far above the measured
 difference of the two successors and far below the measurement error
-z = eta / 1e10 that SCOTS adds.
+z = eta / 1e10 that SCOTS adds (tests/abcd/test_kernel.py).
 """
 
 from __future__ import annotations
@@ -45,8 +45,12 @@ from systems.validation import instance_of
 
 _log = logging.getLogger(__name__)
 
-TIE_CELLS = 1e-12
-"""Index arguments within this many cells of an integer are recomputed by numpy (ties)."""
+TIE_CELLS = 1e-11
+"""Index arguments within this many cells (plus 64 ulps of their size) of an integer are
+recomputed by numpy (ties). The kernel's successors differ from numpy's by at most 4.4e-16 in
+the state (measured on every case's plant: ulps), 2.2e-14 cells of width 0.02, 450 times below;
+SCOTS's measurement error z = eta / 1e10 puts structured near-ties 2e-10 cells from an
+integer, 20 times above."""
 
 _MODULES: dict[str, object] = {}
 """Kernel modules loaded in this process, by key."""
