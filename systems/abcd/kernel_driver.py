@@ -81,8 +81,10 @@ def posts(multi, skip, inputs, q, spread, origin, eta, last, counts, periodic, h
     32767 cells from its source.
     """
     C, n = multi.shape
-    M = inputs.shape[0]
+    M, m, K = inputs.shape[0], inputs.shape[1], q.shape[1]
     for c in prange(C):
+        u = np.empty(m)  # the input and its terms, copied: a view per pair costs more
+        qj = np.empty(K)
         center = np.empty(n)
         x = np.empty(n)
         k1 = np.empty(n)
@@ -101,7 +103,10 @@ def posts(multi, skip, inputs, q, spread, origin, eta, last, counts, periodic, h
                 extent[row, i] = 0
             if skip[c]:
                 continue
-            u, qj = inputs[j], q[j]
+            for i in range(m):
+                u[i] = inputs[j, i]
+            for i in range(K):
+                qj[i] = q[j, i]
             for i in range(n):
                 x[i] = center[i]
             for _ in range(substeps):  # classical RK4, as successor.rk4_step
