@@ -65,7 +65,8 @@ def test_true_successors_lie_in_the_posts_in_every_dimension_order(n):
     plant = symmetric_plant(n)
     field = CompiledField(plant)
     inputs = np.vstack([np.zeros(n), 0.5 * np.eye(n), -0.5 * np.eye(n)])
-    growth = GrowthBound(matrix=plant.growth_bound_matrix, box=Box(-10 * np.ones(n), 10 * np.ones(n)),
+    growth = GrowthBound(matrix=plant.growth_bound_matrix, box=Box(-10 * np.ones(n),
+                                                                   10 * np.ones(n)),
                          disturbance_bound=np.full(n, W))
     rng = np.random.default_rng(n)
     verified = 0
