@@ -25,20 +25,22 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
+from studies import abcd_cases
 from studies.common import (
     DEFAULT_SEED,
     StudyConfig,
     StudyResult,
-    Table,
     environment_metadata,
     peak_rss_mb,
     study_main,
@@ -54,9 +56,22 @@ PAPER = {
     "pendulum_w": {"abstraction_s": 0.8104, "synthesis_s": 0.0325, "ram_gb": 0.0798},
     "unicycle": {"abstraction_s": 124.925, "synthesis_s": 7.85452, "ram_gb": float("nan")},
     "unicycle_w": {"abstraction_s": 135.014, "synthesis_s": 7.99881, "ram_gb": 8.54},
-    "scots_vehicle": {"abstraction_s": 4.34, "synthesis_s": 0.31, "ram_gb": 0.266},
-    "scots_vehicle_full_rk4": {"abstraction_s": 4.34, "synthesis_s": 0.31, "ram_gb": 0.266},
+    "scots_vehicle": {"abstraction_s": 2.8, "synthesis_s": 0.19, "ram_gb": 0.266},
+    "scots_vehicle_full_rk4": {"abstraction_s": 2.8, "synthesis_s": 0.19, "ram_gb": 0.266},
 }
+SCOTS_REFERENCE = {
+    "abstraction_s": [2.8, 3.05], "synthesis_s": [0.19, 0.21], "peak_rss_mb": 266,
+    "provenance": "SCOTS v0.2 examples/vehicle (C++, -O3, one thread), 3 runs one after another "
+                  "on a machine of this kind (2 cores), measured once by hand: SCOTS cannot be "
+                  "built in CI; PAPER uses the fastest run. An earlier machine of the same kind "
+                  "gave 4.34 s and 0.31 s."}
+"""SCOTS's own figures for its vehicle example, with where they come from."""
+
+BEYOND_CASES = abcd_cases.CASES
+"""Cases past three dimensions on the generic (compiled) path (``studies.abcd_cases``)."""
+
+PAPER_CASES = ("pendulum", "pendulum_w", "unicycle", "unicycle_w")
+"""Cases whose reference's initial state must win (the paper's tubes)."""
 NO_REFERENCE = {"abstraction_s": float("nan"), "synthesis_s": float("nan"), "ram_gb": float("nan")}
 """Between-samples cases: neither the paper nor SCOTS has them."""
 
@@ -93,10 +108,12 @@ class CaseSetup:
     note: str = ""
 
 
-def case_names(quick: bool) -> list[str]:
+def case_names(quick: bool, beyond: bool = False) -> list[str]:
+    """The paper's cases and SCOTS's vehicle (chapter 4); ``beyond`` adds the 4-D and 5-D ones."""
     names = ["pendulum", "pendulum_w", "unicycle", "unicycle_w", "scots_vehicle"]
     names += [n + INTER_SUFFIX for n in INTER_CASES]
-    return names if quick else names + ["scots_vehicle_full_rk4"]
+    names = names if quick else names + ["scots_vehicle_full_rk4"]
+    return names + list(BEYOND_CASES) if beyond else names
 
 
 def paper_figures(name: str) -> dict:
@@ -117,7 +134,6 @@ def unicycle_reference(length: float, duration: float):
 
 def setup_case(name: str, quick: bool) -> CaseSetup:
     """Build one case (plant, tube or grid, options) by name (``_inter``: between samples too)."""
-    from dataclasses import replace
 
     if name.endswith(INTER_SUFFIX) and name.removesuffix(INTER_SUFFIX) in INTER_CASES:
         base = _setup_base_case(name.removesuffix(INTER_SUFFIX), quick)
@@ -174,6 +190,9 @@ def _setup_base_case(name: str, quick: bool) -> CaseSetup:
         return CaseSetup(name, plant, tube.grid, UniformGrid.from_box(plant.input_box, eta_u),
                          tube.domain, tube.goal, None, options, reference.states[:, 0], tube,
                          reference, f"straight reference of length {length} over {duration} s")
+    beyond = abcd_cases.setup(name, quick, CaseSetup)
+    if beyond is not None:
+        return beyond
     if name in ("scots_vehicle", "scots_vehicle_full_rk4"):
         plant = ScotsVehicle()
         eta = [0.2, 0.2, 0.35] if quick else [0.2, 0.2, 0.2]
@@ -188,10 +207,16 @@ def _setup_base_case(name: str, quick: bool) -> CaseSetup:
 
 def run_case(name: str, quick: bool, controller_path: Path | None = None,
              abstraction_path: Path | None = None, seed: int = DEFAULT_SEED) -> dict:
-    """Abstraction + reach(-avoid) synthesis of one case, timed, then verified; optionally saved."""
+    """Abstraction + reach(-avoid) synthesis of one case, timed, then verified; optionally saved.
+
+    The compiled kernels are loaded (compiled on first use) before the clocks start and
+    that time is recorded apart, as ``compile_s``.
+    """
+    from studies.bench_abcd_measure import estimate_mb, extra_games, prepare
     from systems.abcd import Controller, SynthesisOptions, abstract_plant, solve_reach
 
     setup = setup_case(name, quick)
+    compile_s, engine = prepare(setup)
     start = time.perf_counter()
     abstraction = abstract_plant(setup.plant, setup.grid, setup.input_grid, setup.options,
                                  domain=setup.domain, avoid=setup.avoid)
@@ -202,25 +227,33 @@ def run_case(name: str, quick: bool, controller_path: Path | None = None,
     result = solve_reach(abstraction, setup.target, avoid=setup.avoid, options=least_effort)
     synthesis_s = time.perf_counter() - start
     peak = peak_rss_mb()
+    extra = extra_games(name, setup, abstraction, result, least_effort)
     controller = Controller.from_synthesis(abstraction, result)
     if controller_path is not None:
         controller.save(controller_path)
     if abstraction_path is not None:
         abstraction.save(abstraction_path)
     initial = bool(controller.winning_index(setup.initial_state[None, :])[0] >= 0)
+    assert engine == abstraction.engine, (engine, abstraction.engine)
     return {"case": name, "quick": quick, "cells": abstraction.num_cells,
-            "inputs": abstraction.num_inputs, "transitions": abstraction.num_transitions,
+            "inputs": abstraction.num_inputs, "dimension": abstraction.grid.dim,
+            "transitions": abstraction.num_transitions,
             "storage_mb": abstraction.storage_bytes / 2**20,
             "bytes_per_transition": abstraction.bytes_per_transition,
-            "abstraction_s": abstraction_s, "synthesis_s": synthesis_s,
-            "peak_rss_mb": peak, "winning_cells": result.num_winning,
+            "bytes_per_pair": abstraction.storage_bytes / (abstraction.num_cells
+                                                           * abstraction.num_inputs),
+            "abstraction_s": abstraction_s, "synthesis_s": synthesis_s, "compile_s": compile_s,
+            "engine": abstraction.engine, "synthesis_engine": least_effort.engine,
+            "executor": "in process", "peak_rss_mb": peak,
+            "estimated_mb": estimate_mb(setup, abstraction),
+            "winning_cells": result.num_winning,
             "winning_cells_scots": result.num_winning - result.num_goal,
             "target_cells": result.num_goal, "initial_winning": initial,
             "levels": result.iterations,
             "initial_value": int(controller.lookup(setup.initial_state[None, :])[2][0]),
             "inter_sample": bool(abstraction.inter_sample),
             "verification": _verify(setup, abstraction, controller, quick, seed),
-            "note": setup.note}
+            "note": setup.note, **extra}
 
 
 def _verify(setup: CaseSetup, abstraction, controller, quick: bool, seed: int) -> dict:
@@ -243,8 +276,11 @@ def _verify(setup: CaseSetup, abstraction, controller, quick: bool, seed: int) -
 def run_case_in_subprocess(name: str, quick: bool, workdir: Path,
                            controller_path: Path | None = None,
                            abstraction_path: Path | None = None,
-                           seed: int = DEFAULT_SEED) -> dict:
-    """``run_case`` in a fresh interpreter, so that peak RSS is this case's alone."""
+                           seed: int = DEFAULT_SEED, cold: bool = False) -> dict:
+    """``run_case`` in a fresh interpreter, so that peak RSS is this case's alone.
+
+    ``cold``: with empty kernel and numba caches, so ``compile_s`` is a first compile.
+    """
     workdir.mkdir(parents=True, exist_ok=True)
     record_path = workdir / f"{name}_record.json"
     command = [sys.executable, "-m", "studies.bench_abcd", "--case", name, "--record",
@@ -255,63 +291,71 @@ def run_case_in_subprocess(name: str, quick: bool, workdir: Path,
         command += ["--controller", str(controller_path)]
     if abstraction_path is not None:
         command += ["--abstraction", str(abstraction_path)]
-    completed = subprocess.run(command, capture_output=True, text=True, check=False)
+    with tempfile.TemporaryDirectory(dir=workdir, prefix="cold-cache-") as cache:
+        env = dict(os.environ)
+        if cold:
+            env.update(DGC_KERNEL_DIR=cache, NUMBA_CACHE_DIR=cache)
+        completed = subprocess.run(command, capture_output=True, text=True, check=False,
+                                   env=env)
     if completed.returncode != 0:
         raise RuntimeError(f"case {name} failed:\n{completed.stderr[-4000:]}")
-    return json.loads(record_path.read_text())
+    record = json.loads(record_path.read_text())
+    record["cold_cache"] = cold
+    return record
 
 
 def median_record(records: list[dict]) -> dict:
+    """Medians over the fresh processes; the first ran with cold caches (its compile apart)."""
     out = dict(records[0])
-    for key in ("abstraction_s", "synthesis_s", "peak_rss_mb"):
-        out[key] = float(np.median([r[key] for r in records]))
-        out[f"{key}_all"] = [r[key] for r in records]
+    for key in ("abstraction_s", "synthesis_s", "peak_rss_mb", "safety_compiled_s",
+                "safety_numpy_s", "synthesis_numpy_s"):
+        if key in out:
+            out[key] = float(np.median([r[key] for r in records]))
+            out[f"{key}_all"] = [r[key] for r in records]
+    out["compile_cold_s"] = records[0]["compile_s"] if records[0]["cold_cache"] else None
+    cached = [r["compile_s"] for r in records if not r["cold_cache"]]
+    out["compile_cached_s"] = float(np.median(cached)) if cached else None
     out["total_s"] = out["abstraction_s"] + out["synthesis_s"]
     paper = paper_figures(out["case"])
     out["paper_total_s"] = paper["abstraction_s"] + paper["synthesis_s"]
     out["paper_ram_gb"] = paper["ram_gb"]
+    if out["case"].startswith("scots"):
+        out["scots_reference"] = SCOTS_REFERENCE
     out["repeats"] = len(records)
     return out
 
 
 def run(config: StudyConfig) -> StudyResult:
+    from studies.bench_abcd_tables import case_table, target_table
+
     result = StudyResult(NAME, TITLE)
     directory = config.study_dir(NAME)
     records = []
-    names = case_names(config.quick)
+    names = case_names(config.quick, beyond=True)
     for i, name in enumerate(names):
-        runs = [run_case_in_subprocess(name, config.quick, directory / "runs", seed=config.seed)
-                for _ in range(REPEATS[config.quick])]
+        runs = [run_case_in_subprocess(name, config.quick, directory / "runs", seed=config.seed,
+                                       cold=repeat == 0)
+                for repeat in range(REPEATS[config.quick])]
         records.append(median_record(runs))
         config.report("bench_abcd cases", i + 1, len(names))
-    rows = [[r["case"], r["cells"], r["inputs"], r["transitions"], r["bytes_per_transition"],
-             r["abstraction_s"], r["synthesis_s"], r["total_s"], r["paper_total_s"],
-             r["total_s"] / r["paper_total_s"], r["peak_rss_mb"], r["paper_ram_gb"] * 1024,
-             r["winning_cells"], r["winning_cells_scots"], r["initial_winning"],
-             r["verification"]["summary"]] for r in records]
-    result.tables.append(Table(
-        f"Abstraction + synthesis, median of {REPEATS[config.quick]} fresh processes"
-        + (" (quick sizes)" if config.quick else ""),
-        ["case", "cells", "inputs", "transitions", "bytes / transition", "abstraction s",
-         "synthesis s", "total s", "paper/SCOTS total s", "ratio", "peak RSS MB",
-         "paper/SCOTS MB", "winning cells (with target)", "winning cells (SCOTS: without)",
-         "initial wins", "verification"], rows,
-        note="Paper: GAMARA on a 2.4 GHz Xeon (CPU s); scots_vehicle: SCOTS v0.2 measured on "
-             "this machine. Peak RSS includes the Python + Drake interpreter. Winning cells: "
-             "the paper's fixed point counts the target cells, SCOTS's get_size does not. "
-             "Verification: verify_controller, fine RK4 of the true dynamics under admissible "
-             "disturbances from points in winning cells (not timed)."))
+    result.tables.append(case_table(records, REPEATS[config.quick], config.quick))
+    result.tables.append(target_table(records, config.quick))
     out = Path(config.out_dir) / "benchmarks"
     out.mkdir(parents=True, exist_ok=True)
-    payload = {"metadata": environment_metadata(config.seed), "records": records}
+    payload = {"metadata": environment_metadata(config.seed), "scots_reference": SCOTS_REFERENCE,
+               "records": records}
     (out / "abcd.json").write_text(json.dumps(payload, indent=2))
     result.notes.append(f"records written to {out / 'abcd.json'}")
+    result.notes.append("SCOTS reference: " + SCOTS_REFERENCE["provenance"])
     for r in records:
-        if not (r["inter_sample"] or r["case"].startswith("scots")):
+        if r["case"] in PAPER_CASES:
             result.check(f"{r['case']}: initial state wins", r["initial_winning"],
                          f"value {r['initial_value']}")
         result.check(f"{r['case']}: verify_controller finds no violation",
                      r["verification"]["violations"] == 0, r["verification"]["summary"])
+        if "numpy_engine_same_result" in r:
+            result.check(f"{r['case']}: the numpy synthesis engine gives the same values and "
+                         "inputs", r["numpy_engine_same_result"], "")
     return result
 
 

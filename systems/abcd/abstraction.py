@@ -173,6 +173,9 @@ class Abstraction:
         Whether the avoid set and the domain hold between samples too.
     plant_identity : dict
         ``Plant.identity()`` of the plant it was made for ({} if unknown).
+    engine : str
+        How the posts were computed: "compiled", "numpy" or "table" (the invariance
+        shortcut); "" when loaded from a file.
     """
 
     grid: UniformGrid
@@ -190,6 +193,7 @@ class Abstraction:
     seconds: float
     inter_sample: bool = False
     plant_identity: dict = field(default_factory=dict)
+    engine: str = ""
 
     @property
     def num_cells(self) -> int:
@@ -317,7 +321,17 @@ def compute_abstraction(vector_field: BatchVectorField, grid: UniformGrid, input
                        post_offset=work.offset, post_extent=work.extent, radii=work.radii,
                        measurement_error=work.z, num_transitions=int(work.stats.transitions),
                        offset_min=work.stats.offset_min, offset_max=work.stats.offset_max,
-                       seconds=seconds, inter_sample=options.inter_sample)
+                       seconds=seconds, inter_sample=options.inter_sample,
+                       engine=problem.engine)
+
+
+def planned_engine(vector_field: BatchVectorField, grid: UniformGrid, inputs: np.ndarray,
+                   options: AbstractionOptions, domain=None,
+                   invariant_dims: tuple[int, ...] = ()) -> str:
+    """The engine ``compute_abstraction`` would use: "compiled", "numpy" or "table"."""
+    growth = GrowthBound(matrix=lambda u, box: np.zeros((grid.dim, grid.dim)))
+    return _Problem.of(vector_field, grid, inputs, growth, options, domain, None,
+                       invariant_dims).engine
 
 
 def check_abstraction_size(vector_field: BatchVectorField, grid: UniformGrid,

@@ -158,3 +158,23 @@ def safe(abstraction: Abstraction, keep, usable, memory_limit_bytes, progress=No
     allowed = allowed.reshape(D, M)
     allowed[~keep] = False
     return keep, allowed, iterations
+
+
+def prepare() -> float:
+    """Load (on first use compile) the compiled games' kernels; seconds spent."""
+    import time
+
+    from systems.abcd.abstraction import AbstractionOptions, compute_abstraction
+    from systems.abcd.grid import UniformGrid
+    from systems.abcd.growth_bound import GrowthBound
+
+    start = time.perf_counter()
+    grid = UniformGrid(np.zeros(1), np.ones(1), np.array([4]), (False,))
+    tiny = compute_abstraction(lambda X, U: U.copy(), grid, np.array([[0.0], [1.0]]),
+                               GrowthBound(matrix=lambda u, box: np.zeros((1, 1))),
+                               AbstractionOptions(tau=1.0, engine="numpy"))
+    goal = np.array([False, False, False, True])
+    usable = tiny.valid_pairs
+    reach(tiny, goal, np.zeros(4, dtype=bool), usable, np.arange(2.0), None)
+    safe(tiny, ~goal, usable, None)
+    return time.perf_counter() - start
