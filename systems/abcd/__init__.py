@@ -8,6 +8,7 @@ around a reference; cells, region and memory keep every array proportional to th
 refuse what does not fit before allocating it.
 """
 
+import systems.abcd.threads  # noqa: F401 - numba's threading layer, before any kernel runs
 from systems.abcd.abstraction import (
     Abstraction,
     AbstractionOptions,

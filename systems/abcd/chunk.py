@@ -24,6 +24,7 @@ from systems.abcd.grid import UniformGrid
 from systems.abcd.posts import exact_post_boxes, recompute_pairs, store_exact, table_posts
 from systems.abcd.region import DomainRegion
 from systems.abcd.successor import BatchVectorField, successor_displacements
+from systems.abcd.threads import PARALLEL_LOCK
 
 
 class Stats:
@@ -38,8 +39,9 @@ class Stats:
         """Close final posts (C, M, n): zero the offsets of empty ones, count the transitions,
         widen the offset bounds (``array_kernel.tally``)."""
         n = off.shape[-1]
-        self.transitions += int(tally(off.reshape(-1, n), ext.reshape(-1, n), self.offset_min,
-                                      self.offset_max))
+        with PARALLEL_LOCK:
+            self.transitions += int(tally(off.reshape(-1, n), ext.reshape(-1, n),
+                                          self.offset_min, self.offset_max))
 
 
 @dataclass(frozen=True, eq=False)

@@ -18,6 +18,7 @@ import numpy as np
 from systems.abcd import game_kernel
 from systems.abcd.abstraction import Abstraction
 from systems.abcd.memory import memory_limit, refuse_if_over, synthesis_bytes
+from systems.abcd.threads import PARALLEL_LOCK
 from systems.errors import ParameterError
 
 PARALLEL_PAIRS = 1 << 17
@@ -28,15 +29,16 @@ on a loaded machine a step waits for its slowest thread)."""
 def _safe_step(candidates, game, allowed, keeps) -> None:
     """One ``game_kernel.safe_step``, on every numba thread only if it is big enough."""
     a = game.abstraction
-    threads = numba.get_num_threads()
-    if candidates.size * game.M < PARALLEL_PAIRS:
-        numba.set_num_threads(1)
-    try:
-        game_kernel.safe_step(candidates, candidates.size, game.M, game.source, a.post_offset,
-                              a.post_extent, allowed, game.member, game.counts, game.strides,
-                              game.periodic, keeps)
-    finally:
-        numba.set_num_threads(threads)
+    with PARALLEL_LOCK:
+        threads = numba.get_num_threads()
+        if candidates.size * game.M < PARALLEL_PAIRS:
+            numba.set_num_threads(1)
+        try:
+            game_kernel.safe_step(candidates, candidates.size, game.M, game.source,
+                                  a.post_offset, a.post_extent, allowed, game.member,
+                                  game.counts, game.strides, game.periodic, keeps)
+        finally:
+            numba.set_num_threads(threads)
 
 
 class CompiledGame:
@@ -113,8 +115,9 @@ def reach(abstraction: Abstraction, goal, blocked, usable, rank, memory_limit_by
     game.set_member(np.flatnonzero(goal), 1)
     arrays = (game.source, a.post_offset, a.post_extent)
     grid = (game.counts, game.strides, game.periodic, shifts, masks, game.local_of_flat)
-    game_kernel.first_witnesses(M, *arrays[:3], usable, game.member, *grid, excluded, witness,
-                                link)
+    with PARALLEL_LOCK:
+        game_kernel.first_witnesses(M, *arrays, usable, game.member, *grid, excluded, witness,
+                                    link)
     found = game_kernel.link_watchers(M, link, head, rank, game.stamp, best, touched)
     level = 1
     while True:

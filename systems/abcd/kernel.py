@@ -39,6 +39,7 @@ import numpy as np
 
 from systems.abcd.grid import UniformGrid
 from systems.abcd.kernel_source import input_terms_source, kernel_key, kernel_module_source
+from systems.abcd.threads import PARALLEL_LOCK
 from systems.errors import ParameterError
 from systems.plants.compiled import NUMPY_NAMESPACE, compile_source
 from systems.validation import instance_of
@@ -166,8 +167,10 @@ class CompiledField:
                   np.ones((1, n)), 0.1, 1)
         from systems.abcd import array_kernel
 
-        array_kernel.tally(np.zeros((1, n), dtype=np.int16), np.ones((1, n), dtype=np.uint16),
-                           np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64))
+        with PARALLEL_LOCK:
+            array_kernel.tally(np.zeros((1, n), dtype=np.int16),
+                               np.ones((1, n), dtype=np.uint16), np.zeros(n, dtype=np.int64),
+                               np.zeros(n, dtype=np.int64))
         self.successors(np.zeros((1, n)), np.zeros(1, dtype=np.int64), inputs, 0.1, 1)
         self.compile_seconds = time.perf_counter() - start
         _log.info("kernel %s for %s ready in %.2f s", self.key, self.plant.name,
@@ -200,7 +203,7 @@ def run_posts(field: CompiledField, grid: UniformGrid, multi: np.ndarray, skip: 
         offset = np.empty((C * M, n), dtype=np.int16)
         extent = np.empty((C * M, n), dtype=np.uint16)
     flags = np.empty(C * M, dtype=np.uint8)
-    with numba.parallel_chunksize(PARALLEL_CHUNK_CELLS):
+    with PARALLEL_LOCK, numba.parallel_chunksize(PARALLEL_CHUNK_CELLS):
         field.module.posts(
             np.ascontiguousarray(multi, dtype=np.int64), np.ascontiguousarray(skip, dtype=bool),
             np.ascontiguousarray(inputs, dtype=float), field.input_terms(inputs),

@@ -83,3 +83,26 @@ def test_a_dask_local_cluster_gives_the_local_abstraction():
         remote = abstract_plant(plant, grid, inputs, options, domain=domain, avoid=avoid,
                                 executor=client.get_executor())
     assert_same_abstraction(local, remote)
+
+
+def test_a_fork_pool_after_compiled_kernels_ran_here():
+    """numba's GNU OpenMP layer would kill forked children that start a parallel kernel; the
+    kernels run on numba's workqueue layer (``threads``), which survives fork."""
+    import numba
+
+    plant, grid, inputs, options, domain, avoid = _pendulum_case("compiled")
+    local = abstract_plant(plant, grid, inputs, options, domain=domain, avoid=avoid)
+    assert numba.threading_layer() == "workqueue"
+    with ProcessPoolExecutor(2, mp_context=get_context("fork")) as pool:
+        remote = abstract_plant(plant, grid, inputs, options, domain=domain, avoid=avoid,
+                                executor=pool)
+    assert_same_abstraction(local, remote)
+
+
+def test_threads_take_turns_on_the_parallel_kernels():
+    plant, grid, inputs, options, domain, avoid = _pendulum_case("compiled")
+    local = abstract_plant(plant, grid, inputs, options, domain=domain, avoid=avoid)
+    with ThreadPoolExecutor(3) as pool:
+        remote = abstract_plant(plant, grid, inputs, options, domain=domain, avoid=avoid,
+                                executor=pool)
+    assert_same_abstraction(local, remote)
