@@ -308,7 +308,7 @@ def median_record(records: list[dict]) -> dict:
     """Medians over the fresh processes; the first ran with cold caches (its compile apart)."""
     out = dict(records[0])
     for key in ("abstraction_s", "synthesis_s", "peak_rss_mb", "safety_compiled_s",
-                "safety_numpy_s", "synthesis_numpy_s"):
+                "safety_numpy_s", "synthesis_numpy_s", "abstraction_numpy_s"):
         if key in out:
             out[key] = float(np.median([r[key] for r in records]))
             out[f"{key}_all"] = [r[key] for r in records]
@@ -356,6 +356,8 @@ def run(config: StudyConfig) -> StudyResult:
         if "numpy_engine_same_result" in r:
             result.check(f"{r['case']}: the numpy synthesis engine gives the same values and "
                          "inputs", r["numpy_engine_same_result"], "")
+            result.check(f"{r['case']}: the numpy abstraction gives the same posts",
+                         r["numpy_abstraction_same"], "")
     return result
 
 

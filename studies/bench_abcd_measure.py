@@ -1,6 +1,6 @@
 """What ``studies.bench_abcd`` measures around a case's reach game: kernels loaded before the
-clocks start, the memory estimate, and the games beside it (numpy's engine on SCOTS's
-vehicle, safety on the 4-D case)."""
+clocks start, the memory estimate, and the runs beside it (numpy's engines on SCOTS's
+vehicle, the "before" of the compiled ones, in the same process; safety on the 4-D case)."""
 
 from __future__ import annotations
 
@@ -62,6 +62,18 @@ def extra_games(name: str, setup, abstraction, result, options) -> dict:
 
     extra = {}
     if name == "scots_vehicle_full_rk4":
+        from systems.abcd import abstract_plant
+
+        numpy_options = replace(setup.options, abstraction=replace(setup.options.abstraction,
+                                                                   engine="numpy"))
+        start = time.perf_counter()
+        before = abstract_plant(setup.plant, setup.grid, setup.input_grid, numpy_options,
+                                domain=setup.domain, avoid=setup.avoid)
+        extra["abstraction_numpy_s"] = time.perf_counter() - start
+        extra["numpy_abstraction_same"] = bool(
+            np.array_equal(before.post_offset, abstraction.post_offset)
+            and np.array_equal(before.post_extent, abstraction.post_extent))
+        del before
         start = time.perf_counter()
         numpy_result = solve_reach(abstraction, setup.target, avoid=setup.avoid,
                                    options=replace(options, engine="numpy"))

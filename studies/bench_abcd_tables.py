@@ -44,6 +44,8 @@ def target_table(records: list[dict], quick: bool) -> Table:
     if vehicle is not None:
         rows.append(["SCOTS vehicle, generic path: abstraction", vehicle["abstraction_s"],
                      "SCOTS 2.8-3.05 s", vehicle["abstraction_s"] <= 2.8])
+        rows.append(["SCOTS vehicle, generic path: abstraction, numpy engine (before), same run",
+                     vehicle["abstraction_numpy_s"], "-", None])
         rows.append(["SCOTS vehicle: reach synthesis (compiled engine)", vehicle["synthesis_s"],
                      "SCOTS 0.19-0.21 s", vehicle["synthesis_s"] <= 0.19])
         rows.append(["SCOTS vehicle: reach synthesis, numpy engine (before), same run",

@@ -1,11 +1,15 @@
-"""Abstraction-based control design (paper chapter 4), SCOTS v0.2 style, numpy core.
+"""Abstraction-based control design (paper chapter 4), SCOTS v0.2 style, numpy + numba.
 
 grid (X2, U2) -> growth_bound (beta) + successor (phi) -> abstraction (F2, Algorithm 4;
-between_samples for guarantees on [0, tau]) -> synthesis (reach / reach-avoid / reach-and-stay /
-safe) -> controller (plain data; files: checked .npz) -> lookup_controller (Drake LeafSystem);
-verify checks a controller independently by fine simulation. tube builds GAMARA's workspace
-around a reference; cells, region and memory keep every array proportional to the domain and
-refuse what does not fit before allocating it.
+chunk: one block of cells; posts: SCOTS's recipe and the translation-invariance table;
+kernel: the compiled generic path, the plant's f compiled in; distribute: chunks on any
+concurrent.futures.Executor; between_samples for guarantees on [0, tau]) -> synthesis
+(reach / reach-avoid / reach-and-stay / safe; engines compiled_game + game_kernel and
+numpy_game) -> controller (plain data; files: checked .npz) -> lookup_controller (Drake
+LeafSystem); verify checks a controller independently by fine simulation. tube builds
+GAMARA's workspace around a reference; cells, region and memory keep every array proportional
+to the domain and refuse what does not fit before allocating it; threads sets numba's
+threading layer.
 """
 
 import systems.abcd.threads  # noqa: F401 - numba's threading layer, before any kernel runs

@@ -26,6 +26,14 @@ Pairs are numbered ``cell * M + input`` (SCOTS's ``i * M + j``) over the
 sorted list of domain cells. The memory needed is estimated, and a problem
 that does not fit refused with MemoryLimitError, before anything proportional
 to the cells is allocated (``memory``).
+
+Engines (``AbstractionOptions.engine``), all with the same transitions pair
+for pair: the translation-invariance table where f ignores some dimensions
+(``posts``), else the compiled kernel (``kernel``: successor, growth-bound
+spread and post box per (cell, input) in numba, parallel over cells, the
+plant's f compiled from its Expressions) or the vectorized numpy path. The
+chunks of cells are pure tasks (``chunk``) that any
+``concurrent.futures.Executor`` can run (``distribute``).
 """
 
 from __future__ import annotations

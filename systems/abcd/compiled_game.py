@@ -1,13 +1,14 @@
 """The reach and safety fixed points with compiled steps (``game_kernel``): the default engine.
 
-The same level-by-level fixed points as the numpy engine of ``synthesis``
-(same candidates, same order of levels, same tie-breaks), so both give the
-same winning set, values, inputs and allowed inputs; each step's candidate
-search and post checks run in numba, the latter parallel over candidates.
-The memory is estimated and checked first (``memory.synthesis_bytes``):
-per pair a witness (a packed box position: uint32, uint64 for very wide
-posts) and the usable flag, per cell a stamp and a candidate slot, per window cell
-a byte of Y and the local index.
+The same level-by-level fixed points as the numpy engine (``numpy_game``):
+same levels, same tie-breaks, so both give the same winning set, values,
+inputs and allowed inputs (tests/abcd/test_compiled_game.py). Reach runs by
+watch lists of witness cells, safety by candidate steps parallel over the
+candidates (``game_kernel``). The memory is estimated and checked first
+(``memory.synthesis_bytes``): per pair a witness (a packed box position:
+uint32, uint64 for very wide posts), a watch-list link and the usable flag;
+per cell a stamp, a watch-list head and candidate slots; per window cell a
+byte of Y and the local index.
 """
 
 from __future__ import annotations

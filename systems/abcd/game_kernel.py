@@ -5,23 +5,32 @@ current set Y?". The numpy engine answers with summed-area tables rebuilt at
 every step; here a post box is scanned cell by cell against Y (a byte per
 window cell), stopping at the first cell outside.
 
-Reachability grows Y, so a cell found outside Y stays a *witness* until it
-joins Y: each pair keeps the position of its last witness in its box (the
-box coordinates packed into one unsigned integer, ``packing``) and the next
-scan resumes there (the cells before it in the box were inside Y then, and
-still are). Over the whole game a pair's box is scanned about once, as
-SCOTS's predecessor counters do, without storing predecessor lists. Safety
-shrinks Y, so a pair once refused stays refused and only the allowed pairs
-are scanned again, from their first cell.
+Reachability (``first_witnesses``, ``link_watchers``, ``reach_level``) grows
+Y, so a post cell found outside Y stays a *witness* until it joins Y. Each
+pair keeps the position of its witness in its box (the box coordinates
+packed into one unsigned integer, ``packing``) and *watches* that cell: the
+pairs watching a cell form a linked list (a head per cell, a link per pair;
+the two-watched-literal scheme of SAT solvers with one watch). When the cells
+of level i - 1 join Y, only the pairs watching them scan on, from their
+witness (the cells before it in the box were inside Y then, and still are):
+to the next outside cell, which they watch next, or to the end of the box,
+which wins their source cell at level i (the lowest-ranked such input is
+kept). Over the whole game a pair's box is scanned about once -- the work of
+SCOTS's predecessor counters, O(transitions), without storing predecessor
+lists (4 bytes per transition there; 8 bytes per pair here).
 
-Candidates of a step are the cells whose posts can meet the cells that just
-changed: x in y + [-after, before] per dimension (``after`` the largest
-upper post offset, ``before`` minus the smallest lower one), found by
-enumerating that box around each changed cell y, deduplicated with a stamp
-per cell. Boxes are in the coordinates of the domain's window
-(``compiled_game``); periodic dimensions wrap. The loops are written out in
-full rather than as helper calls: numba counts the references of every array
-passed to a call, which here cost ten times the work of the call.
+Safety (``gather``, ``safe_step``) shrinks Y, so a pair once refused stays
+refused; the candidates of a step are the cells whose posts can meet the
+cells just removed, x in y + [-after, before] per dimension (``after`` the
+largest upper post offset, ``before`` minus the smallest lower one), found by
+enumerating that box around each removed cell y, deduplicated with a stamp
+per cell, and their allowed pairs are scanned again from the box's first
+cell, in parallel over candidates.
+
+Boxes are in the coordinates of the domain's window (``compiled_game``);
+periodic dimensions wrap. The loops are written out in full rather than as
+helper calls: numba counts the references of every array passed to a call,
+which here cost several times the work of the call.
 """
 
 import numpy as np
