@@ -1,24 +1,28 @@
 """Benchmark of the abstraction core: abstraction + synthesis time and peak memory per case.
 
 ``python -m studies.bench_abcd [--quick]`` runs every case ``REPEATS`` times (5; 2 quick),
-each in a fresh Python process (so peak RSS is per case, not cumulative),
-prints the medians and writes ``results/benchmarks/abcd.json``: one record
-per case with case, cells, inputs, transitions, bytes_per_transition,
-abstraction_s, synthesis_s, peak_rss_mb, winning_cells (the paper's fixed
-point: target cells included), winning_cells_scots (SCOTS's
-``WinningDomain::get_size``: target cells excluded), initial_winning, and
-verification: ``verify_controller``'s independent check (violations of
-samples; fine RK4, not timed with the synthesis).
+each in a fresh Python process (so peak RSS is per case, not cumulative), the first with
+empty kernel and numba caches, prints the medians and writes
+``results/benchmarks/abcd.json``: one record per case with case, dimension, cells, inputs,
+transitions, bytes_per_pair, bytes_per_transition, engine (compiled / table / numpy),
+compile_cold_s and compile_cached_s (the kernels' first compile and their cache load, not
+part of the times), abstraction_s and synthesis_s (wall) with abstraction_cpu_s and
+synthesis_cpu_s (CPU of all threads), load_average_1min, peak_rss_mb, estimated_mb (the
+refuse-first estimate), executor, winning_cells (the paper's fixed point: target cells
+included), winning_cells_scots (SCOTS's ``WinningDomain::get_size``: target cells
+excluded), initial_winning, and verification: ``verify_controller``'s independent check
+(violations of samples; fine RK4, not timed).
 
-Cases (``case_names``): the paper's pendulum and unicycle tubes with and
-without disturbance (chapter 4.3) and SCOTS v0.2's vehicle example
-(reach-avoid), the latter also with the translation-invariance shortcut off
-("full RK4"), to compare like for like with SCOTS, which integrates every
-(cell, input); and, with the suffix ``_inter``, the disturbed tubes and the
-vehicle with ``AbstractionOptions(inter_sample=True)`` (the avoid set and
-the domain hold between samples too). The child mode ``--case NAME --record
-PATH [--controller PATH] [--abstraction PATH] [--seed S]`` runs one case and
-is what the parent and ``studies.chapter4`` call.
+Cases (``case_names``): the paper's pendulum and unicycle tubes with and without
+disturbance (chapter 4.3) and SCOTS v0.2's vehicle example (reach-avoid), the latter also
+on the generic path ("full RK4", the compiled kernel, with numpy's abstraction and
+synthesis beside it in the same process), to compare like for like with SCOTS, which
+integrates every (cell, input); with the suffix ``_inter``, the disturbed tubes and the
+vehicle with ``AbstractionOptions(inter_sample=True)``; and past three dimensions
+(``studies.abcd_cases``): a 4-D double integrator with drag (safety beside reach), the
+cart-pole from ``cart_pole.sdf``, a 5-D kinematic car. The child mode ``--case NAME --record
+PATH [--controller PATH] [--abstraction PATH] [--seed S]`` runs one case and is what the
+parent and ``studies.chapter4`` call.
 """
 
 from __future__ import annotations
@@ -217,15 +221,16 @@ def run_case(name: str, quick: bool, controller_path: Path | None = None,
 
     setup = setup_case(name, quick)
     compile_s, engine = prepare(setup)
-    start = time.perf_counter()
+    load = os.getloadavg()[0]
+    start, cpu = time.perf_counter(), time.process_time()
     abstraction = abstract_plant(setup.plant, setup.grid, setup.input_grid, setup.options,
                                  domain=setup.domain, avoid=setup.avoid)
-    abstraction_s = time.perf_counter() - start
-    start = time.perf_counter()
+    abstraction_s, abstraction_cpu_s = time.perf_counter() - start, time.process_time() - cpu
+    start, cpu = time.perf_counter(), time.process_time()
     # Least effort among the inputs of equal worst-case value (SCOTS takes the first).
     least_effort = SynthesisOptions(input_cost=np.sum(abstraction.inputs**2, axis=1))
     result = solve_reach(abstraction, setup.target, avoid=setup.avoid, options=least_effort)
-    synthesis_s = time.perf_counter() - start
+    synthesis_s, synthesis_cpu_s = time.perf_counter() - start, time.process_time() - cpu
     peak = peak_rss_mb()
     extra = extra_games(name, setup, abstraction, result, least_effort)
     controller = Controller.from_synthesis(abstraction, result)
@@ -243,6 +248,8 @@ def run_case(name: str, quick: bool, controller_path: Path | None = None,
             "bytes_per_pair": abstraction.storage_bytes / (abstraction.num_cells
                                                            * abstraction.num_inputs),
             "abstraction_s": abstraction_s, "synthesis_s": synthesis_s, "compile_s": compile_s,
+            "abstraction_cpu_s": abstraction_cpu_s, "synthesis_cpu_s": synthesis_cpu_s,
+            "load_average_1min": load,
             "engine": abstraction.engine, "synthesis_engine": least_effort.engine,
             "executor": "in process", "peak_rss_mb": peak,
             "estimated_mb": estimate_mb(setup, abstraction),
@@ -307,7 +314,8 @@ def run_case_in_subprocess(name: str, quick: bool, workdir: Path,
 def median_record(records: list[dict]) -> dict:
     """Medians over the fresh processes; the first ran with cold caches (its compile apart)."""
     out = dict(records[0])
-    for key in ("abstraction_s", "synthesis_s", "peak_rss_mb", "safety_compiled_s",
+    for key in ("abstraction_s", "synthesis_s", "abstraction_cpu_s", "synthesis_cpu_s",
+                "load_average_1min", "peak_rss_mb", "safety_compiled_s",
                 "safety_numpy_s", "synthesis_numpy_s", "abstraction_numpy_s"):
         if key in out:
             out[key] = float(np.median([r[key] for r in records]))

@@ -44,10 +44,16 @@ def target_table(records: list[dict], quick: bool) -> Table:
     if vehicle is not None:
         rows.append(["SCOTS vehicle, generic path: abstraction", vehicle["abstraction_s"],
                      "SCOTS 2.8-3.05 s", vehicle["abstraction_s"] <= 2.8])
+        rows.append(["SCOTS vehicle, generic path: abstraction, CPU s of all our threads",
+                     vehicle["abstraction_cpu_s"], "SCOTS 2.8-3.05 s (one thread)",
+                     vehicle["abstraction_cpu_s"] <= 2.8])
         rows.append(["SCOTS vehicle, generic path: abstraction, numpy engine (before), same run",
                      vehicle["abstraction_numpy_s"], "-", None])
         rows.append(["SCOTS vehicle: reach synthesis (compiled engine)", vehicle["synthesis_s"],
                      "SCOTS 0.19-0.21 s", vehicle["synthesis_s"] <= 0.19])
+        rows.append(["SCOTS vehicle: reach synthesis, CPU s of all our threads",
+                     vehicle["synthesis_cpu_s"], "SCOTS 0.19-0.21 s (one thread)",
+                     vehicle["synthesis_cpu_s"] <= 0.19])
         rows.append(["SCOTS vehicle: reach synthesis, numpy engine (before), same run",
                      vehicle["synthesis_numpy_s"], "-", None])
     for name, target in (("double_integrator_4d", TARGETS_4D), ("cartpole_4d", TARGETS_4D),
@@ -67,4 +73,5 @@ def target_table(records: list[dict], quick: bool) -> Table:
                      four["safety_numpy_s"], f"{four['safety_numpy_winning']} winning", None])
     return Table("Targets of the compiled path" + (" (quick sizes: not judged)" if quick else ""),
                  ["quantity", "ours", "target / reference", "met"], rows,
-                 note="Timings on a shared 2-core machine: compare ratios within one run.")
+                 note="Timings on a shared 2-core machine (records: load_average_1min): compare "
+                      "ratios within one run. SCOTS was timed on a quiet machine, one thread.")
