@@ -106,3 +106,17 @@ def test_threads_take_turns_on_the_parallel_kernels():
         remote = abstract_plant(plant, grid, inputs, options, domain=domain, avoid=avoid,
                                 executor=pool)
     assert_same_abstraction(local, remote)
+
+
+def test_the_readme_example_runs():
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    match = re.search(r"<!-- readme-example: abstraction-on-an-executor -->\s*```python\n(.*?)```",
+                      text, re.S)
+    assert match, "README has no abstraction-on-an-executor example"
+    namespace: dict = {}
+    exec(compile(match.group(1), "README.md", "exec"), namespace)
+    assert namespace["abstraction"].engine == "compiled"
+    assert namespace["result"].num_winning > 0
