@@ -91,7 +91,7 @@ def refuse_if_over(need: int, limit: int, what: str, fix: str) -> None:
 def abstraction_bytes(cells: int, inputs: int, dim: int, window_cells: int, *,
                       index_itemsize: int, domain_table: bool, avoid_table: bool,
                       chunk_pairs: int, inter_sample: bool, classes: int, periodic,
-                      window_counts, substeps: int) -> int:
+                      window_counts, substeps: int, in_flight: int = 0) -> int:
     """Peak bytes of ``compute_abstraction`` (stored relation + masks + tables + one chunk).
 
     Parameters
@@ -106,6 +106,9 @@ def abstraction_bytes(cells: int, inputs: int, dim: int, window_cells: int, *,
         Whether a table of the cells outside the domain / of the avoid cells is built.
     classes : int
         Representatives integrated by the translation-invariance shortcut (0 if unused).
+    in_flight : int
+        Chunks an executor may hold computed and not yet applied (0 in process):
+        each holds its posts (and hulls) twice, as arrays and as their pickle.
     """
     pairs = int(cells) * int(inputs)
     stored = pairs * dim * BYTES_PER_PAIR_PER_DIM + cells * (index_itemsize + 1)
@@ -120,22 +123,30 @@ def abstraction_bytes(cells: int, inputs: int, dim: int, window_cells: int, *,
         per_pair += dim * 8 * _INTER_SAMPLE_FLOATS_PER_PAIR_DIM
     temporaries = chunk * per_pair + cells * dim * 8 * 2  # + multi-indices of a chunk's cells
     shortcut = classes * inputs * dim * 8 * (6 + (2 * substeps if inter_sample else 0))
-    return int(stored + window + tables + temporaries + shortcut)
+    returned = in_flight * chunk * dim * 2 * (BYTES_PER_PAIR_PER_DIM + (16 if inter_sample else 0))
+    return int(stored + window + tables + temporaries + shortcut + returned)
 
 
 def synthesis_bytes(cells: int, inputs: int, dim: int, window_counts, periodic, *,
-                    chunk_pairs: int, safety: bool) -> int:
+                    chunk_pairs: int, safety: bool, compiled: bool = False) -> int:
     """Peak bytes of one synthesis (reach, safety, or both for reach-and-stay).
 
     Per cell: value, input, flags and the source multi-index; per pair: the
     usable flags (and the allowed inputs of a safety game); per window cell:
-    the current set, the local-index map and a summed-area table; per chunk
-    of candidate pairs: the gathered post boxes and the corner indices.
+    the current set and the local-index map. The numpy engine adds a
+    summed-area table over the window and, per chunk of candidate pairs, the
+    gathered post boxes and corner indices; the compiled engine
+    (``compiled_game``) a witness and a watch-list link per pair, and a stamp,
+    candidate slots and a watch-list head per cell.
     """
     pairs = int(cells) * int(inputs)
     window_cells = int(np.prod(np.asarray(window_counts, dtype=float)))
     per_cell = 4 + 4 + 4 + dim * 8 + 8 * 3  # value, input, flags, source, candidates
     per_pair = 3 + (2 if safety else 1)  # valid, usable (+ its mask); allowed / winners
+    if compiled:
+        per_cell += 8 * 5  # stamp, candidate buffer, watch-list head, best input, winners
+        per_pair += 0 if safety else 16  # witness + watch-list link (4 + 4, 8 + 8 at most)
+        return int(cells * per_cell + pairs * per_pair + window_cells * (1 + 8))
     pad = np.where(np.asarray(periodic, dtype=bool), np.asarray(window_counts), 0)
     per_window = 1 + 8 + 3  # member, local index, dilation copies
     table = table_bytes(window_counts, periodic, pad)

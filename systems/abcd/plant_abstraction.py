@@ -14,6 +14,7 @@ another plant.
 
 from __future__ import annotations
 
+from concurrent.futures import Executor
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -27,6 +28,7 @@ from systems.abcd.abstraction import (
 from systems.abcd.cells import cell_set
 from systems.abcd.grid import UniformGrid
 from systems.abcd.growth_bound import GrowthBound, RadiusPost
+from systems.abcd.kernel import CompiledField
 from systems.abcd.successor import invariant_dimensions
 from systems.box import Box
 from systems.errors import DimensionError, ParameterError, ParameterTypeError
@@ -71,10 +73,13 @@ class PlantAbstractionOptions:
 
 def abstract_plant(plant: Plant, grid: UniformGrid, input_grid: UniformGrid,
                    options: PlantAbstractionOptions, domain=None, avoid=None,
-                   progress=None) -> Abstraction:
-    """F2 of ``plant`` on ``grid`` (domain, avoid as in ``compute_abstraction``).
+                   progress=None, executor: Executor | None = None) -> Abstraction:
+    """F2 of ``plant`` on ``grid`` (domain, avoid, executor as in ``compute_abstraction``).
 
-    Raises MemoryLimitError before any work if the problem does not fit.
+    The vector field is handed over as a ``kernel.CompiledField`` (``plant.f_batch``
+    with the plant's compiled kernel), so the generic path runs compiled unless
+    ``AbstractionOptions.engine`` says "numpy". Raises MemoryLimitError before
+    any work if the problem does not fit.
     """
     instance_of(plant, "abstract_plant: plant", Plant)
     instance_of(grid, "abstract_plant: grid", UniformGrid)
@@ -95,17 +100,18 @@ def abstract_plant(plant: Plant, grid: UniformGrid, input_grid: UniformGrid,
     # Refuse first: the input alphabet and the default growth box are the first big costs.
     _refuse_if_inputs_too_many(input_grid, grid, options.abstraction)
     inputs = input_grid.centers()
-    check_abstraction_size(plant.f_batch, grid, inputs, growth, options.abstraction, domain,
-                           avoid, invariant)
+    field = plant.f_batch if options.abstraction.engine == "numpy" else CompiledField(plant)
+    check_abstraction_size(field, grid, inputs, growth, options.abstraction, domain, avoid,
+                           invariant, executor)
     if options.radius_post is None and options.growth_box is None:
         box = default_growth_box(plant, grid, inputs, options.abstraction.tau, domain)
         growth = replace(growth, box=box)
     if options.radius_post is None and plant.has_growth_bound:
         # A hand-written L(u) may be unsound: set it beside the derived one and warn.
         plant.check_growth_bound(growth.box, inputs)
-    abstraction = compute_abstraction(plant.f_batch, grid, inputs, growth, options.abstraction,
+    abstraction = compute_abstraction(field, grid, inputs, growth, options.abstraction,
                                       domain=domain, avoid=avoid, invariant_dims=invariant,
-                                      progress=progress)
+                                      progress=progress, executor=executor)
     return replace(abstraction, plant_identity=plant.identity())
 
 
@@ -132,18 +138,39 @@ def default_growth_box(plant: Plant, grid: UniformGrid, inputs: np.ndarray, tau:
     free = [j for j in range(grid.dim) if j not in invariant]
     M = inputs.shape[0]
     speed = np.zeros(grid.dim)
-    for flat in cells.chunks(max(1, _SPEED_CHUNK // M)):
-        multi = grid.flat_to_multi(flat)
-        if invariant and free:
-            multi = np.unique(multi[:, free], axis=0)
-            x = np.zeros((multi.shape[0], grid.dim))
-            x[:, free] = grid.origin[free] + multi * grid.eta[free]
-        else:
-            x = grid.origin + (multi if free else multi[:1]) * grid.eta
+    for x in _speed_points(grid, cells, free, max(1, _SPEED_CHUNK // M)):
         X = np.repeat(x, M, axis=0)
         U = np.tile(inputs, (x.shape[0], 1))
         speed = np.maximum(speed, np.max(np.abs(plant.f_batch(X, U)), axis=0))
-        if not free:
-            break
     margin = tau * speed + grid.eta
     return Box(lower - margin, upper + margin)
+
+
+def _speed_points(grid: UniformGrid, cells, free: list[int], chunk: int):
+    """Blocks of points, one per class of domain cells that agree in the ``free`` dimensions."""
+    if not free:
+        yield grid.origin[None, :].copy()
+        return
+    counts = grid.counts[free]
+    classes = int(np.prod(counts, dtype=float))
+    if len(free) == grid.dim or classes > _SPEED_CHUNK * 64:
+        for flat in cells.chunks(chunk):
+            multi = grid.flat_to_multi(flat)
+            if len(free) < grid.dim:
+                multi = np.unique(multi[:, free], axis=0)
+                x = np.zeros((multi.shape[0], grid.dim))
+                x[:, free] = grid.origin[free] + multi * grid.eta[free]
+                yield x
+            else:
+                yield grid.origin + multi * grid.eta
+        return
+    strides = np.concatenate([[1], np.cumprod(counts[:-1])]).astype(np.int64)
+    seen = np.zeros(classes, dtype=bool)
+    for flat in cells.chunks():
+        seen[grid.flat_to_multi(flat)[:, free] @ strides] = True
+    keys = np.flatnonzero(seen)
+    for start in range(0, keys.size, chunk):
+        multi = (keys[start:start + chunk, None] // strides) % counts
+        x = np.zeros((multi.shape[0], grid.dim))
+        x[:, free] = grid.origin[free] + multi * grid.eta[free]
+        yield x
