@@ -6,8 +6,8 @@ kernel: the compiled generic path, the plant's f compiled in; distribute: chunks
 concurrent.futures.Executor; between_samples for guarantees on [0, tau]) -> synthesis
 (reach / reach-avoid / reach-and-stay / safe; engines compiled_game + game_kernel and
 numpy_game) -> controller (plain data; files: checked .npz) -> lookup_controller (Drake
-LeafSystem); verify checks a controller independently by fine simulation; diagnostics says why a synthesis
-wins too little and tuning measures a suggested change. tube builds
+LeafSystem); verify checks a controller independently by fine simulation; diagnostics says
+why a synthesis wins too little and tuning measures a suggested change. tube builds
 GAMARA's workspace around a reference; cells, region and memory keep every array proportional
 to the domain and refuse what does not fit before allocating it; threads sets numba's
 threading layer.
