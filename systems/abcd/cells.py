@@ -56,8 +56,10 @@ class CellSet:
             stop = min(start + size, self.grid.num_cells)
             if self.mask is None:
                 yield np.arange(start, stop, dtype=np.int64)
-            else:
-                yield start + np.flatnonzero(self.mask[start:stop])
+                continue
+            piece = start + np.flatnonzero(self.mask[start:stop])
+            if piece.size:  # callers reduce over each piece: never hand them an empty one
+                yield piece
 
     def window(self) -> tuple[np.ndarray, np.ndarray]:
         """(lower, upper) multi-index, inclusive, of the smallest box holding the set."""

@@ -38,3 +38,17 @@ def test_a_sound_hand_bound_is_not_reported_and_matches_the_derived_one(caplog):
     derived = _abstract(_oscillator())
     assert derived.num_transitions <= with_hand.num_transitions
     np.testing.assert_array_less(derived.radii, with_hand.radii + 1e-12)
+
+
+def test_default_growth_box_of_a_sparse_mask_equals_that_of_its_flat_indices():
+    """A domain given as a mask whose cells all lie in the last chunk (once: zero-size max)."""
+    from systems.abcd.plant_abstraction import default_growth_box
+
+    plant = _oscillator()
+    grid = UniformGrid.from_box(Box([-1.0, -1.0], [1.0, 1.0]), [0.001, 0.001])
+    mask = np.zeros(grid.num_cells, dtype=bool)
+    mask[-10:] = True
+    inputs = UniformGrid.from_box(plant.input_box, [1.0]).centers()
+    from_mask = default_growth_box(plant, grid, inputs, 0.05, mask)
+    from_flat = default_growth_box(plant, grid, inputs, 0.05, np.flatnonzero(mask))
+    assert from_mask == from_flat
