@@ -49,6 +49,7 @@ from studies.common import (
     peak_rss_mb,
     study_main,
 )
+from systems.executors import ExecutorOptions, executor_kind, open_executor, scheduler_address
 
 NAME = "bench_abcd"
 TITLE = "Abstraction-based control: abstraction and synthesis cost per case"
@@ -210,8 +211,11 @@ def _setup_base_case(name: str, quick: bool) -> CaseSetup:
 
 
 def run_case(name: str, quick: bool, controller_path: Path | None = None,
-             abstraction_path: Path | None = None, seed: int = DEFAULT_SEED) -> dict:
+             abstraction_path: Path | None = None, seed: int = DEFAULT_SEED,
+             executor=None) -> dict:
     """Abstraction + reach(-avoid) synthesis of one case, timed, then verified; optionally saved.
+
+    ``executor``: where the abstraction's chunks of cells run (None: in this process).
 
     The compiled kernels are loaded (compiled on first use) before the clocks start and
     that time is recorded apart, as ``compile_s``.
@@ -224,7 +228,7 @@ def run_case(name: str, quick: bool, controller_path: Path | None = None,
     load = os.getloadavg()[0]
     start, cpu = time.perf_counter(), time.process_time()
     abstraction = abstract_plant(setup.plant, setup.grid, setup.input_grid, setup.options,
-                                 domain=setup.domain, avoid=setup.avoid)
+                                 domain=setup.domain, avoid=setup.avoid, executor=executor)
     abstraction_s, abstraction_cpu_s = time.perf_counter() - start, time.process_time() - cpu
     start, cpu = time.perf_counter(), time.process_time()
     # Least effort among the inputs of equal worst-case value (SCOTS takes the first).
@@ -251,7 +255,7 @@ def run_case(name: str, quick: bool, controller_path: Path | None = None,
             "abstraction_cpu_s": abstraction_cpu_s, "synthesis_cpu_s": synthesis_cpu_s,
             "load_average_1min": load,
             "engine": abstraction.engine, "synthesis_engine": least_effort.engine,
-            "executor": "in process", "peak_rss_mb": peak,
+            "executor": executor_kind(executor), "peak_rss_mb": peak,
             "estimated_mb": estimate_mb(setup, abstraction),
             "winning_cells": result.num_winning,
             "winning_cells_scots": result.num_winning - result.num_goal,
@@ -283,10 +287,13 @@ def _verify(setup: CaseSetup, abstraction, controller, quick: bool, seed: int) -
 def run_case_in_subprocess(name: str, quick: bool, workdir: Path,
                            controller_path: Path | None = None,
                            abstraction_path: Path | None = None,
-                           seed: int = DEFAULT_SEED, cold: bool = False) -> dict:
+                           seed: int = DEFAULT_SEED, cold: bool = False,
+                           scheduler: str | None = None) -> dict:
     """``run_case`` in a fresh interpreter, so that peak RSS is this case's alone.
 
     ``cold``: with empty kernel and numba caches, so ``compile_s`` is a first compile.
+    ``scheduler``: a Dask scheduler address; the child joins that cluster and sends the
+    abstraction's chunks of cells there (``systems.executors.scheduler_address``).
     """
     workdir.mkdir(parents=True, exist_ok=True)
     record_path = workdir / f"{name}_record.json"
@@ -298,6 +305,8 @@ def run_case_in_subprocess(name: str, quick: bool, workdir: Path,
         command += ["--controller", str(controller_path)]
     if abstraction_path is not None:
         command += ["--abstraction", str(abstraction_path)]
+    if scheduler is not None:
+        command += ["--scheduler", scheduler]
     with tempfile.TemporaryDirectory(dir=workdir, prefix="cold-cache-") as cache:
         env = dict(os.environ)
         if cold:
@@ -342,7 +351,8 @@ def run(config: StudyConfig) -> StudyResult:
     names = case_names(config.quick, beyond=True)
     for i, name in enumerate(names):
         runs = [run_case_in_subprocess(name, config.quick, directory / "runs", seed=config.seed,
-                                       cold=repeat == 0)
+                                       cold=repeat == 0,
+                                       scheduler=scheduler_address(config.executor))
                 for repeat in range(REPEATS[config.quick])]
         records.append(median_record(runs))
         config.report("bench_abcd cases", i + 1, len(names))
@@ -377,13 +387,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--abstraction", type=Path)
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    parser.add_argument("--scheduler")
     known, rest = parser.parse_known_args(argv)
     if known.case is not None:
-        record = run_case(known.case, known.quick, known.controller, known.abstraction,
-                          known.seed)
+        options = ExecutorOptions(kind="dask", scheduler=known.scheduler) if known.scheduler \
+            else ExecutorOptions()
+        with open_executor(options) as executor:
+            record = run_case(known.case, known.quick, known.controller, known.abstraction,
+                              known.seed, executor)
         known.record.write_text(json.dumps(record))
         return 0
-    forwarded = list(rest) + (["--quick"] if known.quick else [])
+    forwarded = list(rest) + (["--quick"] if known.quick else []) + (
+        ["--scheduler", known.scheduler] if known.scheduler else [])
     return study_main(NAME, TITLE, run, forwarded)
 
 

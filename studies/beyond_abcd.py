@@ -104,7 +104,8 @@ def run_abstraction(config, sizes, out, result, cart_pole) -> None:
     setup = cart_pole_tube_case(plant, reference, sizes)
     tube, inputs, domain, options = setup.tube, setup.input_grid, setup.domain, setup.options
     start = time.perf_counter()
-    abstraction = abstract_plant(plant, tube.grid, inputs, options, domain=domain)
+    abstraction = abstract_plant(plant, tube.grid, inputs, options, domain=domain,
+                                 executor=config.executor)
     abstraction_s = time.perf_counter() - start
     start = time.perf_counter()
     least_effort = SynthesisOptions(input_cost=np.sum(abstraction.inputs**2, axis=1))

@@ -35,6 +35,7 @@ from studies.bench_abcd import (
     setup_case,
 )
 from studies.common import StudyConfig, StudyResult, Table, study_main
+from systems.executors import scheduler_address
 
 NAME = "chapter4"
 TITLE = "Chapter 4: abstraction-based control design in a tube (pendulum, unicycle, SCOTS vehicle)"
@@ -75,7 +76,8 @@ def run(config: StudyConfig) -> StudyResult:
         path = directory / f"{name}_controller.npz"
         abstraction_path = directory / f"{name}_abstraction.npz" if name == STAY_CASE else None
         record = run_case_in_subprocess(name, config.quick, directory / "runs", path,
-                                        abstraction_path, config.seed)
+                                        abstraction_path, config.seed,
+                                        scheduler=scheduler_address(config.executor))
         case = _Case(name, record, Controller.load(path), setup_case(name, config.quick))
         rows.append(_case_row(case))
         _case_checks(result, case, config.quick)

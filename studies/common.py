@@ -77,7 +77,7 @@ class StudyConfig:
     executor : concurrent.futures.Executor, optional
         The executor opened for ``executor_options`` (:func:`study_executor`);
         None: each engine's own local process pool. Studies pass it to
-        ``run_monte_carlo`` (and to the abstraction once it takes one).
+        ``run_monte_carlo`` and to the abstraction (``abstract_plant(..., executor=)``).
     """
 
     out_dir: Path = DEFAULT_OUT

@@ -192,6 +192,19 @@ def executor_kind(executor: Executor | None) -> str:
     return LOCAL
 
 
+def scheduler_address(executor: Executor | None) -> str | None:
+    """The scheduler address of a Dask executor (so a child process can join the same cluster).
+
+    None for a local executor (None, a process or thread pool, ``InProcessExecutor``).
+    """
+    if isinstance(executor, DaskExecutor):
+        return str(executor.client.scheduler.address)
+    client = getattr(executor, "_client", None)
+    if executor_kind(executor) == DASK and client is not None:
+        return str(client.scheduler.address)
+    return None
+
+
 @contextmanager
 def open_executor(options: ExecutorOptions) -> Iterator[Executor | None]:
     """The executor ``options`` choose (None for "local"), shut down when the block ends.

@@ -56,3 +56,18 @@ def _tmp():
     from pathlib import Path
 
     return Path(tempfile.mkdtemp(prefix="bench-abcd-"))
+
+
+@pytest.mark.timeout(600)
+def test_a_case_in_a_child_process_joins_a_dask_cluster_and_gives_the_local_result(tmp_path):
+    """chapter 4 and bench_abcd run each case in a child process: with --executor dask the
+    child joins the cluster at its scheduler address and sends its chunks of cells there."""
+    distributed = pytest.importorskip("distributed")
+    local = run_case_in_subprocess("pendulum_w", True, tmp_path / "local", seed=3)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        remote = run_case_in_subprocess("pendulum_w", True, tmp_path / "dask", seed=3,
+                                        scheduler=cluster.scheduler_address)
+    assert (local["executor"], remote["executor"]) == ("local", "dask")
+    for key in ("cells", "inputs", "transitions", "winning_cells", "winning_cells_scots"):
+        assert remote[key] == local[key], key
