@@ -264,7 +264,17 @@ def run_case(name: str, quick: bool, controller_path: Path | None = None,
             "initial_value": int(controller.lookup(setup.initial_state[None, :])[2][0]),
             "inter_sample": bool(abstraction.inter_sample),
             "verification": _verify(setup, abstraction, controller, quick, seed),
+            "diagnostics": "" if initial else _diagnostics(setup, abstraction, result),
             "note": setup.note, **extra}
+
+
+def _diagnostics(setup: CaseSetup, abstraction, result) -> str:
+    """Why the initial state loses (``diagnose_synthesis``), for the report; not timed."""
+    from systems.abcd import diagnose_synthesis
+
+    return diagnose_synthesis(abstraction, result, initial_state=setup.initial_state,
+                              tube=setup.tube, reference=setup.reference,
+                              disturbance_bound=setup.options.disturbance_bound).summary()
 
 
 def _verify(setup: CaseSetup, abstraction, controller, quick: bool, seed: int) -> dict:

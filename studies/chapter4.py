@@ -130,6 +130,9 @@ def _case_checks(result: StudyResult, case: _Case, quick: bool) -> None:
     if case.setup.tube is not None and not name.endswith(INTER_SUFFIX):
         result.check(f"{name}: the reference's initial state wins", record["initial_winning"],
                      f"V = {record['initial_value']}")
+    if record.get("diagnostics"):
+        result.notes.append(f"{name}: the initial state does not win; diagnose_synthesis says: "
+                            + record["diagnostics"].replace("\n", "; "))
     elif name == "scots_vehicle" and not quick:
         result.check(f"{name}: SCOTS's counts (91,035 cells, 49 inputs, 35.8 M transitions)",
                      (record["cells"], record["inputs"]) == (91035, 49)
