@@ -7,9 +7,10 @@ empty kernel and numba caches, prints the medians and writes
 transitions, bytes_per_pair, bytes_per_transition, engine (compiled / table / numpy),
 compile_cold_s and compile_cached_s (the kernels' first compile and their cache load, not
 part of the times), abstraction_s and synthesis_s (wall) with abstraction_cpu_s and
-synthesis_cpu_s (CPU of all threads), load_average_1min, peak_rss_mb, estimated_mb (the
-refuse-first estimate), executor, winning_cells (the paper's fixed point: target cells
-included), winning_cells_scots (SCOTS's ``WinningDomain::get_size``: target cells
+synthesis_cpu_s (CPU of all threads), load_average_1min, peak_rss_mb, baseline_rss_mb
+(resident memory once the interpreter, Drake and the kernels are loaded, before the work),
+estimated_mb (the refuse-first estimate), executor, winning_cells (the paper's fixed point:
+target cells included), winning_cells_scots (SCOTS's ``WinningDomain::get_size``: target cells
 excluded), initial_winning, and verification: ``verify_controller``'s independent check
 (violations of samples; fine RK4, not timed).
 
@@ -47,6 +48,7 @@ from studies.common import (
     StudyResult,
     environment_metadata,
     peak_rss_mb,
+    resident_mb,
     study_main,
 )
 from systems.executors import ExecutorOptions, executor_kind, open_executor, scheduler_address
@@ -225,6 +227,7 @@ def run_case(name: str, quick: bool, controller_path: Path | None = None,
 
     setup = setup_case(name, quick)
     compile_s, engine = prepare(setup)
+    baseline = resident_mb()
     load = os.getloadavg()[0]
     start, cpu = time.perf_counter(), time.process_time()
     abstraction = abstract_plant(setup.plant, setup.grid, setup.input_grid, setup.options,
@@ -256,6 +259,7 @@ def run_case(name: str, quick: bool, controller_path: Path | None = None,
             "load_average_1min": load,
             "engine": abstraction.engine, "synthesis_engine": least_effort.engine,
             "executor": executor_kind(executor), "peak_rss_mb": peak,
+            "baseline_rss_mb": baseline,
             "estimated_mb": estimate_mb(setup, abstraction),
             "winning_cells": result.num_winning,
             "winning_cells_scots": result.num_winning - result.num_goal,
@@ -334,7 +338,7 @@ def median_record(records: list[dict]) -> dict:
     """Medians over the fresh processes; the first ran with cold caches (its compile apart)."""
     out = dict(records[0])
     for key in ("abstraction_s", "synthesis_s", "abstraction_cpu_s", "synthesis_cpu_s",
-                "load_average_1min", "peak_rss_mb", "safety_compiled_s",
+                "load_average_1min", "peak_rss_mb", "baseline_rss_mb", "safety_compiled_s",
                 "safety_numpy_s", "synthesis_numpy_s", "abstraction_numpy_s"):
         if key in out:
             out[key] = float(np.median([r[key] for r in records]))

@@ -14,7 +14,8 @@ def case_table(records: list[dict], repeats: int, quick: bool) -> Table:
              r["bytes_per_pair"], r["bytes_per_transition"], r["engine"],
              r["compile_cold_s"], r["compile_cached_s"], r["abstraction_s"], r["synthesis_s"],
              r["total_s"], r["paper_total_s"], r["total_s"] / r["paper_total_s"],
-             r["peak_rss_mb"], r["estimated_mb"], r["paper_ram_gb"] * 1024, r["winning_cells"],
+             r["peak_rss_mb"], r.get("baseline_rss_mb"), r["estimated_mb"],
+             r["paper_ram_gb"] * 1024, r["winning_cells"],
              r["winning_cells_scots"], r["initial_winning"], r["verification"]["summary"]]
             for r in records]
     return Table(
@@ -23,6 +24,7 @@ def case_table(records: list[dict], repeats: int, quick: bool) -> Table:
         ["case", "n", "cells", "inputs", "transitions", "bytes / pair", "bytes / transition",
          "engine", "compile s (cold cache)", "kernel load s (cached)", "abstraction s",
          "synthesis s", "total s", "paper/SCOTS total s", "ratio", "peak RSS MB",
+         "RSS before the work MB",
          "estimate MB (numpy arrays)", "paper/SCOTS MB", "winning cells (with target)",
          "winning cells (SCOTS: without)", "initial wins", "verification"], rows,
         note="Paper: GAMARA on a 2.4 GHz Xeon (CPU s); scots_*: SCOTS v0.2 measured on a "
@@ -30,8 +32,9 @@ def case_table(records: list[dict], repeats: int, quick: bool) -> Table:
              "compiled = the numba kernel (generic path), table = the translation-invariance "
              "shortcut, numpy = the vectorized path. Compile: first run with empty kernel and "
              "numba caches (not in the abstraction time); later runs load the cache. Synthesis: "
-             "the compiled engine. Peak RSS includes the Python + Drake interpreter (~125 MB) "
-             "and numba/LLVM; the estimate is the refuse-first bound of the abstraction's and "
+             "the compiled engine. Peak RSS is the whole process: the interpreter with Drake, "
+             "numba and the loaded kernels (the RSS before the work, 230-250 MB here) plus "
+             "the case's arrays; the estimate is the refuse-first bound of the abstraction's and "
              "the reach game's arrays. Winning cells: the paper's fixed point counts the "
              "target cells, SCOTS's get_size does not. Verification: verify_controller, fine "
              "RK4 of the true dynamics under admissible disturbances (not timed).")

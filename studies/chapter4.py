@@ -233,7 +233,9 @@ def _headline(result: StudyResult, name: str, record: dict, paper: dict) -> None
                    paper["abstraction_s"] + paper["synthesis_s"],
                    record["abstraction_s"] + record["synthesis_s"])
     if np.isfinite(paper["ram_gb"]):
-        result.compare(label, "peak memory MB (ours: whole process, ~125 MB is Python + Drake)",
+        before = record.get("baseline_rss_mb", float("nan"))
+        result.compare(label, f"peak memory MB (ours: whole process, {before:.0f} MB of it "
+                       "the interpreter, Drake and numba before the work)",
                        paper["ram_gb"] * 1024, record["peak_rss_mb"])
 
 

@@ -226,6 +226,17 @@ def _cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
+def _status_mb(field: str) -> float | None:
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith(field):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return None
+
+
 def peak_rss_mb() -> float:
     """Peak resident memory of this process so far, in MB.
 
@@ -233,16 +244,22 @@ def peak_rss_mb() -> float:
     /proc/self/status. ru_maxrss is not used on Linux: it survives fork + exec,
     so a benchmark child started by a large parent would report the parent's size.
     """
-    try:
-        with open("/proc/self/status") as status:
-            for line in status:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) / 1024.0
-    except OSError:
-        pass
+    peak = _status_mb("VmHWM:")
+    if peak is not None:
+        return peak
     import resource
 
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def resident_mb() -> float:
+    """Resident memory of this process now, in MB (VmRSS; nan where /proc is missing).
+
+    The benchmarks read it once the interpreter, Drake and the compiled kernels are
+    loaded, so that a peak can be set beside what the process held before the work.
+    """
+    now = _status_mb("VmRSS:")
+    return float("nan") if now is None else now
 
 
 def seed_argument(text: str) -> int:
