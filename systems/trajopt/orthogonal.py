@@ -57,7 +57,10 @@ from systems.trajopt.program import (
     timed_build,
 )
 from systems.trajopt.reference import Reference
-from systems.trajopt.sparse_constraint import GradientCost, SegmentConstraint
+from systems.trajopt.sparse_constraint import (
+    SegmentConstraint,
+    add_held_input_cost,
+)
 
 
 @dataclass(frozen=True)
@@ -174,24 +177,6 @@ def _add_path_points(p: _Program, problem: TrajectoryProblem, k: int, stacked, u
         add_path_constraints(p.prog, problem, row @ stacked, u, f"{k} + {j + 1}/{P + 1}")
 
 
-def _add_input_cost(p: _Program, problem: TrajectoryProblem) -> None:
-    """h sum_k u_k'Ru_k (the quadrature weights sum to 1): quadratic for a fixed t_f."""
-    N = problem.num_segments
-    R = np.kron(np.eye(N), problem.input_weight)
-    U = p.inputs.reshape(-1)
-    if p.t_f_var is None:
-        h = problem.final_time / N
-        p.prog.AddQuadraticCost(2.0 * h * R, np.zeros(U.size), U, is_convex=True
-                                ).evaluator().set_description("running cost")
-        return
-
-    def evaluate(z: np.ndarray):
-        u, t_f = z[:-1], z[-1]
-        quadratic = float(u @ R @ u)
-        return t_f / N * quadratic, np.append(2.0 * t_f / N * (R @ u), quadratic / N)
-
-    p.prog.AddCost(GradientCost(U.size + 1, evaluate), np.append(U, p.t_f_var),
-                   description="running cost")
 
 
 def _defect_structure(p: _Program, problem: TrajectoryProblem, dynamics) -> np.ndarray:
@@ -278,7 +263,8 @@ def build_orthogonal_collocation(
         prog.AddBoundingBoxConstraint(np.tile(box.lower, N), np.tile(box.upper, N),
                                       inputs.reshape(-1)).evaluator().set_description(
                                           "input bounds")
-    _add_input_cost(p, problem)
+    add_held_input_cost(p.prog, p.inputs, p.t_f_var, problem.num_segments,
+                        problem.input_weight, problem.final_time)
     if not symbolic:
         _add_generated_defects(p, problem)
     start, goal = problem.initial_set, problem.goal_set

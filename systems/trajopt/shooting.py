@@ -45,7 +45,11 @@ from systems.trajopt.program import (
 )
 from systems.trajopt.reference import Reference
 from systems.trajopt.rk4_sensitivity import rk4_sensitivity
-from systems.trajopt.sparse_constraint import GradientCost, SegmentConstraint
+from systems.trajopt.sparse_constraint import (
+    GradientCost,
+    SegmentConstraint,
+    add_held_input_cost,
+)
 
 METHOD = "multiple_shooting"
 
@@ -216,27 +220,10 @@ def _add_generated_segments(p: _Program, problem: TrajectoryProblem, substeps: i
         p.prog.AddCost(_generated_cost(problem, substeps, fixed), variables,
                        description="running cost")
     else:
-        _add_held_input_cost(p, problem)
+        add_held_input_cost(p.prog, p.inputs, p.t_f_var, problem.num_segments,
+                            problem.input_weight, problem.final_time)
 
 
-def _add_held_input_cost(p: _Program, problem: TrajectoryProblem) -> None:
-    """h sum_k u_k'Ru_k, exact for held inputs: quadratic for a fixed t_f."""
-    N = problem.num_segments
-    R = np.kron(np.eye(N), problem.input_weight)
-    U = p.inputs.reshape(-1)
-    if p.t_f_var is None:
-        h = problem.final_time / N
-        p.prog.AddQuadraticCost(2.0 * h * R, np.zeros(U.size), U, is_convex=True
-                                ).evaluator().set_description("running cost")
-        return
-
-    def evaluate(z: np.ndarray):
-        u, t_f = z[:-1], z[-1]
-        quadratic = float(u @ R @ u)
-        return t_f / N * quadratic, np.append(2.0 * t_f / N * (R @ u), quadratic / N)
-
-    p.prog.AddCost(GradientCost(U.size + 1, evaluate), np.append(U, p.t_f_var),
-                   description="running cost")
 
 
 def _add_autodiff_segment(p: _Program, problem: TrajectoryProblem, k: int,

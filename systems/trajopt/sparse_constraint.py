@@ -214,3 +214,29 @@ class GradientCost:
             return InitializeAutoDiff(np.array([value]), gradient)[0, 0]
         finally:
             CLOCK.tick(start)
+
+
+def add_held_input_cost(prog: MathematicalProgram, inputs: np.ndarray, t_f_var,
+                        num_segments: int, input_weight: np.ndarray, final_time: float) -> None:
+    """h sum_k u_k'Ru_k over N held inputs (rows of ``inputs``), h = t_f / N: a convex
+    quadratic cost for a fixed t_f, else a :class:`GradientCost` of (u, t_f).
+
+    Exact for inputs held over each segment (multiple shooting), and orthogonal
+    collocation's quadrature of its held input (the weights sum to 1).
+    """
+    N = int(num_segments)
+    R = np.kron(np.eye(N), input_weight)
+    U = np.asarray(inputs).reshape(-1)
+    if t_f_var is None:
+        h = final_time / N
+        prog.AddQuadraticCost(2.0 * h * R, np.zeros(U.size), U, is_convex=True
+                              ).evaluator().set_description("running cost")
+        return
+
+    def evaluate(z: np.ndarray):
+        u, t_f = z[:-1], z[-1]
+        quadratic = float(u @ R @ u)
+        return t_f / N * quadratic, np.append(2.0 * t_f / N * (R @ u), quadratic / N)
+
+    prog.AddCost(GradientCost(U.size + 1, evaluate), np.append(U, t_f_var),
+                 description="running cost")

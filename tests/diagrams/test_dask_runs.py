@@ -20,27 +20,30 @@ import dask
 import numpy as np
 import pytest
 from distributed import Client, LocalCluster
-from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import MatrixGain
 
 from diagrams.closed_loop import TrackingClosedLoopFactory, TrackingJudge, assemble_closed_loop
 from diagrams.executors import InProcessExecutor
 from diagrams.initial_states import samples_around_reference
-from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
+from diagrams.monte_carlo import MonteCarloOptions, run_monte_carlo
 from diagrams.records import ERROR, STAGE_BUDGET, STAGE_JUDGE, STAGE_WORKER, SUCCESS
 from studies.problems import paper_reference
-from systems.box import Box
 from systems.errors import ClosedLoopBuildError, MonteCarloInterrupted
 from systems.executors import LOCAL_CLUSTER_HTTP, DaskExecutor, ExecutorOptions, open_executor
 from systems.lqr.tracker import TwoStageTrackerOptions, design_two_stage_tracker
-from systems.plants import Pendulum, PendulumParameters, Plant
+from systems.plants import Pendulum, PendulumParameters
+from tests.diagrams.fault_loops import TOLERANCE
+from tests.diagrams.fault_loops import KillingJudge as _KillingJudge
+from tests.diagrams.fault_loops import NanAbove as _NanAbove
+from tests.diagrams.fault_loops import RaisingJudge as _RaisingJudge
+from tests.diagrams.fault_loops import decay as _decay
+from tests.diagrams.fault_loops import options as _options
+from tests.diagrams.fault_loops import samples as _samples
+from tests.diagrams.fault_loops import tracking_judge as _judge
 
 pytestmark = pytest.mark.timeout(300)  # a hang guard: a regression fails, CI does not stall
 
 HANG_GUARD_S = 180
-NAN_ABOVE = 4.0
-END_TIME = 5.0
-TOLERANCE = 1e-2
 SLOW_JUDGE_S = 0.3
 CHUNK = 20
 STOPPED_WITHIN = 6  # samples a running chunk may still judge after the stop (of CHUNK)
@@ -54,27 +57,6 @@ def cluster():
         yield executor
 
 
-def _decay() -> Plant:
-    return Plant("decay", _decay_field, ("x",), ("u",), Box([-np.inf], [np.inf]))
-
-
-def _decay_field(x, u):
-    return [-x[0] + u[0]]
-
-
-class _NanAbove(LeafSystem):
-    """u = -x, but NaN once x > NAN_ABOVE."""
-
-    def __init__(self):
-        super().__init__()
-        self.DeclareVectorInputPort("x", 1)
-        self.DeclareVectorOutputPort("u", 1, self._calc)
-
-    def _calc(self, context, output):
-        x = self.get_input_port(0).Eval(context)[0]
-        output.SetAtIndex(0, np.nan if x > NAN_ABOVE else -x)
-
-
 @dataclasses.dataclass(frozen=True)
 class _StableLoop:
     nan_above: bool = False
@@ -85,43 +67,6 @@ class _StableLoop:
             raise RuntimeError("this factory builds only in the parent")
         controller = _NanAbove() if self.nan_above else MatrixGain(np.array([[-1.0]]))
         return assemble_closed_loop(_decay(), controller)
-
-
-@dataclasses.dataclass(frozen=True)
-class _KillingJudge:
-    """SIGKILLs its own worker on sample ``victim``, at most ``times`` times (marker files)."""
-
-    inner: TrackingJudge
-    victim: int
-    markers: str
-    times: int
-
-    @property
-    def metric_names(self):
-        return self.inner.metric_names
-
-    def __call__(self, record):
-        if record.index == self.victim:
-            done = sorted(Path(self.markers).glob("kill-*"))
-            if len(done) < self.times:
-                (Path(self.markers) / f"kill-{len(done)}-{os.getpid()}").touch()
-                os.kill(os.getpid(), signal.SIGKILL)
-        return self.inner(record)
-
-
-@dataclasses.dataclass(frozen=True)
-class _RaisingJudge:
-    inner: TrackingJudge
-    victim: int
-
-    @property
-    def metric_names(self):
-        return self.inner.metric_names
-
-    def __call__(self, record):
-        if record.index == self.victim:
-            raise ZeroDivisionError("the judge divided by zero")
-        return self.inner(record)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -141,22 +86,6 @@ class _SlowJudge:
             (Path(self.markers) / f"judged-{record.index}").touch()
             time.sleep(SLOW_JUDGE_S)
         return self.inner(record)
-
-
-def _judge() -> TrackingJudge:
-    return TrackingJudge(goal_state=np.zeros(1), tolerance=TOLERANCE)
-
-
-def _samples(count: int, bad: tuple[int, ...] = ()) -> MonteCarloSamples:
-    x0 = np.linspace(-2.0, 2.0, count)[:, None]
-    for index in bad:
-        x0[index] = 2.0 * NAN_ABOVE
-    return MonteCarloSamples(x0, np.zeros(count), np.full(count, END_TIME),
-                             np.arange(count) + 100)
-
-
-def _options(**changes) -> MonteCarloOptions:
-    return dataclasses.replace(MonteCarloOptions(workers=2, chunk_size=3), **changes)
 
 
 def _assert_same(result, expected) -> None:

@@ -16,38 +16,21 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import MatrixGain
 
 from diagrams.closed_loop import TrackingJudge, assemble_closed_loop
-from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
+from diagrams.monte_carlo import run_monte_carlo
 from diagrams.records import ERROR, STAGE_BUDGET, STAGE_JUDGE, STAGE_WORKER, SUCCESS
-from systems.box import Box
 from systems.errors import ClosedLoopBuildError
-from systems.plants import Plant
+from tests.diagrams.fault_loops import KillingJudge as _KillingJudge
+from tests.diagrams.fault_loops import NanAbove as _NanAbove
+from tests.diagrams.fault_loops import RaisingJudge as _RaisingJudge
+from tests.diagrams.fault_loops import decay as _decay
+from tests.diagrams.fault_loops import options as _options
+from tests.diagrams.fault_loops import samples as _samples
+from tests.diagrams.fault_loops import tracking_judge as _judge
 
 HANG_GUARD_S = 120  # pytest-timeout: a regression fails here instead of hanging CI
-NAN_ABOVE = 4.0
-END_TIME = 5.0
-TOLERANCE = 1e-2  # |x(5)| = |x0| e^-10 for the stable loop
-
-
-def _decay() -> Plant:
-    return Plant("decay", lambda x, u: [-x[0] + u[0]], ("x",), ("u",),
-                 Box([-np.inf], [np.inf]))
-
-
-class _NanAbove(LeafSystem):
-    """u = -x, but NaN once x > NAN_ABOVE."""
-
-    def __init__(self):
-        super().__init__()
-        self.DeclareVectorInputPort("x", 1)
-        self.DeclareVectorOutputPort("u", 1, self._calc)
-
-    def _calc(self, context, output):
-        x = self.get_input_port(0).Eval(context)[0]
-        output.SetAtIndex(0, np.nan if x > NAN_ABOVE else -x)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,60 +46,6 @@ class _StableLoop:
 class _RaisingFactory:
     def build(self):
         raise ValueError("no plant here")
-
-
-@dataclasses.dataclass(frozen=True)
-class _KillingJudge:
-    """Delegates to a TrackingJudge, but SIGKILLs its own worker on sample ``victim``, at most
-    ``times`` times over all processes (counted by marker files)."""
-
-    inner: TrackingJudge
-    victim: int
-    markers: str
-    times: int
-
-    @property
-    def metric_names(self):
-        return self.inner.metric_names
-
-    def __call__(self, record):
-        if record.index == self.victim:
-            done = sorted(Path(self.markers).glob("kill-*"))
-            if len(done) < self.times:
-                (Path(self.markers) / f"kill-{len(done)}-{os.getpid()}").touch()
-                os.kill(os.getpid(), signal.SIGKILL)
-        return self.inner(record)
-
-
-@dataclasses.dataclass(frozen=True)
-class _RaisingJudge:
-    inner: TrackingJudge
-    victim: int
-
-    @property
-    def metric_names(self):
-        return self.inner.metric_names
-
-    def __call__(self, record):
-        if record.index == self.victim:
-            raise ZeroDivisionError("the judge divided by zero")
-        return self.inner(record)
-
-
-def _judge() -> TrackingJudge:
-    return TrackingJudge(goal_state=np.zeros(1), tolerance=TOLERANCE)
-
-
-def _samples(count: int, bad: tuple[int, ...] = ()) -> MonteCarloSamples:
-    x0 = np.linspace(-2.0, 2.0, count)[:, None]
-    for index in bad:
-        x0[index] = 2.0 * NAN_ABOVE
-    return MonteCarloSamples(x0, np.zeros(count), np.full(count, END_TIME),
-                             np.arange(count) + 100)
-
-
-def _options(**changes) -> MonteCarloOptions:
-    return dataclasses.replace(MonteCarloOptions(workers=2, chunk_size=3), **changes)
 
 
 @pytest.mark.timeout(HANG_GUARD_S)
@@ -172,7 +101,7 @@ def test_a_judge_that_raises_on_one_sample_loses_nothing_else():
     assert [e.index for e in result.errors] == [3]
     error = result.errors[0]
     assert error.stage == STAGE_JUDGE and error.exception_type == "ZeroDivisionError"
-    assert "_RaisingJudge" in error.message and "divided by zero" in error.message
+    assert "RaisingJudge" in error.message and "divided by zero" in error.message
     assert np.all(np.delete(result.verdicts, 3) == SUCCESS)
     assert result.success_rate == pytest.approx(0.9)
 

@@ -1,0 +1,105 @@
+"""The scalar closed loops and fault-injecting judges that the worker-pool and Dask tests share.
+
+The closed loop is x' = -x + u with u = -x, or a controller that turns NaN for
+x > NAN_ABOVE (Drake's error-controlled step then loops for ever inside C++,
+ignoring SIGINT). The judges delegate to a TrackingJudge, but raise or SIGKILL
+their own worker on one sample. Everything here is picklable by reference, so
+process-pool and Dask workers can rebuild it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import signal
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from diagrams.closed_loop import TrackingJudge
+from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples
+from systems.box import Box
+from systems.plants import Plant
+
+NAN_ABOVE = 4.0
+END_TIME = 5.0
+TOLERANCE = 1e-2  # |x(5)| = |x0| e^-10 for the stable loop
+
+
+def decay_field(x, u):
+    return [-x[0] + u[0]]
+
+
+def decay() -> Plant:
+    return Plant("decay", decay_field, ("x",), ("u",), Box([-np.inf], [np.inf]))
+
+
+class NanAbove(LeafSystem):
+    """u = -x, but NaN once x > NAN_ABOVE."""
+
+    def __init__(self):
+        super().__init__()
+        self.DeclareVectorInputPort("x", 1)
+        self.DeclareVectorOutputPort("u", 1, self._calc)
+
+    def _calc(self, context, output):
+        x = self.get_input_port(0).Eval(context)[0]
+        output.SetAtIndex(0, np.nan if x > NAN_ABOVE else -x)
+
+
+@dataclasses.dataclass(frozen=True)
+class KillingJudge:
+    """SIGKILLs its own worker on sample ``victim``, at most ``times`` times over all
+    processes (counted by marker files in ``markers``)."""
+
+    inner: TrackingJudge
+    victim: int
+    markers: str
+    times: int
+
+    @property
+    def metric_names(self):
+        return self.inner.metric_names
+
+    def __call__(self, record):
+        if record.index == self.victim:
+            done = sorted(Path(self.markers).glob("kill-*"))
+            if len(done) < self.times:
+                (Path(self.markers) / f"kill-{len(done)}-{os.getpid()}").touch()
+                os.kill(os.getpid(), signal.SIGKILL)
+        return self.inner(record)
+
+
+@dataclasses.dataclass(frozen=True)
+class RaisingJudge:
+    """Raises ZeroDivisionError on sample ``victim``."""
+
+    inner: TrackingJudge
+    victim: int
+
+    @property
+    def metric_names(self):
+        return self.inner.metric_names
+
+    def __call__(self, record):
+        if record.index == self.victim:
+            raise ZeroDivisionError("the judge divided by zero")
+        return self.inner(record)
+
+
+def tracking_judge() -> TrackingJudge:
+    return TrackingJudge(goal_state=np.zeros(1), tolerance=TOLERANCE)
+
+
+def samples(count: int, bad: tuple[int, ...] = ()) -> MonteCarloSamples:
+    """x0 spread over [-2, 2]; the ``bad`` ones start beyond NAN_ABOVE."""
+    x0 = np.linspace(-2.0, 2.0, count)[:, None]
+    for index in bad:
+        x0[index] = 2.0 * NAN_ABOVE
+    return MonteCarloSamples(x0, np.zeros(count), np.full(count, END_TIME),
+                             np.arange(count) + 100)
+
+
+def options(**changes) -> MonteCarloOptions:
+    return dataclasses.replace(MonteCarloOptions(workers=2, chunk_size=3), **changes)
