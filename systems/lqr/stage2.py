@@ -32,6 +32,7 @@ from pydrake.systems.controllers import (
 from pydrake.trajectories import PiecewisePolynomial
 
 from systems.errors import DimensionError, SolverFailedError
+from systems.fileformat import check_identity
 from systems.plants.plant import Plant
 from systems.trajopt.reference import Reference
 from systems.validation import instance_of
@@ -67,8 +68,28 @@ class Stage2Result:
     solve_s: float
 
 
-def check_reference_matches(plant: Plant, reference: Reference) -> None:
-    """Raise DimensionError if the reference's n, m differ from the plant's."""
+DYNAMICS_IDENTITY = ("n", "m", "state_names", "input_names", "dynamics_sha256")
+"""The parts of ``Plant.identity()`` a reference must share with the plant a tracker is
+designed for: its dynamics. The bounds may differ (a reference solved under tighter
+input bounds than the actuator's is a valid reference)."""
+
+
+def check_reference_matches(plant: Plant, reference: Reference,
+                            allow_identity_mismatch: bool = False) -> None:
+    """Refuse a reference solved for other dynamics than ``plant``'s.
+
+    Linearizing one plant along another plant's trajectory gives gains that look
+    fine and track nothing (a reference of a 1 kg pendulum on a 2 kg one), so the
+    reference's recorded identity is compared on :data:`DYNAMICS_IDENTITY`. A
+    reference without an identity (built by hand) is checked on n and m only.
+
+    Raises
+    ------
+    DimensionError
+        The reference's n, m differ from the plant's.
+    IdentityMismatchError
+        Its dynamics differ, unless ``allow_identity_mismatch`` (then a warning).
+    """
     instance_of(plant, "plant", Plant)
     instance_of(reference, "reference", Reference)
     if reference.num_states != plant.n or reference.num_inputs != plant.m:
@@ -76,6 +97,14 @@ def check_reference_matches(plant: Plant, reference: Reference) -> None:
             f"reference has n = {reference.num_states}, m = {reference.num_inputs} but "
             f"{plant.name} has n = {plant.n}, m = {plant.m}; use a reference of this plant"
         )
+    if not reference.plant_identity:
+        return
+    given, stored = plant.identity(), reference.plant_identity
+    check_identity({k: given.get(k) for k in DYNAMICS_IDENTITY} | {"kind": "plant"},
+                   {k: stored.get(k) for k in DYNAMICS_IDENTITY} | {"kind": "plant"},
+                   f"the reference given to the tracker design for {plant.name} (solve it "
+                   "for this plant, or pass allow_identity_mismatch=True to design on "
+                   "purpose along another plant's trajectory)", allow_identity_mismatch)
 
 
 def design_stage2(
@@ -85,6 +114,7 @@ def design_stage2(
     R,
     Qf,
     use_square_root_method: bool = False,
+    allow_identity_mismatch: bool = False,
 ) -> Stage2Result:
     """Finite-horizon LQR along ``reference`` with terminal weight ``Qf`` (eq. 3.3.9-3.3.12).
 
@@ -100,12 +130,15 @@ def design_stage2(
         Positive semidefinite; positive definite if ``use_square_root_method``.
     use_square_root_method : bool
         Drake's square-root Riccati integration (needs Qf > 0).
+    allow_identity_mismatch : bool
+        Accept a reference solved for other dynamics (see
+        :func:`check_reference_matches`), with a logged warning.
 
     Raises
     ------
-    DimensionError, MatrixConditionError, SolverFailedError
+    DimensionError, IdentityMismatchError, MatrixConditionError, SolverFailedError
     """
-    check_reference_matches(plant, reference)
+    check_reference_matches(plant, reference, allow_identity_mismatch)
     instance_of(use_square_root_method, "design_stage2 use_square_root_method", (bool, np.bool_))
     Q, R = validated_weights(Q, R, plant.n, plant.m)
     if use_square_root_method:

@@ -273,7 +273,8 @@ def _stateless_affine(D: PiecewisePolynomial, y0: PiecewisePolynomial) -> Trajec
 
 
 def design_two_stage_tracker(
-    plant: Plant, reference: Reference, options: TwoStageTrackerOptions
+    plant: Plant, reference: Reference, options: TwoStageTrackerOptions,
+    allow_identity_mismatch: bool = False,
 ) -> TwoStageTracker:
     """Two-stage LQR design (paper Sec. 3.3): stage 1 at the goal, stage 2 along the reference.
 
@@ -283,6 +284,9 @@ def design_two_stage_tracker(
     reference : Reference
         Ends at (or very near) the goal equilibrium.
     options : TwoStageTrackerOptions
+    allow_identity_mismatch : bool
+        Design along a reference solved for other dynamics (a robustness study)
+        with a logged warning instead of an error.
 
     Returns
     -------
@@ -292,16 +296,20 @@ def design_two_stage_tracker(
     ------
     NotAnEquilibriumError
         If (x_f, u_f) is not an equilibrium of the plant.
+    IdentityMismatchError
+        If the reference was solved for other dynamics
+        (:func:`systems.lqr.stage2.check_reference_matches`).
     DimensionError, MatrixConditionError, SolverFailedError
     """
     instance_of(plant, "design_two_stage_tracker plant", Plant)
     instance_of(reference, "design_two_stage_tracker reference", Reference)
     instance_of(options, "design_two_stage_tracker options", TwoStageTrackerOptions)
-    check_reference_matches(plant, reference)
+    instance_of(allow_identity_mismatch, "design_two_stage_tracker allow_identity_mismatch", bool)
+    check_reference_matches(plant, reference, allow_identity_mismatch)
     x_f, u_f = _goal(plant, reference, options)
     stage1 = design_stage1(plant, x_f, u_f, options.Q, options.R, options.equilibrium_tolerance)
     stage2 = design_stage2(plant, reference, stage1.Q, stage1.R, stage1.S,
-                           options.use_square_root_method)
+                           options.use_square_root_method, allow_identity_mismatch)
     tracker = TwoStageTracker(
         Q=stage1.Q, R=stage1.R, Qf=stage1.S.copy(), x_f=x_f, u_f=u_f,
         K_stage1=stage1.K, S_stage1=stage1.S, K=stage2.K, S=stage2.S, k0=stage2.k0,

@@ -1,10 +1,19 @@
 """The two-stage tracker: design, its Drake System against the Python law, persistence, errors."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
-from systems.errors import NotAnEquilibriumError, ParameterError, ParameterTypeError
+from systems.errors import (
+    IdentityMismatchError,
+    NotAnEquilibriumError,
+    ParameterError,
+    ParameterTypeError,
+)
+from systems.lqr.stage2 import design_stage2
 from systems.lqr.tracker import TwoStageTracker, TwoStageTrackerOptions, design_two_stage_tracker
+from systems.plants import Pendulum, PendulumParameters
 
 PAPER_Q_PENDULUM = np.diag([10.0, 1.0])  # eq. (3.4.1)
 PAPER_R = np.array([[20.0]])  # eq. (3.4.1), (3.4.3)
@@ -114,3 +123,26 @@ def test_unknown_option_names_raise():
         TwoStageTrackerOptions.from_mapping({"Q": np.eye(2), "R": 1.0, "saturation": True})
     with pytest.raises(TypeError):
         TwoStageTrackerOptions(Q=np.eye(2), R=1.0, Qf=np.eye(2))  # Qf is not an option
+
+
+def _with_identity(reference, plant):
+    return dataclasses.replace(reference, plant_identity=plant.identity())
+
+
+def test_a_reference_of_other_dynamics_is_refused(pendulum, swing_up):
+    """A 1 kg pendulum's swing-up given to a 2 kg pendulum's tracker: refused, naming the
+    dynamics; allowed on purpose with a warning; other input bounds alone are no mismatch."""
+    options = TwoStageTrackerOptions(Q=PAPER_Q_PENDULUM, R=PAPER_R)
+    reference = _with_identity(swing_up, pendulum)
+    heavy = Pendulum(PendulumParameters(mass=2.0))
+    with pytest.raises(IdentityMismatchError, match="dynamics_sha256.*allow_identity_mismatch"):
+        design_two_stage_tracker(heavy, reference, options)
+    with pytest.raises(IdentityMismatchError, match="dynamics_sha256"):
+        design_stage2(heavy, reference, options.Q, options.R, np.eye(2))
+    tracker = design_two_stage_tracker(heavy, reference, options, allow_identity_mismatch=True)
+    assert tracker.plant_identity == heavy.identity()
+    stronger = Pendulum(input_limit=8.0)
+    assert stronger.identity()["input_upper"] != pendulum.identity()["input_upper"]
+    design_two_stage_tracker(stronger, reference, options)
+    with pytest.raises(ParameterTypeError, match="allow_identity_mismatch"):
+        design_two_stage_tracker(heavy, reference, options, allow_identity_mismatch="yes")
