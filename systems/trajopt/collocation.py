@@ -57,7 +57,7 @@ from systems.trajopt.program import (
     timed_build,
 )
 from systems.trajopt.reference import Reference
-from systems.trajopt.sparse_constraint import GradientCost, SegmentConstraint
+from systems.trajopt.sparse_constraint import SegmentConstraint, add_input_cost
 
 METHOD = "collocation"
 MIDPOINT_METHOD = "collocation_midpoint"
@@ -136,23 +136,10 @@ def simpson_weight(N: int, R: np.ndarray, midpoint: bool = False) -> np.ndarray:
 
 
 def _add_input_cost(p: _Program, problem: TrajectoryProblem) -> None:
-    """h U'WU: a quadratic cost for fixed t_f, else (t_f / N) U'WU with its gradient."""
+    """h U'WU with Simpson's weights W (exact for u'Ru under the first-order hold)."""
     N = problem.num_segments
-    W = simpson_weight(N, problem.input_weight, p.Um is not None)
-    U = p.all_inputs
-    if p.t_f_var is None:
-        h = problem.final_time / N
-        p.prog.AddQuadraticCost(2.0 * h * W, np.zeros(U.size), U, is_convex=True
-                                ).evaluator().set_description("running cost")
-        return
-
-    def evaluate(z: np.ndarray):
-        u, t_f = z[:-1], z[-1]
-        quadratic = float(u @ W @ u)
-        return t_f / N * quadratic, np.append(2.0 * t_f / N * (W @ u), quadratic / N)
-
-    cost = GradientCost(U.size + 1, evaluate)
-    p.prog.AddCost(cost, np.append(U, p.t_f_var), description="running cost")
+    add_input_cost(p.prog, p.all_inputs, p.t_f_var, N,
+                   simpson_weight(N, problem.input_weight, p.Um is not None), problem.final_time)
 
 
 def _expr(variables) -> np.ndarray:

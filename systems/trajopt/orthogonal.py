@@ -59,7 +59,7 @@ from systems.trajopt.program import (
 from systems.trajopt.reference import Reference
 from systems.trajopt.sparse_constraint import (
     SegmentConstraint,
-    add_held_input_cost,
+    add_input_cost,
 )
 
 
@@ -263,8 +263,9 @@ def build_orthogonal_collocation(
         prog.AddBoundingBoxConstraint(np.tile(box.lower, N), np.tile(box.upper, N),
                                       inputs.reshape(-1)).evaluator().set_description(
                                           "input bounds")
-    add_held_input_cost(p.prog, p.inputs, p.t_f_var, problem.num_segments,
-                        problem.input_weight, problem.final_time)
+    add_input_cost(p.prog, p.inputs, p.t_f_var, problem.num_segments,
+                   np.kron(np.eye(problem.num_segments), problem.input_weight),
+                   problem.final_time)
     if not symbolic:
         _add_generated_defects(p, problem)
     start, goal = problem.initial_set, problem.goal_set

@@ -48,7 +48,7 @@ from systems.trajopt.rk4_sensitivity import rk4_sensitivity
 from systems.trajopt.sparse_constraint import (
     GradientCost,
     SegmentConstraint,
-    add_held_input_cost,
+    add_input_cost,
 )
 
 METHOD = "multiple_shooting"
@@ -220,8 +220,9 @@ def _add_generated_segments(p: _Program, problem: TrajectoryProblem, substeps: i
         p.prog.AddCost(_generated_cost(problem, substeps, fixed), variables,
                        description="running cost")
     else:
-        add_held_input_cost(p.prog, p.inputs, p.t_f_var, problem.num_segments,
-                            problem.input_weight, problem.final_time)
+        add_input_cost(p.prog, p.inputs, p.t_f_var, problem.num_segments,
+                       np.kron(np.eye(problem.num_segments), problem.input_weight),
+                       problem.final_time)
 
 
 

@@ -216,27 +216,28 @@ class GradientCost:
             CLOCK.tick(start)
 
 
-def add_held_input_cost(prog: MathematicalProgram, inputs: np.ndarray, t_f_var,
-                        num_segments: int, input_weight: np.ndarray, final_time: float) -> None:
-    """h sum_k u_k'Ru_k over N held inputs (rows of ``inputs``), h = t_f / N: a convex
-    quadratic cost for a fixed t_f, else a :class:`GradientCost` of (u, t_f).
 
-    Exact for inputs held over each segment (multiple shooting), and orthogonal
-    collocation's quadrature of its held input (the weights sum to 1).
+def add_input_cost(prog: MathematicalProgram, inputs: np.ndarray, t_f_var, num_segments: int,
+                   weight: np.ndarray, final_time: float) -> None:
+    """(t_f / N) U'WU over the stacked inputs U: a convex quadratic cost for a fixed t_f,
+    else a :class:`GradientCost` of (U, t_f).
+
+    W is kron(I_N, R) for inputs held over each segment (multiple shooting, and
+    orthogonal collocation's quadrature of its held input: the weights sum to 1),
+    or Simpson's weights of the first-order hold (Hermite-Simpson collocation).
     """
     N = int(num_segments)
-    R = np.kron(np.eye(N), input_weight)
     U = np.asarray(inputs).reshape(-1)
     if t_f_var is None:
         h = final_time / N
-        prog.AddQuadraticCost(2.0 * h * R, np.zeros(U.size), U, is_convex=True
+        prog.AddQuadraticCost(2.0 * h * weight, np.zeros(U.size), U, is_convex=True
                               ).evaluator().set_description("running cost")
         return
 
     def evaluate(z: np.ndarray):
         u, t_f = z[:-1], z[-1]
-        quadratic = float(u @ R @ u)
-        return t_f / N * quadratic, np.append(2.0 * t_f / N * (R @ u), quadratic / N)
+        quadratic = float(u @ weight @ u)
+        return t_f / N * quadratic, np.append(2.0 * t_f / N * (weight @ u), quadratic / N)
 
     prog.AddCost(GradientCost(U.size + 1, evaluate), np.append(U, t_f_var),
                  description="running cost")
