@@ -66,8 +66,36 @@ def _clipped_floor(value):
     return min(max(np.floor(value), -INDEX_LIMIT), INDEX_LIMIT)
 
 
-# The per-pair loops below are written out in full, not as helper calls: numba counts the
-# references of every array passed to a call, which cost more than the RK4 step itself.
+@njit(cache=True, inline="always")
+def _rk4_flow(x, u, qj, h, substeps, k1, k2, k3, stage):
+    """x <- x(tau) in place: ``substeps`` classical RK4 steps of h, as successor.rk4_step.
+
+    Inlined into its callers by numba (``inline="always"``, at the IR level), so
+    the per-pair loop of ``posts`` pays no call and the test entry ``successors``
+    runs the very same arithmetic.
+    """
+    n = x.size
+    for _ in range(substeps):
+        a = rhs(x, u, qj)
+        for i in range(n):
+            k1[i] = a[i]
+            stage[i] = x[i] + (0.5 * h) * k1[i]
+        b = rhs(stage, u, qj)
+        for i in range(n):
+            k2[i] = b[i]
+            stage[i] = x[i] + (0.5 * h) * k2[i]
+        d3 = rhs(stage, u, qj)
+        for i in range(n):
+            k3[i] = d3[i]
+            stage[i] = x[i] + h * k3[i]
+        d4 = rhs(stage, u, qj)
+        for i in range(n):
+            x[i] = x[i] + (h / 6.0) * ((k1[i] + (k2[i] + k3[i]) * 2.0) + d4[i])
+
+
+# The rest of the per-pair loop is written out in full, not as helper calls: numba counts
+# the references of every array passed to a (non-inlined) call, which cost more than the
+# RK4 step itself.
 
 
 @njit(parallel=True, cache=True)
@@ -109,22 +137,7 @@ def posts(multi, skip, inputs, q, spread, origin, eta, last, counts, periodic, h
                 qj[i] = q[j, i]
             for i in range(n):
                 x[i] = center[i]
-            for _ in range(substeps):  # classical RK4, as successor.rk4_step
-                a = rhs(x, u, qj)
-                for i in range(n):
-                    k1[i] = a[i]
-                    stage[i] = x[i] + (0.5 * h) * k1[i]
-                b = rhs(stage, u, qj)
-                for i in range(n):
-                    k2[i] = b[i]
-                    stage[i] = x[i] + (0.5 * h) * k2[i]
-                d3 = rhs(stage, u, qj)
-                for i in range(n):
-                    k3[i] = d3[i]
-                    stage[i] = x[i] + h * k3[i]
-                d4 = rhs(stage, u, qj)
-                for i in range(n):
-                    x[i] = x[i] + (h / 6.0) * ((k1[i] + (k2[i] + k3[i]) * 2.0) + d4[i])
+            _rk4_flow(x, u, qj, h, substeps, k1, k2, k3, stage)
             status = 0  # the post box, as posts.exact_post_boxes: 0 box, 1 empty, TIE, TOO_FAR
             for i in range(n):
                 d = x[i] - center[i]
@@ -178,20 +191,5 @@ def successors(points, which, inputs, q, h, substeps, out):
         k3 = np.empty(n)
         stage = np.empty(n)
         u, qj = inputs[which[p]], q[which[p]]
-        for _ in range(substeps):
-            a = rhs(x, u, qj)
-            for i in range(n):
-                k1[i] = a[i]
-                stage[i] = x[i] + (0.5 * h) * k1[i]
-            b = rhs(stage, u, qj)
-            for i in range(n):
-                k2[i] = b[i]
-                stage[i] = x[i] + (0.5 * h) * k2[i]
-            d3 = rhs(stage, u, qj)
-            for i in range(n):
-                k3[i] = d3[i]
-                stage[i] = x[i] + h * k3[i]
-            d4 = rhs(stage, u, qj)
-            for i in range(n):
-                x[i] = x[i] + (h / 6.0) * ((k1[i] + (k2[i] + k3[i]) * 2.0) + d4[i])
+        _rk4_flow(x, u, qj, h, substeps, k1, k2, k3, stage)
         out[p] = x
