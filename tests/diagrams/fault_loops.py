@@ -101,5 +101,14 @@ def samples(count: int, bad: tuple[int, ...] = ()) -> MonteCarloSamples:
                              np.arange(count) + 100)
 
 
+def alive(pid: int) -> bool:
+    """Process ``pid`` exists and is not a zombie (Linux /proc)."""
+    try:
+        state = Path(f"/proc/{pid}/status").read_text().split("State:\t", 1)[1]
+    except (OSError, IndexError):
+        return False
+    return not state.startswith("Z")
+
+
 def options(**changes) -> MonteCarloOptions:
     return dataclasses.replace(MonteCarloOptions(workers=2, chunk_size=3), **changes)

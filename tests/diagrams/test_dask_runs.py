@@ -36,6 +36,7 @@ from tests.diagrams.fault_loops import TOLERANCE
 from tests.diagrams.fault_loops import KillingJudge as _KillingJudge
 from tests.diagrams.fault_loops import NanAbove as _NanAbove
 from tests.diagrams.fault_loops import RaisingJudge as _RaisingJudge
+from tests.diagrams.fault_loops import alive as _alive
 from tests.diagrams.fault_loops import decay as _decay
 from tests.diagrams.fault_loops import options as _options
 from tests.diagrams.fault_loops import samples as _samples
@@ -340,14 +341,6 @@ def _descendants(parent: int) -> set[int]:
         frontier = set().union(*(children.get(pid, set()) for pid in frontier)) - found
         found |= frontier
     return found
-
-
-def _alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/status").read_text().split("State:\t", 1)[1]
-    except (OSError, IndexError):
-        return False
-    return not state.startswith("Z")
 
 
 @pytest.mark.timeout(HANG_GUARD_S)

@@ -25,6 +25,7 @@ from systems.errors import ClosedLoopBuildError
 from tests.diagrams.fault_loops import KillingJudge as _KillingJudge
 from tests.diagrams.fault_loops import NanAbove as _NanAbove
 from tests.diagrams.fault_loops import RaisingJudge as _RaisingJudge
+from tests.diagrams.fault_loops import alive as _alive
 from tests.diagrams.fault_loops import decay as _decay
 from tests.diagrams.fault_loops import options as _options
 from tests.diagrams.fault_loops import samples as _samples
@@ -221,14 +222,6 @@ def _children_of(parent: int) -> set[int]:
         if int(fields.get("PPid", "0")) == parent and not fields["State"].startswith("Z"):
             children.add(int(status.parent.name))
     return children
-
-
-def _alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/status").read_text().split("State:\t", 1)[1]
-    except (OSError, IndexError):
-        return False
-    return not state.startswith("Z")
 
 
 @dataclasses.dataclass(frozen=True)
