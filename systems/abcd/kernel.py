@@ -26,13 +26,8 @@ z = eta / 1e10 that SCOTS adds (tests/abcd/test_kernel.py).
 
 from __future__ import annotations
 
-import importlib.util
 import logging
-import os
-import sys
-import tempfile
 import time
-from pathlib import Path
 
 import numba
 import numpy as np
@@ -41,6 +36,7 @@ from systems.abcd.grid import UniformGrid
 from systems.abcd.kernel_source import input_terms_source, kernel_key, kernel_module_source
 from systems.abcd.threads import PARALLEL_LOCK
 from systems.errors import ParameterError
+from systems.jit_modules import load_module
 from systems.plants.compiled import NUMPY_NAMESPACE, compile_source
 from systems.validation import instance_of
 
@@ -53,8 +49,6 @@ the state (measured on every case's plant: ulps), 2.2e-14 cells of width 0.02, 4
 SCOTS's measurement error z = eta / 1e10 puts structured near-ties 2e-10 cells from an
 integer, 20 times above."""
 
-_MODULES: dict[str, object] = {}
-"""Kernel modules loaded in this process, by key."""
 
 TIE, TOO_FAR = 2, 3
 """Flags the kernel sets on a pair (``kernel_driver.posts``)."""
@@ -62,53 +56,6 @@ TIE, TOO_FAR = 2, 3
 PARALLEL_CHUNK_CELLS = 16
 """Cells a numba thread takes at a time: dynamic scheduling, so a thread that gets less of a
 shared machine does less of the work."""
-
-
-def kernel_directory() -> Path:
-    """Where generated kernel modules (and numba's cache of them) live; created if missing."""
-    explicit = os.environ.get("DGC_KERNEL_DIR")
-    if explicit:
-        base = Path(explicit)
-    else:
-        cache = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-        base = Path(cache) / "drake-guaranteed-control" / "kernels"
-    try:
-        base.mkdir(parents=True, exist_ok=True)
-        if os.access(base, os.W_OK):
-            return base
-    except OSError:
-        pass
-    fallback = Path(tempfile.gettempdir()) / f"drake-guaranteed-control-kernels-{os.getuid()}"
-    fallback.mkdir(parents=True, exist_ok=True)
-    return fallback
-
-
-def _load_module(key: str, source: str):
-    """Import the kernel module ``key`` (writing its file first if it is not there)."""
-    module = _MODULES.get(key)
-    if module is not None:
-        return module
-    path = kernel_directory() / f"abcd_kernel_{key}.py"
-    if not path.exists() or path.read_text() != source:
-        # Written under another name and linked: a concurrent writer never leaves half a file,
-        # and the first file stays (numba's cache is keyed on its time stamp).
-        with tempfile.NamedTemporaryFile("w", dir=path.parent, suffix=".tmp", delete=False) as f:
-            f.write(source)
-        try:
-            os.link(f.name, path)
-        except FileExistsError:
-            if path.read_text() != source:
-                os.replace(f.name, path)
-        finally:
-            if os.path.exists(f.name):
-                os.unlink(f.name)
-    name = f"abcd_kernel_{key}"
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # numba's cache finds the module's globals by name
-    spec.loader.exec_module(module)
-    _MODULES[key] = module
-    return module
 
 
 class CompiledField:
@@ -140,7 +87,7 @@ class CompiledField:
 
     @property
     def module(self):
-        return _load_module(self.key, self.source)
+        return load_module("abcd_kernel", self.key, self.source)
 
     def input_terms(self, inputs: np.ndarray) -> np.ndarray:
         """The hoisted input-only subexpressions per input: (M, K >= 1), numpy-evaluated."""

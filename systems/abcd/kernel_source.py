@@ -14,10 +14,10 @@ and read there as ``q[k]``, so the RK4 loop computes only what depends on x.
 from __future__ import annotations
 
 import ast
-import hashlib
 import inspect
 
 from systems.abcd import kernel_driver
+from systems.jit_modules import text_key
 from systems.plants.compiled import generate_source
 from systems.plants.expression_graph import ExpressionGraph
 
@@ -110,4 +110,4 @@ def kernel_module_source(plant) -> str:
 
 def kernel_key(source: str) -> str:
     """A short hash naming the module (same text, same compiled kernel)."""
-    return hashlib.sha256(source.encode()).hexdigest()[:20]
+    return text_key(source)
