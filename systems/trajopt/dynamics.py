@@ -9,11 +9,14 @@ r"""f(x, u) and its exact Jacobian at many points at once, for the transcription
     A_k = \frac{\partial f}{\partial x}(x_k, u_k),\qquad
     B_k = \frac{\partial f}{\partial u}(x_k, u_k).
 
-By default from numpy code generated from the plant's symbolic form
-(:mod:`systems.trajopt.codegen`); where that form has a node the generator does
-not translate, by forward-mode jets through the plant's numpy vector field
-(:class:`~systems.trajopt.forward_jet.ForwardJet`). Both are exact; the tests
-check them against each other and against ``Plant.jacobians``.
+By default (``"compiled"``) from code generated from the plant's symbolic form
+(:mod:`systems.trajopt.codegen`) and compiled by numba
+(:mod:`systems.trajopt.compiled_dynamics`, which also gives the shooting
+methods their RK4 flow and sensitivities); ``"generated"`` runs the same text
+as numpy operations over all points; where the symbolic form has a node the
+generator does not translate, forward-mode jets through the plant's numpy
+vector field (:class:`~systems.trajopt.forward_jet.ForwardJet`). All are exact;
+the tests check them against each other and against ``Plant.jacobians``.
 """
 
 from __future__ import annotations
@@ -25,11 +28,12 @@ import numpy as np
 
 from systems.plants.plant import Plant
 from systems.trajopt.codegen import UnsupportedExpressionError, compile_source, generate_source
+from systems.trajopt.compiled_dynamics import CompiledDynamics
 from systems.trajopt.forward_jet import ForwardJet
 
 _log = logging.getLogger(__name__)
 
-DERIVATIVE_SOURCES = ("generated", "forward_jet")
+DERIVATIVE_SOURCES = ("compiled", "generated", "forward_jet")
 
 
 class DynamicsDerivatives:
@@ -38,16 +42,24 @@ class DynamicsDerivatives:
     Attributes
     ----------
     source : str
-        ``"generated"`` or ``"forward_jet"``.
+        ``"compiled"``, ``"generated"`` or ``"forward_jet"`` (what was asked for, or what
+        it fell back to: compiled -> generated when numba fails, -> jets when the
+        generator cannot translate the plant).
+    compiled : CompiledDynamics or None
+        The numba kernels (source ``"compiled"``).
     mask : (n, n + m) bool
         Entries of [A B] that may be nonzero (structural; all True for jets).
     """
 
-    def __init__(self, plant: Plant, source: str = "generated"):
+    def __init__(self, plant: Plant, source: str = "compiled"):
+        if source not in DERIVATIVE_SOURCES:
+            raise ValueError(f"DynamicsDerivatives: source must be one of {DERIVATIVE_SOURCES}, "
+                             f"got {source!r}")
         self.plant = plant
         self.n, self.m = plant.n, plant.m
         self._generated = None
-        if source == "generated":
+        self.compiled = None
+        if source in ("compiled", "generated"):
             try:
                 x_vars, u_vars, f_exprs = plant.symbolic_dynamics
                 text, self.mask = generate_source(x_vars, u_vars, f_exprs)
@@ -55,14 +67,27 @@ class DynamicsDerivatives:
             except UnsupportedExpressionError as error:
                 _log.info("%s: %s", plant.name, error)
                 source = "forward_jet"
+        if source == "compiled":
+            source = self._compile(text)
         if source == "forward_jet":
             self.mask = np.ones((self.n, self.n + self.m), dtype=bool)
         self.source = source
 
+    def _compile(self, text: str) -> str:
+        try:
+            self.compiled = CompiledDynamics(text, self.n, self.m, self.plant.name)
+        except Exception as error:  # numba's errors have no common base; numpy path is exact
+            _log.warning("%s: numba could not compile the dynamics (%s: %s); using the numpy "
+                         "form", self.plant.name, type(error).__name__, error)
+            return "generated"
+        return "compiled"
+
     def __call__(self, X: np.ndarray, U: np.ndarray):
         """(F, A, B) at the columns of X (n, K) and U (m, K)."""
         K = X.shape[1]
-        if self._generated is not None:
+        if self.compiled is not None:
+            F, J = self.compiled.evaluate(X, U)
+        elif self._generated is not None:
             F = np.empty((self.n, K))
             J = np.zeros((self.n, self.n + self.m, K))
             self._generated(X, U, F, J)
@@ -92,7 +117,7 @@ class DynamicsDerivatives:
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def dynamics_derivatives(plant: Plant, source: str = "generated") -> DynamicsDerivatives:
+def dynamics_derivatives(plant: Plant, source: str = "compiled") -> DynamicsDerivatives:
     """The evaluator of ``plant``, built once per plant object and source."""
     per_plant = _CACHE.setdefault(plant, {})
     if source not in per_plant:

@@ -10,8 +10,18 @@ from x_0 through every segment in turn,
 
 so each x_k depends on every earlier input; the bounds (2.2.2c), the path
 constraints and the goal (2.2.2e) are imposed on these computed knots.
-Derivatives are exact forward mode, propagated through the whole sequence.
-There are no dynamics defects, so ``Reference.max_defect`` is 0.
+Derivatives are exact forward mode, propagated through the whole sequence:
+with the plant's compiled dynamics, segment by segment from the RK4
+sensitivities :math:`\Phi_x, \Phi_u, \Phi_{t_f}` of
+:mod:`systems.trajopt.compiled_dynamics`,
+
+.. math::
+
+    \frac{dx_{k+1}}{dz} = \Phi_x \frac{dx_k}{dz} + \Phi_u \frac{du_k}{dz}
+        + \Phi_{t_f} \frac{dt_f}{dz},
+
+otherwise by forward-mode jets through the RK4 steps. There are no dynamics
+defects, so ``Reference.max_defect`` is 0.
 """
 
 from __future__ import annotations
@@ -20,9 +30,11 @@ import numpy as np
 from pydrake.solvers import MathematicalProgram
 
 from systems.errors import ParameterError
+from systems.trajopt.dynamics import dynamics_derivatives
 from systems.trajopt.forward_jet import ForwardJet, autodiff_wrapper
 from systems.trajopt.guess import resample_guess
 from systems.trajopt.options import SingleShootingOptions
+from systems.trajopt.path_check import path_jacobian
 from systems.trajopt.problem import TrajectoryProblem
 from systems.trajopt.program import (
     add_box,
@@ -70,6 +82,14 @@ class _Layout:
 
 def _knot_function(problem: TrajectoryProblem, layout: _Layout, substeps: int):
     """z -> (x_1..x_N stacked, h(x_k, u_k) for k = 1..N-1 stacked) and its Jacobian."""
+    compiled = dynamics_derivatives(problem.plant).compiled
+    if compiled is not None:
+        return _compiled_knot_function(problem, layout, substeps, compiled)
+    return _jets_knot_function(problem, layout, substeps)
+
+
+def _jets_knot_function(problem: TrajectoryProblem, layout: _Layout, substeps: int):
+    """:func:`_knot_function` by forward jets through every RK4 step (any plant)."""
 
     def evaluate(z: np.ndarray):
         u, h, x = layout.seeds(problem, z)
@@ -81,6 +101,46 @@ def _knot_function(problem: TrajectoryProblem, layout: _Layout, substeps: int):
                 outputs.extend(problem.path_values(x, u[k + 1]))
         values = np.array([o.value[0] for o in outputs])
         return values, np.vstack([o.gradient for o in outputs])
+
+    return evaluate
+
+
+def _compiled_knot_function(problem: TrajectoryProblem, layout: _Layout, substeps: int,
+                            compiled):
+    """:func:`_knot_function` by the chain rule of the module docstring over the compiled
+    flow of each segment in turn."""
+    N, n, m = layout.N, layout.n, layout.m
+    t_column = N * m if layout.free_time else None
+    x0_columns = slice(layout.size - n, layout.size) if layout.free_start else None
+    rate = 1.0 / (N * substeps)
+
+    def evaluate(z: np.ndarray):
+        U = z[:N * m].reshape(N, m)
+        t_f = z[t_column] if layout.free_time else problem.final_time
+        x = z[x0_columns] if layout.free_start else np.asarray(problem.initial_state, float)
+        dx = np.zeros((n, layout.size))
+        if layout.free_start:
+            dx[:, x0_columns] = np.eye(n)
+        knots, slopes = np.empty((N, n)), np.empty((N, n, layout.size))
+        for k in range(N):
+            states, sensitivities = compiled.rk4(x[None, :], U[k:k + 1], t_f / N / substeps,
+                                                 substeps, layout.free_time, rate)
+            Z = sensitivities[-1, 0]
+            x, dx = states[-1, 0], Z[:, :n] @ dx
+            dx[:, k * m:(k + 1) * m] += Z[:, n:n + m]
+            if layout.free_time:
+                dx[:, t_column] += Z[:, -1]
+            knots[k], slopes[k] = x, dx
+        if not problem.path_constraints or N == 1:
+            return knots.reshape(-1), slopes.reshape(N * n, layout.size)
+        # h(x_k+1, u_k+1) after knot k (k < N - 1), all knots in one pass of the jets
+        H, Hx, Hu = path_jacobian(problem, knots[:-1], U[1:])
+        dH = Hx @ slopes[:-1]
+        for k in range(N - 1):
+            dH[k, :, (k + 1) * m:(k + 2) * m] += Hu[k]
+        values = np.concatenate([knots[:-1], H], axis=1).reshape(-1)
+        rows = np.concatenate([slopes[:-1], dH], axis=1).reshape(-1, layout.size)
+        return np.concatenate([values, knots[-1]]), np.vstack([rows, slopes[-1]])
 
     return evaluate
 
