@@ -227,12 +227,24 @@ class MultipleShootingOptions:
         _solver(self.solver, "MultipleShootingOptions")
 
 
+def _single_shooting_solver() -> SolverOptions:
+    return SolverOptions(hessian="limited")
+
+
 @dataclass(frozen=True)
 class SingleShootingOptions:
-    """Direct single shooting (paper eq. 2.2.2): inputs only, RK4 substeps per segment."""
+    """Direct single shooting (paper eq. 2.2.2): inputs only, RK4 substeps per segment.
+
+    The default solver takes SNOPT's limited-memory Hessian although the program is
+    small: every knot depends on every earlier input, so the Lagrangian's Hessian is
+    dense and ill-conditioned, and the full-memory BFGS on it stalls. Measured on the
+    pendulum problems (fixed and free t_f, 16 solves warm-started from collocation
+    with input perturbations 1e-12..1e-3): full memory failed one at the 1000-iteration
+    limit and took up to 875 iterations, limited memory failed none and took at most
+    198; from the straight line 315 iterations in all against 420."""
 
     substeps: int = 4
-    solver: SolverOptions = field(default_factory=SolverOptions)
+    solver: SolverOptions = field(default_factory=_single_shooting_solver)
 
     def __post_init__(self):
         object.__setattr__(self, "substeps", positive_integer(
