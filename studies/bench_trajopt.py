@@ -13,7 +13,9 @@ the iterations of both, the time per iteration, and where our solve time goes
 (evaluation of constraints and derivatives in our callbacks vs the NLP solver
 and Drake). The full run also solves CasADi with IPOPT's limited-memory BFGS
 Hessian, which measures what the exact Hessian is worth (Drake passes no
-Hessian to SNOPT or IPOPT, so ours are always quasi-Newton).
+Hessian to SNOPT or IPOPT, so ours are always quasi-Newton), and a second
+table gives each case's verdict (:func:`limit_verdict`): target met, missed by
+the time in our callbacks, or missed by the solver-and-Drake time alone.
 
 Records go to ``results/benchmarks/trajopt.json``: problem, objective ("fixed
 t_f" / "free t_f"), method, N, D, build_s, solve_s, iterations, t_f, cost,
@@ -28,7 +30,13 @@ import dataclasses
 import json
 import logging
 import statistics
+import time
 from collections.abc import Sequence
+
+import numpy as np
+from pydrake.autodiffutils import ExtractValue, InitializeAutoDiff
+from pydrake.solvers import IpoptSolver, MathematicalProgram
+from pydrake.solvers import SolverOptions as DrakeSolverOptions
 
 from studies.casadi_baseline import benchmark_casadi, casadi_version
 from studies.common import StudyConfig, StudyResult, Table, environment_metadata, study_main
@@ -167,6 +175,91 @@ COLUMNS = ["problem", "objective", "method", "N", "quality", "cost", "casadi cos
            "evaluation [ms]", "solver and Drake [ms]", "build [ms]"]
 
 
+FLOOR_BINDINGS = 40
+"""Constraint bindings of the floor probe: one per segment of the cart-pole at N = 40."""
+
+
+def binding_call_floor(repeats: int = 3) -> float:
+    """Seconds per binding and evaluation that Drake's IPOPT spends on Python constraints
+    doing no work beyond the AutoDiffXd conversion (a linear g = A z on 10 variables each,
+    chained like collocation segments): the cost of one more binding, whatever it computes.
+    The median over ``repeats`` solves of the same program."""
+    n = 5
+    A = np.random.default_rng(0).normal(size=(4, 2 * n))
+    calls = [0]
+
+    def constraint(z):
+        calls[0] += 1
+        if z.dtype != object:
+            return A @ z
+        return InitializeAutoDiff(A @ ExtractValue(z).reshape(-1), A).reshape(-1)
+
+    prog = MathematicalProgram()
+    knots = prog.NewContinuousVariables(FLOOR_BINDINGS + 1, n, "z")
+    for k in range(FLOOR_BINDINGS):
+        prog.AddConstraint(constraint, np.zeros(4), np.zeros(4),
+                           np.concatenate([knots[k], knots[k + 1]]))
+    prog.AddQuadraticCost(np.eye(knots.size), np.zeros(knots.size), knots.reshape(-1))
+    prog.AddBoundingBoxConstraint(1.0, 1.0, knots[0, 0])
+    solver, options = IpoptSolver(), DrakeSolverOptions()
+    options.SetOption(solver.id(), "print_level", 0)
+    per_call = []
+    for _ in range(repeats):
+        calls[0] = 0
+        start = time.perf_counter()
+        if not solver.Solve(prog, np.zeros(prog.num_vars()), options).is_success():
+            raise SolverFailedError("bench_trajopt: the binding-floor probe did not solve",
+                                    status="probe failed")
+        per_call.append((time.perf_counter() - start) / max(calls[0], 1))
+    return statistics.median(per_call)
+
+
+def limit_verdict(record: dict) -> str:
+    """Why a case misses the target, from its own figures: "met"; "Drake floor" when the
+    solver-and-Drake time alone (our callbacks at zero cost, at our iteration count) is above
+    the target; else "evaluation" (faster callbacks could still meet it)."""
+    exact = record["casadi"]["solve_s"]
+    if record["ratio"] <= TARGET_RATIO:
+        return "met"
+    if record["solver_and_drake_s"] > TARGET_RATIO * exact:
+        return "Drake floor"
+    return "evaluation"
+
+
+LIMIT_COLUMNS = ["problem", "objective", "method", "ours / casadi",
+                 "solver and Drake / casadi", "casadi_lm / casadi", "ours / casadi_lm",
+                 "iterations", "casadi iterations", "verdict"]
+
+
+def _limits_table(records: list[dict]) -> Table | None:
+    """Per case with both CasADi solves: what bounds ours below, and the verdict."""
+    rows, verdicts = [], []
+    for r in records:
+        lm = r.get("casadi_limited_memory", {})
+        if "ratio" not in r or not lm.get("success"):
+            continue
+        exact = r["casadi"]["solve_s"]
+        verdicts.append(limit_verdict(r))
+        rows.append([r["problem"], r["objective"], r["method"], r["ratio"],
+                     r["solver_and_drake_s"] / exact, lm["solve_s"] / exact,
+                     r["solve_s"] / lm["solve_s"], r["iterations"],
+                     r["casadi"]["iterations"], verdicts[-1]])
+    if not rows:
+        return None
+    hessian_bound = sum(row[5] > TARGET_RATIO for row in rows)
+    counts = ", ".join(f"{verdicts.count(v)} {v}" for v in ("met", "evaluation", "Drake floor"))
+    return Table(
+        f"What bounds the solve time: the {TARGET_RATIO:g}x target per case", LIMIT_COLUMNS, rows,
+        note=f"{counts} of {len(rows)} cases. 'solver and Drake / casadi' is the ratio ours "
+             "would have with callbacks that cost nothing, at our iteration count: SNOPT's "
+             "quasi-Newton iterations and Drake's AutoDiffXd marshalling per call; above "
+             f"{TARGET_RATIO:g} ('Drake floor') no faster evaluation can meet the target. "
+             "'casadi_lm / casadi' is what the exact Hessian is worth to CasADi's own IPOPT on "
+             f"the same NLP: above {TARGET_RATIO:g} on {hessian_bound} of {len(rows)} cases, so "
+             "there a first-order interface (MathematicalProgram gives its solvers no Hessian) "
+             "misses the target whatever the rest costs.")
+
+
 MUST_SOLVE = ("collocation", "multiple_shooting")
 """Methods whose solve from the straight line must succeed on every problem (the others are
 reported, and a failure is a note: Radau free t_f on the 3-state system stops infeasible)."""
@@ -216,9 +309,19 @@ def run(config: StudyConfig) -> StudyResult:
              "its limited-memory BFGS (casadi_lm_*). Same transcription and straight-line guess "
              "on both sides; same_optimum says whether both reached the same cost (else they "
              "solved to different local optima and the times compare different solves). "
-             "evaluation_ms is the time in our numpy callbacks, solver_and_drake_ms the rest "
-             f"of the solve. Target ours/casadi <= {TARGET_RATIO}: "
+             "evaluation_ms is the time in our callbacks (numba-compiled dynamics, numpy "
+             "assembly, the AutoDiffXd conversion), solver_and_drake_ms the rest of the solve. "
+             f"Target ours/casadi <= {TARGET_RATIO}: "
              f"{sum(r <= TARGET_RATIO for r in ratios)} of {len(ratios)} cases meet it."))
+    limits = _limits_table(records)
+    if limits is not None:
+        result.tables.append(limits)
+    floor = binding_call_floor()
+    result.notes.append(
+        f"Drake's per-binding floor: {1e6 * floor:.0f} us per binding and evaluation for "
+        f"{FLOOR_BINDINGS} Python constraints that do no work beyond the AutoDiffXd "
+        "conversion (IPOPT), so one binding per segment, which would give Drake's IPOPT the "
+        "true sparsity, costs more Python calls than its dense per-binding Jacobian saves")
     _checks(result, records)
     result.notes.append(f"records written to {path}")
     return result
