@@ -227,7 +227,12 @@ def test_an_interrupted_batch_stops_the_chunks_running_on_the_cluster(cluster, t
 
 
 INTERRUPT_SCRIPT = '''
+import signal
 import sys
+
+# A terminal's Ctrl-C: Python's handler even when this test runs as a background job,
+# whose children inherit SIGINT ignored (then Ctrl-C never reaches a KeyboardInterrupt)
+signal.signal(signal.SIGINT, signal.default_int_handler)
 
 import numpy as np
 

@@ -137,7 +137,12 @@ def _children() -> set[int]:
 
 
 INTERRUPT_SCRIPT = '''
+import signal
 import sys
+
+# A terminal's Ctrl-C: Python's handler even when this test runs as a background job,
+# whose children inherit SIGINT ignored (then Ctrl-C never reaches a KeyboardInterrupt)
+signal.signal(signal.SIGINT, signal.default_int_handler)
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 from diagrams.closed_loop import TrackingJudge, assemble_closed_loop
