@@ -33,10 +33,10 @@ import numba
 import numpy as np
 
 from systems.abcd.grid import UniformGrid
-from systems.abcd.kernel_source import input_terms_source, kernel_key, kernel_module_source
+from systems.abcd.kernel_source import input_terms_source, kernel_module_source
 from systems.abcd.threads import PARALLEL_LOCK
 from systems.errors import ParameterError
-from systems.jit_modules import load_module
+from systems.jit_modules import load_module, text_key
 from systems.plants.compiled import NUMPY_NAMESPACE, compile_source
 from systems.validation import instance_of
 
@@ -71,7 +71,7 @@ class CompiledField:
 
         self.plant = instance_of(plant, "CompiledField: plant", Plant)
         self.source = kernel_module_source(plant)
-        self.key = kernel_key(self.source)
+        self.key = text_key(self.source)
         terms_source, self.num_terms = input_terms_source(plant)
         self._input_terms = compile_source(terms_source, "input_terms", NUMPY_NAMESPACE)
         self.compile_seconds = None

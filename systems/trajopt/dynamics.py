@@ -63,12 +63,13 @@ class DynamicsDerivatives:
             try:
                 x_vars, u_vars, f_exprs = plant.symbolic_dynamics
                 text, self.mask = generate_source(x_vars, u_vars, f_exprs)
-                self._generated = compile_source(text)
             except UnsupportedExpressionError as error:
                 _log.info("%s: %s", plant.name, error)
                 source = "forward_jet"
         if source == "compiled":
             source = self._compile(text)
+        if source == "generated":  # asked for, or numba could not compile the text
+            self._generated = compile_source(text)
         if source == "forward_jet":
             self.mask = np.ones((self.n, self.n + self.m), dtype=bool)
         self.source = source
