@@ -39,7 +39,8 @@ from systems.fileformat import check_identity
 from systems.lqr.piecewise import affine_combination, held_after, scaled
 from systems.lqr.stage1 import design_stage1
 from systems.lqr.stage2 import check_reference_matches, design_stage2
-from systems.plants.plant import EQUILIBRIUM_TOLERANCE, Plant, parameters_from_mapping
+from systems.plants.arguments import parameters_from_mapping
+from systems.plants.plant import EQUILIBRIUM_TOLERANCE, Plant
 from systems.trajopt.reference import Reference
 from systems.validation import finite_array, instance_of, positive_real
 

@@ -10,9 +10,10 @@ one vectorized function); ``interval``, ``interval_program``,
 arithmetic, and the hand-written one checked against it).
 """
 
+from systems.plants.arguments import parameters_from_mapping
 from systems.plants.nonlinear3d import Nonlinear3D
 from systems.plants.pendulum import Pendulum, PendulumParameters
-from systems.plants.plant import Plant, parameters_from_mapping
+from systems.plants.plant import Plant
 from systems.plants.unicycle import Unicycle
 
 __all__ = [

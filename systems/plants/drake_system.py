@@ -1,13 +1,14 @@
 r"""A plant from any Drake System that converts to symbolic.
 
-``plant_from_system(system)`` converts ``system`` with ``ToSymbolic()``, sets
+``system_model(system)`` converts ``system`` with ``ToSymbolic()``, sets
 its continuous state to variables x and its one vector input port (if any)
 to variables u, and reads x' = f(x, u) from ``EvalTimeDerivatives``; the
 parameters are those of ``context`` (a context of ``system``, e.g. with the
 paper's pendulum parameters) or the defaults. Then
-:func:`~systems.plants.symbolic.plant_from_symbolic` makes the Plant, and f is
+:func:`~systems.plants.symbolic.symbolic_model` compiles f, which is
 compared with the original system's own time derivatives at
-``SELF_CHECK_POINTS`` seeded random points.
+``SELF_CHECK_POINTS`` seeded random points; ``Plant.from_system`` builds the
+Plant from the returned :class:`~systems.plants.symbolic.SymbolicModel`.
 
 Works for ``pydrake.examples`` ``PendulumPlant``, ``AcrobotPlant``,
 ``QuadrotorPlant`` (12 states, 4 inputs) and ``VanDerPolOscillator`` (no input
@@ -29,8 +30,7 @@ from pydrake.systems.framework import Context, PortDataType, System
 
 from systems.box import Box
 from systems.errors import PlantConversionError, UnsupportedExpressionError
-from systems.plants.plant import Plant
-from systems.plants.symbolic import plant_from_symbolic
+from systems.plants.symbolic import SymbolicModel, symbolic_model
 
 _log = logging.getLogger(__name__)
 
@@ -100,10 +100,10 @@ def system_dynamics(system: System, context: Context | None, label: str):
     return x, u, f
 
 
-def plant_from_system(system, context=None, name: str | None = None,
-                      input_box: Box | None = None, state_box: Box | None = None,
-                      state_names=None, input_names=None) -> Plant:
-    """The Plant of a Drake System (see module docstring).
+def system_model(system, context=None, name: str | None = None,
+                 input_box: Box | None = None, state_box: Box | None = None,
+                 state_names=None, input_names=None) -> SymbolicModel:
+    """The plant data of a Drake System (see module docstring).
 
     Parameters
     ----------
@@ -126,7 +126,7 @@ def plant_from_system(system, context=None, name: str | None = None,
     port = system.get_input_port(0).get_name() if m else ""
     default_inputs = (port,) if m == 1 else tuple(f"{port}_{j}" for j in range(m))
     try:
-        plant = plant_from_symbolic(
+        model = symbolic_model(
             x, u, f, name=name or system.get_name() or type(system).__name__,
             state_names=state_names if state_names is not None else tuple(f"x{i}"
                                                                           for i in range(n)),
@@ -134,28 +134,28 @@ def plant_from_system(system, context=None, name: str | None = None,
             input_box=input_box, state_box=state_box)
     except UnsupportedExpressionError as error:
         raise PlantConversionError(f"{label}: {error}", label) from None
-    self_check(plant, system, context, label)
-    _log.info("from_system %s: n = %d, m = %d", label, plant.n, plant.m)
-    return plant
+    self_check(model, system, context, label)
+    _log.info("from_system %s: n = %d, m = %d", label, n, m)
+    return model
 
 
-def self_check(plant: Plant, system: System, context, label: str) -> None:
+def self_check(model: SymbolicModel, system: System, context, label: str) -> None:
     """Our f against the system's own EvalTimeDerivatives at seeded random points."""
     rng = np.random.default_rng(0)
     numeric = system.CreateDefaultContext()
     if context is not None:
         numeric.SetTimeStateAndParametersFrom(context)
     for _ in range(SELF_CHECK_POINTS):
-        x = rng.uniform(-1.0, 1.0, plant.n)
-        u = rng.uniform(-1.0, 1.0, plant.m)
+        x = rng.uniform(-1.0, 1.0, len(model.state_names))
+        u = rng.uniform(-1.0, 1.0, len(model.input_names))
         numeric.SetContinuousState(x)
-        if plant.m:
+        if len(u):
             system.get_input_port(0).FixValue(numeric, u)
         expected = system.EvalTimeDerivatives(numeric).CopyToVector()
         if not np.all(np.isfinite(expected)):
             continue  # outside the system's domain: nothing to compare
         with np.errstate(all="ignore"):
-            error = np.max(np.abs(plant.f(x, u) - expected) / (1.0 + np.abs(expected)))
+            error = np.max(np.abs(model.f(x, u) - expected) / (1.0 + np.abs(expected)))
         if not error <= SELF_CHECK_TOLERANCE:
             raise PlantConversionError(f"{label}: the symbolic dynamics disagree with the "
                                        f"system's by {error:.2e} at x = {x.tolist()}, u = "

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+import systems.plants.interval as iv
 from systems.errors import UnsupportedExpressionError
-from systems.plants import interval as iv
 from systems.plants.expression_graph import ExpressionGraph
 
 _UNARY = {"sin": iv.sin, "cos": iv.cos, "tan": iv.tan, "asin": iv.asin, "acos": iv.acos,

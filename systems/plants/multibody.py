@@ -30,6 +30,9 @@ nothing (they do not move) and avoids Drake's symbolic 1/0. Finally the
 symbolic vector field is compared with the MultibodyPlant's own
 ``EvalTimeDerivatives`` at ``SELF_CHECK_POINTS`` seeded random states and
 inputs; a disagreement beyond ``SELF_CHECK_TOLERANCE`` raises.
+:func:`multibody_model` returns the plant's data (a
+:class:`~systems.plants.symbolic.SymbolicModel`); ``Plant.from_multibody``
+builds the Plant from it.
 """
 
 from __future__ import annotations
@@ -46,8 +49,7 @@ from pydrake.multibody.tree import BodyIndex, JointActuatorIndex, MultibodyForce
 
 from systems.box import Box
 from systems.errors import PlantConversionError
-from systems.plants.plant import Plant
-from systems.plants.symbolic import plant_from_symbolic
+from systems.plants.symbolic import SymbolicModel, symbolic_model
 from systems.plants.trigonometric import reduce_trigonometric
 
 _log = logging.getLogger(__name__)
@@ -197,10 +199,10 @@ def _effort_box(plant: MultibodyPlant) -> Box:
     return Box(-limits, limits)
 
 
-def plant_from_multibody(model, name: str | None = None, input_box: Box | None = None,
-                         state_box: Box | None = None, state_names=None,
-                         input_names=None) -> Plant:
-    """The Plant of a MultibodyPlant model (see module docstring).
+def multibody_model(model, name: str | None = None, input_box: Box | None = None,
+                    state_box: Box | None = None, state_names=None,
+                    input_names=None) -> SymbolicModel:
+    """The plant data of a MultibodyPlant model (see module docstring).
 
     Parameters
     ----------
@@ -220,19 +222,20 @@ def plant_from_multibody(model, name: str | None = None, input_box: Box | None =
     if name is None:
         name = plant.GetModelInstanceName(
             plant.get_joint_actuator(JointActuatorIndex(0)).model_instance())
-    result = plant_from_symbolic(
+    result = symbolic_model(
         x, u, f, name=name, state_box=state_box,
         state_names=state_names if state_names is not None else tuple(plant.GetStateNames(False)),
         input_names=input_names if input_names is not None else tuple(
             plant.GetActuatorNames(False)),
         input_box=input_box if input_box is not None else _effort_box(plant))
     self_check(result, plant, label)
-    _log.info("from_multibody %s: n = %d, m = %d, %d lines of compiled source", label, result.n,
-              result.m, result.compiled_vector_field().source.count("\n"))
+    _log.info("from_multibody %s: n = %d, m = %d, %d lines of compiled source", label,
+              len(result.state_names), len(result.input_names),
+              result.vector_field.source.count("\n"))
     return result
 
 
-def self_check(result: Plant, plant: MultibodyPlant, label: str) -> None:
+def self_check(result: SymbolicModel, plant: MultibodyPlant, label: str) -> None:
     """Our f against MultibodyPlant's EvalTimeDerivatives at seeded random points."""
     rng = np.random.default_rng(0)
     context = plant.CreateDefaultContext()

@@ -15,14 +15,15 @@ plant enters in one of four ways, all giving the same ``Plant``:
 - ``Plant.from_system(system)``: any Drake System that converts to symbolic
   (``systems.plants.drake_system``).
 
+Those converters return plain data (a :class:`~systems.plants.symbolic.SymbolicModel`)
+and ``Plant.from_model`` builds the Plant: this module imports them, never the other way.
 The last three compile their Expressions into one Python function
 (``systems.plants.compiled``). f is evaluated on floats, numpy arrays (a
 batch: ``x[i]`` is a vector of N values), AutoDiffXd and Expressions; from it come
 
 - the Drake LeafSystem, a C++ ``SymbolicVectorSystem``, scalar-convertible to
   AutoDiffXd and Expression (DirectCollocation, Linearize and both LQRs need
-  that); it simulated a 2 s pendulum closed loop about 6x faster than a Python
-  ``TemplateSystem`` plant (2 ms vs 12 ms, measured when the toolkit was founded),
+  that), and simulated in C++ rather than through Python callbacks,
 - the vectorized numpy evaluator ``f_batch(X, U, W)`` over (N, n) arrays,
 - Jacobians by automatic differentiation and the linearization at an
   equilibrium,
@@ -52,9 +53,13 @@ from systems.plants.arguments import (
     as_vector,
     input_batch,
     names,
-    parameters_from_mapping,  # noqa: F401 - re-exported
 )
 from systems.plants.compiled import CompiledVectorField
+from systems.plants.derived_growth_bound import DerivedGrowthBound
+from systems.plants.drake_system import system_model
+from systems.plants.growth_bound_check import check_growth_bound
+from systems.plants.multibody import multibody_model
+from systems.plants.symbolic import SymbolicModel, symbolic_model
 from systems.validation import instance_of, positive_real
 
 _log = logging.getLogger(__name__)
@@ -145,37 +150,41 @@ class Plant:
                       state_box=None, name: str = "symbolic_plant") -> Plant:
         """A plant from Drake Variables ``x`` (n), ``u`` (m) and Expressions ``f`` (n).
 
-        See :func:`systems.plants.symbolic.plant_from_symbolic`.
+        See :func:`systems.plants.symbolic.symbolic_model`.
         """
-        from systems.plants.symbolic import plant_from_symbolic
-
-        return plant_from_symbolic(x, u, f, state_names=state_names, input_names=input_names,
-                                   input_box=input_box, state_box=state_box, name=name)
+        return Plant.from_model(symbolic_model(
+            x, u, f, state_names=state_names, input_names=input_names, input_box=input_box,
+            state_box=state_box, name=name))
 
     @classmethod
     def from_multibody(cls, model, name: str | None = None, input_box=None, state_box=None,
                        state_names=None, input_names=None) -> Plant:
         """A plant from an SDF/URDF file, a ``package://`` URL or a MultibodyPlant.
 
-        See :func:`systems.plants.multibody.plant_from_multibody`.
+        See :func:`systems.plants.multibody.multibody_model`.
         """
-        from systems.plants.multibody import plant_from_multibody
-
-        return plant_from_multibody(model, name=name, input_box=input_box, state_box=state_box,
-                                    state_names=state_names, input_names=input_names)
+        return Plant.from_model(multibody_model(
+            model, name=name, input_box=input_box, state_box=state_box, state_names=state_names,
+            input_names=input_names))
 
     @classmethod
     def from_system(cls, system, context=None, name: str | None = None, input_box=None,
                     state_box=None, state_names=None, input_names=None) -> Plant:
         """A plant from a Drake System that converts to symbolic (e.g. ``AcrobotPlant()``).
 
-        See :func:`systems.plants.drake_system.plant_from_system`.
+        See :func:`systems.plants.drake_system.system_model`.
         """
-        from systems.plants.drake_system import plant_from_system
+        return Plant.from_model(system_model(
+            system, context=context, name=name, input_box=input_box, state_box=state_box,
+            state_names=state_names, input_names=input_names))
 
-        return plant_from_system(system, context=context, name=name, input_box=input_box,
-                                 state_box=state_box, state_names=state_names,
-                                 input_names=input_names)
+    @classmethod
+    def from_model(cls, model: SymbolicModel) -> Plant:
+        """The Plant of a converter's data (a compiled f with its names and boxes)."""
+        instance_of(model, "from_model: model", SymbolicModel)
+        return Plant(name=model.name, vector_field=model.vector_field,
+                     state_names=model.state_names, input_names=model.input_names,
+                     input_box=model.input_box, state_box=model.state_box)
 
     # -- the vector field in every scalar type ---------------------------------
 
@@ -343,8 +352,6 @@ class Plant:
     def derived_growth_bound(self):
         """The :class:`~systems.plants.derived_growth_bound.DerivedGrowthBound` of f (cached)."""
         if self._derived_bound is None:
-            from systems.plants.derived_growth_bound import DerivedGrowthBound
-
             self._derived_bound = DerivedGrowthBound(self._x_vars, self._u_vars, self._f_expr,
                                                      self.state_names, self.input_names,
                                                      self.name)
@@ -355,8 +362,6 @@ class Plant:
 
         See :func:`systems.plants.growth_bound_check.check_growth_bound`.
         """
-        from systems.plants.growth_bound_check import check_growth_bound
-
         return check_growth_bound(self, self._growth_box(state_box), inputs, count)
 
     def _growth_box(self, state_box: Box | None) -> Box:

@@ -1,23 +1,28 @@
-r"""A plant from symbolic expressions: the common entry of every Drake constructor.
+r"""Symbolic expressions as a plant's data: the common step of every Drake constructor.
 
-``plant_from_symbolic(x, u, f)`` takes vectors of ``pydrake.symbolic.Variable``
+``symbolic_model(x, u, f)`` takes vectors of ``pydrake.symbolic.Variable``
 x (n states) and u (m inputs) and Expressions f (n) with x' = f(x, u), checks
 them, compiles f into one Python function (:class:`CompiledVectorField`,
-each common subexpression once) and returns a :class:`Plant` with that
-function as its vector field. Everything a Plant derives (the
+each common subexpression once) and returns a :class:`SymbolicModel`: that
+function with the names and boxes, plain data from which
+``Plant.from_symbolic`` (and ``from_multibody``, ``from_system``) builds the
+Plant. This module never imports the Plant. Everything a Plant derives (the
 SymbolicVectorSystem, the disturbed system, Jacobians, ``f_batch``, the
 derived growth bound) then works as for a hand-written plant, and the plant
 pickles as the compiled source text (Expressions do not pickle).
 
 >>> from pydrake.symbolic import MakeVectorVariable, sin
 >>> x, u = MakeVectorVariable(2, "x"), MakeVectorVariable(1, "u")
->>> plant = plant_from_symbolic(x, u, [x[1], -19.6 * sin(x[0]) - 0.4 * x[1] + 4 * u[0]],
-...                             state_names=("theta", "theta_dot"), input_names=("torque",))
->>> plant.f([0.0, 1.0], [0.5]).tolist()
+>>> model = symbolic_model(x, u, [x[1], -19.6 * sin(x[0]) - 0.4 * x[1] + 4 * u[0]],
+...                        state_names=("theta", "theta_dot"), input_names=("torque",))
+>>> model.f([0.0, 1.0], [0.5]).tolist()
 [1.0, 1.6]
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.symbolic import Expression, Variable
@@ -25,7 +30,27 @@ from pydrake.symbolic import Expression, Variable
 from systems.box import Box
 from systems.errors import DimensionError, ParameterTypeError, UnsupportedExpressionError
 from systems.plants.compiled import CompiledVectorField
-from systems.plants.plant import Plant
+
+
+@dataclass(frozen=True)
+class SymbolicModel:
+    """What a Drake constructor hands to ``Plant``: a compiled f with its names and boxes.
+
+    The fields are the arguments of ``Plant(name, vector_field, state_names,
+    input_names, input_box, state_box)``.
+    """
+
+    name: str
+    vector_field: CompiledVectorField
+    state_names: Sequence[str]
+    input_names: Sequence[str]
+    input_box: Box
+    state_box: Box | None = None
+
+    def f(self, x, u) -> np.ndarray:
+        """f(x, u) at one point, as floats (what the constructors' self-checks compare)."""
+        return np.array(list(self.vector_field(np.asarray(x, dtype=float),
+                                               np.asarray(u, dtype=float))), dtype=float)
 
 
 def _variables(value, name: str) -> list[Variable]:
@@ -45,9 +70,9 @@ def _default_names(variables: list[Variable], prefix: str) -> tuple[str, ...]:
     return tuple(f"{prefix}{k}" for k in range(len(variables)))
 
 
-def plant_from_symbolic(x, u, f, state_names=None, input_names=None, input_box: Box | None = None,
-                        state_box: Box | None = None, name: str = "symbolic_plant") -> Plant:
-    """The Plant x' = f(x, u) from Drake Variables and Expressions.
+def symbolic_model(x, u, f, state_names=None, input_names=None, input_box: Box | None = None,
+                   state_box: Box | None = None, name: str = "symbolic_plant") -> SymbolicModel:
+    """The data of the plant x' = f(x, u), from Drake Variables and Expressions.
 
     Parameters
     ----------
@@ -85,7 +110,7 @@ def plant_from_symbolic(x, u, f, state_names=None, input_names=None, input_box: 
     m = len(u_vars)
     if input_box is None:
         input_box = Box(np.full(m, -np.inf), np.full(m, np.inf))
-    return Plant(
+    return SymbolicModel(
         name=name,
         vector_field=compiled,
         state_names=state_names if state_names is not None else _default_names(x_vars, "x"),
