@@ -17,8 +17,9 @@ y0 = u_ref + K x_ref - k0 formed exactly as a piecewise polynomial (products
 of the cubic pieces on the union of breaks), and an optional Saturation.
 Every trajectory gets a constant segment after t_f, so the law is exact for
 all t >= t_f (a PiecewisePolynomial would otherwise extrapolate its last
-cubic). Measured: about 25 % less time per closed-loop run than a composition
-of TrajectorySources, Adders and a gain-only TrajectoryAffineSystem.
+cubic). One affine system rather than a composition of TrajectorySources,
+Adders and a gain-only TrajectoryAffineSystem: fewer systems to evaluate per
+step of a closed-loop simulation.
 """
 
 from __future__ import annotations
@@ -39,6 +40,13 @@ from systems.fileformat import check_identity
 from systems.lqr.piecewise import affine_combination, held_after, scaled
 from systems.lqr.stage1 import design_stage1
 from systems.lqr.stage2 import check_reference_matches, design_stage2
+from systems.lqr.tracker_file import (
+    ARRAYS,
+    SCALARS,
+    TRAJECTORIES,
+    read_tracker_fields,
+    write_tracker_fields,
+)
 from systems.plants.arguments import parameters_from_mapping
 from systems.plants.plant import EQUILIBRIUM_TOLERANCE, Plant
 from systems.trajopt.reference import Reference
@@ -242,16 +250,15 @@ class TwoStageTracker:
     def save(self, path: str | Path) -> Path:
         """Write to ``.npz`` (systems/fileformat.py: kind "two_stage_tracker", the plant's
         identity; arrays, each trajectory as breaks + coefficients, no pickle)."""
-        from systems.lqr.tracker_file import save_tracker
-
-        return save_tracker(self, path)
+        fields = {name: getattr(self, name)
+                  for name in (*ARRAYS, *SCALARS, *TRAJECTORIES, "saturate")}
+        return write_tracker_fields(path, fields, self.plant_identity)
 
     @classmethod
     def load(cls, path: str | Path) -> TwoStageTracker:
         """Read a file written by :meth:`save`, checking every field (FileFormatError)."""
-        from systems.lqr.tracker_file import load_tracker
-
-        return load_tracker(path)
+        fields, identity = read_tracker_fields(path)
+        return cls(**fields, plant_identity=identity)
 
 
 def _numbers(value, name: str, shape=None) -> np.ndarray:

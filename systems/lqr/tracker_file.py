@@ -12,10 +12,17 @@ shapes, finiteness (input bounds may be infinite, never NaN), input_lower <=
 input_upper, t0 < t_f, breaks strictly increasing and spanning [t0, t_f].
 Any violation is one :class:`~systems.errors.FileFormatError` naming the
 file and the field.
+
+This module reads and writes the fields as plain data (arrays, scalars,
+PiecewisePolynomials, the identity dict) and never imports the tracker:
+``TwoStageTracker.save`` and ``TwoStageTracker.load`` (systems/lqr/tracker.py)
+own the persistence and call :func:`write_tracker_fields` and
+:func:`read_tracker_fields`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -25,30 +32,36 @@ from systems.lqr.piecewise import from_arrays, to_arrays
 
 KIND = "two_stage_tracker"
 VERSION = 1
+ARRAYS = ("Q", "R", "Qf", "x_f", "u_f", "K_stage1", "S_stage1", "input_lower", "input_upper")
+SCALARS = ("t0", "t_f", "stage2_solve_s")
 TRAJECTORIES = ("K", "S", "k0", "x_ref", "u_ref")
 SPAN_TOLERANCE = 1e-9
 """Trajectory breaks must start and end within this (relative to max(1, |t|)) of t0, t_f."""
 
 
-def save_tracker(tracker, path: str | Path) -> Path:
-    """Write ``tracker`` to ``path`` (``.npz`` appended when missing); returns the path."""
-    data = {name: np.asarray(getattr(tracker, name), dtype=float)
-            for name in ("Q", "R", "Qf", "x_f", "u_f", "K_stage1", "S_stage1", "input_lower",
-                         "input_upper")}
-    for name in ("t0", "t_f", "stage2_solve_s"):
-        data[name] = np.float64(getattr(tracker, name))
-    data["saturate"] = np.bool_(tracker.saturate)
+def write_tracker_fields(path: str | Path, fields: Mapping[str, object],
+                         identity: Mapping) -> Path:
+    """Write a tracker's fields to ``path`` (``.npz`` appended when missing); returns the path.
+
+    ``fields`` maps every name of ARRAYS, SCALARS and TRAJECTORIES (PiecewisePolynomials)
+    and ``"saturate"`` to its value; ``identity`` is the plant's ``Plant.identity()``.
+    """
+    data = {name: np.asarray(fields[name], dtype=float) for name in ARRAYS}
+    for name in SCALARS:
+        data[name] = np.float64(fields[name])
+    data["saturate"] = np.bool_(fields["saturate"])
     for name in TRAJECTORIES:
-        breaks, coefficients = to_arrays(getattr(tracker, name))
+        breaks, coefficients = to_arrays(fields[name])
         data[f"{name}__breaks"] = breaks
         data[f"{name}__coefficients"] = coefficients
-    return save_arrays(path, KIND, VERSION, data, tracker.plant_identity)
+    return save_arrays(path, KIND, VERSION, data, identity)
 
 
-def load_tracker(path: str | Path):
-    """The TwoStageTracker stored in ``path``; FileFormatError on any invalid field."""
-    from systems.lqr.tracker import TwoStageTracker
+def read_tracker_fields(path: str | Path) -> tuple[dict, dict]:
+    """(fields, identity) stored in ``path``, every field checked; FileFormatError otherwise.
 
+    ``fields`` holds the same names :func:`write_tracker_fields` takes.
+    """
     stored = load_arrays(path, KIND, (VERSION,))
     x_f = stored.array("x_f", ndim=1)
     u_f = stored.array("u_f", ndim=1)
@@ -68,7 +81,7 @@ def load_tracker(path: str | Path):
     shapes = {"K": (m, n), "S": (n, n), "k0": (m, 1), "x_ref": (n, 1), "u_ref": (m, 1)}
     for name in TRAJECTORIES:
         values[name] = _trajectory(stored, name, shapes[name], t0, t_f)
-    return TwoStageTracker(**values, plant_identity=dict(stored.identity))
+    return values, dict(stored.identity)
 
 
 def _input_box(stored: StoredArrays, m: int) -> dict:
