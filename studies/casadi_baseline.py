@@ -5,7 +5,7 @@ two sides solve the same NLP from the same straight-line guess and only the
 machinery differs:
 
 - ``collocation``: Hermite-Simpson on N + 1 knots (x_k, u_k), first-order-hold
-  input, the midpoint defect of ``systems.trajopt.hermite_simpson`` and Simpson's
+  input, the midpoint defect of ``systems.trajopt.hermite_simpson_defects`` and Simpson's
   rule for the cost, exact for u'Ru under the first-order hold;
 - ``collocation_midpoint``: the same with the midpoint inputs as variables
   (OptimTraj's separated form), cost h/6 (u_k'Ru_k + 4 u_m'Ru_m + u_k+1'Ru_k+1);

@@ -10,14 +10,13 @@ error and its quality verdict (solved / acceptable / failed). Multi-start
 grows N until the replay error meets a tolerance.
 """
 
-from systems.trajopt.collocation import solve_collocation
 from systems.trajopt.guess import guess_from_samples, straight_line
+from systems.trajopt.hermite_simpson_collocation import solve_collocation
 from systems.trajopt.multistart import (
     START_COLUMNS,
     MultiStartOptions,
     MultiStartResult,
     StartRecord,
-    solve_multistart,
 )
 from systems.trajopt.options import (
     COLLOCATION_POINTS,
@@ -34,7 +33,7 @@ from systems.trajopt.problem import PathConstraint, TrajectoryProblem, circular_
 from systems.trajopt.reference import QUALITIES, Reference
 from systems.trajopt.refine import RefinementOptions, RefinementResult, refine_mesh
 from systems.trajopt.replay import ReplayResult, replay, with_replay
-from systems.trajopt.solve import solve_trajectory
+from systems.trajopt.solve import solve_multistart, solve_trajectory
 
 __all__ = [
     "COLLOCATION_POINTS",

@@ -151,7 +151,7 @@ class CollocationOptions:
     midpoint_input : bool
         The separated form (OptimTraj's): the input at each segment midpoint is a
         decision variable, the input quadratic on each segment
-        (:mod:`systems.trajopt.collocation`); default the first-order hold of
+        (:mod:`systems.trajopt.hermite_simpson_collocation`); default the first-order hold of
         Drake's DirectCollocation.
     solver : SolverOptions
     """

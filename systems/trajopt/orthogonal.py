@@ -43,7 +43,12 @@ from systems.trajopt.options import (
     OrthogonalCollocationOptions,
 )
 from systems.trajopt.problem import TrajectoryProblem
-from systems.trajopt.program import (
+from systems.trajopt.reference import Reference
+from systems.trajopt.sparse_constraint import (
+    SegmentConstraint,
+    add_input_cost,
+)
+from systems.trajopt.transcription import (
     Knots,
     add_box,
     add_final_input,
@@ -55,11 +60,6 @@ from systems.trajopt.program import (
     max_equality_residual,
     solve_program,
     timed_build,
-)
-from systems.trajopt.reference import Reference
-from systems.trajopt.sparse_constraint import (
-    SegmentConstraint,
-    add_input_cost,
 )
 
 

@@ -2,7 +2,7 @@ r"""The quality verdict of a Reference: solved, acceptable or failed, and why.
 
 A reference is judged on three things, and its verdict is the worst of them:
 
-1. the NLP solver's exit (:func:`systems.trajopt.program.solver_verdict`):
+1. the NLP solver's exit (:func:`systems.trajopt.transcription.solver_verdict`):
    SNOPT info 1 / IPOPT "Success" are solved; SNOPT info 3 ("requested
    accuracy could not be achieved") and IPOPT's acceptable point are
    acceptable;

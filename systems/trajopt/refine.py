@@ -15,10 +15,10 @@ import logging
 import math
 from dataclasses import dataclass, replace
 
-from systems.trajopt.dispatch import check_arguments, solve_once
 from systems.trajopt.options import MethodOptions
 from systems.trajopt.problem import TrajectoryProblem
 from systems.trajopt.reference import Reference
+from systems.trajopt.solve import check_arguments, solve_once
 from systems.validation import instance_of, positive_integer, positive_real, real
 
 _log = logging.getLogger(__name__)

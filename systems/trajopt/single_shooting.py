@@ -33,10 +33,12 @@ from systems.errors import ParameterError
 from systems.trajopt.dynamics import dynamics_derivatives
 from systems.trajopt.forward_jet import ForwardJet, autodiff_wrapper
 from systems.trajopt.guess import resample_guess
+from systems.trajopt.multiple_shooting import dense_knots, rk4_flow
 from systems.trajopt.options import SingleShootingOptions
 from systems.trajopt.path_check import path_jacobian
 from systems.trajopt.problem import TrajectoryProblem
-from systems.trajopt.program import (
+from systems.trajopt.reference import Reference
+from systems.trajopt.transcription import (
     add_box,
     add_final_input,
     add_final_time,
@@ -46,8 +48,6 @@ from systems.trajopt.program import (
     solve_program,
     timed_build,
 )
-from systems.trajopt.reference import Reference
-from systems.trajopt.shooting import dense_knots, rk4_flow
 
 METHOD = "single_shooting"
 

@@ -1,20 +1,57 @@
-"""The one entry point for every method: ``solve_trajectory(problem, options, guess)``.
+"""Every way to solve a problem: once by the method the options select, or from K starts.
 
-The type of ``options`` selects the method (:mod:`systems.trajopt.dispatch`);
-``multistart`` solves from several guesses and returns the best local optimum
-(:mod:`systems.trajopt.multistart`, whose ``solve_multistart`` also returns the
-table of all starts). Mesh refinement is :func:`systems.trajopt.refine.refine_mesh`.
+``solve_trajectory(problem, options, guess)`` is the one public entry point: the type of
+``options`` selects the method (:func:`solve_once`), and with ``multistart`` or an
+``executor`` it solves from several guesses and returns the best local optimum
+(:func:`solve_multistart`, which also returns the record of every start; its options and
+records are :mod:`systems.trajopt.multistart`). Mesh refinement
+(:func:`systems.trajopt.refine.refine_mesh`) builds on :func:`solve_once`.
+
+A solve that does not succeed raises :class:`SolverFailedError` with the solver
+status and the names of the violated constraints; a solve that succeeds returns
+a Reference whose ``quality`` says how far to trust it
+(:mod:`systems.trajopt.quality`).
+
+Multi-start draws the guesses of :func:`systems.trajopt.guess.start_guesses` (the first one
+is the caller's guess or the straight line, so the result is never worse than a single solve
+from it), solves each, serially or on a process pool (``workers`` or a
+``concurrent.futures.Executor``), and returns the best Reference with a record of every start
+(kind, cost, t_f, status, quality). The best is the lowest cost among the starts whose quality
+is not "failed" (ties: the earliest start); if every solve raised, SolverFailedError lists
+their statuses. The guesses come from one seeded Generator in the calling process and each
+solve is deterministic, so the result does not depend on the number of workers.
 """
 
 from __future__ import annotations
 
-from concurrent.futures import Executor
+import logging
+import multiprocessing
+import pickle
+from concurrent.futures import Executor, ProcessPoolExecutor
 
-from systems.trajopt.dispatch import solve_once
-from systems.trajopt.multistart import MultiStartOptions, solve_multistart
-from systems.trajopt.options import MethodOptions
+import numpy as np
+
+from systems.errors import DimensionError, ParameterError, SolverFailedError
+from systems.progress import ProgressCallback
+from systems.trajopt.guess import start_guesses
+from systems.trajopt.hermite_simpson_collocation import solve_collocation
+from systems.trajopt.multiple_shooting import solve_multiple_shooting
+from systems.trajopt.multistart import MultiStartOptions, MultiStartResult, StartRecord
+from systems.trajopt.options import (
+    CollocationOptions,
+    MethodOptions,
+    MultipleShootingOptions,
+    OrthogonalCollocationOptions,
+    SingleShootingOptions,
+    check_method_options,
+)
+from systems.trajopt.orthogonal import solve_orthogonal_collocation
 from systems.trajopt.problem import TrajectoryProblem
 from systems.trajopt.reference import Reference
+from systems.trajopt.single_shooting import solve_single_shooting
+from systems.validation import instance_of
+
+_log = logging.getLogger(__name__)
 
 
 def solve_trajectory(
@@ -54,3 +91,148 @@ def solve_trajectory(
     if multistart is None and executor is None:
         return solve_once(problem, options, guess)
     return solve_multistart(problem, options, multistart, guess, executor).best
+
+
+def check_arguments(problem, options, guess) -> None:
+    """Typed errors for a problem, options or guess of the wrong type (before any work)."""
+    instance_of(problem, "solve_trajectory: problem", TrajectoryProblem)
+    if options is not None:
+        check_method_options(options)
+    if guess is not None:
+        instance_of(guess, "solve_trajectory: guess", Reference,
+                    fix="build one with guess_from_samples(times, states, inputs)")
+        if guess.num_states != problem.n or guess.num_inputs != problem.m:
+            raise DimensionError(
+                f"solve_trajectory: guess is (n, m) = ({guess.num_states}, {guess.num_inputs}); "
+                f"the problem needs ({problem.n}, {problem.m})")
+
+
+def solve_once(
+    problem: TrajectoryProblem, options: MethodOptions | None = None,
+    guess: Reference | None = None,
+) -> Reference:
+    """Solve ``problem`` once by the method that ``options`` selects (default: collocation).
+
+    Parameters
+    ----------
+    problem : TrajectoryProblem
+    options : CollocationOptions | OrthogonalCollocationOptions |
+        MultipleShootingOptions | SingleShootingOptions
+    guess : Reference, optional
+        Initial guess or warm start, resampled onto the method's grid; default
+        the straight line from the start to the goal (``guess.straight_line``).
+
+    Returns
+    -------
+    Reference
+        With ``quality`` "solved" or "acceptable" (a solver exit that is not a
+        clean success, a replay error above the tolerance, or a path constraint
+        violated between constraint points; ``quality_detail`` says which).
+
+    Raises
+    ------
+    SolverFailedError
+        The solver did not succeed (status and violated constraints attached).
+    ParameterError
+        Bad arguments, or a program above ``SolverOptions.max_variables``.
+    """
+    check_arguments(problem, options, guess)
+    options = CollocationOptions() if options is None else options
+    if isinstance(options, CollocationOptions):
+        return solve_collocation(problem, options, guess)
+    if isinstance(options, OrthogonalCollocationOptions):
+        return solve_orthogonal_collocation(problem, options, guess)
+    if isinstance(options, MultipleShootingOptions):
+        return solve_multiple_shooting(problem, options, guess)
+    single: SingleShootingOptions = options
+    return solve_single_shooting(problem, single, guess)
+
+
+def solve_start(problem: TrajectoryProblem, options: MethodOptions | None,
+                guess: Reference) -> tuple[Reference | None, str]:
+    """One start (a module-level function, so process pools can run it): (reference, "") or
+    (None, status) when the solver failed."""
+    try:
+        return solve_once(problem, options, guess), ""
+    except SolverFailedError as error:
+        return None, error.status or str(error)
+
+
+def _record(index: int, kind: str, reference: Reference | None, status: str) -> StartRecord:
+    if reference is None:
+        nan = float("nan")
+        return StartRecord(index, kind, nan, nan, status, "failed", -1, nan, nan)
+    return StartRecord(index, kind, reference.cost, reference.t_f, reference.status,
+                       reference.quality, reference.iterations, reference.solve_s,
+                       reference.replay_final_error)
+
+
+def _run(problem, options, guesses, executor: Executor | None, workers: int,
+         progress: ProgressCallback | None):
+    if executor is None and workers == 1:
+        outcomes = []
+        for i, (_, guess) in enumerate(guesses):
+            if progress is not None:
+                progress("multi-start", i, len(guesses))
+            outcomes.append(solve_start(problem, options, guess))
+        return outcomes
+    try:
+        pickle.dumps((problem, options))
+    except (pickle.PicklingError, TypeError, AttributeError) as error:
+        raise ParameterError(
+            f"solve_multistart: the problem cannot be sent to worker processes ({error}); "
+            "define its plant and path-constraint functions at module level, or use "
+            "workers=1") from None
+    own = executor is None
+    pool = executor or ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+    futures = [pool.submit(solve_start, problem, options, guess) for _, guess in guesses]
+    try:
+        outcomes = []
+        for i, future in enumerate(futures):
+            outcomes.append(future.result())
+            if progress is not None:
+                progress("multi-start", i + 1, len(guesses))
+        return outcomes
+    except BaseException:
+        for future in futures:
+            future.cancel()
+        raise
+    finally:
+        if own:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def solve_multistart(
+    problem: TrajectoryProblem, options: MethodOptions | None = None,
+    multistart: MultiStartOptions | None = None, guess: Reference | None = None,
+    executor: Executor | None = None,
+    progress: ProgressCallback | None = None,
+) -> MultiStartResult:
+    """Solve from ``multistart.starts`` guesses and keep the best (see the module docstring).
+
+    Raises
+    ------
+    SolverFailedError
+        Every start failed (their statuses are in the message).
+    """
+    check_arguments(problem, options, guess)
+    multistart = MultiStartOptions() if multistart is None else multistart
+    instance_of(multistart, "solve_multistart: multistart", MultiStartOptions)
+    if executor is not None:
+        instance_of(executor, "solve_multistart: executor", Executor)
+    rng = np.random.default_rng(multistart.seed)
+    guesses = start_guesses(problem, multistart.starts, rng, guess, multistart.perturbation)
+    outcomes = _run(problem, options, guesses, executor, multistart.workers, progress)
+    records = tuple(_record(i, kind, ref, status)
+                    for i, ((kind, _), (ref, status)) in enumerate(zip(guesses, outcomes,
+                                                                       strict=True)))
+    solved = [i for i, (ref, _) in enumerate(outcomes) if ref is not None]
+    if not solved:
+        statuses = "; ".join(f"start {r.index} ({r.kind}): {r.status}" for r in records)
+        raise SolverFailedError(f"solve_multistart: every start failed: {statuses}",
+                                status=records[0].status)
+    usable = [i for i in solved if records[i].usable] or solved
+    best = min(usable, key=lambda i: (records[i].cost, i))
+    _log.info("multi-start: best start %d (%s) cost %.6g of %d", best, records[best].kind,
+              records[best].cost, len(records))
+    return MultiStartResult(outcomes[best][0], best, records)

@@ -16,7 +16,7 @@ call:
 
 A Ctrl-C during a solve arrives as KeyboardInterrupt inside this callback
 (Python runs signal handlers between bytecodes); SNOPT's wrapper reports it
-as RuntimeError, which :func:`systems.trajopt.program.solve_program` turns
+as RuntimeError, which :func:`systems.trajopt.transcription.solve_program` turns
 back into KeyboardInterrupt.
 """
 

@@ -5,7 +5,7 @@ from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
 from studies.problems import nonlinear3d_transfer
 from systems.trajopt.forward_jet import ForwardJet, autodiff_wrapper, block_pattern
-from systems.trajopt.shooting import rk4_flow
+from systems.trajopt.multiple_shooting import rk4_flow
 
 
 def test_forward_jets_match_autodiff_through_rk4():

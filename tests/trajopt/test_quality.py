@@ -7,8 +7,8 @@ from pydrake.solvers import SolverOptions as DrakeSolverOptions
 
 from studies.problems import make_problem, pendulum_swing_up
 from systems.trajopt import CollocationOptions, SolverOptions, solve_trajectory
-from systems.trajopt.program import solver_verdict
 from systems.trajopt.quality import replay_verdict, state_scale, worst
+from systems.trajopt.transcription import solver_verdict
 
 
 def test_snopt_info_3_is_acceptable_not_solved():

@@ -6,7 +6,7 @@ import pytest
 from studies.problems import cartpole
 from systems.plants import Pendulum
 from systems.trajopt.dynamics import dynamics_derivatives
-from systems.trajopt.hermite_simpson import block_structure, defects_and_blocks
+from systems.trajopt.hermite_simpson_defects import block_structure, defects_and_blocks
 
 DIFFERENCE_STEP = 1e-6
 DIFFERENCE_TOLERANCE = 1e-6

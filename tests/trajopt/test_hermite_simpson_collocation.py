@@ -5,7 +5,7 @@ import pytest
 
 from studies.problems import pendulum_moving_start, pendulum_swing_up
 from systems.trajopt import CollocationOptions, SolverOptions, solve_trajectory
-from systems.trajopt.hermite_simpson import hermite_simpson_defects
+from systems.trajopt.hermite_simpson_defects import hermite_simpson_defects
 
 REPLAY_BOUND_FIXED_TIME = 1e-2
 """Open-loop replay error of an N = 20 Hermite-Simpson reference at the paper's t_f

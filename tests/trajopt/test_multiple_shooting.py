@@ -5,7 +5,7 @@ import pytest
 
 from studies.problems import pendulum_moving_start, pendulum_swing_up
 from systems.trajopt import MultipleShootingOptions, solve_trajectory
-from systems.trajopt.shooting import rk4_substates
+from systems.trajopt.multiple_shooting import rk4_substates
 
 REPLAY_BOUND = 1e-3
 """Replay error of RK4 (4 substeps) multiple shooting at N = 20 (measured 7e-5..2e-4)."""

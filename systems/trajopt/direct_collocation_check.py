@@ -1,7 +1,7 @@
-r"""Hermite-Simpson by Drake's DirectCollocation: the cross-check of :mod:`collocation`.
+r"""Drake's DirectCollocation: the cross-check of the Hermite-Simpson transcription.
 
 ``CollocationOptions(derivatives="drake")`` solves the same NLP as the default
-transcription (:mod:`systems.trajopt.collocation`) through Drake's
+transcription (:mod:`systems.trajopt.hermite_simpson_collocation`) through Drake's
 DirectCollocation, which evaluates each segment's defect on an AutoDiffXd
 copy of the plant's Drake system. The tests check that both reach the same
 optimum; the default is faster (one vectorized numpy call per evaluation).
@@ -31,10 +31,11 @@ from pydrake.symbolic import Expression
 from pydrake.trajectories import PiecewisePolynomial
 
 from systems.trajopt.guess import resample_guess
-from systems.trajopt.hermite_simpson import hermite_simpson_defects
+from systems.trajopt.hermite_simpson_defects import hermite_simpson_defects
 from systems.trajopt.options import CollocationOptions
 from systems.trajopt.problem import TrajectoryProblem
-from systems.trajopt.program import (
+from systems.trajopt.reference import Reference
+from systems.trajopt.transcription import (
     Knots,
     add_final_input,
     add_path_constraints,
@@ -43,7 +44,6 @@ from systems.trajopt.program import (
     solve_program,
     timed_build,
 )
-from systems.trajopt.reference import Reference
 
 METHOD = "collocation"
 

@@ -3,7 +3,7 @@ r"""Hermite-Simpson direct collocation on MathematicalProgram (paper section 2.2
 Decision variables: knots x_0..x_N, inputs u_0..u_N (first-order hold) and,
 when free, t_f; segments have equal length h = t_f / N. The defects
 c_k = 0 (eq. 2.2.5c in Hermite-Simpson form) and their Jacobian are those of
-:mod:`systems.trajopt.hermite_simpson`, evaluated for all segments in one
+:mod:`systems.trajopt.hermite_simpson_defects`, evaluated for all segments in one
 numpy call (:class:`~systems.trajopt.sparse_constraint.SparseJacobianConstraint`)
 with derivatives generated from the plant's symbolic form. The running cost is
 integrated by Simpson's rule, exact for u'Ru under the first-order hold:
@@ -15,7 +15,7 @@ integrated by Simpson's rule, exact for u'Ru under the first-order hold:
 
 a quadratic cost when t_f is fixed. ``CollocationOptions(derivatives="drake")``
 solves the same NLP with Drake's DirectCollocation instead
-(:mod:`systems.trajopt.collocation_drake`).
+(:mod:`systems.trajopt.direct_collocation_check`).
 
 ``CollocationOptions(midpoint_input=True)`` is the separated Hermite-Simpson
 form of OptimTraj (the paper's tool): the midpoint inputs u_{m,k} are decision
@@ -34,17 +34,19 @@ import numpy as np
 from pydrake.solvers import MathematicalProgram
 from pydrake.symbolic import Expression
 
-from systems.trajopt.collocation_drake import solve_drake_collocation
+from systems.trajopt.direct_collocation_check import solve_drake_collocation
 from systems.trajopt.dynamics import dynamics_derivatives
 from systems.trajopt.guess import resample_guess
-from systems.trajopt.hermite_simpson import (
+from systems.trajopt.hermite_simpson_defects import (
     block_structure,
     defects_and_blocks,
     hermite_simpson_defects,
 )
 from systems.trajopt.options import CollocationOptions
 from systems.trajopt.problem import TrajectoryProblem
-from systems.trajopt.program import (
+from systems.trajopt.reference import Reference
+from systems.trajopt.sparse_constraint import SegmentConstraint, add_input_cost
+from systems.trajopt.transcription import (
     Knots,
     add_box,
     add_final_input,
@@ -56,8 +58,6 @@ from systems.trajopt.program import (
     solve_program,
     timed_build,
 )
-from systems.trajopt.reference import Reference
-from systems.trajopt.sparse_constraint import SegmentConstraint, add_input_cost
 
 METHOD = "collocation"
 MIDPOINT_METHOD = "collocation_midpoint"

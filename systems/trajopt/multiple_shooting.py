@@ -30,7 +30,14 @@ from systems.trajopt.guess import resample_guess
 from systems.trajopt.options import MultipleShootingOptions
 from systems.trajopt.path_check import path_jacobian
 from systems.trajopt.problem import TrajectoryProblem
-from systems.trajopt.program import (
+from systems.trajopt.reference import Reference
+from systems.trajopt.rk4_sensitivity import rk4_sensitivity
+from systems.trajopt.sparse_constraint import (
+    GradientCost,
+    SegmentConstraint,
+    add_input_cost,
+)
+from systems.trajopt.transcription import (
     Knots,
     add_box,
     add_final_input,
@@ -42,13 +49,6 @@ from systems.trajopt.program import (
     max_equality_residual,
     solve_program,
     timed_build,
-)
-from systems.trajopt.reference import Reference
-from systems.trajopt.rk4_sensitivity import rk4_sensitivity
-from systems.trajopt.sparse_constraint import (
-    GradientCost,
-    SegmentConstraint,
-    add_input_cost,
 )
 
 METHOD = "multiple_shooting"

@@ -1,7 +1,8 @@
 """Building blocks shared by every transcription: bounds, t_f, the NLP solve, the Reference.
 
-The method modules (collocation, orthogonal, shooting, single shooting) import
-this module; the dispatcher (:mod:`systems.trajopt.solve`) imports the methods.
+The transcriptions (hermite_simpson_collocation, direct_collocation_check, orthogonal,
+multiple_shooting, single_shooting) import this module; :mod:`systems.trajopt.solve`
+imports the transcriptions.
 Nothing here imports a method, so there is no import cycle.
 
 :func:`solve_program` runs SNOPT or IPOPT and classifies the outcome
