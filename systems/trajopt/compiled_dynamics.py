@@ -21,13 +21,13 @@ two numba kernels:
   with the segment's parameters (x_k, u_k[, t_f]) as the columns of Z and
   :math:`\partial s / \partial t_f` = ``ds``.
 
-Why compiled: the numpy form costs one numpy call per subexpression and per
-batched product whatever the number of points, about 1 ms per RK4 evaluation of
-the cart-pole's 40 segments (16 stages x ~70 operations) against 50 us here;
-multiple shooting spent 65-70 % of its solve time there (bench_trajopt). The
-module is written once per plant text into the kernel directory
-(:mod:`systems.jit_modules`); numba caches the machine code beside it, so the
-compile (about 1.5 s) is paid once per plant and machine.
+Why compiled: the numpy form costs one numpy call (with its fixed overhead) per
+subexpression and per batched product whatever the number of points, so an RK4
+evaluation costs about stages x operations calls; the kernel runs the same
+recursion as one call of machine code, and where multiple shooting spends its
+solve time is measured in studies.bench_trajopt. The module is written once per
+plant text into the kernel directory (:mod:`systems.jit_modules`); numba caches
+the machine code beside it, so the compile is paid once per plant and machine.
 """
 
 from __future__ import annotations

@@ -28,11 +28,10 @@ by the number of decision variables (:data:`FULL_HESSIAN_MAX_VARIABLES`)."""
 FULL_HESSIAN_MAX_VARIABLES = 150
 """``hessian="auto"`` takes SNOPT's full-memory Hessian up to this many variables.
 
-Measured (studies.bench_trajopt, SNOPT, fixed t_f): full memory takes fewer major
-iterations on the pendulum (N = 20, 62-85 variables) but its dense
-reduced-Hessian algebra makes each iteration cost O(variables^2); on the
-cart-pole (N = 40, 205-685 variables) it took 3-8x longer than limited memory
-and ended at SNOPT info 3 on Hermite-Simpson."""
+Full memory takes fewer major iterations on small programs, but its dense reduced-Hessian
+algebra makes each iteration cost O(variables^2), so above this size limited memory wins
+(the threshold is measured in studies.bench_trajopt: pendulum N = 20 below it, cart-pole
+N = 40 above)."""
 
 COLLOCATION_DERIVATIVES = ("generated", "drake")
 """Hermite-Simpson: our transcription with numpy derivatives generated from the plant's
@@ -44,9 +43,9 @@ Drake Expression constraint per collocation point (differentiated by Drake in C+
 
 SHOOTING_DERIVATIVES = ("generated", "autodiff")
 """Multiple shooting: derivatives of the RK4 flow propagated for all segments at once from
-the generated Jacobians of f (exact), or RK4 on Drake AutoDiffXd per segment. Symbolic
-defects were measured and dropped: with 2 RK4 substeps per segment, building the nested
-Expressions took 15 s (pendulum, N = 20)."""
+the generated Jacobians of f (exact), or RK4 on Drake AutoDiffXd per segment. There are no
+symbolic defects: each RK4 stage substitutes the previous one into f, so the nested
+Expressions grow exponentially with the substeps and are too slow to build."""
 
 METHOD_NAMES = ("collocation", "orthogonal", "multiple_shooting", "single_shooting")
 """``Reference.method`` of each method; orthogonal collocation adds its points and degree
@@ -210,9 +209,9 @@ class MultipleShootingOptions:
         One of :data:`SHOOTING_DERIVATIVES`.
     solver : SolverOptions
         By default with SNOPT's major step limit 0.5: the RK4 flow is strongly
-        nonlinear in the knots, and on the free-t_f 3-state problem (N = 20)
-        the default limit 2 took 141 major iterations (370 ms) to the same
-        optimum that limit 0.5 reached in 36 (100 ms).
+        nonlinear in the knots, and SNOPT's default limit 2 takes long steps that
+        the next iterations undo (on the free-t_f 3-state problem, N = 20, several
+        times more major iterations to the same optimum).
     """
 
     substeps: int = 4
@@ -237,11 +236,9 @@ class SingleShootingOptions:
 
     The default solver takes SNOPT's limited-memory Hessian although the program is
     small: every knot depends on every earlier input, so the Lagrangian's Hessian is
-    dense and ill-conditioned, and the full-memory BFGS on it stalls. Measured on the
-    pendulum problems (fixed and free t_f, 16 solves warm-started from collocation
-    with input perturbations 1e-12..1e-3): full memory failed one at the 1000-iteration
-    limit and took up to 875 iterations, limited memory failed none and took at most
-    198; from the straight line 315 iterations in all against 420."""
+    dense and ill-conditioned, and the full-memory BFGS on it stalls (on the pendulum
+    problems, warm-started from collocation with small input perturbations, full memory
+    hit the iteration limit where limited memory converged, in fewer iterations)."""
 
     substeps: int = 4
     solver: SolverOptions = field(default_factory=_single_shooting_solver)

@@ -24,8 +24,9 @@ batched (N, n, n) @ (N, n, d) product. A running cost
 :math:`\dot c = u^\top R u + (x - x_g)^\top Q (x - x_g)` rides along as an
 extra state when asked. Without that cost, a plant with compiled dynamics
 (``dynamics.compiled``) runs the same recursion in its numba kernel
-(:mod:`systems.trajopt.compiled_dynamics`), 20-40x faster; the numpy form here
-is its independent check in the tests.
+(:mod:`systems.trajopt.compiled_dynamics`), one call of machine code instead of
+one numpy call per operation; the numpy form here is its independent check in the
+tests.
 """
 
 from __future__ import annotations

@@ -10,8 +10,8 @@ call:
 - the gradient of the arguments is the identity whenever a solver evaluates
   (SNOPT and IPOPT seed it so); that case is recognised and the chain-rule
   product with it skipped (a dense (rows x variables) @ (variables x
-  variables) product through a multi-threaded BLAS cost 16 ms on the 4-state
-  cart-pole at N = 40, against 0.1 ms for the whole conversion);
+  variables) product, O(rows variables^2) work where the conversion itself is
+  O(rows variables + variables^2));
 - the sparsity pattern is declared, so SNOPT stores only those entries.
 
 A Ctrl-C during a solve arrives as KeyboardInterrupt inside this callback
@@ -34,12 +34,15 @@ SparseEvaluate = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
 CONVERSION_S_PER_ENTRY = 25e-9
-"""Measured cost of Drake's AutoDiffXd round trip per (row x variable) and (variable x variable)
-entry of one binding (extracting values and the seed, building the result; 4-state cart-pole)."""
+"""Cost model of :func:`chunk_count`, seconds: Drake's AutoDiffXd round trip per (row x
+variable) and (variable x variable) entry of one binding (extracting values and the seed,
+building the result). Set from a measurement in studies.bench_trajopt; only the ratio to
+:data:`CALL_S` matters."""
 
 CALL_S = 40e-6
-"""Measured cost of one vectorized numpy evaluation of the plant's generated f, A, B (or of
-a comparable block of array operations), whatever the number of points (cart-pole: 100 ops)."""
+"""Cost model of :func:`chunk_count`, seconds: one vectorized numpy evaluation of the plant's
+generated f, A, B (or of a comparable block of array operations), whatever the number of
+points. Set from a measurement in studies.bench_trajopt."""
 
 
 def chunk_count(rows: int, variables: int, num_segments: int, calls_per_evaluation: int) -> int:
@@ -134,9 +137,9 @@ class SegmentConstraint:
 
     ``evaluate`` computes any number of segments at once (vectorized). The
     segments are bound in :func:`chunk_count` chunks: Drake's AutoDiffXd round
-    trip costs O(rows x variables + variables^2) per binding (0.1 ms for 60
-    variables, about 5 ms for the 685 of the cart-pole's Legendre program in
-    one binding), while each binding costs one vectorized evaluation
+    trip costs O(rows x variables + variables^2) per binding (quadratic in the
+    variables of one binding, so one binding over all segments is the slowest
+    choice), while each binding costs one vectorized evaluation
     (``calls_per_evaluation`` evaluations of f: 3 for Hermite-Simpson, 1 for
     orthogonal collocation, 4 per RK4 substep for shooting).
     Calls are counted in ``evaluations`` (profiling).
