@@ -22,7 +22,7 @@ form of OptimTraj (the paper's tool): the midpoint inputs u_{m,k} are decision
 variables, the input is the quadratic through (u_k, u_{m,k}, u_{k+1}) and the
 cost is Simpson's rule :math:`\tfrac{h}{6}(u_k^\top R u_k + 4 u_{m,k}^\top R
 u_{m,k} + u_{k+1}^\top R u_{k+1})`. It has more freedom, so its optimum costs
-less (cart-pole swing-up, N = 40: 33.79 against 34.05). Its Reference has knots
+no more (the midpoint inputs of the first-order hold are one of its choices). Its Reference has knots
 at the segment ends and midpoints and the same quadratic input.
 """
 

@@ -15,6 +15,7 @@ import pydrake.symbolic as sym
 import pytest
 from pydrake.examples import AcrobotPlant, PendulumPlant, QuadrotorPlant, VanDerPolOscillator
 
+from systems.abcd import AbstractionOptions, PlantAbstractionOptions, UniformGrid, abstract_plant
 from systems.box import Box
 from systems.errors import GrowthBoundError
 from systems.plants import Nonlinear3D, Pendulum, Plant, Unicycle
@@ -283,13 +284,6 @@ def test_hand_bound_takes_values_not_cells():
 
 def test_abstract_plant_uses_the_derived_bound_when_the_plant_brings_none():
     """Same transitions for the pendulum with its hand L(u) and without (derived, equal)."""
-    from systems.abcd import (
-        AbstractionOptions,
-        PlantAbstractionOptions,
-        UniformGrid,
-        abstract_plant,
-    )
-
     hand = Pendulum()
     x, u, f = hand.symbolic_dynamics
     derived = Plant.from_symbolic(x, u, f, state_names=hand.state_names,

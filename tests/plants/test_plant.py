@@ -1,14 +1,18 @@
 """What every plant derives from its one vector field, cross-checked between the derived forms."""
 
+import pickle
+
 import numpy as np
 import pytest
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.symbolic import Expression
 from pydrake.systems.primitives import Linearize
 
+import systems.plants.plant as plant_module
 from systems.box import Box
 from systems.errors import DimensionError, ParameterError, ParameterTypeError
 from systems.plants import Nonlinear3D, Pendulum, Plant, Unicycle
+from systems.plants.scots_vehicle import ScotsVehicle
 
 AGREEMENT = 1e-10  # Drake's evaluation vs numpy of the same expression
 JACOBIAN_FD = 1e-6  # autodiff vs central differences
@@ -166,10 +170,6 @@ def _module_level_field(x, u):
 
 
 def test_plants_pickle_by_reconstruction(plant_and_box):
-    import pickle
-
-    from systems.plants.scots_vehicle import ScotsVehicle
-
     assert pickle.loads(pickle.dumps(ScotsVehicle())).name == "scots_vehicle"
     plant, box = plant_and_box
     copy = pickle.loads(pickle.dumps(plant))
@@ -233,9 +233,7 @@ def test_constructor_arguments_are_validated_by_name():
 
 
 def test_module_docstring_cites_only_the_repository():
-    import systems.plants.plant as module
-
-    assert "DESIGN.md" not in module.__doc__
+    assert "DESIGN.md" not in plant_module.__doc__
 
 
 def test_readme_example_of_plants_from_drake_runs():

@@ -4,7 +4,12 @@ import numpy as np
 
 from systems.abcd import AbstractionOptions, PlantAbstractionOptions, UniformGrid, abstract_plant
 from systems.abcd.growth_bound import growth_bound_operator
-from systems.plants.scots_vehicle import ScotsVehicle, scots_obstacle_cells
+from systems.plants.scots_vehicle import (
+    SCOTS_VEHICLE_OBSTACLES,
+    SCOTS_VEHICLE_TARGET,
+    ScotsVehicle,
+    scots_obstacle_cells,
+)
 
 SCOTS_TRANSITIONS = 35_772_302
 """Our count with SCOTS's conventions; SCOTS v0.2 reports 35.8 M for this example."""
@@ -55,15 +60,11 @@ VEHICLE_CC_OBSTACLES = [
 
 
 def test_obstacles_are_vehicle_cc_s():
-    from systems.plants.scots_vehicle import SCOTS_VEHICLE_OBSTACLES
-
     np.testing.assert_array_equal(SCOTS_VEHICLE_OBSTACLES, np.array(VEHICLE_CC_OBSTACLES))
 
 
 def test_target_is_vehicle_cc_s():
     """vehicle.cc: 9 <= x - eta/2, x + eta/2 <= 9.5, 0 <= y - eta/2, y + eta/2 <= 0.5."""
-    from systems.plants.scots_vehicle import SCOTS_VEHICLE_TARGET
-
     plant = ScotsVehicle()
     grid = UniformGrid.from_box(plant.state_box, [0.2, 0.2, 0.2])
     c = grid.centers()
