@@ -12,6 +12,8 @@ from systems.box import Box
 from systems.errors import DimensionError, ParameterTypeError, UnsupportedExpressionError
 from systems.lqr import TwoStageTrackerOptions, design_two_stage_tracker
 from systems.plants import Nonlinear3D, Pendulum, Plant, Unicycle
+from systems.plants.compiled import CompiledVectorField
+from systems.plants.symbolic import SymbolicModel, symbolic_model
 from systems.trajopt import CollocationOptions, solve_trajectory
 
 EXACT = 1e-12
@@ -102,3 +104,19 @@ def test_bad_arguments_are_named():
         Plant.from_symbolic(x, u, [x[1], u[0] / sym.Variable("mass")])
     with pytest.raises(ParameterTypeError, match=r"f\[0\] must be an Expression"):
         Plant.from_symbolic(x, u, ["x1", u[0]])
+
+
+def test_the_converter_returns_plain_data_and_the_plant_builds_itself():
+    """symbolic_model hands Plant.from_model its arguments; the two routes give one plant."""
+    x, u = sym.MakeVectorVariable(2, "x"), sym.MakeVectorVariable(1, "u")
+    model = symbolic_model(x, u, _pendulum(x, u), state_names=("theta", "theta_dot"),
+                           input_names=("torque",), name="pendulum")
+    assert isinstance(model, SymbolicModel) and isinstance(model.vector_field,
+                                                           CompiledVectorField)
+    np.testing.assert_allclose(model.f([0.0, 1.0], [0.5]), [1.0, 1.6], rtol=EXACT)
+    plant = Plant.from_model(model)
+    assert plant.identity() == Plant.from_symbolic(
+        x, u, _pendulum(x, u), state_names=("theta", "theta_dot"), input_names=("torque",),
+        name="pendulum").identity()
+    with pytest.raises(ParameterTypeError, match="from_model"):
+        Plant.from_model({"name": "pendulum"})
