@@ -22,8 +22,9 @@ form of OptimTraj (the paper's tool): the midpoint inputs u_{m,k} are decision
 variables, the input is the quadratic through (u_k, u_{m,k}, u_{k+1}) and the
 cost is Simpson's rule :math:`\tfrac{h}{6}(u_k^\top R u_k + 4 u_{m,k}^\top R
 u_{m,k} + u_{k+1}^\top R u_{k+1})`. It has more freedom, so its optimum costs
-no more (the midpoint inputs of the first-order hold are one of its choices). Its Reference has knots
-at the segment ends and midpoints and the same quadratic input.
+no more (the first-order hold's midpoint inputs are one of its choices). Its
+Reference has knots at the segment ends and midpoints and the same quadratic
+input.
 """
 
 from __future__ import annotations
