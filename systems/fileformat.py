@@ -16,6 +16,12 @@ range, finiteness) as it is read; every refusal is one
 :func:`check_identity` compares a stored identity with the object a result is
 bound to and raises :class:`~systems.errors.IdentityMismatchError` naming the
 fields that differ.
+
+One persistence pattern for every saved type: the type's own module owns its
+``save`` and ``load`` (``Reference.save``, ``TwoStageTracker.save``, ...); a
+``*_file.py`` helper beside it, where the layout is long enough to deserve one
+(``systems/lqr/tracker_file.py``), reads and writes the type's fields as plain
+data through this module, checks them, and never imports the type back.
 """
 
 from __future__ import annotations

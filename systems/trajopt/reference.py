@@ -1,11 +1,10 @@
 """The result of trajectory optimization: a reference x_ref(t), u_ref(t) with its diagnostics.
 
-Persistence follows the pattern of every saved type of the toolkit: the type's own module owns
-``save`` and ``load``, and the checked ``.npz`` layer is systems/fileformat.py (a ``*_file.py``
-helper, where a type has one, reads and writes plain fields and never imports the type). The
-file (kind ``"reference"``, version 1) holds every dataclass field but ``plant_identity`` as an
-array (text fields as 0-d strings), and the plant's ``Plant.identity()`` in its header; on load
-each field is checked on its own (shape, range, allowed words), then all together by
+Persistence follows the one pattern of systems/fileformat.py: this module owns ``save`` and
+``load`` (the layout is short, so there is no ``reference_file.py``). The file (kind
+``"reference"``, version 1) holds every dataclass field but ``plant_identity`` as an array
+(text fields as 0-d strings), and the plant's ``Plant.identity()`` in its header; on load each
+field is checked on its own (shape, range, allowed words), then all together by
 ``Reference.__post_init__``, and any violation is one FileFormatError naming the file and field.
 """
 
