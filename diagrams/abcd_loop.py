@@ -33,9 +33,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from diagrams.closed_loop import INPUT_SIGNAL, STATE_SIGNAL, ClosedLoop, assemble_closed_loop
+from diagrams.closed_loop import ClosedLoop, assemble_closed_loop
 from diagrams.disturbance import BoundedDisturbance
-from diagrams.records import RunRecord, Verdict
+from diagrams.monte_carlo.records import INPUT_SIGNAL, STATE_SIGNAL, RunRecord, Verdict
 from systems.abcd.controller import Controller
 from systems.abcd.grid import UniformGrid
 from systems.abcd.lookup_controller import LookupController, LookupControllerOptions

@@ -8,7 +8,7 @@ for another plant (``TwoStageTracker.check_plant``: n, m and the plant's
 identity, e.g. a pendulum of another mass) unless
 ``allow_identity_mismatch=True``. ``TrackingClosedLoopFactory`` and
 ``TrackingJudge`` (diagrams/tracking_judge.py) are the picklable pieces the
-Monte-Carlo runner needs for chapter 3 (see diagrams/monte_carlo.py).
+Monte-Carlo runner needs for chapter 3 (see diagrams/monte_carlo/).
 
 Tedrake style: builders return a :class:`ClosedLoop` dataclass holding the
 diagram and its parts, so callers reach subsystems without searching by name.
@@ -27,8 +27,7 @@ from pydrake.systems.primitives import (
 )
 
 from diagrams.disturbance import BoundedDisturbance
-from diagrams.records import INPUT_SIGNAL, STATE_SIGNAL, TRACKING_ERROR_SIGNAL
-from diagrams.tracking_judge import TRACKING_METRICS, TrackingJudge
+from diagrams.monte_carlo.records import INPUT_SIGNAL, STATE_SIGNAL, TRACKING_ERROR_SIGNAL
 from systems.errors import DimensionError, ParameterError
 from systems.lqr.tracker import TwoStageTracker
 from systems.plants.plant import Plant
@@ -48,8 +47,8 @@ class ClosedLoop:
     state_logger : VectorLogSink
         Per-step log of x.
     input_logger : VectorLogSink or None
-        Per-step log of the applied u, if requested (each logger costs about
-        15 % of a pendulum run).
+        Per-step log of the applied u, if requested (each logger adds work
+        to every step of every run).
     saturation : System or None
         The Saturation inside the controller, if any.
     disturbance : System or None
@@ -219,6 +218,5 @@ class TrackingClosedLoopFactory:
                                           self.allow_identity_mismatch)
 
 
-__all__ = ["INPUT_SIGNAL", "STATE_SIGNAL", "TRACKING_ERROR_SIGNAL", "TRACKING_METRICS",
-           "ClosedLoop", "TrackingClosedLoopFactory", "TrackingJudge", "assemble_closed_loop",
+__all__ = ["ClosedLoop", "TrackingClosedLoopFactory", "assemble_closed_loop",
            "build_tracking_closed_loop"]

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from diagrams.monte_carlo_setup import MonteCarloSamples
+from diagrams.monte_carlo.inputs import MonteCarloSamples
 from systems.errors import DimensionError, ParameterError, ParameterTypeError
 from systems.trajopt.reference import Reference
 from systems.validation import (

@@ -24,10 +24,10 @@ from diagrams.monte_carlo import (
     Judge,
     MonteCarloOptions,
     MonteCarloSamples,
-    ProgressCallback,
     run_monte_carlo,
 )
 from systems.errors import ParameterError
+from systems.progress import ProgressCallback
 from systems.trajopt.reference import Reference
 from systems.validation import finite_array, instance_of, one_of, positive_integer, positive_real
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
-from diagrams.records import (
+from diagrams.monte_carlo.records import (
     INPUT_SIGNAL,
     STATE_SIGNAL,
     TRACKING_ERROR_SIGNAL,

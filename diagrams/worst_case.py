@@ -41,9 +41,9 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem, System
 
 from diagrams.disturbance import BoundedDisturbance
-from diagrams.monte_carlo_setup import MonteCarloOptions
-from diagrams.records import RunRecord
-from diagrams.simulation_session import SimulationSession
+from diagrams.monte_carlo.inputs import MonteCarloOptions
+from diagrams.monte_carlo.records import RunRecord
+from diagrams.monte_carlo.session import SimulationSession
 from systems.errors import DimensionError, ParameterError, ParameterTypeError
 from systems.validation import finite_array, instance_of, integer, positive_integer, real
 

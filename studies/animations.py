@@ -64,8 +64,7 @@ def report_animations(name: str, result, config) -> None:
 
 def chapter4_animations(result, config) -> None:
     """One replay per case of :data:`CHAPTER4_REPLAYS` from its saved controller."""
-    from diagrams.animation import animate_runs
-    from diagrams.animation_scenes import scene_for_plant
+    from diagrams.animation import animate_runs, scene_for_plant
     from studies.bench_abcd import setup_case
     from systems.abcd import Controller
 
@@ -94,8 +93,8 @@ def _closed_loop_run(setup, controller, kind: str, rng: np.random.Generator):
     does not win, a random winning cell), judged by the controller's own criterion."""
     from diagrams.abcd_loop import AbcdClosedLoopFactory, AbcdJudge, CellRegion
     from diagrams.disturbance import BoundedDisturbance
-    from diagrams.executors import InProcessExecutor
     from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
+    from systems.executors import InProcessExecutor
 
     x0 = setup.initial_state[None, :]
     if controller.winning_index(x0)[0] < 0:

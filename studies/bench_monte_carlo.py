@@ -32,18 +32,14 @@ from pathlib import Path
 
 import numpy as np
 
-from diagrams.closed_loop import TrackingClosedLoopFactory, TrackingJudge
+from diagrams.closed_loop import TrackingClosedLoopFactory
 from diagrams.initial_states import samples_around_reference
-from diagrams.monte_carlo import (
-    START_METHODS,
-    InProcessExecutor,
-    MonteCarloOptions,
-    run_monte_carlo,
-)
+from diagrams.monte_carlo import START_METHODS, MonteCarloOptions, run_monte_carlo
+from diagrams.tracking_judge import TrackingJudge
 from studies.common import StudyConfig, StudyResult, Table, environment_metadata, study_main
 from studies.problems import INPUT_LIMIT, paper_reference
 from systems.errors import StudyCheckError
-from systems.executors import DASK, ExecutorOptions, executor_kind, open_executor
+from systems.executors import DASK, ExecutorOptions, InProcessExecutor, executor_kind, open_executor
 from systems.lqr.tracker import TwoStageTrackerOptions, design_two_stage_tracker
 from systems.plants import Pendulum, PendulumParameters
 

@@ -34,12 +34,12 @@ from dataclasses import replace
 import numpy as np
 
 from diagrams.abcd_loop import AbcdClosedLoopFactory, AbcdJudge, CellRegion
-from diagrams.animation import animate_runs
-from diagrams.animation_scenes import cart_pole_scene
-from diagrams.closed_loop import TrackingClosedLoopFactory, TrackingJudge
+from diagrams.animation import animate_runs, cart_pole_scene
+from diagrams.closed_loop import TrackingClosedLoopFactory
 from diagrams.disturbance import BoundedDisturbance
 from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import MonteCarloSamples, run_monte_carlo
+from diagrams.tracking_judge import TrackingJudge
 from studies import beyond_figures as figures
 from studies.animations import record_safely
 from studies.bench_abcd import CaseSetup

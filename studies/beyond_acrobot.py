@@ -25,11 +25,11 @@ from __future__ import annotations
 import numpy as np
 from pydrake.examples import AcrobotPlant
 
-from diagrams.animation import animate_runs
-from diagrams.animation_scenes import acrobot_scene
-from diagrams.closed_loop import TrackingClosedLoopFactory, TrackingJudge
+from diagrams.animation import acrobot_scene, animate_runs
+from diagrams.closed_loop import TrackingClosedLoopFactory
 from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import run_monte_carlo
+from diagrams.tracking_judge import TrackingJudge
 from studies import beyond_figures as figures
 from studies.animations import record_safely
 from studies.beyond_common import (

@@ -34,12 +34,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from diagrams.animation import animate_runs
-from diagrams.animation_scenes import cart_pole_scene
-from diagrams.closed_loop import TrackingClosedLoopFactory, TrackingJudge
+from diagrams.animation import animate_runs, cart_pole_scene
+from diagrams.closed_loop import TrackingClosedLoopFactory
 from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import run_monte_carlo
 from diagrams.region_of_attraction import RegionOfAttractionOptions, estimate_radii
+from diagrams.tracking_judge import TrackingJudge
 from studies import beyond_figures as figures
 from studies.animations import record_safely
 from studies.beyond_common import (

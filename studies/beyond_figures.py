@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from diagrams.closed_loop import INPUT_SIGNAL, STATE_SIGNAL  # noqa: E402
+from diagrams.monte_carlo.records import INPUT_SIGNAL, STATE_SIGNAL
 
 DPI = 110
 REFERENCE_STYLE = {"color": "tab:blue", "lw": 2.0, "label": "reference"}

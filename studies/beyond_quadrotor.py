@@ -23,9 +23,10 @@ import time
 import numpy as np
 from pydrake.examples import QuadrotorPlant
 
-from diagrams.closed_loop import TrackingClosedLoopFactory, TrackingJudge
+from diagrams.closed_loop import TrackingClosedLoopFactory
 from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import run_monte_carlo
+from diagrams.tracking_judge import TrackingJudge
 from studies import beyond_figures as figures
 from studies.beyond_common import (
     MIN_SUCCESS_RATE,

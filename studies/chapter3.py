@@ -32,12 +32,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from diagrams.animation import animate_runs
-from diagrams.animation_scenes import scene_for_plant
-from diagrams.closed_loop import TrackingClosedLoopFactory, TrackingJudge
+from diagrams.animation import animate_runs, scene_for_plant
+from diagrams.closed_loop import TrackingClosedLoopFactory
 from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloResult, run_monte_carlo
 from diagrams.region_of_attraction import RegionOfAttractionOptions, estimate_radii
+from diagrams.tracking_judge import TrackingJudge
 from studies import chapter3_figures as figures
 from studies.animations import record_safely
 from studies.common import StudyConfig, StudyResult, Table, study_main

@@ -35,8 +35,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from diagrams.animation import animate_runs
-from diagrams.animation_scenes import scene_for_plant
+from diagrams.animation import animate_runs, scene_for_plant
 from diagrams.worst_case import WorstCaseOptions
 from studies.animations import record_safely
 from studies.common import StudyConfig, StudyResult, study_main

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from diagrams.records import STATE_SIGNAL
+from diagrams.monte_carlo.records import STATE_SIGNAL
 
 PLANES = {
     "pendulum": ((0, 1, "theta [rad]", "theta_dot [rad/s]"),),

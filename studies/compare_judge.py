@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from diagrams.abcd_loop import CellRegion
-from diagrams.records import INPUT_SIGNAL, STATE_SIGNAL, RunRecord, Verdict
+from diagrams.monte_carlo.records import INPUT_SIGNAL, STATE_SIGNAL, RunRecord, Verdict
 from systems.errors import DimensionError
 from systems.validation import finite_array, instance_of, positive_real
 

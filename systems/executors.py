@@ -1,4 +1,4 @@
-"""Where parallel work runs: this machine's worker processes, or a Dask distributed cluster.
+"""Where parallel work runs: this machine's worker processes, this process, or a Dask cluster.
 
 The Monte-Carlo runner (``run_monte_carlo(..., executor=...)``) and the
 abstraction's chunks take any ``concurrent.futures.Executor``; this module
@@ -6,7 +6,7 @@ makes one from options, so that a study, the main job and a user's script
 choose with one value:
 
 - ``ExecutorOptions()`` (kind "local"): :func:`open_executor` yields ``None``,
-  which every runner reads as "my own local engine" (the Monte-Carlo
+  which every runner reads as "my own local backend" (the Monte-Carlo
   runner's supervised process pool of ``MonteCarloOptions.workers``);
 - ``ExecutorOptions(kind="dask")``: a Dask ``distributed.LocalCluster`` of
   ``workers`` worker processes started here, and stopped (its processes
@@ -14,12 +14,15 @@ choose with one value:
 - ``ExecutorOptions(kind="dask", scheduler="tcp://host:8786")``: an existing
   Dask cluster; only the client is closed at the end.
 
+:class:`InProcessExecutor` runs each call at once in the calling thread (for
+debugging, profiling, and work that cannot be sent to another process).
+
     >>> with open_executor(ExecutorOptions(kind="dask", workers=2)) as executor:
     ...     result = run_monte_carlo(factory, judge, samples, options, executor=executor)
 
 A Dask cluster is reached through :class:`DaskExecutor`, a ``Client`` wrapped
 as an ``Executor``, which the Monte-Carlo runner recognizes to supervise its
-chunks on the cluster (diagrams/dask_runs.py). What is shipped to the workers
+chunks on the cluster (diagrams/monte_carlo/dask_backend.py). What is shipped to the workers
 is pickled (cloudpickle): the closed-loop factory, the judge, the options and
 each chunk's samples; each worker builds the closed loop itself, once per
 batch, so the workers need this package and Drake installed, at the same
@@ -61,7 +64,7 @@ _ADDRESS = re.compile(r"^((tcp|tls|ucx|ws|wss|inproc)://)?[^\s/][^\s]*$")
 
 @dataclass(frozen=True)
 class ExecutorOptions:
-    """Which engine runs the chunks of parallel work.
+    """Which backend runs the chunks of parallel work.
 
     Attributes
     ----------
@@ -133,14 +136,32 @@ class ExecutorOptions:
                f"thread{'s' if self.threads_per_worker > 1 else ''})"
 
 
+class InProcessExecutor(Executor):
+    """Runs each submitted call at once, in the calling thread.
+
+    For debugging and profiling, and for factories or judges that cannot be
+    sent to another process. A run stuck inside one Drake integration step
+    (e.g. a NaN derivative) cannot be stopped here, not even by Ctrl-C: the
+    Monte-Carlo runner's default process pool can kill it.
+    """
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:  # the Executor interface
+        future = Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except Exception as error:
+            future.set_exception(error)
+        return future
+
+
 class DaskExecutor(Executor):
     """A Dask ``distributed.Client`` as a ``concurrent.futures.Executor``.
 
     ``submit`` runs the call on the cluster (never cached: ``pure=False``).
     The Monte-Carlo runner recognizes this class and supervises its chunks
     (a watchdog on each worker, retries of lost samples, a stop flag on
-    Ctrl-C: diagrams/dask_runs.py); a bare ``client.get_executor()`` works
-    too, with the guarantees of any executor (diagrams/executors.py).
+    Ctrl-C: diagrams/monte_carlo/dask_backend.py); a bare ``client.get_executor()`` works
+    too, with the guarantees of any executor (diagrams/monte_carlo/executor_backend.py).
 
     Parameters
     ----------

@@ -7,9 +7,9 @@ import pytest
 from distributed import LocalCluster
 from pydrake.systems.primitives import MatrixGain
 
-from diagrams.closed_loop import TrackingJudge, assemble_closed_loop
-from diagrams.executors import InProcessExecutor
+from diagrams.closed_loop import assemble_closed_loop
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
+from diagrams.tracking_judge import TrackingJudge
 from systems.box import Box
 from systems.errors import ExecutorStartError, ParameterError, ParameterTypeError
 from systems.executors import (
@@ -18,6 +18,7 @@ from systems.executors import (
     LOCAL_CLUSTER_HTTP,
     DaskExecutor,
     ExecutorOptions,
+    InProcessExecutor,
     executor_kind,
     open_executor,
 )
@@ -63,7 +64,7 @@ def test_bad_options_are_refused_naming_the_field(changes, error, message):
         ExecutorOptions(**changes)
 
 
-def test_descriptions_name_the_engine():
+def test_descriptions_name_the_backend():
     assert ExecutorOptions(kind=DASK, workers=3).describe() == \
         "dask LocalCluster (3 workers x 1 thread)"
     assert ExecutorOptions(kind=DASK, scheduler="tcp://10.0.0.5:8786").describe() == \
@@ -100,7 +101,7 @@ def test_an_existing_cluster_runs_the_batch_and_outlives_the_block():
         with open_executor(ExecutorOptions(kind=DASK, scheduler=address)) as executor:
             assert isinstance(executor, DaskExecutor) and executor_kind(executor) == DASK
             result = run_monte_carlo(_Decay(), judge, samples, options, executor=executor)
-        assert result.engine == f"dask {address}" and result.workers == 1
+        assert result.backend == f"dask {address}" and result.workers == 1
         np.testing.assert_array_equal(result.final_states, expected.final_states)
         np.testing.assert_array_equal(result.metrics, expected.metrics)
         assert executor.client.status == "closed"  # our client, not their cluster

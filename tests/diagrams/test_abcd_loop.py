@@ -116,7 +116,7 @@ def test_monte_carlo_from_every_winning_cell(line_setup):
 
 
 def _record(times, states, status=None, value=None, start=0.0):
-    from diagrams.records import LoggedSignal, RunRecord
+    from diagrams.monte_carlo.records import LoggedSignal, RunRecord
 
     states = np.atleast_2d(np.asarray(states, dtype=float))
     status = np.zeros(times.size) if status is None else status

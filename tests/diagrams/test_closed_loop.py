@@ -7,12 +7,9 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from diagrams.closed_loop import (
-    TRACKING_ERROR_SIGNAL,
-    TrackingClosedLoopFactory,
-    build_tracking_closed_loop,
-)
+from diagrams.closed_loop import TrackingClosedLoopFactory, build_tracking_closed_loop
 from diagrams.disturbance import BoundedDisturbance
+from diagrams.monte_carlo.records import TRACKING_ERROR_SIGNAL
 from systems.errors import (
     DimensionError,
     IdentityMismatchError,

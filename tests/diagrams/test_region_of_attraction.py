@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 from pydrake.systems.primitives import MatrixGain
 
-from diagrams.closed_loop import TrackingJudge, assemble_closed_loop
+from diagrams.closed_loop import assemble_closed_loop
 from diagrams.monte_carlo import MonteCarloOptions
 from diagrams.region_of_attraction import RegionOfAttractionOptions, estimate_radii
+from diagrams.tracking_judge import TrackingJudge
 from systems.box import Box
 from systems.errors import ParameterError
 from systems.plants import Plant

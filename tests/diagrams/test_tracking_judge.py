@@ -6,10 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from diagrams.closed_loop import TrackingClosedLoopFactory, TrackingJudge
+from diagrams.closed_loop import TrackingClosedLoopFactory
 from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import MonteCarloOptions, run_monte_carlo
-from diagrams.records import STAGE_JUDGE, LoggedSignal, RunRecord
+from diagrams.monte_carlo.records import STAGE_JUDGE, LoggedSignal, RunRecord
+from diagrams.tracking_judge import TrackingJudge
 from systems.box import Box
 from systems.errors import DimensionError, ParameterError, ParameterTypeError
 from systems.lqr.tracker import TwoStageTrackerOptions, design_two_stage_tracker

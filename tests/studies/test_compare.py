@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from diagrams.abcd_loop import CellRegion
-from diagrams.records import INPUT_SIGNAL, STATE_SIGNAL, LoggedSignal, RunRecord
+from diagrams.monte_carlo.records import INPUT_SIGNAL, STATE_SIGNAL, LoggedSignal, RunRecord
 from studies import STUDIES, compare
 from studies.beyond_abcd import DISTURBANCE, ETA
 from studies.beyond_abcd import TAU as CART_POLE_TAU

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from diagrams.monte_carlo_setup import MAX_ABS_TIME, MonteCarloOptions, MonteCarloSamples
+from diagrams.monte_carlo.inputs import MAX_ABS_TIME, MonteCarloOptions, MonteCarloSamples
 from systems.errors import DimensionError, ParameterError, ParameterTypeError
 
 pytestmark = pytest.mark.timeout(300)  # a hang guard: a regression fails, CI does not stall

@@ -7,15 +7,16 @@ import numpy as np
 import pytest
 from pydrake.systems.primitives import MatrixGain
 
-from diagrams.closed_loop import TrackingJudge, assemble_closed_loop
-from diagrams.monte_carlo_setup import MonteCarloOptions, MonteCarloSamples
-from diagrams.records import ERROR, FAILURE, STAGE_BUDGET, STAGE_SIMULATE, SUCCESS
-from diagrams.simulation_session import (
+from diagrams.closed_loop import assemble_closed_loop
+from diagrams.monte_carlo.inputs import MonteCarloOptions, MonteCarloSamples
+from diagrams.monte_carlo.records import ERROR, FAILURE, STAGE_BUDGET, STAGE_SIMULATE, SUCCESS
+from diagrams.monte_carlo.session import (
     SimulationSession,
     build_closed_loop,
     cached_session,
     simulate_chunk,
 )
+from diagrams.tracking_judge import TrackingJudge
 from systems.box import Box
 from systems.errors import ClosedLoopBuildError
 from systems.plants import Plant

@@ -22,25 +22,31 @@ import pytest
 from distributed import Client, LocalCluster
 from pydrake.systems.primitives import MatrixGain
 
-from diagrams.closed_loop import TrackingClosedLoopFactory, TrackingJudge, assemble_closed_loop
-from diagrams.executors import InProcessExecutor
+from diagrams.closed_loop import TrackingClosedLoopFactory, assemble_closed_loop
 from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import MonteCarloOptions, run_monte_carlo
-from diagrams.records import ERROR, STAGE_BUDGET, STAGE_JUDGE, STAGE_WORKER, SUCCESS
+from diagrams.monte_carlo.records import ERROR, STAGE_BUDGET, STAGE_JUDGE, STAGE_WORKER, SUCCESS
+from diagrams.tracking_judge import TrackingJudge
 from studies.problems import paper_reference
 from systems.errors import ClosedLoopBuildError, MonteCarloInterrupted
-from systems.executors import LOCAL_CLUSTER_HTTP, DaskExecutor, ExecutorOptions, open_executor
+from systems.executors import (
+    LOCAL_CLUSTER_HTTP,
+    DaskExecutor,
+    ExecutorOptions,
+    InProcessExecutor,
+    open_executor,
+)
 from systems.lqr.tracker import TwoStageTrackerOptions, design_two_stage_tracker
 from systems.plants import Pendulum, PendulumParameters
-from tests.diagrams.fault_loops import TOLERANCE
-from tests.diagrams.fault_loops import KillingJudge as _KillingJudge
-from tests.diagrams.fault_loops import NanAbove as _NanAbove
-from tests.diagrams.fault_loops import RaisingJudge as _RaisingJudge
-from tests.diagrams.fault_loops import alive as _alive
-from tests.diagrams.fault_loops import decay as _decay
-from tests.diagrams.fault_loops import options as _options
-from tests.diagrams.fault_loops import samples as _samples
-from tests.diagrams.fault_loops import tracking_judge as _judge
+from tests.diagrams.monte_carlo.fault_loops import TOLERANCE
+from tests.diagrams.monte_carlo.fault_loops import KillingJudge as _KillingJudge
+from tests.diagrams.monte_carlo.fault_loops import NanAbove as _NanAbove
+from tests.diagrams.monte_carlo.fault_loops import RaisingJudge as _RaisingJudge
+from tests.diagrams.monte_carlo.fault_loops import alive as _alive
+from tests.diagrams.monte_carlo.fault_loops import decay as _decay
+from tests.diagrams.monte_carlo.fault_loops import options as _options
+from tests.diagrams.monte_carlo.fault_loops import samples as _samples
+from tests.diagrams.monte_carlo.fault_loops import tracking_judge as _judge
 
 pytestmark = pytest.mark.timeout(300)  # a hang guard: a regression fails, CI does not stall
 
@@ -48,7 +54,7 @@ HANG_GUARD_S = 180
 SLOW_JUDGE_S = 0.3
 CHUNK = 20
 STOPPED_WITHIN = 6  # samples a running chunk may still judge after the stop (of CHUNK)
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 @pytest.fixture(scope="module")
@@ -112,7 +118,7 @@ def test_the_pendulum_on_a_local_cluster_equals_the_local_pool_bit_for_bit():
         dask_result = run_monte_carlo(factory, judge, samples,
                                       MonteCarloOptions(chunk_size=5, keep_trajectories=3),
                                       executor=cluster)
-    assert dask_result.engine == "dask LocalCluster (2 workers x 1 thread)"
+    assert dask_result.backend == "dask LocalCluster (2 workers x 1 thread)"
     assert dask_result.workers == 2 and dask_result.num_errors == 0
     _assert_same(dask_result, local)
     assert [r.index for r in dask_result.trajectories] == [0, 1, 2]
@@ -236,7 +242,7 @@ signal.signal(signal.SIGINT, signal.default_int_handler)
 
 import numpy as np
 
-from diagrams.closed_loop import TrackingJudge
+from diagrams.tracking_judge import TrackingJudge
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
 from interrupt_me_parts import Stuck  # the workers import it (a __main__ class would not do)
 from systems.errors import MonteCarloInterrupted
@@ -353,7 +359,7 @@ def test_a_factory_the_workers_cannot_import_fails_fast_naming_the_cause(cluster
                                                                         monkeypatch):
     # the workers were spawned before this module existed on the path: they cannot import it
     (tmp_path / "only_in_the_parent.py").write_text(
-        "from tests.diagrams.test_dask_runs import _StableLoop\n\n\n"
+        "from tests.diagrams.monte_carlo.test_dask_backend import _StableLoop\n\n\n"
         "class ParentOnly(_StableLoop):\n    pass\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     from only_in_the_parent import ParentOnly
@@ -368,5 +374,5 @@ def test_a_bare_client_executor_takes_the_generic_path_with_the_same_result(clus
                                executor=InProcessExecutor())
     bare = cluster.client.get_executor()
     result = run_monte_carlo(_StableLoop(), _judge(), _samples(8), _options(), executor=bare)
-    assert result.engine == "ClientExecutor" and result.workers == 0
+    assert result.backend == "ClientExecutor" and result.workers == 0
     _assert_same(result, expected)

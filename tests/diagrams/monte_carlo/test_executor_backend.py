@@ -10,12 +10,13 @@ import numpy as np
 import pytest
 from pydrake.systems.primitives import MatrixGain
 
-from diagrams.closed_loop import TrackingJudge, assemble_closed_loop
-from diagrams.executors import InProcessExecutor
+from diagrams.closed_loop import assemble_closed_loop
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
-from diagrams.records import STAGE_WORKER, SUCCESS
+from diagrams.monte_carlo.records import STAGE_WORKER, SUCCESS
+from diagrams.tracking_judge import TrackingJudge
 from systems.box import Box
 from systems.errors import ClosedLoopBuildError, ParameterTypeError
+from systems.executors import InProcessExecutor
 from systems.plants import Plant
 
 pytestmark = pytest.mark.timeout(300)  # a hang guard: a regression fails, CI does not stall
@@ -70,7 +71,7 @@ def test_every_executor_gives_the_default_pools_result():
     with ProcessPoolExecutor(2, mp_context=context) as pool, ThreadPoolExecutor(2) as threads:
         for executor in (InProcessExecutor(), pool, threads):
             result = run_monte_carlo(_Decay(), JUDGE, _samples(), OPTIONS, executor=executor)
-            assert result.engine == type(executor).__name__ and result.workers == 0
+            assert result.backend == type(executor).__name__ and result.workers == 0
             np.testing.assert_array_equal(result.metrics, expected.metrics)
             np.testing.assert_array_equal(result.final_states, expected.final_states)
             assert result.verdicts.tolist() == expected.verdicts.tolist()

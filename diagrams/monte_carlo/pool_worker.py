@@ -1,4 +1,4 @@
-"""The worker side of the supervised pool (diagrams/process_pool.py): its slot and its task.
+"""The worker side of the supervised pool (pool_backend.py beside it): its slot and its task.
 
 Each worker process claims one slot of a shared-memory array and writes into
 it, around every run, (pid, sample index, time.monotonic() at the run's
@@ -13,26 +13,12 @@ from __future__ import annotations
 import os
 import signal
 import time
-from dataclasses import dataclass
 
-from diagrams.monte_carlo_setup import MonteCarloOptions, MonteCarloSamples
-from diagrams.records import Judge
-from diagrams.simulation_session import ChunkResult, ClosedLoopFactory, SimulationSession
+from diagrams.monte_carlo.batch import Batch
+from diagrams.monte_carlo.session import ChunkResult, SimulationSession
 
 IDLE, BUILDING = -1.0, -2.0
 FIELDS = 3  # pid, sample index (or IDLE / BUILDING), time.monotonic() at run start
-
-
-@dataclass(frozen=True, eq=False)
-class Batch:
-    """Everything a worker needs, sent to it once (inherited under fork)."""
-
-    factory: ClosedLoopFactory
-    judge: Judge
-    samples: MonteCarloSamples
-    options: MonteCarloOptions
-    num_metrics: int
-    session: SimulationSession | None = None  # the parent's, inherited under fork only
 
 
 class _Worker:

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from diagrams.closed_loop import TrackingJudge
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples
+from diagrams.tracking_judge import TrackingJudge
 from systems.box import Box
 from systems.plants import Plant
 

@@ -9,10 +9,10 @@ loggers, then ``Initialize()`` and ``AdvanceTo``: a run's result depends
 only on its sample, never on the runs before it or on the worker.
 
 During a run a Simulator monitor enforces the run budget of
-:class:`~diagrams.monte_carlo_setup.MonteCarloOptions` (state bound,
+:class:`~diagrams.monte_carlo.inputs.MonteCarloOptions` (state bound,
 non-finite state, wall clock). Every exception of one sample, from the
 simulator (including Drake's ``SystemExit``) or from the judge, becomes that
-sample's :class:`~diagrams.records.SampleError`; the chunk goes on.
+sample's :class:`~diagrams.monte_carlo.records.SampleError`; the chunk goes on.
 
 :func:`simulate_chunk` (factory, judge, samples, options -> ChunkResult) is
 a pure function of picklable data, so any ``concurrent.futures`` executor
@@ -25,15 +25,15 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import Protocol
 
 import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import EventStatus
 
-from diagrams.monte_carlo_setup import MonteCarloOptions, MonteCarloSamples
-from diagrams.records import (
+from diagrams.monte_carlo.inputs import MonteCarloOptions, MonteCarloSamples
+from diagrams.monte_carlo.records import (
     ERROR,
     FAILURE,
     STAGE_BUDGET,
@@ -48,17 +48,31 @@ from diagrams.records import (
 )
 from systems.errors import ClosedLoopBuildError, DimensionError
 
-if TYPE_CHECKING:
-    from diagrams.closed_loop import ClosedLoop
-
 MONITOR_CHECK_EVERY = 4
-"""The run monitor looks at the state and the clock every this many steps (it costs ~2 us)."""
+"""The run monitor looks at the state and the clock every this many steps (a check copies the
+state vector: doing it every step would slow short runs)."""
 
 _FACTORY_TEXT = 160
 
 
+class SimulatedLoop(Protocol):
+    """What a session needs of a built closed loop (``diagrams.closed_loop.ClosedLoop`` has it)."""
+
+    diagram: object
+    plant: object
+    has_random_sources: bool
+
+    def loggers(self) -> dict: ...
+
+    def plant_context(self, root_context): ...
+
+    def set_state(self, root_context, x) -> None: ...
+
+    def get_state(self, root_context): ...
+
+
 class ClosedLoopFactory(Protocol):
-    def build(self) -> ClosedLoop: ...
+    def build(self) -> SimulatedLoop: ...
 
 
 class RunReporter(Protocol):
@@ -77,7 +91,7 @@ def describe(thing) -> str:
     return text if text.startswith(type(thing).__name__) else f"{type(thing).__name__} {text}"
 
 
-def build_closed_loop(factory: ClosedLoopFactory) -> ClosedLoop:
+def build_closed_loop(factory: ClosedLoopFactory) -> SimulatedLoop:
     """``factory.build()``, or ClosedLoopBuildError naming the factory and what went wrong."""
     if not callable(getattr(factory, "build", None)):
         raise ClosedLoopBuildError(f"the closed-loop factory {describe(factory)} has no build() "

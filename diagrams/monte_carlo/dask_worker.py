@@ -1,13 +1,13 @@
 """The worker side of a Monte-Carlo batch on a Dask cluster: the task, its watchdog, its stop flag.
 
-:func:`dask_chunk` is what the parent (diagrams/dask_runs.py) submits: it runs
+:func:`dask_chunk` is what the parent (dask_backend.py) submits: it runs
 a range of samples on the worker's cached session and returns ChunkResults.
 The factory, judge and options travel with every task as one blob pickled
 once by the parent (so a restarted worker needs nothing from a lost one);
 each worker thread unpickles it and builds the closed loop once per batch.
 
 Around it, one watchdog thread per worker process does what the local pool's
-parent does from outside (diagrams/process_pool.py):
+parent does from outside (pool_backend.py):
 
 - it kills its own worker process (SIGKILL) when a run has been going for
   ``run_wall_budget_s`` plus the pool's grace period, stuck inside one Drake
@@ -31,10 +31,10 @@ import threading
 import time
 from dataclasses import dataclass
 
-from diagrams.monte_carlo_setup import MonteCarloOptions, MonteCarloSamples
-from diagrams.process_pool import KILL_GRACE_S, POLL_S
-from diagrams.records import STAGE_BUDGET, SampleError
-from diagrams.simulation_session import ChunkResult, SimulationSession, describe
+from diagrams.monte_carlo.inputs import MonteCarloOptions, MonteCarloSamples
+from diagrams.monte_carlo.pool_backend import KILL_GRACE_S, POLL_S
+from diagrams.monte_carlo.records import STAGE_BUDGET, SampleError
+from diagrams.monte_carlo.session import ChunkResult, SimulationSession, describe
 from systems.errors import ClosedLoopBuildError
 
 _log = logging.getLogger(__name__)

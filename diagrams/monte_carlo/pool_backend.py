@@ -1,8 +1,8 @@
 """Chunks of runs on supervised worker processes: no hang, no lost sample, prompt Ctrl-C.
 
-(The worker side, its shared-memory slot and its task, is diagrams/pool_worker.py.)
+(The worker side, its shared-memory slot and its task, is pool_worker.py.)
 
-The runner's default engine, a ``concurrent.futures.ProcessPoolExecutor``
+The runner's default backend, a ``concurrent.futures.ProcessPoolExecutor``
 (a dead worker surfaces as ``BrokenProcessPool``, never as a hang), plus
 what the executor alone does not give:
 
@@ -43,9 +43,10 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 
-from diagrams.pool_worker import BUILDING, FIELDS, IDLE, Batch, init_worker, pool_task
-from diagrams.records import STAGE_BUDGET, STAGE_WORKER, SampleError
-from diagrams.simulation_session import ChunkResult, describe
+from diagrams.monte_carlo.batch import Batch
+from diagrams.monte_carlo.pool_worker import BUILDING, FIELDS, IDLE, init_worker, pool_task
+from diagrams.monte_carlo.records import STAGE_BUDGET, STAGE_WORKER, SampleError
+from diagrams.monte_carlo.session import ChunkResult, describe
 from systems.errors import ClosedLoopBuildError
 
 _log = logging.getLogger(__name__)

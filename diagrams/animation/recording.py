@@ -2,7 +2,7 @@ r"""Replays of closed-loop runs in Drake's Meshcat, recorded to standalone HTML 
 
 A run is a :class:`ReplayTrack`: logged times t_k and states x(t_k), e.g. a
 ``RunRecord`` that ``run_monte_carlo`` kept (``ReplayTrack.from_record``).
-:func:`record_animation` draws a *scene* (diagrams/animation_scenes.py: the
+:func:`record_animation` draws a *scene* (diagrams/animation/scenes.py: the
 plant's own geometry through MultibodyPlant + SceneGraph + MeshcatVisualizer,
 or a body moving over obstacles, or a point in state space) and records one
 frame every 1 / fps seconds of animation time,
@@ -15,7 +15,7 @@ frame every 1 / fps seconds of animation time,
 with s the playback speed (simulated seconds per second of animation; a track
 that ended holds its last state). The recording goes to Meshcat's animation
 (``time_in_recording``) and is written with ``Meshcat.StaticHtml()``: one HTML
-file (~2.2 MB, Meshcat's JavaScript inlined) that plays offline in any browser,
+file (Meshcat's JavaScript inlined) that plays offline in any browser,
 with a caption overlaid. Nothing is sent anywhere: Meshcat serves on localhost
 inside this process.
 
@@ -40,7 +40,7 @@ from typing import Protocol
 
 import numpy as np
 
-from diagrams.records import STATE_SIGNAL, RunRecord
+from diagrams.monte_carlo.records import STATE_SIGNAL, RunRecord
 from systems.errors import DimensionError, ParameterError, VisualizerStartError
 from systems.validation import (
     finite_array,
@@ -72,8 +72,9 @@ class AnimationOptions:
         Simulated seconds per second of animation: 1 is real time, 0.25 a
         four-times slow motion.
     min_duration_s : float
-        A replay that would last less is slowed down to last this long (the
-        pendulum's 0.95 s tube run plays in 4 s); 0 keeps ``playback_speed``.
+        A replay that would last less is slowed down to last this long (a
+        run of T < min_duration_s simulated seconds plays at speed
+        T / min_duration_s); 0 keeps ``playback_speed``.
     max_frames : int
         Upper bound on frames; a longer replay is recorded at a lower frame rate
         (logged, and reported in :attr:`Animation.frames_per_second`).
@@ -245,7 +246,7 @@ def record_animation(scene: Scene, tracks: Sequence[ReplayTrack], path, caption:
     ----------
     scene : Scene
         E.g. ``MultibodyScene(CART_POLE_SDF)``, ``pendulum_scene(0.5)``,
-        ``PlanarVehicleScene.for_tube(tube)`` (diagrams/animation_scenes.py).
+        ``PlanarVehicleScene.for_tube(tube)`` (scenes.py and bodies.py beside this module).
     tracks : sequence of ReplayTrack
         One or more runs, replayed together from the earliest start.
     path : str or Path

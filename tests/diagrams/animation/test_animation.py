@@ -17,20 +17,19 @@ import msgpack
 import numpy as np
 import pytest
 
-import diagrams.animation as animation
+import diagrams.animation.recording as recording
 from diagrams.animation import (
     AnimationOptions,
-    ReplayTrack,
-    animate_runs,
-    meshcat_session,
-    record_animation,
-)
-from diagrams.animation_bodies import PlanarVehicleScene, StateSpaceScene
-from diagrams.animation_scenes import (
     MultibodyScene,
+    PlanarVehicleScene,
+    ReplayTrack,
+    StateSpaceScene,
     acrobot_scene,
+    animate_runs,
     cart_pole_scene,
+    meshcat_session,
     pendulum_scene,
+    record_animation,
     scene_for_plant,
 )
 from systems.box import Box
@@ -93,11 +92,12 @@ def test_a_pendulum_recording_holds_one_frame_per_step_at_the_runs_angles(tmp_pa
 
 
 def test_a_closed_loop_run_from_monte_carlo_replays_to_its_final_state(tmp_path):
-    from diagrams.closed_loop import TrackingClosedLoopFactory, TrackingJudge
-    from diagrams.executors import InProcessExecutor
+    from diagrams.closed_loop import TrackingClosedLoopFactory
     from diagrams.initial_states import samples_around_reference
     from diagrams.monte_carlo import MonteCarloOptions, run_monte_carlo
+    from diagrams.tracking_judge import TrackingJudge
     from studies.problems import pendulum_swing_up
+    from systems.executors import InProcessExecutor
     from systems.lqr import TwoStageTrackerOptions, design_two_stage_tracker
     from systems.plants import Pendulum
     from systems.trajopt import CollocationOptions, solve_trajectory
@@ -253,7 +253,7 @@ def test_a_meshcat_that_cannot_start_is_a_typed_error(monkeypatch, tmp_path):
     with pytest.raises(VisualizerStartError, match="free a port"):
         record_animation(pendulum_scene(), [ReplayTrack(TIMES, np.zeros((2, 41)))],
                          tmp_path / "x.html", "x")
-    assert not animation._open
+    assert not recording._open
 
 
 @pytest.mark.parametrize("make, error, message", [
@@ -326,7 +326,7 @@ def test_a_tube_scene_draws_its_cells_reference_and_goal():
 def test_the_readme_example_records_both_runs(capsys):
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    text = (Path(__file__).resolve().parents[3] / "README.md").read_text()
     example = re.search(r"<!-- readme-example: animation -->\s*```python\n(.*?)```", text, re.S)
     namespace: dict = {}
     exec(compile(example.group(1), "README.md", "exec"), namespace)

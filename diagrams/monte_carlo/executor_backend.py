@@ -1,16 +1,17 @@
-"""Chunks of runs on a caller's ``concurrent.futures.Executor``, and an in-process executor.
+"""Chunks of runs on a caller's ``concurrent.futures.Executor`` (e.g. ``InProcessExecutor``).
 
 ``run_monte_carlo(..., executor=...)`` hands each chunk to the executor as the
 pure call ``simulate_chunk(factory, judge, samples, options, first_index,
 session_key)``: any executor works, e.g. a ``ProcessPoolExecutor`` of your
-own, a ``ThreadPoolExecutor`` or a Dask distributed ``Client``'s executor
+own, a ``ThreadPoolExecutor``, ``systems.executors.InProcessExecutor`` (this
+process, this thread) or a Dask distributed ``Client``'s executor
 (``client.get_executor()``). The ``session_key`` (one per batch) lets a
 worker that already built the closed loop for this batch reuse it. (A
 :class:`~systems.executors.DaskExecutor` does not come here: its batches are
-supervised on the cluster, diagrams/dask_runs.py.)
+supervised on the cluster, dask_backend.py.)
 
 What a caller's executor gives up compared with the default supervised pool
-(diagrams/process_pool.py): the runner cannot kill a worker stuck inside one
+(pool_backend.py): the runner cannot kill a worker stuck inside one
 Drake integration step (only the run's own monitor budget applies), cannot
 retry work lost with a dead worker (a broken executor's unfinished samples
 become errors with stage "worker"), and on Ctrl-C can only cancel the chunks
@@ -22,29 +23,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, Executor, Future, wait
 
-from diagrams.pool_worker import Batch
-from diagrams.process_pool import POLL_S
-from diagrams.records import STAGE_WORKER, SampleError
-from diagrams.simulation_session import ChunkResult, simulate_chunk
+from diagrams.monte_carlo.batch import Batch
+from diagrams.monte_carlo.pool_backend import POLL_S
+from diagrams.monte_carlo.records import STAGE_WORKER, SampleError
+from diagrams.monte_carlo.session import ChunkResult, simulate_chunk
 from systems.errors import ClosedLoopBuildError
-
-
-class InProcessExecutor(Executor):
-    """Runs each submitted call at once, in the calling thread.
-
-    For debugging and profiling, and for factories or judges that cannot be
-    sent to another process. A run stuck inside one Drake integration step
-    (e.g. a NaN derivative) cannot be stopped here, not even by Ctrl-C: the
-    default process pool can kill it.
-    """
-
-    def submit(self, fn, /, *args, **kwargs) -> Future:  # the Executor interface
-        future = Future()
-        try:
-            future.set_result(fn(*args, **kwargs))
-        except Exception as error:
-            future.set_exception(error)
-        return future
 
 
 def run_on_executor(executor: Executor, batch: Batch, ranges: list[tuple[int, int]],

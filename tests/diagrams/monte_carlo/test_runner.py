@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pydrake.systems.primitives import MatrixGain
 
-from diagrams.closed_loop import TrackingClosedLoopFactory, TrackingJudge, assemble_closed_loop
+from diagrams.closed_loop import TrackingClosedLoopFactory, assemble_closed_loop
 from diagrams.initial_states import offsets_in_region, samples_around_reference
 from diagrams.monte_carlo import (
     MonteCarloOptions,
@@ -16,6 +16,7 @@ from diagrams.monte_carlo import (
     run_monte_carlo,
     simulate_chunk,
 )
+from diagrams.tracking_judge import TrackingJudge
 from studies.problems import paper_reference
 from systems.box import Box
 from systems.errors import DimensionError, ParameterError
@@ -169,7 +170,7 @@ def test_results_are_bit_identical_for_every_start_method_and_chunk_size(referen
         other = run_monte_carlo(factory, judge, samples,
                                 MonteCarloOptions(workers=2, chunk_size=chunk,
                                                   start_method=method))
-        assert other.engine == f"process pool ({method})"
+        assert other.backend == f"process pool ({method})"
         np.testing.assert_array_equal(other.metrics, base.metrics)
         np.testing.assert_array_equal(other.final_states, base.final_states)
         assert other.verdicts.tolist() == base.verdicts.tolist()

@@ -1,8 +1,8 @@
 """Chunks of a Monte-Carlo batch on a Dask cluster, supervised: no hang, no lost sample, Ctrl-C.
 
 ``run_monte_carlo(..., executor=DaskExecutor)`` (systems/executors.py) comes
-here; the worker side is diagrams/dask_worker.py. Which of the local pool's
-guarantees (diagrams/process_pool.py) hold on Dask, and how:
+here; the worker side is dask_worker.py. Which of the local pool's guarantees
+(pool_backend.py) hold on Dask, and how:
 
 - **a run stuck inside Drake** is killed: the worker's own watchdog thread
   marks the sample on the scheduler and SIGKILLs its worker process after the
@@ -22,13 +22,16 @@ guarantees (diagrams/process_pool.py) hold on Dask, and how:
   ``DaskExecutor.worker_wait_s``, the samples not yet run become errors; a
   chunk the scheduler cancels (the client lost it) is an error record.
 - **errors recorded per sample**, the simulator's and the judge's, as
-  everywhere (diagrams/simulation_session.py); a factory whose build()
+  everywhere (session.py); a factory whose build()
   raises on a worker raises ClosedLoopBuildError here.
 - **Ctrl-C** cancels the chunks not started and sets the batch's stop flag:
   running chunks stop before their next run (within STOP_POLL_S plus one
   run), a stuck run at its budget. Dask cannot interrupt a running task; a
   LocalCluster started by ``open_executor`` is closed on the way out, which
   kills its worker processes at once.
+
+``distributed`` is optional: this module imports it only inside
+:func:`run_on_dask`, so importing the runner never needs it.
 """
 
 from __future__ import annotations
@@ -40,13 +43,11 @@ from collections import deque
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, CancelledError, Future, wait
 
-from distributed.protocol.pickle import dumps
-
-from diagrams.dask_worker import KILLED, STOP, budget_error, dask_chunk
-from diagrams.pool_worker import Batch
-from diagrams.process_pool import MAX_CRASHED_SAMPLES, POLL_S
-from diagrams.records import STAGE_WORKER, SampleError
-from diagrams.simulation_session import ChunkResult
+from diagrams.monte_carlo.batch import Batch, check_picklable
+from diagrams.monte_carlo.dask_worker import KILLED, STOP, budget_error, dask_chunk
+from diagrams.monte_carlo.pool_backend import MAX_CRASHED_SAMPLES, POLL_S
+from diagrams.monte_carlo.records import STAGE_WORKER, SampleError
+from diagrams.monte_carlo.session import ChunkResult
 from systems.errors import ClosedLoopBuildError
 from systems.executors import DaskExecutor
 
@@ -60,7 +61,7 @@ class _DaskBatch:
     """One batch's chunks on a cluster: submitted, collected, retried, stopped."""
 
     def __init__(self, executor: DaskExecutor, batch: Batch,
-                 on_chunk: Callable[[ChunkResult], None]):
+                 on_chunk: Callable[[ChunkResult], None], dumps: Callable[[object], bytes]):
         self.executor, self.batch, self.on_chunk = executor, batch, on_chunk
         self.key = f"monte-carlo-{uuid.uuid4().hex}"
         # pickled once here, unpickled once per worker thread: not once per task
@@ -199,5 +200,12 @@ class _DaskBatch:
 
 def run_on_dask(executor: DaskExecutor, batch: Batch, ranges: list[tuple[int, int]],
                 on_chunk: Callable[[ChunkResult], None]) -> None:
-    """Run every range on the cluster; every sample ends in ``on_chunk``."""
-    _DaskBatch(executor, batch, on_chunk).run(ranges)
+    """Run every range on the cluster; every sample ends in ``on_chunk``.
+
+    Raises ParameterError first if the factory or judge does not pickle with Dask's pickler.
+    """
+    from distributed.protocol.pickle import dumps  # optional dependency; pickle, else cloudpickle
+
+    check_picklable(batch.factory, batch.judge, "a Dask cluster", dumps,
+                    "use classes and functions that the workers can import")
+    _DaskBatch(executor, batch, on_chunk, dumps).run(ranges)

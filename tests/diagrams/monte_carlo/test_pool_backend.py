@@ -18,18 +18,19 @@ import numpy as np
 import pytest
 from pydrake.systems.primitives import MatrixGain
 
-from diagrams.closed_loop import TrackingJudge, assemble_closed_loop
+from diagrams.closed_loop import assemble_closed_loop
 from diagrams.monte_carlo import run_monte_carlo
-from diagrams.records import ERROR, STAGE_BUDGET, STAGE_JUDGE, STAGE_WORKER, SUCCESS
+from diagrams.monte_carlo.records import ERROR, STAGE_BUDGET, STAGE_JUDGE, STAGE_WORKER, SUCCESS
+from diagrams.tracking_judge import TrackingJudge
 from systems.errors import ClosedLoopBuildError
-from tests.diagrams.fault_loops import KillingJudge as _KillingJudge
-from tests.diagrams.fault_loops import NanAbove as _NanAbove
-from tests.diagrams.fault_loops import RaisingJudge as _RaisingJudge
-from tests.diagrams.fault_loops import alive as _alive
-from tests.diagrams.fault_loops import decay as _decay
-from tests.diagrams.fault_loops import options as _options
-from tests.diagrams.fault_loops import samples as _samples
-from tests.diagrams.fault_loops import tracking_judge as _judge
+from tests.diagrams.monte_carlo.fault_loops import KillingJudge as _KillingJudge
+from tests.diagrams.monte_carlo.fault_loops import NanAbove as _NanAbove
+from tests.diagrams.monte_carlo.fault_loops import RaisingJudge as _RaisingJudge
+from tests.diagrams.monte_carlo.fault_loops import alive as _alive
+from tests.diagrams.monte_carlo.fault_loops import decay as _decay
+from tests.diagrams.monte_carlo.fault_loops import options as _options
+from tests.diagrams.monte_carlo.fault_loops import samples as _samples
+from tests.diagrams.monte_carlo.fault_loops import tracking_judge as _judge
 
 HANG_GUARD_S = 120  # pytest-timeout: a regression fails here instead of hanging CI
 
@@ -145,7 +146,8 @@ import sys
 signal.signal(signal.SIGINT, signal.default_int_handler)
 import numpy as np
 from pydrake.systems.framework import LeafSystem
-from diagrams.closed_loop import TrackingJudge, assemble_closed_loop
+from diagrams.tracking_judge import TrackingJudge
+from diagrams.closed_loop import assemble_closed_loop
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
 from systems.box import Box
 from systems.errors import MonteCarloInterrupted
@@ -186,7 +188,7 @@ def test_ctrl_c_stops_stuck_workers_and_raises_promptly(tmp_path):
 
     script = tmp_path / "interrupt_me.py"
     script.write_text(INTERRUPT_SCRIPT)
-    root = Path(__file__).resolve().parents[2]
+    root = Path(__file__).resolve().parents[3]
     child = subprocess.Popen([sys.executable, str(script)], cwd=root, start_new_session=True,
                              env={**os.environ, "PYTHONPATH": str(root)},
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

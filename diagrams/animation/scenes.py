@@ -1,6 +1,6 @@
 """What an animation draws: a plant's geometry, a body over obstacles, or a point in state space.
 
-Each scene follows :class:`diagrams.animation.Scene`: ``record(meshcat, frames)``
+Each scene follows :class:`~diagrams.animation.recording.Scene`: ``record(meshcat, frames)``
 draws its static objects, starts Meshcat's recording and records every frame.
 
 - :class:`MultibodyScene`: the visual geometry of an SDF/URDF model through
@@ -11,11 +11,12 @@ draws its static objects, starts Meshcat's recording and records every frame.
   :func:`pendulum_scene` (the paper's pendulum, arm length l, theta = 0
   hanging down), :func:`cart_pole_scene` and :func:`acrobot_scene` (the
   models that ship with Drake) are the common ones.
-- :class:`PlanarVehicleScene`: a box with a nose at (x, y) heading psi over
-  the floor, obstacles, the target, a tube's cells and the reference
-  (unicycle, SCOTS vehicle).
-- :class:`StateSpaceScene`: a ball moving in two or three state coordinates,
-  each scaled to [-1, 1] (plants without geometry, e.g. the 3-state system).
+- :class:`~diagrams.animation.bodies.PlanarVehicleScene`: a box with a nose
+  at (x, y) heading psi over the floor, obstacles, the target, a tube's cells
+  and the reference (unicycle, SCOTS vehicle).
+- :class:`~diagrams.animation.bodies.StateSpaceScene`: a ball moving in two
+  or three state coordinates, each scaled to [-1, 1] (plants without
+  geometry, e.g. the 3-state system).
 
 :func:`scene_for_plant` picks one for the toolkit's plants.
 """
@@ -26,9 +27,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from diagrams.animation import Frames
-from diagrams.animation_bodies import PlanarVehicleScene, StateSpaceScene
+from diagrams.animation.bodies import PlanarVehicleScene, StateSpaceScene
+from diagrams.animation.recording import Frames
 from systems.errors import DimensionError, ParameterError
+from systems.plants import Pendulum, Unicycle
+from systems.plants.scots_vehicle import ScotsVehicle
 from systems.validation import finite_array, one_of, positive_real
 
 CART_POLE_SDF = "package://drake/examples/multibody/cart_pole/cart_pole.sdf"
@@ -225,9 +228,6 @@ def scene_for_plant(plant, tube=None, reference=None):
     reference : Reference, optional
         Drawn as a line at its knots (when no tube gives one).
     """
-    from systems.plants import Pendulum, Unicycle
-    from systems.plants.scots_vehicle import ScotsVehicle
-
     names = tuple(plant.state_names)
     if isinstance(plant, Pendulum):
         return pendulum_scene(plant.parameters.length)

@@ -1,7 +1,7 @@
 """Animation scenes in Meshcat's own shapes: a vehicle over obstacles, a point in state space.
 
-Both follow :class:`diagrams.animation.Scene`. Each track is a body of its own
-colour (``diagrams.animation.TRACK_COLORS``) with its whole path drawn as a
+Both follow :class:`~diagrams.animation.recording.Scene`. Each track is a body of its own
+colour (``diagrams.animation.recording.TRACK_COLORS``) with its whole path drawn as a
 line of that colour; the body moves along it.
 
 - :class:`PlanarVehicleScene`: a box with a white nose at (x, y) heading psi
@@ -20,9 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from diagrams.animation import TRACK_COLORS, Frames
+from diagrams.animation.recording import TRACK_COLORS, Frames
 from systems.box import Box
 from systems.errors import DimensionError, ParameterError
+from systems.plants.scots_vehicle import SCOTS_VEHICLE_OBSTACLES, SCOTS_VEHICLE_TARGET
 from systems.validation import finite_array, instance_of, integer, positive_real
 
 MAX_REGION_POINTS = 20_000
@@ -132,8 +133,6 @@ class PlanarVehicleScene:
     @classmethod
     def for_scots_vehicle(cls) -> PlanarVehicleScene:
         """SCOTS v0.2's vehicle example: [0, 10]^2, 15 obstacles, target [9, 9.5] x [0, 0.5]."""
-        from systems.plants.scots_vehicle import SCOTS_VEHICLE_OBSTACLES, SCOTS_VEHICLE_TARGET
-
         obstacles = tuple(Box([x_lo, y_lo], [x_hi, y_hi])
                           for x_lo, x_hi, y_lo, y_hi in SCOTS_VEHICLE_OBSTACLES)
         return cls(obstacles=obstacles, target=SCOTS_VEHICLE_TARGET,

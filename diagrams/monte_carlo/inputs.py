@@ -155,7 +155,7 @@ def _seeds(value, count: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class MonteCarloOptions:
-    """Options of :func:`diagrams.monte_carlo.run_monte_carlo`.
+    """Options of :func:`diagrams.monte_carlo.runner.run_monte_carlo`.
 
     Attributes
     ----------
@@ -167,9 +167,11 @@ class MonteCarloOptions:
     chunk_size : int
         Runs per unit of work (progress is reported per chunk).
     start_method : str
-        multiprocessing start method: "fork" (the default on Linux, 0.04 s per
-        worker; the factory and judge need not pickle), "forkserver" or
-        "spawn" (~0.7 s per worker; factory and judge must pickle).
+        multiprocessing start method: "fork" (the default on Linux; the
+        workers inherit the parent's built closed loop, so the factory and
+        judge need not pickle), "forkserver" or "spawn" (each worker starts a
+        fresh interpreter and builds the loop itself, slower to start; factory
+        and judge must pickle).
     integration_scheme, accuracy, max_step_size : str, float, float
         The SimulatorConfig of every run (error-controlled).
     keep_trajectories : int
