@@ -1,1 +1,7 @@
-"""Closed-loop assembly (DiagramBuilder) and Monte-Carlo simulation."""
+"""Closed loops (DiagramBuilder) and what runs them: Monte-Carlo simulation and animation.
+
+closed_loop, tracking_judge, abcd_loop, disturbance   closed-loop builders and their judges
+monte_carlo/    the Monte-Carlo runner, its records, inputs and backends (its own docstring)
+animation/      Meshcat replays of runs, recorded to standalone HTML
+initial_states, region_of_attraction, worst_case, graphviz   samples, radii, disturbances, plots
+"""

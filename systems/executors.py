@@ -286,7 +286,8 @@ def _check_listening(address: str, timeout_s: float) -> None:
     """OSError unless something listens at a tcp://host:port address (other schemes pass).
 
     A plain socket first: a Client that fails to connect leaves its event-loop thread
-    running in this process (distributed 2026.11), and a later fork would copy it."""
+    running in this process (a behaviour of distributed's Client), and a later fork would copy
+    it."""
     scheme, _, rest = address.rpartition("://")
     host, _, port = rest.rpartition(":")
     if scheme not in ("", "tcp") or not host or not port.isdigit():
