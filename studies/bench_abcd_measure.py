@@ -14,7 +14,7 @@ def prepare(setup) -> tuple[float, str]:
     """Load or compile the kernels the case will use: (seconds, abstraction engine)."""
     from systems.abcd import compiled_game
     from systems.abcd.abstraction import planned_engine
-    from systems.abcd.kernel import CompiledField
+    from systems.abcd.kernels.compiled_field import CompiledField
     from systems.abcd.successor import invariant_dimensions
 
     field = CompiledField(setup.plant)

@@ -227,10 +227,10 @@ def cart_pole_setup(quick: bool, reference=None) -> CaseSetup:
 
 def connected_setup(setup: CaseSetup) -> CaseSetup:
     """``setup`` with its tube rebuilt at the node spacing that closes its gaps (if any)."""
-    from systems.abcd.diagnostics_measures import tube_connectivity
-    from systems.abcd.diagnostics_rules import connecting_node_spacing
+    from systems.abcd.diagnostics.measures import tube_connectivity
+    from systems.abcd.diagnostics.rules import connecting_node_spacing
+    from systems.abcd.diagnostics.tuning import tube_options_of
     from systems.abcd.tube import build_tube
-    from systems.abcd.tuning import tube_options_of
 
     tau = float(setup.options.abstraction.tau)
     connectivity = tube_connectivity(setup.tube, tau)

@@ -9,7 +9,7 @@ resident memory before and after the design (VmHWM: the interpreter, Drake
 and the case's set-up come before), the stored file's size, and for ABCD the
 abstraction's counts, ``verify_controller``'s independent check and the
 synthesis diagnostics (``systems.abcd.diagnostics``) with the measured effect
-of the binding suggestion where it is cheap (``systems.abcd.tuning``; after
+of the binding suggestion where it is cheap (``systems.abcd.diagnostics.tuning``; after
 the peak is read, so it does not count).
 """
 
@@ -104,8 +104,8 @@ def _verify(setup, abstraction, controller, quick: bool, seed: int) -> dict:
 
 
 def _diagnostics(case, setup, abstraction, result) -> dict:
-    from systems.abcd.diagnostics import diagnose_synthesis
-    from systems.abcd.tuning import TuningProblem, measure_suggestion
+    from systems.abcd.diagnostics.diagnosis import diagnose_synthesis
+    from systems.abcd.diagnostics.tuning import TuningProblem, measure_suggestion
 
     diagnostics = diagnose_synthesis(abstraction, result, initial_state=setup.initial_state,
                                      tube=setup.tube, reference=setup.reference,

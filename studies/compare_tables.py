@@ -122,4 +122,4 @@ def diagnostics_table(rows: list) -> Table:
         note="Binding: the parameter to change first when x_ref(t0) loses or fewer than half "
              "the cells win (none otherwise); advice that does not bind is listed as 'also "
              "consider'. Measured effect: abstraction + reach re-run with the suggested value "
-             "(systems.abcd.tuning), when its pairs are few enough to be cheap.")
+             "(systems.abcd.diagnostics.tuning), when its pairs are few enough to be cheap.")

@@ -1,7 +1,7 @@
 """Generated numba modules on disk: one file per text, named by its hash, cached by numba.
 
 Both compiled paths of the toolkit -- the abstraction kernel
-(:mod:`systems.abcd.kernel`) and the trajectory-optimization dynamics
+(:mod:`systems.abcd.kernels.compiled_field`) and the trajectory-optimization dynamics
 (:mod:`systems.trajopt.compiled_dynamics`) -- write a plant's generated text as a
 module into the kernel directory and import it from there, so that numba's
 ``cache=True`` keeps the machine code beside the file: the compile cost (seconds)

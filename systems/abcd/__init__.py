@@ -13,7 +13,7 @@ to the domain and refuse what does not fit before allocating it; threads sets nu
 threading layer.
 """
 
-import systems.abcd.threads  # noqa: F401 - numba's threading layer, before any kernel runs
+import systems.abcd.kernels.numba_threads  # noqa: F401 - numba's threading layer, before any kernel runs
 from systems.abcd.abstraction import (
     Abstraction,
     AbstractionOptions,
@@ -21,7 +21,12 @@ from systems.abcd.abstraction import (
     compute_abstraction,
 )
 from systems.abcd.controller import Controller
-from systems.abcd.diagnostics import DiagnosticsOptions, SynthesisDiagnostics, diagnose_synthesis
+from systems.abcd.diagnostics.diagnosis import (
+    DiagnosticsOptions,
+    SynthesisDiagnostics,
+    diagnose_synthesis,
+)
+from systems.abcd.diagnostics.tuning import TuningProblem, measure_suggestion
 from systems.abcd.grid import UniformGrid
 from systems.abcd.growth_bound import GrowthBound, expm
 from systems.abcd.lookup_controller import LookupController, LookupControllerOptions
@@ -35,7 +40,6 @@ from systems.abcd.synthesis import (
     solve_safe,
 )
 from systems.abcd.tube import Tube, TubeOptions, build_tube
-from systems.abcd.tuning import TuningProblem, measure_suggestion
 from systems.abcd.verify import VerificationOptions, VerificationResult, verify_controller
 
 __all__ = [

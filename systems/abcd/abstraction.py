@@ -40,18 +40,19 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from systems.abcd.abstraction_file import read_abstraction_file, write_abstraction_file
 from systems.abcd.cells import CellSet, cell_set
 from systems.abcd.chunk import ChunkWork, Stats
 from systems.abcd.distribute import IN_FLIGHT, fill_on_executor
 from systems.abcd.grid import UniformGrid
 from systems.abcd.growth_bound import GrowthBound
+from systems.abcd.kernels.compiled_field import CompiledField
 from systems.abcd.memory import (
     BYTES_PER_PAIR_PER_DIM,
     abstraction_bytes,
@@ -62,6 +63,7 @@ from systems.abcd.posts import invariant_table
 from systems.abcd.region import DomainRegion
 from systems.abcd.successor import BatchVectorField
 from systems.errors import DimensionError, ParameterError, ParameterTypeError
+from systems.progress import ProgressCallback
 from systems.validation import (
     finite_array,
     instance_of,
@@ -71,8 +73,6 @@ from systems.validation import (
 )
 
 _log = logging.getLogger(__name__)
-
-ProgressCallback = Callable[[str, int, int], None]
 
 ENGINES = ("auto", "compiled", "numpy")
 """``AbstractionOptions.engine`` values."""
@@ -258,17 +258,13 @@ class Abstraction:
         return np.sort(self.grid.multi_to_flat(multi))
 
     def save(self, path: str | Path) -> Path:
-        """Write to ``.npz`` with kind, format version and identity (``files``)."""
-        from systems.abcd.files import save_abstraction
-
-        return save_abstraction(self, path)
+        """Write to ``.npz`` with kind, format version and identity (``abstraction_file``)."""
+        return write_abstraction_file(path, vars(self))
 
     @classmethod
     def load(cls, path: str | Path) -> Abstraction:
         """Read and check a file written by ``save`` (FileFormatError naming the field)."""
-        from systems.abcd.files import load_abstraction
-
-        return load_abstraction(path)
+        return cls(**read_abstraction_file(path))
 
 
 def compute_abstraction(vector_field: BatchVectorField, grid: UniformGrid, inputs: np.ndarray,
@@ -462,8 +458,6 @@ class _Problem:
 
 def _engine(f, options: AbstractionOptions, uses_table: bool, pairs: int) -> str:
     """The engine of the posts: "table", "compiled" or "numpy" (``AbstractionOptions.engine``)."""
-    from systems.abcd.kernel import CompiledField
-
     if options.engine == "compiled":
         if not isinstance(f, CompiledField):
             raise ParameterError("AbstractionOptions(engine='compiled') needs the vector field "

@@ -18,13 +18,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from systems.abcd.array_kernel import tally
 from systems.abcd.between_samples import hulls_and_displacements, pieces_pass
 from systems.abcd.grid import UniformGrid
+from systems.abcd.kernels.compiled_field import run_posts
+from systems.abcd.kernels.numba_threads import PARALLEL_LOCK
+from systems.abcd.kernels.tally_kernel import tally
 from systems.abcd.posts import exact_post_boxes, recompute_pairs, store_exact, table_posts
 from systems.abcd.region import DomainRegion
 from systems.abcd.successor import BatchVectorField, successor_displacements
-from systems.abcd.threads import PARALLEL_LOCK
 
 
 class Stats:
@@ -89,8 +90,6 @@ def compute_posts(task: PostTask, off: np.ndarray | None = None,
         off = np.zeros((C, M, n), dtype=np.int16)
         ext = np.zeros((C, M, n), dtype=np.uint16)
     if task.compiled:
-        from systems.abcd.kernel import run_posts
-
         ties = run_posts(task.field, grid, k, task.skip, inputs, task.spread, task.tau,
                          task.substeps, off.reshape(C * M, n), ext.reshape(C * M, n))
         if ties.size:

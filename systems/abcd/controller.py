@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from systems.abcd.abstraction import Abstraction
+from systems.abcd.controller_file import read_controller_file, write_controller_file
 from systems.abcd.grid import UniformGrid
 from systems.abcd.synthesis import SPECIFICATIONS, SynthesisResult
 from systems.errors import DimensionError, IdentityMismatchError, ParameterError
@@ -197,14 +198,10 @@ class Controller:
     # -- persistence --------------------------------------------------------------
 
     def save(self, path: str | Path) -> Path:
-        """Write to ``.npz`` with kind, format version and identity (``files``)."""
-        from systems.abcd.files import save_controller
-
-        return save_controller(self, path)
+        """Write to ``.npz`` with kind, format version and identity (``controller_file``)."""
+        return write_controller_file(path, vars(self))
 
     @classmethod
     def load(cls, path: str | Path) -> Controller:
         """Read and check a file written by ``save`` (FileFormatError naming the field)."""
-        from systems.abcd.files import load_controller
-
-        return load_controller(path)
+        return cls(**read_controller_file(path))

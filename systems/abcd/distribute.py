@@ -16,19 +16,19 @@ chunk that raises cancels the chunks not yet started and re-raises.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 
 import numpy as np
 
 from systems.abcd.chunk import ChunkWork, compute_posts
+from systems.progress import ProgressCallback
 
 IN_FLIGHT = 8
 """Chunks submitted to an executor and not yet applied, at most."""
 
 
 def fill_on_executor(executor: Executor, work: ChunkWork, chunks: list[np.ndarray],
-                     progress: Callable[[str, int, int], None] | None = None,
+                     progress: ProgressCallback | None = None,
                      in_flight: int = IN_FLIGHT) -> None:
     """Compute the posts of every chunk of local cells on ``executor`` and apply them."""
     total = int(sum(c.size for c in chunks))

@@ -28,7 +28,8 @@ from systems.abcd.abstraction import (
 from systems.abcd.cells import cell_set
 from systems.abcd.grid import UniformGrid
 from systems.abcd.growth_bound import GrowthBound, RadiusPost
-from systems.abcd.kernel import CompiledField
+from systems.abcd.kernels.compiled_field import CompiledField
+from systems.abcd.memory import memory_limit, refuse_if_over
 from systems.abcd.successor import invariant_dimensions
 from systems.box import Box
 from systems.errors import DimensionError, ParameterError, ParameterTypeError
@@ -118,8 +119,6 @@ def abstract_plant(plant: Plant, grid: UniformGrid, input_grid: UniformGrid,
 def _refuse_if_inputs_too_many(input_grid: UniformGrid, grid: UniformGrid,
                                options: AbstractionOptions) -> None:
     """The input alphabet alone (M x m floats) is allocated before the main estimate."""
-    from systems.abcd.memory import memory_limit, refuse_if_over
-
     refuse_if_over(input_grid.num_cells * (input_grid.dim * 8 + 4 * grid.dim),
                    memory_limit(options.memory_limit_bytes),
                    f"abstract_plant: an input alphabet of {input_grid.num_cells:,} inputs",

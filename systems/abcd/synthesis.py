@@ -41,20 +41,18 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from systems.abcd import compiled_game
+import systems.abcd.kernels.compiled_game as compiled_game
 from systems.abcd.abstraction import Abstraction
-from systems.abcd.numpy_game import NumpyGame, reach_numpy, safe_numpy
+from systems.abcd.kernels.numpy_game import NumpyGame, reach_numpy, safe_numpy
 from systems.errors import DimensionError, ParameterError
+from systems.progress import ProgressCallback
 from systems.validation import finite_array, instance_of, one_of, positive_integer
 
 _log = logging.getLogger(__name__)
-
-ProgressCallback = Callable[[str, int, int], None]
 
 UNREACHED = -1
 """Value of a cell that is not in the winning domain."""

@@ -18,7 +18,7 @@ from systems.abcd import (
 from systems.box import Box
 from systems.errors import ParameterError, ParameterTypeError
 from systems.plants import Pendulum
-from tests.abcd.test_kernel import assert_same_abstraction
+from tests.abcd.kernels.test_compiled_field import assert_same_abstraction
 
 pytestmark = pytest.mark.timeout(600)
 

@@ -20,7 +20,7 @@ from studies.compare_lqr import design_lqr, shifted_tracker
 from studies.compare_runs import winning_ball_radius
 from studies.report import write_markdown
 from systems.abcd import Controller, UniformGrid
-from systems.abcd.diagnostics_measures import tube_connectivity
+from systems.abcd.diagnostics.measures import tube_connectivity
 from systems.box import Box
 from systems.errors import IdentityMismatchError, ParameterError
 from systems.lqr import TwoStageTracker

@@ -25,7 +25,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from systems.abcd.controller import Controller
-from systems.abcd.diagnostics_rules import PARAMETERS, MeasuredEffect, Suggestion
+from systems.abcd.diagnostics.rules import PARAMETERS, MeasuredEffect, Suggestion
 from systems.abcd.grid import UniformGrid
 from systems.abcd.plant_abstraction import PlantAbstractionOptions, abstract_plant
 from systems.abcd.synthesis import SynthesisOptions, solve_reach

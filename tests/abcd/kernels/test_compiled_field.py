@@ -17,8 +17,8 @@ from systems.abcd import (
     abstract_plant,
     compute_abstraction,
 )
-from systems.abcd.kernel import TIE_CELLS, CompiledField, run_posts
-from systems.abcd.kernel_source import input_terms_source, vector_field_source
+from systems.abcd.kernels.compiled_field import TIE_CELLS, CompiledField, run_posts
+from systems.abcd.kernels.kernel_source import input_terms_source, vector_field_source
 from systems.abcd.successor import rk4_flow
 from systems.abcd.tube import TubeOptions, build_tube
 from systems.box import Box

@@ -24,7 +24,7 @@ from systems.abcd import (
     solve_reach,
     verify_controller,
 )
-from systems.abcd.kernel import CompiledField
+from systems.abcd.kernels.compiled_field import CompiledField
 from systems.abcd.successor import rk4_flow
 from systems.box import Box
 from systems.plants import Plant

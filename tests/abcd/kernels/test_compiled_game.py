@@ -18,7 +18,7 @@ from systems.abcd import (
     solve_reach_stay,
     solve_safe,
 )
-from systems.abcd.game_kernel import packing
+from systems.abcd.kernels.game_kernel import packing
 from systems.box import Box
 from systems.errors import ParameterError
 from systems.plants.scots_vehicle import (

@@ -2,7 +2,7 @@
 
 The same level-by-level fixed points as the numpy engine (``numpy_game``):
 same levels, same tie-breaks, so both give the same winning set, values,
-inputs and allowed inputs (tests/abcd/test_compiled_game.py). Reach runs by
+inputs and allowed inputs (tests/abcd/kernels/test_compiled_game.py). Reach runs by
 watch lists of witness cells, safety by candidate steps parallel over the
 candidates (``game_kernel``). The memory is estimated and checked first
 (``memory.synthesis_bytes``): per pair a witness (a packed box position:
@@ -13,13 +13,17 @@ byte of Y and the local index.
 
 from __future__ import annotations
 
+import time
+
 import numba
 import numpy as np
 
-from systems.abcd import game_kernel
-from systems.abcd.abstraction import Abstraction
+import systems.abcd.kernels.game_kernel as game_kernel
+from systems.abcd.abstraction import Abstraction, AbstractionOptions, compute_abstraction
+from systems.abcd.grid import UniformGrid
+from systems.abcd.growth_bound import GrowthBound
+from systems.abcd.kernels.numba_threads import PARALLEL_LOCK
 from systems.abcd.memory import memory_limit, refuse_if_over, synthesis_bytes
-from systems.abcd.threads import PARALLEL_LOCK
 from systems.errors import ParameterError
 
 PARALLEL_PAIRS = 1 << 17
@@ -166,12 +170,6 @@ def safe(abstraction: Abstraction, keep, usable, memory_limit_bytes, progress=No
 
 def prepare() -> float:
     """Load (on first use compile) the compiled games' kernels; seconds spent."""
-    import time
-
-    from systems.abcd.abstraction import AbstractionOptions, compute_abstraction
-    from systems.abcd.grid import UniformGrid
-    from systems.abcd.growth_bound import GrowthBound
-
     start = time.perf_counter()
     grid = UniformGrid(np.zeros(1), np.ones(1), np.array([4]), (False,))
     tiny = compute_abstraction(lambda X, U: U.copy(), grid, np.array([[0.0], [1.0]]),

@@ -21,7 +21,7 @@ Agreement with the numpy path: ties (see ``kernel_driver``) are recomputed
 with ``plant.f_batch`` by the numpy recipe, so both paths give the same
 transitions pair for pair; ``TIE_CELLS`` is far above the measured
 difference of the two successors and far below the measurement error
-z = eta / 1e10 that SCOTS adds (tests/abcd/test_kernel.py).
+z = eta / 1e10 that SCOTS adds (tests/abcd/kernels/test_compiled_field.py).
 """
 
 from __future__ import annotations
@@ -33,11 +33,13 @@ import numba
 import numpy as np
 
 from systems.abcd.grid import UniformGrid
-from systems.abcd.kernel_source import input_terms_source, kernel_module_source
-from systems.abcd.threads import PARALLEL_LOCK
+from systems.abcd.kernels.kernel_source import input_terms_source, kernel_module_source
+from systems.abcd.kernels.numba_threads import PARALLEL_LOCK
+from systems.abcd.kernels.tally_kernel import tally
 from systems.errors import ParameterError
 from systems.jit_modules import load_module, text_key
 from systems.plants.compiled import NUMPY_NAMESPACE, compile_source
+from systems.plants.plant import Plant
 from systems.validation import instance_of
 
 _log = logging.getLogger(__name__)
@@ -67,8 +69,6 @@ class CompiledField:
     """
 
     def __init__(self, plant):
-        from systems.plants.plant import Plant
-
         self.plant = instance_of(plant, "CompiledField: plant", Plant)
         self.source = kernel_module_source(plant)
         self.key = text_key(self.source)
@@ -112,10 +112,8 @@ class CompiledField:
         inputs = np.zeros((1, m))
         run_posts(self, grid, np.ones((1, n), dtype=np.int64), np.zeros(1, dtype=bool), inputs,
                   np.ones((1, n)), 0.1, 1)
-        from systems.abcd import array_kernel
-
         with PARALLEL_LOCK:
-            array_kernel.tally(np.zeros((1, n), dtype=np.int16),
+            tally(np.zeros((1, n), dtype=np.int16),
                                np.ones((1, n), dtype=np.uint16), np.zeros(n, dtype=np.int64),
                                np.zeros(n, dtype=np.int64))
         self.successors(np.zeros((1, n)), np.zeros(1, dtype=np.int64), inputs, 0.1, 1)

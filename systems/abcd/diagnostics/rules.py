@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from systems.abcd.abstraction import Abstraction
-from systems.abcd.diagnostics_measures import (
+from systems.abcd.diagnostics.measures import (
     InitialStateReport,
     PostStatistics,
     TubeConnectivity,
@@ -86,7 +86,7 @@ class Suggestion:
 
 @dataclass(frozen=True)
 class MeasuredEffect:
-    """Abstraction + reach re-run with one suggested value (``systems.abcd.tuning``).
+    """Abstraction + reach re-run with one suggested value (``systems.abcd.diagnostics.tuning``).
 
     ``skipped`` says why nothing was run (too large to be cheap, or a change
     the problem cannot express); then the counts are -1.

@@ -23,7 +23,7 @@ each is visible in the stored abstraction (``diagnostics_measures``):
 result and, if given, the tube, the reference and the initial state, names the
 binding parameter with a value to try (``diagnostics_rules``) and logs its
 messages: warnings when the initial state loses or the winning set is small.
-``systems.abcd.tuning.measure_suggestion`` re-runs a small abstraction with a
+``systems.abcd.diagnostics.tuning.measure_suggestion`` re-runs a small abstraction with a
 suggested value and the effect is attached with :meth:`with_measured`.
 """
 
@@ -35,7 +35,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from systems.abcd.abstraction import Abstraction
-from systems.abcd.diagnostics_measures import (
+from systems.abcd.diagnostics.measures import (
     InitialStateReport,
     PostStatistics,
     TubeConnectivity,
@@ -43,7 +43,7 @@ from systems.abcd.diagnostics_measures import (
     post_statistics,
     tube_connectivity,
 )
-from systems.abcd.diagnostics_rules import MeasuredEffect, Suggestion, suggestions_for
+from systems.abcd.diagnostics.rules import MeasuredEffect, Suggestion, suggestions_for
 from systems.abcd.synthesis import SynthesisResult
 from systems.abcd.tube import Tube
 from systems.errors import DimensionError
@@ -99,7 +99,7 @@ class SynthesisDiagnostics:
     messages : tuple of str
         The lines logged.
     measured : tuple of MeasuredEffect
-        Suggestions re-run by ``systems.abcd.tuning``.
+        Suggestions re-run by ``systems.abcd.diagnostics.tuning``.
     """
 
     num_cells: int

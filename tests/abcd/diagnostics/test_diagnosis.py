@@ -21,10 +21,10 @@ from systems.abcd import (
     abstract_plant,
     solve_reach,
 )
-from systems.abcd.diagnostics import DiagnosticsOptions, diagnose_synthesis
-from systems.abcd.diagnostics_measures import post_statistics, tube_connectivity
+from systems.abcd.diagnostics.diagnosis import DiagnosticsOptions, diagnose_synthesis
+from systems.abcd.diagnostics.measures import post_statistics, tube_connectivity
+from systems.abcd.diagnostics.tuning import TuningProblem, measure_suggestion, tube_options_of
 from systems.abcd.tube import TubeOptions, build_tube
-from systems.abcd.tuning import TuningProblem, measure_suggestion, tube_options_of
 from systems.box import Box
 from systems.errors import DimensionError, ParameterError
 from systems.plants import Plant
