@@ -12,8 +12,8 @@ import numpy as np
 
 def prepare(setup) -> tuple[float, str]:
     """Load or compile the kernels the case will use: (seconds, abstraction engine)."""
-    from systems.abcd import compiled_game
     from systems.abcd.abstraction import planned_engine
+    from systems.abcd.kernels import compiled_game
     from systems.abcd.kernels.compiled_field import CompiledField
     from systems.abcd.successor import invariant_dimensions
 

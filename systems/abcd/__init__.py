@@ -2,18 +2,21 @@
 
 grid (X2, U2) -> growth_bound (beta) + successor (phi) -> abstraction (F2, Algorithm 4;
 chunk: one block of cells; posts: SCOTS's recipe and the translation-invariance table;
-kernel: the compiled generic path, the plant's f compiled in; distribute: chunks on any
-concurrent.futures.Executor; between_samples for guarantees on [0, tau]) -> synthesis
-(reach / reach-avoid / reach-and-stay / safe; engines compiled_game + game_kernel and
-numpy_game) -> controller (plain data; files: checked .npz) -> lookup_controller (Drake
-LeafSystem); verify checks a controller independently by fine simulation; diagnostics says
-why a synthesis wins too little and tuning measures a suggested change. tube builds
-GAMARA's workspace around a reference; cells, region and memory keep every array proportional
-to the domain and refuse what does not fit before allocating it; threads sets numba's
-threading layer.
+distribute: chunks on any concurrent.futures.Executor; between_samples for guarantees on
+[0, tau]; plant_abstraction: F2 of a Plant) -> synthesis (reach / reach-avoid /
+reach-and-stay / safe) -> controller (plain data) -> lookup_controller (Drake LeafSystem);
+verify checks a controller independently by fine simulation. tube builds GAMARA's workspace
+around a reference; cells, region and memory keep every array proportional to the domain
+and refuse what does not fit before allocating it.
+
+Subpackages: kernels (the compiled kernel of Algorithm 4, the compiled and numpy fixed
+points, numba's threading layer) and diagnostics (why a synthesis wins too little, and the
+measured effect of a suggested change). Files: the saved types own ``save``/``load``;
+abstraction_file and controller_file read and write their checked ``.npz`` arrays
+(file_fields: the fields both share).
 """
 
-import systems.abcd.kernels.numba_threads  # noqa: F401 - numba's threading layer, before any kernel runs
+import systems.abcd.kernels.numba_threads  # noqa: F401 - numba's threading layer first
 from systems.abcd.abstraction import (
     Abstraction,
     AbstractionOptions,

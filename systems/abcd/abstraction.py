@@ -20,19 +20,18 @@ Storage: F2(x2, u) is always an index box, so instead of SCOTS's explicit
 predecessor lists (4 bytes per transition plus 16 bytes per (cell, input)) we
 keep, per (cell, input), the box's lower corner relative to the source cell
 (int16 per dimension) and its extent (uint16 per dimension; all zero for the
-empty set): 4 n bytes per (cell, input) whatever the number of transitions
-(SCOTS's vehicle: 12 bytes per pair, 1.5 bytes per transition).
+empty set): 4 n bytes per (cell, input) whatever the number of transitions.
 Pairs are numbered ``cell * M + input`` (SCOTS's ``i * M + j``) over the
 sorted list of domain cells. The memory needed is estimated, and a problem
 that does not fit refused with MemoryLimitError, before anything proportional
 to the cells is allocated (``memory``).
 
-Engines (``AbstractionOptions.engine``), all with the same transitions pair
-for pair: the translation-invariance table where f ignores some dimensions
-(``posts``), else the compiled kernel (``kernel``: successor, growth-bound
-spread and post box per (cell, input) in numba, parallel over cells, the
-plant's f compiled from its Expressions) or the vectorized numpy path. The
-chunks of cells are pure tasks (``chunk``) that any
+How the posts are computed (``AbstractionOptions.kernel``; all give the same
+transitions pair for pair): the translation-invariance table where f ignores
+some dimensions (``posts``), else the compiled kernel
+(``kernels.compiled_field``: successor, growth-bound spread and post box per
+(cell, input) in numba, parallel over cells, the plant's f compiled from its
+Expressions) or the vectorized numpy path. The chunks of cells are pure tasks (``chunk``) that any
 ``concurrent.futures.Executor`` can run (``distribute``).
 """
 
@@ -74,11 +73,11 @@ from systems.validation import (
 
 _log = logging.getLogger(__name__)
 
-ENGINES = ("auto", "compiled", "numpy")
-"""``AbstractionOptions.engine`` values."""
+KERNELS = ("auto", "compiled", "numpy")
+"""``AbstractionOptions.kernel`` values."""
 
 AUTO_COMPILED_PAIRS = 1 << 20
-"""``engine="auto"`` compiles the kernel from this many (cell, input) pairs on."""
+"""``kernel="auto"`` compiles the kernel from this many (cell, input) pairs on."""
 
 
 @dataclass(frozen=True)
@@ -105,15 +104,15 @@ class AbstractionOptions:
         Also empty the pairs whose reach set over [0, tau] could meet the
         avoid set or leave the domain (``between_samples``); needs a
         growth-bound matrix L(u).
-    engine : str
+    kernel : str
         How the generic path (no invariance table) computes its posts:
-        ``"compiled"`` the numba kernel (``kernel``; needs a ``CompiledField``,
-        as ``abstract_plant`` gives, and ``inter_sample=False``), ``"numpy"``
-        the vectorized numpy path, ``"auto"`` (default) the kernel where it
-        applies and the problem has at least ``AUTO_COMPILED_PAIRS`` (cell,
-        input) pairs (below, compiling a new plant's kernel, ~5 s once per
-        plant and machine, costs more than numpy), else numpy. All give the
-        same transitions.
+        ``"compiled"`` the numba kernel (``kernels.compiled_field``; needs a
+        ``CompiledField``, as ``abstract_plant`` gives, and ``inter_sample=False``),
+        ``"numpy"`` the vectorized numpy path, ``"auto"`` (default) the kernel where
+        it applies and the problem has at least ``AUTO_COMPILED_PAIRS`` (cell,
+        input) pairs (below, compiling a new plant's kernel, once per plant and
+        machine, costs more than numpy), else numpy. All give the same
+        transitions.
     """
 
     tau: float
@@ -123,7 +122,7 @@ class AbstractionOptions:
     chunk_pairs: int = 1 << 19
     memory_limit_bytes: int | None = None
     inter_sample: bool = False
-    engine: str = "auto"
+    kernel: str = "auto"
 
     def __post_init__(self):
         object.__setattr__(self, "tau", positive_real(
@@ -142,7 +141,7 @@ class AbstractionOptions:
                 raise ParameterError(f"AbstractionOptions.measurement_error must be (n,) >= 0, "
                                      f"got {z.tolist()}")
             object.__setattr__(self, "measurement_error", z)
-        one_of(self.engine, "AbstractionOptions.engine", ENGINES)
+        one_of(self.kernel, "AbstractionOptions.kernel", KERNELS)
         for name in ("use_translation_invariance", "inter_sample"):
             if not isinstance(getattr(self, name), bool | np.bool_):
                 raise ParameterTypeError(f"AbstractionOptions.{name} must be a bool, got "
@@ -181,7 +180,7 @@ class Abstraction:
         Whether the avoid set and the domain hold between samples too.
     plant_identity : dict
         ``Plant.identity()`` of the plant it was made for ({} if unknown).
-    engine : str
+    kernel : str
         How the posts were computed: "compiled", "numpy" or "table" (the invariance
         shortcut); "" when loaded from a file.
     """
@@ -201,7 +200,7 @@ class Abstraction:
     seconds: float
     inter_sample: bool = False
     plant_identity: dict = field(default_factory=dict)
-    engine: str = ""
+    kernel: str = ""
 
     @property
     def num_cells(self) -> int:
@@ -278,7 +277,7 @@ def compute_abstraction(vector_field: BatchVectorField, grid: UniformGrid, input
     ----------
     vector_field : callable
         f(X (N, n), U (N, m)) -> (N, n), vectorized (``plant.f_batch``), or a
-        ``kernel.CompiledField`` (f with its compiled kernel).
+        ``CompiledField`` (f with its compiled kernel).
     grid : UniformGrid
     inputs : ndarray (M, m)
         Finite.
@@ -319,23 +318,23 @@ def compute_abstraction(vector_field: BatchVectorField, grid: UniformGrid, input
                 progress("abstraction", int(local[-1] + 1), D)
     seconds = time.perf_counter() - start
     _log.info("abstraction: %d cells x %d inputs, %d transitions, %.2f s (%s)", D,
-              problem.inputs.shape[0], work.stats.transitions, seconds, problem.engine)
+              problem.inputs.shape[0], work.stats.transitions, seconds, problem.kernel)
     return Abstraction(grid=grid, inputs=problem.inputs, tau=options.tau,
                        domain_cells=work.domain_cells, avoid_cells=work.avoid_of_domain,
                        post_offset=work.offset, post_extent=work.extent, radii=work.radii,
                        measurement_error=work.z, num_transitions=int(work.stats.transitions),
                        offset_min=work.stats.offset_min, offset_max=work.stats.offset_max,
                        seconds=seconds, inter_sample=options.inter_sample,
-                       engine=problem.engine)
+                       kernel=problem.kernel)
 
 
-def planned_engine(vector_field: BatchVectorField, grid: UniformGrid, inputs: np.ndarray,
+def planned_kernel(vector_field: BatchVectorField, grid: UniformGrid, inputs: np.ndarray,
                    options: AbstractionOptions, domain=None,
                    invariant_dims: tuple[int, ...] = ()) -> str:
-    """The engine ``compute_abstraction`` would use: "compiled", "numpy" or "table"."""
+    """The kernel ``compute_abstraction`` would use: "compiled", "numpy" or "table"."""
     growth = GrowthBound(matrix=lambda u, box: np.zeros((grid.dim, grid.dim)))
     return _Problem.of(vector_field, grid, inputs, growth, options, domain, None,
-                       invariant_dims).engine
+                       invariant_dims).kernel
 
 
 def check_abstraction_size(vector_field: BatchVectorField, grid: UniformGrid,
@@ -365,7 +364,7 @@ class _Problem:
     avoid: CellSet
     invariant: tuple[int, ...]
     window: tuple[np.ndarray, np.ndarray]
-    engine: str
+    kernel: str
     distributed: bool
 
     @classmethod
@@ -395,13 +394,13 @@ class _Problem:
         if executor is not None:
             instance_of(executor, "compute_abstraction: executor", Executor)
         uses_table = options.use_translation_invariance and bool(invariant)
-        engine = _engine(f, options, uses_table, domain_set.count * inputs.shape[0])
+        kernel = _kernel(f, options, uses_table, domain_set.count * inputs.shape[0])
         return cls(f, grid, inputs, growth, options, domain_set, avoid_set, invariant,
-                   domain_set.window(), engine, executor is not None and not uses_table)
+                   domain_set.window(), kernel, executor is not None and not uses_table)
 
     @property
     def uses_table(self) -> bool:
-        return self.engine == "table"
+        return self.kernel == "table"
 
     def refuse_if_too_big(self) -> None:
         grid, options = self.grid, self.options
@@ -447,7 +446,7 @@ class _Problem:
             table = invariant_table(self.f, grid, domain_cells, self.inputs, self.invariant,
                                     spread, options, interval, z)
         D, M, n = domain_cells.size, self.inputs.shape[0], grid.dim
-        compiled = self.engine == "compiled"
+        compiled = self.kernel == "compiled"
         if compiled and not self.distributed:
             self.f.prepare()  # compiles (or loads) the kernel once, before the first chunk
         return ChunkWork(self.f, grid, self.inputs, domain_cells, self.avoid.member(domain_cells),
@@ -456,22 +455,22 @@ class _Problem:
                          np.zeros((D * M, n), dtype=np.uint16), Stats(n), compiled)
 
 
-def _engine(f, options: AbstractionOptions, uses_table: bool, pairs: int) -> str:
-    """The engine of the posts: "table", "compiled" or "numpy" (``AbstractionOptions.engine``)."""
-    if options.engine == "compiled":
+def _kernel(f, options: AbstractionOptions, uses_table: bool, pairs: int) -> str:
+    """The kernel of the posts: "table", "compiled" or "numpy" (``AbstractionOptions.kernel``)."""
+    if options.kernel == "compiled":
         if not isinstance(f, CompiledField):
-            raise ParameterError("AbstractionOptions(engine='compiled') needs the vector field "
-                                 "as a kernel.CompiledField (abstract_plant builds one from the "
-                                 "plant); give engine='numpy' or 'auto' for a bare callable")
+            raise ParameterError("AbstractionOptions(kernel='compiled') needs the vector field "
+                                 "as a CompiledField (abstract_plant builds one from the "
+                                 "plant); give kernel='numpy' or 'auto' for a bare callable")
         if options.inter_sample:
-            raise ParameterError("AbstractionOptions(engine='compiled') does not check between "
-                                 "samples yet; give engine='auto' (numpy with inter_sample) or "
+            raise ParameterError("AbstractionOptions(kernel='compiled') does not check between "
+                                 "samples yet; give kernel='auto' (numpy with inter_sample) or "
                                  "inter_sample=False")
     if uses_table:
         return "table"
-    if options.engine == "numpy" or not isinstance(f, CompiledField) or options.inter_sample:
+    if options.kernel == "numpy" or not isinstance(f, CompiledField) or options.inter_sample:
         return "numpy"
-    if options.engine == "auto" and pairs < AUTO_COMPILED_PAIRS:
+    if options.kernel == "auto" and pairs < AUTO_COMPILED_PAIRS:
         return "numpy"
     return "compiled"
 

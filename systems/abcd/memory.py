@@ -133,9 +133,9 @@ def synthesis_bytes(cells: int, inputs: int, dim: int, window_counts, periodic, 
 
     Per cell: value, input, flags and the source multi-index; per pair: the
     usable flags (and the allowed inputs of a safety game); per window cell:
-    the current set and the local-index map. The numpy engine adds a
+    the current set and the local-index map. The numpy fixed point adds a
     summed-area table over the window and, per chunk of candidate pairs, the
-    gathered post boxes and corner indices; the compiled engine
+    gathered post boxes and corner indices; the compiled one
     (``compiled_game``) a witness and a watch-list link per pair, and a stamp,
     candidate slots and a watch-list head per cell.
     """

@@ -77,9 +77,9 @@ def abstract_plant(plant: Plant, grid: UniformGrid, input_grid: UniformGrid,
                    progress=None, executor: Executor | None = None) -> Abstraction:
     """F2 of ``plant`` on ``grid`` (domain, avoid, executor as in ``compute_abstraction``).
 
-    The vector field is handed over as a ``kernel.CompiledField`` (``plant.f_batch``
+    The vector field is handed over as a ``CompiledField`` (``plant.f_batch``
     with the plant's compiled kernel), so the generic path runs compiled unless
-    ``AbstractionOptions.engine`` says "numpy". Raises MemoryLimitError before
+    ``AbstractionOptions.kernel`` says "numpy". Raises MemoryLimitError before
     any work if the problem does not fit.
     """
     instance_of(plant, "abstract_plant: plant", Plant)
@@ -101,7 +101,7 @@ def abstract_plant(plant: Plant, grid: UniformGrid, input_grid: UniformGrid,
     # Refuse first: the input alphabet and the default growth box are the first big costs.
     _refuse_if_inputs_too_many(input_grid, grid, options.abstraction)
     inputs = input_grid.centers()
-    field = plant.f_batch if options.abstraction.engine == "numpy" else CompiledField(plant)
+    field = plant.f_batch if options.abstraction.kernel == "numpy" else CompiledField(plant)
     check_abstraction_size(field, grid, inputs, growth, options.abstraction, domain, avoid,
                            invariant, executor)
     if options.radius_post is None and options.growth_box is None:

@@ -60,6 +60,9 @@ UNREACHED = -1
 SPECIFICATIONS = ("reach", "reach_avoid", "reach_stay", "reach_avoid_stay", "safe")
 """The specification names a synthesis result (and a controller) can carry."""
 
+FIXED_POINTS = ("compiled", "numpy")
+"""``SynthesisOptions.fixed_point`` values: the compiled steps or the summed-area tables."""
+
 STAY_SPECIFICATIONS = ("reach_stay", "reach_avoid_stay")
 """Specifications whose value-0 cells hold a safety controller that keeps the state there."""
 
@@ -79,15 +82,16 @@ class SynthesisOptions:
     memory_limit_bytes : int, optional
         Refuse games whose estimated footprint exceeds it (default 80 % of
         the available memory).
-    engine : str
-        ``"compiled"`` (default: the numba steps of ``compiled_game``) or
-        ``"numpy"`` (summed-area tables); both give the same result.
+    fixed_point : str
+        How the fixed points are computed: ``"compiled"`` (default: the numba
+        steps of ``kernels.compiled_game``) or ``"numpy"`` (summed-area tables,
+        ``kernels.numpy_game``); both give the same result.
     """
 
     input_cost: np.ndarray | None = None
     chunk_pairs: int = 1 << 20
     memory_limit_bytes: int | None = None
-    engine: str = "compiled"
+    fixed_point: str = "compiled"
 
     def __post_init__(self):
         if self.input_cost is not None:
@@ -98,7 +102,7 @@ class SynthesisOptions:
         if self.memory_limit_bytes is not None:
             object.__setattr__(self, "memory_limit_bytes", positive_integer(
                 self.memory_limit_bytes, "SynthesisOptions.memory_limit_bytes"))
-        one_of(self.engine, "SynthesisOptions.engine", ("compiled", "numpy"))
+        one_of(self.fixed_point, "SynthesisOptions.fixed_point", FIXED_POINTS)
 
 
 @dataclass(frozen=True)
@@ -177,7 +181,7 @@ def solve_reach(abstraction: Abstraction, target, avoid=None,
                              "the domain, or entirely in the avoid set); enlarge it")
     cost = _input_cost(options, M)
     usable = abstraction.valid_pairs & ~np.repeat(blocked, M)
-    if options.engine == "compiled":
+    if options.fixed_point == "compiled":
         won, value, choice, level = compiled_game.reach(
             abstraction, goal, blocked, usable, cost, options.memory_limit_bytes, progress)
     else:
@@ -218,7 +222,7 @@ def solve_safe(abstraction: Abstraction, safe, options: SynthesisOptions | None 
     D, M = abstraction.num_cells, abstraction.num_inputs
     keep = _cell_set(safe, abstraction, "safe") & ~abstraction.avoid_cells
     usable = abstraction.valid_pairs
-    if options.engine == "compiled":
+    if options.fixed_point == "compiled":
         keep, allowed, iterations = compiled_game.safe(abstraction, keep, usable,
                                                        options.memory_limit_bytes, progress)
     else:

@@ -23,22 +23,22 @@ from tests.abcd.kernels.test_compiled_field import assert_same_abstraction
 pytestmark = pytest.mark.timeout(600)
 
 
-def _pendulum_case(engine: str, inter_sample: bool = False):
+def _pendulum_case(kernel: str, inter_sample: bool = False):
     plant = Pendulum(input_limit=4.0)
     grid = UniformGrid.from_box(Box([2.6, -1.0], [3.6, 1.0]), [0.01, 0.05])
     inputs = UniformGrid.from_box(plant.input_box, [1.0])
     avoid = grid.cells_meeting(Box([3.0, -0.2], [3.05, 0.2]))
     domain = ~grid.cells_meeting(Box([3.3, 0.5], [3.4, 1.0]))
     options = PlantAbstractionOptions(
-        AbstractionOptions(tau=0.02, engine=engine, chunk_pairs=4096, inter_sample=inter_sample),
+        AbstractionOptions(tau=0.02, kernel=kernel, chunk_pairs=4096, inter_sample=inter_sample),
         disturbance_bound=[0.01, 0.01])
     return plant, grid, inputs, options, domain, avoid
 
 
-@pytest.mark.parametrize("engine, inter_sample", [("compiled", False), ("numpy", False),
+@pytest.mark.parametrize("kernel, inter_sample", [("compiled", False), ("numpy", False),
                                                   ("numpy", True)])
-def test_a_two_worker_process_pool_gives_the_local_abstraction(engine, inter_sample):
-    plant, grid, inputs, options, domain, avoid = _pendulum_case(engine, inter_sample)
+def test_a_two_worker_process_pool_gives_the_local_abstraction(kernel, inter_sample):
+    plant, grid, inputs, options, domain, avoid = _pendulum_case(kernel, inter_sample)
     local = abstract_plant(plant, grid, inputs, options, domain=domain, avoid=avoid)
     seen = []
     with ProcessPoolExecutor(2, mp_context=get_context("spawn")) as pool:
@@ -61,7 +61,7 @@ def test_a_failing_chunk_raises_in_the_caller():
     growth = GrowthBound(matrix=lambda u, box: np.zeros((2, 2)))
     with ThreadPoolExecutor(2) as pool, pytest.raises(ParameterError, match="32767 cells"):
         compute_abstraction(too_fast, grid, np.zeros((1, 1)), growth,
-                            AbstractionOptions(tau=1.0, engine="numpy", chunk_pairs=1000),
+                            AbstractionOptions(tau=1.0, kernel="numpy", chunk_pairs=1000),
                             executor=pool)
     del plant
 
@@ -118,5 +118,5 @@ def test_the_readme_example_runs():
     assert match, "README has no abstraction-on-an-executor example"
     namespace: dict = {}
     exec(compile(match.group(1), "README.md", "exec"), namespace)
-    assert namespace["abstraction"].engine == "compiled"
+    assert namespace["abstraction"].kernel == "compiled"
     assert namespace["result"].num_winning > 0

@@ -1,5 +1,5 @@
 """The memory bound stays honest past three dimensions: refusal before allocation at the 4-D
-and 5-D case sizes, estimates above the measured peaks of the compiled engines."""
+and 5-D case sizes, estimates above the measured peaks of the compiled kernels and fixed points."""
 
 import tracemalloc
 from dataclasses import replace
@@ -50,7 +50,7 @@ def test_refusal_is_exact_before_allocating_at_the_case_sizes(name, cells, bytes
 
 
 @pytest.mark.parametrize("name", ["double_integrator_4d", "car_5d"])
-def test_estimates_bound_the_compiled_engines_measured_peaks(name):
+def test_estimates_bound_the_compiled_paths_measured_peaks(name):
     setup = abcd_cases.setup(name, True, CaseSetup)
     options = _with_limit(setup, 2**40)
     first, _ = _refusal(setup, 2**20)  # above the input alphabet's own check

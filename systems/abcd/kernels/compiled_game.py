@@ -1,8 +1,8 @@
-"""The reach and safety fixed points with compiled steps (``game_kernel``): the default engine.
+"""The reach and safety fixed points with compiled steps (``game_kernel``): the default.
 
-The same level-by-level fixed points as the numpy engine (``numpy_game``):
-same levels, same tie-breaks, so both give the same winning set, values,
-inputs and allowed inputs (tests/abcd/kernels/test_compiled_game.py). Reach runs by
+The same level-by-level fixed points as ``numpy_game``: same levels, same
+tie-breaks, so both give the same winning set, values, inputs and allowed
+inputs (tests/abcd/kernels/test_compiled_game.py). Reach runs by
 watch lists of witness cells, safety by candidate steps parallel over the
 candidates (``game_kernel``). The memory is estimated and checked first
 (``memory.synthesis_bytes``): per pair a witness (a packed box position:
@@ -96,8 +96,8 @@ class CompiledGame:
         try:
             return game_kernel.packing(widest)
         except ValueError as error:
-            raise ParameterError(f"synthesis: {error}; give SynthesisOptions(engine='numpy')") \
-                from None
+            raise ParameterError(f"synthesis: {error}; give "
+                                 "SynthesisOptions(fixed_point='numpy')") from None
 
 
 def reach(abstraction: Abstraction, goal, blocked, usable, rank, memory_limit_bytes,
@@ -174,7 +174,7 @@ def prepare() -> float:
     grid = UniformGrid(np.zeros(1), np.ones(1), np.array([4]), (False,))
     tiny = compute_abstraction(lambda X, U: U.copy(), grid, np.array([[0.0], [1.0]]),
                                GrowthBound(matrix=lambda u, box: np.zeros((1, 1))),
-                               AbstractionOptions(tau=1.0, engine="numpy"))
+                               AbstractionOptions(tau=1.0, kernel="numpy"))
     goal = np.array([False, False, False, True])
     usable = tiny.valid_pairs
     reach(tiny, goal, np.zeros(4, dtype=bool), usable, np.arange(2.0), None)

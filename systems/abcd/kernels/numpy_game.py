@@ -1,11 +1,11 @@
-"""The reach and safety fixed points with summed-area tables (``boxcount``): the numpy engine.
+"""The reach and safety fixed points with summed-area tables (``boxcount``), in numpy.
 
 Each step asks "is the post box inside the current set Y?" with a
 summed-area table of the complement of Y, built over the domain's window,
 for the candidate cells near the cells that just changed (a box dilation,
 ``boxcount.dilate``). ``compiled_game`` computes the same fixed points with
 compiled steps; ``synthesis`` holds the algorithms' statement and picks the
-engine (``SynthesisOptions.engine``).
+implementation (``SynthesisOptions.fixed_point``).
 """
 
 from __future__ import annotations

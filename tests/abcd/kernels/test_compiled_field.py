@@ -39,11 +39,11 @@ def _line_plant():
                  growth_bound=lambda u, box: np.zeros((1, 1)))
 
 
-def _engines(plant, grid, input_grid, options, domain=None, avoid=None):
+def _kernels(plant, grid, input_grid, options, domain=None, avoid=None):
     """The same abstraction by the compiled kernel and by numpy."""
     out = []
-    for engine in ("compiled", "numpy"):
-        o = replace(options, abstraction=replace(options.abstraction, engine=engine))
+    for kernel in ("compiled", "numpy"):
+        o = replace(options, abstraction=replace(options.abstraction, kernel=kernel))
         out.append(abstract_plant(plant, grid, input_grid, o, domain=domain, avoid=avoid))
     return out
 
@@ -60,7 +60,7 @@ def test_the_vehicles_generic_compiled_path_is_the_invariance_shortcut_with_scot
     inputs = UniformGrid.from_box(plant.input_box, [0.3, 0.3])
     avoid = scots_obstacle_cells(grid)
     results = [abstract_plant(plant, grid, inputs, PlantAbstractionOptions(AbstractionOptions(
-        tau=0.3, use_translation_invariance=shortcut, engine="compiled")), avoid=avoid)
+        tau=0.3, use_translation_invariance=shortcut, kernel="compiled")), avoid=avoid)
         for shortcut in (False, True)]
     assert_same_abstraction(*results)
     assert results[0].num_transitions == SCOTS_TRANSITIONS
@@ -72,7 +72,7 @@ def test_the_vehicle_compiled_equals_numpy_on_part_of_its_workspace():
     inputs = UniformGrid.from_box(plant.input_box, [0.3, 0.3])
     options = PlantAbstractionOptions(AbstractionOptions(tau=0.3,
                                                          use_translation_invariance=False))
-    compiled, numpy_path = _engines(plant, grid, inputs, options, avoid=scots_obstacle_cells(grid))
+    compiled, numpy_path = _kernels(plant, grid, inputs, options, avoid=scots_obstacle_cells(grid))
     assert_same_abstraction(compiled, numpy_path)
     assert compiled.num_transitions > 0
 
@@ -88,7 +88,7 @@ def test_the_paper_pendulum_tube_compiled_equals_numpy(disturbed):
     plant = Pendulum(input_limit=4.0)
     options = PlantAbstractionOptions(AbstractionOptions(tau=0.01, substeps=10),
                                       disturbance_bound=[0.01, 0.01] if disturbed else None)
-    compiled, numpy_path = _engines(plant, tube.grid, UniformGrid.from_box(plant.input_box, [1.0]),
+    compiled, numpy_path = _kernels(plant, tube.grid, UniformGrid.from_box(plant.input_box, [1.0]),
                                     options, domain=tube.domain)
     assert_same_abstraction(compiled, numpy_path)
     assert compiled.valid_pairs.any() and not compiled.valid_pairs.all()
@@ -102,7 +102,7 @@ def test_the_paper_unicycle_tube_compiled_equals_numpy_without_the_shortcut():
     options = PlantAbstractionOptions(
         AbstractionOptions(tau=0.1, substeps=10, use_translation_invariance=False),
         disturbance_bound=[0.0, 0.025, 0.025])
-    compiled, numpy_path = _engines(plant, tube.grid,
+    compiled, numpy_path = _kernels(plant, tube.grid,
                                     UniformGrid.from_box(plant.input_box, [0.6, 0.6]), options,
                                     domain=tube.domain)
     assert_same_abstraction(compiled, numpy_path)
@@ -115,7 +115,7 @@ def test_ties_are_flagged_and_recomputed_by_numpy(tau):
     grid = UniformGrid.from_box(Box([0.0], [1.0]), [0.1])
     inputs = UniformGrid.from_box(plant.input_box, [0.5])
     options = PlantAbstractionOptions(AbstractionOptions(tau=tau, measurement_error=np.zeros(1)))
-    compiled, numpy_path = _engines(plant, grid, inputs, options)
+    compiled, numpy_path = _kernels(plant, grid, inputs, options)
     assert_same_abstraction(compiled, numpy_path)
     field = CompiledField(plant)
     ties = run_posts(field, grid, grid.flat_to_multi(np.arange(grid.num_cells)),
@@ -161,21 +161,21 @@ def test_a_compiled_field_pickles_as_its_plant():
     np.testing.assert_array_equal(again(X, np.ones((5, 2))), field.plant.f_batch(X, np.ones(2)))
 
 
-def test_engine_choices_are_checked():
+def test_kernel_choices_are_checked():
     grid = UniformGrid.from_box(Box([0.0], [1.0]), [0.1])
     growth = GrowthBound(matrix=lambda u, box: np.zeros((1, 1)))
-    with pytest.raises(ParameterError, match="engine='compiled'\\) needs the vector field"):
+    with pytest.raises(ParameterError, match="kernel='compiled'\\) needs the vector field"):
         compute_abstraction(lambda X, U: U, grid, np.array([[1.0]]), growth,
-                            AbstractionOptions(tau=0.1, engine="compiled"))
+                            AbstractionOptions(tau=0.1, kernel="compiled"))
     field = CompiledField(_line_plant())
     with pytest.raises(ParameterError, match="does not check between samples"):
         compute_abstraction(field, grid, np.array([[1.0]]), growth,
-                            AbstractionOptions(tau=0.1, engine="compiled", inter_sample=True))
-    with pytest.raises(ParameterError, match="engine must be one of"):
-        AbstractionOptions(tau=0.1, engine="fast")
+                            AbstractionOptions(tau=0.1, kernel="compiled", inter_sample=True))
+    with pytest.raises(ParameterError, match="kernel must be one of"):
+        AbstractionOptions(tau=0.1, kernel="fast")
     # auto with inter_sample runs numpy, and agrees with an explicit numpy run
     runs = [compute_abstraction(field, grid, np.array([[1.0]]), growth,
-                                AbstractionOptions(tau=0.1, engine=e, inter_sample=True))
+                                AbstractionOptions(tau=0.1, kernel=e, inter_sample=True))
             for e in ("auto", "numpy")]
     assert_same_abstraction(*runs)
 
@@ -186,5 +186,5 @@ def test_posts_too_far_from_their_source_are_refused():
     grid = UniformGrid.from_box(Box([-1e5], [1e5]), [1.0])
     with pytest.raises(ParameterError, match="32767 cells"):
         abstract_plant(plant, grid, UniformGrid.from_box(plant.input_box, [1.0]),
-                       PlantAbstractionOptions(AbstractionOptions(tau=1.0, engine="compiled"),
+                       PlantAbstractionOptions(AbstractionOptions(tau=1.0, kernel="compiled"),
                                                growth_box=Box([-1e6], [1e6])))

@@ -75,7 +75,7 @@ def test_true_successors_lie_in_the_posts_in_every_dimension_order(n):
         half = 0.5 * counts * eta
         grid = UniformGrid.from_box(Box(-half, half), eta)
         a = compute_abstraction(field, grid, inputs, growth,
-                                AbstractionOptions(tau=0.5, substeps=5, engine="compiled"))
+                                AbstractionOptions(tau=0.5, substeps=5, kernel="compiled"))
         local = rng.integers(0, a.num_cells, size=PAIRS_PER_ORDER)
         j = rng.integers(0, a.num_inputs, size=PAIRS_PER_ORDER)
         x0 = grid.centers(a.domain_cells[local]) + rng.uniform(-0.5, 0.5, (local.size, n)) * eta

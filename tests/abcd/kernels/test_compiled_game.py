@@ -1,5 +1,5 @@
-"""The compiled synthesis engine gives the numpy engine's results, in every dimension order,
-with periodic dimensions, for reach, reach-avoid, reach-and-stay and safety."""
+"""The compiled synthesis fixed points give the numpy fixed points' results, in every
+dimension order, with periodic dimensions, for reach, reach-avoid, reach-and-stay and safety."""
 
 import itertools
 
@@ -32,9 +32,9 @@ RESULT_FIELDS = ("winning", "value", "input_index", "iterations")
 
 def _both(solve, abstraction, *sets, cost=None):
     out = []
-    for engine in ("compiled", "numpy"):
+    for fixed_point in ("compiled", "numpy"):
         out.append(solve(abstraction, *sets, options=SynthesisOptions(input_cost=cost,
-                                                                      engine=engine)))
+                                                                      fixed_point=fixed_point)))
     return out
 
 
@@ -69,7 +69,7 @@ def _random_abstraction(n, order, rng, periodic):
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 4, 5])
-def test_engines_agree_in_every_dimension_order(n):
+def test_fixed_points_agree_in_every_dimension_order(n):
     rng = np.random.default_rng(40 + n)
     orders = list(itertools.permutations(range(n)))
     if n == 5:  # the 10 rotations of both directions: every dimension in every position
@@ -91,16 +91,16 @@ def test_engines_agree_in_every_dimension_order(n):
             assert "safety game on the target is empty" in str(error)
 
 
-def test_engines_agree_on_scots_vehicle_and_the_count_of_winning_cells():
+def test_fixed_points_agree_on_scots_vehicle_and_the_count_of_winning_cells():
     plant = ScotsVehicle()
     grid = UniformGrid.from_box(plant.state_box, [0.2, 0.2, 0.2])
     avoid = scots_obstacle_cells(grid)
     a = abstract_plant(plant, grid, UniformGrid.from_box(plant.input_box, [0.3, 0.3]),
                        PlantAbstractionOptions(AbstractionOptions(tau=0.3)), avoid=avoid)
     target = grid.cells_inside(SCOTS_VEHICLE_TARGET)
-    compiled, numpy_engine = _both(solve_reach, a, target, avoid,
+    compiled, numpy_fixed_point = _both(solve_reach, a, target, avoid,
                                    cost=np.sum(a.inputs**2, axis=1))
-    assert_same_result(compiled, numpy_engine)
+    assert_same_result(compiled, numpy_fixed_point)
     assert compiled.num_winning == 48158 and compiled.iterations == 474
 
 
