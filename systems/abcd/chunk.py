@@ -2,7 +2,7 @@
 
 ``compute_posts(PostTask)`` is the per-(cell, input) computation -- successor,
 growth-bound spread, post box -- for a block of domain cells and every input:
-by the compiled kernel (``kernel``) or by numpy (``successor``, ``posts``),
+by the compiled kernel (``kernels.compiled_field``) or by numpy (``successor``, ``posts``),
 with the same answer pair for pair. It is a pure function of its task, so
 any ``concurrent.futures.Executor`` can run it (``distribute``).
 ``ChunkWork.fill`` then applies, in the calling process, what needs the
@@ -38,7 +38,7 @@ class Stats:
 
     def add(self, off: np.ndarray, ext: np.ndarray) -> None:
         """Close final posts (C, M, n): zero the offsets of empty ones, count the transitions,
-        widen the offset bounds (``array_kernel.tally``)."""
+        widen the offset bounds (``kernels.tally_kernel.tally``)."""
         n = off.shape[-1]
         with PARALLEL_LOCK:
             self.transitions += int(tally(off.reshape(-1, n), ext.reshape(-1, n),

@@ -6,8 +6,8 @@ the dtype it is allocated in; the caller compares the total with the limit
 (:func:`memory_limit`) and raises :class:`~systems.errors.MemoryLimitError`
 *before* the first such allocation. The estimates are upper bounds of the
 peak of the numpy allocations (the tests compare them with ``tracemalloc``
-measurements in 1 to 5 dimensions); the interpreter with Drake and numba
-(about 230 MB resident on Linux) is not included.
+measurements in 1 to 5 dimensions); the interpreter itself, with Drake and
+numba loaded, is not included.
 
 The default limit is 80 % of ``MemAvailable`` (Linux), and never more than
 what the process's address-space limit (``ulimit -v``) leaves.

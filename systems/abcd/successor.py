@@ -25,7 +25,7 @@ BatchVectorField = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """f(X (N, n), U (N, m)) -> Xdot (N, n), e.g. ``plant.f_batch``."""
 
 RK4_BATCH = 1 << 14
-"""Rows integrated at once: the RK4 temporaries stay in cache (about 2x faster than 2^18 rows)."""
+"""Rows integrated at once: small enough that the RK4 temporaries stay in cache."""
 
 
 def rk4_flow(f: BatchVectorField, X: np.ndarray, U: np.ndarray, tau: float,

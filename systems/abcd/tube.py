@@ -28,7 +28,7 @@ from systems.trajopt.reference import Reference
 from systems.validation import finite_array, instance_of, integer, positive_real, real
 
 MAX_NODES = 10**6
-"""Most tube nodes: each is one evaluation of x_ref and one box (about 10 us each)."""
+"""Most tube nodes: each is one evaluation of x_ref and one box."""
 
 
 @dataclass(frozen=True)

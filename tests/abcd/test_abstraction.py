@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+import systems.errors as errors
 from systems.abcd import (
     AbstractionOptions,
     GrowthBound,
@@ -10,7 +11,10 @@ from systems.abcd import (
     UniformGrid,
     abstract_plant,
     compute_abstraction,
+    solve_reach,
 )
+from systems.abcd.abstraction import Abstraction, _Problem
+from systems.abcd.memory import abstraction_bytes
 from systems.abcd.successor import rk4_flow
 from systems.box import Box
 from systems.errors import DimensionError, MemoryLimitError, ParameterError
@@ -146,9 +150,6 @@ def test_dimension_mismatch_is_named():
 
 
 def test_save_load_round_trip_is_exact_and_synthesis_reruns(line_abstraction, tmp_path):
-    from systems.abcd import solve_reach
-    from systems.abcd.abstraction import Abstraction
-
     path = line_abstraction.save(tmp_path / "line")
     loaded = Abstraction.load(path)
     assert loaded.grid == line_abstraction.grid and loaded.tau == line_abstraction.tau
@@ -239,8 +240,6 @@ def test_abstract_plant_refuses_before_allocating():
 ])
 def test_the_estimate_bounds_the_measured_peak(n, counts, chunk, invariant):
     """tracemalloc's peak of compute_abstraction lies below the estimate, and not far below."""
-    from systems.abcd.abstraction import _Problem
-    from systems.abcd.memory import abstraction_bytes
 
     grid = UniformGrid(np.zeros(n), np.full(n, 0.1), counts, (False,) * n)
     inputs = UniformGrid.from_box(Box(-np.ones(n), np.ones(n)), [1.0] * n).centers()[:9]
@@ -285,8 +284,6 @@ def test_the_estimate_bounds_the_measured_peak(n, counts, chunk, invariant):
     ("inter_sample", "yes", "ParameterTypeError", "inter_sample must be a bool"),
 ])
 def test_abstraction_options_are_validated(field, value, error, match):
-    import systems.errors as errors
-
     arguments = {"tau": 0.1, field: value}
     with pytest.raises(getattr(errors, error), match=match):
         AbstractionOptions(**arguments)

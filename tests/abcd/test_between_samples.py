@@ -9,6 +9,7 @@ from systems.abcd.successor import rk4_flow, rk4_step, successor_displacements
 from systems.box import Box
 from systems.errors import ParameterError
 from systems.plants import Pendulum, Unicycle
+from systems.plants.plant import Plant
 
 FINE_STEPS_PER_SUBSTEP = 40
 """True trajectories: RK4 with this many steps per abstraction substep (error ~1e-13)."""
@@ -21,7 +22,6 @@ def _oscillator_field(x, u):
 def oscillator():
     """x'' = -100 x + u: a substep of 0.05 s turns the phase by 0.5 rad, so a coordinate peaks
     between two knots and only the margin m_k covers the peak."""
-    from systems.plants.plant import Plant
 
     return Plant("oscillator", _oscillator_field, ("x", "v"), ("u",), Box([-1.0], [1.0]),
                  growth_bound=lambda u, box: np.array([[0.0, 1.0], [100.0, 0.0]]))

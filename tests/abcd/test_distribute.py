@@ -87,7 +87,7 @@ def test_a_dask_local_cluster_gives_the_local_abstraction():
 
 def test_a_fork_pool_after_compiled_kernels_ran_here():
     """numba's GNU OpenMP layer would kill forked children that start a parallel kernel; the
-    kernels run on numba's workqueue layer (``threads``), which survives fork."""
+    kernels run on numba's workqueue layer (``kernels.numba_threads``), which survives fork."""
     import numba
 
     plant, grid, inputs, options, domain, avoid = _pendulum_case("compiled")

@@ -6,6 +6,7 @@ from pydrake.systems.analysis import DiscreteTimeApproximation
 from pydrake.systems.primitives import LinearSystem
 
 from systems.abcd.growth_bound import GrowthBound, expm, growth_bound_operator
+from systems.box import Box
 from systems.errors import ParameterError
 from systems.plants import Pendulum
 
@@ -54,8 +55,6 @@ def test_pendulum_growth_bound_is_the_papers():
 
 
 def plant_box():
-    from systems.box import Box
-
     return Box([-2.0, -3.0], [4.0, 1.0])
 
 

@@ -7,7 +7,9 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from systems.abcd import Controller, LookupController, LookupControllerOptions, solve_reach
-from systems.errors import OutsideDomainError, ParameterError
+from systems.box import Box
+from systems.errors import IdentityMismatchError, OutsideDomainError, ParameterError
+from systems.plants.plant import Plant
 
 
 def _controller(line_abstraction):
@@ -50,10 +52,6 @@ def test_outside_flags_and_holds_or_raises(line_abstraction):
 
 
 def test_binding_to_another_plant_is_refused(line_abstraction):
-    from systems.box import Box
-    from systems.errors import IdentityMismatchError
-    from systems.plants.plant import Plant
-
     c = _controller(line_abstraction)  # inputs -1, 0, 1
     weak = Plant("weak_line", lambda x, u: [u[0]], ("x",), ("u",), Box([-0.1], [0.1]))
     with pytest.raises(IdentityMismatchError, match="outside weak_line's input box"):

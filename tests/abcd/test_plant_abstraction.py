@@ -5,6 +5,7 @@ import logging
 import numpy as np
 
 from systems.abcd import AbstractionOptions, PlantAbstractionOptions, UniformGrid, abstract_plant
+from systems.abcd.plant_abstraction import default_growth_box
 from systems.box import Box
 from systems.plants import Plant
 
@@ -42,7 +43,6 @@ def test_a_sound_hand_bound_is_not_reported_and_matches_the_derived_one(caplog):
 
 def test_default_growth_box_of_a_sparse_mask_equals_that_of_its_flat_indices():
     """A domain given as a mask whose cells all lie in the last chunk (once: zero-size max)."""
-    from systems.abcd.plant_abstraction import default_growth_box
 
     plant = _oscillator()
     grid = UniformGrid.from_box(Box([-1.0, -1.0], [1.0, 1.0]), [0.001, 0.001])

@@ -9,16 +9,19 @@ from systems.abcd import (
     Controller,
     GrowthBound,
     PlantAbstractionOptions,
+    SynthesisOptions,
     UniformGrid,
     abstract_plant,
     compute_abstraction,
     solve_reach,
+    solve_reach_stay,
     solve_safe,
 )
+from systems.abcd.memory import synthesis_bytes
 from systems.abcd.successor import rk4_flow
 from systems.abcd.tube import TubeOptions, build_tube
 from systems.box import Box
-from systems.errors import ParameterError
+from systems.errors import DimensionError, MemoryLimitError, ParameterError, ParameterTypeError
 from systems.plants import Unicycle
 from tests.abcd.conftest import line_field
 
@@ -252,8 +255,6 @@ def test_4d_double_integrator_with_the_reported_strides_is_sound():
 
 
 def test_reach_and_stay_keeps_the_state_in_the_goal(line_abstraction):
-    from systems.abcd import solve_reach_stay
-
     target = np.zeros(11, dtype=bool)
     target[[4, 5, 6]] = True
     r = solve_reach_stay(line_abstraction, target)
@@ -282,8 +283,6 @@ def test_reach_and_stay_keeps_the_state_in_the_goal(line_abstraction):
 
 
 def test_reach_and_stay_refuses_a_goal_that_cannot_be_kept(line_abstraction):
-    from systems.abcd import solve_reach_stay
-
     target = np.zeros(11, dtype=bool)
     target[[4, 5]] = True  # no input keeps 4 or 5 inside {4, 5}
     with pytest.raises(ParameterError, match="no cell of the target can be kept"):
@@ -291,9 +290,6 @@ def test_reach_and_stay_refuses_a_goal_that_cannot_be_kept(line_abstraction):
 
 
 def test_synthesis_options_and_memory_are_checked(line_abstraction):
-    from systems.abcd import SynthesisOptions
-    from systems.errors import DimensionError, MemoryLimitError, ParameterTypeError
-
     with pytest.raises(ParameterError, match="input_cost"):
         SynthesisOptions(input_cost=np.array([1.0, np.nan, 0.0]))
     with pytest.raises(ParameterTypeError, match="chunk_pairs"):
@@ -312,8 +308,6 @@ def test_synthesis_options_and_memory_are_checked(line_abstraction):
 
 
 def test_small_chunks_give_the_same_fixed_points():
-    from systems.abcd import SynthesisOptions
-
     grid = UniformGrid.from_box(Box([0.0, 0.0], [2.0, 2.0]), [0.1, 0.1])
     inputs = UniformGrid.from_box(Box([-1.0, -1.0], [1.0, 1.0]), [1.0, 1.0]).centers()
     growth = GrowthBound(matrix=lambda u, box: np.zeros((2, 2)),
@@ -334,7 +328,6 @@ def test_small_chunks_give_the_same_fixed_points():
 def test_the_synthesis_estimate_bounds_the_measured_peak(n, counts):
     import tracemalloc
 
-    from systems.abcd.memory import synthesis_bytes
 
     grid = UniformGrid(np.zeros(n), np.full(n, 0.1), counts, (False,) * n)
     inputs = np.vstack([np.zeros(n), np.eye(n), -np.eye(n)])  # rest, and +-1 along each axis

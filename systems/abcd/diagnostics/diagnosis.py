@@ -2,7 +2,7 @@ r"""Why a synthesis wins too little, measured on the abstraction, and which para
 
 A reach game grows the winning set Y layer by layer: a cell joins when some
 input's post F2(x2, u) lies inside Y (eq. 4.1.26). Three things stop it, and
-each is visible in the stored abstraction (``diagnostics_measures``):
+each is visible in the stored abstraction (``measures``):
 
 - **the post holds its own cell** (tau too small): the post is
   c' + [-r' - z, r' + z] around the nominal successor c' = phi(tau, c, u) with
@@ -21,7 +21,7 @@ each is visible in the stored abstraction (``diagnostics_measures``):
 
 :func:`diagnose_synthesis` measures these from the abstraction, the synthesis
 result and, if given, the tube, the reference and the initial state, names the
-binding parameter with a value to try (``diagnostics_rules``) and logs its
+binding parameter with a value to try (``rules``) and logs its
 messages: warnings when the initial state loses or the winning set is small.
 ``systems.abcd.diagnostics.tuning.measure_suggestion`` re-runs a small abstraction with a
 suggested value and the effect is attached with :meth:`with_measured`.
@@ -92,7 +92,7 @@ class SynthesisDiagnostics:
     small : bool
         The winning set is below ``DiagnosticsOptions.small_fraction`` of the domain.
     posts, tube, initial
-        The measurements (``diagnostics_measures``); tube and initial are None
+        The measurements (``measures``); tube and initial are None
         when not given.
     suggestions : tuple of Suggestion
         Binding ones first; ``binding`` names the first one's parameter.

@@ -1,4 +1,4 @@
-"""What ``diagnostics`` measures: posts per dimension, tube connectivity, the initial state's cell.
+"""What ``diagnosis`` measures: posts per dimension, tube connectivity, the initial state's cell.
 
 Everything is read from the stored abstraction (post boxes as lower offset and
 extent per (cell, input) pair, the growth-bound radii r'), the synthesis result,

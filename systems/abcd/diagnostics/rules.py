@@ -1,7 +1,7 @@
 r"""From measurements to advice: which parameter binds a reach synthesis, and a value to try.
 
 The rules, in the order they are tried (the first binding one names the
-parameter), each from a measurement of ``diagnostics_measures``:
+parameter), each from a measurement of ``measures``:
 
 1. ``radius_cells`` / ``domain``: the initial state lies outside the domain.
 2. ``node_spacing``: consecutive tube node boxes do not overlap. It binds for an

@@ -3,7 +3,7 @@
 A :class:`TuningProblem` holds what a synthesis needs -- the plant, the input
 grid, the abstraction options and either a tube recipe (reference + TubeOptions)
 or a fixed grid with domain and target -- so that one parameter of a
-``diagnostics`` suggestion can be changed and the synthesis run again:
+``diagnosis`` suggestion can be changed and the synthesis run again:
 
 - ``tau``: ``AbstractionOptions.tau`` (the tube's node spacing is kept);
 - ``radius_cells``, ``node_spacing``: the tube is rebuilt with the new value
@@ -37,7 +37,7 @@ from systems.trajopt.reference import Reference
 from systems.validation import finite_array, instance_of, one_of, positive_integer
 
 DEFAULT_MAX_PAIRS = 2_000_000
-"""Largest cells x inputs re-run by default (about a second of abstraction here)."""
+"""Largest cells x inputs re-run by default: a suggestion above it is not measured."""
 
 
 @dataclass(frozen=True, eq=False)

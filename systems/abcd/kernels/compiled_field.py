@@ -3,7 +3,7 @@
 ``CompiledField(plant)`` is what ``abstract_plant`` hands to
 ``compute_abstraction``: called as f(X, U) it is ``plant.f_batch`` (the numpy
 path, unchanged), and it carries the numba kernel compiled from the plant's
-Expressions (``kernel_source``, ``kernel_driver``), which computes successor
+Expressions (``kernel_source``, ``kernel_template``), which computes successor
 and post box per (cell, input) without assuming translation invariance,
 parallel over cells (``numba.prange``; the thread count is numba's,
 ``NUMBA_NUM_THREADS``, by default the machine's cores).
@@ -17,10 +17,10 @@ machine, not per run; :meth:`CompiledField.prepare` pays it and reports it.
 The object pickles as its plant, so a worker process or a Dask worker
 rebuilds it (and finds the kernel in its own cache).
 
-Agreement with the numpy path: ties (see ``kernel_driver``) are recomputed
+Agreement with the numpy path: ties (see ``kernel_template``) are recomputed
 with ``plant.f_batch`` by the numpy recipe, so both paths give the same
-transitions pair for pair; ``TIE_CELLS`` is far above the measured
-difference of the two successors and far below the measurement error
+transitions pair for pair; ``TIE_CELLS`` is far above the difference of the
+two successors (a few ulps of the state) and far below the measurement error
 z = eta / 1e10 that SCOTS adds (tests/abcd/kernels/test_compiled_field.py).
 """
 
@@ -46,14 +46,13 @@ _log = logging.getLogger(__name__)
 
 TIE_CELLS = 1e-11
 """Index arguments within this many cells (plus 64 ulps of their size) of an integer are
-recomputed by numpy (ties). The kernel's successors differ from numpy's by at most 4.4e-16 in
-the state (measured on every case's plant: ulps), 2.2e-14 cells of width 0.02, 450 times below;
-SCOTS's measurement error z = eta / 1e10 puts structured near-ties 2e-10 cells from an
-integer, 20 times above."""
+recomputed by numpy (ties). The kernel's successors differ from numpy's by a few ulps of the
+state, orders of magnitude below; SCOTS's measurement error z = eta / 1e10 puts structured
+near-ties 2e-10 cells from an integer (2 z / eta), 20 times above."""
 
 
 TIE, TOO_FAR = 2, 3
-"""Flags the kernel sets on a pair (``kernel_driver.posts``)."""
+"""Flags the kernel sets on a pair (``kernel_template.posts``)."""
 
 PARALLEL_CHUNK_CELLS = 16
 """Cells a numba thread takes at a time: dynamic scheduling, so a thread that gets less of a

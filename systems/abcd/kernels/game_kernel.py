@@ -1,7 +1,7 @@
 r"""Compiled steps of the fixed-point games (``synthesis``), in numba.
 
 The games ask, for a (cell x, input u), "is the post box F2(x, u) inside the
-current set Y?". The numpy fixed point (``numpy_game``) answers with summed-area tables rebuilt at
+current set Y?". ``numpy_game`` answers with summed-area tables rebuilt at
 every step; here a post box is scanned cell by cell against Y (a byte per
 window cell), stopping at the first cell outside.
 

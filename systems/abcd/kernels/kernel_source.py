@@ -1,4 +1,4 @@
-"""The text of a plant's compiled kernel: its vector field, written into ``kernel_driver``.
+"""The text of a plant's compiled kernel: its vector field, written into ``kernel_template``.
 
 The vector field comes from the plant's Expressions (``plant.symbolic_dynamics``,
 the form every plant has; the user writes f once): an ``ExpressionGraph``
