@@ -1,7 +1,7 @@
 """Abstraction-based control design (paper chapter 4), SCOTS v0.2 style, numpy + numba.
 
 grid (X2, U2) -> growth_bound (beta) + successor (phi) -> abstraction (F2, Algorithm 4;
-chunk: one block of cells; posts: SCOTS's recipe and the translation-invariance table;
+abstraction_chunk: one block of cells; posts: SCOTS's recipe and the translation-invariance table;
 distribute: chunks on any concurrent.futures.Executor; between_samples for guarantees on
 [0, tau]; plant_abstraction: F2 of a Plant) -> synthesis (reach / reach-avoid /
 reach-and-stay / safe) -> controller (plain data) -> lookup_controller (Drake LeafSystem);

@@ -31,8 +31,9 @@ transitions pair for pair): the translation-invariance table where f ignores
 some dimensions (``posts``), else the compiled kernel
 (``kernels.compiled_field``: successor, growth-bound spread and post box per
 (cell, input) in numba, parallel over cells, the plant's f compiled from its
-Expressions) or the vectorized numpy path. The chunks of cells are pure tasks (``chunk``) that any
-``concurrent.futures.Executor`` can run (``distribute``).
+Expressions) or the vectorized numpy path. The chunks of cells are pure tasks
+(``abstraction_chunk``) that any ``concurrent.futures.Executor`` can run
+(``distribute``).
 """
 
 from __future__ import annotations
@@ -45,9 +46,9 @@ from pathlib import Path
 
 import numpy as np
 
+from systems.abcd.abstraction_chunk import ChunkWork, Stats
 from systems.abcd.abstraction_file import read_abstraction_file, write_abstraction_file
 from systems.abcd.cells import CellSet, cell_set
-from systems.abcd.chunk import ChunkWork, Stats
 from systems.abcd.distribute import IN_FLIGHT, fill_on_executor
 from systems.abcd.grid import UniformGrid
 from systems.abcd.growth_bound import GrowthBound

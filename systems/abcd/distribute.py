@@ -1,7 +1,7 @@
 """Chunks of Algorithm 4 on any ``concurrent.futures.Executor``.
 
 Each chunk of domain cells is one pure call ``compute_posts(task)`` (see
-``chunk``): a ``ProcessPoolExecutor``, a ``ThreadPoolExecutor`` or a Dask
+``abstraction_chunk``): a ``ProcessPoolExecutor``, a ``ThreadPoolExecutor`` or a Dask
 distributed ``Client``'s executor (``client.get_executor()``) can run it;
 nothing here knows which. The calling process keeps the abstraction's
 arrays and applies each returned chunk (``ChunkWork.fill``: avoid set,
@@ -20,7 +20,7 @@ from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 
 import numpy as np
 
-from systems.abcd.chunk import ChunkWork, compute_posts
+from systems.abcd.abstraction_chunk import ChunkWork, compute_posts
 from systems.progress import ProgressCallback
 
 IN_FLIGHT = 8
