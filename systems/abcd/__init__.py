@@ -1,19 +1,22 @@
 """Abstraction-based control design (paper chapter 4), SCOTS v0.2 style, numpy + numba.
 
 grid (X2, U2) -> growth_bound (beta) + successor (phi) -> abstraction (F2, Algorithm 4;
-chunk: one block of cells; posts: SCOTS's recipe and the translation-invariance table;
-kernel: the compiled generic path, the plant's f compiled in; distribute: chunks on any
-concurrent.futures.Executor; between_samples for guarantees on [0, tau]) -> synthesis
-(reach / reach-avoid / reach-and-stay / safe; engines compiled_game + game_kernel and
-numpy_game) -> controller (plain data; files: checked .npz) -> lookup_controller (Drake
-LeafSystem); verify checks a controller independently by fine simulation; diagnostics says
-why a synthesis wins too little and tuning measures a suggested change. tube builds
-GAMARA's workspace around a reference; cells, region and memory keep every array proportional
-to the domain and refuse what does not fit before allocating it; threads sets numba's
-threading layer.
+abstraction_chunk: one block of cells; posts: SCOTS's recipe and the translation-invariance table;
+distribute: chunks on any concurrent.futures.Executor; between_samples for guarantees on
+[0, tau]; plant_abstraction: F2 of a Plant) -> synthesis (reach / reach-avoid /
+reach-and-stay / safe) -> controller (plain data) -> lookup_controller (Drake LeafSystem);
+verify checks a controller independently by fine simulation. tube builds GAMARA's workspace
+around a reference; cells, region and memory keep every array proportional to the domain
+and refuse what does not fit before allocating it.
+
+Subpackages: kernels (the compiled kernel of Algorithm 4, the compiled and numpy fixed
+points, numba's threading layer) and diagnostics (why a synthesis wins too little, and the
+measured effect of a suggested change). Files: the saved types own ``save``/``load``;
+abstraction_file and controller_file read and write their checked ``.npz`` arrays
+(file_fields: the fields both share).
 """
 
-import systems.abcd.threads  # noqa: F401 - numba's threading layer, before any kernel runs
+import systems.abcd.kernels.numba_threads  # noqa: F401 - numba's threading layer first
 from systems.abcd.abstraction import (
     Abstraction,
     AbstractionOptions,
@@ -21,7 +24,12 @@ from systems.abcd.abstraction import (
     compute_abstraction,
 )
 from systems.abcd.controller import Controller
-from systems.abcd.diagnostics import DiagnosticsOptions, SynthesisDiagnostics, diagnose_synthesis
+from systems.abcd.diagnostics.diagnosis import (
+    DiagnosticsOptions,
+    SynthesisDiagnostics,
+    diagnose_synthesis,
+)
+from systems.abcd.diagnostics.tuning import TuningProblem, measure_suggestion
 from systems.abcd.grid import UniformGrid
 from systems.abcd.growth_bound import GrowthBound, expm
 from systems.abcd.lookup_controller import LookupController, LookupControllerOptions
@@ -35,7 +43,6 @@ from systems.abcd.synthesis import (
     solve_safe,
 )
 from systems.abcd.tube import Tube, TubeOptions, build_tube
-from systems.abcd.tuning import TuningProblem, measure_suggestion
 from systems.abcd.verify import VerificationOptions, VerificationResult, verify_controller
 
 __all__ = [

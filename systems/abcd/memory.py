@@ -6,8 +6,8 @@ the dtype it is allocated in; the caller compares the total with the limit
 (:func:`memory_limit`) and raises :class:`~systems.errors.MemoryLimitError`
 *before* the first such allocation. The estimates are upper bounds of the
 peak of the numpy allocations (the tests compare them with ``tracemalloc``
-measurements in 1 to 5 dimensions); the interpreter with Drake and numba
-(about 230 MB resident on Linux) is not included.
+measurements in 1 to 5 dimensions); the interpreter itself, with Drake and
+numba loaded, is not included.
 
 The default limit is 80 % of ``MemAvailable`` (Linux), and never more than
 what the process's address-space limit (``ulimit -v``) leaves.
@@ -133,9 +133,9 @@ def synthesis_bytes(cells: int, inputs: int, dim: int, window_counts, periodic, 
 
     Per cell: value, input, flags and the source multi-index; per pair: the
     usable flags (and the allowed inputs of a safety game); per window cell:
-    the current set and the local-index map. The numpy engine adds a
+    the current set and the local-index map. The numpy fixed point adds a
     summed-area table over the window and, per chunk of candidate pairs, the
-    gathered post boxes and corner indices; the compiled engine
+    gathered post boxes and corner indices; the compiled one
     (``compiled_game``) a witness and a watch-list link per pair, and a stamp,
     candidate slots and a watch-list head per cell.
     """

@@ -28,7 +28,8 @@ from systems.abcd.abstraction import (
 from systems.abcd.cells import cell_set
 from systems.abcd.grid import UniformGrid
 from systems.abcd.growth_bound import GrowthBound, RadiusPost
-from systems.abcd.kernel import CompiledField
+from systems.abcd.kernels.compiled_field import CompiledField
+from systems.abcd.memory import memory_limit, refuse_if_over
 from systems.abcd.successor import invariant_dimensions
 from systems.box import Box
 from systems.errors import DimensionError, ParameterError, ParameterTypeError
@@ -76,9 +77,9 @@ def abstract_plant(plant: Plant, grid: UniformGrid, input_grid: UniformGrid,
                    progress=None, executor: Executor | None = None) -> Abstraction:
     """F2 of ``plant`` on ``grid`` (domain, avoid, executor as in ``compute_abstraction``).
 
-    The vector field is handed over as a ``kernel.CompiledField`` (``plant.f_batch``
+    The vector field is handed over as a ``CompiledField`` (``plant.f_batch``
     with the plant's compiled kernel), so the generic path runs compiled unless
-    ``AbstractionOptions.engine`` says "numpy". Raises MemoryLimitError before
+    ``AbstractionOptions.kernel`` says "numpy". Raises MemoryLimitError before
     any work if the problem does not fit.
     """
     instance_of(plant, "abstract_plant: plant", Plant)
@@ -100,7 +101,7 @@ def abstract_plant(plant: Plant, grid: UniformGrid, input_grid: UniformGrid,
     # Refuse first: the input alphabet and the default growth box are the first big costs.
     _refuse_if_inputs_too_many(input_grid, grid, options.abstraction)
     inputs = input_grid.centers()
-    field = plant.f_batch if options.abstraction.engine == "numpy" else CompiledField(plant)
+    field = plant.f_batch if options.abstraction.kernel == "numpy" else CompiledField(plant)
     check_abstraction_size(field, grid, inputs, growth, options.abstraction, domain, avoid,
                            invariant, executor)
     if options.radius_post is None and options.growth_box is None:
@@ -118,8 +119,6 @@ def abstract_plant(plant: Plant, grid: UniformGrid, input_grid: UniformGrid,
 def _refuse_if_inputs_too_many(input_grid: UniformGrid, grid: UniformGrid,
                                options: AbstractionOptions) -> None:
     """The input alphabet alone (M x m floats) is allocated before the main estimate."""
-    from systems.abcd.memory import memory_limit, refuse_if_over
-
     refuse_if_over(input_grid.num_cells * (input_grid.dim * 8 + 4 * grid.dim),
                    memory_limit(options.memory_limit_bytes),
                    f"abstract_plant: an input alphabet of {input_grid.num_cells:,} inputs",

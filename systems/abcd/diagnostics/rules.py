@@ -1,7 +1,7 @@
 r"""From measurements to advice: which parameter binds a reach synthesis, and a value to try.
 
 The rules, in the order they are tried (the first binding one names the
-parameter), each from a measurement of ``diagnostics_measures``:
+parameter), each from a measurement of ``measures``:
 
 1. ``radius_cells`` / ``domain``: the initial state lies outside the domain.
 2. ``node_spacing``: consecutive tube node boxes do not overlap. It binds for an
@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from systems.abcd.abstraction import Abstraction
-from systems.abcd.diagnostics_measures import (
+from systems.abcd.diagnostics.measures import (
     InitialStateReport,
     PostStatistics,
     TubeConnectivity,
@@ -86,7 +86,7 @@ class Suggestion:
 
 @dataclass(frozen=True)
 class MeasuredEffect:
-    """Abstraction + reach re-run with one suggested value (``systems.abcd.tuning``).
+    """Abstraction + reach re-run with one suggested value (``systems.abcd.diagnostics.tuning``).
 
     ``skipped`` says why nothing was run (too large to be cheap, or a change
     the problem cannot express); then the counts are -1.
