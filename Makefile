@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: studies test lint bench clean
+.PHONY: studies test test-fast lint bench clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found; Drake 1.58 needs Python 3.12 (pyenv install 3.12, or PYTHON=/path/to/python3.12 make ...)"; exit 1; }
@@ -20,6 +20,18 @@ studies: $(STAMP)
 test: $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m pytest -q $(ARGS)
+
+# The inner loop: every test not marked slow (pyproject.toml's markers).
+test-fast: $(STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m pytest -q -m "not slow" $(ARGS)
+
+# The benchmarks at full size (the main job runs them at their quick sizes), into results/bench/.
+bench: $(STAMP)
+	$(PY) -m studies.bench_trajopt --out results/bench $(ARGS)
+	$(PY) -m studies.bench_monte_carlo --out results/bench $(ARGS)
+	$(PY) -m studies.bench_abcd --out results/bench $(ARGS)
+	$(PY) -m studies.bench_plants --out results/bench $(ARGS)
 
 lint: $(STAMP)
 	$(PY) -m ruff check .
