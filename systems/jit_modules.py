@@ -186,7 +186,12 @@ def kernel_directory() -> Path | None:
     if not _usable(path):
         path, origin, fallback = _fallback(), "the temporary fallback", True
         if not _usable(path) and not os.path.lexists(path):
-            _refuse(path, origin, f"neither {_candidate()[0]} nor {path} can be created")
+            problem = f"neither {_candidate()[0]} nor {path} can be created"
+            if problem not in _WARNED:
+                _WARNED.add(problem)
+                _log.warning("no kernel cache: %s; compiling kernels in memory, without a "
+                             "cache (set DGC_KERNEL_DIR to a private directory to keep one)",
+                             problem)
             return None
     problem = private_cache_problem(path, fallback)
     if problem is None and not os.access(path, os.W_OK | os.X_OK):

@@ -202,3 +202,14 @@ def test_without_cache_turns_off_every_decorators_cache_only():
         "@njit(cache=True, inline='always')\ndef f(x):\n    return dict(cache=True)\n")
     assert "cache=False" in text and "inline='always'" in text
     assert "dict(cache=True)" in text
+
+
+def test_without_any_creatable_directory_modules_are_compiled_in_memory(
+        tmp_path, monkeypatch, caplog):
+    monkeypatch.setenv("DGC_KERNEL_DIR", _unwritable(tmp_path))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "a_file"))  # a file, not a directory
+    assert jit_modules.kernel_directory() is None
+    _refused(caplog, "no kernel cache", "can be created", "DGC_KERNEL_DIR")
+    source = f"VALUE = 'in memory'  # {tmp_path}\n"
+    module = jit_modules.load_module("nowhere", jit_modules.text_key(source), source)
+    assert module.VALUE == "in memory" and getattr(module, "__file__", None) is None
