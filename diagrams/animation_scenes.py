@@ -211,7 +211,7 @@ def scene_for_plant(plant, tube=None, reference=None):
     - ``Pendulum``: :func:`pendulum_scene` with the plant's arm length;
     - ``ScotsVehicle``: ``PlanarVehicleScene.for_scots_vehicle()``;
     - ``Unicycle``: ``PlanarVehicleScene.for_tube(tube)`` (or over ``reference``);
-    - the cart-pole (``studies.problems.cartpole``, or ``cart_pole.sdf`` through
+    - the cart-pole (``systems.plants.cart_pole.cartpole``, or ``cart_pole.sdf`` through
       ``Plant.from_multibody``, recognised by its state names): :func:`cart_pole_scene`;
     - the acrobot of ``Acrobot.urdf``: :func:`acrobot_scene`;
     - any other plant: a :class:`StateSpaceScene` of its first three states

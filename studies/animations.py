@@ -66,8 +66,8 @@ def chapter4_animations(result, config) -> None:
     """One replay per case of :data:`CHAPTER4_REPLAYS` from its saved controller."""
     from diagrams.animation import animate_runs
     from diagrams.animation_scenes import scene_for_plant
-    from studies.bench_abcd import setup_case
     from systems.abcd import Controller
+    from systems.abcd.catalog import setup_case
 
     directory = config.study_dir("chapter4")
     for k, (name, kinds) in enumerate(CHAPTER4_REPLAYS):

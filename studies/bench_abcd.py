@@ -20,7 +20,7 @@ on the generic path ("full RK4", the compiled kernel, with numpy's abstraction a
 synthesis beside it in the same process), to compare like for like with SCOTS, which
 integrates every (cell, input); with the suffix ``_inter``, the disturbed tubes and the
 vehicle with ``AbstractionOptions(inter_sample=True)``; and past three dimensions
-(``studies.abcd_cases``): a 4-D double integrator with drag (safety beside reach), the
+(``systems.abcd.catalog``): a 4-D double integrator with drag (safety beside reach), the
 cart-pole from ``cart_pole.sdf``, a 5-D kinematic car. The child mode ``--case NAME --record
 PATH [--controller PATH] [--abstraction PATH] [--seed S]`` runs one case and is what the
 parent and ``studies.chapter4`` call.
@@ -36,12 +36,10 @@ import sys
 import tempfile
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from studies import abcd_cases
 from studies.common import (
     DEFAULT_SEED,
     StudyConfig,
@@ -51,6 +49,7 @@ from studies.common import (
     resident_mb,
     study_main,
 )
+from systems.abcd.catalog import PAPER_CASES, CaseSetup, case_names, paper_figures, setup_case
 from systems.executors import ExecutorOptions, executor_kind, open_executor, scheduler_address
 
 NAME = "bench_abcd"
@@ -58,14 +57,6 @@ TITLE = "Abstraction-based control: abstraction and synthesis cost per case"
 REPEATS = {True: 2, False: 5}
 """Fresh processes per case whose medians are reported (quick, full)."""
 
-PAPER = {
-    "pendulum": {"abstraction_s": 0.8127, "synthesis_s": 0.01404, "ram_gb": 0.068},
-    "pendulum_w": {"abstraction_s": 0.8104, "synthesis_s": 0.0325, "ram_gb": 0.0798},
-    "unicycle": {"abstraction_s": 124.925, "synthesis_s": 7.85452, "ram_gb": float("nan")},
-    "unicycle_w": {"abstraction_s": 135.014, "synthesis_s": 7.99881, "ram_gb": 8.54},
-    "scots_vehicle": {"abstraction_s": 2.8, "synthesis_s": 0.19, "ram_gb": 0.266},
-    "scots_vehicle_full_rk4": {"abstraction_s": 2.8, "synthesis_s": 0.19, "ram_gb": 0.266},
-}
 SCOTS_REFERENCE = {
     "abstraction_s": [2.8, 3.05], "synthesis_s": [0.19, 0.21], "peak_rss_mb": 266,
     "provenance": "SCOTS v0.2 examples/vehicle (C++, -O3, one thread), 3 runs one after another "
@@ -74,144 +65,8 @@ SCOTS_REFERENCE = {
                   "gave 4.34 s and 0.31 s."}
 """SCOTS's own figures for its vehicle example, with where they come from."""
 
-BEYOND_CASES = abcd_cases.CASES
-"""Cases past three dimensions on the generic (compiled) path (``studies.abcd_cases``)."""
-
-PAPER_CASES = ("pendulum", "pendulum_w", "unicycle", "unicycle_w")
-"""Cases whose reference's initial state must win (the paper's tubes)."""
-NO_REFERENCE = {"abstraction_s": float("nan"), "synthesis_s": float("nan"), "ram_gb": float("nan")}
-"""Between-samples cases: neither the paper nor SCOTS has them."""
-
-INTER_SUFFIX = "_inter"
-INTER_CASES = ("pendulum_w", "unicycle_w", "scots_vehicle")
-"""Cases also run with ``inter_sample=True`` (the paper's disturbed tubes and SCOTS's vehicle)."""
-
 VERIFY_SAMPLES = {True: 300, False: 2000}
 """Points ``verify_controller`` checks per case (quick, full)."""
-"""The paper's CPU times and RAM (GAMARA, Xeon 2.4 GHz); SCOTS v0.2 measured on this machine."""
-
-PENDULUM_WINDOW = 0.95
-"""The paper's tube covers t in [1, 1.95] of its 1.95 s swing-up: the last 0.95 s."""
-
-UNICYCLE_LENGTH, UNICYCLE_TIME = 10.0, 10.3
-QUICK_UNICYCLE_LENGTH, QUICK_UNICYCLE_TIME = 2.0, 2.06
-
-
-@dataclass(frozen=True)
-class CaseSetup:
-    """Everything a case needs: plant, grid, domain, goal, options, initial state."""
-
-    name: str
-    plant: object
-    grid: object
-    input_grid: object
-    domain: np.ndarray | None
-    target: np.ndarray
-    avoid: np.ndarray | None
-    options: object
-    initial_state: np.ndarray
-    tube: object = None
-    reference: object = None
-    note: str = ""
-
-
-def case_names(quick: bool, beyond: bool = False) -> list[str]:
-    """The paper's cases and SCOTS's vehicle (chapter 4); ``beyond`` adds the 4-D and 5-D ones."""
-    names = ["pendulum", "pendulum_w", "unicycle", "unicycle_w", "scots_vehicle"]
-    names += [n + INTER_SUFFIX for n in INTER_CASES]
-    names = names if quick else names + ["scots_vehicle_full_rk4"]
-    return names + list(BEYOND_CASES) if beyond else names
-
-
-def paper_figures(name: str) -> dict:
-    return PAPER.get(name, NO_REFERENCE)
-
-
-def unicycle_reference(length: float, duration: float):
-    """Straight reference (0, 0, pi/2) -> (0, length, pi/2): v = length / duration, omega = 0."""
-    from systems.trajopt.reference import Reference
-
-    t = np.linspace(0.0, duration, 11)
-    v = length / duration
-    states = np.vstack([0.0 * t, v * t, np.full_like(t, np.pi / 2)])
-    derivatives = np.vstack([0.0 * t, np.full_like(t, v), 0.0 * t])
-    return Reference(t, states, derivatives, np.vstack([np.full_like(t, v), 0.0 * t]), "zoh",
-                     method="analytic straight line", goal=states[:, -1])
-
-
-def setup_case(name: str, quick: bool) -> CaseSetup:
-    """Build one case (plant, tube or grid, options) by name (``_inter``: between samples too)."""
-
-    if name.endswith(INTER_SUFFIX) and name.removesuffix(INTER_SUFFIX) in INTER_CASES:
-        base = _setup_base_case(name.removesuffix(INTER_SUFFIX), quick)
-        options = replace(base.options, abstraction=replace(base.options.abstraction,
-                                                            inter_sample=True))
-        return replace(base, name=name, options=options,
-                       note=base.note + "; avoid set and domain hold between samples")
-    return _setup_base_case(name, quick)
-
-
-def _setup_base_case(name: str, quick: bool) -> CaseSetup:
-    from systems.abcd import AbstractionOptions, PlantAbstractionOptions, UniformGrid
-    from systems.abcd.tube import TubeOptions, build_tube
-    from systems.box import Box
-    from systems.errors import ParameterError
-    from systems.plants import Pendulum, Unicycle
-    from systems.plants.scots_vehicle import (
-        SCOTS_VEHICLE_TARGET,
-        ScotsVehicle,
-        scots_obstacle_cells,
-    )
-
-    if name in ("pendulum", "pendulum_w"):
-        from studies.problems import paper_reference
-
-        reference = paper_reference("pendulum_swing_up")
-        plant = Pendulum(input_limit=4.0)
-        window = 0.3 if quick else PENDULUM_WINDOW
-        tube_options = TubeOptions(eta=[0.001, 0.01], radius_cells=[10, 10], node_spacing=0.01,
-                                   t_start=reference.t_f - window, t_end=reference.t_f)
-        note = "state box X = [-2, 4] x [-3, 1]"
-        try:
-            tube = build_tube(reference, tube_options, Box([-2.0, -3.0], [4.0, 1.0]))
-        except ParameterError:
-            tube = build_tube(reference, tube_options)
-            note = "the tube leaves X = [-2, 4] x [-3, 1]: gridded its bounding box"
-        w = np.array([0.01, 0.01]) if name == "pendulum_w" else None
-        options = PlantAbstractionOptions(AbstractionOptions(tau=0.01, substeps=10),
-                                          disturbance_bound=w)
-        return CaseSetup(name, plant, tube.grid, UniformGrid.from_box(plant.input_box, [1.0]),
-                         tube.domain, tube.goal, None, options, tube.node_states[0], tube,
-                         reference, note)
-    if name in ("unicycle", "unicycle_w"):
-        length, duration = ((QUICK_UNICYCLE_LENGTH, QUICK_UNICYCLE_TIME) if quick
-                            else (UNICYCLE_LENGTH, UNICYCLE_TIME))
-        reference = unicycle_reference(length, duration)
-        plant = Unicycle(input_limit=2.4)
-        tube = build_tube(reference, TubeOptions(eta=[0.025, 0.025, 0.03], radius_cells=[7, 7, 7],
-                                                 node_spacing=0.1))
-        w = np.array([0.0, 0.025, 0.025]) if name == "unicycle_w" else None
-        eta_u = [0.6, 0.6] if quick else [0.3, 0.3]
-        options = PlantAbstractionOptions(AbstractionOptions(tau=0.1, substeps=10),
-                                          disturbance_bound=w)
-        return CaseSetup(name, plant, tube.grid, UniformGrid.from_box(plant.input_box, eta_u),
-                         tube.domain, tube.goal, None, options, reference.states[:, 0], tube,
-                         reference, f"straight reference of length {length} over {duration} s")
-    beyond = abcd_cases.setup(name, quick, CaseSetup)
-    if beyond is not None:
-        return beyond
-    if name in ("scots_vehicle", "scots_vehicle_full_rk4"):
-        plant = ScotsVehicle()
-        eta = [0.2, 0.2, 0.35] if quick else [0.2, 0.2, 0.2]
-        grid = UniformGrid.from_box(plant.state_box, eta)
-        options = PlantAbstractionOptions(AbstractionOptions(
-            tau=0.3, substeps=10, use_translation_invariance=name == "scots_vehicle"))
-        return CaseSetup(name, plant, grid, UniformGrid.from_box(plant.input_box, [0.3, 0.3]),
-                         None, grid.cells_inside(SCOTS_VEHICLE_TARGET), scots_obstacle_cells(grid),
-                         options, np.array([0.6, 0.6, 0.0]), note="SCOTS v0.2 vehicle.cc")
-    raise ParameterError(f"unknown case {name!r}; cases are {case_names(False)}")
-
-
 def run_case(name: str, quick: bool, controller_path: Path | None = None,
              abstraction_path: Path | None = None, seed: int = DEFAULT_SEED,
              executor=None) -> dict:

@@ -41,11 +41,11 @@ from diagrams.monte_carlo import (
     run_monte_carlo,
 )
 from studies.common import StudyConfig, StudyResult, Table, environment_metadata, study_main
-from studies.problems import INPUT_LIMIT, paper_reference
 from systems.errors import StudyCheckError
 from systems.executors import DASK, ExecutorOptions, executor_kind, open_executor
 from systems.lqr.tracker import TwoStageTrackerOptions, design_two_stage_tracker
 from systems.plants import Pendulum, PendulumParameters
+from systems.trajopt.catalog import INPUT_LIMIT, paper_reference
 
 NAME = "bench_monte_carlo"
 TITLE = "Benchmark: Monte-Carlo closed-loop simulation (1000 pendulum runs)"

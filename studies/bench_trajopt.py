@@ -40,7 +40,6 @@ from pydrake.solvers import SolverOptions as DrakeSolverOptions
 
 from studies.casadi_baseline import benchmark_casadi, casadi_version
 from studies.common import StudyConfig, StudyResult, Table, environment_metadata, study_main
-from studies.problems import PROBLEMS, make_problem
 from systems.errors import SolverFailedError
 from systems.trajopt import (
     CollocationOptions,
@@ -49,6 +48,7 @@ from systems.trajopt import (
     SingleShootingOptions,
     solve_trajectory,
 )
+from systems.trajopt.catalog import PROBLEMS, make_problem
 
 NAME = "bench_trajopt"
 TITLE = "Benchmark: trajectory optimization beside CasADi + IPOPT (exact Hessians)"

@@ -42,66 +42,45 @@ from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import MonteCarloSamples, run_monte_carlo
 from studies import beyond_figures as figures
 from studies.animations import record_safely
-from studies.bench_abcd import CaseSetup
 from studies.beyond_common import SUCCESS_TOLERANCE, monte_carlo_options
 from studies.common import Table, peak_rss_mb
 from systems.abcd import (
-    AbstractionOptions,
     Controller,
-    PlantAbstractionOptions,
     SynthesisOptions,
-    TubeOptions,
-    UniformGrid,
     abstract_plant,
-    build_tube,
     solve_reach,
     verify_controller,
+)
+from systems.abcd.catalog import (
+    CART_POLE_DISTURBANCE as DISTURBANCE,
+)
+from systems.abcd.catalog import (
+    CART_POLE_ETA as ETA,
+)
+from systems.abcd.catalog import (
+    CART_POLE_SUBSTEPS as SUBSTEPS,
+)
+from systems.abcd.catalog import (
+    CART_POLE_TAU as TAU,
+)
+from systems.abcd.catalog import (
+    cart_pole_tube_case,
 )
 from systems.abcd.plant_abstraction import default_growth_box
 from systems.box import Box
 
-TAU = 0.04
-SUBSTEPS = 5
-ETA = np.array([0.01, 0.01, 0.04, 0.06])
-"""Cell widths (m, rad, m/s, rad/s)."""
-DISTURBANCE = np.array([0.0, 0.0, 0.2, 0.2])
-"""|w| on (p_dot, theta_dot, p_ddot, theta_ddot): accelerations of 0.2 m/s^2 and 0.2 rad/s^2."""
 STEPS_PER_SAMPLE = 10
 """Closed-loop runs log (and judge) at least every tau / 10."""
 JACOBIAN_SAMPLES = 5000
 STATE_NAMES = ("p [m]", "theta [rad]", "p_dot [m/s]", "theta_dot [rad/s]")
 
 
-def cart_pole_tube_case(plant, reference, sizes, name: str = "cart_pole_w") -> CaseSetup:
-    """The 4-D reach-avoid problem: tube, input alphabet, domain, goal and abstraction options.
-
-    The tube covers the last ``sizes.abcd_window`` s of ``reference`` at node
-    spacing tau, ``sizes.abcd_radius_cells`` cells wide on each side; inputs
-    every ``sizes.abcd_input_step`` N of the plant's box; |w| <= DISTURBANCE.
-    Shared with the comparison study (``studies.compare_cases``), which runs
-    the LQR tracker and this abstraction on the same tube.
-    """
-    window = sizes.abcd_window
-    tube = build_tube(reference, TubeOptions(
-        eta=ETA, radius_cells=np.full(4, sizes.abcd_radius_cells), node_spacing=TAU,
-        t_start=reference.t_f - window, t_end=reference.t_f))
-    inputs = UniformGrid.from_box(plant.input_box, [sizes.abcd_input_step])
-    # The domain as flat indices: default_growth_box stumbles on an empty chunk of a sparse
-    # 4-D domain mask (a numpy max over zero points); flat indices never give one.
-    domain = np.flatnonzero(tube.domain)
-    options = PlantAbstractionOptions(AbstractionOptions(tau=TAU, substeps=SUBSTEPS),
-                                      disturbance_bound=DISTURBANCE)
-    note = (f"cart_pole.sdf, tube over the last {window:g} s of the swing-up, eta = "
-            f"{tuple(ETA.tolist())}, inputs every {sizes.abcd_input_step:g} N")
-    return CaseSetup(name, plant, tube.grid, inputs, domain, tube.goal, None, options,
-                     tube.node_states[0], tube, reference, note)
-
-
 def run_abstraction(config, sizes, out, result, cart_pole) -> None:
     """Tube, abstraction, reach-avoid synthesis, verification, closed loops, LQR hand-over."""
     plant, reference = cart_pole.plant, cart_pole.reference.reference
     window = sizes.abcd_window
-    setup = cart_pole_tube_case(plant, reference, sizes)
+    setup = cart_pole_tube_case(plant, reference, window, sizes.abcd_radius_cells,
+                                sizes.abcd_input_step)
     tube, inputs, domain, options = setup.tube, setup.input_grid, setup.domain, setup.options
     start = time.perf_counter()
     abstraction = abstract_plant(plant, tube.grid, inputs, options, domain=domain,

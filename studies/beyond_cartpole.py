@@ -55,32 +55,23 @@ from studies.beyond_common import (
     solve_reference,
 )
 from studies.common import Table
-from systems.box import Box
 from systems.lqr import TwoStageTracker, TwoStageTrackerOptions, design_two_stage_tracker
 from systems.plants import Plant
-from systems.trajopt import (
-    CollocationOptions,
-    MultipleShootingOptions,
-    PathConstraint,
-    TrajectoryProblem,
+from systems.plants.cart_pole import SDF_PARAMETERS, cart_pole_sdf, cart_pole_vector_field
+from systems.trajopt import CollocationOptions, MultipleShootingOptions
+from systems.trajopt.catalog import CART_POLE_SDF_FORCE_LIMIT as FORCE_LIMIT
+from systems.trajopt.catalog import CART_POLE_SDF_REFERENCE_FORCE_LIMIT as REFERENCE_FORCE_LIMIT
+from systems.trajopt.catalog import (
+    CART_POLE_SDF_REFERENCE_OPTIONS,
+    CART_POLE_SDF_TRACKER_WEIGHTS,
+    cart_pole_sdf_swing_up,
+    cart_pole_track_constraint,
 )
+from systems.trajopt.catalog import CART_POLE_SDF_TIME_WEIGHT as TIME_WEIGHT
+from systems.trajopt.catalog import CART_POLE_SDF_TRACK_HALF_LENGTH as TRACK_HALF_LENGTH
 
-CART_POLE_URL = "package://drake/examples/multibody/cart_pole/cart_pole.sdf"
-SDF_PARAMETERS = {"m_cart": 10.0, "m_pole": 1.0, "length": 0.5, "gravity": 9.81}
-"""What cart_pole.sdf holds (the pole's mass sits at its tip, l = 0.5 m from the pin)."""
-
-FORCE_LIMIT = 80.0
-"""|F| <= 80 N, imposed: the SDF's actuator has no effort limit (from_multibody: unbounded)."""
-REFERENCE_FORCE_LIMIT = 70.0
-TRACK_HALF_LENGTH = 1.5
-FINAL_TIME = 2.5
-FREE_FINAL_TIME_BOUNDS = (1.5, 4.0)
-TIME_WEIGHT = 200.0
-"""w of the free-t_f cost integral F^2 + w t_f, in N^2 (F^2 is ~1400 N^2 on average)."""
-SEGMENTS = 40
 STATE_NAMES = ("p [m]", "theta [rad]", "p_dot [m/s]", "theta_dot [rad/s]")
-Q = np.diag([10.0, 10.0, 1.0, 1.0])
-R = np.array([[0.01]])
+Q, R = CART_POLE_SDF_TRACKER_WEIGHTS
 MC_HALF_WIDTHS = np.array([0.3, 0.45, 0.45, 0.75])
 ROA_RADIUS_UPPER = 2.0
 TEXTBOOK_AGREEMENT = 1e-12
@@ -102,39 +93,7 @@ class CartPoleOutcome:
 
 def textbook_cart_pole(x, u):
     """The textbook cart-pole (module docstring) with :data:`SDF_PARAMETERS`, numpy."""
-    m_c, m_p = SDF_PARAMETERS["m_cart"], SDF_PARAMETERS["m_pole"]
-    l, g = SDF_PARAMETERS["length"], SDF_PARAMETERS["gravity"]
-    s, c = np.sin(x[1]), np.cos(x[1])
-    denominator = m_c + m_p * s * s
-    pdd = (u[0] + m_p * s * (l * x[3] * x[3] + g * c)) / denominator
-    thdd = (-u[0] * c - m_p * l * x[3] * x[3] * c * s - (m_c + m_p) * g * s) / (l * denominator)
-    return [x[2], x[3], pdd, thdd]
-
-
-def cart_pole_plant() -> Plant:
-    """cart_pole.sdf as a Plant, |F| <= FORCE_LIMIT imposed (the SDF has no effort limit)."""
-    return Plant.from_multibody(CART_POLE_URL, name="cart_pole_sdf",
-                                input_box=Box([-FORCE_LIMIT], [FORCE_LIMIT]),
-                                state_names=("p", "theta", "p_dot", "theta_dot"),
-                                input_names=("F",))
-
-
-def track_constraint() -> PathConstraint:
-    """|p| <= TRACK_HALF_LENGTH as h = L^2 - p^2 >= 0."""
-    return PathConstraint("track", lambda x, u: [TRACK_HALF_LENGTH**2 - x[0] * x[0]])
-
-
-def swing_up_problem(plant: Plant, free_final_time: bool) -> TrajectoryProblem:
-    big = np.array([TRACK_HALF_LENGTH, 2 * np.pi, 10.0, 30.0])
-    return TrajectoryProblem(
-        plant=plant, num_segments=SEGMENTS, initial_state=np.zeros(4),
-        goal_state=np.array([0.0, np.pi, 0.0, 0.0]), state_box=Box(-big, big),
-        input_box=Box([-REFERENCE_FORCE_LIMIT], [REFERENCE_FORCE_LIMIT]),
-        final_time=None if free_final_time else FINAL_TIME,
-        final_time_bounds=FREE_FINAL_TIME_BOUNDS,
-        time_weight=TIME_WEIGHT if free_final_time else 0.0, final_time_guess=FINAL_TIME,
-        final_input=np.zeros(1),
-        name="cart_pole_swing_up" + ("" if free_final_time else "_fixed_time"))
+    return cart_pole_vector_field(x, u, SDF_PARAMETERS)
 
 
 def check_against_textbook(plant: Plant, result, rng) -> None:
@@ -152,16 +111,17 @@ def swing_up_reference(plant: Plant, sizes) -> SolvedReference:
     """The reference the tracker and the 4-D tube are built on: fixed t_f, multiple shooting.
 
     ``sizes.starts`` seeded multi-starts (the first the straight line), on
-    ``sizes.multistart_workers`` processes; deterministic for given sizes.
-    The comparison study (``studies.compare_cases``) tracks the same one.
+    ``sizes.multistart_workers`` processes; deterministic for given sizes
+    (``systems.trajopt.catalog.cart_pole_sdf_reference`` solves the same).
     """
-    return solve_reference(swing_up_problem(plant, False), MultipleShootingOptions(), "cart-pole",
-                           "multiple shooting", sizes.starts, sizes.multistart_workers)
+    return solve_reference(cart_pole_sdf_swing_up(plant, False), CART_POLE_SDF_REFERENCE_OPTIONS,
+                           "cart-pole", "multiple shooting", sizes.starts,
+                           sizes.multistart_workers)
 
 
 def solve_references(plant: Plant, sizes, result, table) -> list[SolvedReference]:
     """Multiple shooting (cold multi-start) and collocation, fixed and free t_f (warm)."""
-    fixed, free = swing_up_problem(plant, False), swing_up_problem(plant, True)
+    fixed, free = cart_pole_sdf_swing_up(plant, False), cart_pole_sdf_swing_up(plant, True)
     workers = sizes.multistart_workers
     shooting = swing_up_reference(plant, sizes)
     warm = "multiple shooting, fixed t_f"
@@ -196,7 +156,7 @@ def _fixed_cost(solved, item) -> float:
 def run_cart_pole(config, sizes, out, result, tables) -> CartPoleOutcome:
     """References, tracker, Monte-Carlo (saturated and not), region of attraction, figures."""
     reference_table, mc_table = tables
-    plant = cart_pole_plant()
+    plant = cart_pole_sdf(FORCE_LIMIT)
     result.notes.append(f"cart_pole.sdf gives the cart force no effort limit "
                         f"(Plant.from_multibody: unbounded); |F| <= {FORCE_LIMIT:g} N is imposed "
                         f"as the plant's input box, the references use |F| <= "
@@ -211,7 +171,7 @@ def run_cart_pole(config, sizes, out, result, tables) -> CartPoleOutcome:
     tracker.save(out / "cart_pole_tracker.npz")
     settle = settle_time(tracker, plant)
     judge = TrackingJudge.for_tracker(tracker, SUCCESS_TOLERANCE,
-                                      path_constraints=(track_constraint(),))
+                                      path_constraints=(cart_pole_track_constraint(),))
     samples = samples_around_reference(base.reference, MC_HALF_WIDTHS, sizes.cart_pole_runs,
                                        config.rng(2), base.reference.t_f + settle)
     outcomes = {}

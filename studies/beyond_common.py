@@ -19,6 +19,7 @@ import numpy as np
 
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloResult
 from studies.common import StudyResult, Table
+from systems.abcd.catalog import CART_POLE_TUBE_SIZES
 from systems.lqr.tracker import TwoStageTracker
 from systems.plants import Plant
 from systems.trajopt import MultiStartOptions, Reference, TrajectoryProblem, solve_multistart
@@ -82,16 +83,20 @@ class Sizes:
     handover_runs: int
 
 
-QUICK = Sizes(starts=2, warm_starts=2, acrobot_starts=4, multistart_workers=1,
-              cart_pole_runs=40, acrobot_runs=20, quadrotor_runs=10,
-              roa_samples=6, roa_steps=3, roa_start_times=2,
-              abcd_window=0.2, abcd_radius_cells=4, abcd_input_step=16.0,
-              verify_samples=300, abcd_runs=12, handover_runs=20)
-FULL = Sizes(starts=6, warm_starts=3, acrobot_starts=6, multistart_workers=2,
-             cart_pole_runs=1000, acrobot_runs=1000, quadrotor_runs=200,
-             roa_samples=30, roa_steps=6, roa_start_times=5,
-             abcd_window=0.3, abcd_radius_cells=6, abcd_input_step=10.0,
-             verify_samples=2000, abcd_runs=200, handover_runs=500)
+def _sizes(quick: bool, **parts) -> Sizes:
+    """The cart-pole's reference and tube sizes are the catalog's (the comparison uses them)."""
+    tube = CART_POLE_TUBE_SIZES[quick]
+    return Sizes(starts=tube.reference_starts, multistart_workers=tube.reference_workers,
+                 abcd_window=tube.window, abcd_radius_cells=tube.radius_cells,
+                 abcd_input_step=tube.input_step, **parts)
+
+
+QUICK = _sizes(True, warm_starts=2, acrobot_starts=4, cart_pole_runs=40, acrobot_runs=20,
+               quadrotor_runs=10, roa_samples=6, roa_steps=3, roa_start_times=2,
+               verify_samples=300, abcd_runs=12, handover_runs=20)
+FULL = _sizes(False, warm_starts=3, acrobot_starts=6, cart_pole_runs=1000, acrobot_runs=1000,
+              quadrotor_runs=200, roa_samples=30, roa_steps=6, roa_start_times=5,
+              verify_samples=2000, abcd_runs=200, handover_runs=500)
 
 
 def sizes(quick: bool) -> Sizes:

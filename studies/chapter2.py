@@ -3,7 +3,7 @@
 Problems (section 2.3): pendulum (0, 0) -> (pi, 0), pendulum (-0.5, 3) -> (pi, 0),
 3-state system (-pi, -pi, -pi) -> (0, 0, 0), |u| <= 5 (the paper bounds u only
 for the pendulum; the same bound is used for the 3-state system). Objective:
-integral of u^2 + w t_f with free t_f (w = studies.problems.TIME_WEIGHT), and
+integral of u^2 + w t_f with free t_f (w = systems.trajopt.catalog.TIME_WEIGHT), and
 min-effort with t_f fixed to the paper's values (the paper does not state its
 objective). Methods at N = 20: Hermite-Simpson collocation (Drake), orthogonal
 Legendre-Gauss and Radau collocation with D = 3, multiple shooting (RK4, 4
@@ -32,13 +32,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from studies.common import StudyConfig, StudyResult, Table, study_main  # noqa: E402
-from studies.problems import (  # noqa: E402
-    PAPER_CPU_SECONDS,
-    PAPER_FINAL_TIME,
-    PROBLEMS,
-    TIME_WEIGHT,
-    make_problem,
-)
 from systems.errors import SolverFailedError  # noqa: E402
 from systems.trajopt import (  # noqa: E402
     START_COLUMNS,
@@ -54,6 +47,13 @@ from systems.trajopt import (  # noqa: E402
     replay,
     solve_multistart,
     solve_trajectory,
+)
+from systems.trajopt.catalog import (  # noqa: E402
+    PAPER_CPU_SECONDS,
+    PAPER_FINAL_TIME,
+    PROBLEMS,
+    TIME_WEIGHT,
+    make_problem,
 )
 
 _log = logging.getLogger(__name__)
@@ -291,7 +291,7 @@ def _multistart(config: StudyConfig, result: StudyResult) -> list[Table]:
               note=f"Starts: the straight line, then seeded rollouts, perturbed guesses and "
                    f"t_f spreads (seed {multistart.seed}); usable = quality solved or "
                    "acceptable. The chapter 3-4 references are the best start of "
-                   "studies.problems.paper_reference."),
+                   "systems.trajopt.catalog.paper_reference."),
         Table("Multi-start: every start", ["problem"] + START_COLUMNS, starts),
     ]
 

@@ -18,7 +18,7 @@ For each reference (pendulum swing-up, pendulum moving start, 3-state transfer):
 
 A run succeeds if |x(t_f + T_settle) - x_f|_2 <= SUCCESS_TOLERANCE, with
 T_settle = SETTLE_TIME_CONSTANTS slowest stage-1 time constants (rounded up to
-0.5 s). The references (``studies.problems.paper_reference``) end at the goal
+0.5 s). The references (``systems.trajopt.catalog.paper_reference``) end at the goal
 equilibrium with u_ref(t_f) = u_f = 0, so the law is continuous at t_f:
 |K(t_f) - K_inf| is tabulated.
 """
@@ -41,9 +41,9 @@ from diagrams.region_of_attraction import RegionOfAttractionOptions, estimate_ra
 from studies import chapter3_figures as figures
 from studies.animations import record_safely
 from studies.common import StudyConfig, StudyResult, Table, study_main
-from studies.problems import INPUT_LIMIT, paper_reference
 from systems.lqr.tracker import TwoStageTracker, TwoStageTrackerOptions, design_two_stage_tracker
 from systems.plants import Nonlinear3D, Pendulum, PendulumParameters, Plant
+from systems.trajopt.catalog import INPUT_LIMIT, paper_reference
 
 NAME = "chapter3"
 TITLE = "Chapter 3: two-stage LQR tracking, Monte-Carlo evaluation, region of attraction"

@@ -26,15 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from studies.bench_abcd import (
-    INTER_CASES,
-    INTER_SUFFIX,
-    case_names,
-    paper_figures,
-    run_case_in_subprocess,
-    setup_case,
-)
+from studies.bench_abcd import run_case_in_subprocess
 from studies.common import StudyConfig, StudyResult, Table, study_main
+from systems.abcd.catalog import INTER_CASES, INTER_SUFFIX, case_names, paper_figures, setup_case
 from systems.executors import scheduler_address
 
 NAME = "chapter4"

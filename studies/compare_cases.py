@@ -6,8 +6,8 @@ tube rebuilt at the node spacing the synthesis diagnostics propose when its
 node boxes leave gaps (``diagnostics_rules.connecting_node_spacing``), or
 ``cart_pole_w``: the beyond study's 4-D cart-pole problem (``cart_pole.sdf``,
 its fixed-t_f multiple-shooting swing-up, the tube over the swing-up's end,
-|w| <= (0, 0, 0.2, 0.2) on the accelerations; ``studies.beyond_cartpole.
-swing_up_reference`` and ``studies.beyond_abcd.cart_pole_tube_case``). Every
+|w| <= (0, 0, 0.2, 0.2) on the accelerations; ``systems.abcd.catalog.
+cart_pole_tube_setup``). Every
 controller of a case sees the same plant, reference, tube, goal, initial
 states and disturbances.
 
@@ -28,18 +28,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from studies.bench_abcd import (
+from studies.compare_judge import TubeJudge
+from studies.compare_lqr import UNICYCLE_EXTENSION, LqrVariant, lqr_variants
+from systems.abcd.catalog import (
     QUICK_UNICYCLE_LENGTH,
     QUICK_UNICYCLE_TIME,
     UNICYCLE_LENGTH,
     UNICYCLE_TIME,
     CaseSetup,
+    cart_pole_tube_setup,
     setup_case,
     unicycle_reference,
 )
-from studies.compare_judge import TubeJudge
-from studies.compare_lqr import UNICYCLE_EXTENSION, LqrVariant, lqr_variants
-from systems.errors import ParameterError, SolverFailedError
+from systems.errors import ParameterError
 
 CONNECTED_SUFFIX = "_connected"
 CART_POLE = "cart_pole_w"
@@ -188,7 +189,8 @@ def comparison_case(name: str, quick: bool, reference=None) -> ComparisonCase:
         raise ParameterError(f"comparison_case: case {name!r} builds its own reference; pass "
                              f"reference=None (only {SOLVED_REFERENCE_CASES} take one)")
     base = name.removesuffix(CONNECTED_SUFFIX)
-    setup = cart_pole_setup(quick, reference) if base == CART_POLE else setup_case(base, quick)
+    setup = (cart_pole_tube_setup(quick, reference, CART_POLE) if base == CART_POLE
+             else setup_case(base, quick))
     if name != base:
         setup = connected_setup(setup)
     tube = setup.tube
@@ -205,24 +207,6 @@ def comparison_case(name: str, quick: bool, reference=None) -> ComparisonCase:
         lqr_reference = unicycle_reference(length * (1 + UNICYCLE_EXTENSION),
                                            duration * (1 + UNICYCLE_EXTENSION))
     return ComparisonCase(name, setup, t_start, window, lqr_reference, variants, abcd)
-
-
-def cart_pole_setup(quick: bool, reference=None) -> CaseSetup:
-    """The beyond study's cart-pole tube case; ``reference`` None solves its swing-up."""
-    from studies.beyond_abcd import cart_pole_tube_case
-    from studies.beyond_cartpole import cart_pole_plant, swing_up_reference
-    from studies.beyond_common import sizes
-
-    plant, size = cart_pole_plant(), sizes(quick)
-    if reference is None:
-        reference = swing_up_reference(plant, size).reference
-    else:
-        reference.check_plant(plant)
-    if reference.quality not in ("solved", "acceptable"):
-        raise SolverFailedError(f"cart_pole_setup: the swing-up reference is {reference.quality}"
-                                f" ({reference.quality_detail}); nothing to compare on",
-                                status=reference.status)
-    return cart_pole_tube_case(plant, reference, size, CART_POLE)
 
 
 def connected_setup(setup: CaseSetup) -> CaseSetup:

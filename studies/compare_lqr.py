@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from systems.errors import NotAnEquilibriumError, SolverFailedError
+from systems.trajopt.catalog import CART_POLE_SDF_TRACKER_WEIGHTS
 
 UNICYCLE_EXTENSION = 0.5
 """The unicycle tracker's reference runs this fraction of the tube's length past its end."""
@@ -60,8 +61,7 @@ def lqr_variants(setup, base: str) -> tuple[LqrVariant, ...]:
         return (LqrVariant("lqr_paper", PAPER_WEIGHTS[0], PAPER_WEIGHTS[1],
                            "the paper's chapter-3 weights Q = diag(10, 1), R = 20"), bryson)
     if base == "cart_pole_w":
-        from studies.beyond_cartpole import Q, R
-
+        Q, R = CART_POLE_SDF_TRACKER_WEIGHTS
         return (LqrVariant("lqr_beyond", Q, R, "the beyond study's cart-pole weights Q = diag("
                            f"{', '.join(f'{q:g}' for q in np.diag(Q))}), R = {R[0, 0]:g}"),
                 bryson)

@@ -7,8 +7,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from studies import abcd_cases
-from studies.bench_abcd import unicycle_reference
 from systems.abcd import (
     AbstractionOptions,
     GrowthBound,
@@ -17,6 +15,8 @@ from systems.abcd import (
     abstract_plant,
     compute_abstraction,
 )
+from systems.abcd import catalog as abcd_cases
+from systems.abcd.catalog import unicycle_reference
 from systems.abcd.kernel import TIE_CELLS, CompiledField, run_posts
 from systems.abcd.kernel_source import input_terms_source, vector_field_source
 from systems.abcd.successor import rk4_flow
@@ -79,7 +79,7 @@ def test_the_vehicle_compiled_equals_numpy_on_part_of_its_workspace():
 
 @pytest.mark.parametrize("disturbed", [False, True])
 def test_the_paper_pendulum_tube_compiled_equals_numpy(disturbed):
-    from studies.problems import paper_reference
+    from systems.trajopt.catalog import paper_reference
 
     reference = paper_reference("pendulum_swing_up")
     tube = build_tube(reference, TubeOptions(eta=[0.004, 0.02], radius_cells=[6, 6],
@@ -130,7 +130,7 @@ def test_ties_are_flagged_and_recomputed_by_numpy(tau):
     (Unicycle, Box([-1.0, -1.0, -3.0], [1.0, 1.0, 3.0])),
     (abcd_cases.double_integrator_drag, Box([0, 0, -1, -1], [10, 10, 1, 1])),
     (abcd_cases.kinematic_car, Box([0, 0, -0.6, 0, -0.3], [12, 4, 0.6, 0.6, 0.3])),
-    (abcd_cases.cart_pole, Box([-1.0, 2.8, -2.0, -1.0], [1.0, 3.5, 2.0, 1.0])),
+    (abcd_cases.cartpole_4d_plant, Box([-1.0, 2.8, -2.0, -1.0], [1.0, 3.5, 2.0, 1.0])),
 ])
 def test_the_kernels_successor_is_numpys(make, box):
     plant = make()

@@ -7,9 +7,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from studies import abcd_cases
-from studies.bench_abcd import CaseSetup
 from systems.abcd import SynthesisOptions, abstract_plant, solve_reach
+from systems.abcd import catalog as abcd_cases
 from systems.abcd.memory import BYTES_PER_PAIR_PER_DIM, synthesis_bytes
 from systems.errors import MemoryLimitError
 
@@ -37,7 +36,7 @@ def _refusal(setup, limit):
 @pytest.mark.parametrize("name, cells, bytes_per_pair", [("double_integrator_4d", 1_147_041, 16),
                                                          ("car_5d", 3_160_157, 20)])
 def test_refusal_is_exact_before_allocating_at_the_case_sizes(name, cells, bytes_per_pair):
-    setup = abcd_cases.setup(name, False, CaseSetup)
+    setup = abcd_cases.setup_case(name, False)
     assert setup.grid.num_cells == cells and setup.input_grid.num_cells == 25
     assert bytes_per_pair == BYTES_PER_PAIR_PER_DIM * setup.grid.dim
     first, _ = _refusal(setup, 2**20)  # above the input alphabet's own check
@@ -51,7 +50,7 @@ def test_refusal_is_exact_before_allocating_at_the_case_sizes(name, cells, bytes
 
 @pytest.mark.parametrize("name", ["double_integrator_4d", "car_5d"])
 def test_estimates_bound_the_compiled_engines_measured_peaks(name):
-    setup = abcd_cases.setup(name, True, CaseSetup)
+    setup = abcd_cases.setup_case(name, True)
     options = _with_limit(setup, 2**40)
     first, _ = _refusal(setup, 2**20)  # above the input alphabet's own check
     abstract_plant(setup.plant, setup.grid, setup.input_grid, options, domain=setup.domain,

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from studies.bench_abcd import unicycle_reference
 from systems.abcd import (
     AbstractionOptions,
     Controller,
@@ -15,6 +14,7 @@ from systems.abcd import (
     solve_reach,
     solve_safe,
 )
+from systems.abcd.catalog import unicycle_reference
 from systems.abcd.successor import rk4_flow
 from systems.abcd.tube import TubeOptions, build_tube
 from systems.box import Box

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from studies.bench_abcd import unicycle_reference
+from systems.abcd.catalog import unicycle_reference
 from systems.abcd.tube import TubeOptions, build_tube
 from systems.box import Box
 from systems.errors import DimensionError, ParameterError
@@ -43,7 +43,7 @@ def test_bad_tube_options():
 
 
 _TINY_SPACING = """
-from studies.bench_abcd import unicycle_reference
+from systems.abcd.catalog import unicycle_reference
 from systems.abcd.tube import TubeOptions, build_tube
 from systems.errors import ParameterError
 try:

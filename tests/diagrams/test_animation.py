@@ -97,10 +97,10 @@ def test_a_closed_loop_run_from_monte_carlo_replays_to_its_final_state(tmp_path)
     from diagrams.executors import InProcessExecutor
     from diagrams.initial_states import samples_around_reference
     from diagrams.monte_carlo import MonteCarloOptions, run_monte_carlo
-    from studies.problems import pendulum_swing_up
     from systems.lqr import TwoStageTrackerOptions, design_two_stage_tracker
     from systems.plants import Pendulum
     from systems.trajopt import CollocationOptions, solve_trajectory
+    from systems.trajopt.catalog import pendulum_swing_up
 
     plant = Pendulum()
     reference = solve_trajectory(replace(pendulum_swing_up(), final_input=np.zeros(1)),
@@ -296,8 +296,8 @@ def test_record_animation_refuses_a_missing_directory_and_no_tracks(tmp_path):
 
 
 def test_scene_for_plant_draws_each_plant_with_its_own_scene():
-    from studies.problems import cartpole
     from systems.plants import Nonlinear3D, Pendulum, PendulumParameters, Unicycle
+    from systems.plants.cart_pole import cartpole
     from systems.plants.scots_vehicle import ScotsVehicle
 
     assert "arm 0.7 m" in scene_for_plant(Pendulum(PendulumParameters(length=0.7))).description

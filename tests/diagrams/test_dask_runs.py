@@ -27,11 +27,11 @@ from diagrams.executors import InProcessExecutor
 from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import MonteCarloOptions, run_monte_carlo
 from diagrams.records import ERROR, STAGE_BUDGET, STAGE_JUDGE, STAGE_WORKER, SUCCESS
-from studies.problems import paper_reference
 from systems.errors import ClosedLoopBuildError, MonteCarloInterrupted
 from systems.executors import LOCAL_CLUSTER_HTTP, DaskExecutor, ExecutorOptions, open_executor
 from systems.lqr.tracker import TwoStageTrackerOptions, design_two_stage_tracker
 from systems.plants import Pendulum, PendulumParameters
+from systems.trajopt.catalog import paper_reference
 from tests.diagrams.fault_loops import TOLERANCE
 from tests.diagrams.fault_loops import KillingJudge as _KillingJudge
 from tests.diagrams.fault_loops import NanAbove as _NanAbove

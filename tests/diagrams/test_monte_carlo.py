@@ -16,12 +16,12 @@ from diagrams.monte_carlo import (
     run_monte_carlo,
     simulate_chunk,
 )
-from studies.problems import paper_reference
 from systems.box import Box
 from systems.errors import DimensionError, ParameterError
 from systems.lqr.piecewise import scaled
 from systems.lqr.tracker import TwoStageTrackerOptions, design_two_stage_tracker
 from systems.plants import Pendulum, PendulumParameters, Plant
+from systems.trajopt.catalog import paper_reference
 
 pytestmark = pytest.mark.timeout(300)  # a hang guard: a regression fails, CI does not stall
 

@@ -7,12 +7,12 @@ import numpy as np
 import pydrake.symbolic as sym
 import pytest
 
-from studies.problems import pendulum_swing_up
 from systems.box import Box
 from systems.errors import DimensionError, ParameterTypeError, UnsupportedExpressionError
 from systems.lqr import TwoStageTrackerOptions, design_two_stage_tracker
 from systems.plants import Nonlinear3D, Pendulum, Plant, Unicycle
 from systems.trajopt import CollocationOptions, solve_trajectory
+from systems.trajopt.catalog import pendulum_swing_up
 
 EXACT = 1e-12
 SOLVER = 1e-6  # two SNOPT runs on the same problem, one plant per way of writing it

@@ -4,15 +4,10 @@ import json
 
 import pytest
 
-from studies.bench_abcd import (
-    SCOTS_REFERENCE,
-    case_names,
-    median_record,
-    run_case,
-    run_case_in_subprocess,
-)
+from studies.bench_abcd import SCOTS_REFERENCE, median_record, run_case, run_case_in_subprocess
 from studies.bench_abcd_tables import case_table, target_table
 from systems.abcd.abstraction import AUTO_COMPILED_PAIRS
+from systems.abcd.catalog import case_names
 
 
 @pytest.mark.parametrize("name, dimension", [("double_integrator_4d", 4), ("cartpole_4d", 4),

@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 
 from studies import STUDIES, beyond
-from studies.beyond_abcd import DISTURBANCE
-from studies.beyond_cartpole import FORCE_LIMIT, cart_pole_plant, textbook_cart_pole
+from studies.beyond_cartpole import FORCE_LIMIT, textbook_cart_pole
 from studies.common import StudyConfig, run_study
 from systems.abcd import Controller, verify_controller
+from systems.abcd.catalog import CART_POLE_DISTURBANCE as DISTURBANCE
 from systems.errors import IdentityMismatchError
 from systems.lqr.tracker import TwoStageTracker
+from systems.plants.cart_pole import cart_pole_sdf as cart_pole_plant
 
 pytestmark = pytest.mark.timeout(900)  # a hang guard: the study runs about a minute
 

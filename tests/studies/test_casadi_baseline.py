@@ -3,13 +3,13 @@
 import pytest
 
 from studies.casadi_baseline import CASADI_METHODS, benchmark_casadi
-from studies.problems import pendulum_swing_up
 from systems.trajopt import (
     CollocationOptions,
     MultipleShootingOptions,
     OrthogonalCollocationOptions,
     solve_trajectory,
 )
+from systems.trajopt.catalog import pendulum_swing_up
 
 pytest.importorskip("casadi")
 

@@ -7,8 +7,8 @@ import pytest
 
 from studies import chapter2
 from studies.common import StudyConfig, run_study
-from studies.problems import PROBLEMS
 from systems.trajopt import Reference
+from systems.trajopt.catalog import PROBLEMS
 
 
 @pytest.fixture(scope="module")

@@ -3,8 +3,9 @@
 import json
 
 from studies import chapter4
-from studies.bench_abcd import case_names, run_case
+from studies.bench_abcd import run_case
 from studies.common import StudyConfig, run_study
+from systems.abcd.catalog import case_names
 
 
 def test_chapter4_quick(tmp_path):

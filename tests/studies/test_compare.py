@@ -6,10 +6,8 @@ import pytest
 from diagrams.abcd_loop import CellRegion
 from diagrams.records import INPUT_SIGNAL, STATE_SIGNAL, LoggedSignal, RunRecord
 from studies import STUDIES, compare
-from studies.beyond_abcd import DISTURBANCE, ETA
-from studies.beyond_abcd import TAU as CART_POLE_TAU
-from studies.beyond_cartpole import FINAL_TIME, cart_pole_plant, swing_up_reference
 from studies.beyond_cartpole import Q as BEYOND_Q
+from studies.beyond_cartpole import swing_up_reference
 from studies.beyond_common import QUICK
 from studies.common import StudyConfig, StudyResult, environment_metadata, run_study
 from studies.compare import _check_follows
@@ -20,11 +18,16 @@ from studies.compare_lqr import design_lqr, shifted_tracker
 from studies.compare_runs import winning_ball_radius
 from studies.report import write_markdown
 from systems.abcd import Controller, UniformGrid
+from systems.abcd.catalog import CART_POLE_DISTURBANCE as DISTURBANCE
+from systems.abcd.catalog import CART_POLE_ETA as ETA
+from systems.abcd.catalog import CART_POLE_TAU
 from systems.abcd.diagnostics_measures import tube_connectivity
 from systems.box import Box
 from systems.errors import IdentityMismatchError, ParameterError
 from systems.lqr import TwoStageTracker
 from systems.plants import Pendulum
+from systems.plants.cart_pole import cart_pole_sdf as cart_pole_plant
+from systems.trajopt.catalog import CART_POLE_SDF_FINAL_TIME as FINAL_TIME
 
 TAU = 0.1
 

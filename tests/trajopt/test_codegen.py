@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from pydrake.symbolic import MakeVectorVariable, if_then_else, sin
 
-from studies.problems import cartpole
 from systems.plants import Nonlinear3D, Pendulum, Unicycle
+from systems.plants.cart_pole import cartpole
 from systems.trajopt.codegen import UnsupportedExpressionError, compile_source, generate_source
 
 EXACT = 1e-12

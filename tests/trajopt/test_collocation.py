@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from studies.problems import pendulum_moving_start, pendulum_swing_up
 from systems.trajopt import CollocationOptions, SolverOptions, solve_trajectory
+from systems.trajopt.catalog import pendulum_moving_start, pendulum_swing_up
 from systems.trajopt.hermite_simpson import hermite_simpson_defects
 
 REPLAY_BOUND_FIXED_TIME = 1e-2

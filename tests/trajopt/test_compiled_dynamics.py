@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from studies.problems import cartpole
 from systems.box import Box
 from systems.plants import Nonlinear3D, Pendulum
+from systems.plants.cart_pole import cartpole
 from systems.plants.pendulum import PendulumParameters
 from systems.plants.plant import Plant
 from systems.trajopt import TrajectoryProblem, compiled_dynamics

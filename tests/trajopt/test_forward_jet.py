@@ -3,7 +3,7 @@
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
-from studies.problems import nonlinear3d_transfer
+from systems.trajopt.catalog import nonlinear3d_transfer
 from systems.trajopt.forward_jet import ForwardJet, autodiff_wrapper, block_pattern
 from systems.trajopt.shooting import rk4_flow
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from studies.problems import cartpole
 from systems.plants import Pendulum
+from systems.plants.cart_pole import cartpole
 from systems.trajopt.dynamics import dynamics_derivatives
 from systems.trajopt.hermite_simpson import block_structure, defects_and_blocks
 

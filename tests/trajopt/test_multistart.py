@@ -6,7 +6,6 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 import pytest
 
-from studies.problems import make_problem, pendulum_swing_up
 from systems.errors import ParameterError
 from systems.trajopt import (
     CollocationOptions,
@@ -16,6 +15,7 @@ from systems.trajopt import (
     solve_multistart,
     solve_trajectory,
 )
+from systems.trajopt.catalog import make_problem, pendulum_swing_up
 from systems.trajopt.guess import straight_line
 
 CARTPOLE_TARGET = 34.0

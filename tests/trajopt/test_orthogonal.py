@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from studies.problems import pendulum_moving_start, pendulum_swing_up
 from systems.trajopt import OrthogonalCollocationOptions, solve_trajectory
+from systems.trajopt.catalog import pendulum_moving_start, pendulum_swing_up
 from systems.trajopt.orthogonal import collocation_points, collocation_scheme
 from tests.trajopt.conftest import CLOSED_FORM_SOLVER
 

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from studies.problems import pendulum_swing_up
 from systems.box import Box
 from systems.errors import (
     DimensionError,
@@ -13,6 +12,7 @@ from systems.errors import (
 )
 from systems.plants import Pendulum
 from systems.trajopt import PathConstraint, TrajectoryProblem, circular_obstacle
+from systems.trajopt.catalog import pendulum_swing_up
 
 
 def _problem(**changes):

@@ -7,7 +7,6 @@ import textwrap
 import numpy as np
 import pytest
 
-from studies.problems import make_problem, pendulum_swing_up
 from systems.errors import ParameterError, SolverFailedError
 from systems.trajopt import (
     MultipleShootingOptions,
@@ -16,6 +15,7 @@ from systems.trajopt import (
     guess_from_samples,
     solve_trajectory,
 )
+from systems.trajopt.catalog import make_problem, pendulum_swing_up
 
 
 def test_size_guard_refuses_before_building_and_says_the_cost():
@@ -30,7 +30,7 @@ def test_size_guard_refuses_before_building_and_says_the_cost():
 
 CTRL_C_SCRIPT = textwrap.dedent("""
     import os, signal, threading, time
-    from studies.problems import make_problem
+    from systems.trajopt.catalog import make_problem
     from systems.trajopt import OrthogonalCollocationOptions, solve_trajectory
     problem = make_problem("cartpole_swing_up", 200, fixed_time=False)
     threading.Timer(2.0, lambda: os.kill(os.getpid(), signal.SIGINT)).start()

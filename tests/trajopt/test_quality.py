@@ -5,8 +5,8 @@ import pytest
 from pydrake.solvers import IpoptSolver, MathematicalProgram
 from pydrake.solvers import SolverOptions as DrakeSolverOptions
 
-from studies.problems import make_problem, pendulum_swing_up
 from systems.trajopt import CollocationOptions, SolverOptions, solve_trajectory
+from systems.trajopt.catalog import make_problem, pendulum_swing_up
 from systems.trajopt.program import solver_verdict
 from systems.trajopt.quality import replay_verdict, state_scale, worst
 

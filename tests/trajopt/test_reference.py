@@ -7,7 +7,6 @@ import zipfile
 import numpy as np
 import pytest
 
-from studies.problems import pendulum_swing_up
 from systems.errors import (
     DimensionError,
     FileFormatError,
@@ -23,6 +22,7 @@ from systems.trajopt import (
     Reference,
     solve_trajectory,
 )
+from systems.trajopt.catalog import pendulum_swing_up
 
 
 @pytest.mark.parametrize("options", [CollocationOptions(), MultipleShootingOptions()])

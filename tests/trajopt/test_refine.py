@@ -2,9 +2,9 @@
 
 import pytest
 
-from studies.problems import make_problem, pendulum_swing_up
 from systems.errors import ParameterError
 from systems.trajopt import CollocationOptions, RefinementOptions, refine_mesh
+from systems.trajopt.catalog import make_problem, pendulum_swing_up
 
 
 @pytest.mark.parametrize("problem, tolerance", [

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from studies.problems import pendulum_swing_up
 from systems.errors import DimensionError, IdentityMismatchError
 from systems.plants import Nonlinear3D, Pendulum, PendulumParameters
 from systems.trajopt import Reference, replay, solve_trajectory
+from systems.trajopt.catalog import pendulum_swing_up
 
 
 def _double_integrator_reference(plant, hold: str) -> Reference:

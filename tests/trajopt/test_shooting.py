@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from studies.problems import pendulum_moving_start, pendulum_swing_up
 from systems.trajopt import MultipleShootingOptions, solve_trajectory
+from systems.trajopt.catalog import pendulum_moving_start, pendulum_swing_up
 from systems.trajopt.shooting import rk4_substates
 
 REPLAY_BOUND = 1e-3

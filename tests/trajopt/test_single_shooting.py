@@ -5,7 +5,6 @@ import dataclasses
 import numpy as np
 import pytest
 
-from studies.problems import pendulum_moving_start, pendulum_swing_up
 from systems.box import Box
 from systems.trajopt import (
     CollocationOptions,
@@ -14,6 +13,7 @@ from systems.trajopt import (
     single_shooting,
     solve_trajectory,
 )
+from systems.trajopt.catalog import pendulum_moving_start, pendulum_swing_up
 from systems.trajopt.dynamics import dynamics_derivatives
 from systems.trajopt.problem import circular_obstacle
 

@@ -5,7 +5,6 @@ import dataclasses
 import numpy as np
 import pytest
 
-from studies.problems import pendulum_swing_up
 from systems.box import Box
 from systems.errors import ParameterTypeError, SolverFailedError
 from systems.plants import Pendulum
@@ -21,6 +20,7 @@ from systems.trajopt import (
     guess_from_samples,
     solve_trajectory,
 )
+from systems.trajopt.catalog import pendulum_swing_up
 from tests.trajopt.conftest import CLOSED_FORM_SOLVER
 
 ALL_METHODS = [CollocationOptions(), OrthogonalCollocationOptions(), MultipleShootingOptions(),

@@ -5,19 +5,19 @@ import dataclasses
 import numpy as np
 import pytest
 
-from studies.problems import (
+from systems.errors import ParameterError
+from systems.plants.cart_pole import cartpole
+from systems.trajopt import CollocationOptions, solve_trajectory
+from systems.trajopt.catalog import (
     CARTPOLE_FORCE_LIMIT,
     PAPER_FINAL_TIME,
     REFERENCE_STARTS,
-    cartpole,
     cartpole_swing_up,
     make_problem,
     nonlinear3d_transfer,
     paper_reference,
     pendulum_moving_start,
 )
-from systems.errors import ParameterError
-from systems.trajopt import CollocationOptions, solve_trajectory
 
 
 def test_problem_definitions():

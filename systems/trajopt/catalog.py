@@ -1,5 +1,9 @@
-"""The paper's three trajectory problems (section 2.3), shared by the chapter 2-4 studies,
-and a cart-pole swing-up beyond the paper (a 4-state plant built with the public Plant API).
+"""The trajectory problems every study, benchmark and test shares, by name.
+
+The paper's three problems (section 2.3), shared by the chapter 2-4 studies; a
+textbook cart-pole swing-up beyond the paper (a 4-state plant built with the public
+Plant API); and the swing-up of Drake's ``cart_pole.sdf`` on a track (the beyond and
+comparison studies' reference, with the tracker weights both use).
 
 The paper does not state its objective. It most likely minimised the integral
 of u^2 with free t_f in OptimTraj, where fmincon stopped on a flat stretch, so
@@ -20,14 +24,14 @@ import numpy as np
 
 from systems.box import Box
 from systems.errors import ParameterError, SolverFailedError
-from systems.plants import Nonlinear3D, Pendulum, Plant
-from systems.trajopt import (
-    CollocationOptions,
-    MultiStartOptions,
-    Reference,
-    TrajectoryProblem,
-    solve_multistart,
-)
+from systems.plants.cart_pole import cartpole
+from systems.plants.nonlinear3d import Nonlinear3D
+from systems.plants.pendulum import Pendulum
+from systems.plants.plant import Plant
+from systems.trajopt.multistart import MultiStartOptions, solve_multistart
+from systems.trajopt.options import CollocationOptions, MultipleShootingOptions
+from systems.trajopt.problem import PathConstraint, TrajectoryProblem
+from systems.trajopt.reference import Reference
 
 TIME_WEIGHT = 0.1
 """w in the objective integral(u^2) + w t_f."""
@@ -92,40 +96,9 @@ PROBLEMS: dict[str, Callable[..., TrajectoryProblem]] = {
 }
 """The paper's three problems (chapters 2-4 iterate over these)."""
 
-CARTPOLE_MASSES = (1.0, 0.1)
-"""(m_c, m_p) in kg."""
-CARTPOLE_LENGTH = 0.5
-CARTPOLE_GRAVITY = 9.81
 CARTPOLE_FORCE_LIMIT = 10.0
 CARTPOLE_FINAL_TIME = 2.5
 CARTPOLE_SEGMENTS = 40
-
-
-def cartpole_vector_field(x, u):
-    r"""The textbook cart-pole, theta = 0 hanging down, s = sin theta, c = cos theta:
-
-    .. math::
-
-        \ddot p = \frac{F + m_p s (l \dot\theta^2 + g c)}{m_c + m_p s^2},\qquad
-        \ddot\theta = \frac{-F c - m_p l \dot\theta^2 c s - (m_c + m_p) g s}
-                            {l (m_c + m_p s^2)}.
-
-    State (p, theta, pdot, thetadot), input the force F on the cart.
-    """
-    m_c, m_p = CARTPOLE_MASSES
-    l, g = CARTPOLE_LENGTH, CARTPOLE_GRAVITY
-    s, c = np.sin(x[1]), np.cos(x[1])
-    denominator = m_c + m_p * s * s
-    pdd = (u[0] + m_p * s * (l * x[3] * x[3] + g * c)) / denominator
-    thdd = (-u[0] * c - m_p * l * x[3] * x[3] * c * s - (m_c + m_p) * g * s) / (l * denominator)
-    return [x[2], x[3], pdd, thdd]
-
-
-def cartpole() -> Plant:
-    """The cart-pole of :func:`cartpole_vector_field`, |F| <= 10 N, built as a user would."""
-    return Plant(name="cartpole", vector_field=cartpole_vector_field,
-                 state_names=("p", "theta", "pdot", "thetadot"), input_names=("F",),
-                 input_box=Box([-CARTPOLE_FORCE_LIMIT], [CARTPOLE_FORCE_LIMIT]))
 
 
 def cartpole_swing_up(num_segments: int = CARTPOLE_SEGMENTS, fixed_time: bool = True,
@@ -133,7 +106,7 @@ def cartpole_swing_up(num_segments: int = CARTPOLE_SEGMENTS, fixed_time: bool = 
     """(0, 0, 0, 0) -> (0, pi, 0, 0), min integral F^2, u(t_f) = 0, t_f = 2.5 s fixed
     (or free in [1, 5] with cost ``time_weight`` t_f). Beyond the paper."""
     return TrajectoryProblem(
-        plant=cartpole(), num_segments=num_segments, initial_state=np.zeros(4),
+        plant=cartpole(CARTPOLE_FORCE_LIMIT), num_segments=num_segments, initial_state=np.zeros(4),
         goal_state=np.array([0.0, np.pi, 0.0, 0.0]),
         final_time=CARTPOLE_FINAL_TIME if fixed_time else None, final_time_bounds=(1.0, 5.0),
         time_weight=0.0 if fixed_time else time_weight, final_time_guess=CARTPOLE_FINAL_TIME,
@@ -191,3 +164,58 @@ def paper_reference(name: str, num_segments: int = NUM_SEGMENTS,
         _log.warning("paper_reference(%r) is only acceptable: %s", name,
                      reference.quality_detail)
     return reference
+
+
+CART_POLE_SDF_FORCE_LIMIT = 80.0
+"""|F| of the cart_pole.sdf plant the swing-up's tracker saturates at (N)."""
+CART_POLE_SDF_REFERENCE_FORCE_LIMIT = 70.0
+"""|F| of the cart_pole.sdf references, below the plant's limit (the rest is the feedback's)."""
+CART_POLE_SDF_TRACK_HALF_LENGTH = 1.5
+"""|p| <= this (m): a state bound of the references and a path constraint of the judges."""
+CART_POLE_SDF_FINAL_TIME = 2.5
+CART_POLE_SDF_FREE_FINAL_TIME_BOUNDS = (1.5, 4.0)
+CART_POLE_SDF_TIME_WEIGHT = 200.0
+"""w of the free-t_f cost integral F^2 + w t_f, in N^2 (F^2 is ~1400 N^2 on average)."""
+CART_POLE_SDF_SEGMENTS = 40
+CART_POLE_SDF_TRACKER_WEIGHTS = (np.diag([10.0, 10.0, 1.0, 1.0]), np.array([[0.01]]))
+"""Q, R of the two-stage tracker the studies design on the cart_pole.sdf swing-up."""
+
+
+def cart_pole_track_constraint() -> PathConstraint:
+    """|p| <= CART_POLE_SDF_TRACK_HALF_LENGTH as h = L^2 - p^2 >= 0."""
+    return PathConstraint("track", _track)
+
+
+def _track(x, u):
+    return [CART_POLE_SDF_TRACK_HALF_LENGTH**2 - x[0] * x[0]]
+
+
+def cart_pole_sdf_swing_up(plant: Plant, free_final_time: bool) -> TrajectoryProblem:
+    """``cart_pole.sdf`` (``systems.plants.cart_pole.cart_pole_sdf``): (0, 0, 0, 0) ->
+    (0, pi, 0, 0) on the track, |F| <= CART_POLE_SDF_REFERENCE_FORCE_LIMIT, u(t_f) = 0,
+    min integral F^2 with t_f = 2.5 s fixed, or free in [1.5, 4] with cost + w t_f."""
+    big = np.array([CART_POLE_SDF_TRACK_HALF_LENGTH, 2 * np.pi, 10.0, 30.0])
+    limit = CART_POLE_SDF_REFERENCE_FORCE_LIMIT
+    return TrajectoryProblem(
+        plant=plant, num_segments=CART_POLE_SDF_SEGMENTS, initial_state=np.zeros(4),
+        goal_state=np.array([0.0, np.pi, 0.0, 0.0]), state_box=Box(-big, big),
+        input_box=Box([-limit], [limit]),
+        final_time=None if free_final_time else CART_POLE_SDF_FINAL_TIME,
+        final_time_bounds=CART_POLE_SDF_FREE_FINAL_TIME_BOUNDS,
+        time_weight=CART_POLE_SDF_TIME_WEIGHT if free_final_time else 0.0,
+        final_time_guess=CART_POLE_SDF_FINAL_TIME, final_input=np.zeros(1),
+        name="cart_pole_swing_up" + ("" if free_final_time else "_fixed_time"))
+
+
+CART_POLE_SDF_REFERENCE_OPTIONS = MultipleShootingOptions()
+"""The transcription of the reference the cart_pole.sdf tracker and tube are built on."""
+
+
+def cart_pole_sdf_reference(plant: Plant, starts: int, workers: int):
+    """The fixed-t_f multiple-shooting swing-up from ``starts`` seeded multi-starts (the first
+    the straight line) on ``workers`` processes: deterministic for given ``starts``.
+
+    Returns the ``solve_multistart`` outcome (``.best`` is the reference).
+    """
+    return solve_multistart(cart_pole_sdf_swing_up(plant, False), CART_POLE_SDF_REFERENCE_OPTIONS,
+                            MultiStartOptions(starts=starts, seed=0, workers=workers))

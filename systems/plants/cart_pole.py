@@ -1,0 +1,64 @@
+r"""The cart-pole, twice: the textbook equations as a symbolic Plant, and Drake's ``cart_pole.sdf``.
+
+Both use theta = 0 hanging down, s = sin theta, c = cos theta, state
+(p, theta, p_dot, theta_dot) and the force F on the cart as input:
+
+.. math::
+
+    \ddot p = \frac{F + m_p s (l \dot\theta^2 + g c)}{m_c + m_p s^2},\qquad
+    \ddot\theta = \frac{-F c - m_p l \dot\theta^2 c s - (m_c + m_p) g s}
+                        {l (m_c + m_p s^2)}.
+
+``cartpole`` is these equations with m_c = 1 kg, m_p = 0.1 kg, l = 0.5 m;
+``cart_pole_sdf`` is ``Plant.from_multibody`` of Drake's ``cart_pole.sdf``
+(m_c = 10 kg, m_p = 1 kg at l = 0.5 m, :data:`SDF_PARAMETERS`), whose actuator
+has no effort limit, so |F| <= ``force_limit`` is a parameter (the plant's input box).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from systems.box import Box
+from systems.plants.plant import Plant
+
+CART_POLE_URL = "package://drake/examples/multibody/cart_pole/cart_pole.sdf"
+SDF_PARAMETERS = {"m_cart": 10.0, "m_pole": 1.0, "length": 0.5, "gravity": 9.81}
+"""What cart_pole.sdf holds (the pole's mass sits at its tip, l = 0.5 m from the pin)."""
+
+TEXTBOOK_PARAMETERS = {"m_cart": 1.0, "m_pole": 0.1, "length": 0.5, "gravity": 9.81}
+"""The parameters of :func:`cartpole` (kg, kg, m, m/s^2)."""
+
+STATE_NAMES = ("p", "theta", "p_dot", "theta_dot")
+
+
+def cart_pole_vector_field(x, u, parameters: Mapping[str, float] = TEXTBOOK_PARAMETERS):
+    """The textbook equations (module docstring) with ``parameters``; any scalar type."""
+    m_c, m_p = parameters["m_cart"], parameters["m_pole"]
+    l, g = parameters["length"], parameters["gravity"]
+    s, c = np.sin(x[1]), np.cos(x[1])
+    denominator = m_c + m_p * s * s
+    pdd = (u[0] + m_p * s * (l * x[3] * x[3] + g * c)) / denominator
+    thdd = (-u[0] * c - m_p * l * x[3] * x[3] * c * s - (m_c + m_p) * g * s) / (l * denominator)
+    return [x[2], x[3], pdd, thdd]
+
+
+def textbook_vector_field(x, u):
+    """:func:`cart_pole_vector_field` with :data:`TEXTBOOK_PARAMETERS`."""
+    return cart_pole_vector_field(x, u, TEXTBOOK_PARAMETERS)
+
+
+def cartpole(force_limit: float = 10.0) -> Plant:
+    """The textbook cart-pole with :data:`TEXTBOOK_PARAMETERS`, |F| <= ``force_limit`` N."""
+    return Plant(name="cartpole", vector_field=textbook_vector_field,
+                 state_names=("p", "theta", "pdot", "thetadot"), input_names=("F",),
+                 input_box=Box([-force_limit], [force_limit]))
+
+
+def cart_pole_sdf(force_limit: float = 80.0) -> Plant:
+    """``cart_pole.sdf`` as a Plant, |F| <= ``force_limit`` N imposed (the SDF has no limit)."""
+    return Plant.from_multibody(CART_POLE_URL, name="cart_pole_sdf",
+                                input_box=Box([-force_limit], [force_limit]),
+                                state_names=STATE_NAMES, input_names=("F",))
