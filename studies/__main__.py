@@ -1,7 +1,7 @@
 """The main job: ``python -m studies`` runs every study into a fresh run directory with its report.
 
 Each run writes only under ``--out`` (default ``results/``), into its own new
-directory ``<out>/run-<UTC time>/`` (studies/run_directory.py): one
+directory ``<out>/run-<UTC time>/`` (studies/harness/run_directory.py): one
 subdirectory per study, ``run.json``, ``report.md`` and ``report.html``.
 The directory holds an ``INCOMPLETE`` marker until every study has run; then
 ``<out>/latest`` points at it. An interrupted run (Ctrl-C) keeps its marker,
@@ -18,9 +18,9 @@ ADDRESS`` on an existing Dask cluster (systems/executors.py). ``run.json``
 records which.
 
 On a terminal, progress bars (tqdm) with the log lines above them
-(studies/console.py); the job ends with one summary line per study
+(studies/harness/console.py); the job ends with one summary line per study
 (:func:`summary_lines`) and the report's path. The report links each study's
-animations (Meshcat replays of its closed loops, studies/animations.py).
+animations (Meshcat replays of its closed loops, studies/harness/animations.py).
 
 Exit status: 0 all studies passed, 1 a study failed one of its checks (or
 raised), 2 bad options or an executor that cannot start (nothing is run),
@@ -40,20 +40,17 @@ from dataclasses import replace
 from pathlib import Path
 
 from studies import STUDIES
-from studies.common import (
-    USAGE_EXIT,
-    StudyConfig,
-    StudyResult,
-    add_common_arguments,
-    config_from_arguments,
+from studies.harness.cli import add_common_arguments, config_from_arguments, run_study
+from studies.harness.config import USAGE_EXIT, StudyConfig
+from studies.harness.environment import (
     configure_logging,
-    environment_metadata,
     executor_options_from_arguments,
-    run_study,
     study_executor,
 )
-from studies.report import update_readme, write_html, write_markdown
-from studies.run_directory import (
+from studies.harness.metadata import environment_metadata
+from studies.harness.report import update_readme, write_html, write_markdown
+from studies.harness.results import StudyResult
+from studies.harness.run_directory import (
     OutDirectoryError,
     check_out_directory,
     create_run_directory,

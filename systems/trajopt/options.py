@@ -28,7 +28,7 @@ by the number of decision variables (:data:`FULL_HESSIAN_MAX_VARIABLES`)."""
 FULL_HESSIAN_MAX_VARIABLES = 150
 """``hessian="auto"`` takes SNOPT's full-memory Hessian up to this many variables.
 
-Measured (studies.bench_trajopt, SNOPT, fixed t_f): full memory takes fewer major
+Measured (studies.bench.trajopt, SNOPT, fixed t_f): full memory takes fewer major
 iterations on the pendulum (N = 20, 62-85 variables) but its dense
 reduced-Hessian algebra makes each iteration cost O(variables^2); on the
 cart-pole (N = 40, 205-685 variables) it took 3-8x longer than limited memory

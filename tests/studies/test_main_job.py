@@ -13,11 +13,11 @@ from pathlib import Path
 import pytest
 
 import studies.__main__ as main_job
-import studies.environment
+import studies.harness.environment
 from studies import STUDIES
 from studies.__main__ import INTERRUPTED_EXIT, README, main
-from studies.report import README_BEGIN, README_END
-from studies.run_directory import LATEST, MARKER
+from studies.harness.report import README_BEGIN, README_END
+from studies.harness.run_directory import LATEST, MARKER
 from systems.executors import ExecutorOptions
 
 TIMING_COLUMNS = ("wall [s]", "per run [ms]", "stage-2 Riccati [s]")  # differ from run to run
@@ -25,7 +25,7 @@ TIMING_COLUMNS = ("wall [s]", "per run [ms]", "stage-2 Riccati [s]")  # differ f
 FAKE_STUDIES = textwrap.dedent('''
     import os
 
-    from studies.common import StudyResult
+    from studies.harness.results import StudyResult
 
     TITLE = "a fake study"
     EXECUTORS = []  # what each study was given, for the tests
@@ -237,7 +237,7 @@ def test_bad_executor_flags_are_an_error(flags, message, tmp_path, capsys):
 
 def test_a_scheduler_that_does_not_answer_exits_2_before_anything_runs(fake_registry,
                                                                        monkeypatch, capsys):
-    monkeypatch.setattr(studies.environment, "ExecutorOptions",
+    monkeypatch.setattr(studies.harness.environment, "ExecutorOptions",
                         functools.partial(ExecutorOptions, connect_timeout_s=1.0))
     code = main(["--no-progress", "--scheduler", "tcp://127.0.0.1:9",
                  "--out", str(fake_registry)])

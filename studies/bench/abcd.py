@@ -1,0 +1,128 @@
+"""Benchmark of the abstraction core: abstraction + synthesis time and peak memory per case.
+
+``python -m studies.bench.abcd [--quick]`` runs every case ``REPEATS`` times (5; 2 quick),
+each in a fresh Python process (so peak RSS is per case, not cumulative), the first with
+empty kernel and numba caches, prints the medians and writes
+``results/benchmarks/abcd.json``: one record per case with case, dimension, cells, inputs,
+transitions, bytes_per_pair, bytes_per_transition, engine (compiled / table / numpy),
+compile_cold_s and compile_cached_s (the kernels' first compile and their cache load, not
+part of the times), abstraction_s and synthesis_s (wall) with abstraction_cpu_s and
+synthesis_cpu_s (CPU of all threads), load_average_1min, peak_rss_mb, baseline_rss_mb
+(resident memory once the interpreter, Drake and the kernels are loaded, before the work),
+estimated_mb (the refuse-first estimate), executor, winning_cells (the paper's fixed point:
+target cells included), winning_cells_scots (SCOTS's ``WinningDomain::get_size``: target cells
+excluded), initial_winning, and verification: ``verify_controller``'s independent check
+(violations of samples; fine RK4, not timed).
+
+Cases (``case_names``): the paper's pendulum and unicycle tubes with and without
+disturbance (chapter 4.3) and SCOTS v0.2's vehicle example (reach-avoid), the latter also
+on the generic path ("full RK4", the compiled kernel, with numpy's abstraction and
+synthesis beside it in the same process), to compare like for like with SCOTS, which
+integrates every (cell, input); with the suffix ``_inter``, the disturbed tubes and the
+vehicle with ``AbstractionOptions(inter_sample=True)``; and past three dimensions
+(``systems.abcd.catalog``): a 4-D double integrator with drag (safety beside reach), the
+cart-pole from ``cart_pole.sdf``, a 5-D kinematic car. The child mode ``--case NAME --record
+PATH [--controller PATH] [--abstraction PATH] [--seed S]`` runs one case and is what the
+parent and ``studies.chapter4`` call.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from studies.bench.abcd_tables import case_table, target_table
+from studies.harness.abcd_case_run import main as run_case_main
+from studies.harness.abcd_case_run import run_case_in_subprocess
+from studies.harness.cli import study_main
+from studies.harness.config import StudyConfig
+from studies.harness.metadata import environment_metadata
+from studies.harness.results import StudyResult
+from systems.abcd.catalog import PAPER_CASES, case_names, paper_figures
+from systems.executors import scheduler_address
+
+NAME = "bench_abcd"
+TITLE = "Abstraction-based control: abstraction and synthesis cost per case"
+REPEATS = {True: 2, False: 5}
+"""Fresh processes per case whose medians are reported (quick, full)."""
+
+SCOTS_REFERENCE = {
+    "abstraction_s": [2.8, 3.05], "synthesis_s": [0.19, 0.21], "peak_rss_mb": 266,
+    "provenance": "SCOTS v0.2 examples/vehicle (C++, -O3, one thread), 3 runs one after another "
+                  "on a machine of this kind (2 cores), measured once by hand: SCOTS cannot be "
+                  "built in CI; PAPER uses the fastest run. An earlier machine of the same kind "
+                  "gave 4.34 s and 0.31 s."}
+"""SCOTS's own figures for its vehicle example, with where they come from."""
+
+def median_record(records: list[dict]) -> dict:
+    """Medians over the fresh processes; the first ran with cold caches (its compile apart)."""
+    out = dict(records[0])
+    for key in ("abstraction_s", "synthesis_s", "abstraction_cpu_s", "synthesis_cpu_s",
+                "load_average_1min", "peak_rss_mb", "baseline_rss_mb", "safety_compiled_s",
+                "safety_numpy_s", "synthesis_numpy_s", "abstraction_numpy_s"):
+        if key in out:
+            out[key] = float(np.median([r[key] for r in records]))
+            out[f"{key}_all"] = [r[key] for r in records]
+    out["compile_cold_s"] = records[0]["compile_s"] if records[0]["cold_cache"] else None
+    cached = [r["compile_s"] for r in records if not r["cold_cache"]]
+    out["compile_cached_s"] = float(np.median(cached)) if cached else None
+    out["total_s"] = out["abstraction_s"] + out["synthesis_s"]
+    paper = paper_figures(out["case"])
+    out["paper_total_s"] = paper["abstraction_s"] + paper["synthesis_s"]
+    out["paper_ram_gb"] = paper["ram_gb"]
+    if out["case"].startswith("scots"):
+        out["scots_reference"] = SCOTS_REFERENCE
+    out["repeats"] = len(records)
+    return out
+
+
+def run(config: StudyConfig) -> StudyResult:
+    result = StudyResult(NAME, TITLE)
+    directory = config.study_dir(NAME)
+    records = []
+    names = case_names(config.quick, beyond=True)
+    for i, name in enumerate(names):
+        runs = [run_case_in_subprocess(name, config.quick, directory / "runs", seed=config.seed,
+                                       cold=repeat == 0,
+                                       scheduler=scheduler_address(config.executor))
+                for repeat in range(REPEATS[config.quick])]
+        records.append(median_record(runs))
+        config.report("bench_abcd cases", i + 1, len(names))
+    result.tables.append(case_table(records, REPEATS[config.quick], config.quick))
+    result.tables.append(target_table(records, config.quick))
+    out = Path(config.out_dir) / "benchmarks"
+    out.mkdir(parents=True, exist_ok=True)
+    payload = {"metadata": environment_metadata(config.seed), "scots_reference": SCOTS_REFERENCE,
+               "records": records}
+    (out / "abcd.json").write_text(json.dumps(payload, indent=2))
+    result.notes.append(f"records written to {out / 'abcd.json'}")
+    result.notes.append("SCOTS reference: " + SCOTS_REFERENCE["provenance"])
+    for r in records:
+        if r["case"] in PAPER_CASES:
+            result.check(f"{r['case']}: initial state wins", r["initial_winning"],
+                         f"value {r['initial_value']}")
+        result.check(f"{r['case']}: verify_controller finds no violation",
+                     r["verification"]["violations"] == 0, r["verification"]["summary"])
+        if "numpy_engine_same_result" in r:
+            result.check(f"{r['case']}: the numpy synthesis engine gives the same values and "
+                         "inputs", r["numpy_engine_same_result"], "")
+            result.check(f"{r['case']}: the numpy abstraction gives the same posts",
+                         r["numpy_abstraction_same"], "")
+    return result
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The benchmark's command line; with ``--case NAME`` the child mode of one case
+    (``studies.harness.abcd_case_run``, which ``run_case_in_subprocess`` starts)."""
+    arguments = list(sys.argv[1:] if argv is None else argv)
+    if "--case" in arguments:
+        return run_case_main(arguments)
+    return study_main(NAME, TITLE, run, arguments)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

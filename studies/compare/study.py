@@ -1,0 +1,278 @@
+"""Which controller, when? The two-stage LQR against ABCD on the same tube, under the same w.
+
+For the paper's disturbed pendulum and unicycle tube cases (``studies.bench.abcd``),
+the cart-pole of ``cart_pole.sdf`` in the beyond study's 4-D tube over the end
+of its swing-up (``cart_pole_w``: the same reference, tube, inputs and |w|;
+its reference is solved once here and handed to every design process) and,
+in the full run, the pendulum tube rebuilt at the node spacing the synthesis
+diagnostics propose (``pendulum_w_connected``), every controller of
+``studies.compare.cases`` -- the saturated two-stage LQR tracker (the case's
+own weights, Bryson's rule) and the abstraction controller (sampled guarantee,
+guarantee between samples) -- runs from the same initial states under the
+same disturbance classes: none, uniform, vertex (bang-bang), and a worst case
+searched for each controller (``diagrams.worst_case``). One judge
+(``studies.compare.judge``) scores every run: in the tube at every sample and
+at every integration step, the goal reached, tracking error and effort.
+Each design runs in a fresh process for its time and peak memory
+(``studies.compare.designs``); each controller's guarantee is stated: ABCD's
+winning set, certified ball and ``verify_controller`` result, the LQR's
+sampled region of attraction; each abstraction gets its synthesis diagnostics.
+
+Checks: every ABCD run from a winning initial state, under every class and
+the worst case found, meets its guarantee (the goal, in the tube at every
+sample; also between samples for the ``inter_sample`` variants); verify_controller
+finds no violation; the diagnostics call a tube connected exactly when the densely
+sampled reference stays inside it; a variant built on the input grid another's
+diagnostics propose (``abcd_inter_fine``) uses the proposed step and wins every
+cell the other wins (its inputs contain the other's).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Sequence
+
+import numpy as np
+
+from diagrams.animation import animate_runs
+from diagrams.animation_scenes import scene_for_plant
+from diagrams.worst_case import WorstCaseOptions
+from studies.compare.cases import (
+    CASE_NAMES,
+    SOLVED_REFERENCE_CASES,
+    comparison_case,
+)
+from studies.compare.designs import run_design_in_subprocess
+from studies.compare.figures import runs_figure
+from studies.compare.runs import (
+    CLASSES,
+    RunSizes,
+    horizon,
+    initial_states,
+    lqr_region_of_attraction,
+    run_class,
+    search_worst,
+    winning_ball_radius,
+    winning_values,
+)
+from studies.compare.tables import (
+    design_row,
+    design_table,
+    diagnostics_row,
+    diagnostics_table,
+    run_row,
+    runs_table,
+    worst_row,
+    worst_table,
+)
+from studies.harness.animations import record_safely
+from studies.harness.cli import study_main
+from studies.harness.config import StudyConfig
+from studies.harness.results import StudyResult
+
+NAME = "compare"
+TITLE = "Which controller, when? Two-stage LQR against ABCD under the same disturbances"
+
+SIZES = {
+    True: RunSizes(runs=8, worst_starts=1, roa_samples=8, roa_steps=3,
+                   worst=WorstCaseOptions(segments=4, refinements=1, random_starts=2,
+                                          max_evaluations=24)),
+    False: RunSizes(runs=40, worst_starts=1, roa_samples=20, roa_steps=5,
+                    worst=WorstCaseOptions(segments=8, refinements=2, random_starts=4,
+                                           max_evaluations=60)),
+}
+"""Per case (quick, full): initial states, worst-case starts and search, ROA sampling."""
+
+CASE_RUNS = {"cart_pole_w": {True: 8, False: 120}}
+"""Initial states where a case needs other than ``SIZES``: the cart-pole's abcd wins about one
+in eight states of its first node box, so its 'where abcd wins x0' column needs more draws."""
+
+FIGURE_RUNS = 12
+"""Runs per controller drawn in the figures."""
+
+
+def run(config: StudyConfig) -> StudyResult:
+    result = StudyResult(NAME, TITLE)
+    directory = config.study_dir(NAME)
+    sizes = SIZES[config.quick]
+    tables = {"runs": [], "worst": [], "designs": [], "diagnostics": []}
+    names = CASE_NAMES[config.quick]
+    for i, name in enumerate(names):
+        runs = CASE_RUNS.get(name, {}).get(config.quick, sizes.runs)
+        _run_case(name, config, dataclasses.replace(sizes, runs=runs), directory, result, tables,
+                  stream=100 * (i + 1))
+        config.report("compare cases", i + 1, len(names))
+    result.tables += [runs_table(tables["runs"], config.quick), worst_table(tables["worst"],
+                                                                            sizes.worst),
+                      design_table(tables["designs"]), diagnostics_table(tables["diagnostics"])]
+    return result
+
+
+def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result: StudyResult,
+              tables: dict, stream: int) -> None:
+    from systems.abcd import Controller
+    from systems.lqr import TwoStageTracker
+
+    case = comparison_case(name, config.quick)
+    reference_path = _shared_reference(case, directory / "designs", result)
+    records, controllers = {}, {}
+    for controller in case.controllers:
+        record, path = run_design_in_subprocess(name, controller, config.quick,
+                                                directory / "designs", config.seed,
+                                                reference_path)
+        records[controller] = record
+        controllers[controller] = (Controller.load(path) if case.abcd_variant(controller)
+                                   else TwoStageTracker.load(path))
+    states = initial_states(case, sizes.runs, config.rng(stream))
+    values = winning_values(controllers, states)
+    end = horizon(case, {k: v[v >= 0] for k, v in values.items()})
+    abcd_wins = values["abcd"] >= 0
+    panels = {}
+    for c, (controller_name, controller) in enumerate(controllers.items()):
+        kept = None
+        for kind in CLASSES:
+            mc = run_class(case, controller, kind, states, end, config.rng(stream + 1 + kind_index(
+                kind)), FIGURE_RUNS if kind == "vertex" else 0, config.progress)
+            tables["runs"].append(run_row(name, controller_name, kind, mc, abcd_wins))
+            _check_abcd(result, case, controller_name, kind, mc, values)
+            kept = mc if kind == "vertex" else kept
+        worst = _worst_cases(case, controller_name, controller, states, end, sizes,
+                             config.rng(stream + 10 + c), values, tables, result)
+        panels[controller_name] = (kept, worst)
+        tables["designs"].append(_design(case, controller_name, controller, records, end, sizes,
+                                         config.rng(stream + 20 + c)))
+        if case.abcd_variant(controller_name):
+            tables["diagnostics"].append(diagnostics_row(name, controller_name,
+                                                         records[controller_name]))
+            _check_design(result, name, controller_name, records[controller_name])
+    _check_follows(result, case, records, controllers)
+    result.figures.append(runs_figure(case, panels, directory))
+    runs = [(label, kept.trajectories[0]) for label, (kept, _) in panels.items()
+            if kept is not None and kept.trajectories]
+    record_safely(result, lambda: animate_runs(
+        scene_for_plant(case.setup.plant, tube=case.setup.tube), [run for _, run in runs],
+        directory / f"animation_{name}.html",
+        f"{name}: the same first initial state under vertex w, one run per controller",
+        [label for label, _ in runs]))
+    (directory / f"{name}_designs.json").write_text(json.dumps(records, indent=2))
+
+
+def _shared_reference(case, directory, result: StudyResult):
+    """A solved reference, saved for the design processes (None: the case builds its own)."""
+    if case.name not in SOLVED_REFERENCE_CASES:
+        return None
+    directory.mkdir(parents=True, exist_ok=True)
+    reference = case.setup.reference
+    result.notes.append(
+        f"{case.name}: reference {reference.method} ({reference.quality}, t_f = "
+        f"{reference.t_f:g} s, replay |x(t_f) - x_g| = {reference.replay_final_error:.2g}), "
+        "solved once and given to every design process; " + case.setup.note)
+    return reference.save(directory / f"{case.name}_reference.npz")
+
+
+def kind_index(kind: str) -> int:
+    return CLASSES.index(kind)
+
+
+def _worst_cases(case, controller_name, controller, states, end, sizes, rng, values, tables,
+                 result) -> list:
+    judge = case.judge()
+    records = []
+    for index in range(min(sizes.worst_starts, states.shape[0])):
+        worst = search_worst(case, controller, states[index], end, rng, sizes.worst)
+        metrics = judge.measure(worst.record)
+        wins = bool(values["abcd"][index] >= 0)
+        tables["worst"].append(worst_row(case.name, controller_name, index, wins, worst,
+                                         metrics))
+        records.append(worst.record)
+        variant = case.abcd_variant(controller_name)
+        if variant and values[controller_name][index] >= 0:
+            ok = metrics["reached_goal"] > 0 and metrics["in_tube_samples"] > 0
+            if variant.inter_sample:
+                ok = ok and metrics["in_tube_dense"] > 0
+            result.check(f"{case.name} {controller_name}: the worst w found from initial state "
+                         f"{index} does not break its guarantee", ok,
+                         f"badness {worst.objective:.3g} after {worst.evaluations} runs")
+    return records
+
+
+def _check_abcd(result, case, controller_name, kind, mc, values) -> None:
+    """ABCD's own guarantee on its winning initial states (dense with inter_sample only)."""
+    variant = case.abcd_variant(controller_name)
+    if variant is None:
+        return
+    wins = values[controller_name] >= 0
+    reached = mc.metric("reached_goal") > 0
+    sampled = mc.metric("in_tube_samples") > 0
+    ok = reached & sampled
+    if variant.inter_sample:
+        ok &= mc.metric("in_tube_dense") > 0
+    ok &= mc.verdicts != "error"
+    detail = (f"{int(np.count_nonzero(ok[wins]))} of {int(np.count_nonzero(wins))}" if wins.any()
+              else "no initial state wins: nothing is promised (see the synthesis diagnostics)")
+    result.check(f"{case.name} {controller_name} (w: {kind}): every run from a winning initial "
+                 "state meets the guarantee", bool(np.all(ok[wins])), detail)
+
+
+def _design(case, controller_name, controller, records, end, sizes, rng) -> list:
+    record = records[controller_name]
+    center = case.tube.node_states[0]
+    if case.abcd_variant(controller_name):
+        radius = winning_ball_radius(controller, center)
+        initial = (f"V(x_ref(t0)) = {record['initial_value']}" if record["initial_wins"]
+                   else "x_ref(t0) loses")
+        guarantee = (f"winning {record['winning']} of {record['cells']} tube cells; {initial}; "
+                     f"verify_controller: {record['verification']['summary']}")
+        return design_row(case.name, controller_name, record, guarantee, radius, "certified")
+    roa = lqr_region_of_attraction(case, controller, end, rng, sizes)
+    rejected = float(roa.rejected[0])
+    guarantee = (f"every one of {sizes.roa_samples} vertex-disturbed runs succeeds at radius "
+                 f"{roa.radii[0]:.3g}" + ("" if np.isinf(rejected) else
+                                          f", some fail at {rejected:.3g}")
+                 + f" ({roa.runs} runs)")
+    return design_row(case.name, controller_name, record, guarantee, float(roa.radii[0]),
+                      "sampled estimate")
+
+
+def _check_follows(result, case, records, controllers) -> None:
+    """A variant on the input grid another's diagnostics propose: that grid, and no cell lost."""
+    for variant in case.abcd_variants:
+        if not variant.follows:
+            continue
+        diagnostics = records[variant.follows]["diagnostics"]
+        proposed = diagnostics["binding_proposed"]
+        result.check(f"{case.name} {variant.name}: its input step is the one {variant.follows}'s "
+                     "diagnostics propose", diagnostics["binding"] == "inputs" and proposed is
+                     not None and np.allclose(proposed, variant.input_step),
+                     f"binding {diagnostics['binding']}, proposed {proposed}, used "
+                     f"{list(variant.input_step)}")
+        coarse, fine = controllers[variant.follows], controllers[variant.name]
+        kept = np.isin(coarse.cells, fine.cells)
+        result.check(f"{case.name} {variant.name}: wins every cell {variant.follows} wins (its "
+                     f"inputs hold {variant.follows}'s)", bool(np.all(kept)),
+                     f"{fine.num_winning} cells win against {coarse.num_winning}; "
+                     f"{int(np.count_nonzero(~kept))} of {variant.follows}'s lost")
+
+
+def _check_design(result, case_name, controller_name, record) -> None:
+    verification = record["verification"]
+    result.check(f"{case_name} {controller_name}: verify_controller finds no violation",
+                 verification["violations"] == 0, verification["summary"])
+    d = record["diagnostics"]
+    outside = d["reference_outside"]
+    result.check(f"{case_name} {controller_name}: the diagnostics call the tube connected "
+                 "exactly when the dense reference stays in it",
+                 d["tube_connected"] == (outside == 0.0),
+                 f"connected: {d['tube_connected']}, reference outside: {outside:.2%}")
+    for line in d["messages"]:
+        if not d["tube_connected"] or d["binding"]:
+            result.notes.append(f"{case_name} {controller_name} diagnostics: {line}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return study_main(NAME, TITLE, run, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

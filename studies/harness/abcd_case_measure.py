@@ -1,0 +1,92 @@
+"""What ``studies.bench.abcd`` measures around a case's reach game: kernels loaded before the
+clocks start, the memory estimate, and the runs beside it (numpy's engines on SCOTS's
+vehicle, the "before" of the compiled ones, in the same process; safety on the 4-D case)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+
+def prepare(setup) -> tuple[float, str]:
+    """Load or compile the kernels the case will use: (seconds, abstraction engine)."""
+    from systems.abcd import compiled_game
+    from systems.abcd.abstraction import planned_engine
+    from systems.abcd.kernel import CompiledField
+    from systems.abcd.successor import invariant_dimensions
+
+    field = CompiledField(setup.plant)
+    engine = planned_engine(field, setup.grid, setup.input_grid.centers(),
+                            setup.options.abstraction, setup.domain,
+                            invariant_dimensions(setup.plant))
+    seconds = compiled_game.prepare()
+    if engine == "compiled":
+        seconds += field.prepare()
+    return seconds, engine
+
+
+def estimate_mb(setup, abstraction) -> float:
+    """The refuse-first estimates of the abstraction and of its reach game, MiB."""
+    from systems.abcd import check_abstraction_size
+    from systems.abcd.memory import synthesis_bytes
+    from systems.abcd.successor import invariant_dimensions
+    from systems.errors import MemoryLimitError
+
+    options = replace(setup.options.abstraction, memory_limit_bytes=1)
+    try:
+        check_abstraction_size(setup.plant.f_batch, setup.grid, abstraction.inputs,
+                               _growth_of(setup), options, setup.domain, setup.avoid,
+                               invariant_dimensions(setup.plant))
+        need = 0
+    except MemoryLimitError as error:
+        need = error.required_bytes
+    low, high = abstraction.domain_set().window()
+    game = synthesis_bytes(abstraction.num_cells, abstraction.num_inputs, abstraction.grid.dim,
+                           high - low + 1, abstraction.grid.periodic, chunk_pairs=0,
+                           safety=False, compiled=True)
+    return (need + game) / 2**20
+
+
+def _growth_of(setup):
+    from systems.abcd import GrowthBound
+
+    return GrowthBound(matrix=setup.plant.growth_bound_matrix, box=setup.plant.state_box,
+                       disturbance_bound=setup.options.disturbance_bound)
+
+
+def extra_games(name: str, setup, abstraction, result, options) -> dict:
+    """Figures beside the reach game: numpy's engine on the vehicle, safety on the 4-D case."""
+    from systems.abcd import solve_reach, solve_safe
+
+    extra = {}
+    if name == "scots_vehicle_full_rk4":
+        from systems.abcd import abstract_plant
+
+        numpy_options = replace(setup.options, abstraction=replace(setup.options.abstraction,
+                                                                   engine="numpy"))
+        start = time.perf_counter()
+        before = abstract_plant(setup.plant, setup.grid, setup.input_grid, numpy_options,
+                                domain=setup.domain, avoid=setup.avoid)
+        extra["abstraction_numpy_s"] = time.perf_counter() - start
+        extra["numpy_abstraction_same"] = bool(
+            np.array_equal(before.post_offset, abstraction.post_offset)
+            and np.array_equal(before.post_extent, abstraction.post_extent))
+        del before
+        start = time.perf_counter()
+        numpy_result = solve_reach(abstraction, setup.target, avoid=setup.avoid,
+                                   options=replace(options, engine="numpy"))
+        extra["synthesis_numpy_s"] = time.perf_counter() - start
+        extra["numpy_engine_same_result"] = bool(
+            np.array_equal(numpy_result.value, result.value)
+            and np.array_equal(numpy_result.input_index, result.input_index))
+    if name == "double_integrator_4d":
+        safe = ~setup.avoid
+        for engine in ("compiled", "numpy"):
+            start = time.perf_counter()
+            kept = solve_safe(abstraction, safe, options=replace(options, engine=engine))
+            extra[f"safety_{engine}_s"] = time.perf_counter() - start
+            extra[f"safety_{engine}_winning"] = kept.num_winning
+        extra["safety_s"] = extra["safety_compiled_s"]
+    return extra

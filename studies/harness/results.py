@@ -1,0 +1,97 @@
+"""A study's result: its tables, figures, animations, checks, notes and headline rows.
+
+Tables format their numbers and headers through studies/harness/formatting.py.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from studies.harness.formatting import SIGNIFICANT_FIGURES, column_header, format_cell
+
+
+@dataclass
+class Table:
+    """A result table; ``rows`` hold numbers or strings, formatted on output.
+
+    Numbers are written with ``SIGNIFICANT_FIGURES`` (3) significant figures,
+    or ``significant[column]`` for a column that needs more (e.g. a value set
+    beside a paper's 4-decimal one); headers carry their unit in brackets,
+    ``"solve [ms]"``, and a header with its unit as the last word ("wall s")
+    is shown that way (studies/harness/formatting.py). ``to_records`` keeps the raw
+    values and the column names as written.
+    """
+
+    title: str
+    columns: list[str]
+    rows: list[list]
+    note: str = ""
+    significant: dict[str, int] = field(default_factory=dict)
+
+    def headers(self) -> list[str]:
+        """The column names as shown, with their units in brackets."""
+        return [column_header(c) for c in self.columns]
+
+    def formatted_rows(self) -> list[list[str]]:
+        """Every cell as shown in the report."""
+        figures = [self.significant.get(c, SIGNIFICANT_FIGURES) for c in self.columns]
+        return [[format_cell(v, figures[k] if k < len(figures) else SIGNIFICANT_FIGURES)
+                 for k, v in enumerate(row)] for row in self.rows]
+
+    def to_markdown(self) -> str:
+        lines = [f"**{self.title}**", ""]
+        lines.append("| " + " | ".join(self.headers()) + " |")
+        lines.append("|" + "---|" * len(self.columns))
+        for row in self.formatted_rows():
+            # a "|" inside a cell (e.g. "|w| <= 0.01") would split it into columns
+            lines.append("| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |")
+        if self.note:
+            lines += ["", self.note]
+        return "\n".join(lines)
+
+    def to_records(self) -> list[dict]:
+        return [dict(zip(self.columns, row, strict=True)) for row in self.rows]
+
+
+@dataclass
+class Check:
+    """A study's own acceptance check; a failed one fails the run."""
+
+    name: str
+    passed: bool
+    detail: str = ""
+
+
+@dataclass
+class StudyResult:
+    name: str
+    title: str
+    tables: list[Table] = field(default_factory=list)
+    figures: list[tuple[Path, str]] = field(default_factory=list)  # (path, caption)
+    animations: list = field(default_factory=list)
+    """``diagrams.animation.Animation`` records (path, caption, frames): Meshcat replays of
+    the study's closed loops, linked (not embedded) by the report."""
+    checks: list[Check] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    elapsed_s: float = float("nan")
+    headline: list[list] = field(default_factory=list)
+    """Rows [experiment, quantity, paper, ours, ours/paper] for the README's results table."""
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed for c in self.checks)
+
+    def compare(self, experiment: str, quantity: str, paper, ours) -> None:
+        """Add a headline row setting the paper's value beside ours (ratio if both numeric)."""
+        ratio = float("nan")
+        if isinstance(paper, int | float) and isinstance(ours, int | float) and paper:
+            ratio = float(ours) / float(paper)
+        self.headline.append([experiment, quantity, paper, ours, ratio])
+
+    def check(self, name: str, passed: bool, detail: str = "") -> bool:
+        self.checks.append(Check(name, bool(passed), detail))
+        if not passed:
+            logging.getLogger(f"studies.{self.name}").error("check failed: %s %s", name, detail)
+        return bool(passed)

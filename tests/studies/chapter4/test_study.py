@@ -1,0 +1,42 @@
+"""The chapter-4 study in quick mode: runs, writes its figures, passes its own checks."""
+
+import json
+
+from studies.chapter4 import study as chapter4
+from studies.harness.abcd_case_run import run_case
+from studies.harness.cli import run_study
+from studies.harness.config import StudyConfig
+from systems.abcd.catalog import case_names
+
+
+def test_chapter4_quick(tmp_path):
+    result = run_study(chapter4.NAME, chapter4.run, StudyConfig(out_dir=tmp_path, quick=True))
+    assert result.passed, [c for c in result.checks if not c.passed]
+    names = [n for n in case_names(True) if n != "scots_vehicle_full_rk4"]
+    verified = [c for c in result.checks if "verify_controller finds no violation" in c.name]
+    assert len(verified) == len(names)
+    assert all(c.detail.startswith("violations: 0 of ") for c in verified)
+    assert any("reach-and-stay" in c.name for c in result.checks)
+    assert all(path.exists() for path, _ in result.figures) and len(result.figures) == 3
+    assert (tmp_path / "chapter4" / "summary.json").exists()
+    assert (tmp_path / "chapter4" / "pendulum_controller.npz").exists()
+    cases = next(t for t in result.tables if t.title.startswith("Abstraction and synthesis"))
+    assert "winning cells (SCOTS: without target)" in cases.columns
+    between = next(t for t in result.tables if t.title.startswith("Guarantees between"))
+    assert [row[0] for row in between.rows] == ["pendulum_w", "unicycle_w", "scots_vehicle"]
+    for label in ("steps outside domain (with)", "steps in avoid set (with)"):
+        assert [row[between.columns.index(label)] for row in between.rows] == [0, 0, 0]
+    stay = next(t for t in result.tables if t.title.startswith("Reach versus reach-and-stay"))
+    assert stay.rows[1][0] == "reach_stay" and stay.rows[1][4] == 1.0
+
+
+def test_case_records_hold_both_winning_conventions_and_the_verification():
+    record = run_case("scots_vehicle", True, seed=3)
+    json.dumps(record)  # plain data, as abcd.json stores it
+    assert record["winning_cells"] - record["winning_cells_scots"] == record["target_cells"] > 0
+    for key in ("cells", "inputs", "transitions", "bytes_per_transition", "abstraction_s",
+                "synthesis_s", "peak_rss_mb"):
+        assert key in record
+    verification = record["verification"]
+    assert verification["samples"] > 0 and verification["violations"] == 0
+    assert verification["summary"].startswith("violations: 0 of ")

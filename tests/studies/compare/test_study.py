@@ -1,0 +1,238 @@
+"""The LQR-versus-ABCD study: its judge on runs built by hand, its cases, and a quick run."""
+
+import numpy as np
+import pytest
+
+from diagrams.abcd_loop import CellRegion
+from diagrams.records import INPUT_SIGNAL, STATE_SIGNAL, LoggedSignal, RunRecord
+from studies import STUDIES
+from studies.beyond.cart_pole import Q as BEYOND_Q
+from studies.beyond.cart_pole import swing_up_reference
+from studies.beyond.common import QUICK
+from studies.compare import _check_follows
+from studies.compare import study as compare
+from studies.compare.cases import CART_POLE, AbcdVariant, comparison_case
+from studies.compare.designs import design_record
+from studies.compare.judge import TubeJudge
+from studies.compare.lqr import design_lqr, shifted_tracker
+from studies.compare.runs import winning_ball_radius
+from studies.harness.cli import run_study
+from studies.harness.config import StudyConfig
+from studies.harness.metadata import environment_metadata
+from studies.harness.report import write_markdown
+from studies.harness.results import StudyResult
+from systems.abcd import Controller, UniformGrid
+from systems.abcd.catalog import CART_POLE_DISTURBANCE as DISTURBANCE
+from systems.abcd.catalog import CART_POLE_ETA as ETA
+from systems.abcd.catalog import CART_POLE_TAU
+from systems.abcd.diagnostics_measures import tube_connectivity
+from systems.box import Box
+from systems.errors import IdentityMismatchError, ParameterError
+from systems.lqr import TwoStageTracker
+from systems.plants import Pendulum
+from systems.plants.cart_pole import cart_pole_sdf as cart_pole_plant
+from systems.trajopt.catalog import CART_POLE_SDF_FINAL_TIME as FINAL_TIME
+
+TAU = 0.1
+
+
+def line_judge() -> TubeJudge:
+    """A tube of cells |x2| <= 0.25 around x1 in [0, 1]; the goal x1 >= 0.8."""
+    grid = UniformGrid.from_box(Box([0.0, -0.5], [1.0, 0.5]), [0.1, 0.1])
+    centers = grid.centers()
+    domain = np.abs(centers[:, 1]) <= 0.25
+    goal = domain & (centers[:, 0] >= 0.8)
+    s = np.linspace(0.0, 1.0, 101)
+    return TubeJudge(tau=TAU, domain=CellRegion(grid, domain), goal=CellRegion(grid, goal),
+                     reference_times=s, reference_states=np.column_stack([s, 0.0 * s]),
+                     delta=np.array([0.25, 0.25]), goal_center=np.array([0.9, 0.0]),
+                     goal_half_width=np.array([0.1, 0.25]), window=1.0)
+
+
+def record(x2_of_s, duration=1.0, speed=1.0) -> RunRecord:
+    s = np.linspace(0.0, duration, 201)
+    x = np.vstack([speed * s, x2_of_s(s)])
+    return RunRecord(0, 0.0, duration, x[:, 0], x[:, -1], {
+        STATE_SIGNAL: LoggedSignal(s, x), INPUT_SIGNAL: LoggedSignal(s, np.ones((1, s.size)))})
+
+
+def test_the_judge_scores_samples_steps_goal_and_effort():
+    judge = line_judge()
+    inside = judge(record(lambda s: 0.0 * s))
+    m = dict(zip(judge.metric_names, inside.metrics, strict=True))
+    assert inside.success and m["in_tube_samples"] == m["in_tube_dense"] == 1.0
+    assert m["goal_time_s"] == pytest.approx(0.8) and m["effort"] == pytest.approx(1.0)
+    assert m["tracking_max"] == pytest.approx(0.0, abs=1e-12)
+    # out of the tube between the samples 0.3 and 0.4 only: the dense check catches it
+    bump = judge(record(lambda s: np.where(np.abs(s - 0.35) < 0.02, 0.4, 0.0)))
+    m = dict(zip(judge.metric_names, bump.metrics, strict=True))
+    assert not bump.success and m["in_tube_samples"] == 1.0 and m["in_tube_dense"] == 0.0
+    # after the goal nothing counts (a reach guarantee ends there)
+    late = judge(record(lambda s: np.where(s > 0.85, 0.4, 0.0)))
+    assert late.success
+
+
+def test_the_badness_exceeds_one_exactly_when_a_run_fails():
+    judge = line_judge()
+    assert judge.badness(record(lambda s: 0.1 + 0.0 * s)) == pytest.approx(0.4)
+    assert judge.badness(record(lambda s: 0.0 * s + 0.3)) == pytest.approx(1.2)
+    slow = record(lambda s: 0.0 * s, speed=0.5)  # never reaches x1 >= 0.8
+    assert not judge(slow).success and judge.badness(slow) > 1.0
+
+
+def test_the_paper_pendulum_tube_has_gaps_that_the_connected_case_closes():
+    paper = comparison_case("pendulum_w", quick=False)
+    connected = comparison_case("pendulum_w_connected", quick=False)
+    gaps = tube_connectivity(paper.tube, paper.tau, paper.setup.reference)
+    closed = tube_connectivity(connected.tube, connected.tau, connected.setup.reference)
+    assert not gaps.connected and gaps.reference_outside > 0
+    assert closed.connected and closed.reference_outside == 0.0
+    assert closed.node_spacing < gaps.node_spacing == pytest.approx(paper.tau)
+
+
+def test_the_unicycle_has_no_two_stage_design_and_says_why():
+    case = comparison_case("unicycle_w", quick=True)
+    variant = case.lqr_variants[0]
+    design = design_lqr(case, variant)
+    assert "no two-stage design" in design.note and "controllability rank 2 < n = 3" in design.note
+    tracker = design.tracker
+    s = 0.5 * case.window
+    x_ref = tracker.x_ref.value(s).reshape(-1)
+    assert np.allclose(tracker.control(s, x_ref), tracker.u_ref.value(s).reshape(-1), atol=1e-6)
+    u = tracker.control(s, x_ref + np.array([0.05, 0.0, 0.0]))
+    assert u[1] > 0  # off to the right (x1 > 0) while heading +x2: turn left, omega > 0
+
+
+def test_a_shifted_tracker_is_the_same_law_on_run_time():
+    case = comparison_case("pendulum_w", quick=True)
+    design = design_lqr(case, case.lqr_variants[1])
+    original = shifted_tracker(design.tracker, -case.t_start)
+    x = case.tube.node_states[0] + 0.003
+    assert np.allclose(design.tracker.control(0.1, x), original.control(case.t_start + 0.1, x))
+
+
+def _hand_controller(half_width: float) -> Controller:
+    """Winning cells: the centres within ``half_width`` of (0.5, 0.5) on a 10 x 10 grid."""
+    grid = UniformGrid.from_box(Box([0.0, 0.0], [1.0, 1.0]), [0.1, 0.1])
+    cells = np.flatnonzero(np.all(np.abs(grid.centers() - 0.5) <= half_width + 1e-9, axis=1))
+    return Controller("reach", grid, np.array([[0.0]]), 0.1, cells,
+                      np.zeros(cells.size, dtype=np.int32),
+                      np.full(cells.size, -1, dtype=np.int32),
+                      np.zeros((cells.size, 1), dtype=bool), np.array([0.0]))
+
+
+def test_the_certified_ball_of_a_hand_made_controller():
+    controller = _hand_controller(0.2)
+    # the winning cells cover [0.25, 0.75]^2: from the centre, 0.25 to the nearest losing cell
+    assert winning_ball_radius(controller, np.array([0.5, 0.5])) == pytest.approx(0.25)
+    assert winning_ball_radius(controller, np.array([0.05, 0.05])) == 0.0
+
+
+@pytest.fixture(scope="module")
+def cart_pole_reference():
+    """The beyond study's swing-up at quick sizes (fixed t_f, multiple shooting)."""
+    return swing_up_reference(cart_pole_plant(), QUICK).reference
+
+
+def test_the_cart_pole_case_is_the_beyond_studys_tube_problem(cart_pole_reference):
+    case = comparison_case(CART_POLE, quick=True, reference=cart_pole_reference)
+    reference = case.setup.reference
+    assert reference is cart_pole_reference and reference.t_f == pytest.approx(FINAL_TIME)
+    assert case.lqr_reference is reference  # the trackers track the same swing-up
+    tube = case.tube
+    np.testing.assert_allclose(tube.delta, QUICK.abcd_radius_cells * ETA)
+    assert case.t_start == pytest.approx(FINAL_TIME - QUICK.abcd_window)
+    assert case.window == pytest.approx(QUICK.abcd_window)
+    np.testing.assert_allclose(tube.node_states[0], reference.x(case.t_start).reshape(-1),
+                               atol=1e-12)
+    np.testing.assert_array_equal(case.setup.domain, np.flatnonzero(tube.domain))
+    assert case.tau == CART_POLE_TAU
+    np.testing.assert_array_equal(case.disturbance_bound, DISTURBANCE)
+    assert [v.name for v in case.lqr_variants] == ["lqr_beyond", "lqr_bryson"]
+    np.testing.assert_array_equal(case.lqr_variants[0].Q, BEYOND_Q)
+    np.testing.assert_allclose(np.diag(case.lqr_variants[1].Q), 1.0 / tube.delta**2)
+    assert case.controllers == ("lqr_beyond", "lqr_bryson", "abcd", "abcd_inter")
+
+
+def test_a_case_refuses_a_reference_it_cannot_use(cart_pole_reference):
+    with pytest.raises(ParameterError, match="builds its own reference"):
+        comparison_case("pendulum_w", quick=True, reference=cart_pole_reference)
+    foreign = cart_pole_reference.with_diagnostics(
+        plant_identity=Pendulum(input_limit=4.0).identity())
+    with pytest.raises(IdentityMismatchError):
+        comparison_case(CART_POLE, quick=True, reference=foreign)
+    with pytest.raises(ParameterError, match="unknown case"):
+        comparison_case("cart_pole_w_connected", quick=True)
+
+
+def test_a_design_process_uses_the_reference_it_is_given(cart_pole_reference, tmp_path):
+    path = cart_pole_reference.save(tmp_path / "reference.npz")
+    record = design_record(CART_POLE, "lqr_beyond", True, tmp_path / "tracker.npz",
+                           reference_path=path)
+    assert "the beyond study's cart-pole weights" in record["note"]
+    tracker = TwoStageTracker.load(tmp_path / "tracker.npz")
+    t_start = FINAL_TIME - QUICK.abcd_window
+    for s in (0.0, 0.1, QUICK.abcd_window):  # run time s = t - t_start
+        np.testing.assert_allclose(tracker.x_ref.value(s).reshape(-1),
+                                   cart_pole_reference.x(s + t_start).reshape(-1), atol=1e-9)
+
+
+def test_the_full_cart_pole_case_adds_abcd_inter_on_the_finer_input_grid(cart_pole_reference):
+    case = comparison_case(CART_POLE, quick=False, reference=cart_pole_reference)
+    assert case.controllers[-3:] == ("abcd", "abcd_inter", "abcd_inter_fine")
+    coarse, fine = case.abcd_setup("abcd_inter"), case.abcd_setup("abcd_inter_fine")
+    assert not case.abcd_setup("abcd").options.abstraction.inter_sample
+    assert coarse.options.abstraction.inter_sample and fine.options.abstraction.inter_sample
+    fine_points, coarse_points = fine.input_grid.centers(), coarse.input_grid.centers()
+    assert fine_points.shape[0] == 2 * coarse_points.shape[0] - 1  # every 5 N, every 10 N
+    assert np.all(np.isin(coarse_points, fine_points))  # the finer alphabet holds the coarser
+    assert fine.grid is coarse.grid and fine.tube is coarse.tube
+    quick = comparison_case(CART_POLE, True, cart_pole_reference)
+    assert "abcd_inter_fine" not in quick.controllers
+    with pytest.raises(ParameterError, match="variant must be one of"):
+        case.abcd_setup("lqr_beyond")
+
+
+def test_a_variant_that_follows_the_diagnostics_is_checked_against_them():
+    class Case:
+        name = "hand"
+        abcd_variants = (AbcdVariant("coarse", True), AbcdVariant("fine", True, (5.0,),
+                                                                   follows="coarse"))
+
+    def checks(binding, proposed, fine_half_width):
+        result = StudyResult("t", "t")
+        records = {"coarse": {"diagnostics": {"binding": binding, "binding_proposed": proposed}}}
+        controllers = {"coarse": _hand_controller(0.2), "fine": _hand_controller(fine_half_width)}
+        _check_follows(result, Case(), records, controllers)
+        return [c.passed for c in result.checks]
+
+    assert checks("inputs", [5.0], 0.3) == [True, True]
+    assert checks("inputs", [4.0], 0.3) == [False, True]  # not the step proposed
+    assert checks("tau", [0.02], 0.3) == [False, True]  # inputs were not the binding parameter
+    assert checks("inputs", [5.0], 0.1) == [True, False]  # a cell of the coarse grid lost
+
+
+def test_compare_quick_writes_the_report_section(tmp_path):
+    assert ("compare", "studies.compare") in STUDIES
+    result = run_study(compare.NAME, compare.run, StudyConfig(out_dir=tmp_path, quick=True))
+    assert result.passed, [c for c in result.checks if not c.passed]
+    titles = [t.title for t in result.tables]
+    assert titles[0].startswith("LQR against ABCD") and len(titles) == 4
+    runs = result.tables[0]
+    controllers = {row[1] for row in runs.rows}
+    assert {"lqr_paper", "lqr_beyond", "lqr_bryson", "abcd", "abcd_inter"} <= controllers
+    assert {row[0] for row in runs.rows} == {"pendulum_w", "unicycle_w", CART_POLE}
+    assert {row[2] for row in runs.rows} == {"none", "uniform", "vertex"}
+    worst = result.tables[1]
+    assert {row[1] for row in worst.rows} == controllers
+    assert all(row[4] > 0 and row[6] >= row[5] for row in worst.rows)  # searched, never below w=0
+    assert any("guarantee" in c.name for c in result.checks)
+    assert all(path.exists() for path, _ in result.figures) and len(result.figures) == 3
+    markdown = write_markdown([result], environment_metadata(0), tmp_path).read_text()
+    assert f"## {compare.TITLE}" in markdown
+    for title in titles:
+        assert f"**{title}**" in markdown
+    assert "| pendulum_w | lqr_bryson | vertex |" in markdown
+    assert f"| {CART_POLE} | lqr_beyond | vertex |" in markdown
+    cart_pole_checks = [c.name for c in result.checks if c.name.startswith(CART_POLE)]
+    assert any("verify_controller finds no violation" in name for name in cart_pole_checks)

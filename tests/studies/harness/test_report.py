@@ -1,0 +1,90 @@
+"""The report: headline rows, Markdown and self-contained HTML, and the README block."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from diagrams.animation import Animation  # noqa: E402
+from studies.harness.metadata import environment_metadata
+from studies.harness.report import (  # noqa: E402,E501
+    README_BEGIN,
+    README_END,
+    update_readme,
+    write_html,
+    write_markdown,
+)
+from studies.harness.results import StudyResult, Table
+
+
+def _result(tmp_path):
+    figure_path = tmp_path / "fig.png"
+    plt.figure(figsize=(1, 1))
+    plt.plot([0, 1])
+    plt.savefig(figure_path)
+    plt.close("all")
+    result = StudyResult("demo", "Demo study", elapsed_s=1.5)
+    result.tables.append(Table("t", ["a", "b"], [[1, 2.5]]))
+    result.figures.append((figure_path, "a line"))
+    result.compare("pendulum", "CPU time s", 2.01, 0.0201)
+    result.check("reaches goal", True, "error 1e-6")
+    return result
+
+
+def test_compare_computes_ratio_and_check_records_failures():
+    result = StudyResult("x", "X")
+    result.compare("e", "q", 4.0, 1.0)
+    result.compare("e", "q", "n/a", 1.0)
+    assert result.headline[0][4] == 0.25
+    assert result.headline[1][4] != result.headline[1][4]  # NaN for non-numeric
+    assert result.passed
+    result.check("bad", False, "detail")
+    assert not result.passed
+
+
+def test_markdown_and_html_hold_tables_checks_and_embedded_figures(tmp_path):
+    metadata = environment_metadata(7)
+    result = _result(tmp_path)
+    markdown = write_markdown([result], metadata, tmp_path).read_text()
+    assert "| pendulum | CPU time s | 2.01 | 0.0201 | 0.01 |" in markdown
+    assert "- [x] reaches goal: error 1e-6" in markdown and "seed: 7" in markdown
+    html = write_html([result], metadata, tmp_path).read_text()
+    assert "data:image/png;base64," in html and "<td>0.0201</td>" in html
+
+
+def test_update_readme_replaces_only_the_block(tmp_path):
+    readme = tmp_path / "README.md"
+    readme.write_text(f"intro\n{README_BEGIN}\nold\n{README_END}\noutro\n")
+    metadata = {**environment_metadata(3), "total_s": 12.0}
+    assert update_readme(readme, [_result(tmp_path)], metadata)
+    text = readme.read_text()
+    assert text.startswith("intro\n") and text.endswith("outro\n") and "old" not in text
+    assert "| pendulum | CPU time s | 2.01 | 0.0201 | 0.01 |" in text
+    plain = tmp_path / "plain.md"
+    plain.write_text("no block")
+    assert not update_readme(plain, [], metadata)
+
+
+def test_animations_are_linked_not_embedded(tmp_path):
+    metadata = environment_metadata(7)
+    result = _result(tmp_path)
+    (tmp_path / "demo").mkdir()
+    page = tmp_path / "demo" / "animation_demo.html"
+    page.write_text("<html>" + "x" * 10_000 + "</html>")
+    result.animations.append(Animation(page, "a replay", 61, 30.0, 1.0, (0.0, 2.0)))
+    markdown = write_markdown([result], metadata, tmp_path).read_text()
+    assert "- [a replay](demo/animation_demo.html) (61 frames at 30 fps" in markdown
+    html = write_html([result], metadata, tmp_path).read_text()
+    assert "<a href='demo/animation_demo.html'>a replay</a>" in html
+    assert "x" * 1000 not in html
+
+
+def test_the_headline_sets_ours_to_the_papers_printed_precision(tmp_path):
+    result = StudyResult("x", "X")
+    result.compare("pendulum", "S_stage1[1,1]", 230.8806, 230.88064512)
+    result.compare("pendulum", "CPU s", 2.01, 0.0223473)
+    result.compare("pendulum", "runs", "1000/1000 (plotted)", "1000/1000")
+    markdown = write_markdown([result], environment_metadata(1), tmp_path).read_text()
+    assert "| pendulum | S_stage1[1,1] | 230.8806 | 230.8806 | 1.0000002 |" in markdown
+    assert "| pendulum | CPU s | 2.01 | 0.0223 | 0.0111 |" in markdown
+    assert "| pendulum | runs | 1000/1000 (plotted) | 1000/1000 | - |" in markdown
