@@ -26,11 +26,20 @@ import time
 from collections.abc import Sequence
 
 import numpy as np
+from pydrake.examples import AcrobotPlant, PendulumPlant, QuadrotorPlant
 
 from studies.harness.cli import study_main
 from studies.harness.config import StudyConfig
 from studies.harness.metadata import environment_metadata
 from studies.harness.results import StudyResult, Table
+from systems.box import Box
+from systems.plants import Nonlinear3D, Pendulum, Plant, Unicycle
+from systems.plants.acrobot import ACROBOT_URL as ACROBOT
+from systems.plants.acrobot import acrobot_system, acrobot_urdf
+from systems.plants.cart_pole import CART_POLE_URL as CARTPOLE
+from systems.plants.cart_pole import SDF_PARAMETERS, cart_pole_sdf, cart_pole_vector_field
+from systems.plants.quadrotor import quadrotor, quadrotor_hover_force
+from systems.plants.scots_vehicle import ScotsVehicle
 
 NAME = "bench_plants"
 TITLE = "Benchmark: plants from Drake models (compiled evaluator, derived growth bound)"
@@ -42,24 +51,16 @@ SPEED_TARGET = 1.25
 AGREEMENT = 1e-12
 LOOSE_BY = 1.10  # the issue: the derived bound equals or is within 10% of the hand one
 SAMPLES = 5000
-CARTPOLE = "package://drake/examples/multibody/cart_pole/cart_pole.sdf"
-ACROBOT = "package://drake/examples/acrobot/Acrobot.urdf"
 
 
 def _cart_pole_textbook(x, u):
-    """The textbook cart-pole (m_c = 10, m_p = 1, l = 0.5, g = 9.81), numpy, hand-written."""
-    s, c = np.sin(x[1]), np.cos(x[1])
-    denominator = 10.0 + s * s
-    xddot = (u[0] + s * (0.5 * x[3] * x[3] + 9.81 * c)) / denominator
-    thetaddot = (-u[0] * c - 0.5 * x[3] * x[3] * c * s - 11.0 * 9.81 * s) / (0.5 * denominator)
-    return [x[2], x[3], xddot, thetaddot]
+    """The textbook cart-pole with cart_pole.sdf's parameters (m_c = 10, m_p = 1, l = 0.5,
+    g = 9.81), numpy, hand-written (``systems.plants.cart_pole``)."""
+    return cart_pole_vector_field(x, u, SDF_PARAMETERS)
 
 
 def _evaluator_pairs():
     """(name, hand-written plant, compiled plant) of the same vector field."""
-    from systems.box import Box
-    from systems.plants import Nonlinear3D, Pendulum, Plant, Unicycle
-    from systems.plants.scots_vehicle import ScotsVehicle
 
     pairs = []
     for hand in (Pendulum(), Nonlinear3D(), Unicycle(), ScotsVehicle()):
@@ -106,10 +107,6 @@ def evaluator_records(points: int, rng: np.random.Generator) -> list[dict]:
 
 
 def _hand_cases():
-    from systems.box import Box
-    from systems.plants import Nonlinear3D, Pendulum, Unicycle
-    from systems.plants.scots_vehicle import ScotsVehicle
-
     pendulum, nonlinear3d, unicycle, vehicle = Pendulum(), Nonlinear3D(), Unicycle(), \
         ScotsVehicle()
     return [
@@ -145,16 +142,9 @@ def hand_bound_records() -> list[dict]:
 
 
 def _loose_cases():
-    from pydrake.examples import AcrobotPlant, QuadrotorPlant
-
-    from systems.box import Box
-    from systems.plants import Plant
-
-    cart_pole = Plant.from_multibody(CARTPOLE)
-    acrobot = Plant.from_multibody(ACROBOT)
-    acrobot_system = Plant.from_system(AcrobotPlant())
-    quadrotor = Plant.from_system(QuadrotorPlant())
-    hover = np.full(4, 0.775 * 9.81 / 4)
+    cart_pole, acrobot, acrobot_plant = cart_pole_sdf(), acrobot_urdf(), acrobot_system()
+    drone = quadrotor()
+    hover = np.full(4, quadrotor_hover_force())
     return [
         ("cart_pole (sdf)", cart_pole, "all angles", Box([-1, -np.pi, -2, -2], [1, np.pi, 2, 2]),
          [3.0]),
@@ -162,9 +152,9 @@ def _loose_cases():
          Box([-1, np.pi - 0.3, -1, -1], [1, np.pi + 0.3, 1, 1]), [3.0]),
         ("acrobot (urdf)", acrobot, "upright +-0.3",
          Box([np.pi - 0.3, -0.3, -1, -1], [np.pi + 0.3, 0.3, 1, 1]), [2.0]),
-        ("acrobot (AcrobotPlant)", acrobot_system, "upright +-0.3",
+        ("acrobot (AcrobotPlant)", acrobot_plant, "upright +-0.3",
          Box([np.pi - 0.3, -0.3, -1, -1], [np.pi + 0.3, 0.3, 1, 1]), [2.0]),
-        ("quadrotor (QuadrotorPlant)", quadrotor, "near hover",
+        ("quadrotor (QuadrotorPlant)", drone, "near hover",
          Box([-0.5] * 3 + [-0.2] * 3 + [-0.5] * 6, [0.5] * 3 + [0.2] * 3 + [0.5] * 6), hover),
     ]
 
@@ -192,10 +182,6 @@ def looseness_records(rng: np.random.Generator, quick: bool) -> list[dict]:
 
 
 def constructor_records() -> list[dict]:
-    from pydrake.examples import AcrobotPlant, PendulumPlant, QuadrotorPlant
-
-    from systems.plants import Plant
-
     cases = [("from_multibody(cart_pole.sdf)", lambda: Plant.from_multibody(CARTPOLE)),
              ("from_multibody(Acrobot.urdf)", lambda: Plant.from_multibody(ACROBOT)),
              ("from_system(PendulumPlant)", lambda: Plant.from_system(PendulumPlant())),

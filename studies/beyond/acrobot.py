@@ -12,18 +12,17 @@ saturates (the reference found needs much less, see its max |u|).
 Swing-up (0, 0, 0, 0) -> (pi, 0, 0, 0), min integral tau^2 with tau(t_f) = 0,
 t_f = ``FINAL_TIME``, by multiple shooting (RK4, ``SUBSTEPS`` substeps per
 segment) from seeded multi-starts. The optimum matters to the tracker: the
-straight-line start ends at a cost of 150 whose tracker converged from only 79
-of 100 samples of the same box (measured while building this study); the
-fourth start, a pumping rollout, reaches the cost-81 optimum, tracked from all
-of them. Hermite-Simpson collocation (N = 50-60, t_f = 3-4 s) was tried: its
-open-loop replay missed the goal by 6 to 10 rad (the acrobot amplifies the
-transcription's error over seconds), so it is not used here.
+straight-line start ends in a costlier local optimum whose tracker does not
+converge from every sample of the same box; the fourth start, a pumping
+rollout, reaches the cheaper optimum, tracked from all of them. Hermite-Simpson
+collocation was tried: its open-loop replay misses the goal by radians (the
+acrobot amplifies the transcription's error over the swing-up), so it is not
+used here.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from pydrake.examples import AcrobotPlant
 
 from diagrams.animation import animate_runs
 from diagrams.animation_scenes import acrobot_scene
@@ -44,17 +43,15 @@ from studies.beyond.common import (
     solve_reference,
 )
 from studies.harness.animations import record_safely
-from systems.box import Box
 from systems.lqr import TwoStageTrackerOptions, design_two_stage_tracker
 from systems.plants import Plant
+from systems.plants.acrobot import STATE_NAMES, acrobot_system, acrobot_urdf
 from systems.trajopt import MultipleShootingOptions, TrajectoryProblem
 
-ACROBOT_URL = "package://drake/examples/acrobot/Acrobot.urdf"
 TORQUE_LIMIT = 20.0
 FINAL_TIME = 3.0
 SEGMENTS = 50
 SUBSTEPS = 6
-STATE_NAMES = ("theta1", "theta2", "theta1_dot", "theta2_dot")
 Q = np.diag([10.0, 10.0, 1.0, 1.0])
 R = np.array([[0.1]])
 MC_HALF_WIDTHS = np.array([0.1, 0.1, 0.2, 0.2])
@@ -71,12 +68,8 @@ WHY_ACCEPTABLE = ("The acrobot amplifies the transcription's RK4 error over the 
 
 
 def acrobot_plants() -> tuple[Plant, Plant]:
-    box = Box([-TORQUE_LIMIT], [TORQUE_LIMIT])
-    system = Plant.from_system(AcrobotPlant(), name="acrobot_system", input_box=box,
-                               state_names=STATE_NAMES, input_names=("tau",))
-    urdf = Plant.from_multibody(ACROBOT_URL, name="acrobot_urdf", input_box=box,
-                                state_names=STATE_NAMES, input_names=("tau",))
-    return system, urdf
+    """``AcrobotPlant`` and ``Acrobot.urdf`` (``systems.plants.acrobot``), |tau| <= TORQUE_LIMIT."""
+    return acrobot_system(TORQUE_LIMIT), acrobot_urdf(TORQUE_LIMIT)
 
 
 def check_agreement(system: Plant, urdf: Plant, rng, result) -> None:

@@ -21,7 +21,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from pydrake.examples import QuadrotorPlant
 
 from diagrams.closed_loop import TrackingClosedLoopFactory, TrackingJudge
 from diagrams.initial_states import samples_around_reference
@@ -44,6 +43,7 @@ from systems.box import Box
 from systems.errors import MemoryLimitError
 from systems.lqr import TwoStageTrackerOptions, design_stage1, design_two_stage_tracker
 from systems.plants import Plant
+from systems.plants.quadrotor import quadrotor, quadrotor_hover_force
 from systems.trajopt import CollocationOptions, MultipleShootingOptions, TrajectoryProblem
 
 STATE_NAMES = ("x [m]", "y [m]", "z [m]", "roll", "pitch", "yaw", "x_dot", "y_dot", "z_dot",
@@ -61,11 +61,8 @@ WHY_ACCEPTABLE = "The quadrotor is unstable in open loop; the LQR closes the loo
 
 
 def quadrotor_plant() -> tuple[Plant, float]:
-    """The plant and its hover force per rotor m g / 4."""
-    system = QuadrotorPlant()
-    plant = Plant.from_system(system, name="quadrotor", state_names=tuple(
-        name.split(" ")[0] for name in STATE_NAMES), input_box=Box([0.0] * 4, [FORCE_LIMIT] * 4))
-    return plant, system.m() * system.g() / 4.0
+    """The plant (``systems.plants.quadrotor``) and its hover force per rotor m g / 4."""
+    return quadrotor(FORCE_LIMIT), quadrotor_hover_force()
 
 
 def run_quadrotor(config, sizes, out, result, tables) -> None:

@@ -35,6 +35,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from pydrake.examples import PendulumPlant
 
 from studies.beyond.abstraction import run_abstraction
 from studies.beyond.acrobot import run_acrobot
@@ -44,6 +45,8 @@ from studies.beyond.quadrotor import run_quadrotor
 from studies.harness.cli import study_main
 from studies.harness.config import StudyConfig
 from studies.harness.results import StudyResult
+from systems.box import Box
+from systems.plants import Pendulum, Plant
 
 NAME = "beyond"
 TITLE = ("Beyond the paper: cart-pole (SDF), acrobot (AcrobotPlant, URDF) and quadrotor "
@@ -73,10 +76,6 @@ def run(config: StudyConfig) -> StudyResult:
 
 def _pendulum_plant(result: StudyResult) -> None:
     """Drake's PendulumPlant with Table 2.1: our f, and its derived L beside eq. (4.3.1)."""
-    from pydrake.examples import PendulumPlant
-
-    from systems.box import Box
-    from systems.plants import Pendulum, Plant
 
     system = PendulumPlant()
     context = system.CreateDefaultContext()

@@ -26,14 +26,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from diagrams.abcd_loop import AbcdClosedLoopFactory, AbcdJudge, CellRegion
+from diagrams.disturbance import BoundedDisturbance
+from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
 from studies.chapter4.animations import chapter4_animations
 from studies.harness.abcd_case_run import run_case_in_subprocess
 from studies.harness.animations import record_replays
 from studies.harness.cli import study_main
 from studies.harness.config import StudyConfig
 from studies.harness.results import StudyResult, Table
+from systems.abcd import Abstraction, Controller, SynthesisOptions, solve_reach_stay
 from systems.abcd.catalog import INTER_CASES, INTER_SUFFIX, case_names, paper_figures, setup_case
 from systems.executors import scheduler_address
+from systems.plants.scots_vehicle import SCOTS_VEHICLE_OBSTACLES, SCOTS_VEHICLE_TARGET
 
 NAME = "chapter4"
 TITLE = "Chapter 4: abstraction-based control design in a tube (pendulum, unicycle, SCOTS vehicle)"
@@ -64,8 +69,6 @@ class _Case:
 
 
 def run(config: StudyConfig) -> StudyResult:
-    from systems.abcd import Controller
-
     result = StudyResult(NAME, TITLE)
     directory = config.study_dir(NAME)
     rows, mc_rows, loops, between = [], [], {}, {}
@@ -246,9 +249,6 @@ def _monte_carlo(case: _Case, config: StudyConfig, stream: int, kind: str, contr
     Each run lasts V(x0) + 1 + ``extra_samples`` samples; the judge is the
     controller's own (``specification`` overrides its criterion).
     """
-    from diagrams.abcd_loop import AbcdClosedLoopFactory, AbcdJudge, CellRegion
-    from diagrams.disturbance import BoundedDisturbance
-    from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
 
     setup = case.setup
     controller = case.controller if controller is None else controller
@@ -284,7 +284,6 @@ def _monte_carlo(case: _Case, config: StudyConfig, stream: int, kind: str, contr
 
 def _stay_table(result: StudyResult, directory, config: StudyConfig) -> Table:
     """Reach versus reach-and-stay on the disturbed pendulum, both judged by 'reach and stay'."""
-    from systems.abcd import Abstraction, Controller, SynthesisOptions, solve_reach_stay
 
     case = _Case(STAY_CASE, {}, Controller.load(directory / f"{STAY_CASE}_controller.npz"),
                  setup_case(STAY_CASE, config.quick))
@@ -363,8 +362,6 @@ def _figures(loops: dict, directory) -> list:
 
 def _vehicle_figure(loop, directory, plt):
     from matplotlib.patches import Rectangle
-
-    from systems.plants.scots_vehicle import SCOTS_VEHICLE_OBSTACLES, SCOTS_VEHICLE_TARGET
 
     _, _, mc = loop
     fig, ax = plt.subplots(figsize=(6, 6))

@@ -28,8 +28,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from diagrams.abcd_loop import CellRegion
 from studies.compare.judge import TubeJudge
 from studies.compare.lqr import UNICYCLE_EXTENSION, LqrVariant, lqr_variants
+from systems.abcd import UniformGrid
 from systems.abcd.catalog import (
     QUICK_UNICYCLE_LENGTH,
     QUICK_UNICYCLE_TIME,
@@ -40,6 +42,10 @@ from systems.abcd.catalog import (
     setup_case,
     unicycle_reference,
 )
+from systems.abcd.diagnostics_measures import tube_connectivity
+from systems.abcd.diagnostics_rules import connecting_node_spacing
+from systems.abcd.tube import build_tube
+from systems.abcd.tuning import tube_options_of
 from systems.errors import ParameterError
 
 CONNECTED_SUFFIX = "_connected"
@@ -139,7 +145,6 @@ class ComparisonCase:
 
     def abcd_setup(self, name: str) -> CaseSetup:
         """The case's setup with variant ``name``'s ``inter_sample`` and input grid."""
-        from systems.abcd import UniformGrid
 
         variant = self.abcd_variant(name)
         if variant is None:
@@ -163,7 +168,6 @@ class ComparisonCase:
 
     def judge(self) -> TubeJudge:
         """The comparison's judge of this case's runs."""
-        from diagrams.abcd_loop import CellRegion
 
         tube = self.tube
         count = int(np.ceil(self.window / self.tau)) * REFERENCE_POINTS_PER_TAU + 1
@@ -211,10 +215,6 @@ def comparison_case(name: str, quick: bool, reference=None) -> ComparisonCase:
 
 def connected_setup(setup: CaseSetup) -> CaseSetup:
     """``setup`` with its tube rebuilt at the node spacing that closes its gaps (if any)."""
-    from systems.abcd.diagnostics_measures import tube_connectivity
-    from systems.abcd.diagnostics_rules import connecting_node_spacing
-    from systems.abcd.tube import build_tube
-    from systems.abcd.tuning import tube_options_of
 
     tau = float(setup.options.abstraction.tau)
     connectivity = tube_connectivity(setup.tube, tau)

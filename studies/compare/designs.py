@@ -25,10 +25,21 @@ from pathlib import Path
 
 import numpy as np
 
+import systems.lqr  # noqa: F401 (imported before the peak is read: not the design's memory)
 from studies.compare.cases import comparison_case
 from studies.compare.lqr import design_lqr
 from studies.harness.config import DEFAULT_SEED
 from studies.harness.metadata import peak_rss_mb
+from systems.abcd import (
+    Controller,
+    SynthesisOptions,
+    abstract_plant,
+    solve_reach,
+    verify_controller,
+)
+from systems.abcd.diagnostics import diagnose_synthesis
+from systems.abcd.tuning import TuningProblem, measure_suggestion
+from systems.trajopt import Reference
 
 VERIFY_SAMPLES = {True: 300, False: 2000}
 """Points ``verify_controller`` checks per ABCD design (quick, full)."""
@@ -42,13 +53,10 @@ def design_record(case_name: str, controller: str, quick: bool, out: Path,
     """
     reference = None
     if reference_path is not None:
-        from systems.trajopt import Reference
-
         reference = Reference.load(reference_path)
     case = comparison_case(case_name, quick, reference)
     if case.abcd_variant(controller) is not None:
         return _abcd_record(case, controller, quick, out, seed)
-    import systems.lqr  # noqa: F401 (imported before the peak is read: not the design's memory)
 
     variants = {v.name: v for v in case.lqr_variants}
     if controller not in variants:
@@ -64,8 +72,6 @@ def design_record(case_name: str, controller: str, quick: bool, out: Path,
 
 
 def _abcd_record(case, variant: str, quick: bool, out: Path, seed: int) -> dict:
-    from systems.abcd import Controller, SynthesisOptions, abstract_plant, solve_reach
-
     setup = case.abcd_setup(variant)
     before = peak_rss_mb()
     start = time.perf_counter()
@@ -92,8 +98,6 @@ def _abcd_record(case, variant: str, quick: bool, out: Path, seed: int) -> dict:
 
 
 def _verify(setup, abstraction, controller, quick: bool, seed: int) -> dict:
-    from systems.abcd import verify_controller
-
     if not np.any(controller.value > 0):
         return {"samples": 0, "violations": 0, "summary": "nothing to verify (no cell needs an "
                 "input)"}
@@ -105,9 +109,6 @@ def _verify(setup, abstraction, controller, quick: bool, seed: int) -> dict:
 
 
 def _diagnostics(case, setup, abstraction, result) -> dict:
-    from systems.abcd.diagnostics import diagnose_synthesis
-    from systems.abcd.tuning import TuningProblem, measure_suggestion
-
     diagnostics = diagnose_synthesis(abstraction, result, initial_state=setup.initial_state,
                                      tube=setup.tube, reference=setup.reference,
                                      disturbance_bound=setup.options.disturbance_bound)

@@ -30,9 +30,14 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.systems.controllers import LinearQuadraticRegulator
 
 from systems.errors import NotAnEquilibriumError, SolverFailedError
+from systems.lqr import TwoStageTrackerOptions, design_two_stage_tracker
+from systems.lqr.stage2 import design_stage2
+from systems.lqr.tracker import TwoStageTracker
 from systems.trajopt.catalog import CART_POLE_SDF_TRACKER_WEIGHTS
+from systems.weights import validated_weights
 
 UNICYCLE_EXTENSION = 0.5
 """The unicycle tracker's reference runs this fraction of the tube's length past its end."""
@@ -79,7 +84,6 @@ class LqrDesign:
 
 def design_lqr(case, variant: LqrVariant) -> LqrDesign:
     """The two-stage tracker of ``variant`` on the case, or the stated replacement."""
-    from systems.lqr import TwoStageTrackerOptions, design_two_stage_tracker
 
     plant, reference = case.plant, case.lqr_reference
     start = time.perf_counter()
@@ -99,7 +103,6 @@ def design_lqr(case, variant: LqrVariant) -> LqrDesign:
 
 def why_no_stage1(plant, reference, variant: LqrVariant, error: Exception) -> str:
     """Why stage 1 fails at the reference's end: with u_f = u_ref(t_f) and at rest (u_f = 0)."""
-    from systems.lqr import TwoStageTrackerOptions, design_two_stage_tracker
 
     x_f, u_f = reference.x_final, reference.u_final
     residual = float(np.max(np.abs(plant.f(x_f, u_f))))
@@ -124,11 +127,6 @@ def moving_goal_tracker(plant, reference, Q, R):
     Raises SolverFailedError unless (A, B) are the same at the reference's two
     ends (a trim trajectory: the error dynamics are time-invariant).
     """
-    from pydrake.systems.controllers import LinearQuadraticRegulator
-
-    from systems.lqr.stage2 import design_stage2
-    from systems.lqr.tracker import TwoStageTracker
-    from systems.weights import validated_weights
 
     Q, R = validated_weights(Q, R, plant.n, plant.m)
     x_f, u_f = reference.x_final, reference.u_final

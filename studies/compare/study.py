@@ -70,6 +70,8 @@ from studies.harness.animations import record_safely
 from studies.harness.cli import study_main
 from studies.harness.config import StudyConfig
 from studies.harness.results import StudyResult
+from systems.abcd import Controller
+from systems.lqr import TwoStageTracker
 
 NAME = "compare"
 TITLE = "Which controller, when? Two-stage LQR against ABCD under the same disturbances"
@@ -111,9 +113,6 @@ def run(config: StudyConfig) -> StudyResult:
 
 def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result: StudyResult,
               tables: dict, stream: int) -> None:
-    from systems.abcd import Controller
-    from systems.lqr import TwoStageTracker
-
     case = comparison_case(name, config.quick)
     reference_path = _shared_reference(case, directory / "designs", result)
     records, controllers = {}, {}

@@ -9,13 +9,23 @@ from dataclasses import replace
 
 import numpy as np
 
+from systems.abcd import (
+    GrowthBound,
+    abstract_plant,
+    check_abstraction_size,
+    compiled_game,
+    solve_reach,
+    solve_safe,
+)
+from systems.abcd.abstraction import planned_engine
+from systems.abcd.kernel import CompiledField
+from systems.abcd.memory import synthesis_bytes
+from systems.abcd.successor import invariant_dimensions
+from systems.errors import MemoryLimitError
+
 
 def prepare(setup) -> tuple[float, str]:
     """Load or compile the kernels the case will use: (seconds, abstraction engine)."""
-    from systems.abcd import compiled_game
-    from systems.abcd.abstraction import planned_engine
-    from systems.abcd.kernel import CompiledField
-    from systems.abcd.successor import invariant_dimensions
 
     field = CompiledField(setup.plant)
     engine = planned_engine(field, setup.grid, setup.input_grid.centers(),
@@ -29,10 +39,6 @@ def prepare(setup) -> tuple[float, str]:
 
 def estimate_mb(setup, abstraction) -> float:
     """The refuse-first estimates of the abstraction and of its reach game, MiB."""
-    from systems.abcd import check_abstraction_size
-    from systems.abcd.memory import synthesis_bytes
-    from systems.abcd.successor import invariant_dimensions
-    from systems.errors import MemoryLimitError
 
     options = replace(setup.options.abstraction, memory_limit_bytes=1)
     try:
@@ -50,20 +56,15 @@ def estimate_mb(setup, abstraction) -> float:
 
 
 def _growth_of(setup):
-    from systems.abcd import GrowthBound
-
     return GrowthBound(matrix=setup.plant.growth_bound_matrix, box=setup.plant.state_box,
                        disturbance_bound=setup.options.disturbance_bound)
 
 
 def extra_games(name: str, setup, abstraction, result, options) -> dict:
     """Figures beside the reach game: numpy's engine on the vehicle, safety on the 4-D case."""
-    from systems.abcd import solve_reach, solve_safe
 
     extra = {}
     if name == "scots_vehicle_full_rk4":
-        from systems.abcd import abstract_plant
-
         numpy_options = replace(setup.options, abstraction=replace(setup.options.abstraction,
                                                                    engine="numpy"))
         start = time.perf_counter()

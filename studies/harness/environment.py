@@ -13,13 +13,11 @@ import logging
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import replace
-from typing import TYPE_CHECKING
 
+from studies.harness.config import StudyConfig
+from studies.harness.console import TqdmLoggingHandler
 from systems.errors import ParameterError
 from systems.executors import DASK, LOCAL, ExecutorOptions, open_executor
-
-if TYPE_CHECKING:
-    from studies.harness.config import StudyConfig
 
 
 def executor_options_from_arguments(parser: argparse.ArgumentParser,
@@ -46,8 +44,6 @@ LOG_FORMAT = "%(levelname)s %(name)s: %(message)s"
 def configure_logging() -> None:
     """The command lines' logging: INFO from the toolkit, WARNING and above from Dask, each
     record on a line of its own above the progress bar (studies/harness/console.py), on stderr."""
-    from studies.harness.console import TqdmLoggingHandler
-
     logging.basicConfig(level=logging.INFO, format=LOG_FORMAT,
                         handlers=[TqdmLoggingHandler()])
     for handler in logging.getLogger().handlers:

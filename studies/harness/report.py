@@ -1,6 +1,6 @@
 """The report of a main-job run: Markdown and self-contained HTML (figures embedded).
 
-Animations (Meshcat replays, ~2.2 MB each) are linked, not embedded: the links
+Animations (Meshcat replays, megabytes each) are linked, not embedded: the links
 are relative to the run directory, beside which they were written.
 
 Numbers follow studies/harness/formatting.py. In the headline table (the paper beside

@@ -175,7 +175,7 @@ CART_POLE_SDF_TRACK_HALF_LENGTH = 1.5
 CART_POLE_SDF_FINAL_TIME = 2.5
 CART_POLE_SDF_FREE_FINAL_TIME_BOUNDS = (1.5, 4.0)
 CART_POLE_SDF_TIME_WEIGHT = 200.0
-"""w of the free-t_f cost integral F^2 + w t_f, in N^2 (F^2 is ~1400 N^2 on average)."""
+"""w of the free-t_f cost integral F^2 + w t_f, in N^2 (so that t_f weighs against the effort)."""
 CART_POLE_SDF_SEGMENTS = 40
 CART_POLE_SDF_TRACKER_WEIGHTS = (np.diag([10.0, 10.0, 1.0, 1.0]), np.array([[0.01]]))
 """Q, R of the two-stage tracker the studies design on the cart_pole.sdf swing-up."""
