@@ -33,7 +33,7 @@ def case_table(records: list[dict], repeats: int, quick: bool) -> Table:
              "shortcut, numpy = the vectorized path. Compile: first run with empty kernel and "
              "numba caches (not in the abstraction time); later runs load the cache. Synthesis: "
              "the compiled engine. Peak RSS is the whole process: the interpreter with Drake, "
-             "numba and the loaded kernels (the column "RSS before the work") plus "
+             "numba and the loaded kernels (the column 'RSS before the work') plus "
              "the case's arrays; the estimate is the refuse-first bound of the abstraction's and "
              "the reach game's arrays. Winning cells: the paper's fixed point counts the "
              "target cells, SCOTS's get_size does not. Verification: verify_controller, fine "
