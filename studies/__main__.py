@@ -10,7 +10,8 @@ were. The README's results block is rewritten only with ``--update-readme``,
 and only from a complete full run of every study that passed.
 
 Chapters run at full size unless ``--quick``; benchmarks always run in their
-quick mode here (``python -m studies.bench_<name>`` runs one at full size).
+quick mode here (``python -m studies.bench.<name>`` runs one at full size,
+``python -m studies.bench`` all of them).
 
 ``--executor dask`` runs the Monte-Carlo batches of every study on one Dask
 LocalCluster started for the run (and stopped at its end); ``--scheduler

@@ -141,10 +141,18 @@ def run_study(name: str, run: Callable[[StudyConfig], StudyResult],
     return result
 
 
+def _module_name(module: str) -> str:
+    """``module``, or under ``python -m`` the name the interpreter ran as ``__main__``."""
+    spec = getattr(sys.modules.get(module), "__spec__", None)
+    return spec.name if module == "__main__" and spec is not None else module
+
+
 def study_main(name: str, title: str, run: Callable[[StudyConfig], StudyResult],
                argv: Sequence[str] | None = None) -> int:
-    """Command line of one study: ``python -m studies.<name> [--quick] [--seed S] [--out DIR]``."""
-    parser = argparse.ArgumentParser(prog=f"python -m studies.{name}", description=title)
+    """Command line of one study: ``python -m <its package> [--quick] [--seed S] [--out DIR]``
+    (``studies.chapter2``, ``studies.bench.trajopt``: the module of ``run``, less ``.study``)."""
+    module = _module_name(run.__module__).removesuffix(".study")
+    parser = argparse.ArgumentParser(prog=f"python -m {module}", description=title)
     add_common_arguments(parser)
     args = parser.parse_args(argv)
     args.executor_options = executor_options_from_arguments(parser, args)

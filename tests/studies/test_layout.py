@@ -66,7 +66,7 @@ def test_no_function_level_import_of_a_project_module():
     for name, path in _modules().items():
         for imported in _imports(path, False):
             root = imported.split(".")[0]
-            assert root not in PROJECT or root in OPTIONAL, f"{name} imports {imported} in a function"
+            assert root not in PROJECT or root in OPTIONAL, f"{name}: {imported} in a function"
 
 
 def test_at_most_a_dozen_top_level_modules():
