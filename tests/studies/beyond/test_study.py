@@ -37,7 +37,7 @@ def _table(result, title_start: str):
 
 
 def test_the_study_is_in_the_main_job():
-    assert ("beyond", "studies.beyond") in STUDIES
+    assert ("beyond", "studies.beyond.study") in STUDIES
 
 
 def test_quick_run_passes_every_check(quick_run):

@@ -6,16 +6,13 @@ import pytest
 from diagrams.abcd_loop import CellRegion
 from diagrams.records import INPUT_SIGNAL, STATE_SIGNAL, LoggedSignal, RunRecord
 from studies import STUDIES
-from studies.beyond.cart_pole import Q as BEYOND_Q
-from studies.beyond.cart_pole import swing_up_reference
-from studies.beyond.common import QUICK
-from studies.compare import _check_follows
 from studies.compare import study as compare
 from studies.compare.cases import CART_POLE, AbcdVariant, comparison_case
 from studies.compare.designs import design_record
 from studies.compare.judge import TubeJudge
 from studies.compare.lqr import design_lqr, shifted_tracker
 from studies.compare.runs import winning_ball_radius
+from studies.compare.study import _check_follows
 from studies.harness.cli import run_study
 from studies.harness.config import StudyConfig
 from studies.harness.metadata import environment_metadata
@@ -24,7 +21,7 @@ from studies.harness.results import StudyResult
 from systems.abcd import Controller, UniformGrid
 from systems.abcd.catalog import CART_POLE_DISTURBANCE as DISTURBANCE
 from systems.abcd.catalog import CART_POLE_ETA as ETA
-from systems.abcd.catalog import CART_POLE_TAU
+from systems.abcd.catalog import CART_POLE_TAU, CART_POLE_TUBE_SIZES
 from systems.abcd.diagnostics_measures import tube_connectivity
 from systems.box import Box
 from systems.errors import IdentityMismatchError, ParameterError
@@ -32,8 +29,11 @@ from systems.lqr import TwoStageTracker
 from systems.plants import Pendulum
 from systems.plants.cart_pole import cart_pole_sdf as cart_pole_plant
 from systems.trajopt.catalog import CART_POLE_SDF_FINAL_TIME as FINAL_TIME
+from systems.trajopt.catalog import CART_POLE_SDF_TRACKER_WEIGHTS, cart_pole_sdf_reference
 
 TAU = 0.1
+QUICK = CART_POLE_TUBE_SIZES[True]
+BEYOND_Q = CART_POLE_SDF_TRACKER_WEIGHTS[0]
 
 
 def line_judge() -> TubeJudge:
@@ -131,7 +131,8 @@ def test_the_certified_ball_of_a_hand_made_controller():
 @pytest.fixture(scope="module")
 def cart_pole_reference():
     """The beyond study's swing-up at quick sizes (fixed t_f, multiple shooting)."""
-    return swing_up_reference(cart_pole_plant(), QUICK).reference
+    return cart_pole_sdf_reference(cart_pole_plant(), QUICK.reference_starts,
+                                   QUICK.reference_workers).best
 
 
 def test_the_cart_pole_case_is_the_beyond_studys_tube_problem(cart_pole_reference):
@@ -140,9 +141,9 @@ def test_the_cart_pole_case_is_the_beyond_studys_tube_problem(cart_pole_referenc
     assert reference is cart_pole_reference and reference.t_f == pytest.approx(FINAL_TIME)
     assert case.lqr_reference is reference  # the trackers track the same swing-up
     tube = case.tube
-    np.testing.assert_allclose(tube.delta, QUICK.abcd_radius_cells * ETA)
-    assert case.t_start == pytest.approx(FINAL_TIME - QUICK.abcd_window)
-    assert case.window == pytest.approx(QUICK.abcd_window)
+    np.testing.assert_allclose(tube.delta, QUICK.radius_cells * ETA)
+    assert case.t_start == pytest.approx(FINAL_TIME - QUICK.window)
+    assert case.window == pytest.approx(QUICK.window)
     np.testing.assert_allclose(tube.node_states[0], reference.x(case.t_start).reshape(-1),
                                atol=1e-12)
     np.testing.assert_array_equal(case.setup.domain, np.flatnonzero(tube.domain))
@@ -171,8 +172,8 @@ def test_a_design_process_uses_the_reference_it_is_given(cart_pole_reference, tm
                            reference_path=path)
     assert "the beyond study's cart-pole weights" in record["note"]
     tracker = TwoStageTracker.load(tmp_path / "tracker.npz")
-    t_start = FINAL_TIME - QUICK.abcd_window
-    for s in (0.0, 0.1, QUICK.abcd_window):  # run time s = t - t_start
+    t_start = FINAL_TIME - QUICK.window
+    for s in (0.0, 0.1, QUICK.window):  # run time s = t - t_start
         np.testing.assert_allclose(tracker.x_ref.value(s).reshape(-1),
                                    cart_pole_reference.x(s + t_start).reshape(-1), atol=1e-9)
 
@@ -213,7 +214,7 @@ def test_a_variant_that_follows_the_diagnostics_is_checked_against_them():
 
 
 def test_compare_quick_writes_the_report_section(tmp_path):
-    assert ("compare", "studies.compare") in STUDIES
+    assert ("compare", "studies.compare.study") in STUDIES
     result = run_study(compare.NAME, compare.run, StudyConfig(out_dir=tmp_path, quick=True))
     assert result.passed, [c for c in result.checks if not c.passed]
     titles = [t.title for t in result.tables]
