@@ -1,8 +1,8 @@
 """What the parts of the ``beyond`` study share: sizes, the reference solve, table rows.
 
-The parts (``beyond_cartpole``, ``beyond_abcd``, ``beyond_acrobot``,
-``beyond_quadrotor``) each take the study's config, its :class:`Sizes`, the
-output directory and the :class:`~studies.harness.cli.StudyResult` they add
+The parts (``cart_pole``, ``abstraction``, ``acrobot``,
+``quadrotor``) each take the study's config, its :class:`Sizes`, the
+output directory and the :class:`~studies.harness.results.StudyResult` they add
 tables, figures, checks and notes to. References go into one table (every
 plant, method and final-time mode), Monte-Carlo experiments into another.
 """

@@ -98,7 +98,7 @@ class ComparisonCase:
     ----------
     name : str
     setup : CaseSetup
-        bench_abcd's case (plant, tube, grid, options, reference).
+        The ABCD catalog's case (plant, tube, grid, options, reference).
     t_start : float
         Reference time of the tube's first node (s = 0 of every run).
     window : float

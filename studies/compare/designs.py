@@ -1,7 +1,7 @@
 """Each design of the comparison in a fresh process: its time, its peak memory, its stored size.
 
 ``python -m studies.compare.designs --case NAME --controller C --record PATH --out PATH
-[--reference PATH] [--quick] [--seed S]`` builds the case (``compare_cases``; with the
+[--reference PATH] [--quick] [--seed S]`` builds the case (``studies.compare.cases``; with the
 reference the parent solved and saved, for the cases that solve one), designs controller C
 (an LQR variant or an ABCD variant), saves it to ``--out`` (a tracker or a
 controller ``.npz``) and writes a JSON record: design time, the process's peak
