@@ -25,7 +25,6 @@ from pathlib import Path
 
 import numpy as np
 
-import systems.lqr  # noqa: F401 (imported before the peak is read: not the design's memory)
 from studies.compare.cases import comparison_case
 from studies.compare.lqr import design_lqr
 from studies.harness.config import DEFAULT_SEED
