@@ -6,12 +6,17 @@ import numpy as np
 import pytest
 
 from systems.errors import ParameterError
-from systems.plants.cart_pole import cartpole
+from systems.plants.cart_pole import cart_pole_sdf, cartpole
 from systems.trajopt import CollocationOptions, solve_trajectory
 from systems.trajopt.catalog import (
+    CART_POLE_SDF_FINAL_TIME,
+    CART_POLE_SDF_REFERENCE_FORCE_LIMIT,
+    CART_POLE_SDF_TRACK_HALF_LENGTH,
     CARTPOLE_FORCE_LIMIT,
     PAPER_FINAL_TIME,
     REFERENCE_STARTS,
+    cart_pole_sdf_swing_up,
+    cart_pole_track_constraint,
     cartpole_swing_up,
     make_problem,
     nonlinear3d_transfer,
@@ -69,3 +74,15 @@ def test_paper_reference_is_the_best_start_and_deterministic():
     single = solve_trajectory(problem, CollocationOptions())
     assert reference.cost <= single.cost + 1e-9
     assert REFERENCE_STARTS.starts > 1
+
+
+def test_the_cart_pole_sdf_swing_up_keeps_the_track_and_its_reference_force():
+    plant = cart_pole_sdf()
+    fixed, free = cart_pole_sdf_swing_up(plant, False), cart_pole_sdf_swing_up(plant, True)
+    assert fixed.final_time == CART_POLE_SDF_FINAL_TIME and free.final_time is None
+    limit = CART_POLE_SDF_REFERENCE_FORCE_LIMIT
+    assert fixed.input_box.upper[0] == limit < plant.input_box.upper[0]
+    assert fixed.state_box.upper[0] == CART_POLE_SDF_TRACK_HALF_LENGTH
+    track = cart_pole_track_constraint()
+    inside, outside = track.function([1.0, 0, 0, 0], [0.0]), track.function([2.0, 0, 0, 0], [0.0])
+    assert inside[0] > 0 > outside[0]
