@@ -28,10 +28,10 @@ test-fast: $(STAMP)
 
 # The benchmarks at full size (the main job runs them at their quick sizes), into results/bench/.
 bench: $(STAMP)
-	$(PY) -m studies.bench_trajopt --out results/bench $(ARGS)
-	$(PY) -m studies.bench_monte_carlo --out results/bench $(ARGS)
-	$(PY) -m studies.bench_abcd --out results/bench $(ARGS)
-	$(PY) -m studies.bench_plants --out results/bench $(ARGS)
+	$(PY) -m studies.bench.trajopt --out results/bench $(ARGS)
+	$(PY) -m studies.bench.monte_carlo --out results/bench $(ARGS)
+	$(PY) -m studies.bench.abcd --out results/bench $(ARGS)
+	$(PY) -m studies.bench.plants --out results/bench $(ARGS)
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

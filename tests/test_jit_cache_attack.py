@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from systems import jit_modules
-from systems.abcd.kernel import CompiledField
+from systems.abcd.kernels.compiled_field import CompiledField
 from systems.abcd.successor import rk4_flow
 from systems.plants import Pendulum
 from systems.trajopt.dynamics import DynamicsDerivatives

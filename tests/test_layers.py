@@ -41,10 +41,7 @@ LAYERS = {
 }
 """Rank of each layer; two layers of one rank never import each other."""
 
-FUNCTION_LEVEL_ALLOWED: dict[tuple[str, str], str] = {
-    ("diagrams.engines", "diagrams.dask_runs"):
-        "imports distributed (the optional extra `dask`): only when a DaskExecutor is given",
-}
+FUNCTION_LEVEL_ALLOWED: dict[tuple[str, str], str] = {}
 """(importing module, imported project module) -> why it is imported inside a function. Only
 project modules that exist to wrap an optional dependency belong here (their import fails
 without it); generated kernels are loaded by ``systems.jit_modules``, not imported."""
@@ -247,11 +244,6 @@ def test_no_function_level_import_of_a_project_module():
                     + "\n".join(sorted(map(str, hidden))), pytrace=False)
 
 
-def test_the_allowlist_names_only_function_level_imports_that_exist():
-    present = {(e.source, e.target) for e in IMPORTS if e.function_level}
-    stale = sorted(set(FUNCTION_LEVEL_ALLOWED) - present)
-    assert not stale, f"allowlist entries with no such import (remove them): {stale}"
-
 
 def test_no_submodule_imports_its_own_package_facade():
     """(``__main__`` is the package's entry point, run after its ``__init__``: it may.)"""
@@ -293,7 +285,7 @@ def test_the_graph_reader_finds_circles_and_reads_imports():
     assert strongly_connected(graph) == [["a", "b", "c"], ["e"]]
     tree = ast.parse("from systems import box\nfrom systems.abcd import UniformGrid\n"
                      "def f():\n    import systems.plants.plant\n")
-    collector = _Collector("studies.console")
+    collector = _Collector("studies.harness.console")
     collector.visit(tree)
     assert [(i.target, i.function_level) for i in collector.imports] == [
         ("systems.box", False), ("systems.abcd", False), ("systems.plants.plant", True)]

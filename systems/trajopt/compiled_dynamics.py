@@ -25,7 +25,7 @@ Why compiled: the numpy form costs one numpy call (with its fixed overhead) per
 subexpression and per batched product whatever the number of points, so an RK4
 evaluation costs about stages x operations calls; the kernel runs the same
 recursion as one call of machine code, and where multiple shooting spends its
-solve time is measured in studies.bench_trajopt. The module is written once per
+solve time is measured in studies.bench.trajopt. The module is written once per
 plant text into the kernel directory (:mod:`systems.jit_modules`); numba caches
 the machine code beside it, so the compile is paid once per plant and machine.
 """

@@ -30,7 +30,7 @@ FULL_HESSIAN_MAX_VARIABLES = 150
 
 Full memory takes fewer major iterations on small programs, but its dense reduced-Hessian
 algebra makes each iteration cost O(variables^2), so above this size limited memory wins
-(the threshold is measured in studies.bench_trajopt: pendulum N = 20 below it, cart-pole
+(the threshold is measured in studies.bench.trajopt: pendulum N = 20 below it, cart-pole
 N = 40 above)."""
 
 COLLOCATION_DERIVATIVES = ("generated", "drake")

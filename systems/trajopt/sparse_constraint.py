@@ -36,13 +36,13 @@ SparseEvaluate = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 CONVERSION_S_PER_ENTRY = 25e-9
 """Cost model of :func:`chunk_count`, seconds: Drake's AutoDiffXd round trip per (row x
 variable) and (variable x variable) entry of one binding (extracting values and the seed,
-building the result). Set from a measurement in studies.bench_trajopt; only the ratio to
+building the result). Set from a measurement in studies.bench.trajopt; only the ratio to
 :data:`CALL_S` matters."""
 
 CALL_S = 40e-6
 """Cost model of :func:`chunk_count`, seconds: one vectorized numpy evaluation of the plant's
 generated f, A, B (or of a comparable block of array operations), whatever the number of
-points. Set from a measurement in studies.bench_trajopt."""
+points. Set from a measurement in studies.bench.trajopt."""
 
 
 def chunk_count(rows: int, variables: int, num_segments: int, calls_per_evaluation: int) -> int:

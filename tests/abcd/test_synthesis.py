@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from studies.bench_abcd import unicycle_reference
 from systems.abcd import (
     AbstractionOptions,
     Controller,
@@ -17,6 +16,7 @@ from systems.abcd import (
     solve_reach_stay,
     solve_safe,
 )
+from systems.abcd.catalog import unicycle_reference
 from systems.abcd.memory import synthesis_bytes
 from systems.abcd.successor import rk4_flow
 from systems.abcd.tube import TubeOptions, build_tube

@@ -56,11 +56,11 @@ def test_a_closed_loop_run_from_monte_carlo_replays_to_its_final_state(tmp_path)
     from diagrams.initial_states import samples_around_reference
     from diagrams.monte_carlo import MonteCarloOptions, run_monte_carlo
     from diagrams.tracking_judge import TrackingJudge
-    from studies.problems import pendulum_swing_up
     from systems.executors import InProcessExecutor
     from systems.lqr import TwoStageTrackerOptions, design_two_stage_tracker
     from systems.plants import Pendulum
     from systems.trajopt import CollocationOptions, solve_trajectory
+    from systems.trajopt.catalog import pendulum_swing_up
 
     plant = Pendulum()
     reference = solve_trajectory(replace(pendulum_swing_up(), final_input=np.zeros(1)),

@@ -81,8 +81,8 @@ def test_a_scene_refuses_states_it_cannot_draw(scene, states, message, tmp_path)
 
 
 def test_scene_for_plant_draws_each_plant_with_its_own_scene():
-    from studies.problems import cartpole
     from systems.plants import Nonlinear3D, Pendulum, PendulumParameters, Unicycle
+    from systems.plants.cart_pole import cartpole
     from systems.plants.scots_vehicle import ScotsVehicle
 
     assert "arm 0.7 m" in scene_for_plant(Pendulum(PendulumParameters(length=0.7))).description

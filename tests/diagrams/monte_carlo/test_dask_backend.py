@@ -27,7 +27,6 @@ from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import MonteCarloOptions, run_monte_carlo
 from diagrams.monte_carlo.records import ERROR, STAGE_BUDGET, STAGE_JUDGE, STAGE_WORKER, SUCCESS
 from diagrams.tracking_judge import TrackingJudge
-from studies.problems import paper_reference
 from systems.errors import ClosedLoopBuildError, MonteCarloInterrupted
 from systems.executors import (
     LOCAL_CLUSTER_HTTP,
@@ -38,6 +37,7 @@ from systems.executors import (
 )
 from systems.lqr.tracker import TwoStageTrackerOptions, design_two_stage_tracker
 from systems.plants import Pendulum, PendulumParameters
+from systems.trajopt.catalog import paper_reference
 from tests.diagrams.monte_carlo.fault_loops import TOLERANCE
 from tests.diagrams.monte_carlo.fault_loops import KillingJudge as _KillingJudge
 from tests.diagrams.monte_carlo.fault_loops import NanAbove as _NanAbove
