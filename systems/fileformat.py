@@ -9,9 +9,13 @@ JSON object::
 ``kind`` says what the file holds, ``format_version`` how it is laid out,
 and ``identity`` what it was made for: the plant (``Plant.identity()``:
 name, n, m, names, bounds, a hash of the dynamics) and whatever else the
-result depends on. :func:`load_arrays` refuses a file of another kind or an
-unknown version, and :class:`StoredArrays` checks each field (dtype, shape,
-range, finiteness) as it is read; every refusal is one
+result depends on; it is never empty. :func:`load_arrays` refuses anything but
+a regular file (a named pipe would block), a file of another kind, an unknown
+version or an empty identity; it reads only the members of the kind's layout,
+each after checking its ``.npy`` header (dtype, number of dimensions, a
+declared size that matches the stored bytes, a total within memory), and
+:class:`StoredArrays` checks each field (dtype, shape, range, finiteness) as
+it is read; every refusal is one
 :class:`~systems.errors.FileFormatError` naming the file and the field.
 :func:`check_identity` compares a stored identity with the object a result is
 bound to and raises :class:`~systems.errors.IdentityMismatchError` naming the
@@ -28,19 +32,33 @@ from __future__ import annotations
 
 import json
 import logging
+import math
+import os
+import stat
 import zipfile
 from collections.abc import Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from systems.errors import FileFormatError, IdentityMismatchError
+from systems.errors import (
+    FileFormatError,
+    IdentityMismatchError,
+    MemoryLimitError,
+    ParameterError,
+)
 
 _log = logging.getLogger(__name__)
 
 HEADER = "__format__"
 """Name of the header entry in every archive."""
+
+SCALAR_MEMBER_BYTES = 1 << 20
+"""Largest 0-d member (one number or one text) a file may declare, in bytes."""
+
+_NPY_MAGIC = b"\x93NUMPY"
 
 
 def npz_path(path: str | Path) -> Path:
@@ -51,9 +69,22 @@ def npz_path(path: str | Path) -> Path:
 
 def save_arrays(path: str | Path, kind: str, version: int, arrays: Mapping[str, np.ndarray],
                 identity: Mapping | None = None) -> Path:
-    """Write ``arrays`` and the header to ``path``; returns the path written."""
+    """Write ``arrays`` and the header to ``path``; returns the path written.
+
+    ``identity`` (what the result was made for) must not be empty: such a file
+    would bind to any plant, and :func:`load_arrays` refuses it.
+
+    Raises
+    ------
+    ParameterError
+        An empty ``identity``.
+    """
     if HEADER in arrays:
         raise ValueError(f"save_arrays: {HEADER!r} is reserved for the header")
+    if not identity:
+        raise ParameterError(f"save_arrays: the {kind} has an empty identity; a saved result "
+                             "must record what it was made for (Plant.identity()), since a file "
+                             "without one is refused on load")
     header = json.dumps({"kind": kind, "format_version": int(version),
                          "identity": dict(identity or {})}, sort_keys=True)
     path = npz_path(path)
@@ -127,38 +158,110 @@ class StoredArrays:
         return text
 
 
-def load_arrays(path: str | Path, kind: str, versions: Sequence[int]) -> StoredArrays:
-    """Open ``path`` as a ``kind`` file of one of ``versions``; every array is read eagerly.
+def load_arrays(path: str | Path, kind: str, versions: Sequence[int],
+                members: Mapping[str, int | None],
+                max_bytes: int | None = None) -> StoredArrays:
+    """Open ``path`` as a ``kind`` file of one of ``versions`` and read its ``members``.
+
+    ``members`` maps the name of every member of the kind's layout to the
+    number of dimensions it must have (None: any). Only these members are read
+    (anything else in the archive is ignored, never decompressed); a missing
+    one is reported by the accessor that asks for it. Before a member is read,
+    its ``.npy`` header is checked: no object dtype, the expected number of
+    dimensions, a declared size (shape x itemsize) equal to the bytes the
+    archive holds for it, at most :data:`SCALAR_MEMBER_BYTES` for a 0-d member,
+    and all members together at most ``max_bytes`` (default: the machine's
+    physical memory).
 
     Raises
     ------
     FileFormatError
-        Missing or unreadable file, no header (a file from before headers, or
-        not ours), another kind, or an unsupported version.
+        Missing, unreadable or non-regular file (a pipe, a directory, a
+        device), a single ``.npy`` array, no header (a file from before
+        headers, or not ours), another kind, an unsupported version, an empty
+        identity, or a member whose header is malformed or inconsistent
+        (naming the member).
+    MemoryLimitError
+        The declared members need more than ``max_bytes``.
     """
     path = Path(path)
+    with _open_regular(path, kind) as handle, _archive(handle, path, kind) as archive:
+        entries = {name[:-4]: info for info in archive.infolist()
+                   if (name := info.filename).endswith(".npy")}
+        if HEADER not in entries:
+            raise FileFormatError(f"{path}: has no {HEADER!r} header, so it was not written by "
+                                  f"this version of the toolkit; re-create the {kind}", str(path),
+                                  HEADER)
+        header = _read_member(archive, entries[HEADER], path, HEADER, 0)
+        stored_kind, version, identity = _header(header, path, kind, versions)
+        wanted = {name: entries[name] for name in members if name in entries}
+        declared = {name: _declared_member(archive, info, path, name, members[name])
+                    for name, info in wanted.items()}
+        _check_total(declared, path, max_bytes)
+        arrays = {name: _read_member(archive, info, path, name, members[name])
+                  for name, info in wanted.items()}
+    return StoredArrays(path, kind, version, identity, arrays)
+
+
+@contextmanager
+def _open_regular(path: Path, kind: str):
+    """``path`` opened for reading, refused unless it is a regular file (never blocks)."""
     try:
-        with np.load(path, allow_pickle=False) as data:
-            if not hasattr(data, "files"):
-                raise FileFormatError(f"{path}: holds a single array, not a {kind} archive",
-                                      str(path))
-            arrays = {name: data[name] for name in data.files}
-    except FileFormatError:
-        raise
+        mode = os.stat(path).st_mode
     except FileNotFoundError:
         raise FileFormatError(f"{path}: no such file", str(path)) from None
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError) as error:
+    except OSError as error:
+        raise FileFormatError(f"{path}: cannot be read ({error})", str(path)) from None
+    if not stat.S_ISREG(mode):
+        raise FileFormatError(f"{path}: is not a regular file (it is a {_file_type(mode)}); a "
+                              f"{kind} is loaded from a regular .npz file", str(path))
+    try:
+        handle = open(path, "rb", opener=_open_nonblocking)
+    except OSError as error:
+        raise FileFormatError(f"{path}: cannot be read ({error})", str(path)) from None
+    with handle:
+        if not stat.S_ISREG(os.fstat(handle.fileno()).st_mode):  # replaced since the stat
+            raise FileFormatError(f"{path}: is not a regular file", str(path))
+        yield handle
+
+
+def _open_nonblocking(path: str, flags: int) -> int:
+    return os.open(path, flags | os.O_NONBLOCK)
+
+
+def _file_type(mode: int) -> str:
+    for test, name in ((stat.S_ISDIR, "directory"), (stat.S_ISFIFO, "named pipe"),
+                       (stat.S_ISSOCK, "socket"), (stat.S_ISCHR, "character device"),
+                       (stat.S_ISBLK, "block device")):
+        if test(mode):
+            return name
+    return "special file"
+
+
+@contextmanager
+def _archive(handle, path: Path, kind: str):
+    """The zip archive in ``handle``; FileFormatError for a single array or a non-archive."""
+    if handle.read(len(_NPY_MAGIC)) == _NPY_MAGIC:
+        raise FileFormatError(f"{path}: holds a single .npy array, not a {kind} archive (.npz)",
+                              str(path))
+    handle.seek(0)
+    try:
+        archive = zipfile.ZipFile(handle)
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as error:
         raise FileFormatError(f"{path}: not a readable .npz archive of a {kind} "
                               f"({type(error).__name__}: {error}); the file is truncated, "
                               "corrupt or of another format", str(path)) from None
-    if HEADER not in arrays:
-        raise FileFormatError(f"{path}: has no {HEADER!r} header, so it was not written by this "
-                              f"version of the toolkit; re-create the {kind}", str(path), HEADER)
+    with archive:
+        yield archive
+
+
+def _header(value: np.ndarray, path: Path, kind: str, versions: Sequence[int]):
+    """(kind, version, identity) of the header entry, each checked."""
     try:
-        header = json.loads(str(arrays.pop(HEADER)))
+        header = json.loads(str(value))
         stored_kind, version = header["kind"], int(header["format_version"])
-        identity = dict(header.get("identity", {}))
-    except (ValueError, KeyError, TypeError) as error:
+        identity = header.get("identity", {})
+    except (ValueError, KeyError, TypeError, AttributeError) as error:
         raise FileFormatError(f"{path}: its {HEADER!r} header is malformed ({error})", str(path),
                               HEADER) from None
     if stored_kind != kind:
@@ -167,7 +270,73 @@ def load_arrays(path: str | Path, kind: str, versions: Sequence[int]) -> StoredA
     if version not in tuple(versions):
         raise FileFormatError(f"{path}: {kind} format version {version} is not supported (this "
                               f"toolkit reads {tuple(versions)})", str(path), "format_version")
-    return StoredArrays(path, kind, version, identity, arrays)
+    if not isinstance(identity, dict) or not identity:
+        raise FileFormatError(f"{path}: its header records no identity (what the {kind} was made "
+                              "for), so it could be bound to any plant; the file was altered or "
+                              f"not written by this toolkit: re-create the {kind}", str(path),
+                              "identity")
+    return stored_kind, version, identity
+
+
+def _member_error(path: Path, name: str, problem: str) -> FileFormatError:
+    return FileFormatError(f"{path}: member {name!r} {problem}; the file is corrupt or was not "
+                           "written by this toolkit", str(path), name)
+
+
+def _declared_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, path: Path, name: str,
+                     ndim: int | None) -> int:
+    """Bytes the member ``name`` declares in its .npy header, checked before it is read."""
+    try:
+        with archive.open(info) as stream:
+            version = np.lib.format.read_magic(stream)
+            if version == (1, 0):
+                shape, _, dtype = np.lib.format.read_array_header_1_0(stream)
+            elif version == (2, 0):
+                shape, _, dtype = np.lib.format.read_array_header_2_0(stream)
+            else:
+                raise ValueError(f"unsupported .npy version {version}")
+            offset = stream.tell()
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError, SyntaxError) as error:
+        raise _member_error(path, name, f"has an unreadable .npy header ({error})") from None
+    if dtype.hasobject:
+        raise _member_error(path, name, f"declares dtype {dtype} (Python objects)")
+    if ndim is not None and len(shape) != ndim:
+        raise _member_error(path, name, f"declares shape {shape}, expected {ndim} dimensions")
+    declared = math.prod(shape) * dtype.itemsize
+    held = info.file_size - offset
+    if declared != held:
+        raise _member_error(path, name, f"declares shape {shape} of {dtype} ({declared:,} bytes) "
+                                        f"but the archive holds {held:,} bytes for it")
+    if len(shape) == 0 and declared > SCALAR_MEMBER_BYTES:
+        raise _member_error(path, name, f"is a single {dtype} value of {declared:,} bytes, more "
+                                        f"than a scalar field may hold ({SCALAR_MEMBER_BYTES:,})")
+    return declared
+
+
+def _check_total(declared: Mapping[str, int], path: Path, max_bytes: int | None) -> None:
+    limit = _physical_memory() if max_bytes is None else int(max_bytes)
+    total = sum(declared.values())
+    if total > limit:
+        largest = max(declared, key=declared.__getitem__)
+        raise MemoryLimitError(f"{path}: its members need {total / 2**20:,.1f} MiB to load "
+                               f"(largest {largest!r}, {declared[largest] / 2**20:,.1f} MiB), more "
+                               f"than the limit {limit / 2**20:,.1f} MiB", total, limit)
+
+
+def _physical_memory() -> int:
+    return int(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+
+
+def _read_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, path: Path, name: str,
+                 ndim: int | None) -> np.ndarray:
+    """The array of one member (its header checked first by :func:`_declared_member`)."""
+    _declared_member(archive, info, path, name, ndim)
+    try:
+        with archive.open(info) as stream:
+            return np.lib.format.read_array(stream, allow_pickle=False)
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as error:
+        raise _member_error(path, name, f"cannot be read ({type(error).__name__}: {error}); the "
+                                        "file is truncated") from None
 
 
 def identity_differences(expected: Mapping, stored: Mapping) -> list[str]:

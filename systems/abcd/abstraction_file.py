@@ -19,6 +19,7 @@ import numpy as np
 
 from systems.abcd.file_fields import (
     FORMAT_VERSION,
+    GRID_MEMBERS,
     check_identity_agrees,
     file_identity,
     read_cells,
@@ -32,6 +33,9 @@ ABSTRACTION_KIND = "abcd_abstraction"
 
 _ARRAYS = ("inputs", "domain_cells", "avoid_cells", "post_offset", "post_extent", "radii",
            "measurement_error", "offset_min", "offset_max")
+MEMBERS = (dict(zip(_ARRAYS, (2, 1, 1, 2, 2, 2, 1, 1, 1), strict=True))
+           | dict.fromkeys(("tau", "num_transitions", "seconds", "inter_sample"), 0) | GRID_MEMBERS)
+"""The members of an abstraction file and their numbers of dimensions (the only ones read)."""
 
 
 def write_abstraction_file(path: str | Path, fields: Mapping) -> Path:
@@ -49,7 +53,7 @@ def write_abstraction_file(path: str | Path, fields: Mapping) -> Path:
 
 def read_abstraction_file(path: str | Path) -> dict:
     """The checked fields of an abstraction file, as ``Abstraction``'s keyword arguments."""
-    stored = load_arrays(path, ABSTRACTION_KIND, (FORMAT_VERSION,))
+    stored = load_arrays(path, ABSTRACTION_KIND, (FORMAT_VERSION,), MEMBERS)
     grid = read_grid(stored)
     n = grid.dim
     inputs = stored.array("inputs", ndim=2)

@@ -19,6 +19,7 @@ import numpy as np
 
 from systems.abcd.file_fields import (
     FORMAT_VERSION,
+    GRID_MEMBERS,
     check_identity_agrees,
     file_identity,
     read_cells,
@@ -30,6 +31,11 @@ from systems.fileformat import load_arrays, save_arrays
 
 CONTROLLER_KIND = "abcd_controller"
 """The ``kind`` in the header of a controller file."""
+
+MEMBERS = ({"inputs": 2, "cells": 1, "value": 1, "input_index": 1, "allowed": 2,
+            "goal_input": 1} | dict.fromkeys(("specification", "tau", "allowed_columns",
+                                              "inter_sample"), 0) | GRID_MEMBERS)
+"""The members of a controller file and their numbers of dimensions (the only ones read)."""
 
 
 def write_controller_file(path: str | Path, fields: Mapping) -> Path:
@@ -49,7 +55,7 @@ def write_controller_file(path: str | Path, fields: Mapping) -> Path:
 
 def read_controller_file(path: str | Path) -> dict:
     """The checked fields of a controller file, as ``Controller``'s keyword arguments."""
-    stored = load_arrays(path, CONTROLLER_KIND, (FORMAT_VERSION,))
+    stored = load_arrays(path, CONTROLLER_KIND, (FORMAT_VERSION,), MEMBERS)
     grid = read_grid(stored)
     specification = stored.text("specification", SPECIFICATIONS)
     check_identity_agrees(stored, "specification", specification)
@@ -65,6 +71,9 @@ def read_controller_file(path: str | Path) -> dict:
     if columns != M:
         raise stored.error("allowed_columns", f"is {columns}, the controller has {M} inputs")
     packed = stored.array("allowed", kind="u", shape=(W, (M + 7) // 8))
+    if packed.dtype != np.uint8:
+        raise stored.error("allowed", f"has dtype {packed.dtype}, expected uint8 (bit-packed "
+                                      "allowed inputs)")
     allowed = np.unpackbits(packed, axis=1, count=M).astype(bool)
     needs_input = np.ones(W, dtype=bool) if specification == "safe" else value > 0
     if specification in STAY_SPECIFICATIONS:

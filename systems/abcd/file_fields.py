@@ -19,6 +19,9 @@ from systems.fileformat import StoredArrays
 FORMAT_VERSION = 1
 """Format version of the abstraction and controller files."""
 
+GRID_MEMBERS = {"grid_origin": 1, "grid_eta": 1, "grid_counts": 1, "grid_periodic": 1}
+"""The grid's members in every abcd file and their numbers of dimensions."""
+
 
 def grid_identity(grid: UniformGrid) -> dict:
     """The grid as plain JSON data (part of every file's identity)."""

@@ -35,6 +35,11 @@ VERSION = 1
 ARRAYS = ("Q", "R", "Qf", "x_f", "u_f", "K_stage1", "S_stage1", "input_lower", "input_upper")
 SCALARS = ("t0", "t_f", "stage2_solve_s")
 TRAJECTORIES = ("K", "S", "k0", "x_ref", "u_ref")
+MEMBERS = (dict(zip(ARRAYS, (2, 2, 2, 1, 1, 2, 2, 1, 1), strict=True))
+           | dict.fromkeys(SCALARS + ("saturate",), 0)
+           | {f"{name}__{part}": ndim for name in TRAJECTORIES
+              for part, ndim in (("breaks", 1), ("coefficients", 4))})
+"""The members of a tracker file and their numbers of dimensions (the only ones read)."""
 SPAN_TOLERANCE = 1e-9
 """Trajectory breaks must start and end within this (relative to max(1, |t|)) of t0, t_f."""
 
@@ -62,7 +67,7 @@ def read_tracker_fields(path: str | Path) -> tuple[dict, dict]:
 
     ``fields`` holds the same names :func:`write_tracker_fields` takes.
     """
-    stored = load_arrays(path, KIND, (VERSION,))
+    stored = load_arrays(path, KIND, (VERSION,), MEMBERS)
     x_f = stored.array("x_f", ndim=1)
     u_f = stored.array("u_f", ndim=1)
     n, m = x_f.size, u_f.size

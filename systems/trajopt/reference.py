@@ -38,6 +38,10 @@ _TEXT_FIELDS = ("input_interpolation", "method", "solver", "status", "quality",
                 "quality_detail")
 _DIAGNOSTICS = ("cost", "build_s", "solve_s", "max_defect", "replay_final_error",
                 "replay_max_deviation", "replay_tolerance", "path_violation", "evaluation_s")
+FILE_MEMBERS = {"times": 1, "states": 2, "state_derivatives": 2, "inputs": 2, "goal": 1,
+                "left_state_derivatives": 2, "iterations": 0, "num_segments": 0,
+                "evaluations": 0} | dict.fromkeys(_TEXT_FIELDS + _DIAGNOSTICS, 0)
+"""The members of a reference file and their numbers of dimensions (the only ones read)."""
 
 
 def _diagnostic(value, name: str) -> float:
@@ -239,7 +243,15 @@ class Reference:
     # -- persistence --------------------------------------------------------------
 
     def save(self, path: str | Path) -> Path:
-        """Write ``.npz`` (plain arrays, no pickle), kind "reference", with the plant identity."""
+        """Write ``.npz`` (plain arrays, no pickle), kind "reference", with the plant identity.
+
+        Raises
+        ------
+        ParameterError
+            An empty ``plant_identity`` (a reference built by hand): the file
+            would bind to any plant, so it is refused; set ``plant_identity``
+            to the ``Plant.identity()`` of the plant it is for.
+        """
         arrays = {f.name: np.asarray(getattr(self, f.name)) for f in dataclasses.fields(self)
                   if f.name != "plant_identity"}
         return save_arrays(path, FILE_KIND, FORMAT_VERSION, arrays, self.plant_identity)
@@ -260,7 +272,7 @@ class Reference:
         IdentityMismatchError
             The reference was made for another plant.
         """
-        stored = load_arrays(path, FILE_KIND, (FORMAT_VERSION,))
+        stored = load_arrays(path, FILE_KIND, (FORMAT_VERSION,), FILE_MEMBERS)
         times = stored.array("times", ndim=1)
         K = times.size
         values = {

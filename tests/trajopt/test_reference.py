@@ -23,6 +23,7 @@ from systems.trajopt import (
     solve_trajectory,
 )
 from systems.trajopt.catalog import pendulum_swing_up
+from systems.trajopt.reference import FILE_MEMBERS
 
 
 @pytest.mark.parametrize("options", [CollocationOptions(), MultipleShootingOptions()])
@@ -74,7 +75,7 @@ def saved(tmp_path_factory):
 
 def _rewrite(path, target, change):
     """Copy the file with ``change(arrays, header)`` applied."""
-    stored = load_arrays(path, "reference", (1,))
+    stored = load_arrays(path, "reference", (1,), FILE_MEMBERS)
     arrays = dict(stored.arrays)
     header = {"kind": stored.kind, "format_version": stored.version,
               "identity": stored.identity}
@@ -85,7 +86,7 @@ def _rewrite(path, target, change):
 
 def test_file_records_kind_version_and_the_plant_identity(saved):
     reference, path = saved
-    stored = load_arrays(path, "reference", (1,))
+    stored = load_arrays(path, "reference", (1,), FILE_MEMBERS)
     assert stored.kind == "reference" and stored.version == 1
     assert stored.identity == Pendulum().identity() == reference.plant_identity
 
