@@ -5,6 +5,7 @@ import pytest
 
 from systems.abcd import Abstraction
 from systems.errors import FileFormatError
+from tests import hostile_files
 from tests.abcd.test_controller_file import _header, _live_offsets, _rewrite
 
 
@@ -23,3 +24,16 @@ def test_a_corrupted_abstraction_file_names_the_field(tmp_path, line_abstraction
     with pytest.raises(FileFormatError) as info:
         Abstraction.load(path)
     assert info.value.field == field, info.value
+
+
+@pytest.mark.parametrize("variant", hostile_files.VARIANTS)
+def test_a_hostile_abstraction_file_is_refused(tmp_path, line_abstraction, variant):
+    good = line_abstraction.save(tmp_path / "good.npz")
+    path, field = hostile_files.variant(variant, good, tmp_path, "domain_cells")
+    hostile_files.assert_refused(Abstraction.load, path, field)
+
+
+def test_an_unused_member_of_an_abstraction_file_is_never_read(tmp_path, line_abstraction):
+    path = line_abstraction.save(tmp_path / "a.npz")
+    hostile_files.unused_member(path, 64 * 2**20)
+    assert hostile_files.peak_bytes(Abstraction.load, path) < 32 * 2**20

@@ -7,6 +7,7 @@ import pytest
 
 from systems.abcd import Controller
 from systems.errors import FileFormatError
+from tests import hostile_files
 from tests.abcd.test_controller import _reach_controller
 
 
@@ -73,3 +74,25 @@ def test_truncated_and_text_controller_files_name_the_file(tmp_path, line_abstra
     text.write_text("not an archive")
     with pytest.raises(FileFormatError, match="notes.npz"):
         Controller.load(text)
+
+
+@pytest.mark.parametrize("variant", hostile_files.VARIANTS)
+def test_a_hostile_controller_file_is_refused(tmp_path, line_abstraction, variant):
+    good = _reach_controller(line_abstraction).save(tmp_path / "good.npz")
+    path, field = hostile_files.variant(variant, good, tmp_path, "value")
+    hostile_files.assert_refused(Controller.load, path, field)
+
+
+@pytest.mark.parametrize("dtype", [np.uint16, np.uint64, np.int8])
+def test_allowed_inputs_of_another_dtype_are_refused(tmp_path, line_abstraction, dtype):
+    path = _reach_controller(line_abstraction).save(tmp_path / "c.npz")
+    hostile_files.member_dtype(path, "allowed", dtype)
+    with pytest.raises(FileFormatError, match="'allowed' has dtype") as info:
+        Controller.load(path)
+    assert info.value.field == "allowed"
+
+
+def test_an_unused_member_of_a_controller_file_is_never_read(tmp_path, line_abstraction):
+    path = _reach_controller(line_abstraction).save(tmp_path / "c.npz")
+    hostile_files.unused_member(path, 64 * 2**20)
+    assert hostile_files.peak_bytes(Controller.load, path) < 32 * 2**20

@@ -9,6 +9,7 @@ from systems.errors import FileFormatError
 from systems.fileformat import HEADER
 from systems.lqr.tracker import TwoStageTracker, TwoStageTrackerOptions, design_two_stage_tracker
 from systems.lqr.tracker_file import KIND
+from tests import hostile_files
 
 Q = np.diag([10.0, 1.0])
 R = np.array([[20.0]])
@@ -89,3 +90,16 @@ def test_truncated_text_and_headerless_files_name_the_file(saved, tmp_path):
         with pytest.raises(FileFormatError, match=problem) as info:
             TwoStageTracker.load(bad)
         assert info.value.path == str(bad)
+
+
+@pytest.mark.parametrize("variant", hostile_files.VARIANTS)
+def test_a_hostile_tracker_file_is_refused(saved, tmp_path, variant):
+    path, field = hostile_files.variant(variant, saved[1], tmp_path, "x_f")
+    hostile_files.assert_refused(TwoStageTracker.load, path, field)
+
+
+def test_an_unused_member_of_a_tracker_file_is_never_read(saved, tmp_path):
+    path = tmp_path / "padded.npz"
+    path.write_bytes(saved[1].read_bytes())
+    hostile_files.unused_member(path, 64 * 2**20)
+    assert hostile_files.peak_bytes(TwoStageTracker.load, path) < 32 * 2**20

@@ -24,6 +24,7 @@ from systems.trajopt import (
 )
 from systems.trajopt.catalog import pendulum_swing_up
 from systems.trajopt.reference import FILE_MEMBERS
+from tests import hostile_files
 
 
 @pytest.mark.parametrize("options", [CollocationOptions(), MultipleShootingOptions()])
@@ -172,3 +173,23 @@ def test_sampling_times_are_checked():
     with pytest.raises(ParameterTypeError):
         reference.x("0.5")
     assert json.dumps(reference.plant_identity) == "{}"
+
+
+@pytest.mark.parametrize("variant", hostile_files.VARIANTS)
+def test_a_hostile_reference_file_is_refused(saved, tmp_path, variant):
+    path, field = hostile_files.variant(variant, saved[1], tmp_path, "times")
+    hostile_files.assert_refused(Reference.load, path, field)
+
+
+def test_an_unused_member_of_a_reference_file_is_never_read(saved, tmp_path):
+    path = tmp_path / "padded.npz"
+    path.write_bytes(saved[1].read_bytes())
+    hostile_files.unused_member(path, 64 * 2**20)
+    assert hostile_files.peak_bytes(Reference.load, path) < 32 * 2**20
+
+
+def test_a_reference_without_identity_is_not_saved(tmp_path):
+    reference = Reference(times=[0.0, 1.0], states=np.zeros((2, 2)),
+                          state_derivatives=np.zeros((2, 2)), inputs=np.zeros((1, 2)))
+    with pytest.raises(ParameterError, match="empty identity"):
+        reference.save(tmp_path / "hand_made.npz")
