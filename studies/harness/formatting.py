@@ -13,11 +13,24 @@ Headers (:func:`column_header`): the unit is written in brackets at the end,
 unit as the last word (``"wall s"``, ``"peak RSS MB"``) or after an underscore
 (``"build_s"``, ``"solve_ms"``), is shown in that form, so every study's
 tables read alike; the records (summary.json) keep the names as written.
+
+Text in Markdown (:func:`markdown_text`): every name, title, cell, caption and
+note that reaches ``report.md`` is written as literal text, since names are
+user input (a URDF robot's name, a plant's state names): ``&``, ``<``, ``>``
+as HTML entities (no tag survives), the Markdown punctuation (backslash,
+backtick, ``*``, ``_`` outside a word, brackets, ``|``, ``~``) backslash-escaped (no code,
+emphasis, link or table cell boundary), line breaks and
+other control characters as spaces (a row stays one row). Link targets
+(:func:`markdown_link_target`) are percent-encoded. ``report.html`` escapes
+with ``html.escape`` instead.
 """
 
 from __future__ import annotations
 
+import html
 import math
+import re
+from urllib.parse import quote
 
 import numpy as np
 
@@ -89,6 +102,35 @@ def column_header(name: str) -> str:
         if found and head.strip() and unit in UNITS and (separator == " " or unit.islower()):
             return f"{head.strip()} [{UNITS[unit]}]"
     return name
+
+
+_MARKDOWN_PUNCTUATION = re.compile(r"([\\`*\[\]|~]|(?<![^\W_])_|_(?![^\W_]))")
+"""Backslash, backtick, ``*``, brackets, ``|``, ``~``, and ``_`` unless inside a word (CommonMark
+never reads an intraword underscore as emphasis: ``S_stage1`` stays as it is)."""
+_CONTROL = re.compile(r"[\x00-\x1f\x7f\x85\u2028\u2029]+")
+
+
+def markdown_text(value) -> str:
+    """``value`` (any object, shown by ``str``) as literal inline Markdown text (module doc)."""
+    text = _CONTROL.sub(" ", str(value))
+    return _MARKDOWN_PUNCTUATION.sub(r"\\\1", html.escape(text, quote=False))
+
+
+def markdown_link_target(target: str) -> str:
+    """A relative path or URL as a Markdown link target: percent-encoded, ``/`` kept."""
+    return quote(str(target), safe="/")
+
+
+def markdown_table(title: str, headers: list[str], rows: list[list[str]], note: str = "") -> str:
+    """A bold title, then a Markdown table of the already formatted ``rows``, every cell
+    literal text (:func:`markdown_text`), then the note."""
+    lines = [f"**{markdown_text(title)}**", "",
+             "| " + " | ".join(markdown_text(h) for h in headers) + " |",
+             "|" + "---|" * len(headers)]
+    lines += ["| " + " | ".join(markdown_text(cell) for cell in row) + " |" for row in rows]
+    if note:
+        lines += ["", markdown_text(note)]
+    return "\n".join(lines)
 
 
 def _integer(value: int) -> str:

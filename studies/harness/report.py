@@ -17,7 +17,14 @@ import base64
 import html
 from pathlib import Path
 
-from studies.harness.formatting import SIGNIFICANT_FIGURES, format_cell, significant_digits
+from studies.harness.formatting import (
+    SIGNIFICANT_FIGURES,
+    format_cell,
+    markdown_link_target,
+    markdown_table,
+    markdown_text,
+    significant_digits,
+)
 from studies.harness.results import StudyResult, Table
 
 README_BEGIN = ("<!-- results:begin (written by `python -m studies --update-readme` from a "
@@ -81,29 +88,38 @@ def _relative(path: Path, root: Path) -> str:
 
 
 def write_markdown(results: list[StudyResult], metadata: dict, out_dir: Path) -> Path:
+    """``report.md``; every name, cell, title, caption and note is literal text
+    (studies/harness/formatting.py :func:`markdown_text`: no raw tag, no broken table or link)."""
+    text, target = markdown_text, markdown_link_target
     lines = ["# Results", ""]
-    lines += _metadata_lines(results, metadata)
-    lines += ["", headline_table(results).to_markdown()]
+    lines += [f"- {text(line[2:])}" for line in _metadata_lines(results, metadata)]
+    lines += ["", _markdown_table(headline_table(results))]
     for result in results:
-        lines += ["", f"## {result.title}", ""]
+        lines += ["", f"## {text(result.title)}", ""]
         lines.append(f"Status: **{'passed' if result.passed else 'FAILED'}**, "
                      f"{result.elapsed_s:.1f} s.")
         for note in result.notes:
-            lines += ["", note]
+            lines += ["", text(note)]
         for table in result.tables:
-            lines += ["", table.to_markdown()]
+            lines += ["", _markdown_table(table)]
         if result.checks:
             lines += ["", "Checks:", ""]
-            lines += [f"- [{'x' if c.passed else ' '}] {c.name}: {c.detail}" for c in result.checks]
+            lines += [f"- [{'x' if c.passed else ' '}] {text(c.name)}: {text(c.detail)}"
+                      for c in result.checks]
         for path, caption in result.figures:
-            lines += ["", f"![{caption}]({_relative(path, out_dir)})", "", f"*{caption}*"]
+            lines += ["", f"![{text(caption)}]({target(_relative(path, out_dir))})", "",
+                      f"*{text(caption)}*"]
         if result.animations:
             lines += ["", ANIMATIONS_INTRO, ""]
-            lines += [f"- [{a.caption}]({_relative(a.path, out_dir)}) ({a.describe()})"
-                      for a in result.animations]
+            lines += [f"- [{text(a.caption)}]({target(_relative(a.path, out_dir))}) "
+                      f"({text(a.describe())})" for a in result.animations]
     path = out_dir / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def _markdown_table(table: Table) -> str:
+    return markdown_table(table.title, table.headers(), table.formatted_rows(), table.note)
 
 
 def _metadata_lines(results: list[StudyResult], metadata: dict) -> list[str]:

@@ -1,9 +1,20 @@
-"""Numbers and headers in the tables: significant figures, integers, units in brackets."""
+"""Numbers and headers in the tables: significant figures, integers, units in brackets; names in
+Markdown as literal text."""
+
+import re
 
 import numpy as np
 import pytest
 
-from studies.harness.formatting import column_header, format_cell, format_number, significant_digits
+from studies.harness.formatting import (
+    column_header,
+    format_cell,
+    format_number,
+    markdown_link_target,
+    markdown_table,
+    markdown_text,
+    significant_digits,
+)
 from studies.harness.results import Table
 
 
@@ -65,3 +76,32 @@ def test_a_table_formats_every_cell_and_keeps_the_records_raw():
     assert "| case | solve [s] | paper |" in table.to_markdown()
     assert "| a | 0.0223 | 230.8806 |" in table.to_markdown()
     assert table.to_records() == [{"case": "a", "solve_s": 0.0223473, "paper": 230.8806}]
+
+
+HOSTILE_NAMES = ["<script>alert(1)</script>", "a|b", "line\nbreak", "x](y",
+                 "<img src=x onerror=alert(1)>", "*bold* _it_ `code` ~~s~~ [l]: u", "back\\|slash"]
+
+
+def unescaped_pipes(line: str) -> int:
+    """The "|" of a Markdown line that are not backslash-escaped (cell boundaries)."""
+    return len(re.findall(r"(?<!\\)(?:\\\\)*\|", line))
+
+
+@pytest.mark.parametrize("name", HOSTILE_NAMES)
+def test_markdown_text_is_literal(name):
+    text = markdown_text(name)
+    assert "<" not in text and ">" not in text and "\n" not in text
+    assert unescaped_pipes(text) == 0
+    assert not re.search(r"(?<!\\)(?:\\\\)*[\[\]`*~]", text)  # no unescaped markup
+    assert markdown_text("S_stage1 x86_64") == "S_stage1 x86_64"  # intraword "_" stays
+
+
+def test_a_markdown_table_of_hostile_names_keeps_its_columns():
+    table = markdown_table("<script>alert(1)</script>", ["name", "a|b", "line\nbreak"],
+                           [[name, "1", name] for name in HOSTILE_NAMES], note="x](y")
+    lines = table.splitlines()
+    rows = [line for line in lines if line.startswith("|")]
+    assert len(rows) == 2 + len(HOSTILE_NAMES)
+    assert all(unescaped_pipes(row) == 4 for row in rows)
+    assert "<" not in table and "](" not in table.replace("\\](", "")
+    assert markdown_link_target("demo/fig (1)].png") == "demo/fig%20%281%29%5D.png"

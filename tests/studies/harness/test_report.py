@@ -1,11 +1,14 @@
 """The report: headline rows, Markdown and self-contained HTML, and the README block."""
 
+import re
+
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from diagrams.animation import Animation  # noqa: E402
+from studies.harness.formatting import markdown_text
 from studies.harness.metadata import environment_metadata
 from studies.harness.report import (  # noqa: E402,E501
     README_BEGIN,
@@ -15,6 +18,7 @@ from studies.harness.report import (  # noqa: E402,E501
     write_markdown,
 )
 from studies.harness.results import StudyResult, Table
+from tests.studies.harness.test_formatting import HOSTILE_NAMES, unescaped_pipes
 
 
 def _result(tmp_path):
@@ -85,6 +89,32 @@ def test_the_headline_sets_ours_to_the_papers_printed_precision(tmp_path):
     result.compare("pendulum", "CPU s", 2.01, 0.0223473)
     result.compare("pendulum", "runs", "1000/1000 (plotted)", "1000/1000")
     markdown = write_markdown([result], environment_metadata(1), tmp_path).read_text()
-    assert "| pendulum | S_stage1[1,1] | 230.8806 | 230.8806 | 1.0000002 |" in markdown
+    assert "| pendulum | S_stage1\\[1,1\\] | 230.8806 | 230.8806 | 1.0000002 |" in markdown
     assert "| pendulum | CPU s | 2.01 | 0.0223 | 0.0111 |" in markdown
     assert "| pendulum | runs | 1000/1000 (plotted) | 1000/1000 | - |" in markdown
+
+
+def test_names_reach_report_md_as_literal_text(tmp_path):
+    """A plant or state name (a URDF robot's name is user input) never becomes markup."""
+    names = HOSTILE_NAMES
+    figure = tmp_path / "fig (1)].png"
+    plt.figure(figsize=(1, 1))
+    plt.savefig(figure)
+    plt.close("all")
+    result = StudyResult("demo", names[0], elapsed_s=1.0)
+    result.tables.append(Table(names[1], ["plant", *names[2:4]], [[n, n, 1.5] for n in names],
+                               note=names[4]))
+    result.figures.append((figure, names[3]))
+    result.notes.append(names[4])
+    result.compare(names[0], names[2], 1.0, 2.0)
+    result.check(names[3], True, names[1])
+    result.animations.append(Animation(figure, names[3], 2, 30.0, 1.0, (0.0, 1.0)))
+    markdown = write_markdown([result], environment_metadata(7), tmp_path).read_text()
+    assert "<script" not in markdown and "<img" not in markdown
+    lines = markdown.splitlines()
+    rows = [line for line in lines if line.startswith("|")]
+    assert len(rows) == 3 + 2 + len(names)  # headline header, rule, row; table header, rule
+    assert [unescaped_pipes(row) for row in rows] == [6] * 3 + [4] * (2 + len(names))
+    image = next(line for line in lines if line.startswith("!["))
+    assert re.fullmatch(r"!\[[^()]*\]\(fig%20%281%29%5D\.png\)", image.replace("\\](", "")), image
+    assert "- [x] " in markdown and f"## {markdown_text(names[0])}" in markdown
