@@ -192,14 +192,14 @@ def load_arrays(path: str | Path, kind: str, versions: Sequence[int],
             raise FileFormatError(f"{path}: has no {HEADER!r} header, so it was not written by "
                                   f"this version of the toolkit; re-create the {kind}", str(path),
                                   HEADER)
-        header = _read_member(archive, entries[HEADER], path, HEADER, 0)
+        _declared_member(archive, entries[HEADER], path, HEADER, 0)
+        header = _read_member(archive, entries[HEADER], path, HEADER)
         stored_kind, version, identity = _header(header, path, kind, versions)
         wanted = {name: entries[name] for name in members if name in entries}
         declared = {name: _declared_member(archive, info, path, name, members[name])
                     for name, info in wanted.items()}
         _check_total(declared, path, max_bytes)
-        arrays = {name: _read_member(archive, info, path, name, members[name])
-                  for name, info in wanted.items()}
+        arrays = {name: _read_member(archive, info, path, name) for name, info in wanted.items()}
     return StoredArrays(path, kind, version, identity, arrays)
 
 
@@ -327,10 +327,9 @@ def _physical_memory() -> int:
     return int(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
 
 
-def _read_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, path: Path, name: str,
-                 ndim: int | None) -> np.ndarray:
-    """The array of one member (its header checked first by :func:`_declared_member`)."""
-    _declared_member(archive, info, path, name, ndim)
+def _read_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, path: Path,
+                 name: str) -> np.ndarray:
+    """The array of one member, whose header :func:`_declared_member` has checked."""
     try:
         with archive.open(info) as stream:
             return np.lib.format.read_array(stream, allow_pickle=False)
