@@ -59,7 +59,13 @@ LOCAL_CLUSTER_HTTP = "127.0.0.1:0"
 """Where a LocalCluster's scheduler serves HTTP (Dask always starts it): this machine only, on a
 free port (the default 8787 warns when taken, e.g. by a second cluster)."""
 
-_ADDRESS = re.compile(r"^((tcp|tls|ucx|ws|wss|inproc)://)?[^\s/][^\s]*$")
+REMOTE_SCHEMES = ("tcp", "tls", "ws", "wss")
+"""The address schemes of a remote Dask scheduler (``tcp`` when none is given); ``tls`` and
+``wss`` need Dask's TLS configuration (``distributed.comm.tls.*``). ``inproc`` is a scheduler
+in this process, never a remote one; ``ucx`` needs the UCX package, not a dependency here."""
+
+_ADDRESS = re.compile(r"^(?:(?P<scheme>[A-Za-z][A-Za-z0-9+.-]*)://)?"
+                      r"(?P<host>\[[0-9A-Fa-f:.]+\]|[^\s/:\[\]]+):(?P<port>[0-9]{1,5})/?$")
 
 
 @dataclass(frozen=True)
@@ -102,9 +108,7 @@ class ExecutorOptions:
             if not isinstance(self.scheduler, str):
                 raise ParameterTypeError(f"ExecutorOptions.scheduler must be an address string "
                                          f"like 'tcp://host:8786', got {self.scheduler!r}")
-            if not _ADDRESS.match(self.scheduler):
-                raise ParameterError(f"ExecutorOptions.scheduler {self.scheduler!r} is not a "
-                                     "scheduler address; give e.g. 'tcp://host:8786'")
+            check_scheduler_address(self.scheduler)
             if self.kind != DASK:
                 raise ParameterError(f"ExecutorOptions.scheduler is {self.scheduler!r} but kind "
                                      f"is {self.kind!r}; a scheduler address needs kind 'dask'")
@@ -258,15 +262,7 @@ def start_dask(options: ExecutorOptions) -> DaskExecutor:
             "with pip install 'drake-guaranteed-control[dask]'") from None
     if options.scheduler is None:
         return _local_cluster(options, Client, LocalCluster, dask.config)
-    try:
-        _check_listening(options.scheduler, options.connect_timeout_s)
-        client = Client(options.scheduler, timeout=options.connect_timeout_s,
-                        set_as_default=False)
-    except (OSError, TimeoutError) as error:
-        raise ExecutorStartError(
-            f"no Dask scheduler answered at ExecutorOptions.scheduler {options.scheduler!r} "
-            f"within {options.connect_timeout_s:g} s ({error}); start one with `dask scheduler` "
-            "and give the address it prints") from None
+    client = _connect(options, Client)
     try:
         client.wait_for_workers(1, timeout=options.worker_wait_s)
     except (OSError, TimeoutError):
@@ -282,18 +278,63 @@ def start_dask(options: ExecutorOptions) -> DaskExecutor:
                         owns_client=True)
 
 
-def _check_listening(address: str, timeout_s: float) -> None:
-    """OSError unless something listens at a tcp://host:port address (other schemes pass).
+def check_scheduler_address(address: str) -> tuple[str, str, int]:
+    """``(scheme, host, port)`` of a remote scheduler address such as ``tcp://host:8786``.
 
-    A plain socket first: a Client that fails to connect leaves its event-loop thread
-    running in this process (a behaviour of distributed's Client), and a later fork would copy
-    it."""
-    scheme, _, rest = address.rpartition("://")
-    host, _, port = rest.rpartition(":")
-    if scheme not in ("", "tcp") or not host or not port.isdigit():
-        return
-    with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
-        pass
+    The scheme is one of ``REMOTE_SCHEMES`` (``tcp`` when none is given), the host is not
+    empty and the port lies in 1..65535. Raises ParameterError naming the address and the fix.
+    """
+    match = _ADDRESS.match(address)
+    scheme = (match.group("scheme") or "tcp").lower() if match else ""
+    if match is None or scheme not in REMOTE_SCHEMES or not 0 < int(match.group("port")) < 2**16:
+        given = address.partition("://")[0] if "://" in address else ""
+        why = (f"its scheme {given!r} is not one of a remote scheduler's "
+               f"({', '.join(REMOTE_SCHEMES)})" if given and given.lower() not in REMOTE_SCHEMES
+               else "it needs a host and a port in 1..65535")
+        raise ParameterError(f"ExecutorOptions.scheduler {address!r} is not a scheduler "
+                             f"address: {why}; give e.g. 'tcp://host:8786' (`dask scheduler` "
+                             "prints it)")
+    return scheme, match.group("host").strip("[]"), int(match.group("port"))
+
+
+def _connect(options: ExecutorOptions, client_class):
+    """A Client connected to ``options.scheduler``, or ExecutorStartError (one sentence).
+
+    A plain socket first: a Client that fails to connect leaves its event-loop thread running
+    in this process (a later fork would copy it) and its ``__del__`` waits twice the timeout
+    for a scheduler that never answered; a Client whose constructor raised anyway is closed
+    at once (:func:`_discard`)."""
+    scheme, host, port = check_scheduler_address(options.scheduler)
+    failure = (f"no Dask scheduler answered at ExecutorOptions.scheduler {options.scheduler!r} "
+               f"within {options.connect_timeout_s:g} s")
+    try:
+        with socket.create_connection((host, port), timeout=options.connect_timeout_s):
+            pass
+    except OSError as error:
+        raise ExecutorStartError(f"{failure} ({error.strerror or error}); start one with "
+                                 "`dask scheduler` and give the address it prints") from None
+    client = client_class.__new__(client_class)
+    try:
+        client.__init__(options.scheduler, timeout=options.connect_timeout_s,
+                        set_as_default=False)
+    except Exception as error:  # TypeError (no TLS context), ValueError, OSError, TimeoutError
+        _discard(client)
+        hint = (" (a TLS address needs Dask's TLS configuration, distributed.comm.tls.*)"
+                if scheme in ("tls", "wss") else "")
+        raise ExecutorStartError(f"{failure}: {type(error).__name__}: {error}{hint}; check the "
+                                 "address `dask scheduler` printed") from None
+    return client
+
+
+def _discard(client) -> None:
+    """Mark a half-made Client closed and stop its event-loop thread: nothing waits at exit."""
+    client.status = "closed"
+    runner = getattr(client, "_loop_runner", None)
+    if runner is not None:
+        try:
+            runner.stop()
+        except Exception:  # a loop that never started
+            _log.debug("the half-made Dask client's loop did not stop cleanly", exc_info=True)
 
 
 def _local_cluster(options: ExecutorOptions, client_class, cluster_class, config) -> DaskExecutor:

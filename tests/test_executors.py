@@ -1,6 +1,9 @@
 """Choosing the executor: options checked, the local default, an existing or empty cluster."""
 
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -106,3 +109,57 @@ def test_an_existing_cluster_runs_the_batch_and_outlives_the_block():
         np.testing.assert_array_equal(result.metrics, expected.metrics)
         assert executor.client.status == "closed"  # our client, not their cluster
         assert len(existing.scheduler_info["workers"]) == 1
+
+
+@pytest.mark.parametrize("address, message", [
+    ("inproc://nothing", "its scheme 'inproc' is not one of a remote scheduler's"),
+    ("ucx://127.0.0.1:8786", "its scheme 'ucx' is not one of"),
+    ("tcp://", "needs a host and a port"),
+    ("tcp://127.0.0.1", "needs a host and a port"),
+    ("tcp://127.0.0.1:99999", "needs a host and a port in 1..65535"),
+])
+def test_an_address_that_is_no_remote_scheduler_is_refused_before_connecting(address, message):
+    with pytest.raises(ParameterError, match=message):
+        ExecutorOptions(kind=DASK, scheduler=address)
+
+
+def test_addresses_of_every_remote_scheme_are_accepted():
+    for address in ("tcp://10.0.0.5:8786", "tls://host:8786", "ws://host:8786",
+                    "wss://host:8786", "host:8786", "tcp://[::1]:8786"):
+        assert ExecutorOptions(kind=DASK, scheduler=address).scheduler == address
+
+
+_HALF_MADE_CLIENT = """
+import socket, sys, threading, time
+from systems.errors import ExecutorStartError
+from systems.executors import DASK, ExecutorOptions, open_executor
+listener = socket.socket()
+listener.bind(("127.0.0.1", 0))
+listener.listen(8)
+port = listener.getsockname()[1]
+for address in ("tls://127.0.0.1:1", f"tls://127.0.0.1:{port}"):
+    try:
+        with open_executor(ExecutorOptions(kind=DASK, scheduler=address,
+                                           connect_timeout_s=20.0)):
+            pass
+    except ExecutorStartError as error:
+        print("refused:", error)
+print("threads:", threading.active_count())
+"""
+
+
+def test_a_tls_address_without_tls_fails_fast_and_leaves_no_client_to_stall_at_exit():
+    """A Client whose constructor raised (TypeError: no TLS context) used to wait twice its
+    timeout in ``__del__`` (40 s here) and to leave its event-loop thread running."""
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, "-c", _HALF_MADE_CLIENT], capture_output=True,
+                          text=True, timeout=120, cwd=Path(__file__).resolve().parents[1])
+    elapsed = time.perf_counter() - start
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0].startswith("refused: no Dask scheduler answered") and \
+        "Connection refused" in lines[0]
+    assert lines[1].startswith("refused:") and "TypeError" in lines[1] and \
+        "TLS configuration" in lines[1]
+    assert lines[2] == "threads: 1"
+    assert "Client.__del__" not in done.stderr and elapsed < 20.0

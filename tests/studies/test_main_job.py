@@ -243,3 +243,23 @@ def test_a_scheduler_that_does_not_answer_exits_2_before_anything_runs(fake_regi
                  "--out", str(fake_registry)])
     assert code == 2 and "no Dask scheduler answered at" in capsys.readouterr().err
     assert not fake_registry.exists() or not _runs(fake_registry)
+
+
+@pytest.mark.parametrize("address, message", [
+    ("inproc://nothing", "its scheme 'inproc' is not one of a remote scheduler's"),
+    ("tcp://", "needs a host and a port"),
+])
+def test_a_scheduler_address_of_no_remote_scheduler_exits_2(address, message, tmp_path,
+                                                             capsys):
+    code, err = _exit_status(["--scheduler", address, "--out", str(tmp_path)], capsys)
+    assert code == 2 and message in err and "Traceback" not in err
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_tls_scheduler_that_does_not_answer_exits_2_in_one_line(fake_registry, capsys):
+    code = main(["--no-progress", "--scheduler", "tls://127.0.0.1:1",
+                 "--out", str(fake_registry)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("error: no Dask scheduler answered at") and \
+        err.count("\n") == 1
+    assert not fake_registry.exists() or not _runs(fake_registry)
