@@ -24,8 +24,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -36,6 +34,7 @@ from diagrams.closed_loop import TrackingClosedLoopFactory
 from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import START_METHODS, MonteCarloOptions, run_monte_carlo
 from diagrams.tracking_judge import TrackingJudge
+from studies.harness.child_process import run_python
 from studies.harness.cli import study_main
 from studies.harness.config import StudyConfig
 from studies.harness.metadata import environment_metadata
@@ -165,9 +164,8 @@ def _dask_in_child(config: StudyConfig, runs: int, task_count: int) -> dict:
     with tempfile.TemporaryDirectory() as directory:
         code = "import sys; from studies.bench.monte_carlo import dask_child; " \
                "dask_child(sys.argv[1:])"
-        child = subprocess.run([sys.executable, "-c", code, directory, str(config.seed),
-                                str(runs), str(task_count)], capture_output=True, text=True,
-                               env={**os.environ, "PYTHONPATH": path})
+        child = run_python(["-c", code, directory, str(config.seed), str(runs),  # dies with us
+                            str(task_count)], env={**os.environ, "PYTHONPATH": path})
         if child.returncode != 0:
             raise StudyCheckError(f"the Dask benchmark's child process failed (exit "
                                f"{child.returncode}): {child.stderr[-2000:]}")

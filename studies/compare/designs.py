@@ -17,8 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
-import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -27,6 +25,7 @@ import numpy as np
 
 from studies.compare.cases import comparison_case
 from studies.compare.lqr import design_lqr
+from studies.harness.child_process import run_python
 from studies.harness.config import DEFAULT_SEED
 from studies.harness.metadata import peak_rss_mb
 from systems.abcd import (
@@ -135,12 +134,12 @@ def run_design_in_subprocess(case_name: str, controller: str, quick: bool, direc
     directory.mkdir(parents=True, exist_ok=True)
     record_path = directory / f"{case_name}_{controller}_record.json"
     out = directory / f"{case_name}_{controller}.npz"
-    command = [sys.executable, "-m", "studies.compare.designs", "--case", case_name,
+    command = ["-m", "studies.compare.designs", "--case", case_name,
                "--controller", controller, "--record", str(record_path), "--out", str(out),
                "--seed", str(int(seed))] + (["--quick"] if quick else [])
     if reference_path is not None:
         command += ["--reference", str(reference_path)]
-    completed = subprocess.run(command, capture_output=True, text=True, check=False)
+    completed = run_python(command)  # dies with this process
     if completed.returncode != 0:
         raise RuntimeError(f"design {case_name}/{controller} failed:\n{completed.stderr[-4000:]}")
     return json.loads(record_path.read_text()), out

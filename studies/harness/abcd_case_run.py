@@ -16,8 +16,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
-import sys
 import tempfile
 import time
 from collections.abc import Sequence
@@ -26,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from studies.harness.abcd_case_measure import estimate_mb, extra_games, prepare
+from studies.harness.child_process import run_python
 from studies.harness.config import DEFAULT_SEED
 from studies.harness.metadata import peak_rss_mb, resident_mb
 from systems.abcd import (
@@ -138,8 +137,8 @@ def run_case_in_subprocess(name: str, quick: bool, workdir: Path,
     """
     workdir.mkdir(parents=True, exist_ok=True)
     record_path = workdir / f"{name}_record.json"
-    command = [sys.executable, "-m", CHILD_MODULE, "--case", name, "--record",
-               str(record_path), "--seed", str(int(seed))]
+    command = ["-m", CHILD_MODULE, "--case", name, "--record", str(record_path), "--seed",
+               str(int(seed))]
     if quick:
         command.append("--quick")
     if controller_path is not None:
@@ -152,8 +151,7 @@ def run_case_in_subprocess(name: str, quick: bool, workdir: Path,
         env = dict(os.environ)
         if cold:
             env.update(DGC_KERNEL_DIR=cache, NUMBA_CACHE_DIR=cache)
-        completed = subprocess.run(command, capture_output=True, text=True, check=False,
-                                   env=env)
+        completed = run_python(command, env=env)  # dies with this process
     if completed.returncode != 0:
         raise RuntimeError(f"case {name} failed:\n{completed.stderr[-4000:]}")
     record = json.loads(record_path.read_text())
