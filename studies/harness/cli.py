@@ -4,7 +4,8 @@ A study is a module with ``run(config: StudyConfig) -> StudyResult`` and
 ``main(argv=None) -> int`` (``return study_main(NAME, TITLE, run, argv)``).
 ``run`` writes figures and data under ``config.out_dir / NAME`` and returns
 tables and checks; ``python -m studies`` collects them into the report.
-A failed check makes the run exit non-zero. ``StudyResult.animations`` holds
+A failed check makes the run exit 1; results that cannot be written exit
+``WRITE_FAILED_EXIT`` (3, studies/harness/files.py); bad options 2. ``StudyResult.animations`` holds
 the study's Meshcat replays (``diagrams.animation.animate_runs``), which the
 report links; the configuration is studies/harness/config.py, the result
 studies/harness/results.py.
@@ -35,6 +36,12 @@ from studies.harness.environment import (
     configure_logging,
     executor_options_from_arguments,
     study_executor,
+)
+from studies.harness.files import (
+    WRITE_FAILED_EXIT,
+    ResultsWriteError,
+    as_write_failure,
+    write_atomic,
 )
 from studies.harness.metadata import environment_metadata
 from studies.harness.results import StudyResult
@@ -104,7 +111,8 @@ def write_study_outputs(result: StudyResult, config: StudyConfig) -> Path:
         "notes": result.notes,
         "headline": result.headline,
     }
-    (directory / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
+    write_atomic(directory / "summary.json", json.dumps(summary, indent=2,
+                                                       default=_json_default))
     return directory
 
 
@@ -124,13 +132,19 @@ def run_study(name: str, run: Callable[[StudyConfig], StudyResult],
 
     A study that raises (an Exception; Ctrl-C still stops everything) becomes a
     failed result whose check names the exception, so the other studies of a
-    main-job run still run and the report says what broke.
+    main-job run still run and the report says what broke; but an error that means the
+    results cannot be written (a full disk, a file-size limit, a read-only results
+    directory: ``as_write_failure``) is raised as ResultsWriteError, as is a failed write
+    of the summary: no later study could write either.
     """
     start = time.perf_counter()
     try:
         with study_executor(config) as running:
             result = run(running)
     except Exception as error:
+        failure = as_write_failure(error, config.out_dir)
+        if failure is not None:
+            raise failure from None
         logging.getLogger(f"studies.{name}").error("study %s raised:\n%s", name,
                                                    traceback.format_exc())
         result = StudyResult(name, title or name)
@@ -168,6 +182,9 @@ def study_main(name: str, title: str, run: Callable[[StudyConfig], StudyResult],
     except ExecutorStartError as error:
         print(f"error: {error}", file=sys.stderr)
         return USAGE_EXIT
+    except ResultsWriteError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return WRITE_FAILED_EXIT
     for table in result.tables:
         print(table.to_markdown(), end="\n\n")
     for check in result.checks:

@@ -1,6 +1,8 @@
 """The report of a main-job run: Markdown and self-contained HTML (figures embedded).
 
-Animations (Meshcat replays, megabytes each) are linked, not embedded: the links
+Each report file is written whole or not at all (studies/harness/files.py: a failed write
+raises ResultsWriteError and leaves no partial file). Animations (Meshcat replays, megabytes
+each) are linked, not embedded: the links
 are relative to the run directory, beside which they were written.
 
 Numbers follow studies/harness/formatting.py. In the headline table (the paper beside
@@ -17,6 +19,7 @@ import base64
 import html
 from pathlib import Path
 
+from studies.harness.files import write_atomic
 from studies.harness.formatting import SIGNIFICANT_FIGURES, format_cell, significant_digits
 from studies.harness.results import StudyResult, Table
 
@@ -101,9 +104,7 @@ def write_markdown(results: list[StudyResult], metadata: dict, out_dir: Path) ->
             lines += ["", ANIMATIONS_INTRO, ""]
             lines += [f"- [{a.caption}]({_relative(a.path, out_dir)}) ({a.describe()})"
                       for a in result.animations]
-    path = out_dir / "report.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return write_atomic(out_dir / "report.md", "\n".join(lines) + "\n")
 
 
 def _metadata_lines(results: list[StudyResult], metadata: dict) -> list[str]:
@@ -161,9 +162,7 @@ def write_html(results: list[StudyResult], metadata: dict, out_dir: Path) -> Pat
                       for a in result.animations]
             parts.append("</ul>")
     parts.append("</body></html>")
-    path = out_dir / "report.html"
-    path.write_text("\n".join(parts))
-    return path
+    return write_atomic(out_dir / "report.html", "\n".join(parts))
 
 
 def _html_table(table: Table) -> str:

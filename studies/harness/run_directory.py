@@ -7,18 +7,28 @@
   run: its report can only describe the results beside it;
 - while the run goes on, and for ever if it is interrupted or crashes, the
   directory holds ``INCOMPLETE`` (what was planned, when, by which process);
-- when every study has run, ``INCOMPLETE`` is removed and ``results/latest``
-  (a symbolic link) is switched atomically to this run.
+- when every study has run and the report and ``run.json`` are written, ``INCOMPLETE``
+  is removed and then ``results/latest`` (a symbolic link) is switched atomically to this
+  run; a run that fails to write its results keeps ``INCOMPLETE``, which says so;
+- every file is written whole or not at all (studies/harness/files.py);
+- the directory is identified by its device and inode when it is made
+  (:func:`directory_identity`): a run directory removed or replaced during the run is
+  noticed (:func:`check_run_directory`) before the report is written and before
+  ``latest`` is switched, and the run fails instead of publishing a stranger directory.
 
 Earlier runs are never modified; delete them when they are no longer needed.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import time
+from dataclasses import dataclass
 from pathlib import Path
+
+from studies.harness.files import ResultsWriteError, write_atomic
 
 MARKER = "INCOMPLETE"
 LATEST = "latest"
@@ -59,23 +69,69 @@ def create_run_directory(out: Path, plan: dict) -> Path:
             path.mkdir()
         except FileExistsError:
             continue
+        except OSError as error:  # a full disk, a directory made read-only since the check
+            raise ResultsWriteError(path, error.strerror or str(error)) from None
         marker = {**plan, "pid": os.getpid(), "started_utc": stamp,
-                  "state": "running (or interrupted, if no process has this pid)"}
-        (path / MARKER).write_text(json.dumps(marker, indent=2) + "\n")
+                  "state": "running (or killed, if no process has this pid)"}
+        write_atomic(path / MARKER, json.dumps(marker, indent=2) + "\n")
         return path
     raise OutDirectoryError(f"--out {out}: could not create a fresh run directory")
 
 
+@dataclass(frozen=True)
+class DirectoryIdentity:
+    """A directory's device and inode, and an open descriptor of it that keeps that inode
+    from being reused while the run goes on (a directory made again at the same path could
+    otherwise get the same number). ``close`` when the run ends."""
+
+    device: int
+    inode: int
+    descriptor: int
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            os.close(self.descriptor)
+
+
+def directory_identity(path: Path) -> DirectoryIdentity:
+    """The identity of the directory ``path`` now: what :func:`check_run_directory` compares."""
+    descriptor = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    status = os.fstat(descriptor)
+    return DirectoryIdentity(status.st_dev, status.st_ino, descriptor)
+
+
+def check_run_directory(run_dir: Path, identity: DirectoryIdentity) -> None:
+    """ResultsWriteError unless ``run_dir`` is still the directory of ``identity``."""
+    try:
+        status = os.stat(run_dir)
+        same = (status.st_dev, status.st_ino) == (identity.device, identity.inode) and \
+            os.fstat(identity.descriptor).st_nlink > 0
+    except OSError:
+        same = False
+    if not same:
+        raise ResultsWriteError(run_dir, "the run directory was removed or replaced during "
+                                "the run; its results are lost and nothing is published")
+
+
 def mark_incomplete(run_dir: Path, reason: str) -> None:
-    """Keep the marker and say why the run stopped."""
+    """Keep the marker and say why the run stopped (ResultsWriteError if it cannot)."""
     path = run_dir / MARKER
-    marker = json.loads(path.read_text()) if path.exists() else {}
+    try:
+        marker = json.loads(path.read_text())
+    except (OSError, ValueError):  # missing, or unreadable: the reason is what matters
+        marker = {}
     marker["state"] = reason
-    path.write_text(json.dumps(marker, indent=2) + "\n")
+    write_atomic(path, json.dumps(marker, indent=2) + "\n")
 
 
-def mark_complete(run_dir: Path) -> Path:
-    """Remove the marker and point ``<out>/latest`` at ``run_dir``; returns the link."""
+def mark_complete(run_dir: Path, identity: DirectoryIdentity | None = None) -> Path:
+    """Remove the marker and point ``<out>/latest`` at ``run_dir``; returns the link.
+
+    With ``identity``, first checks that ``run_dir`` is still the directory made for the
+    run (ResultsWriteError otherwise). OSError if the link cannot be made.
+    """
+    if identity is not None:
+        check_run_directory(run_dir, identity)
     (run_dir / MARKER).unlink(missing_ok=True)
     link = run_dir.parent / LATEST
     temporary = run_dir.parent / f".{LATEST}-{os.getpid()}"

@@ -6,6 +6,8 @@ tiny fake studies (a module written to tmp_path) so each runs in milliseconds.
 
 import functools
 import json
+import os
+import subprocess
 import sys
 import textwrap
 from pathlib import Path
@@ -15,7 +17,8 @@ import pytest
 import studies.__main__ as main_job
 import studies.harness.environment
 from studies import STUDIES
-from studies.__main__ import INTERRUPTED_EXIT, README, main
+from studies.__main__ import INTERRUPTED_EXIT, README, TERMINATED_EXIT, main
+from studies.harness.files import WRITE_FAILED_EXIT
 from studies.harness.report import README_BEGIN, README_END
 from studies.harness.run_directory import LATEST, MARKER
 from systems.executors import ExecutorOptions
@@ -24,6 +27,9 @@ TIMING_COLUMNS = ("wall [s]", "per run [ms]", "stage-2 Riccati [s]")  # differ f
 
 FAKE_STUDIES = textwrap.dedent('''
     import os
+    import shutil
+    import signal
+    import time
 
     from studies.harness.results import StudyResult
 
@@ -36,18 +42,27 @@ FAKE_STUDIES = textwrap.dedent('''
         directory = config.study_dir(name)
         (directory / "data.txt").write_text(f"seed {config.seed}")
         result = StudyResult(name, TITLE)
+        if os.environ.get("FAKE_STUDY_FIGURE_BYTES"):  # embedded in report.html as base64
+            figure = directory / "figure.png"
+            figure.write_bytes(b"x" * int(os.environ["FAKE_STUDY_FIGURE_BYTES"]))
+            result.figures.append((figure, "a figure"))
         result.check("ran", True)
         result.compare("fake experiment", "answer", 42.0, 42.0)
         return result
 
 
     def first(config):
+        if os.environ.get("FAKE_STUDY_DELETE_RUN"):
+            shutil.rmtree(config.out_dir)
         return _result(config, "first")
 
 
     def second(config):
         if os.environ.get("FAKE_STUDY_INTERRUPT"):
             raise KeyboardInterrupt
+        if os.environ.get("FAKE_STUDY_SIGTERM"):
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(30)
         if os.environ.get("FAKE_STUDY_RAISE"):
             raise ZeroDivisionError("the second study divided by zero")
         return _result(config, "second")
@@ -263,3 +278,117 @@ def test_a_tls_scheduler_that_does_not_answer_exits_2_in_one_line(fake_registry,
     assert code == 2 and err.startswith("error: no Dask scheduler answered at") and \
         err.count("\n") == 1
     assert not fake_registry.exists() or not _runs(fake_registry)
+
+
+ROOT = Path(__file__).resolve().parents[2]
+DRIVER = textwrap.dedent("""
+    import os, resource, signal, sys
+    package, out = sys.argv[1], sys.argv[2]
+    sys.path.insert(0, package)
+    import studies.__main__ as main_job
+    main_job.STUDIES = [("first", "fake_first"), ("second", "fake_second")]
+    if os.environ.get("DRIVER_FILE_SIZE_LIMIT"):  # RLIMIT_FSIZE: a write past it fails (EFBIG)
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        limit = int(os.environ["DRIVER_FILE_SIZE_LIMIT"])
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    if os.environ.get("DRIVER_SIGNAL_IN"):  # e.g. "write_html:SIGINT": a signal in that step
+        step, name = os.environ["DRIVER_SIGNAL_IN"].split(":")
+        real = getattr(main_job, step)
+        def interrupted_step(*args, **kwargs):
+            os.kill(os.getpid(), getattr(signal, name))
+            return real(*args, **kwargs)
+        setattr(main_job, step, interrupted_step)
+    sys.exit(main_job.main(["--no-progress", "--out", out]))
+""")
+
+
+def _drive(out: Path, **environment) -> subprocess.CompletedProcess:
+    """The main job on the fake registry in a child process (signals, resource limits)."""
+    driver = out.parent / "driver.py"
+    driver.write_text(DRIVER)
+    env = {**os.environ, "PYTHONPATH": str(ROOT), **environment}
+    return subprocess.run([sys.executable, str(driver), str(out.parent / "fake_package"),
+                           str(out)], capture_output=True, text=True, env=env, cwd=ROOT,
+                          timeout=300)
+
+
+def _leftovers(run_dir: Path) -> list[str]:
+    return [p.name for p in run_dir.rglob("*.tmp")]
+
+
+def test_a_report_past_the_file_size_limit_fails_in_one_line_with_its_own_status(
+        fake_registry):
+    limit = 200_000
+    done = _drive(fake_registry, DRIVER_FILE_SIZE_LIMIT=str(limit),
+                  FAKE_STUDY_FIGURE_BYTES=str(limit * 3 // 4))  # base64: past the limit
+    assert done.returncode == WRITE_FAILED_EXIT == 3, done.stderr
+    error = [line for line in done.stderr.splitlines() if line.startswith("error:")]
+    assert len(error) == 1 and "Traceback" not in done.stderr
+    (run_dir,) = _runs(fake_registry)
+    assert f"could not write the results: {run_dir / 'report.html'}: File too large" in error[0]
+    assert not (run_dir / "report.html").exists() and not (run_dir / "run.json").exists()
+    assert _leftovers(run_dir) == []
+    marker = json.loads((run_dir / MARKER).read_text())
+    assert marker["state"].startswith("failed: could not write the results") and \
+        "report.html" in marker["state"]
+    assert not (fake_registry / LATEST).exists()
+
+
+def test_a_summary_past_the_file_size_limit_leaves_no_truncated_file(fake_registry):
+    done = _drive(fake_registry, DRIVER_FILE_SIZE_LIMIT="700")  # summary.json is larger
+    assert done.returncode == 3 and "Traceback" not in done.stderr, done.stderr
+    (run_dir,) = _runs(fake_registry)
+    assert "summary.json: File too large" in done.stderr
+    assert not (run_dir / "first" / "summary.json").exists() and _leftovers(run_dir) == []
+    assert "failed: could not write the results" in (run_dir / MARKER).read_text()
+
+
+@pytest.mark.parametrize("step, signal_name, status", [
+    ("write_html", "SIGINT", INTERRUPTED_EXIT), ("write_markdown", "SIGTERM", TERMINATED_EXIT),
+    ("mark_complete", "SIGINT", INTERRUPTED_EXIT)])
+def test_an_interrupt_during_the_final_steps_completes_them_first(fake_registry, step,
+                                                                  signal_name, status):
+    done = _drive(fake_registry, DRIVER_SIGNAL_IN=f"{step}:{signal_name}")
+    assert done.returncode == status, done.stderr
+    (run_dir,) = _runs(fake_registry)
+    assert "is complete" in done.stderr and "Traceback" not in done.stderr
+    assert json.loads((run_dir / "run.json").read_text())["metadata"]["complete"] is True
+    assert (run_dir / "report.html").exists() and not (run_dir / MARKER).exists()
+    assert (fake_registry / LATEST).resolve() == run_dir.resolve()
+
+
+def test_a_second_interrupt_while_the_first_is_handled_keeps_the_partial_run_consistent(
+        fake_registry):
+    done = _drive(fake_registry, FAKE_STUDY_INTERRUPT="1", DRIVER_SIGNAL_IN="write_html:SIGINT")
+    assert done.returncode == INTERRUPTED_EXIT and "Traceback" not in done.stderr, done.stderr
+    (run_dir,) = _runs(fake_registry)
+    assert json.loads((run_dir / "run.json").read_text())["metadata"]["complete"] is False
+    assert (run_dir / "report.html").exists()
+    assert "not run: second" in json.loads((run_dir / MARKER).read_text())["state"]
+    assert not (fake_registry / LATEST).exists()
+
+
+def test_sigterm_is_handled_like_ctrl_c_with_status_143(fake_registry):
+    done = _drive(fake_registry, FAKE_STUDY_SIGTERM="1")
+    assert done.returncode == TERMINATED_EXIT == 143, done.stderr
+    assert "interrupted by SIGTERM: 1 of 2 studies finished" in done.stderr
+    (run_dir,) = _runs(fake_registry)
+    state = json.loads((run_dir / MARKER).read_text())["state"]
+    assert state == "interrupted by SIGTERM; not run: second"
+    assert json.loads((run_dir / "run.json").read_text())["metadata"]["not_run"] == ["second"]
+    assert (run_dir / "report.html").exists() and not (fake_registry / LATEST).exists()
+
+
+def test_a_run_directory_deleted_mid_run_is_not_published(fake_registry, monkeypatch, capsys):
+    assert main(["--no-progress", "--out", str(fake_registry)]) == 0
+    (earlier,) = _runs(fake_registry)
+    capsys.readouterr()
+    monkeypatch.setenv("FAKE_STUDY_DELETE_RUN", "1")
+    assert main(["--no-progress", "--out", str(fake_registry)]) == WRITE_FAILED_EXIT
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "was removed or replaced during the run" in err
+    assert (fake_registry / LATEST).resolve() == earlier.resolve()
+    recreated = [run for run in _runs(fake_registry) if run != earlier]
+    for run_dir in recreated:  # the study's own writes made it again: marked, not reported
+        assert "failed:" in (run_dir / MARKER).read_text()
+        assert not (run_dir / "report.md").exists() and not (run_dir / "run.json").exists()

@@ -1,11 +1,14 @@
 """A study's command line: bad executor flags and an unreachable scheduler exit 2."""
 
+import errno
 import functools
 
 import pytest
 
 import studies.harness.environment
-from studies.harness.cli import study_main
+from studies.harness.cli import run_study, study_main
+from studies.harness.config import StudyConfig
+from studies.harness.files import WRITE_FAILED_EXIT, ResultsWriteError
 from systems.executors import ExecutorOptions
 
 
@@ -28,3 +31,18 @@ def test_a_study_command_line_exits_2_when_the_scheduler_does_not_answer(tmp_pat
     code = study_main("fake", "a fake study", _fake_run,
                       ["--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path)])
     assert code == 2 and "no Dask scheduler answered" in capsys.readouterr().err
+
+
+def _full_disk(config):
+    raise OSError(errno.ENOSPC, "No space left on device")
+
+
+def test_a_study_that_cannot_write_exits_3_not_1(tmp_path, capsys):
+    with pytest.raises(ResultsWriteError, match="No space left on device"):
+        run_study("fake", _full_disk, StudyConfig(out_dir=tmp_path))
+    code = study_main("fake", "a fake study", _full_disk, ["--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == WRITE_FAILED_EXIT == 3
+    assert [line for line in err.splitlines() if line.startswith("error:")] == [
+        f"error: could not write the results: a file under {tmp_path}: No space left on device"]
+    assert "Traceback" not in err

@@ -1,0 +1,47 @@
+"""SIGINT and SIGTERM interrupt the main job alike, deferred in its critical sections."""
+
+import os
+import signal
+import time
+
+import pytest
+
+from studies.harness.interrupts import Interrupts
+
+
+def test_sigterm_raises_keyboard_interrupt_and_sets_status_143():
+    interrupts = Interrupts()
+    with interrupts.installed(), pytest.raises(KeyboardInterrupt):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)
+    assert interrupts.exit_status == 143 and interrupts.name == "SIGTERM"
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # restored
+
+
+def test_signals_in_a_deferred_block_are_recorded_and_the_block_finishes():
+    interrupts = Interrupts()
+    finished = False
+    with interrupts.installed():
+        with interrupts.deferred() as pending:
+            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.05)
+            finished = True
+    assert finished and pending == [signal.SIGINT, signal.SIGTERM]
+    assert interrupts.exit_status == 143
+
+
+def test_a_forked_worker_still_dies_of_sigterm():
+    """A pool terminates its workers with SIGTERM: the job's handler must not turn that into
+    a KeyboardInterrupt in a forked child."""
+    interrupts = Interrupts()
+    with interrupts.installed():
+        pid = os.fork()
+        if pid == 0:  # the child: SIGTERM must kill it, not raise
+            try:
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(5)
+            finally:
+                os._exit(0)
+        _, status = os.waitpid(pid, 0)
+    assert os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGTERM
