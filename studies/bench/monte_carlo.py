@@ -159,7 +159,7 @@ def dask_child(argv: list[str]) -> None:
 
 def _dask_in_child(config: StudyConfig, runs: int, task_count: int) -> dict:
     """dask_child's figures and arrays (metrics, final_states, verdicts)."""
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]  # the repository root
     path = os.pathsep.join([str(root)] + [p for p in [os.environ.get("PYTHONPATH")] if p])
     with tempfile.TemporaryDirectory() as directory:
         code = "import sys; from studies.bench.monte_carlo import dask_child; " \
