@@ -39,7 +39,8 @@ PARENT_GONE_EXIT = 125
 def run_python(arguments: Sequence[str], env: Mapping[str, str] | None = None,
                ) -> subprocess.CompletedProcess:
     """``python ARGUMENTS`` (``["-m", module, ...]`` or ``["-c", code, ...]``) to the end, its
-    stdout and stderr captured as text; a child that dies with this process (module doc).
+    stdout and stderr captured as text, no stdin (it is not in the terminal's process
+    group); a child that dies with this process (module doc).
 
     Raises ValueError if ARGUMENTS start with neither ``-m`` nor ``-c``.
     """
@@ -48,9 +49,9 @@ def run_python(arguments: Sequence[str], env: Mapping[str, str] | None = None,
         raise ValueError(f"run_python arguments must start with '-m MODULE' or '-c CODE', "
                          f"got {arguments[:2]!r}")
     command = [sys.executable, "-m", LAUNCHER, str(os.getpid()), *arguments]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True, env=None if env is None else dict(env),
-                               start_new_session=True)
+    process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True,
+                               env=None if env is None else dict(env), start_new_session=True)
     try:
         stdout, stderr = process.communicate()
     except BaseException:
