@@ -2,7 +2,11 @@
 
 import os
 import signal
+import subprocess
+import sys
+import textwrap
 import time
+from pathlib import Path
 
 import pytest
 
@@ -31,11 +35,10 @@ def test_signals_in_a_deferred_block_are_recorded_and_the_block_finishes():
     assert interrupts.exit_status == 143
 
 
-def test_a_forked_worker_still_dies_of_sigterm():
-    """A pool terminates its workers with SIGTERM: the job's handler must not turn that into
-    a KeyboardInterrupt in a forked child."""
-    interrupts = Interrupts()
-    with interrupts.installed():
+FORKED_WORKER = textwrap.dedent("""
+    import os, signal, time
+    from studies.harness.interrupts import Interrupts
+    with Interrupts().installed():
         pid = os.fork()
         if pid == 0:  # the child: SIGTERM must kill it, not raise
             try:
@@ -44,4 +47,13 @@ def test_a_forked_worker_still_dies_of_sigterm():
             finally:
                 os._exit(0)
         _, status = os.waitpid(pid, 0)
-    assert os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGTERM
+    print(os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGTERM)
+""")
+
+
+def test_a_forked_worker_still_dies_of_sigterm():
+    """A pool terminates its workers with SIGTERM: the job's handler must not turn that into
+    a KeyboardInterrupt in a forked child (a fresh single-threaded process forks here)."""
+    done = subprocess.run([sys.executable, "-c", FORKED_WORKER], capture_output=True,
+                          text=True, cwd=Path(__file__).resolve().parents[3], timeout=60)
+    assert done.returncode == 0 and done.stdout == "True\n", done.stderr
