@@ -10,21 +10,32 @@ that runner needs. Both refuse a controller made for another plant (its
 recorded identity, or inputs outside the plant's box) unless
 ``allow_identity_mismatch=True``.
 
-What is judged. The abstraction's guarantee (Theorem 4.1.1) is about the
-sampled system x(k tau); the judge checks it at every sample t = k tau, with
-the criterion of the controller's specification:
+What is judged. Two verdicts per run, because the abstraction's guarantee
+(Theorem 4.1.1) is about the sampled system x(k tau) unless the abstraction was
+built with ``AbstractionOptions(inter_sample=True)`` (``Controller.guarantee``):
 
-- reach / reach_avoid: a goal cell within V(x0) samples, every sample up to
-  it in the domain and out of the avoid set (nothing is promised after);
-- reach_stay / reach_avoid_stay: the same, then every later sample in the goal;
-- safe: every sample in the domain and out of the avoid set.
+- the sampled criterion, checked at every sample t = k tau with the
+  controller's specification (metric ``sampled_guarantee_met``, 1 or 0):
 
-Between samples it checks every logged integration step over the same
-horizon (``steps_outside_domain``, ``steps_in_avoid``); their density is the
-runner's ``max_step_size`` and is reported (``largest_gap_s``, the longest
-time between two logged states). These count against success only for a
-controller that claims them (``inter_sample``, from
-``AbstractionOptions(inter_sample=True)``).
+  - reach / reach_avoid: a goal cell within V(x0) samples, every sample up
+    to it in the domain and out of the avoid set (nothing is promised after);
+  - reach_stay / reach_avoid_stay: the same, then every later sample in the
+    goal;
+  - safe: every sample in the domain and out of the avoid set;
+
+- the Monte-Carlo verdict "success": the sampled criterion *and* a clean
+  continuous-time run -- no logged integration step over the same horizon
+  outside the domain or in the avoid set (``steps_outside_domain``,
+  ``steps_in_avoid``). A run that crossed an obstacle or left the domain
+  between samples is therefore never a success, whatever was promised.
+
+``guarantee_met`` is the criterion the controller claims: the sampled one for
+a sampled controller, the success verdict for an inter-sample one; a 0 there
+(with the simulation and the judge's regions right) is a broken guarantee, a
+failure with ``sampled_guarantee_met`` = 1 of a sampled controller is not.
+The density of the between-samples check is the runner's ``max_step_size``
+and is reported (``largest_gap_s``, the longest time between two logged
+states).
 """
 
 from __future__ import annotations
@@ -36,7 +47,7 @@ import numpy as np
 from diagrams.closed_loop import ClosedLoop, assemble_closed_loop
 from diagrams.disturbance import BoundedDisturbance
 from diagrams.monte_carlo.records import INPUT_SIGNAL, STATE_SIGNAL, RunRecord, Verdict
-from systems.abcd.controller import Controller
+from systems.abcd.controller import GUARANTEE_CONTINUOUS, GUARANTEE_SAMPLED, Controller
 from systems.abcd.grid import UniformGrid
 from systems.abcd.lookup_controller import LookupController, LookupControllerOptions
 from systems.abcd.synthesis import SPECIFICATIONS
@@ -114,16 +125,22 @@ class CellRegion:
 
 @dataclass(frozen=True, eq=False)
 class AbcdJudge:
-    """Verdict of one run of an abstraction-based controller (see module docstring).
+    """Verdicts of one run of an abstraction-based controller (see module docstring).
 
     Metrics: ``goal_sample`` (first sample index in the goal, NaN if never),
     ``samples_outside_domain``, ``samples_in_avoid``, ``samples_left_goal``
     (reach-and-stay: samples after the first goal sample outside the goal),
     ``steps_outside_domain``, ``steps_in_avoid`` (logged integration steps
     between samples), ``logged_states``, ``largest_gap_s``, ``value_at_start``
-    (V(x0)). Success: no simulator failure, the status never "outside", and
-    the criterion of ``specification`` over its horizon; with
-    ``inter_sample`` also no step outside the domain or in the avoid set.
+    (V(x0)), ``sampled_guarantee_met`` (1: no simulator failure, the status
+    never "outside", and the criterion of ``specification`` at the samples
+    over its horizon; else 0) and ``guarantee_met`` (the claimed guarantee:
+    with ``inter_sample`` the success verdict, else ``sampled_guarantee_met``).
+
+    Success (the Monte-Carlo verdict): ``sampled_guarantee_met`` and no logged
+    step outside the domain or in the avoid set over the same horizon -- the
+    continuous-time outcome, for every controller. ``inter_sample`` says only
+    which of the two the controller claims (``Controller.inter_sample``).
     """
 
     tau: float
@@ -135,7 +152,7 @@ class AbcdJudge:
     metric_names: tuple[str, ...] = ("goal_sample", "samples_outside_domain", "samples_in_avoid",
                                      "samples_left_goal", "steps_outside_domain",
                                      "steps_in_avoid", "logged_states", "largest_gap_s",
-                                     "value_at_start")
+                                     "value_at_start", "sampled_guarantee_met", "guarantee_met")
 
     def __post_init__(self):
         object.__setattr__(self, "tau", positive_real(self.tau, "AbcdJudge.tau"))
@@ -149,9 +166,14 @@ class AbcdJudge:
     def for_controller(cls, controller: Controller, domain: CellRegion,
                        goal: CellRegion | None = None,
                        avoid: CellRegion | None = None) -> AbcdJudge:
-        """The judge of ``controller``'s own specification and between-samples claim."""
+        """The judge of ``controller``'s own specification and claimed guarantee."""
         return cls(controller.tau, domain, goal, avoid, controller.specification,
                    controller.inter_sample)
+
+    @property
+    def guarantee(self) -> str:
+        """The guarantee judged by ``guarantee_met``: ``GUARANTEE_SAMPLED`` or ``_CONTINUOUS``."""
+        return GUARANTEE_CONTINUOUS if self.inter_sample else GUARANTEE_SAMPLED
 
     def __call__(self, record: RunRecord) -> Verdict:
         states = record.signals[STATE_SIGNAL]
@@ -170,26 +192,28 @@ class AbcdJudge:
         end = goal_sample if reach_only and np.isfinite(goal_sample) else np.inf
         in_horizon = k <= end
         outside = int(np.count_nonzero(~self.domain.contains(xs[in_horizon])))
-        in_avoid = 0 if self.avoid is None else int(np.count_nonzero(
-            self.avoid.contains(xs[in_horizon])))
+        in_avoid = self._in_avoid(xs[in_horizon])
         steps = (times - record.start_time) <= end * self.tau + SAMPLE_TIME_TOLERANCE
         steps_outside = int(np.count_nonzero(~self.domain.contains(x[steps])))
-        steps_avoid = 0 if self.avoid is None else int(np.count_nonzero(
-            self.avoid.contains(x[steps])))
+        steps_avoid = self._in_avoid(x[steps])
         status = record.signals[STATUS_SIGNAL]
         status_ok = not np.any(status.values.reshape(-1)[
             status.times - record.start_time <= end * self.tau + SAMPLE_TIME_TOLERANCE] < 0)
-        success = (not record.failure) and status_ok and outside == 0 and in_avoid == 0
+        sampled = (not record.failure) and status_ok and outside == 0 and in_avoid == 0
         if self.specification != "safe":
-            success = success and np.isfinite(goal_sample) and goal_sample <= v0
+            sampled = sampled and np.isfinite(goal_sample) and goal_sample <= v0
         if not reach_only and self.specification != "safe":
-            success = success and left_goal == 0
-        if self.inter_sample:
-            success = success and steps_outside == 0 and steps_avoid == 0
+            sampled = sampled and left_goal == 0
+        success = bool(sampled and steps_outside == 0 and steps_avoid == 0)
+        claimed = success if self.inter_sample else bool(sampled)
         gap = float(np.max(np.diff(times))) if times.size > 1 else 0.0
-        return Verdict(bool(success), (goal_sample, float(outside), float(in_avoid),
-                                       float(left_goal), float(steps_outside), float(steps_avoid),
-                                       float(np.count_nonzero(steps)), gap, v0))
+        return Verdict(success, (goal_sample, float(outside), float(in_avoid),
+                                 float(left_goal), float(steps_outside), float(steps_avoid),
+                                 float(np.count_nonzero(steps)), gap, v0, float(sampled),
+                                 float(claimed)))
+
+    def _in_avoid(self, points: np.ndarray) -> int:
+        return 0 if self.avoid is None else int(np.count_nonzero(self.avoid.contains(points)))
 
     def _goal(self, k: np.ndarray, xs: np.ndarray) -> tuple[float, int]:
         """(first goal sample or NaN, samples after it outside the goal)."""

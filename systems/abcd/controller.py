@@ -14,6 +14,14 @@ What each specification promises from a winning cell x0 (sampled system):
 - ``reach_stay`` / ``reach_avoid_stay``: a value-0 cell within V(x0) samples,
   and every later sample in a value-0 cell (a safety controller runs there);
 - ``safe``: every sample in a winning cell.
+
+Which times it holds at is ``Controller.guarantee``: ``"sampled"`` (only at
+t = k tau; between samples the state may cross the avoid set or leave the
+domain) unless the abstraction was built with
+``AbstractionOptions(inter_sample=True)``, then ``"continuous"`` (also no
+avoid set and no exit from the domain between samples). It follows from the
+stored ``inter_sample`` flag, so a file written before the property existed
+loads with the guarantee it had.
 """
 
 from __future__ import annotations
@@ -43,6 +51,18 @@ STATUS_GOAL = 1
 STATUS_OUTSIDE = -1
 """The state is outside the winning domain."""
 
+GUARANTEE_SAMPLED = "sampled"
+"""The specification holds at the samples t = k tau only."""
+
+GUARANTEE_CONTINUOUS = "continuous"
+"""The specification holds at the samples, and between them no state meets the avoid set or
+leaves the domain."""
+
+GUARANTEES = {GUARANTEE_SAMPLED: "at the samples t = k tau only",
+              GUARANTEE_CONTINUOUS: "at every time (the avoid set and the domain also between "
+                                    "samples)"}
+"""Each guarantee and the phrase a table or report prints for it."""
+
 
 @dataclass(frozen=True)
 class Controller:
@@ -69,7 +89,8 @@ class Controller:
     goal_input : ndarray (m,)
         Applied on the goal cells of a reach controller (Algorithm 5's u0).
     inter_sample : bool
-        The abstraction kept the avoid set and the domain between samples too.
+        The abstraction kept the avoid set and the domain between samples too
+        (read it as ``guarantee``).
     plant_identity : dict
         ``Plant.identity()`` of the plant it was made for ({} if unknown).
     """
@@ -130,6 +151,16 @@ class Controller:
                    abstraction.domain_cells[win].copy(), result.value[win].copy(),
                    result.input_index[win].copy(), allowed, goal_input,
                    abstraction.inter_sample, dict(abstraction.plant_identity))
+
+    @property
+    def guarantee(self) -> str:
+        """``GUARANTEE_CONTINUOUS`` if ``inter_sample``, else ``GUARANTEE_SAMPLED``."""
+        return GUARANTEE_CONTINUOUS if self.inter_sample else GUARANTEE_SAMPLED
+
+    @property
+    def guarantee_text(self) -> str:
+        """When the specification is guaranteed, in words (``GUARANTEES``)."""
+        return GUARANTEES[self.guarantee]
 
     @property
     def num_winning(self) -> int:

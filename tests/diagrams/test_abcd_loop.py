@@ -160,7 +160,7 @@ def test_the_judge_follows_the_specification(regions):
         AbcdJudge(TAU, domain, specification="reach")
 
 
-def test_the_judge_counts_steps_between_samples_and_fails_only_a_claimed_guarantee(regions):
+def test_a_crossing_between_samples_is_never_a_success_but_keeps_the_sampled_guarantee(regions):
     domain, goal, avoid = regions
     times = np.array([0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0]) * TAU
     # Samples at 0.35, 0.55, 0.86: the step at t = 0.5 tau is in the avoid cell (0.4).
@@ -168,12 +168,26 @@ def test_the_judge_counts_steps_between_samples_and_fails_only_a_claimed_guarant
     plain = AbcdJudge(TAU, domain, goal, avoid, "reach")
     claimed = AbcdJudge(TAU, domain, goal, avoid, "reach", inter_sample=True)
     names = plain.metric_names
-    assert plain(record).success and not claimed(record).success
-    metrics = plain(record).metrics
-    assert metrics[names.index("samples_in_avoid")] == 0.0
-    assert metrics[names.index("steps_in_avoid")] == 1.0
-    assert metrics[names.index("largest_gap_s")] == pytest.approx(0.5 * TAU)
-    assert metrics[names.index("logged_states")] == 5.0  # up to the goal sample (2)
+    assert not plain(record).success and not claimed(record).success
+    metrics = dict(zip(names, plain(record).metrics, strict=True))
+    assert metrics["samples_in_avoid"] == 0.0 and metrics["steps_in_avoid"] == 1.0
+    # The sampled controller kept its promise; the inter-sample one broke it.
+    assert metrics["sampled_guarantee_met"] == 1.0 and metrics["guarantee_met"] == 1.0
+    claimed_metrics = dict(zip(names, claimed(record).metrics, strict=True))
+    assert claimed_metrics["sampled_guarantee_met"] == 1.0
+    assert claimed_metrics["guarantee_met"] == 0.0
+    assert plain.guarantee == "sampled" and claimed.guarantee == "continuous"
+    assert metrics["largest_gap_s"] == pytest.approx(0.5 * TAU)
+    assert metrics["logged_states"] == 5.0  # up to the goal sample (2)
+    # Leaving the domain between samples is no success either.
+    inner = CellRegion(domain.grid, np.arange(11) >= 3)
+    dip = _record(times, [[0.35, 0.2, 0.55, 0.7, 0.86, 0.87, 0.88]])
+    verdict = dict(zip(names, AbcdJudge(TAU, inner, goal, None, "reach")(dip).metrics, strict=True))
+    assert not AbcdJudge(TAU, inner, goal, None, "reach")(dip).success
+    assert verdict["steps_outside_domain"] == 1.0 and verdict["sampled_guarantee_met"] == 1.0
+    clean = _record(times, [[0.35, 0.45, 0.55, 0.7, 0.86, 0.87, 0.88]])
+    clean_verdict = AbcdJudge(TAU, inner, goal, None, "reach")(clean)
+    assert clean_verdict.success and clean_verdict.metrics[-2:] == (1.0, 1.0)
 
 
 def test_a_controller_for_another_plant_is_refused_by_the_factory(line_setup):
@@ -211,7 +225,11 @@ def test_between_samples_violations_vanish_with_the_option():
                                          CellRegion(grid, target), CellRegion(grid, avoid))
         result = run_monte_carlo(AbcdClosedLoopFactory(plant, c), judge, samples,
                                  MonteCarloOptions(workers=1, max_step_size=c.tau / 20))
-        assert result.success_rate == 1.0
+        assert np.all(result.metric("guarantee_met") == 1.0)
+        assert np.all(result.metric("sampled_guarantee_met") == 1.0)
+        # A run that jumped the obstacle between samples is no success.
+        crossed = result.metric("steps_in_avoid") > 0
+        np.testing.assert_array_equal(result.success, ~crossed)
         assert np.all(result.metric("largest_gap_s") <= c.tau / 20 + 1e-12)
         steps[inter] = int(result.metric("steps_in_avoid").sum())
     assert steps[False] > 0 and steps[True] == 0
