@@ -46,7 +46,13 @@ import numpy as np
 
 from diagrams.closed_loop import ClosedLoop, assemble_closed_loop
 from diagrams.disturbance import BoundedDisturbance
-from diagrams.monte_carlo.records import INPUT_SIGNAL, STATE_SIGNAL, RunRecord, Verdict
+from diagrams.monte_carlo.records import (
+    FAILURE,
+    INPUT_SIGNAL,
+    STATE_SIGNAL,
+    RunRecord,
+    Verdict,
+)
 from systems.abcd.controller import GUARANTEE_CONTINUOUS, GUARANTEE_SAMPLED, Controller
 from systems.abcd.grid import UniformGrid
 from systems.abcd.lookup_controller import LookupController, LookupControllerOptions
@@ -226,6 +232,15 @@ class AbcdJudge:
         return float(k[hits[0]]), int(np.count_nonzero(~in_goal[hits[0]:]))
 
 
+def verdict_label(verdict: str, sampled_guarantee_met: float) -> str:
+    """A run's Monte-Carlo verdict for a caption: a "failure" whose samples met the
+    specification (it crossed the avoid set or left the domain between samples only) reads
+    "failure (sampled guarantee met)"."""
+    if verdict == FAILURE and sampled_guarantee_met == 1.0:
+        return f"{FAILURE} (sampled guarantee met)"
+    return str(verdict)
+
+
 def winning_cell_centers(controller: Controller, count: int | None,
                          rng: np.random.Generator) -> np.ndarray:
     """Centres of all winning cells (``count`` None) or of ``count`` drawn without replacement."""
@@ -236,4 +251,4 @@ def winning_cell_centers(controller: Controller, count: int | None,
 
 
 __all__ = ["AbcdClosedLoopFactory", "AbcdJudge", "CellRegion", "INPUT_SIGNAL", "STATE_SIGNAL",
-           "build_abcd_closed_loop", "winning_cell_centers"]
+           "build_abcd_closed_loop", "verdict_label", "winning_cell_centers"]

@@ -143,7 +143,8 @@ def _abstraction_table(tube, abstraction, synthesis, controller, value, verifica
 
 
 def _closed_loops(config, sizes, plant, controller, tube, out, result) -> tuple[int, int]:
-    """Disturbed closed loops from x_ref(t_start) and random winning cells; (successes, runs)."""
+    """Disturbed closed loops from x_ref(t_start) and random winning cells; (runs meeting the
+    controller's guarantee, runs)."""
     rng = config.rng(6)
     cells = controller.cells[controller.value > 0]
     chosen = np.sort(rng.choice(cells, size=min(sizes.abcd_runs - 1, cells.size), replace=False))
@@ -154,7 +155,8 @@ def _closed_loops(config, sizes, plant, controller, tube, out, result) -> tuple[
     judge = AbcdJudge.for_controller(controller, CellRegion(tube.grid, tube.domain),
                                      CellRegion(tube.grid, tube.goal))
     table = Table("Cart-pole 4-D: disturbed closed loops of the lookup controller (Drake)",
-                  ["disturbance", "runs", "success rate (reach-avoid at the samples)",
+                  ["disturbance", "runs", "sampled guarantee met (reach-avoid at t = k tau)",
+                   "success (continuous time)",
                    "samples outside the tube", "max goal sample", "steps outside the tube "
                    "(between samples, not claimed)", "largest step s", "wall s"], [],
                   note="Runs start at x_ref(t_f - window) and at centres of random winning "
@@ -170,15 +172,20 @@ def _closed_loops(config, sizes, plant, controller, tube, out, result) -> tuple[
         outcome = run_monte_carlo(factory, judge, samples, replace(
             monte_carlo_options(keep=min(40, len(x0)), max_step_size=TAU / STEPS_PER_SAMPLE),
             chunk_size=max(1, len(x0) // 4)), config.progress, f"cart-pole 4-D, w {kind}")
-        table.rows.append([kind, outcome.num_runs, outcome.success_rate,
+        met = outcome.metric("guarantee_met")
+        table.rows.append([kind, outcome.num_runs,
+                           float(np.nanmean(outcome.metric("sampled_guarantee_met"))),
+                           outcome.success_rate,
                            int(np.nansum(outcome.metric("samples_outside_domain"))),
                            float(np.nanmax(outcome.metric("goal_sample"))),
                            int(np.nansum(outcome.metric("steps_outside_domain"))),
                            float(np.nanmax(outcome.metric("largest_gap_s"))), outcome.wall_s])
         result.check(f"cart-pole 4-D (w: {kind}): every run stays in the tube and reaches the "
-                     "goal within V(x0) samples", outcome.success_rate == 1.0,
-                     f"{outcome.success_rate:.3f} of {outcome.num_runs}")
-        successes += int(np.count_nonzero(outcome.success))
+                     f"goal within V(x0) samples, {controller.guarantee_text}",
+                     bool(np.all(met == 1.0)),
+                     f"guarantee met in {int(np.count_nonzero(met == 1.0))} of "
+                     f"{outcome.num_runs}; success (continuous time) {outcome.success_rate:.3f}")
+        successes += int(np.count_nonzero(met == 1.0))
         total += outcome.num_runs
         kept = outcome if kept is None else kept
     result.tables.append(table)

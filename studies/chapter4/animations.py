@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from diagrams.abcd_loop import AbcdClosedLoopFactory, AbcdJudge, CellRegion
+from diagrams.abcd_loop import AbcdClosedLoopFactory, AbcdJudge, CellRegion, verdict_label
 from diagrams.animation import animate_runs, scene_for_plant
 from diagrams.disturbance import BoundedDisturbance
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
@@ -73,4 +73,5 @@ def _closed_loop_run(setup, controller, kind: str, rng: np.random.Generator):
                                 keep_trajectories=1)
     outcome = run_monte_carlo(AbcdClosedLoopFactory(setup.plant, controller, disturbance),
                               judge, samples, options, executor=InProcessExecutor())
-    return outcome.trajectories[0], str(outcome.verdicts[0])
+    return outcome.trajectories[0], verdict_label(str(outcome.verdicts[0]),
+                                                  outcome.metric("sampled_guarantee_met")[0])

@@ -14,9 +14,13 @@ disturbance -- from many winning cells with the Monte-Carlo runner, logging
 every integration step (at most tau / 20 apart) to measure what happens
 between samples. Checks: the reference's initial state wins, the
 verification finds no violation, and every run meets its controller's
-specification at the samples (and, for the between-samples cases, between
-them). A reach-and-stay controller on the disturbed pendulum shows what a
-reach controller does not promise: staying in the goal.
+guarantee (``Controller.guarantee``): the specification at the samples, and
+for the between-samples cases also between them. The tables give both
+verdicts: "success (continuous time)" is the Monte-Carlo verdict (no logged
+state in an obstacle or outside the domain, at the samples or between them),
+"sampled guarantee met" the criterion at t = k tau alone. A reach-and-stay
+controller on the disturbed pendulum shows what a reach controller does not
+promise: staying in the goal.
 """
 
 from __future__ import annotations
@@ -49,6 +53,9 @@ MC_RUNS = {True: 12, False: 200}
 STEPS_PER_SAMPLE = 10
 """The Monte-Carlo runs' max_step_size is tau / STEPS_PER_SAMPLE: the density of the
 between-samples check (every integration step is logged and judged)."""
+
+MC_STEPS_OUTSIDE = 8
+"""Column of "steps outside domain" in a Monte-Carlo row (``_mc_row``); "in avoid" follows."""
 
 STAY_CASE = "pendulum_w"
 STAY_EXTRA_SAMPLES = 100
@@ -97,12 +104,7 @@ def run(config: StudyConfig) -> StudyResult:
             mc = _monte_carlo(case, config, 10 * i + len(kind), kind)
             loops.setdefault(name, (case.setup, case.controller, mc))
             mc_rows.append(_mc_row(name, kind, mc))
-            where = "stays in the tube" if case.setup.tube is not None else \
-                "never meets an obstacle"
-            when = " (also between samples)" if case.controller.inter_sample else ""
-            result.check(f"{name} (w: {kind}): every closed-loop run {where}{when} and reaches "
-                         "the goal", mc.success_rate == 1.0,
-                         f"{mc.success_rate:.3f} of {mc.num_runs}")
+            _guarantee_check(result, f"{name} (w: {kind})", case, mc)
         config.report("chapter4 cases", i + 1, len(names))
     result.tables += [_cases_table(rows), _mc_table(mc_rows),
                       _between_table(between, mc_rows)]
@@ -110,6 +112,17 @@ def run(config: StudyConfig) -> StudyResult:
     result.figures += _figures(loops, directory)
     record_replays(NAME, result, config, chapter4_animations)
     return result
+
+
+def _guarantee_check(result: StudyResult, label: str, case: _Case, mc) -> None:
+    """Every run meets the guarantee its controller claims (sampled or continuous time)."""
+    where = "stays in the tube" if case.setup.tube is not None else "never meets an obstacle"
+    controller = case.controller
+    met = mc.metric("guarantee_met")
+    result.check(f"{label}: every closed-loop run {where} and reaches the goal, "
+                 f"{controller.guarantee_text}", bool(np.all(met == 1.0)),
+                 f"guarantee met in {int(np.count_nonzero(met == 1.0))} of {mc.num_runs} runs; "
+                 f"success (continuous time) {mc.success_rate:.3f}")
 
 
 def _case_row(case: _Case) -> list:
@@ -162,6 +175,7 @@ def _cases_table(rows: list) -> Table:
 
 def _mc_row(name: str, kind: str, mc) -> list:
     return [name, kind, mc.num_runs, mc.success_rate,
+            float(np.nanmean(mc.metric("sampled_guarantee_met"))),
             int(np.nansum(mc.metric("samples_outside_domain"))),
             int(np.nansum(mc.metric("samples_in_avoid"))),
             float(np.nanmax(mc.metric("goal_sample"))),
@@ -175,7 +189,8 @@ def _mc_table(rows: list) -> Table:
     return Table(
         "Closed-loop Monte-Carlo from random winning cells (Drake: disturbed plant + lookup "
         "controller)",
-        ["case", "disturbance", "runs", "success rate", "samples outside domain",
+        ["case", "disturbance", "runs", "success (continuous time)",
+         "sampled guarantee met (t = k tau)", "samples outside domain",
          "samples in avoid set", "max goal sample", "steps outside domain (between samples)",
          "steps in avoid set (between samples)", "states checked", "largest step s",
          "wall s"], rows,
@@ -183,8 +198,11 @@ def _mc_table(rows: list) -> Table:
              "others at centres of random winning cells; each lasts V(x0) + 1 samples. A reach "
              "controller is judged up to its first goal sample (it promises nothing after). "
              f"Every integration step is logged (max step tau / {STEPS_PER_SAMPLE}, 'largest "
-             "step s') and checked between samples; that counts against success only for the "
-             "_inter controllers, which claim it.")
+             "step s') and checked between samples. Success (continuous time): the "
+             "specification at the samples and no logged state outside the domain or in the "
+             "avoid set; sampled guarantee met: the specification at t = k tau alone, which "
+             "is all a controller without _inter guarantees (Controller.guarantee "
+             "'sampled'). The _inter controllers guarantee both.")
 
 
 def _between_table(between: dict, mc_rows: list) -> Table:
@@ -201,7 +219,8 @@ def _between_table(between: dict, mc_rows: list) -> Table:
             case = pair[flag]
             runs = sum(r[2] for r in steps[flag])
             row += [case.record["winning_cells"], case.record["initial_winning"], runs,
-                    sum(r[7] for r in steps[flag]), sum(r[8] for r in steps[flag]),
+                    sum(r[MC_STEPS_OUTSIDE] for r in steps[flag]),
+                    sum(r[MC_STEPS_OUTSIDE + 1] for r in steps[flag]),
                     case.record["verification"].get("between_samples_violations", 0)]
         rows.append(row)
     columns = ["case"]
@@ -296,18 +315,22 @@ def _stay_table(result: StudyResult, directory, config: StudyConfig) -> Table:
     for label, controller in (("reach", case.controller), ("reach_stay", stay)):
         mc = _monte_carlo(case, config, 77, "vertex", controller, STAY_EXTRA_SAMPLES,
                           "reach_stay", STAY_RUNS[config.quick])
+        met = mc.metric("sampled_guarantee_met")
         rows.append([label, controller.num_winning, controller.num_goal, mc.num_runs,
-                     mc.success_rate, int(np.nansum(mc.metric("samples_left_goal"))),
+                     float(np.nanmean(met)), mc.success_rate,
+                     int(np.nansum(mc.metric("samples_left_goal"))),
                      int(np.count_nonzero(mc.metric("samples_left_goal") > 0))])
         if label == "reach_stay":
             result.check(f"{STAY_CASE}: the reach-and-stay controller reaches the goal and "
-                         "stays in it", mc.success_rate == 1.0,
-                         f"{mc.success_rate:.3f} of {mc.num_runs}")
+                         "stays in it at the samples", bool(np.all(met == 1.0)),
+                         f"{int(np.count_nonzero(met == 1.0))} of {mc.num_runs}; success "
+                         f"(continuous time) {mc.success_rate:.3f}")
     return Table(
         f"Reach versus reach-and-stay ({STAY_CASE}, vertex disturbances, runs of V(x0) + "
         f"{STAY_EXTRA_SAMPLES + 1} samples, both judged by 'reach, then stay')",
         ["controller", "winning cells", "goal cells (value 0)", "runs",
-         "success (reach and stay)", "samples outside the goal after reaching it",
+         "reach and stay at the samples (sampled guarantee met)",
+         "success (continuous time)", "samples outside the goal after reaching it",
          "runs that left the goal"], rows,
         note="A reach controller holds its goal input once in the goal and promises nothing "
              "after; reach-and-stay (solve_reach_stay) keeps the largest invariant part of the "

@@ -36,8 +36,9 @@ def runs_table(rows: list, quick: bool) -> Table:
         "LQR against ABCD: the same initial states under the same disturbance classes"
         + (" (quick sizes)" if quick else ""),
         ["case", "controller", "disturbance", "runs", "in tube at samples",
-         "in tube between samples (dense)", "reach goal", "success (dense + goal)",
-         "success where abcd wins x0", "goal time s (median)",
+         "in tube between samples (dense)", "reach goal",
+         "success (continuous time: dense + goal)",
+         "success (continuous time) where abcd wins x0", "goal time s (median)",
          "tracking error max (tube half-widths, median)", "tracking error RMS (median)",
          "effort int |u|^2 dt (median)", "max |u|", "errors"], rows,
         note="Initial states: x_ref(t0) and uniform draws in the tube's first node box "
@@ -46,7 +47,10 @@ def runs_table(rows: list, quick: bool) -> Table:
              "('none': W = 0). In tube: every state at s = k tau (samples) or every logged "
              f"integration step, at most tau / {STEPS_PER_SAMPLE} apart (dense), in a tube "
              "cell up to the first goal sample (a reach guarantee ends there). Reach goal: a "
-             "sample in a goal cell within the horizon. Tracking error: max_i |x_i - "
+             "sample in a goal cell within the horizon. Success (the Monte-Carlo verdict): "
+             "reach goal and in tube between samples (dense), for every controller; abcd "
+             "guarantees only 'in tube at samples' and the goal (Controller.guarantee 'sampled'), "
+             "abcd_inter also the dense column ('continuous'). Tracking error: max_i |x_i - "
              "x_ref,i(t)| / delta_i over the tube's window (1 = the tube's edge). Effort over "
              "the window. Fractions are of all runs; 'where abcd wins x0' only of the initial "
              "states in the abcd controller's winning set.")

@@ -1,5 +1,7 @@
 """Controller: lookup, status, save/load round trip (no pickle), binding to a plant."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -13,7 +15,14 @@ from systems.abcd import (
     solve_reach_stay,
     solve_safe,
 )
-from systems.abcd.controller import STATUS_ACTIVE, STATUS_GOAL, STATUS_OUTSIDE
+from systems.abcd.controller import (
+    GUARANTEE_CONTINUOUS,
+    GUARANTEE_SAMPLED,
+    GUARANTEES,
+    STATUS_ACTIVE,
+    STATUS_GOAL,
+    STATUS_OUTSIDE,
+)
 from systems.box import Box
 from systems.errors import DimensionError, IdentityMismatchError, ParameterError
 from systems.plants import Pendulum
@@ -91,3 +100,20 @@ def test_reach_and_stay_lookup_applies_the_safety_input_in_the_goal(line_abstrac
     assert c.num_goal == 3
     d = Controller.load(c.save(tmp_path / "stay.npz"))
     np.testing.assert_array_equal(d.allowed, c.allowed)
+
+
+def test_the_controller_says_which_guarantee_it_gives_and_keeps_it_through_a_file(tmp_path):
+    grid = UniformGrid.from_box(Box([0.0], [1.0]), [0.25])
+    sampled = Controller("reach", grid, np.array([[0.0], [1.0]]), 0.5, np.array([1, 2]),
+                         np.array([1, 0], dtype=np.int32), np.array([1, -1], dtype=np.int32),
+                         np.array([[False, True], [False, False]]), np.array([0.0]))
+    inter = replace(sampled, inter_sample=True)
+    assert sampled.guarantee == GUARANTEE_SAMPLED and inter.guarantee == GUARANTEE_CONTINUOUS
+    assert "t = k tau only" in sampled.guarantee_text
+    assert inter.guarantee_text == GUARANTEES[GUARANTEE_CONTINUOUS]
+    # Derived from the stored inter_sample flag: a file written without any guarantee field
+    # (every file so far) loads with the guarantee it had.
+    for controller in (sampled, inter):
+        path = controller.save(tmp_path / f"{controller.guarantee}.npz")
+        assert "guarantee" not in np.load(path).files
+        assert Controller.load(path).guarantee == controller.guarantee

@@ -13,6 +13,7 @@ from diagrams.abcd_loop import (
     AbcdJudge,
     CellRegion,
     build_abcd_closed_loop,
+    verdict_label,
 )
 from diagrams.disturbance import BoundedDisturbance
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
@@ -233,3 +234,10 @@ def test_between_samples_violations_vanish_with_the_option():
         assert np.all(result.metric("largest_gap_s") <= c.tau / 20 + 1e-12)
         steps[inter] = int(result.metric("steps_in_avoid").sum())
     assert steps[False] > 0 and steps[True] == 0
+
+
+def test_a_caption_tells_a_crossing_between_samples_from_a_broken_sample():
+    assert verdict_label("failure", 1.0) == "failure (sampled guarantee met)"
+    assert verdict_label("failure", 0.0) == "failure"
+    assert verdict_label("success", 1.0) == "success"
+    assert verdict_label("error", float("nan")) == "error"

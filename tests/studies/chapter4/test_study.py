@@ -28,6 +28,24 @@ def test_chapter4_quick(tmp_path):
         assert [row[between.columns.index(label)] for row in between.rows] == [0, 0, 0]
     stay = next(t for t in result.tables if t.title.startswith("Reach versus reach-and-stay"))
     assert stay.rows[1][0] == "reach_stay" and stay.rows[1][4] == 1.0
+    _both_verdicts_are_named(result)
+
+
+def _both_verdicts_are_named(result):
+    """The Monte-Carlo table gives the continuous-time verdict and the sampled guarantee apart,
+    and each check says which guarantee it holds its controller to."""
+    mc = next(t for t in result.tables if t.title.startswith("Closed-loop Monte-Carlo"))
+    success = mc.columns.index("success (continuous time)")
+    sampled = mc.columns.index("sampled guarantee met (t = k tau)")
+    assert mc.columns[chapter4.MC_STEPS_OUTSIDE] == "steps outside domain (between samples)"
+    for row in mc.rows:
+        assert row[sampled] == 1.0 and row[success] <= row[sampled]
+        if row[success] < 1.0:  # only a crossing between samples, of a sampled controller
+            assert not row[0].endswith("_inter")
+            assert row[chapter4.MC_STEPS_OUTSIDE] + row[chapter4.MC_STEPS_OUTSIDE + 1] > 0
+    closed = [c for c in result.checks if "every closed-loop run" in c.name]
+    assert closed and all("t = k tau only" in c.name or "_inter" in c.name for c in closed)
+    assert all("success (continuous time)" in c.detail for c in closed)
 
 
 def test_case_records_hold_both_winning_conventions_and_the_verification():
