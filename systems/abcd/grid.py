@@ -13,6 +13,16 @@ exactly: ``(ub - lb) / eta`` must be an integer count, the centres are
 
 A point outside every cell maps to the overflow symbol, index ``-1``.
 
+Counts. ``from_box`` takes cell widths, and the cell count per dimension is
+whatever the aligned multiples of eta in the bounds give: not
+``(ub - lb) / eta`` and not ``(ub - lb) / eta + 1`` in general, and it changes
+with where the bounds lie relative to the multiples (eta = width / 19 gives 20
+points only if lb is itself a multiple of eta, else 19). Read ``grid.counts``
+(and ``origin``, ``covered_box``) for what was built. ``from_counts`` takes the
+counts instead and builds exactly those: the cells tile the box, centres
+``lb + (k + 1/2) eta`` with ``eta = (ub - lb) / count`` (the periodic
+convention, used in every dimension).
+
 Index dtypes (chosen once per grid, from its size, at construction):
 
 - flat cell indices are *stored* as ``index_dtype`` (int32 while the grid has
@@ -32,7 +42,7 @@ import numpy as np
 
 from systems.box import Box
 from systems.errors import DimensionError, ParameterError
-from systems.validation import finite_array, instance_of
+from systems.validation import finite_array, instance_of, positive_integer
 
 OVERFLOW = -1
 """The overflow symbol: the flat index of a point outside the grid."""
@@ -110,6 +120,12 @@ class UniformGrid:
     def from_box(cls, box: Box, eta, periodic=None) -> UniformGrid:
         """The grid of eq. (4.1.10) over ``box`` with cell widths ``eta`` (SCOTS alignment).
 
+        The grid points are the integer multiples of eta inside the bounds, so
+        the cell count per dimension (``counts`` of the result) follows from
+        that alignment, not from ``(ub - lb) / eta``, and the cells need not
+        start at ``lb`` (see the module docstring); read ``counts``, or build
+        with ``from_counts`` when the counts matter.
+
         Raises ParameterError for eta <= 0, an unbounded box, a box holding no
         grid point, or a periodic dimension whose width is not a multiple of eta.
         """
@@ -156,6 +172,44 @@ class UniformGrid:
                     f"cells, more than 2^62; use a coarser eta[{j}] than {e}")
             origin[j], counts[j] = k_lo * e, k_hi - k_lo + 1
         return cls(origin, eta, counts, periodic)
+
+    @classmethod
+    def from_counts(cls, box: Box, counts, periodic=None) -> UniformGrid:
+        """Exactly ``counts[j]`` cells in dimension j, tiling ``box``: eta = width / count.
+
+        Cell k of dimension j is ``lb_j + [k, k + 1) eta_j`` (centre
+        ``lb_j + (k + 1/2) eta_j``), so ``covered_box`` is ``box`` (to rounding:
+        a point exactly on a bound may fall on either side, as for every cell
+        edge).
+        ``periodic`` marks dimensions that wrap around (widths need no
+        rounding: eta is the width divided by the count).
+
+        Raises ParameterTypeError for a count that is not an integer,
+        ParameterError for a count < 1, an unbounded box or a dimension of zero
+        width, DimensionError for counts or periodic of the wrong length.
+        """
+        instance_of(box, "UniformGrid.from_counts: box", Box)
+        raw = np.atleast_1d(np.asarray(counts, dtype=object))
+        if raw.shape != (box.dim,):
+            raise DimensionError(f"UniformGrid.from_counts: counts has shape {raw.shape}, box "
+                                 f"has dimension {box.dim}; give one count per dimension")
+        number = np.array([positive_integer(c, f"UniformGrid.from_counts: counts[{j}]",
+                                            fix="give a whole number of cells >= 1")
+                           for j, c in enumerate(raw.tolist())], dtype=np.int64)
+        if not box.is_bounded:
+            raise ParameterError(f"UniformGrid.from_counts: the box {box} must be bounded (finite "
+                                 "bounds in every dimension)")
+        width = box.upper - box.lower
+        if np.any(~(width > 0)):
+            raise ParameterError(f"UniformGrid.from_counts: the box {box} has zero width in "
+                                 f"dimensions {np.flatnonzero(~(width > 0)).tolist()}; cells "
+                                 "need a width > 0 (widen the bounds)")
+        periodic = (False,) * box.dim if periodic is None else tuple(bool(p) for p in periodic)
+        if len(periodic) != box.dim:
+            raise DimensionError(f"UniformGrid.from_counts: periodic has {len(periodic)} "
+                                 f"entries, box has dimension {box.dim}")
+        eta = width / number
+        return cls(box.lower + 0.5 * eta, eta, number, periodic)
 
     # -- sizes ----------------------------------------------------------------------
 

@@ -106,3 +106,49 @@ def test_grid_construction_validates_every_field():
         UniformGrid.from_box(Box([0.0], [np.inf]), [0.1])
     with pytest.raises(ParameterError, match="alone would have"):
         UniformGrid.from_box(Box([0.0], [1.0]), [1e-20])
+
+
+def test_from_box_counts_follow_the_alignment_and_the_docstring_says_so():
+    """eta = width / 19 gives 20 points only when the lower bound is a multiple of eta."""
+    box = Box([0.05], [1.05])
+    assert UniformGrid.from_box(box, [1.0 / 19]).counts.tolist() == [19]
+    assert UniformGrid.from_box(Box([0.0], [1.0]), [1.0 / 19]).counts.tolist() == [20]
+    doc = UniformGrid.from_box.__doc__
+    assert "multiples of eta" in doc and "from_counts" in doc and "counts" in doc
+
+
+@pytest.mark.parametrize("counts", [[20], [17, 16], [20, 20, 20, 20, 20, 20]])
+def test_from_counts_gives_exactly_the_counts_asked_and_tiles_the_box(counts):
+    lower = np.linspace(-0.37, 0.05, len(counts))
+    box = Box(lower, lower + np.linspace(1.0, 2.3, len(counts)))
+    grid = UniformGrid.from_counts(box, counts)
+    assert grid.counts.tolist() == counts and grid.num_cells == int(np.prod(counts))
+    np.testing.assert_allclose(grid.covered_box.lower, box.lower, atol=1e-12)
+    np.testing.assert_allclose(grid.covered_box.upper, box.upper, atol=1e-12)
+    # Every cell centre maps to its own cell; the corners just inside the box are the first
+    # and the last cell, just outside is outside.
+    np.testing.assert_array_equal(grid.point_to_flat(grid.centers()), np.arange(grid.num_cells))
+    inset = 1e-9 * (box.upper - box.lower)
+    assert grid.point_to_flat((box.lower + inset)[None])[0] == 0
+    assert grid.point_to_flat((box.upper - inset)[None])[0] == grid.num_cells - 1
+    assert grid.point_to_flat((box.upper + inset)[None])[0] == -1
+    assert grid.point_to_flat((box.lower - inset)[None])[0] == -1
+
+
+def test_from_counts_periodic_and_bad_counts():
+    grid = UniformGrid.from_counts(Box([-np.pi], [np.pi]), [7], periodic=[True])
+    assert grid.counts.tolist() == [7] and grid.periodic == (True,)
+    assert grid.point_to_flat(np.array([[np.pi]]))[0] == 0  # wraps around
+    box = Box([0.0, 0.0], [1.0, 1.0])
+    with pytest.raises(ParameterTypeError, match=r"counts\[1\]"):
+        UniformGrid.from_counts(box, [3, 2.5])
+    with pytest.raises(ParameterTypeError):
+        UniformGrid.from_counts(box, [3, "4"])
+    with pytest.raises(ParameterError, match=r"counts\[0\] must be >= 1"):
+        UniformGrid.from_counts(box, [0, 4])
+    with pytest.raises(DimensionError, match="one count per dimension"):
+        UniformGrid.from_counts(box, [3])
+    with pytest.raises(ParameterError, match="zero width"):
+        UniformGrid.from_counts(Box([0.0, 1.0], [1.0, 1.0]), [3, 3])
+    with pytest.raises(ParameterError, match="bounded"):
+        UniformGrid.from_counts(Box([0.0, 0.0], [1.0, np.inf]), [3, 3])
