@@ -80,12 +80,32 @@ def memory_limit(limit_bytes: int | None) -> int:
     return limit if left is None else min(limit, int(DEFAULT_FRACTION * left))
 
 
+_BINARY_UNITS = ("KiB", "MiB", "GiB", "TiB", "PiB", "EiB")
+
+
+def format_bytes(size: int | float) -> str:
+    """``size`` bytes for a message: "512 bytes" below 1000, else 3 significant figures in
+    the binary unit that keeps the number below 1000 ("1.50 KiB", "118 MiB", "2.00 GiB")."""
+    value = float(size)
+    if not np.isfinite(value):
+        return f"{value} bytes"
+    unit = "bytes"
+    for larger in _BINARY_UNITS:
+        if abs(value) < 999.5:  # 3 figures would not round it up to 1000
+            break
+        value, unit = value / 1024.0, larger
+    if unit == "bytes":
+        return "1 byte" if value == 1 else f"{value:.0f} bytes"
+    return f"{value:#.3g}".rstrip(".") + f" {unit}"
+
+
 def refuse_if_over(need: int, limit: int, what: str, fix: str) -> None:
-    """Raise MemoryLimitError naming ``what`` and the sizes if ``need`` exceeds ``limit``."""
+    """Raise MemoryLimitError naming ``what`` and the sizes (``format_bytes``) if ``need``
+    exceeds ``limit``."""
     if need > limit:
         raise MemoryLimitError(
-            f"{what} needs about {need / 2**20:,.0f} MiB, more than the limit "
-            f"{limit / 2**20:,.0f} MiB; {fix}", required_bytes=need, limit_bytes=limit)
+            f"{what} needs about {format_bytes(need)}, more than the limit "
+            f"{format_bytes(limit)}; {fix}", required_bytes=need, limit_bytes=limit)
 
 
 def abstraction_bytes(cells: int, inputs: int, dim: int, window_cells: int, *,
