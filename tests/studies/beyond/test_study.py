@@ -142,3 +142,15 @@ def test_textbook_cart_pole_is_the_sdf_at_the_upright():
     np.testing.assert_allclose(B[2:, 0], [1.0 / m_c, 1.0 / (l * m_c)], rtol=1e-12)
     x = np.array([0.3, 2.0, -0.5, 1.5])
     np.testing.assert_allclose(plant.f(x, [7.0]), textbook_cart_pole(x, [7.0]), rtol=1e-13)
+
+
+def test_the_lookup_controller_runs_name_both_verdicts(quick_run):
+    """The sampled guarantee and the continuous-time success are two columns, never one."""
+    result, _ = quick_run
+    table = next(t for t in result.tables if t.title.startswith("Cart-pole 4-D: disturbed"))
+    sampled = table.columns.index("sampled guarantee met (reach-avoid at t = k tau)")
+    success = table.columns.index("success (continuous time)")
+    for row in table.rows:
+        assert row[sampled] == 1.0 and row[success] <= row[sampled]
+    checks = [c for c in result.checks if c.name.startswith("cart-pole 4-D (w:")]
+    assert checks and all("t = k tau only" in c.name for c in checks)
