@@ -24,7 +24,6 @@ from studies.harness.formatting import (
     SIGNIFICANT_FIGURES,
     format_cell,
     markdown_link_target,
-    markdown_table,
     markdown_text,
     significant_digits,
 )
@@ -96,7 +95,7 @@ def write_markdown(results: list[StudyResult], metadata: dict, out_dir: Path) ->
     text, target = markdown_text, markdown_link_target
     lines = ["# Results", ""]
     lines += [f"- {text(line[2:])}" for line in _metadata_lines(results, metadata)]
-    lines += ["", _markdown_table(headline_table(results))]
+    lines += ["", headline_table(results).to_markdown()]
     for result in results:
         lines += ["", f"## {text(result.title)}", ""]
         lines.append(f"Status: **{'passed' if result.passed else 'FAILED'}**, "
@@ -104,7 +103,7 @@ def write_markdown(results: list[StudyResult], metadata: dict, out_dir: Path) ->
         for note in result.notes:
             lines += ["", text(note)]
         for table in result.tables:
-            lines += ["", _markdown_table(table)]
+            lines += ["", table.to_markdown()]
         if result.checks:
             lines += ["", "Checks:", ""]
             lines += [f"- [{'x' if c.passed else ' '}] {text(c.name)}: {text(c.detail)}"
@@ -117,10 +116,6 @@ def write_markdown(results: list[StudyResult], metadata: dict, out_dir: Path) ->
             lines += [f"- [{text(a.caption)}]({target(_relative(a.path, out_dir))}) "
                       f"({text(a.describe())})" for a in result.animations]
     return write_atomic(out_dir / "report.md", "\n".join(lines) + "\n")
-
-
-def _markdown_table(table: Table) -> str:
-    return markdown_table(table.title, table.headers(), table.formatted_rows(), table.note)
 
 
 def _metadata_lines(results: list[StudyResult], metadata: dict) -> list[str]:

@@ -9,7 +9,12 @@ import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from studies.harness.formatting import SIGNIFICANT_FIGURES, column_header, format_cell
+from studies.harness.formatting import (
+    SIGNIFICANT_FIGURES,
+    column_header,
+    format_cell,
+    markdown_table,
+)
 
 
 @dataclass
@@ -41,15 +46,8 @@ class Table:
                  for k, v in enumerate(row)] for row in self.rows]
 
     def to_markdown(self) -> str:
-        lines = [f"**{self.title}**", ""]
-        lines.append("| " + " | ".join(self.headers()) + " |")
-        lines.append("|" + "---|" * len(self.columns))
-        for row in self.formatted_rows():
-            # a "|" inside a cell (e.g. "|w| <= 0.01") would split it into columns
-            lines.append("| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |")
-        if self.note:
-            lines += ["", self.note]
-        return "\n".join(lines)
+        """The table in Markdown, every title, header, cell and note as literal text."""
+        return markdown_table(self.title, self.headers(), self.formatted_rows(), self.note)
 
     def to_records(self) -> list[dict]:
         return [dict(zip(self.columns, row, strict=True)) for row in self.rows]

@@ -73,7 +73,7 @@ def test_significant_digits_of_a_printed_value():
 def test_a_table_formats_every_cell_and_keeps_the_records_raw():
     table = Table("t", ["case", "solve_s", "paper"], [["a", 0.0223473, 230.8806]],
                   significant={"paper": 7})
-    assert "| case | solve [s] | paper |" in table.to_markdown()
+    assert "| case | solve \\[s\\] | paper |" in table.to_markdown()  # [ ] escaped, rendered as is
     assert "| a | 0.0223 | 230.8806 |" in table.to_markdown()
     assert table.to_records() == [{"case": "a", "solve_s": 0.0223473, "paper": 230.8806}]
 
