@@ -56,21 +56,77 @@ def _is_number(value) -> bool:
 
 
 def update_readme(readme: Path, results: list[StudyResult], metadata: dict) -> bool:
-    """Replace the README's results block with this run's headline table; False if no block."""
+    """Write the results page beside the README (``RESULTS_PAGE``: the run, the paper beside
+    ours, each study's tables and checks) and replace the README's results block with a short
+    headline (:func:`readme_headline`); False, and nothing written, if the README has no block."""
     text = readme.read_text()
     if README_BEGIN not in text or README_END not in text:
         return False
     head, rest = text.split(README_BEGIN, 1)
     _, tail = rest.split(README_END, 1)
-    versions = ", ".join(f"{k} {v}" for k, v in metadata["versions"].items())
-    block = "\n".join([
-        README_BEGIN, "",
-        f"From the full run of {metadata['date_utc']} (seed {metadata['seed']}, "
-        f"{metadata['machine']['cpus']} CPUs, {versions}; total {metadata['total_s']:.0f} s):",
-        "", headline_table(results).to_markdown(), "", README_END,
-    ])
+    page = readme.parent / RESULTS_PAGE
+    page.parent.mkdir(parents=True, exist_ok=True)
+    page.write_text(results_page(results, metadata))
+    block = "\n".join([README_BEGIN, "", *readme_headline(results, metadata), "", README_END])
     readme.write_text(head + block + tail)
     return True
+
+
+RESULTS_PAGE = Path("docs") / "results.md"
+"""The generated results page, relative to the README's directory."""
+RESULTS_PAGE_NOTE = ("<!-- written by `python -m studies --update-readme` from a complete full "
+                     "run of every study; do not edit by hand -->")
+
+
+def run_line(metadata: dict) -> str:
+    """Which run the generated results come from: date, seed, machine, versions, total time."""
+    versions = ", ".join(f"{k} {v}" for k, v in metadata["versions"].items())
+    return (f"From the full run of {metadata['date_utc']} (seed {metadata['seed']}, "
+            f"{metadata['machine']['cpus']} CPUs, {versions}; total {metadata['total_s']:.0f} s)")
+
+
+def lead_headline_table(results: list[StudyResult]) -> Table:
+    """The first paper-vs-ours row of each study that has one, formatted as the full table."""
+    rows = [_headline_row(result.headline[0]) for result in results if result.headline]
+    return Table("The lead value of each study beside the paper's", HEADLINE_COLUMNS, rows)
+
+
+def readme_headline(results: list[StudyResult], metadata: dict) -> list[str]:
+    """The README's results block: the run, each study's lead row, where the rest is."""
+    total = sum(len(result.headline) for result in results)
+    link = RESULTS_PAGE.as_posix()
+    return [
+        f"{run_line(metadata)}, in which every study passed its checks:",
+        "", lead_headline_table(results).to_markdown(), "",
+        f"All {total} values set beside the paper's, and every study's tables and checks, are "
+        f"in [{link}]({link}); the run's full report, with figures, is "
+        "`results/latest/report.md`.",
+    ]
+
+
+def results_page(results: list[StudyResult], metadata: dict) -> str:
+    """The generated results page: the run, the paper beside ours, then each study's tables,
+    notes and checks (its figures and animations stay in the run directory's report)."""
+    lines = results_page_head(results, metadata)
+    for result in results:
+        passed = sum(check.passed for check in result.checks)
+        lines += ["", f"## {result.title}", "",
+                  f"Study `{result.name}`: {passed}/{len(result.checks)} checks passed, "
+                  f"{result.elapsed_s:.1f} s."]
+        for note in result.notes:
+            lines += ["", note]
+        for table in result.tables:
+            lines += ["", table.to_markdown()]
+        if result.checks:
+            lines += ["", "Checks:", ""]
+            lines += [f"- [{'x' if c.passed else ' '}] {c.name}: {c.detail}" for c in result.checks]
+    return "\n".join(lines) + "\n"
+
+
+def results_page_head(results: list[StudyResult], metadata: dict) -> list[str]:
+    """The results page up to the studies' sections: title, the run, the paper beside ours."""
+    return ["# Results", "", RESULTS_PAGE_NOTE, "", f"{run_line(metadata)}.", "",
+            headline_table(results).to_markdown()]
 
 
 def _relative(path: Path, root: Path) -> str:
