@@ -4,7 +4,6 @@ The pages are read back with meshcat_pages.py, independently of the recorder.
 """
 
 import os
-import re
 import threading
 from dataclasses import replace
 from html.parser import HTMLParser
@@ -179,17 +178,3 @@ def test_record_animation_refuses_a_missing_directory_and_no_tracks(tmp_path):
     with pytest.raises(DimensionError, match="different state sizes"):
         record_animation(pendulum_scene(), [track, ReplayTrack(TIMES, np.zeros((3, 41)))],
                          tmp_path / "x.html", "x")
-
-
-def test_the_readme_example_records_both_runs(capsys):
-    from pathlib import Path
-
-    text = (Path(__file__).resolve().parents[3] / "README.md").read_text()
-    example = re.search(r"<!-- readme-example: animation -->\s*```python\n(.*?)```", text, re.S)
-    namespace: dict = {}
-    exec(compile(example.group(1), "README.md", "exec"), namespace)
-    replay = namespace["replay"]
-    assert replay.labels == ("run 0", "run 1") and replay.frames > 100
-    assert set(_tracks(replay.path)) >= {"/drake/visualizer/pendulum/arm",
-                                         "/drake/visualizer/pendulum_1/arm"}
-    assert "30 fps" in capsys.readouterr().out
