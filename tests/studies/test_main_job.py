@@ -89,34 +89,38 @@ def _runs(out):
     return sorted(p for p in out.iterdir() if p.name.startswith("run-"))
 
 
+E2E_STUDIES = ("chapter2", "chapter3", "bench_plants")
+"""Real studies the end-to-end run holds: a chapter, one with replays, a benchmark. Every study's
+own quick run (its checks, tables, figures and replays) is tested beside its package."""
+
+
 def test_quick_main_job_writes_a_complete_run_and_leaves_readme_alone(tmp_path, capsys):
     readme_before = README.read_text()
-    assert main(["--quick", "--no-progress", "--seed", "7", "--out", str(tmp_path)]) == 0
+    assert main(["--quick", "--no-progress", "--seed", "7", "--out", str(tmp_path),
+                 "--only", ",".join(E2E_STUDIES)]) == 0
     run_dir = (tmp_path / LATEST).resolve()
     assert run_dir.parent == tmp_path.resolve() and not (run_dir / MARKER).exists()
     run = json.loads((run_dir / "run.json").read_text())
-    assert [s["name"] for s in run["studies"]] == [name for name, _ in STUDIES]
+    assert [s["name"] for s in run["studies"]] == list(E2E_STUDIES)
     assert all(s["passed"] for s in run["studies"])
     assert run["metadata"]["seed"] == 7 and run["metadata"]["mode"] == "quick"
     assert run["metadata"]["complete"] is True
     markdown = (run_dir / "report.md").read_text()
     assert "The paper beside ours" in markdown and "versions: python" in markdown
     assert "data:image/png;base64," in (run_dir / "report.html").read_text()
-    for name, _ in STUDIES:
+    for name in E2E_STUDIES:
         assert (run_dir / name / "summary.json").exists()
     assert README.read_text() == readme_before
     out = capsys.readouterr().out
     assert "report:" in out
     summary = [line for line in out.splitlines() if line.split(" ", 1)[0] in dict(STUDIES)]
-    assert [line.split()[:2] for line in summary] == [[name, "passed"] for name, _ in STUDIES]
-    for study, replays in (("chapter3", 3), ("chapter4", 3), ("beyond", 3), ("compare", 3)):
-        # the report links each replay
-        records = json.loads((run_dir / study / "summary.json").read_text())["animations"]
-        assert len(records) == replays and all(r["frames"] > 1 for r in records)
-        for record in records:
-            path = Path(record["path"])
-            assert path.parent == run_dir / study and path.stat().st_size > 1_000_000
-            assert f"({study}/{path.name})" in markdown
+    assert [line.split()[:2] for line in summary] == [[name, "passed"] for name in E2E_STUDIES]
+    records = json.loads((run_dir / "chapter3" / "summary.json").read_text())["animations"]
+    assert len(records) == 3 and all(r["frames"] > 1 for r in records)
+    for record in records:  # the report links each replay
+        path = Path(record["path"])
+        assert path.parent == run_dir / "chapter3" and path.stat().st_size > 1_000_000
+        assert f"(chapter3/{path.name})" in markdown
 
 
 def test_each_run_gets_a_fresh_directory_and_latest_follows(fake_registry):

@@ -9,6 +9,7 @@ from studies.chapter3 import study as chapter3
 from studies.harness.cli import run_study
 from studies.harness.config import StudyConfig
 from systems.lqr.tracker import TwoStageTracker
+from tests.studies.replays import assert_replays_recorded
 
 
 @pytest.fixture(scope="module")
@@ -40,6 +41,11 @@ def test_outputs_exist(quick_run):
     for problem in chapter3.PROBLEMS:
         tracker = TwoStageTracker.load(directory / f"{problem.name}_tracker.npz")
         np.testing.assert_allclose(tracker.S_stage1, problem.paper_S, atol=chapter3.S_AGREEMENT)
+
+
+def test_each_replay_is_recorded_in_the_study_directory(quick_run):
+    result, out = quick_run
+    assert_replays_recorded(result, out / chapter3.NAME, 3)
 
 
 def test_tables_hold_every_experiment(quick_run):

@@ -7,6 +7,7 @@ from studies.harness.abcd_case_run import run_case
 from studies.harness.cli import run_study
 from studies.harness.config import StudyConfig
 from systems.abcd.catalog import case_names
+from tests.studies.replays import assert_replays_recorded
 
 
 def test_chapter4_quick(tmp_path):
@@ -29,6 +30,7 @@ def test_chapter4_quick(tmp_path):
     stay = next(t for t in result.tables if t.title.startswith("Reach versus reach-and-stay"))
     assert stay.rows[1][0] == "reach_stay" and stay.rows[1][4] == 1.0
     _both_verdicts_are_named(result)
+    assert_replays_recorded(result, tmp_path / "chapter4", 3)
 
 
 def _both_verdicts_are_named(result):
