@@ -144,8 +144,10 @@ def finite_array(value, name: str, shape: Sequence[int | None] | None = None,
                 f"{name} must have shape {wanted}, got {array.shape}", fix))
     bad = np.isnan(array) if allow_inf else ~np.isfinite(array)
     if np.any(bad):
-        where = tuple(int(i) for i in np.argwhere(bad)[0])
         what = "NaN" if allow_inf else "NaN or inf"
+        if array.ndim == 0:
+            raise ParameterError(_with_fix(f"{name} must not be {what}, got {array.item()}", fix))
+        where = tuple(int(i) for i in np.argwhere(bad)[0])
         raise ParameterError(_with_fix(
             f"{name} must not contain {what}; entry {where if len(where) > 1 else where[0]} is "
             f"{array[where]}", fix))

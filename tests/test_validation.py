@@ -79,6 +79,18 @@ def test_finite_array_shape_and_values():
     np.testing.assert_array_equal(finite_array(np.array([1, 2.5], dtype=object), "x"), [1, 2.5])
 
 
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf, np.float64(math.nan),
+                                   np.array(math.inf)])
+def test_finite_array_refuses_a_bare_nan_or_inf_with_a_parameter_error(value):
+    with pytest.raises(ParameterError, match=r"eta must not be NaN or inf, got (nan|-?inf)"):
+        finite_array(value, "eta")
+    if not math.isnan(float(value)):
+        assert finite_array(value, "bound", allow_inf=True) == float(value)
+    else:
+        with pytest.raises(ParameterError, match="bound must not be NaN, got nan"):
+            finite_array(value, "bound", allow_inf=True)
+
+
 def test_choices_and_instances():
     assert one_of("snopt", "solver", ("snopt", "ipopt")) == "snopt"
     with pytest.raises(ParameterError, match=r"one of \('snopt', 'ipopt'\)"):

@@ -73,6 +73,9 @@ def test_bad_input_is_named():
         UniformGrid.from_box(Box([0.01], [0.02]), [0.1])
     with pytest.raises(ParameterError, match="int64 flat indices cannot address"):
         UniformGrid.from_box(Box([0] * 5, [1] * 5), [1e-4] * 5)
+    for bare in (np.nan, np.inf):
+        with pytest.raises(ParameterError, match="from_box: eta must not be NaN or inf"):
+            UniformGrid.from_box(Box([0.0], [1.0]), bare)
 
 
 def test_index_dtypes_follow_the_grid_size():

@@ -33,6 +33,8 @@ def test_tube_leaving_the_state_box_is_refused_and_bounding_box_works():
 
 
 def test_bad_tube_options():
+    with pytest.raises(ParameterError, match="TubeOptions.eta must not be NaN or inf"):
+        TubeOptions(eta=np.nan, radius_cells=[1], node_spacing=0.1)
     with pytest.raises(ParameterError):
         TubeOptions(eta=[0.1, -0.1], radius_cells=[1, 1], node_spacing=0.1)
     with pytest.raises(DimensionError):

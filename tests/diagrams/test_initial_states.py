@@ -43,6 +43,8 @@ def test_samples_around_a_reference_take_a_per_state_radius():
     ([0.1, np.nan], ParameterError, "must not contain NaN"),
     (-0.5, ParameterError, "must be >= 0"),
     ("0.5", ParameterTypeError, None),
+    (np.nan, ParameterError, "radius must not be NaN or inf"),
+    (np.inf, ParameterError, "radius must not be NaN or inf"),
 ])
 def test_bad_radii_are_refused(radius, error, match):
     with pytest.raises(error, match=match):
