@@ -6,7 +6,8 @@ here; the worker side is dask_worker.py. Which of the local pool's guarantees
 
 - **a run stuck inside Drake** is killed: the worker's own watchdog thread
   marks the sample on the scheduler and SIGKILLs its worker process after the
-  pool's budget + grace; the sample becomes an error with stage "budget" and
+  pool's budget + grace; the sample becomes an error with stage "budget" (a
+  judge that hangs as long: stage "judge") and
   the rest of its chunk is rerun (Dask's nanny restarts the worker). A worker
   started without a nanny (``dask worker --no-nanny``) is not restarted.
 - **a dead worker** (killed, out of memory, its machine gone): Dask reruns
@@ -44,7 +45,7 @@ from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, CancelledError, Future, wait
 
 from diagrams.monte_carlo.batch import Batch, check_picklable
-from diagrams.monte_carlo.dask_worker import KILLED, STOP, budget_error, dask_chunk
+from diagrams.monte_carlo.dask_worker import STOP, budget_error, dask_chunk, killed_markers
 from diagrams.monte_carlo.pool_backend import MAX_CRASHED_SAMPLES, POLL_S
 from diagrams.monte_carlo.records import STAGE_WORKER, SampleError
 from diagrams.monte_carlo.session import ChunkResult
@@ -160,9 +161,8 @@ class _DaskBatch:
                          start, stop - 1)
             self.alone.extend(range(start, stop))
 
-    def _killed(self) -> dict[int, float]:
-        markers = self.executor.client.get_metadata([self.key, KILLED], default=None) or {}
-        return {int(index): float(seconds) for index, seconds in markers.items()}
+    def _killed(self) -> dict[int, tuple[float, str]]:
+        return killed_markers(self.executor.client, self.key)
 
     def _give_up(self, why: str) -> None:
         _log.error("Monte-Carlo on Dask: %s; the remaining samples are recorded as errors", why)

@@ -11,10 +11,12 @@ parent does from outside (pool_backend.py):
 
 - it kills its own worker process (SIGKILL) when a run has been going for
   ``run_wall_budget_s`` plus the pool's grace period, stuck inside one Drake
-  integration step (``AdvanceTo`` releases the GIL, so this thread runs).
+  integration step (``AdvanceTo`` releases the GIL, so this thread runs), or
+  when its judge has been going as long (timed from the judge's start).
   Before that it leaves a marker on the scheduler, ``[batch, "killed",
-  index] = seconds`` (``Client.set_metadata``); a rerun of the chunk skips the
-  marked sample and records it as a budget error, as the pool does. Dask's
+  index] = [seconds, stage]`` (``Client.set_metadata``; stage "budget" for
+  the run, "judge" for its judge); a rerun of the chunk skips the marked
+  sample and records it as an error of that stage, as the pool does. Dask's
   nanny restarts the worker;
 - it polls the scheduler for ``[batch, "stop"]`` (set by the parent on
   Ctrl-C) every STOP_POLL_S while a chunk runs, and the chunk then stops
@@ -32,9 +34,15 @@ import time
 from dataclasses import dataclass
 
 from diagrams.monte_carlo.inputs import MonteCarloOptions, MonteCarloSamples
-from diagrams.monte_carlo.pool_backend import KILL_GRACE_S, POLL_S
-from diagrams.monte_carlo.records import STAGE_BUDGET, SampleError
-from diagrams.monte_carlo.session import ChunkResult, SimulationSession, describe
+from diagrams.monte_carlo.pool_backend import POLL_S
+from diagrams.monte_carlo.records import STAGE_BUDGET, STAGE_JUDGE, SampleError
+from diagrams.monte_carlo.session import (
+    ChunkResult,
+    SimulationSession,
+    describe,
+    kill_after_s,
+    overrun_error,
+)
 from systems.errors import ClosedLoopBuildError
 
 _log = logging.getLogger(__name__)
@@ -79,35 +87,40 @@ class BatchStopped(Exception):
     """The parent stopped the batch (Ctrl-C): the chunk ends before its next run."""
 
 
-def kill_after_s(options: MonteCarloOptions) -> float:
-    """Wall clock after which a run counts as stuck: the local pool's rule."""
-    budget = options.run_wall_budget_s
-    return budget + max(KILL_GRACE_S, 0.25 * budget)
+def budget_error(index: int, seed: int, marker: tuple[float, str],
+                 options: MonteCarloOptions) -> SampleError:
+    """The error of a sample whose worker the watchdog killed; ``marker`` is (seconds, stage)."""
+    seconds, stage = marker
+    return overrun_error(index, seed, stage, seconds, options, ": its Dask worker was killed")
 
 
-def budget_error(index: int, seed: int, seconds: float, options: MonteCarloOptions) -> SampleError:
-    return SampleError(index, seed, STAGE_BUDGET, "RunBudgetExceeded",
-                       f"the run was still going after {seconds:.1f} s of wall clock (budget "
-                       f"{options.run_wall_budget_s:g} s, MonteCarloOptions.run_wall_budget_s), "
-                       "stuck inside the simulator: its Dask worker was killed")
+def killed_markers(client, batch_key: str) -> dict[int, tuple[float, str]]:
+    """The samples of ``batch_key`` the watchdogs killed: index -> (seconds, stage)."""
+    markers = client.get_metadata([batch_key, KILLED], default=None) or {}
+    return {int(index): (float(marker[0]), str(marker[1])) for index, marker in markers.items()}
 
 
 @dataclass
 class _Watched:
     """One chunk running in one thread, and its RunReporter: the sample it runs (-1 between
-    runs) and since when (time.monotonic())."""
+    runs), the stage a hang would be blamed on ("budget" while simulating, "judge" while
+    judging) and since when (time.monotonic(), restarted when the judge starts)."""
 
     key: str
     kill_after: float
     index: int = -1
     since: float = 0.0
+    stage: str = STAGE_BUDGET
     stop: bool = False
 
     def started(self, index: int) -> None:
         if self.stop:
             raise BatchStopped(f"batch {self.key} was stopped by its caller")
-        self.since = time.monotonic()
+        self.since, self.stage = time.monotonic(), STAGE_BUDGET
         self.index = index
+
+    def judging(self) -> None:
+        self.since, self.stage = time.monotonic(), STAGE_JUDGE
 
     def finished(self) -> None:
         self.index = -1
@@ -148,9 +161,10 @@ class _Watchdog:
             with self.lock:
                 chunks = list(self.watched.values())
             for chunk in chunks:
-                index, since = chunk.index, chunk.since
-                if index >= 0 and now - since > chunk.kill_after and chunk.index == index:
-                    self._kill(chunk.key, index, now - since)
+                index, stage, since = chunk.index, chunk.stage, chunk.since
+                if index >= 0 and now - since > chunk.kill_after and chunk.index == index \
+                        and chunk.stage == stage:
+                    self._kill(chunk.key, index, now - since, stage)
             if chunks and now - polled > STOP_POLL_S:
                 polled = now
                 self._poll_stop(chunks)
@@ -165,11 +179,12 @@ class _Watchdog:
                 for chunk in chunks:
                     chunk.stop = chunk.stop or chunk.key == key
 
-    def _kill(self, key: str, index: int, seconds: float) -> None:
-        _log.error("sample %d of batch %s ran %.1f s inside the simulator: killing this worker "
-                   "(pid %d)", index, key, seconds, os.getpid())
+    def _kill(self, key: str, index: int, seconds: float, stage: str) -> None:
+        where = "in its judge" if stage == STAGE_JUDGE else "inside the simulator"
+        _log.error("sample %d of batch %s ran %.1f s %s: killing this worker (pid %d)", index,
+                   key, seconds, where, os.getpid())
         try:
-            self.client.set_metadata([key, KILLED, str(index)], float(seconds))
+            self.client.set_metadata([key, KILLED, str(index)], [float(seconds), stage])
         finally:
             os.kill(os.getpid(), signal.SIGKILL)
 
@@ -180,15 +195,15 @@ def dask_chunk(payload: bytes, samples: MonteCarloSamples, first_index: int,
 
     ``payload`` is ``distributed.protocol.pickle.dumps((factory, judge,
     options))``. Returns the chunk as consecutive ChunkResults (a killed
-    sample is its own one-sample result with a budget error). Raises
+    sample is its own one-sample result with a budget error, or a judge error if its judge
+    hung). Raises
     ClosedLoopBuildError if the payload does not unpickle or the closed loop
     does not build here, BatchStopped if the batch was stopped.
     """
     from distributed import get_client
 
     client = get_client()
-    killed = {int(i): float(s) for i, s in
-              (client.get_metadata([batch_key, KILLED], default=None) or {}).items()}
+    killed = killed_markers(client, batch_key)
     batch = _unpacked(payload, batch_key)
     session, judge, options = batch.session, batch.judge, batch.options
     watchdog = _Watchdog.of_this_process(client)

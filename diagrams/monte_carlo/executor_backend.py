@@ -15,7 +15,9 @@ What a caller's executor gives up compared with the default supervised pool
 Drake integration step (only the run's own monitor budget applies), cannot
 retry work lost with a dead worker (a broken executor's unfinished samples
 become errors with stage "worker"), and on Ctrl-C can only cancel the chunks
-not yet started.
+not yet started. On Ctrl-C every chunk that had finished is kept in the
+partial result, also those an executor ran inside ``submit``
+(``InProcessExecutor`` runs each chunk there, before the next is submitted).
 """
 
 from __future__ import annotations
@@ -32,8 +34,15 @@ from systems.errors import ClosedLoopBuildError
 
 def run_on_executor(executor: Executor, batch: Batch, ranges: list[tuple[int, int]],
                     session_key: str, on_chunk: Callable[[ChunkResult], None]) -> None:
-    """Submit every range to ``executor``; every sample ends in ``on_chunk``."""
+    """Submit every range to ``executor``; every sample ends in ``on_chunk`` (on Ctrl-C or a
+    fatal error, every chunk that finished before it)."""
     futures: dict[Future, tuple[int, int]] = {}
+    delivered: set[Future] = set()
+
+    def deliver(future: Future) -> bool:
+        delivered.add(future)  # before on_chunk, which may raise (a progress callback)
+        return _deliver(future, futures[future], batch, on_chunk)
+
     try:
         for start, stop in ranges:
             futures[executor.submit(simulate_chunk, batch.factory, batch.judge,
@@ -43,18 +52,30 @@ def run_on_executor(executor: Executor, batch: Batch, ranges: list[tuple[int, in
         while pending and not broken:
             done, pending = wait(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
             for future in done:
-                broken = _deliver(future, futures[future], batch, on_chunk) or broken
+                broken = deliver(future) or broken
         for future in pending:  # the executor broke: keep what finished, nothing more runs
             future.cancel()
             if future.done() and not future.cancelled():
-                _deliver(future, futures[future], batch, on_chunk)
+                deliver(future)
             else:
                 _errors(futures[future], batch, on_chunk, "BrokenExecutor",
                         "not run: the executor broke")
     except BaseException:  # Ctrl-C or a fatal error: cancel what has not started
         for future in futures:
             future.cancel()
+        _keep_finished(futures, delivered, on_chunk)
         raise
+
+
+def _keep_finished(futures: dict[Future, tuple[int, int]], delivered: set[Future],
+                   on_chunk) -> None:
+    """Hand every chunk that finished but was not delivered yet to on_chunk (for the partial
+    result of an interrupted batch)."""
+    for future in futures:
+        if future not in delivered and future.done() and not future.cancelled() \
+                and future.exception() is None:
+            delivered.add(future)
+            on_chunk(future.result())
 
 
 def _deliver(future: Future, chunk: tuple[int, int], batch: Batch, on_chunk) -> bool:

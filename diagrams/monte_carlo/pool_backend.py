@@ -11,7 +11,9 @@ what the executor alone does not give:
   SIGKILLs a worker whose run has exceeded ``run_wall_budget_s`` plus a grace
   period (the run's own monitor stops a run that returns to Python; this
   catches a run stuck inside one Drake integration step, which ignores
-  SIGINT). That sample becomes an error with stage "budget".
+  SIGINT). That sample becomes an error with stage "budget"; a judge that
+  hangs as long (timed from its own start) is killed the same way and its
+  sample becomes an error with stage "judge".
 - **retry of lost work.** When the pool breaks, finished chunks are kept; the
   samples that were running in a worker that died are *suspects*; every
   other unfinished sample goes to a fresh pool. Each suspect is retried once,
@@ -44,18 +46,22 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 
 from diagrams.monte_carlo.batch import Batch
-from diagrams.monte_carlo.pool_worker import BUILDING, FIELDS, IDLE, init_worker, pool_task
-from diagrams.monte_carlo.records import STAGE_BUDGET, STAGE_WORKER, SampleError
-from diagrams.monte_carlo.session import ChunkResult, describe
+from diagrams.monte_carlo.pool_worker import (
+    BUILDING,
+    FIELDS,
+    IDLE,
+    JUDGING,
+    init_worker,
+    pool_task,
+)
+from diagrams.monte_carlo.records import STAGE_BUDGET, STAGE_JUDGE, STAGE_WORKER, SampleError
+from diagrams.monte_carlo.session import ChunkResult, describe, kill_after_s, overrun_error
 from systems.errors import ClosedLoopBuildError
 
 _log = logging.getLogger(__name__)
 
 POLL_S = 0.05
 """How often the parent looks at the workers' slots while waiting for results."""
-
-KILL_GRACE_S = 2.0
-"""A run is killed at run_wall_budget_s + max(KILL_GRACE_S, budget / 4) of wall clock."""
 
 REAP_S = 2.0
 """After a break, how long the executor gets to stop the other workers before SIGKILL."""
@@ -75,6 +81,7 @@ class _PoolOutcome:
     lost: list[tuple[int, int]] = field(default_factory=list)
     died: dict[int, str] = field(default_factory=dict)  # sample -> how its worker died
     killed: dict[int, float] = field(default_factory=dict)  # sample -> seconds when killed
+    killed_judging: set[int] = field(default_factory=set)  # killed while its judge ran
     building: bool = False  # a worker died while building the closed loop
     dead_since: float | None = None  # a worker has died but the executor has not noticed
 
@@ -85,8 +92,7 @@ class SupervisedPool:
     def __init__(self, batch: Batch, workers: int, on_chunk: Callable[[ChunkResult], None]):
         self.batch, self.workers, self.on_chunk = batch, workers, on_chunk
         self.context = multiprocessing.get_context(batch.options.start_method)
-        budget = batch.options.run_wall_budget_s
-        self.kill_after = budget + max(KILL_GRACE_S, 0.25 * budget)
+        self.kill_after = kill_after_s(batch.options)
 
     def run(self, ranges: list[tuple[int, int]]) -> None:
         """Run every range; every sample ends in on_chunk, as a result or an error record."""
@@ -121,10 +127,9 @@ class SupervisedPool:
             raise ClosedLoopBuildError(f"a worker process died while building the closed loop "
                                        f"of {describe(self.batch.factory)}")
         for index, seconds in outcome.killed.items():
-            self._error(index, STAGE_BUDGET, "RunBudgetExceeded",
-                        f"the run was still going after {seconds:.1f} s of wall clock (budget "
-                        f"{self.batch.options.run_wall_budget_s:g} s, MonteCarloOptions."
-                        "run_wall_budget_s), stuck inside the simulator: its worker was killed")
+            stage = STAGE_JUDGE if index in outcome.killed_judging else STAGE_BUDGET
+            self._deliver(overrun_error(index, int(self.batch.samples.seeds[index]), stage,
+                                        seconds, self.batch.options, ": its worker was killed"))
 
     def _requeue(self, outcome: _PoolOutcome, queue: deque, suspects: deque) -> bool:
         """Split the lost ranges around suspects and killed samples; False if nothing explains
@@ -156,8 +161,10 @@ class SupervisedPool:
 
     def _error(self, index: int, stage: str, kind: str, message: str) -> None:
         seed = int(self.batch.samples.seeds[index])
-        self.on_chunk(ChunkResult.of_errors([SampleError(index, seed, stage, kind, message)],
-                                            self.batch.samples.num_states,
+        self._deliver(SampleError(index, seed, stage, kind, message))
+
+    def _deliver(self, error: SampleError) -> None:
+        self.on_chunk(ChunkResult.of_errors([error], self.batch.samples.num_states,
                                             self.batch.num_metrics))
 
     # -- one pool ---------------------------------------------------------------
@@ -224,14 +231,18 @@ class SupervisedPool:
     def _watch(self, slots, workers: int, outcome: _PoolOutcome) -> None:
         now = time.monotonic()
         for k in range(workers):
-            pid, index = slots[FIELDS * k], slots[FIELDS * k + 1]
+            pid, index, phase = slots[FIELDS * k], slots[FIELDS * k + 1], slots[FIELDS * k + 3]
             if index < 0 or pid <= 0:
                 continue
             elapsed = now - slots[FIELDS * k + 2]
-            if elapsed > self.kill_after and slots[FIELDS * k + 1] == index:
-                _log.warning("sample %d ran %.1f s (budget %g s): killing its worker %d",
+            if elapsed > self.kill_after and slots[FIELDS * k + 1] == index \
+                    and slots[FIELDS * k + 3] == phase:
+                what = "its judge" if phase == JUDGING else "sample"
+                _log.warning("%s %d ran %.1f s (budget %g s): killing its worker %d", what,
                              int(index), elapsed, self.batch.options.run_wall_budget_s, int(pid))
                 outcome.killed[int(index)] = elapsed
+                if phase == JUDGING:
+                    outcome.killed_judging.add(int(index))
                 _kill_pid(int(pid))
 
     def _diagnose(self, processes, slots, workers: int, outcome: _PoolOutcome) -> None:

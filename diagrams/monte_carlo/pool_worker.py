@@ -1,8 +1,10 @@
 """The worker side of the supervised pool (pool_backend.py beside it): its slot and its task.
 
 Each worker process claims one slot of a shared-memory array and writes into
-it, around every run, (pid, sample index, time.monotonic() at the run's
-start); the parent's watchdog reads the slots. The index is -1 between runs
+it, around every run, (pid, sample index, time.monotonic() at the start of
+the phase, phase); the phase is SIMULATING, then JUDGING with the clock
+restarted when the judge starts, so that the parent's watchdog, which reads
+the slots, blames a hang on the part that hangs. The index is -1 between runs
 and -2 while the worker builds its closed loop. A worker ignores SIGINT (the
 parent handles Ctrl-C and stops it) and asks the kernel to kill it if the
 parent dies (Linux ``PR_SET_PDEATHSIG``).
@@ -18,7 +20,8 @@ from diagrams.monte_carlo.batch import Batch
 from diagrams.monte_carlo.session import ChunkResult, SimulationSession
 
 IDLE, BUILDING = -1.0, -2.0
-FIELDS = 3  # pid, sample index (or IDLE / BUILDING), time.monotonic() at run start
+SIMULATING, JUDGING = 0.0, 1.0
+FIELDS = 4  # pid, sample index (or IDLE / BUILDING), time.monotonic() at phase start, phase
 
 
 class _Worker:
@@ -29,14 +32,20 @@ class _Worker:
 
 
 class _SlotReporter:
-    """Writes the running sample into this worker's slot (start time before index)."""
+    """Writes the running sample into this worker's slot (start time and phase before index;
+    the judge's start time before its phase)."""
 
     def __init__(self, slots, slot: int):
         self.slots, self.base = slots, FIELDS * slot
 
     def started(self, index: int) -> None:
         self.slots[self.base + 2] = time.monotonic()
+        self.slots[self.base + 3] = SIMULATING
         self.slots[self.base + 1] = float(index)
+
+    def judging(self) -> None:
+        self.slots[self.base + 2] = time.monotonic()
+        self.slots[self.base + 3] = JUDGING
 
     def finished(self) -> None:
         self.slots[self.base + 1] = IDLE

@@ -13,6 +13,11 @@ During a run a Simulator monitor enforces the run budget of
 non-finite state, wall clock). Every exception of one sample, from the
 simulator (including Drake's ``SystemExit``) or from the judge, becomes that
 sample's :class:`~diagrams.monte_carlo.records.SampleError`; the chunk goes on.
+The judge's own faults have stage "judge": it raised (also ``KeyboardInterrupt``
+raised by its code, see interrupts.py; a Ctrl-C still stops the batch), broke
+its contract, or ran longer than :func:`kill_after_s` (a backend's watchdog
+kills a worker whose judge hangs; in this thread a judge that returns that late
+is recorded as such).
 
 :func:`simulate_chunk` (factory, judge, samples, options -> ChunkResult) is
 a pure function of picklable data, so any ``concurrent.futures`` executor
@@ -33,6 +38,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import EventStatus
 
 from diagrams.monte_carlo.inputs import MonteCarloOptions, MonteCarloSamples
+from diagrams.monte_carlo.interrupts import InterruptWatch
 from diagrams.monte_carlo.records import (
     ERROR,
     FAILURE,
@@ -53,6 +59,13 @@ MONITOR_CHECK_EVERY = 4
 state vector: doing it every step would slow short runs)."""
 
 _FACTORY_TEXT = 160
+
+KILL_GRACE_S = 2.0
+"""A run or a judge is stuck after run_wall_budget_s + max(KILL_GRACE_S, budget / 4) of wall
+clock (:func:`kill_after_s`)."""
+
+JUDGE_OVERRUN = "JudgeBudgetExceeded"
+"""SampleError.exception_type of a judge that ran longer than kill_after_s (stage "judge")."""
 
 
 class SimulatedLoop(Protocol):
@@ -76,9 +89,12 @@ class ClosedLoopFactory(Protocol):
 
 
 class RunReporter(Protocol):
-    """Told when each run starts and ends (a worker's watchdog slot)."""
+    """Told when each run starts, when its judge starts, and when both have ended (a worker's
+    watchdog slot: a run or a judge going on past kill_after_s is killed and blamed on it)."""
 
     def started(self, index: int) -> None: ...
+
+    def judging(self) -> None: ...
 
     def finished(self) -> None: ...
 
@@ -89,6 +105,32 @@ def describe(thing) -> str:
     if len(text) > _FACTORY_TEXT:
         text = text[:_FACTORY_TEXT - 3] + "..."
     return text if text.startswith(type(thing).__name__) else f"{type(thing).__name__} {text}"
+
+
+def kill_after_s(options: MonteCarloOptions) -> float:
+    """Wall-clock seconds after which a run (or its judge, timed from its own start) is stuck:
+    ``run_wall_budget_s + max(KILL_GRACE_S, run_wall_budget_s / 4)``."""
+    budget = options.run_wall_budget_s
+    return budget + max(KILL_GRACE_S, 0.25 * budget)
+
+
+def overrun_error(index: int, seed: int, stage: str, seconds: float,
+                  options: MonteCarloOptions, action: str = "") -> SampleError:
+    """The error of sample ``index`` whose run (``stage`` "budget") or judge (``stage``
+    "judge") was still going after ``seconds`` of wall clock; ``action`` says what was done,
+    e.g. ": its worker was killed"."""
+    budget = options.run_wall_budget_s
+    if stage == STAGE_JUDGE:
+        return SampleError(
+            index, int(seed), STAGE_JUDGE, JUDGE_OVERRUN,
+            f"the judge was still going after {seconds:.1f} s of wall clock on this run "
+            f"(allowed {kill_after_s(options):.1f} s: MonteCarloOptions.run_wall_budget_s = "
+            f"{budget:g} s plus grace){action}; make the judge return sooner or raise "
+            "run_wall_budget_s")
+    return SampleError(index, int(seed), STAGE_BUDGET, "RunBudgetExceeded",
+                       f"the run was still going after {seconds:.1f} s of wall clock (budget "
+                       f"{budget:g} s, MonteCarloOptions.run_wall_budget_s), stuck inside the "
+                       f"simulator{action}")
 
 
 def build_closed_loop(factory: ClosedLoopFactory) -> SimulatedLoop:
@@ -250,43 +292,71 @@ class SimulationSession:
         metrics = np.full((count, len(names)), np.nan)
         finals = np.full(samples.initial_states.shape, np.nan)
         failures, errors, kept = [], [], []
-        for k in range(count):
-            index, seed = first_index + k, int(samples.seeds[k])
-            if reporter is not None:
-                reporter.started(index)
-            record, error = self.run(index, samples.initial_states[k], samples.start_times[k],
-                                     samples.end_times[k], seed)
-            success, values, judge_error = _judge(judge, record, names, seed)
-            if reporter is not None:
-                reporter.finished()
-            error = error or judge_error
-            if values is not None:
-                metrics[k] = values
-            finals[k] = record.final_state
-            if error is not None:
-                errors.append(error)
-                failures.append(record.failure or f"{error.exception_type}: {error.message}")
-            else:
-                verdicts[k] = SUCCESS if success and not record.failure else FAILURE
-                failures.append(record.failure)
-            if index < self.options.keep_trajectories:
-                kept.append(record)
+        with InterruptWatch() as watch:
+            for k in range(count):
+                outcome = self._run_and_judge(judge, samples, first_index + k, k, names,
+                                              reporter, watch)
+                record, error, success, values = outcome
+                if values is not None:
+                    metrics[k] = values
+                finals[k] = record.final_state
+                if error is not None:
+                    errors.append(error)
+                    failures.append(record.failure or f"{error.exception_type}: {error.message}")
+                else:
+                    verdicts[k] = SUCCESS if success and not record.failure else FAILURE
+                    failures.append(record.failure)
+                if first_index + k < self.options.keep_trajectories:
+                    kept.append(record)
         return ChunkResult(first_index, verdicts, metrics, finals, tuple(failures),
                            tuple(errors), tuple(kept), time.perf_counter() - start)
 
+    def _run_and_judge(self, judge: Judge, samples: MonteCarloSamples, index: int, k: int,
+                       names: tuple[str, ...], reporter: RunReporter | None,
+                       watch: InterruptWatch):
+        """(record, error or None, success, metrics or None) of row ``k`` (sample ``index``)."""
+        seed = int(samples.seeds[k])
+        if reporter is not None:
+            reporter.started(index)
+        record, error = self.run(index, samples.initial_states[k], samples.start_times[k],
+                                 samples.end_times[k], seed)
+        if reporter is not None:
+            reporter.judging()
+        success, values, judge_error = _judge(judge, record, names, seed, self.options, watch)
+        if reporter is not None:
+            reporter.finished()
+        return record, error or judge_error, success, values
 
-def _judge(judge: Judge, record: RunRecord, names: tuple[str, ...], seed: int):
-    """(success, metrics or None, SampleError or None) of one record."""
+
+def _judge(judge: Judge, record: RunRecord, names: tuple[str, ...], seed: int,
+           options: MonteCarloOptions, watch: InterruptWatch):
+    """(success, metrics or None, SampleError or None) of one record.
+
+    A KeyboardInterrupt is the user's (re-raised) if a signal arrived during the call, else the
+    judge's own fault; a judge that returns after kill_after_s is an overrun error.
+    """
+    signals, start = watch.count, time.perf_counter()
     try:
         verdict = judge(record)
         values = np.asarray(verdict.metrics, dtype=float).reshape(-1)
         if values.size != len(names):
             raise DimensionError(f"the judge returned {values.size} metrics for its "
                                  f"metric_names {names}")
-        return bool(verdict.success), values, None
+    except KeyboardInterrupt as raised:
+        if watch.count != signals:
+            raise  # Ctrl-C (or a signal handled like it) while judging: stop the batch
+        return False, None, SampleError(
+            record.index, seed, STAGE_JUDGE, type(raised).__name__,
+            f"{describe(judge)} raised {type(raised).__name__} itself, no signal arrived: "
+            f"{_first_line(raised)}")
     except (Exception, SystemExit) as raised:
         return False, None, SampleError(record.index, seed, STAGE_JUDGE, type(raised).__name__,
                                         f"{describe(judge)}: {_first_line(raised)}")
+    elapsed = time.perf_counter() - start
+    if elapsed > kill_after_s(options):
+        return False, values, overrun_error(record.index, seed, STAGE_JUDGE, elapsed, options,
+                                            f" ({describe(judge)})")
+    return bool(verdict.success), values, None
 
 
 _sessions = threading.local()

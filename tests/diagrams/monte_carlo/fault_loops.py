@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import signal
+import time
 from pathlib import Path
 
 import numpy as np
@@ -112,3 +113,57 @@ def alive(pid: int) -> bool:
 
 def options(**changes) -> MonteCarloOptions:
     return dataclasses.replace(MonteCarloOptions(workers=2, chunk_size=3), **changes)
+
+
+@dataclasses.dataclass(frozen=True)
+class HangingJudge:
+    """Sleeps ``seconds`` on sample ``victim`` before judging it (a judge that hangs)."""
+
+    inner: TrackingJudge
+    victim: int
+    seconds: float
+
+    @property
+    def metric_names(self):
+        return self.inner.metric_names
+
+    def __call__(self, record):
+        if record.index == self.victim:
+            time.sleep(self.seconds)
+        return self.inner(record)
+
+
+@dataclasses.dataclass(frozen=True)
+class InterruptingJudge:
+    """Raises KeyboardInterrupt from its own code on sample ``victim`` (no signal involved)."""
+
+    inner: TrackingJudge
+    victim: int
+
+    @property
+    def metric_names(self):
+        return self.inner.metric_names
+
+    def __call__(self, record):
+        if record.index == self.victim:
+            raise KeyboardInterrupt("the judge raised KeyboardInterrupt itself")
+        return self.inner(record)
+
+
+@dataclasses.dataclass(frozen=True)
+class CtrlCJudge:
+    """Sends SIGINT to its own process on sample ``victim`` (a user's Ctrl-C during judging,
+    in the process that runs the judge)."""
+
+    inner: TrackingJudge
+    victim: int
+
+    @property
+    def metric_names(self):
+        return self.inner.metric_names
+
+    def __call__(self, record):
+        if record.index == self.victim:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)  # the handler raises KeyboardInterrupt here
+        return self.inner(record)

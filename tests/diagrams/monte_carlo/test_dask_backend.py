@@ -26,6 +26,7 @@ from diagrams.closed_loop import TrackingClosedLoopFactory, assemble_closed_loop
 from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import MonteCarloOptions, run_monte_carlo
 from diagrams.monte_carlo.records import ERROR, STAGE_BUDGET, STAGE_JUDGE, STAGE_WORKER, SUCCESS
+from diagrams.monte_carlo.session import JUDGE_OVERRUN
 from diagrams.tracking_judge import TrackingJudge
 from systems.errors import ClosedLoopBuildError, MonteCarloInterrupted
 from systems.executors import (
@@ -39,6 +40,8 @@ from systems.lqr.tracker import TwoStageTrackerOptions, design_two_stage_tracker
 from systems.plants import Pendulum, PendulumParameters
 from systems.trajopt.catalog import paper_reference
 from tests.diagrams.monte_carlo.fault_loops import TOLERANCE
+from tests.diagrams.monte_carlo.fault_loops import HangingJudge as _HangingJudge
+from tests.diagrams.monte_carlo.fault_loops import InterruptingJudge as _InterruptingJudge
 from tests.diagrams.monte_carlo.fault_loops import KillingJudge as _KillingJudge
 from tests.diagrams.monte_carlo.fault_loops import NanAbove as _NanAbove
 from tests.diagrams.monte_carlo.fault_loops import RaisingJudge as _RaisingJudge
@@ -171,6 +174,30 @@ def test_a_run_stuck_inside_drake_is_killed_and_recorded(cluster):
     assert result.errors[0].stage == STAGE_BUDGET
     assert "stuck inside the simulator: its Dask worker was killed" in result.errors[0].message
     assert np.all(np.delete(result.verdicts, 5) == SUCCESS)
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_a_judge_that_hangs_is_killed_and_blamed_on_the_judge(cluster):
+    start = time.perf_counter()
+    judge = _HangingJudge(_judge(), victim=4, seconds=HANG_GUARD_S)
+    result = run_monte_carlo(_StableLoop(), judge, _samples(9), _options(run_wall_budget_s=0.3),
+                             executor=cluster)
+    assert time.perf_counter() - start < HANG_GUARD_S / 4  # killed, not waited for
+    assert [(e.index, e.stage, e.exception_type) for e in result.errors] == \
+        [(4, STAGE_JUDGE, JUDGE_OVERRUN)]
+    assert "the judge was still going" in result.errors[0].message
+    assert "its Dask worker was killed" in result.errors[0].message
+    assert np.all(np.delete(result.verdicts, 4) == SUCCESS)
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_a_judge_raising_keyboard_interrupt_on_a_worker_is_its_samples_judge_error(cluster):
+    result = run_monte_carlo(_StableLoop(), _InterruptingJudge(_judge(), victim=4), _samples(9),
+                             _options(), executor=cluster)
+    assert not result.interrupted
+    assert [(e.index, e.stage, e.exception_type) for e in result.errors] == \
+        [(4, STAGE_JUDGE, "KeyboardInterrupt")]
+    assert np.all(np.delete(result.verdicts, 4) == SUCCESS)
 
 
 @pytest.mark.timeout(HANG_GUARD_S)

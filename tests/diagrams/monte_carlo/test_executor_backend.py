@@ -12,12 +12,14 @@ from pydrake.systems.primitives import MatrixGain
 
 from diagrams.closed_loop import assemble_closed_loop
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
-from diagrams.monte_carlo.records import STAGE_WORKER, SUCCESS
+from diagrams.monte_carlo.records import STAGE_INTERRUPTED, STAGE_JUDGE, STAGE_WORKER, SUCCESS
+from diagrams.monte_carlo.session import JUDGE_OVERRUN
 from diagrams.tracking_judge import TrackingJudge
 from systems.box import Box
-from systems.errors import ClosedLoopBuildError, ParameterTypeError
+from systems.errors import ClosedLoopBuildError, MonteCarloInterrupted, ParameterTypeError
 from systems.executors import InProcessExecutor
 from systems.plants import Plant
+from tests.diagrams.monte_carlo.fault_loops import CtrlCJudge, HangingJudge, InterruptingJudge
 
 pytestmark = pytest.mark.timeout(300)  # a hang guard: a regression fails, CI does not stall
 
@@ -97,3 +99,41 @@ def test_a_broken_executor_keeps_what_finished_and_records_the_rest():
 def test_an_executor_must_be_an_executor():
     with pytest.raises(ParameterTypeError, match="executor"):
         run_monte_carlo(_Decay(), JUDGE, _samples(), OPTIONS, executor="threads")
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_in_process_a_judge_that_returns_after_the_kill_time_is_a_judge_error():
+    # no watchdog can stop it here; once it returns it is what the pool would have made of it
+    options = dataclasses.replace(OPTIONS, run_wall_budget_s=0.3)  # killed after 2.3 s
+    judge = HangingJudge(JUDGE, victim=4, seconds=2.6)
+    result = run_monte_carlo(_Decay(), judge, _samples(9), options, executor=InProcessExecutor())
+    assert [(e.index, e.stage, e.exception_type) for e in result.errors] == \
+        [(4, STAGE_JUDGE, JUDGE_OVERRUN)]
+    assert "the judge was still going after 2.6 s" in result.errors[0].message
+    assert np.all(np.delete(result.verdicts, 4) == SUCCESS)
+
+
+@pytest.mark.parametrize("executor", [InProcessExecutor(), ThreadPoolExecutor(2)],
+                         ids=["in-process", "threads"])
+def test_a_judge_raising_keyboard_interrupt_itself_is_its_samples_judge_error(executor):
+    with executor:
+        result = run_monte_carlo(_Decay(), InterruptingJudge(JUDGE, victim=4), _samples(9),
+                                 OPTIONS, executor=executor)
+    assert not result.interrupted
+    assert [(e.index, e.stage, e.exception_type) for e in result.errors] == \
+        [(4, STAGE_JUDGE, "KeyboardInterrupt")]
+    assert "raised KeyboardInterrupt itself" in result.errors[0].message
+    assert np.all(np.delete(result.verdicts, 4) == SUCCESS)
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_in_process_ctrl_c_stops_the_batch_and_keeps_the_chunks_that_finished():
+    # chunks of 3: samples 0..5 have finished when Ctrl-C arrives during the judge of sample 7
+    with pytest.raises(MonteCarloInterrupted, match="interrupted after 6 of 12") as info:
+        run_monte_carlo(_Decay(), CtrlCJudge(JUDGE, victim=7), _samples(12), OPTIONS,
+                        executor=InProcessExecutor())
+    partial = info.value.partial
+    assert partial.interrupted
+    assert np.all(partial.verdicts[:6] == SUCCESS)
+    assert [e.index for e in partial.errors] == list(range(6, 12))
+    assert {e.stage for e in partial.errors} == {STAGE_INTERRUPTED}

@@ -21,8 +21,11 @@ from pydrake.systems.primitives import MatrixGain
 from diagrams.closed_loop import assemble_closed_loop
 from diagrams.monte_carlo import run_monte_carlo
 from diagrams.monte_carlo.records import ERROR, STAGE_BUDGET, STAGE_JUDGE, STAGE_WORKER, SUCCESS
+from diagrams.monte_carlo.session import JUDGE_OVERRUN
 from diagrams.tracking_judge import TrackingJudge
 from systems.errors import ClosedLoopBuildError
+from tests.diagrams.monte_carlo.fault_loops import HangingJudge as _HangingJudge
+from tests.diagrams.monte_carlo.fault_loops import InterruptingJudge as _InterruptingJudge
 from tests.diagrams.monte_carlo.fault_loops import KillingJudge as _KillingJudge
 from tests.diagrams.monte_carlo.fault_loops import NanAbove as _NanAbove
 from tests.diagrams.monte_carlo.fault_loops import RaisingJudge as _RaisingJudge
@@ -268,3 +271,27 @@ def test_a_worker_killed_while_sending_its_result_does_not_hang_the_pool(tmp_pat
     assert list(tmp_path.glob("died-*"))
     assert result.num_errors == 0
     np.testing.assert_array_equal(result.metrics, clean.metrics)
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_a_judge_that_hangs_is_killed_and_blamed_on_the_judge():
+    start = time.perf_counter()
+    judge = _HangingJudge(_judge(), victim=4, seconds=HANG_GUARD_S)
+    result = run_monte_carlo(_StableLoop(), judge, _samples(9), _options(run_wall_budget_s=0.3))
+    assert time.perf_counter() - start < HANG_GUARD_S / 4  # killed, not waited for
+    assert [(e.index, e.stage, e.exception_type) for e in result.errors] == \
+        [(4, STAGE_JUDGE, JUDGE_OVERRUN)]
+    assert "the judge was still going" in result.errors[0].message
+    assert "its worker was killed" in result.errors[0].message
+    assert np.all(np.delete(result.verdicts, 4) == SUCCESS)
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_a_judge_raising_keyboard_interrupt_in_a_worker_is_its_samples_judge_error():
+    result = run_monte_carlo(_StableLoop(), _InterruptingJudge(_judge(), victim=4), _samples(9),
+                             _options())
+    assert not result.interrupted
+    assert [(e.index, e.stage, e.exception_type) for e in result.errors] == \
+        [(4, STAGE_JUDGE, "KeyboardInterrupt")]
+    assert "InterruptingJudge" in result.errors[0].message
+    assert np.all(np.delete(result.verdicts, 4) == SUCCESS)
