@@ -192,8 +192,11 @@ def test_a_judge_that_hangs_is_killed_and_blamed_on_the_judge(cluster):
 
 @pytest.mark.timeout(HANG_GUARD_S)
 def test_a_judge_raising_keyboard_interrupt_on_a_worker_is_its_samples_judge_error(cluster):
-    result = run_monte_carlo(_StableLoop(), _InterruptingJudge(_judge(), victim=4), _samples(9),
-                             _options(), executor=cluster)
+    try:
+        result = run_monte_carlo(_StableLoop(), _InterruptingJudge(_judge(), victim=4),
+                                 _samples(9), _options(), executor=cluster)
+    except MonteCarloInterrupted as interrupted:
+        pytest.fail(f"the judge's own KeyboardInterrupt stopped the batch: {interrupted}")
     assert not result.interrupted
     assert [(e.index, e.stage, e.exception_type) for e in result.errors] == \
         [(4, STAGE_JUDGE, "KeyboardInterrupt")]

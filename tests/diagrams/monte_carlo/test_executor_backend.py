@@ -117,8 +117,11 @@ def test_in_process_a_judge_that_returns_after_the_kill_time_is_a_judge_error():
                          ids=["in-process", "threads"])
 def test_a_judge_raising_keyboard_interrupt_itself_is_its_samples_judge_error(executor):
     with executor:
-        result = run_monte_carlo(_Decay(), InterruptingJudge(JUDGE, victim=4), _samples(9),
-                                 OPTIONS, executor=executor)
+        try:
+            result = run_monte_carlo(_Decay(), InterruptingJudge(JUDGE, victim=4), _samples(9),
+                                     OPTIONS, executor=executor)
+        except MonteCarloInterrupted as interrupted:
+            pytest.fail(f"the judge's own KeyboardInterrupt stopped the batch: {interrupted}")
     assert not result.interrupted
     assert [(e.index, e.stage, e.exception_type) for e in result.errors] == \
         [(4, STAGE_JUDGE, "KeyboardInterrupt")]

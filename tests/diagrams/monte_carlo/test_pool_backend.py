@@ -23,7 +23,7 @@ from diagrams.monte_carlo import run_monte_carlo
 from diagrams.monte_carlo.records import ERROR, STAGE_BUDGET, STAGE_JUDGE, STAGE_WORKER, SUCCESS
 from diagrams.monte_carlo.session import JUDGE_OVERRUN
 from diagrams.tracking_judge import TrackingJudge
-from systems.errors import ClosedLoopBuildError
+from systems.errors import ClosedLoopBuildError, MonteCarloInterrupted
 from tests.diagrams.monte_carlo.fault_loops import HangingJudge as _HangingJudge
 from tests.diagrams.monte_carlo.fault_loops import InterruptingJudge as _InterruptingJudge
 from tests.diagrams.monte_carlo.fault_loops import KillingJudge as _KillingJudge
@@ -288,8 +288,11 @@ def test_a_judge_that_hangs_is_killed_and_blamed_on_the_judge():
 
 @pytest.mark.timeout(HANG_GUARD_S)
 def test_a_judge_raising_keyboard_interrupt_in_a_worker_is_its_samples_judge_error():
-    result = run_monte_carlo(_StableLoop(), _InterruptingJudge(_judge(), victim=4), _samples(9),
-                             _options())
+    try:
+        result = run_monte_carlo(_StableLoop(), _InterruptingJudge(_judge(), victim=4),
+                                 _samples(9), _options())
+    except MonteCarloInterrupted as interrupted:
+        pytest.fail(f"the judge's own KeyboardInterrupt stopped the batch: {interrupted}")
     assert not result.interrupted
     assert [(e.index, e.stage, e.exception_type) for e in result.errors] == \
         [(4, STAGE_JUDGE, "KeyboardInterrupt")]
