@@ -143,6 +143,11 @@ class InProcessExecutor(Executor):
     sent to another process. A run stuck inside one Drake integration step
     (e.g. a NaN derivative) cannot be stopped here, not even by Ctrl-C: the
     Monte-Carlo runner's default process pool can kill it.
+
+    An ``Exception`` of the call is set on its future; a ``KeyboardInterrupt``
+    (Ctrl-C) or ``SystemExit`` is not: it leaves ``submit`` at once, and the
+    futures of the calls submitted before stay done with their results (the
+    Monte-Carlo runner keeps them in its partial result).
     """
 
     def submit(self, fn, /, *args, **kwargs) -> Future:  # the Executor interface
