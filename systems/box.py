@@ -11,6 +11,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from systems.errors import DimensionError, ParameterError
+from systems.validation import real_array
+
+_BOX_FIX = "give numbers (e.g. Box([-1, 0], [1, 2])), not strings"
 
 
 @dataclass(frozen=True)
@@ -20,16 +23,17 @@ class Box:
     Parameters
     ----------
     lower, upper : array_like, shape (n,)
-        Corner vectors with ``lower <= upper`` componentwise. Infinite entries
-        are allowed (an unbounded side).
+        Corner vectors of real numbers with ``lower <= upper`` componentwise.
+        Infinite entries are allowed (an unbounded side); NaN is not, nor are
+        strings (ParameterTypeError naming the argument).
     """
 
     lower: np.ndarray
     upper: np.ndarray
 
     def __init__(self, lower, upper):
-        lo = np.atleast_1d(np.asarray(lower, dtype=float)).copy()
-        hi = np.atleast_1d(np.asarray(upper, dtype=float)).copy()
+        lo = np.atleast_1d(real_array(lower, "Box lower", _BOX_FIX))
+        hi = np.atleast_1d(real_array(upper, "Box upper", _BOX_FIX))
         if lo.ndim != 1 or lo.shape != hi.shape:
             raise DimensionError(
                 f"Box: lower has shape {lo.shape} and upper {hi.shape}; both must be (n,)"
@@ -50,8 +54,12 @@ class Box:
     @classmethod
     def around(cls, center, radius) -> Box:
         """The box ``center +- radius`` (radius a scalar or a vector)."""
-        c = np.atleast_1d(np.asarray(center, dtype=float))
-        r = np.broadcast_to(np.asarray(radius, dtype=float), c.shape)
+        c = np.atleast_1d(real_array(center, "Box.around center"))
+        r = real_array(radius, "Box.around radius")
+        if r.ndim > 1 or r.size not in (1, c.size):
+            raise DimensionError(f"Box.around: radius must be one number or one per component "
+                                 f"of center ({c.size}), got shape {r.shape}")
+        r = np.broadcast_to(r, c.shape)
         if np.any(r < 0):
             raise ParameterError(f"Box.around: radius must be >= 0, got {r}")
         return cls(c - r, c + r)

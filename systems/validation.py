@@ -114,24 +114,39 @@ def positive_integer(value, name: str, upper: int | None = None, fix: str = "") 
     return integer(value, name, lower=1, upper=upper, fix=fix)
 
 
-def finite_array(value, name: str, shape: Sequence[int | None] | None = None,
-                 allow_inf: bool = False, fix: str = "") -> np.ndarray:
-    """``value`` as a float ndarray (a copy), with no NaN (nor inf unless ``allow_inf``).
+def real_array(value, name: str, fix: str = "") -> np.ndarray:
+    """``value`` as a float ndarray (a copy) of any shape, NaN and inf included.
 
-    ``shape`` entries that are None match any length; a scalar is accepted
-    for shape ``(1,)``. Strings and object arrays raise ParameterTypeError.
+    Strings (also numeric ones such as "10"), bools, ragged lists and object
+    arrays of anything but real numbers raise ParameterTypeError.
     """
-    raw = np.asarray(value) if not isinstance(value, np.ndarray) else value
+    try:
+        raw = np.asarray(value) if not isinstance(value, np.ndarray) else value
+    except (TypeError, ValueError) as error:  # e.g. a ragged list
+        raise ParameterTypeError(_with_fix(
+            f"{name} must be an array of real numbers, got {_describe(value)} ({error})",
+            fix)) from None
     if raw.dtype.kind in "USOb" and not (raw.dtype.kind == "O" and _all_real(raw)):
         # np.array("10", dtype=float) would quietly accept a numeric string.
         raise ParameterTypeError(_with_fix(
             f"{name} must be an array of real numbers, got {_describe(value)}", fix))
     try:
-        array = np.array(value, dtype=float)
+        return np.array(value, dtype=float)
     except (TypeError, ValueError) as error:
         raise ParameterTypeError(_with_fix(
             f"{name} must be an array of real numbers, got {_describe(value)} ({error})",
             fix)) from None
+
+
+def finite_array(value, name: str, shape: Sequence[int | None] | None = None,
+                 allow_inf: bool = False, fix: str = "") -> np.ndarray:
+    """``value`` as a float ndarray (a copy), with no NaN (nor inf unless ``allow_inf``).
+
+    ``shape`` entries that are None match any length; a scalar is accepted
+    for shape ``(1,)``. Strings and object arrays raise ParameterTypeError
+    (:func:`real_array`).
+    """
+    array = real_array(value, name, fix)
     if shape is not None:
         expected = tuple(shape)
         if array.ndim == 0 and len(expected) == 1 and expected[0] in (1, None):

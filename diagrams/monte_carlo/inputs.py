@@ -29,7 +29,7 @@ import numpy as np
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from systems.errors import DimensionError, ParameterError, ParameterTypeError
-from systems.validation import integer, one_of, positive_integer, positive_real
+from systems.validation import integer, one_of, positive_integer, positive_real, real_array
 
 START_METHODS = ("fork", "forkserver", "spawn")
 INTEGRATION_SCHEMES = tuple(GetIntegrationSchemes())
@@ -94,11 +94,8 @@ class MonteCarloSamples:
 
 
 def _states(value) -> np.ndarray:
-    try:
-        x = np.array(value, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise ParameterTypeError(f"MonteCarloSamples.initial_states must be an (N, n) array of "
-                                 f"real numbers ({error})") from None
+    x = real_array(value, "MonteCarloSamples.initial_states",
+                   "give an (N, n) array of numbers, not strings")
     if x.ndim == 1:
         x = x[None, :]
     if x.ndim != 2 or x.shape[1] == 0:
@@ -114,11 +111,8 @@ def _states(value) -> np.ndarray:
 
 
 def _times(value, count: int, name: str) -> np.ndarray:
-    try:
-        t = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as error:
-        raise ParameterTypeError(f"MonteCarloSamples.{name} must be real numbers ({error})") \
-            from None
+    t = real_array(value, f"MonteCarloSamples.{name}", "give (N,) numbers, not strings") \
+        .reshape(-1)
     if t.size != count:
         raise DimensionError(f"MonteCarloSamples.{name} has {t.size} entries, initial_states has "
                              f"{count} rows")

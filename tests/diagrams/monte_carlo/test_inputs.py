@@ -49,6 +49,20 @@ def test_seeds_must_be_non_negative_integers():
     assert _samples(seeds=(3.0, 4.0)).seeds.dtype == np.int64
 
 
+@pytest.mark.parametrize("field, kwargs", [
+    ("initial_states", {"x0": [["0.5", "1"], ["2", "3"]]}),
+    ("initial_states", {"x0": np.array([["0.5", "1"], ["2", "3"]])}),
+    ("start_times", {"starts": ["0", "0"]}),
+    ("end_times", {"ends": np.array(["1", "1"])}),
+])
+def test_numeric_strings_are_refused_like_finite_array_does(field, kwargs):
+    x0, starts, ends = kwargs.get("x0", [[0.0, 1.0], [2.0, 3.0]]), kwargs.get("starts", [0, 0]), \
+        kwargs.get("ends", [1, 1])
+    with pytest.raises(ParameterTypeError,
+                       match=rf"MonteCarloSamples.{field} must be an array of real numbers"):
+        MonteCarloSamples(x0, starts, ends, [1, 2])
+
+
 def test_shapes_and_types_are_checked():
     with pytest.raises(DimensionError, match="start_times has 3 entries"):
         _samples(starts=(0.0, 0.0, 0.0))
