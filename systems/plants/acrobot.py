@@ -10,6 +10,7 @@ from __future__ import annotations
 from pydrake.examples import AcrobotPlant
 
 from systems.box import Box
+from systems.plants.arguments import limit
 from systems.plants.plant import Plant
 
 ACROBOT_URL = "package://drake/examples/acrobot/Acrobot.urdf"
@@ -18,6 +19,7 @@ STATE_NAMES = ("theta1", "theta2", "theta1_dot", "theta2_dot")
 
 def acrobot_system(torque_limit: float = 20.0) -> Plant:
     """Drake's ``AcrobotPlant`` with |tau| <= ``torque_limit``."""
+    torque_limit = limit(torque_limit, "acrobot_system torque_limit", "N m")
     return Plant.from_system(AcrobotPlant(), name="acrobot_system",
                              input_box=Box([-torque_limit], [torque_limit]),
                              state_names=STATE_NAMES, input_names=("tau",))
@@ -25,6 +27,7 @@ def acrobot_system(torque_limit: float = 20.0) -> Plant:
 
 def acrobot_urdf(torque_limit: float = 20.0) -> Plant:
     """Drake's ``Acrobot.urdf`` with |tau| <= ``torque_limit``."""
+    torque_limit = limit(torque_limit, "acrobot_urdf torque_limit", "N m")
     return Plant.from_multibody(ACROBOT_URL, name="acrobot_urdf",
                                 input_box=Box([-torque_limit], [torque_limit]),
                                 state_names=STATE_NAMES, input_names=("tau",))

@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from systems.errors import DimensionError, ParameterError
-from systems.validation import finite_array
+from systems.validation import finite_array, positive_real
 
 
 def as_vector(value, size: int, name: str) -> np.ndarray:
@@ -43,6 +43,13 @@ def input_batch(U, count: int, m: int) -> np.ndarray:
         raise DimensionError(f"X has {count} rows but U has {U.shape[0]}")
     raise DimensionError(f"U must have shape ({count}, {m}) (one row per point of X) or ({m},) "
                          f"(one input for all points), got {U.shape}")
+
+
+def limit(value, name: str, unit: str) -> float:
+    """An input limit of a shipped plant: a float > 0 in ``unit``; inf (no limit) is allowed,
+    NaN, zero, negative numbers and strings are not (ParameterError naming ``name``)."""
+    return positive_real(value, name, fix=f"give a bound > 0 in {unit} (inf: no bound)",
+                         allow_inf=True)
 
 
 def names(value, name: str, owner: str) -> tuple[str, ...]:

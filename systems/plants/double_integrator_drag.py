@@ -10,13 +10,17 @@ import numpy as np
 
 from systems.box import Box
 from systems.plants.plant import Plant
+from systems.validation import nonnegative_real
 
 DRAG = 0.5
 """c, 1/s."""
 
 
 def double_integrator_drag(drag: float = DRAG) -> Plant:
-    """The 4-D plant (module docstring) with drag ``drag`` and its exact L(u)."""
+    """The 4-D plant (module docstring) with drag ``drag`` (finite, >= 0, 1/s) and its exact
+    L(u)."""
+    drag = nonnegative_real(drag, "double_integrator_drag drag",
+                            fix="give a finite drag coefficient >= 0 in 1/s")
 
     def vector_field(x, u):
         return [x[2], x[3], -drag * x[2] + u[0], -drag * x[3] + u[1]]

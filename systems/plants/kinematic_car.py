@@ -11,13 +11,15 @@ import numpy as np
 
 from systems.box import Box
 from systems.plants.plant import Plant
+from systems.validation import positive_real
 
 CAR_LENGTH = 2.0
 """l (m)."""
 
 
 def kinematic_car(length: float = CAR_LENGTH) -> Plant:
-    """The 5-D car (module docstring) of wheelbase ``length``."""
+    """The 5-D car (module docstring) of wheelbase ``length`` (finite, > 0, m)."""
+    length = positive_real(length, "kinematic_car length", fix="give a finite wheelbase in m")
 
     def vector_field(x, u):
         return [x[3] * np.cos(x[2]), x[3] * np.sin(x[2]), x[3] * np.tan(x[4]) / length,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from systems.box import Box
-from systems.errors import ParameterError
+from systems.plants.arguments import limit
 from systems.plants.interval import max_abs_cos, max_exp
 from systems.plants.plant import Plant
 
@@ -32,8 +32,7 @@ class Nonlinear3D(Plant):
     """
 
     def __init__(self, input_limit: float = 5.0):
-        if not input_limit > 0:
-            raise ParameterError(f"Nonlinear3D: input_limit must be > 0, got {input_limit}")
+        input_limit = limit(input_limit, "Nonlinear3D input_limit", "units of u")
         self._constructor_args = (input_limit,)
 
         def vector_field(x, u):

@@ -7,14 +7,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from systems.box import Box
-from systems.errors import ParameterError
+from systems.plants.arguments import limit
 from systems.plants.interval import max_abs_cos
 from systems.plants.plant import Plant
+from systems.validation import instance_of, nonnegative_real, positive_real
+
+_UNITS = {"mass": "kg", "length": "m", "damping": "N m s", "gravity": "m/s^2"}
 
 
 @dataclass(frozen=True)
 class PendulumParameters:
-    """Table 2.1: m = 1 kg, l = 0.5 m, b = 0.1, g = 9.8 m/s^2; I = m l^2."""
+    """Table 2.1: m = 1 kg, l = 0.5 m, b = 0.1, g = 9.8 m/s^2; I = m l^2.
+
+    mass, length and gravity must be finite and > 0, damping finite and >= 0
+    (ParameterError naming the field otherwise); each is stored as a float.
+    """
 
     mass: float = 1.0
     length: float = 0.5
@@ -22,11 +29,11 @@ class PendulumParameters:
     gravity: float = 9.8
 
     def __post_init__(self):
-        for name in ("mass", "length", "gravity"):
-            if not getattr(self, name) > 0:
-                raise ParameterError(f"PendulumParameters.{name} must be > 0")
-        if self.damping < 0:
-            raise ParameterError("PendulumParameters.damping must be >= 0")
+        for name, unit in _UNITS.items():
+            check = nonnegative_real if name == "damping" else positive_real
+            object.__setattr__(self, name, check(getattr(self, name),
+                                                 f"PendulumParameters.{name}",
+                                                 fix=f"give a physical value in {unit}"))
 
     @property
     def inertia(self) -> float:
@@ -56,8 +63,8 @@ class Pendulum(Plant):
 
     def __init__(self, parameters: PendulumParameters | None = None, input_limit: float = 5.0):
         p = parameters if parameters is not None else PendulumParameters()
-        if not input_limit > 0:
-            raise ParameterError(f"Pendulum: input_limit must be > 0, got {input_limit}")
+        instance_of(p, "Pendulum parameters", PendulumParameters)
+        input_limit = limit(input_limit, "Pendulum input_limit", "N m")
         self.parameters = p
         self._constructor_args = (p, input_limit)
         gain = p.mass * p.gravity * p.length / p.inertia

@@ -47,7 +47,12 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Multiplexer, SymbolicVectorSystem
 
 from systems.box import Box
-from systems.errors import DimensionError, NotAnEquilibriumError, ParameterError
+from systems.errors import (
+    DimensionError,
+    NotAnEquilibriumError,
+    ParameterError,
+    PlantConversionError,
+)
 from systems.plants.arguments import (
     as_batch,
     as_vector,
@@ -227,10 +232,36 @@ class Plant:
         return xdot
 
     def _evaluate_symbolic(self, x_vars, u_vars) -> np.ndarray:
+        """f on Drake Expressions, from which the Drake system and every derivative come.
+
+        A vector field that raises here (a branch on x or u, a function numpy
+        cannot apply to Expressions, a bug) raises PlantConversionError naming
+        the plant and the original exception, chained to it; so does one whose
+        Expressions hold a Variable other than x and u.
+        """
         as_expressions = [np.array([Expression(v) for v in variables], dtype=object)
                           for variables in (x_vars, u_vars)]
-        out = self.vector_field(*as_expressions)
-        return np.array([c if isinstance(c, Expression) else Expression(c) for c in out])
+        try:
+            out = self.vector_field(*as_expressions)
+            f_expr = np.array([c if isinstance(c, Expression) else Expression(c) for c in out])
+        except DimensionError:
+            raise
+        except (Exception, SystemExit) as error:  # Drake reports some errors as SystemExit
+            raise PlantConversionError(
+                f"{self.name}: the vector field f(x, u) raised {_described(error)} when "
+                "evaluated on Drake symbolic Expressions (the Drake system, Jacobians and "
+                "growth bound are derived from them); write f with arithmetic and np.sin, "
+                "np.cos, np.exp... on x and u, without `if` on their values",
+                source=self.name) from error
+        known = {v.get_id() for v in (*x_vars, *u_vars)}
+        foreign = sorted({v.get_name() for e in f_expr for v in e.GetVariables()
+                          if v.get_id() not in known})
+        if foreign:
+            raise PlantConversionError(
+                f"{self.name}: the vector field f(x, u) depends on the variables {foreign}, "
+                "which are neither states nor inputs; make them numbers (parameters) or "
+                "states", source=self.name)
+        return f_expr
 
     @property
     def symbolic_dynamics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -247,10 +278,19 @@ class Plant:
     # -- Drake systems ----------------------------------------------------------
 
     def drake_system(self) -> SymbolicVectorSystem:
-        """The plant as a Drake LeafSystem: input port 0 is u (if m > 0), output port 0 is x."""
-        system = SymbolicVectorSystem(
-            state=self._x_vars, input=self._u_vars, dynamics=self._f_expr, output=self._x_vars
-        )
+        """The plant as a Drake LeafSystem: input port 0 is u (if m > 0), output port 0 is x.
+
+        Raises PlantConversionError, naming the plant and chained to Drake's error, if Drake
+        refuses the dynamics.
+        """
+        try:
+            system = SymbolicVectorSystem(
+                state=self._x_vars, input=self._u_vars, dynamics=self._f_expr,
+                output=self._x_vars)
+        except (Exception, SystemExit) as error:  # Drake reports some errors as SystemExit
+            raise PlantConversionError(
+                f"{self.name}: Drake's SymbolicVectorSystem refused the dynamics f(x, u): "
+                f"{_described(error)}", source=self.name) from error
         system.set_name(self.name)
         return system
 
@@ -425,3 +465,9 @@ def _to_autodiff(value, like):
     if isinstance(value, (int, float, np.floating, np.integer)):
         return like * 0.0 + float(value)
     return value
+
+
+def _described(error: BaseException) -> str:
+    """"Type: first line of the message" of an exception, for messages that wrap it."""
+    text = str(error).strip().splitlines()
+    return f"{type(error).__name__}: {text[0] if text else '(no message)'}"

@@ -9,6 +9,7 @@ from __future__ import annotations
 from pydrake.examples import QuadrotorPlant
 
 from systems.box import Box
+from systems.plants.arguments import limit
 from systems.plants.plant import Plant
 
 STATE_NAMES = ("x", "y", "z", "roll", "pitch", "yaw", "x_dot", "y_dot", "z_dot",
@@ -17,6 +18,7 @@ STATE_NAMES = ("x", "y", "z", "roll", "pitch", "yaw", "x_dot", "y_dot", "z_dot",
 
 def quadrotor(force_limit: float = 4.0) -> Plant:
     """``QuadrotorPlant()`` with 0 <= F_i <= ``force_limit``."""
+    force_limit = limit(force_limit, "quadrotor force_limit", "N")
     return Plant.from_system(QuadrotorPlant(), name="quadrotor", state_names=STATE_NAMES,
                              input_box=Box([0.0] * 4, [force_limit] * 4))
 

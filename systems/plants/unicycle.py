@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from systems.box import Box
-from systems.errors import ParameterError
+from systems.plants.arguments import limit
 from systems.plants.interval import max_abs_cos, max_abs_sin
 from systems.plants.plant import Plant
 
@@ -30,8 +30,7 @@ class Unicycle(Plant):
     """
 
     def __init__(self, input_limit: float = 2.4):
-        if not input_limit > 0:
-            raise ParameterError(f"Unicycle: input_limit must be > 0, got {input_limit}")
+        input_limit = limit(input_limit, "Unicycle input_limit", "m/s and rad/s")
         self._constructor_args = (input_limit,)
 
         def vector_field(x, u):
