@@ -54,12 +54,23 @@ def seed_argument(text: str) -> int:
     return seed
 
 
+def out_argument(text: str) -> Path:
+    """``--out``: a directory path; an empty (or blank) one is refused (argparse: exit status
+    2), since ``Path("")`` is the current directory."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"must name a directory, got {text!r}; give a path "
+                                         f"such as {str(DEFAULT_OUT)!r} (use '.' for the "
+                                         "current directory)")
+    return Path(text)
+
+
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="small sizes (what the tests run)")
     parser.add_argument("--seed", type=seed_argument, default=DEFAULT_SEED,
                         help=f"seed of every draw, an integer in [0, 2^63) (default "
                         f"{DEFAULT_SEED})")
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="results directory")
+    parser.add_argument("--out", type=out_argument, default=DEFAULT_OUT,
+                        help="results directory (not empty)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     parser.add_argument("--executor", choices=EXECUTOR_KINDS, default=None,
                         help="where Monte-Carlo runs go: 'local' (default: this machine's "

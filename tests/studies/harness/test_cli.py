@@ -1,11 +1,12 @@
-"""A study's command line: bad executor flags and an unreachable scheduler exit 2."""
+"""A study's command line: bad executor flags, an unreachable scheduler, an empty --out: exit 2."""
 
+import argparse
 import functools
 
 import pytest
 
 import studies.harness.environment
-from studies.harness.cli import study_main
+from studies.harness.cli import add_common_arguments, study_main
 from systems.executors import ExecutorOptions
 
 
@@ -28,3 +29,23 @@ def test_a_study_command_line_exits_2_when_the_scheduler_does_not_answer(tmp_pat
     code = study_main("fake", "a fake study", _fake_run,
                       ["--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path)])
     assert code == 2 and "no Dask scheduler answered" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("out", ["", "   "])
+def test_an_empty_out_directory_is_refused_with_exit_2(out, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)  # what an empty --out used to write into
+    with pytest.raises(SystemExit) as info:
+        study_main("fake", "a fake study", _fake_run, ["--out", out])
+    assert info.value.code == 2
+    assert "--out: must name a directory" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_common_arguments_of_the_main_job_refuse_an_empty_out_too(capsys):
+    # python -m studies parses --out with add_common_arguments, before any study runs
+    parser = argparse.ArgumentParser(prog="python -m studies")
+    add_common_arguments(parser)
+    with pytest.raises(SystemExit) as info:
+        parser.parse_args(["--out", ""])
+    assert info.value.code == 2 and "must name a directory" in capsys.readouterr().err
+    assert str(parser.parse_args(["--out", "."]).out) == "."
