@@ -30,13 +30,16 @@ Guarantees
 - Every sample gets a verdict, "success", "failure" or "error"; an error
   (the simulator or the judge raised, the run exceeded its budget, its worker
   died twice) is a :class:`SampleError` in ``result.errors`` while every
-  other sample is kept.
+  other sample is kept. Its stage says where it arose: a judge that raises
+  (also ``KeyboardInterrupt`` from its own code) or hangs is stage "judge",
+  never blamed on the simulator.
 - It never hangs: a build() that raises fails the call at once
   (:class:`~systems.errors.ClosedLoopBuildError`, naming the factory); a run
   is bounded by the state bound and wall-clock budget of the options; a
-  worker stuck inside Drake is killed; a dead worker's samples are retried
-  (pool_backend.py); Ctrl-C stops every worker and raises
-  :class:`~systems.errors.MonteCarloInterrupted` with the partial result.
+  worker stuck inside Drake, or in its judge, is killed; a dead worker's samples
+  are retried (pool_backend.py); Ctrl-C stops every worker and raises
+  :class:`~systems.errors.MonteCarloInterrupted` with the partial result (every
+  chunk that finished, on every backend).
 
 The unit of work is the pure function :func:`simulate_chunk` (factory, judge,
 samples, options -> :class:`ChunkResult`), so ``executor=`` accepts any

@@ -87,8 +87,9 @@ class SampleError:
         One of :data:`STAGES`: "simulate" (the simulator raised), "judge" (the
         judge raised, also a ``KeyboardInterrupt`` of its own, broke its
         contract, or was still going at the run's kill time, timed from the
-        judge's start), "budget" (the run exceeded its wall-clock budget), "worker" (the worker process running it died, also
-        on the retry), "interrupted" (Ctrl-C before the sample finished).
+        judge's start), "budget" (the run exceeded its wall-clock budget),
+        "worker" (the worker process running it died, also on the retry),
+        "interrupted" (Ctrl-C before the sample finished).
     exception_type : str
         The exception's class name, e.g. "RuntimeError", "SystemExit".
     message : str
