@@ -1,12 +1,14 @@
-"""A study's command line: bad executor flags and an unreachable scheduler exit 2."""
+"""A study's command line: bad executor flags, an unreachable scheduler, an empty --out: exit 2;
+results that cannot be written: exit 3."""
 
+import argparse
 import errno
 import functools
 
 import pytest
 
 import studies.harness.environment
-from studies.harness.cli import run_study, study_main
+from studies.harness.cli import add_common_arguments, run_study, study_main
 from studies.harness.config import StudyConfig
 from studies.harness.files import WRITE_FAILED_EXIT, ResultsWriteError
 from systems.executors import ExecutorOptions
@@ -46,3 +48,23 @@ def test_a_study_that_cannot_write_exits_3_not_1(tmp_path, capsys):
     assert [line for line in err.splitlines() if line.startswith("error:")] == [
         f"error: could not write the results: a file under {tmp_path}: No space left on device"]
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("out", ["", "   "])
+def test_an_empty_out_directory_is_refused_with_exit_2(out, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)  # what an empty --out used to write into
+    with pytest.raises(SystemExit) as info:
+        study_main("fake", "a fake study", _fake_run, ["--out", out])
+    assert info.value.code == 2
+    assert "--out: must name a directory" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_common_arguments_of_the_main_job_refuse_an_empty_out_too(capsys):
+    # python -m studies parses --out with add_common_arguments, before any study runs
+    parser = argparse.ArgumentParser(prog="python -m studies")
+    add_common_arguments(parser)
+    with pytest.raises(SystemExit) as info:
+        parser.parse_args(["--out", ""])
+    assert info.value.code == 2 and "must name a directory" in capsys.readouterr().err
+    assert str(parser.parse_args(["--out", "."]).out) == "."
