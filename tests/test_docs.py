@@ -25,6 +25,7 @@ import pytest
 from studies.harness.metadata import environment_metadata
 from studies.harness.report import README_BEGIN, README_END, RESULTS_PAGE, update_readme
 from studies.harness.results import Check, StudyResult
+from tests.measurements import measurements
 
 pytestmark = pytest.mark.timeout(600)  # a hang guard (the examples take seconds)
 
@@ -293,26 +294,6 @@ def test_every_relative_link_resolves(page):
             assert anchor in _anchors(linked), f"{_label(page)}: link {target!r}: no heading"
 
 
-MEASUREMENT = re.compile(
-    r"(?<![/.])\b\d+(?:\.\d+)?\s?(?:ms|us|µs|s|kB|MB|GB)\b(?![\w-])"  # a time or a memory figure
-    r"|\b\d+(?:\.\d+)?x (?:faster|slower|the)\b"  # a speed-up
-    r"|\b20\d\d-\d\d-\d\d\b")  # a date
-TARGET = re.compile(r"(?:\b(?:target|within|budget|at most|than|t_f|t =|last)\b|<=|>=)[^.;]*\Z")
-"""Words just before a figure that make it a requirement or a problem's data, not a measurement."""
-TARGET_WINDOW = 24
-"""Characters before a figure searched for those words."""
-
-
-def _measurements(text: str) -> list[str]:
-    """The figures of ``text`` (outside code) that read as measurements, with their context."""
-    found = []
-    for match in MEASUREMENT.finditer(text):
-        before = text[max(0, match.start() - TARGET_WINDOW):match.start()]
-        if not TARGET.search(before):
-            found.append(text[max(0, match.start() - 40):match.end() + 10].replace("\n", " "))
-    return found
-
-
 @pytest.mark.parametrize("page", [p for p in _pages() if p != GENERATED], ids=_label)
 def test_hand_written_prose_quotes_no_measurement(page):
     """Measured figures live in generated output (the run directory, docs/results.md, the
@@ -321,7 +302,7 @@ def test_hand_written_prose_quotes_no_measurement(page):
     if page == README:
         head, rest = text.split(README_BEGIN, 1)
         text = head + rest.split(README_END, 1)[1]
-    quoted = _measurements(text)
+    quoted = measurements(text)
     assert not quoted, f"{_label(page)} quotes measurements: {quoted}"
 
 
