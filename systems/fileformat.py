@@ -138,7 +138,9 @@ def load_arrays(path: str | Path, kind: str, versions: Sequence[int]) -> StoredA
     """
     path = Path(path)
     try:
-        with np.load(path, allow_pickle=False) as data:
+        # numpy's np.load(path) leaves its own handle open when the zip is truncated: open it
+        # here, so that it is closed on every error path
+        with open(path, "rb") as handle, np.load(handle, allow_pickle=False) as data:
             if not hasattr(data, "files"):
                 raise FileFormatError(f"{path}: holds a single array, not a {kind} archive",
                                       str(path))

@@ -1,6 +1,9 @@
 """The tracker's .npz: kind, version, identity, and every field checked on load."""
 
+import gc
 import json
+import os
+import warnings
 
 import numpy as np
 import pytest
@@ -18,6 +21,33 @@ R = np.array([[20.0]])
 def saved(pendulum, swing_up, tmp_path_factory):
     tracker = design_two_stage_tracker(pendulum, swing_up, TwoStageTrackerOptions(Q=Q, R=R))
     return tracker, tracker.save(tmp_path_factory.mktemp("trackers") / "tracker")
+
+
+def _open_files(under) -> list[str]:
+    """Paths under ``under`` that this process holds open (Linux /proc)."""
+    paths = []
+    for fd in os.listdir("/proc/self/fd"):
+        try:
+            paths.append(os.readlink(f"/proc/self/fd/{fd}"))
+        except OSError:  # the descriptor listdir itself used
+            continue
+    return [p for p in paths if p.startswith(str(under))]
+
+
+@pytest.mark.parametrize("keep", [0, 1000, -200])
+def test_a_truncated_tracker_file_is_closed_on_the_error_path(saved, tmp_path, keep):
+    _, path = saved
+    data = path.read_bytes()
+    truncated = tmp_path / "truncated.npz"
+    truncated.write_bytes(data[:keep])  # empty, cut in the middle, cut before the index
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ResourceWarning)
+        with pytest.raises(FileFormatError, match="truncated.npz") as info:
+            TwoStageTracker.load(truncated)
+        assert _open_files(tmp_path) == []  # closed even while the error is alive
+        del info
+        gc.collect()
+    assert [str(w.message) for w in caught if issubclass(w.category, ResourceWarning)] == []
 
 
 def _arrays(path) -> dict:
