@@ -1,12 +1,45 @@
-"""Hygiene shared by every test module."""
+"""Hygiene shared by every test module.
+
+A fork of a multi-threaded process fails the suite. Python's DeprecationWarning for it cannot be
+made an error (CPython drops the exception os.fork would raise), so pyproject.toml records it
+"always", every such warning is noted here, listed after the tests, and the session exits with
+status 1 (TESTS_FAILED) although every test passed. A test that forks such a process on
+purpose says so with
+``@pytest.mark.filterwarnings("ignore:This process .* is multi-threaded:DeprecationWarning")``.
+"""
 
 import os
+import re
 import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
+
+THREADED_FORK = re.compile(r"This process \(pid=\d+\) is multi-threaded, use of fork\(\)")
+_threaded_forks: list[str] = []
+
+
+def pytest_warning_recorded(warning_message, when, nodeid, location):
+    if THREADED_FORK.search(str(warning_message.message)):
+        _threaded_forks.append(f"{nodeid or when}: {warning_message.filename}:"
+                               f"{warning_message.lineno}")
+
+
+def pytest_sessionfinish(session, exitstatus):
+    if _threaded_forks and exitstatus == pytest.ExitCode.OK:
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    if _threaded_forks:
+        terminalreporter.section("fork of a multi-threaded process", red=True)
+        for line in _threaded_forks:
+            terminalreporter.line(line)
+        terminalreporter.line(f"{len(_threaded_forks)} forks of a multi-threaded process: the "
+                              "suite fails (a worker forked so can deadlock); start workers with "
+                              "forkserver or spawn (tests/conftest.py)")
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -16,7 +49,7 @@ def _no_dask_thread_after_the_module():
     the process is multi-threaded. After a module that used Dask (its clusters are closed by
     then: this fixture is torn down last), give Dask a fresh offload executor, which starts
     its thread only when used. (A private attribute of distributed: if it goes, this does
-    nothing and the warnings come back; nothing fails.)"""
+    nothing, and a later test that forks on purpose, under "fork", fails the session.)"""
     yield
     utils = sys.modules.get("distributed.utils")
     old = getattr(utils, "_offload_executor", None)

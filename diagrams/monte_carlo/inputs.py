@@ -32,6 +32,8 @@ from systems.errors import DimensionError, ParameterError, ParameterTypeError
 from systems.validation import integer, one_of, positive_integer, positive_real
 
 START_METHODS = ("fork", "forkserver", "spawn")
+"""The worker start methods; the default is "forkserver", never "fork" (see
+MonteCarloOptions.start_method)."""
 INTEGRATION_SCHEMES = tuple(GetIntegrationSchemes())
 
 MAX_ABS_TIME = 1e6
@@ -167,11 +169,18 @@ class MonteCarloOptions:
     chunk_size : int
         Runs per unit of work (progress is reported per chunk).
     start_method : str
-        multiprocessing start method: "fork" (the default on Linux; the
-        workers inherit the parent's built closed loop, so the factory and
-        judge need not pickle), "forkserver" or "spawn" (each worker starts a
-        fresh interpreter and builds the loop itself, slower to start; factory
-        and judge must pickle).
+        multiprocessing start method of the worker processes. "forkserver"
+        (the default): each worker is forked from a single-threaded server
+        process that has already imported Drake and the worker's code, never
+        from this process, which may run Drake, numba, BLAS or Dask threads (a
+        fork of a multi-threaded process can deadlock the child); factory and
+        judge must pickle, and each worker builds the loop itself. "spawn":
+        the same from a fresh interpreter per worker (slower to start). "fork"
+        (an explicit choice only: safe only while this process runs no other
+        thread): the workers inherit the parent's built closed loop, so the
+        factory and judge need not pickle. Under "forkserver" and "spawn" a
+        script's main module is imported again in the workers: guard its
+        top-level code with ``if __name__ == "__main__":``.
     integration_scheme, accuracy, max_step_size : str, float, float
         The SimulatorConfig of every run (error-controlled).
     keep_trajectories : int
@@ -185,7 +194,7 @@ class MonteCarloOptions:
 
     workers: int = 1
     chunk_size: int = 50
-    start_method: str = "fork"
+    start_method: str = "forkserver"
     integration_scheme: str = "runge_kutta3"
     accuracy: float = 1e-4
     max_step_size: float = 0.1

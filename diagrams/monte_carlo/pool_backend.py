@@ -25,6 +25,13 @@ what the executor alone does not give:
   is left running. Workers also ask the kernel to kill them if the parent
   dies (Linux ``PR_SET_PDEATHSIG``).
 
+No worker is forked from this process (unless ``start_method`` "fork" is chosen
+explicitly): it may run Drake, numba, BLAS or Dask threads, and a fork of a
+multi-threaded process can deadlock the child. Under the default "forkserver"
+the workers are forked from multiprocessing's fork server, a process started
+fresh (fork + exec) that runs nothing but forks; it imports PRELOAD once when
+it starts, so a worker starts with Drake and its own code already imported.
+
 The factory's closed loop is built once per worker: with "fork" the parent's
 already built session is inherited (nothing pickles); with "spawn" and
 "forkserver" the factory, judge and options are pickled once per worker.
@@ -47,7 +54,7 @@ from diagrams.monte_carlo.batch import Batch
 from diagrams.monte_carlo.pool_worker import BUILDING, FIELDS, IDLE, init_worker, pool_task
 from diagrams.monte_carlo.records import STAGE_BUDGET, STAGE_WORKER, SampleError
 from diagrams.monte_carlo.session import ChunkResult, describe
-from systems.errors import ClosedLoopBuildError
+from systems.errors import ClosedLoopBuildError, ExecutorStartError
 
 _log = logging.getLogger(__name__)
 
@@ -63,6 +70,11 @@ REAP_S = 2.0
 THREAD_EXIT_S = 0.2
 """How long a finished pool's threads get to exit before the next pool forks."""
 
+PRELOAD = ("diagrams.monte_carlo.pool_worker", "diagrams.closed_loop", "diagrams.tracking_judge")
+"""What the fork server imports when it starts (multiprocessing's forkserver preload): the
+worker's code with Drake and numpy, and the closed loops and judge the toolkit ships (a module
+that fails to import is skipped). The caller's main module is imported by each worker."""
+
 MAX_CRASHED_SAMPLES = 3
 MAX_UNEXPLAINED_BREAKS = 3
 
@@ -76,6 +88,8 @@ class _PoolOutcome:
     died: dict[int, str] = field(default_factory=dict)  # sample -> how its worker died
     killed: dict[int, float] = field(default_factory=dict)  # sample -> seconds when killed
     building: bool = False  # a worker died while building the closed loop
+    started: bool = True  # some worker reached the initializer (claimed its slot)
+    exit_codes: tuple = ()  # of the pool's workers, once it broke
     dead_since: float | None = None  # a worker has died but the executor has not noticed
 
 
@@ -84,7 +98,7 @@ class SupervisedPool:
 
     def __init__(self, batch: Batch, workers: int, on_chunk: Callable[[ChunkResult], None]):
         self.batch, self.workers, self.on_chunk = batch, workers, on_chunk
-        self.context = multiprocessing.get_context(batch.options.start_method)
+        self.context = worker_context(batch.options.start_method)
         budget = batch.options.run_wall_budget_s
         self.kill_after = budget + max(KILL_GRACE_S, 0.25 * budget)
 
@@ -116,7 +130,16 @@ class SupervisedPool:
                 unexplained += 0 if explained else 1
 
     def _record_broken(self, outcome: _PoolOutcome) -> None:
-        """Raise if a worker died building the closed loop; record the samples it killed."""
+        """Raise if the workers died starting or building the closed loop; record the samples
+        the watchdog killed."""
+        method = self.batch.options.start_method
+        if not outcome.started and method != "fork":
+            raise ExecutorStartError(
+                f"the Monte-Carlo worker processes (start_method {method!r}) died while starting, "
+                f"before running anything ({', '.join(map(_exit, outcome.exit_codes))}; their "
+                "own error is on stderr). Each worker imports the main script again: guard its "
+                "top-level code with `if __name__ == \"__main__\":`, and define the factory and "
+                "judge in an importable module (a notebook's classes are not)")
         if outcome.building:
             raise ClosedLoopBuildError(f"a worker process died while building the closed loop "
                                        f"of {describe(self.batch.factory)}")
@@ -188,7 +211,8 @@ class SupervisedPool:
             _release(pool, processes)
         else:
             pool.shutdown(wait=True)
-        _let_threads_exit(threads)
+        if self.batch.options.start_method == "fork":
+            _let_threads_exit(threads)
         return outcome
 
     def _supervise(self, futures: dict, slots, workers: int, processes: list,
@@ -241,6 +265,8 @@ class SupervisedPool:
             time.sleep(0.01)
         _kill(processes)
         codes = {p.pid: p.exitcode for p in processes}
+        outcome.exit_codes = tuple(codes.values())
+        outcome.started = any(slots[FIELDS * k] > 0 for k in range(workers))
         running = {}
         for k in range(workers):
             pid, index = int(slots[FIELDS * k]), slots[FIELDS * k + 1]
@@ -271,6 +297,15 @@ def _notice_dead_workers(processes: list, outcome: _PoolOutcome) -> None:
         outcome.broken = True
 
 
+def worker_context(method: str):
+    """The multiprocessing context of start ``method``; under "forkserver" the server imports
+    PRELOAD when it starts (nothing changes for a server already running)."""
+    context = multiprocessing.get_context(method)
+    if method == "forkserver":
+        context.set_forkserver_preload(list(PRELOAD))
+    return context
+
+
 def _release(pool: ProcessPoolExecutor, processes: list) -> None:
     """Stop every worker and let the executor's manager thread end, whatever it is doing."""
     _kill(processes)
@@ -295,8 +330,9 @@ def _os_threads() -> int:
 
 
 def _let_threads_exit(before: int) -> None:
-    """Wait (at most THREAD_EXIT_S) for the pool's joined threads to leave the OS too: the
-    next pool's fork would otherwise see them and warn that the process is multi-threaded."""
+    """Under "fork": wait (at most THREAD_EXIT_S) for the pool's joined threads to leave the OS
+    too: the next pool's fork would otherwise see them and warn that the process is
+    multi-threaded."""
     deadline = time.monotonic() + THREAD_EXIT_S
     while _os_threads() > before and time.monotonic() < deadline:
         time.sleep(0.001)

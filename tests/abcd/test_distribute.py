@@ -85,9 +85,12 @@ def test_a_dask_local_cluster_gives_the_local_abstraction():
     assert_same_abstraction(local, remote)
 
 
+@pytest.mark.filterwarnings("ignore:This process .* is multi-threaded:DeprecationWarning")
 def test_a_fork_pool_after_compiled_kernels_ran_here():
     """numba's GNU OpenMP layer would kill forked children that start a parallel kernel; the
-    kernels run on numba's workqueue layer (``kernels.numba_threads``), which survives fork."""
+    kernels run on numba's workqueue layer (``kernels.numba_threads``), which survives fork.
+    (A user's own fork pool, on purpose: the toolkit itself never forks a process whose
+    threads run, and Python warns that this one does.)"""
     import numba
 
     plant, grid, inputs, options, domain, avoid = _pendulum_case("compiled")

@@ -16,7 +16,9 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
+from pydrake.systems.primitives import MatrixGain
 
+from diagrams.closed_loop import assemble_closed_loop
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples
 from diagrams.tracking_judge import TrackingJudge
 from systems.box import Box
@@ -33,6 +35,14 @@ def decay_field(x, u):
 
 def decay() -> Plant:
     return Plant("decay", decay_field, ("x",), ("u",), Box([-np.inf], [np.inf]))
+
+
+@dataclasses.dataclass(frozen=True)
+class StableLoop:
+    """x' = -x + u with u = -x."""
+
+    def build(self):
+        return assemble_closed_loop(decay(), MatrixGain(np.array([[-1.0]])))
 
 
 class NanAbove(LeafSystem):
@@ -108,6 +118,39 @@ def alive(pid: int) -> bool:
     except (OSError, IndexError):
         return False
     return not state.startswith("Z")
+
+
+HELPERS = ("multiprocessing.forkserver", "multiprocessing.resource_tracker")
+"""What the command line of multiprocessing's own helper processes names (they are no workers)."""
+
+
+def workers_of(parent: int) -> set[int]:
+    """Live (not zombie) worker processes of ``parent`` (Linux /proc): its children, and the
+    children of its fork server, but not the fork server and resource tracker themselves."""
+    workers = set()
+    for pid in _children_of(parent):
+        try:
+            command = Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace")
+        except OSError:
+            continue
+        if "multiprocessing.forkserver" in command:
+            workers |= _children_of(pid)
+        elif not any(helper in command for helper in HELPERS):
+            workers.add(pid)
+    return workers
+
+
+def _children_of(parent: int) -> set[int]:
+    children = set()
+    for status in Path("/proc").glob("[0-9]*/status"):
+        try:
+            text = status.read_text()
+        except OSError:
+            continue
+        fields = dict(line.split(":\t", 1) for line in text.splitlines() if ":\t" in line)
+        if int(fields.get("PPid", "0")) == parent and not fields["State"].startswith("Z"):
+            children.add(int(status.parent.name))
+    return children
 
 
 def options(**changes) -> MonteCarloOptions:

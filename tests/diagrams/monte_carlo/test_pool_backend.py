@@ -31,6 +31,7 @@ from tests.diagrams.monte_carlo.fault_loops import decay as _decay
 from tests.diagrams.monte_carlo.fault_loops import options as _options
 from tests.diagrams.monte_carlo.fault_loops import samples as _samples
 from tests.diagrams.monte_carlo.fault_loops import tracking_judge as _judge
+from tests.diagrams.monte_carlo.fault_loops import workers_of
 
 HANG_GUARD_S = 120  # pytest-timeout: a regression fails here instead of hanging CI
 
@@ -127,14 +128,9 @@ class _BuildsOnlyIn:
 
 @pytest.mark.timeout(HANG_GUARD_S)
 def test_no_worker_process_outlives_a_batch():
-    before = _children()
+    before = workers_of(os.getpid())
     run_monte_carlo(_StableLoop(), _judge(), _samples(12), _options())
-    assert _children() <= before
-
-
-def _children() -> set[int]:
-    """Live (not zombie) child processes of this process."""
-    return _children_of(os.getpid())
+    assert workers_of(os.getpid()) <= before
 
 
 INTERRUPT_SCRIPT = '''
@@ -168,16 +164,17 @@ class Stuck:
         return assemble_closed_loop(plant, NanController())
 
 
-samples = MonteCarloSamples(np.ones((8, 1)), np.zeros(8), np.full(8, 5.0), np.arange(8))
-options = MonteCarloOptions(workers=2, chunk_size=1, run_wall_budget_s=600.0)
-try:
-    run_monte_carlo(Stuck(), TrackingJudge(np.zeros(1), 1e-2), samples, options)
-except MonteCarloInterrupted as interrupted:
-    partial = interrupted.partial
-    print("interrupted", partial.num_runs, partial.interrupted,
-          {e.stage for e in partial.errors}, flush=True)
-    sys.exit(3)
-print("not interrupted", flush=True)
+if __name__ == "__main__":  # the workers import this script again
+    samples = MonteCarloSamples(np.ones((8, 1)), np.zeros(8), np.full(8, 5.0), np.arange(8))
+    options = MonteCarloOptions(workers=2, chunk_size=1, run_wall_budget_s=600.0)
+    try:
+        run_monte_carlo(Stuck(), TrackingJudge(np.zeros(1), 1e-2), samples, options)
+    except MonteCarloInterrupted as interrupted:
+        partial = interrupted.partial
+        print("interrupted", partial.num_runs, partial.interrupted,
+              {e.stage for e in partial.errors}, flush=True)
+        sys.exit(3)
+    print("not interrupted", flush=True)
 '''
 
 
@@ -193,7 +190,7 @@ def test_ctrl_c_stops_stuck_workers_and_raises_promptly(tmp_path):
                              env={**os.environ, "PYTHONPATH": str(root)},
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        workers = _wait_for_children(child.pid, 2, HANG_GUARD_S / 3)
+        workers = _wait_for_workers(child.pid, 2, HANG_GUARD_S / 3)
         time.sleep(0.5)  # let them enter the endless step
         assert all(_alive(pid) for pid in workers)
         interrupted_at = time.perf_counter()
@@ -208,27 +205,14 @@ def test_ctrl_c_stops_stuck_workers_and_raises_promptly(tmp_path):
     assert not any(_alive(pid) for pid in workers)
 
 
-def _wait_for_children(pid: int, count: int, timeout: float) -> set[int]:
+def _wait_for_workers(pid: int, count: int, timeout: float) -> set[int]:
     deadline = time.perf_counter() + timeout
     while time.perf_counter() < deadline:
-        children = _children_of(pid)
-        if len(children) >= count:
-            return children
+        workers = workers_of(pid)
+        if len(workers) >= count:
+            return workers
         time.sleep(0.05)
     raise AssertionError(f"process {pid} never started {count} workers")
-
-
-def _children_of(parent: int) -> set[int]:
-    children = set()
-    for status in Path("/proc").glob("[0-9]*/status"):
-        try:
-            text = status.read_text()
-        except OSError:
-            continue
-        fields = dict(line.split(":\t", 1) for line in text.splitlines() if ":\t" in line)
-        if int(fields.get("PPid", "0")) == parent and not fields["State"].startswith("Z"):
-            children.add(int(status.parent.name))
-    return children
 
 
 @dataclasses.dataclass(frozen=True)

@@ -202,15 +202,20 @@ def test_states_of_the_wrong_size_and_bad_arguments_raise(reference, factory, ju
         run_monte_carlo(factory, judge, samples, {"workers": 2})
 
 
-def test_an_unpicklable_judge_is_refused_under_spawn_and_fine_under_fork(reference, factory):
+def test_an_unpicklable_judge_is_refused_by_default_and_fine_under_an_explicit_fork(reference,
+                                                                                    factory):
     samples = _samples(reference, 4)
     inner = TrackingJudge.for_tracker(factory.tracker, SUCCESS_TOLERANCE)
     judge = dataclasses.replace(inner)
     object.__setattr__(judge, "note", lambda: "closures do not pickle")
-    with pytest.raises(ParameterError, match="judge .* cannot be pickled.*start_method 'fork'"):
-        run_monte_carlo(factory, judge, samples, MonteCarloOptions(workers=2, chunk_size=2,
-                                                                   start_method="spawn"))
-    forked = run_monte_carlo(factory, judge, samples, MonteCarloOptions(workers=2, chunk_size=2))
+    for method in ("spawn", None):  # None: the default, "forkserver"
+        options = MonteCarloOptions(workers=2, chunk_size=2, **(
+            {"start_method": method} if method else {}))
+        with pytest.raises(ParameterError, match=f"judge .* cannot be pickled.*start_method "
+                                                 f"'{options.start_method}'.*'fork'"):
+            run_monte_carlo(factory, judge, samples, options)
+    forked = run_monte_carlo(factory, judge, samples, MonteCarloOptions(workers=2, chunk_size=2,
+                                                                        start_method="fork"))
     assert forked.success_rate == 1.0
 
 
