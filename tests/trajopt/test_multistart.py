@@ -1,6 +1,7 @@
 """Multi-start: never worse than one start, the cart-pole's best optimum, pools, errors."""
 
 import dataclasses
+import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
@@ -52,7 +53,8 @@ def test_a_process_pool_gives_the_same_result():
     problem = pendulum_swing_up(num_segments=10)
     multistart = MultiStartOptions(starts=3, seed=1)
     serial = solve_multistart(problem, CollocationOptions(), multistart)
-    with ProcessPoolExecutor(2) as pool:
+    # not Linux's default "fork": this process runs threads (tests/conftest.py fails a fork)
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("forkserver")) as pool:
         pooled = solve_multistart(problem, CollocationOptions(), multistart, executor=pool)
     assert [r.cost for r in pooled.starts] == [r.cost for r in serial.starts]
     np.testing.assert_array_equal(pooled.best.states, serial.best.states)
