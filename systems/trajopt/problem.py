@@ -90,12 +90,24 @@ def circular_obstacle(
     c = finite_array(center, "circular_obstacle: center", shape=(2,))
     radius = positive_real(radius, "circular_obstacle: radius")
     i, j = state_indices
-    r2 = float(radius) ** 2
+    outside = OutsideDisc(i, j, float(c[0]), float(c[1]), float(radius) ** 2)
+    return PathConstraint(name=name, function=outside, size=1, margin=margin)
 
-    def h(x, u):
-        return [(x[i] - c[0]) ** 2 + (x[j] - c[1]) ** 2 - r2]
 
-    return PathConstraint(name=name, function=h, size=1, margin=margin)
+@dataclass(frozen=True)
+class OutsideDisc:
+    """h(x, u) = [(x_i - c_x)^2 + (x_j - c_y)^2 - r^2] of :func:`circular_obstacle`: a module-level
+    callable, so that it pickles to worker processes (Monte-Carlo judges, multi-start)."""
+
+    i: int
+    j: int
+    center_x: float
+    center_y: float
+    radius_squared: float
+
+    def __call__(self, x, u):
+        return [(x[self.i] - self.center_x) ** 2 + (x[self.j] - self.center_y) ** 2
+                - self.radius_squared]
 
 
 def _vector(value, size: int, name: str) -> np.ndarray:

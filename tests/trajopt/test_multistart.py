@@ -12,7 +12,7 @@ from systems.trajopt import (
     CollocationOptions,
     MultipleShootingOptions,
     MultiStartOptions,
-    circular_obstacle,
+    PathConstraint,
     solve_multistart,
     solve_trajectory,
 )
@@ -62,7 +62,8 @@ def test_a_process_pool_gives_the_same_result():
 
 def test_an_unpicklable_problem_is_refused_for_workers():
     base = pendulum_swing_up(num_segments=10, fixed_time=True)
-    problem = dataclasses.replace(base, path_constraints=(circular_obstacle([1.0, 3.0], 0.1),))
+    closure = PathConstraint("closure", lambda x, u: [x[0] + 10.0])  # lambdas do not pickle
+    problem = dataclasses.replace(base, path_constraints=(closure,))
     with pytest.raises(ParameterError, match="workers=1"):
         solve_multistart(problem, CollocationOptions(), MultiStartOptions(starts=2, workers=2))
 

@@ -1,5 +1,7 @@
 """TrajectoryProblem: validation errors name the argument, derived quantities are right."""
 
+import pickle
+
 import numpy as np
 import pytest
 
@@ -77,6 +79,15 @@ def test_circular_obstacle_is_negative_inside():
     assert c.evaluate(np.array([2.0, 0.0]), np.zeros(1))[0] == pytest.approx(0.75)
     with pytest.raises(ParameterError, match="radius"):
         circular_obstacle([0.0, 0.0], -1.0)
+
+
+def test_a_circular_obstacle_pickles_for_worker_processes():
+    """Monte-Carlo workers (start method forkserver) and multi-start workers receive it."""
+    c = circular_obstacle([1.0, 0.5], 0.5, state_indices=(1, 0), margin=0.1)
+    copy = pickle.loads(pickle.dumps(c))
+    x = np.array([0.5, 2.0])  # (x_1 - 1)^2 + (x_0 - 0.5)^2 - 0.25
+    assert copy.evaluate(x, np.zeros(1))[0] == c.evaluate(x, np.zeros(1))[0] == 0.75
+    assert (copy.name, copy.margin) == ("obstacle", 0.1)
 
 
 def test_final_input_is_validated():
