@@ -211,8 +211,7 @@ class SupervisedPool:
             _release(pool, processes)
         else:
             pool.shutdown(wait=True)
-        if self.batch.options.start_method == "fork":
-            _let_threads_exit(threads)
+        _let_threads_exit(threads)
         return outcome
 
     def _supervise(self, futures: dict, slots, workers: int, processes: list,
@@ -330,9 +329,8 @@ def _os_threads() -> int:
 
 
 def _let_threads_exit(before: int) -> None:
-    """Under "fork": wait (at most THREAD_EXIT_S) for the pool's joined threads to leave the OS
-    too: the next pool's fork would otherwise see them and warn that the process is
-    multi-threaded."""
+    """Wait (at most THREAD_EXIT_S) for the pool's joined threads to leave the OS too: a later
+    pool under "fork" would otherwise see them and warn that the process is multi-threaded."""
     deadline = time.monotonic() + THREAD_EXIT_S
     while _os_threads() > before and time.monotonic() < deadline:
         time.sleep(0.001)

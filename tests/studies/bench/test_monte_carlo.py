@@ -11,6 +11,8 @@ from studies.harness.config import StudyConfig
 pytestmark = pytest.mark.timeout(600)  # a hang guard: a regression fails, CI does not stall
 
 
+# The benchmark measures the start-up of every start method, "fork" too, on purpose
+@pytest.mark.filterwarnings("ignore:This process .* is multi-threaded:DeprecationWarning")
 def test_quick_benchmark_records_each_backend_and_its_executor(tmp_path, monkeypatch):
     monkeypatch.setattr(bench_monte_carlo, "REPEATS", 1)  # correctness here, not speed
     monkeypatch.setattr(bench_monte_carlo, "QUICK_RUNS", bench_monte_carlo.QUICK_TASK_SAMPLES)
