@@ -37,8 +37,8 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
         terminalreporter.section("fork of a multi-threaded process", red=True)
         for line in _threaded_forks:
             terminalreporter.line(line)
-        terminalreporter.line(f"{len(_threaded_forks)} forks of a multi-threaded process: the "
-                              "suite fails (a worker forked so can deadlock); start workers with "
+        terminalreporter.line(f"forks of a multi-threaded process: {len(_threaded_forks)}; the "
+                              "run fails (a child forked so can deadlock): start workers with "
                               "forkserver or spawn (tests/conftest.py)")
 
 
