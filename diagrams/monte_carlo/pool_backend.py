@@ -262,6 +262,7 @@ class SupervisedPool:
         deadline = time.monotonic() + REAP_S
         while any(p.exitcode is None for p in processes) and time.monotonic() < deadline:
             time.sleep(0.01)
+        ended = {p.pid: p.exitcode for p in processes}  # None: still running, killed here
         _kill(processes)
         codes = {p.pid: p.exitcode for p in processes}
         outcome.exit_codes = tuple(codes.values())
@@ -269,8 +270,9 @@ class SupervisedPool:
         running = {}
         for k in range(workers):
             pid, index = int(slots[FIELDS * k]), slots[FIELDS * k + 1]
-            if index == BUILDING:
-                outcome.building = True
+            if index == BUILDING:  # stopped while building (SIGTERM once another worker died,
+                # or killed here) is no death of its build
+                outcome.building |= ended.get(pid) not in (None, -signal.SIGTERM)
             elif index >= 0 and int(index) not in outcome.killed:
                 running[int(index)] = codes.get(pid)
         # Once one worker has died the executor stops the others with SIGTERM: a sample whose

@@ -9,12 +9,16 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import signal
 import subprocess
 import sys
 import threading
+import time
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from diagrams.monte_carlo import MonteCarloOptions, run_monte_carlo
@@ -126,3 +130,56 @@ def test_a_script_without_a_main_guard_is_refused_with_the_fix(tmp_path):
     assert 'guard its top-level code with `if __name__ == "__main__":`' in done.stdout
     assert "not run" not in done.stdout  # refused at once, not three pools of dying workers
 
+
+
+@dataclass(frozen=True)
+class _SlowBuildButTheFirst:
+    """Every worker builds its own loop (forkserver); all but the first to build take
+    ``seconds`` longer (a marker file in ``markers``)."""
+
+    markers: str
+    seconds: float
+
+    def build(self):
+        try:
+            (Path(self.markers) / "first-build").touch(exist_ok=False)
+        except FileExistsError:
+            (Path(self.markers) / "slow-build").touch()
+            time.sleep(self.seconds)
+        return StableLoop().build()
+
+
+@dataclass(frozen=True)
+class _KillsOnTheFirstRun:
+    """SIGKILLs the worker that judges the batch's first run (once over all workers), as soon
+    as another worker is in its slow build."""
+
+    markers: str
+
+    @property
+    def metric_names(self):
+        return _judge().metric_names
+
+    def __call__(self, record):
+        marker = Path(self.markers) / "killed"
+        if not marker.exists():
+            deadline = time.monotonic() + HANG_GUARD_S / 4
+            while not (Path(self.markers) / "slow-build").exists() and \
+                    time.monotonic() < deadline:
+                time.sleep(0.01)
+            marker.write_text(str(record.index))
+            os.kill(os.getpid(), signal.SIGKILL)
+        return _judge()(record)
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_a_worker_still_building_when_another_dies_is_no_build_failure(tmp_path):
+    """Under forkserver each worker builds its loop: when one worker dies, the executor stops
+    the others, maybe in the middle of their build; that is no ClosedLoopBuildError."""
+    samples = _samples(6)
+    clean = run_monte_carlo(StableLoop(), _judge(), samples, _options())
+    result = run_monte_carlo(_SlowBuildButTheFirst(str(tmp_path), 2.0),
+                             _KillsOnTheFirstRun(str(tmp_path)), samples, _options(chunk_size=1))
+    assert (tmp_path / "killed").exists() and (tmp_path / "slow-build").exists()
+    assert result.num_errors == 0
+    np.testing.assert_array_equal(result.final_states, clean.final_states)
