@@ -27,6 +27,13 @@ what the executor alone does not give:
   is left running. Workers also ask the kernel to kill them if the parent
   dies (Linux ``PR_SET_PDEATHSIG``).
 
+No worker is forked from this process (unless ``start_method`` "fork" is chosen
+explicitly): it may run Drake, numba, BLAS or Dask threads, and a fork of a
+multi-threaded process can deadlock the child. Under the default "forkserver"
+the workers are forked from multiprocessing's fork server, a process started
+fresh (fork + exec) that runs nothing but forks; it imports PRELOAD once when
+it starts, so a worker starts with Drake and its own code already imported.
+
 The factory's closed loop is built once per worker: with "fork" the parent's
 already built session is inherited (nothing pickles); with "spawn" and
 "forkserver" the factory, judge and options are pickled once per worker.
@@ -56,7 +63,7 @@ from diagrams.monte_carlo.pool_worker import (
 )
 from diagrams.monte_carlo.records import STAGE_BUDGET, STAGE_JUDGE, STAGE_WORKER, SampleError
 from diagrams.monte_carlo.session import ChunkResult, describe, kill_after_s, overrun_error
-from systems.errors import ClosedLoopBuildError
+from systems.errors import ClosedLoopBuildError, ExecutorStartError
 
 _log = logging.getLogger(__name__)
 
@@ -68,6 +75,11 @@ REAP_S = 2.0
 
 THREAD_EXIT_S = 0.2
 """How long a finished pool's threads get to exit before the next pool forks."""
+
+PRELOAD = ("diagrams.monte_carlo.pool_worker", "diagrams.closed_loop", "diagrams.tracking_judge")
+"""What the fork server imports when it starts (multiprocessing's forkserver preload): the
+worker's code with Drake and numpy, and the closed loops and judge the toolkit ships (a module
+that fails to import is skipped). The caller's main module is imported by each worker."""
 
 MAX_CRASHED_SAMPLES = 3
 MAX_UNEXPLAINED_BREAKS = 3
@@ -83,6 +95,8 @@ class _PoolOutcome:
     killed: dict[int, float] = field(default_factory=dict)  # sample -> seconds when killed
     killed_judging: set[int] = field(default_factory=set)  # killed while its judge ran
     building: bool = False  # a worker died while building the closed loop
+    started: bool = True  # some worker reached the initializer (claimed its slot)
+    exit_codes: tuple = ()  # of the pool's workers, once it broke
     dead_since: float | None = None  # a worker has died but the executor has not noticed
 
 
@@ -91,7 +105,7 @@ class SupervisedPool:
 
     def __init__(self, batch: Batch, workers: int, on_chunk: Callable[[ChunkResult], None]):
         self.batch, self.workers, self.on_chunk = batch, workers, on_chunk
-        self.context = multiprocessing.get_context(batch.options.start_method)
+        self.context = worker_context(batch.options.start_method)
         self.kill_after = kill_after_s(batch.options)
 
     def run(self, ranges: list[tuple[int, int]]) -> None:
@@ -122,7 +136,16 @@ class SupervisedPool:
                 unexplained += 0 if explained else 1
 
     def _record_broken(self, outcome: _PoolOutcome) -> None:
-        """Raise if a worker died building the closed loop; record the samples it killed."""
+        """Raise if the workers died starting or building the closed loop; record the samples
+        the watchdog killed."""
+        method = self.batch.options.start_method
+        if not outcome.started and method != "fork":
+            raise ExecutorStartError(
+                f"the Monte-Carlo worker processes (start_method {method!r}) died while starting, "
+                f"before running anything ({', '.join(map(_exit, outcome.exit_codes))}; their "
+                "own error is on stderr). Each worker imports the main script again: guard its "
+                "top-level code with `if __name__ == \"__main__\":`, and define the factory and "
+                "judge in an importable module (a notebook's classes are not)")
         if outcome.building:
             raise ClosedLoopBuildError(f"a worker process died while building the closed loop "
                                        f"of {describe(self.batch.factory)}")
@@ -250,13 +273,17 @@ class SupervisedPool:
         deadline = time.monotonic() + REAP_S
         while any(p.exitcode is None for p in processes) and time.monotonic() < deadline:
             time.sleep(0.01)
+        ended = {p.pid: p.exitcode for p in processes}  # None: still running, killed here
         _kill(processes)
         codes = {p.pid: p.exitcode for p in processes}
+        outcome.exit_codes = tuple(codes.values())
+        outcome.started = any(slots[FIELDS * k] > 0 for k in range(workers))
         running = {}
         for k in range(workers):
             pid, index = int(slots[FIELDS * k]), slots[FIELDS * k + 1]
-            if index == BUILDING:
-                outcome.building = True
+            if index == BUILDING:  # stopped while building (SIGTERM once another worker died,
+                # or killed here) is no death of its build
+                outcome.building |= ended.get(pid) not in (None, -signal.SIGTERM)
             elif index >= 0 and int(index) not in outcome.killed:
                 running[int(index)] = codes.get(pid)
         # Once one worker has died the executor stops the others with SIGTERM: a sample whose
@@ -280,6 +307,15 @@ def _notice_dead_workers(processes: list, outcome: _PoolOutcome) -> None:
     if now - outcome.dead_since > REAP_S:
         _log.error("a worker process died and the process pool did not notice; stopping it")
         outcome.broken = True
+
+
+def worker_context(method: str):
+    """The multiprocessing context of start ``method``; under "forkserver" the server imports
+    PRELOAD when it starts (nothing changes for a server already running)."""
+    context = multiprocessing.get_context(method)
+    if method == "forkserver":
+        context.set_forkserver_preload(list(PRELOAD))
+    return context
 
 
 def _release(pool: ProcessPoolExecutor, processes: list) -> None:
@@ -306,8 +342,8 @@ def _os_threads() -> int:
 
 
 def _let_threads_exit(before: int) -> None:
-    """Wait (at most THREAD_EXIT_S) for the pool's joined threads to leave the OS too: the
-    next pool's fork would otherwise see them and warn that the process is multi-threaded."""
+    """Wait (at most THREAD_EXIT_S) for the pool's joined threads to leave the OS too: a later
+    pool under "fork" would otherwise see them and warn that the process is multi-threaded."""
     deadline = time.monotonic() + THREAD_EXIT_S
     while _os_threads() > before and time.monotonic() < deadline:
         time.sleep(0.001)

@@ -1,6 +1,7 @@
 """Multi-start: never worse than one start, the cart-pole's best optimum, pools, errors."""
 
 import dataclasses
+import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
@@ -11,7 +12,7 @@ from systems.trajopt import (
     CollocationOptions,
     MultipleShootingOptions,
     MultiStartOptions,
-    circular_obstacle,
+    PathConstraint,
     solve_multistart,
     solve_trajectory,
 )
@@ -52,7 +53,8 @@ def test_a_process_pool_gives_the_same_result():
     problem = pendulum_swing_up(num_segments=10)
     multistart = MultiStartOptions(starts=3, seed=1)
     serial = solve_multistart(problem, CollocationOptions(), multistart)
-    with ProcessPoolExecutor(2) as pool:
+    # not Linux's default "fork": this process runs threads (tests/conftest.py fails a fork)
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("forkserver")) as pool:
         pooled = solve_multistart(problem, CollocationOptions(), multistart, executor=pool)
     assert [r.cost for r in pooled.starts] == [r.cost for r in serial.starts]
     np.testing.assert_array_equal(pooled.best.states, serial.best.states)
@@ -60,7 +62,8 @@ def test_a_process_pool_gives_the_same_result():
 
 def test_an_unpicklable_problem_is_refused_for_workers():
     base = pendulum_swing_up(num_segments=10, fixed_time=True)
-    problem = dataclasses.replace(base, path_constraints=(circular_obstacle([1.0, 3.0], 0.1),))
+    closure = PathConstraint("closure", lambda x, u: [x[0] + 10.0])  # lambdas do not pickle
+    problem = dataclasses.replace(base, path_constraints=(closure,))
     with pytest.raises(ParameterError, match="workers=1"):
         solve_multistart(problem, CollocationOptions(), MultiStartOptions(starts=2, workers=2))
 
