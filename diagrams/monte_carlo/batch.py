@@ -28,8 +28,8 @@ class Batch:
 
 
 def check_picklable(factory, judge, why: str, dumps=pickle.dumps,
-                    fix: str = "use module-level classes and functions, or start_method "
-                    "'fork'") -> None:
+                    fix: str = "use module-level classes and functions (or start_method "
+                    "'fork', safe only while your process runs no other thread)") -> None:
     """ParameterError naming the factory or judge that ``dumps`` cannot pickle, ``why`` it must
     pickle (which backend), and the ``fix``."""
     for what, thing in (("factory", factory), ("judge", judge)):

@@ -10,8 +10,9 @@ which clears the bar, prints the record on a line of its own and redraws the
 bar below it: a log line never lands in the middle of a bar
 ("[####....] 1/5INFO ...").
 
-tqdm's monitor thread is switched off (``tqdm.monitor_interval = 0``): the
-studies fork Monte-Carlo worker pools while a bar is open.
+tqdm's monitor thread is switched off (``tqdm.monitor_interval = 0``): a thread
+of ours would be one more for every fork (a study that asks for start_method
+"fork", numba's and BLAS's workers) to inherit.
 """
 
 from __future__ import annotations
@@ -22,8 +23,8 @@ import sys
 from tqdm import tqdm
 
 tqdm.monitor_interval = 0
-"""No tqdm monitor thread: the studies fork worker pools while a bar is open, and a fork of a
-multi-threaded process can deadlock (Python 3.12 warns)."""
+"""No tqdm monitor thread: a fork of a multi-threaded process can deadlock (Python 3.12 warns),
+and a study may fork while a bar is open (start_method "fork")."""
 
 BAR_FORMAT = "  {desc:<40.40} {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}]"
 
