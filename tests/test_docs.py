@@ -209,11 +209,9 @@ def test_cart_pole_abstraction_example_wins_from_the_reference_and_verifies():
 
 
 def test_monte_carlo_example_records_the_judges_error_and_keeps_the_rest():
-    namespace = _run("monte-carlo")
-    pooled = namespace["pooled"]
-    assert list(pooled.verdicts).count("error") == 1 and pooled.verdicts[3] == "error"
-    assert pooled.errors[0].index == 3 and pooled.errors[0].stage == "judge"
-    assert pooled.success_rate == 7 / 8
+    verdicts, error = _run_script("monte-carlo").strip().splitlines()[:2]
+    assert verdicts == f"{['success'] * 3 + ['error'] + ['success'] * 4} 0.875"
+    assert error == "3 judge"
 
 
 def test_dask_example_runs_as_a_script_and_matches_the_local_pool():

@@ -20,9 +20,9 @@ with a caption overlaid. Nothing is sent anywhere: Meshcat serves on localhost
 inside this process.
 
 Meshcat runs a server thread. A later fork (a Monte-Carlo pool asked to start
-with "fork") must not see it, so :func:`meshcat_session` opens one Meshcat for a block (nested blocks
-share it; its port is the first free one from 7000) and closes it at the end,
-which stops the thread. :func:`record_animation` outside a session opens one
+with "fork") must not see it, so :func:`meshcat_session` opens one Meshcat for
+a block (nested blocks share it; its port is the first free one from 7000) and
+closes it at the end, which stops the thread. :func:`record_animation` outside a session opens one
 for itself.
 """
 
