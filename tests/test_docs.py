@@ -129,6 +129,7 @@ def test_the_pages_have_the_examples_their_tests_check():
         assert example["continues"] is None or example["continues"] in EXAMPLES, name
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(n for n, e in EXAMPLES.items() if not e["script"]))
 def test_every_example_runs(name):
     assert _run(name)
@@ -214,6 +215,7 @@ def test_monte_carlo_example_records_the_judges_error_and_keeps_the_rest():
     assert error == "3 judge"
 
 
+@pytest.mark.slow
 def test_dask_example_runs_as_a_script_and_matches_the_local_pool():
     printed = _run_script("dask")
     assert printed.strip().endswith("dask LocalCluster (2 workers x 1 thread) 1.0")

@@ -84,6 +84,7 @@ def test_a_scheduler_that_does_not_answer_is_a_clear_error():
     assert time.perf_counter() - start < 30 * CONNECT_TIMEOUT_S
 
 
+@pytest.mark.slow
 def test_a_cluster_without_workers_is_a_clear_error():
     with LocalCluster(n_workers=0, dashboard_address=LOCAL_CLUSTER_HTTP) as empty:
         options = ExecutorOptions(kind=DASK, scheduler=empty.scheduler_address,
@@ -93,6 +94,7 @@ def test_a_cluster_without_workers_is_a_clear_error():
                 pass
 
 
+@pytest.mark.slow
 def test_an_existing_cluster_runs_the_batch_and_outlives_the_block():
     samples = MonteCarloSamples(np.linspace(-1.0, 1.0, 6)[:, None], np.zeros(6), np.full(6, 3.0),
                                 np.arange(6))

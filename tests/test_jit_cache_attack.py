@@ -28,6 +28,8 @@ from systems.abcd.successor import rk4_flow
 from systems.plants import Pendulum
 from systems.trajopt.dynamics import DynamicsDerivatives
 
+pytestmark = pytest.mark.slow  # every test runs fresh interpreters that compile kernels
+
 ROOT = Path(__file__).resolve().parents[1]
 NOBODY = 65534
 """uid of ``nobody`` (Debian, this machine): the other user."""

@@ -183,6 +183,7 @@ except MemoryLimitError as error:
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("counts", [[1290, 1290, 1290], [737, 737, 737]])
 def test_huge_grids_under_ulimit_are_refused_with_memory_limit_error(counts):
     """2.1e9 and 4e8 cells under ``ulimit -v 6G``: MemoryLimitError naming the size, no bare
@@ -238,6 +239,7 @@ def test_abstract_plant_refuses_before_allocating():
     (3, [40, 40, 30], 1 << 16, ()),       # the stored relation dominates
     (3, [40, 40, 30], 1 << 16, (0, 1)),   # the translation-invariance shortcut
 ])
+@pytest.mark.slow
 def test_the_estimate_bounds_the_measured_peak(n, counts, chunk, invariant):
     """tracemalloc's peak of compute_abstraction lies below the estimate, and not far below."""
 

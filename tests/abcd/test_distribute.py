@@ -37,6 +37,7 @@ def _pendulum_case(kernel: str, inter_sample: bool = False):
 
 @pytest.mark.parametrize("kernel, inter_sample", [("compiled", False), ("numpy", False),
                                                   ("numpy", True)])
+@pytest.mark.slow
 def test_a_two_worker_process_pool_gives_the_local_abstraction(kernel, inter_sample):
     plant, grid, inputs, options, domain, avoid = _pendulum_case(kernel, inter_sample)
     local = abstract_plant(plant, grid, inputs, options, domain=domain, avoid=avoid)
@@ -72,6 +73,7 @@ def test_the_executor_is_checked():
         abstract_plant(plant, grid, inputs, options, executor="dask")
 
 
+@pytest.mark.slow
 def test_a_dask_local_cluster_gives_the_local_abstraction():
     distributed = pytest.importorskip("distributed")
     plant, grid, inputs, options, domain, avoid = _pendulum_case("compiled")

@@ -48,6 +48,7 @@ def test_refusal_is_exact_before_allocating_at_the_case_sizes(name, cells, bytes
         in str(error)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["double_integrator_4d", "car_5d"])
 def test_estimates_bound_the_compiled_paths_measured_peaks(name):
     setup = abcd_cases.setup_case(name, True)

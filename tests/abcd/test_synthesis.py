@@ -227,6 +227,7 @@ def _planar_double_integrator(X, U):
     return out
 
 
+@pytest.mark.slow
 def test_4d_double_integrator_with_the_reported_strides_is_sound():
     """Issue 9.1: strides [1, 89, 1691, 49039]; uint16 extents times strides wrapped silently.
 

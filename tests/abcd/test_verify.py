@@ -109,6 +109,7 @@ CASES = {1: (8, 1), 2: (4, 2), 3: (2, 6), 4: (1, 24), 5: (1, 8)}
 """n -> (random systems, dimension orders per system): all orders for n <= 4."""
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", [1, 2, 3, 4, 5])
 def test_random_linear_systems_in_every_dimension_order_verify(n):
     rng = np.random.default_rng(100 + n)

@@ -35,6 +35,7 @@ def _rest_at_zero() -> Reference:
                      np.zeros((1, 2)), goal=np.zeros(1))
 
 
+@pytest.mark.slow
 def test_bisection_brackets_the_true_radius():
     options = RegionOfAttractionOptions(samples_per_trial=12, radius_upper=2.0,
                                         bisection_steps=5, settle_time=10.0)

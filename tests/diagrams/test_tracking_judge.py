@@ -54,6 +54,7 @@ def _distance_to_center(record) -> np.ndarray:
     return np.hypot(states[0] - CENTER[0], states[1] - CENTER[1])
 
 
+@pytest.mark.slow
 def test_runs_that_enter_the_disc_are_not_successes(around_a_disc):
     problem, tracker, samples = around_a_disc
     factory = TrackingClosedLoopFactory(problem.plant, tracker)

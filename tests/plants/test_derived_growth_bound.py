@@ -138,6 +138,7 @@ def _assert_dominates(L, J, context):
     assert np.all(excess <= 0.0), (context, excess.max())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_no_sampled_jacobian_entry_exceeds_the_derived_bound(name):
     plant = _plant(name)

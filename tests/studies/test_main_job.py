@@ -94,6 +94,7 @@ E2E_STUDIES = ("chapter2", "chapter3", "bench_plants")
 own quick run (its checks, tables, figures and replays) is tested beside its package."""
 
 
+@pytest.mark.slow
 def test_quick_main_job_writes_a_complete_run_and_leaves_readme_alone(tmp_path, capsys):
     readme_before = README.read_text()
     assert main(["--quick", "--no-progress", "--seed", "7", "--out", str(tmp_path),
@@ -215,6 +216,7 @@ def test_update_readme_needs_a_full_run_of_everything(tmp_path, capsys):
         assert code == 2 and "--update-readme needs a full run" in err
 
 
+@pytest.mark.slow
 def test_quick_chapter3_on_a_local_cluster_gives_the_local_runs_tables(tmp_path):
     """Every Monte-Carlo batch of the study (and its region-of-attraction bisection) runs on
     the cluster; same seed, same tables, but for the timings."""
@@ -234,6 +236,7 @@ def test_quick_chapter3_on_a_local_cluster_gives_the_local_runs_tables(tmp_path)
     assert sum(len(rows) for rows in local) > 10 and local == dask
 
 
+@pytest.mark.slow
 def test_executor_dask_gives_every_study_one_cluster_closed_at_the_end(fake_registry):
     assert main(["--no-progress", "--executor", "dask", "--out", str(fake_registry)]) == 0
     seen = sys.modules["fake_studies"].EXECUTORS
@@ -254,6 +257,7 @@ def test_bad_executor_flags_are_an_error(flags, message, tmp_path, capsys):
     assert not list(tmp_path.iterdir())  # nothing ran
 
 
+@pytest.mark.slow
 def test_a_scheduler_that_does_not_answer_exits_2_before_anything_runs(fake_registry,
                                                                        monkeypatch, capsys):
     monkeypatch.setattr(studies.harness.environment, "ExecutorOptions",

@@ -55,6 +55,7 @@ def test_unknown_problem_name_lists_the_valid_ones():
         make_problem("cart_pole")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(PAPER_FINAL_TIME))
 def test_paper_reference_reaches_the_goal_equilibrium(name):
     reference = paper_reference(name)
@@ -66,6 +67,7 @@ def test_paper_reference_reaches_the_goal_equilibrium(name):
     assert reference.replay_final_error < 0.2
 
 
+@pytest.mark.slow
 def test_paper_reference_is_the_best_start_and_deterministic():
     reference = paper_reference("pendulum_swing_up")
     again = paper_reference("pendulum_swing_up")

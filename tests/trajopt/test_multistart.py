@@ -25,6 +25,7 @@ CARTPOLE_TARGET = 34.0
 
 @pytest.mark.parametrize("options", [CollocationOptions(), MultipleShootingOptions()],
                          ids=["collocation", "multiple_shooting"])
+@pytest.mark.slow
 def test_never_worse_than_a_single_start_from_the_same_guess(options):
     problem = pendulum_swing_up()
     single = solve_trajectory(problem, options)
@@ -36,6 +37,7 @@ def test_never_worse_than_a_single_start_from_the_same_guess(options):
     assert result.spread >= 0.0
 
 
+@pytest.mark.slow
 def test_cartpole_reaches_the_better_optimum():
     """From the straight line SNOPT (and CasADi's IPOPT) stop at 50.06; the seeded rollouts
     find the one-and-a-half-pump optimum 33.79 of the separated Hermite-Simpson form."""

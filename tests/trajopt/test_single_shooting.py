@@ -64,6 +64,7 @@ def test_compiled_knots_are_the_jets_knots(fixed_time, free_start):
 
 
 
+@pytest.mark.slow
 def test_warm_started_free_time_solve_is_robust_to_rounding():
     """Chapter 2's agreement check: from the collocation optimum, single shooting with a free
     t_f reaches multiple shooting's cost; perturbations at rounding level and above used to

@@ -103,6 +103,7 @@ def test_warm_start_from_another_reference_converges_fast(options):
     assert warm.cost == pytest.approx(cold.cost, rel=0.05)
 
 
+@pytest.mark.slow
 def test_costs_agree_and_the_tolerance_shrinks_with_n():
     spreads = {}
     for N in (10, 20, 40):

@@ -43,6 +43,7 @@ CTRL_C_SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_a_long_solve():
     """A 200-segment free-t_f cart-pole (runs for minutes) stops at the next callback after
     SIGINT and raises KeyboardInterrupt (the subprocess timeout is only a hang guard)."""

@@ -73,6 +73,7 @@ def diagnose(abstraction, result, tube, reference, x0=None, w=None):
                               reference=reference, disturbance_bound=w)
 
 
+@pytest.mark.slow
 def test_a_good_design_has_no_binding_parameter():
     abstraction, result, tube, reference, _ = solve()
     d = diagnose(abstraction, result, tube, reference)

@@ -54,6 +54,7 @@ def assert_same_abstraction(a, b):
     assert a.num_transitions == b.num_transitions
 
 
+@pytest.mark.slow
 def test_the_vehicles_generic_compiled_path_is_the_invariance_shortcut_with_scots_count():
     plant = ScotsVehicle()
     grid = UniformGrid.from_box(plant.state_box, [0.2, 0.2, 0.2])
@@ -66,6 +67,7 @@ def test_the_vehicles_generic_compiled_path_is_the_invariance_shortcut_with_scot
     assert results[0].num_transitions == SCOTS_TRANSITIONS
 
 
+@pytest.mark.slow
 def test_the_vehicle_compiled_equals_numpy_on_part_of_its_workspace():
     plant = ScotsVehicle()
     grid = UniformGrid.from_box(Box([0.0, 0.0, -3.5], [4.0, 4.0, 3.5]), [0.2, 0.2, 0.2])
@@ -77,6 +79,7 @@ def test_the_vehicle_compiled_equals_numpy_on_part_of_its_workspace():
     assert compiled.num_transitions > 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("disturbed", [False, True])
 def test_the_paper_pendulum_tube_compiled_equals_numpy(disturbed):
     from systems.trajopt.catalog import paper_reference
@@ -94,6 +97,7 @@ def test_the_paper_pendulum_tube_compiled_equals_numpy(disturbed):
     assert compiled.valid_pairs.any() and not compiled.valid_pairs.all()
 
 
+@pytest.mark.slow
 def test_the_paper_unicycle_tube_compiled_equals_numpy_without_the_shortcut():
     tube = build_tube(unicycle_reference(1.0, 1.03),
                       TubeOptions(eta=[0.025, 0.025, 0.03], radius_cells=[5, 5, 5],

@@ -60,6 +60,7 @@ def _true_successors(plant, x0, U, tau, rng):
     return x
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", [4, 5])
 def test_true_successors_lie_in_the_posts_in_every_dimension_order(n):
     plant = symmetric_plant(n)

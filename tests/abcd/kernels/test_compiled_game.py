@@ -68,6 +68,7 @@ def _random_abstraction(n, order, rng, periodic):
                                avoid=avoid), avoid
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", [1, 2, 3, 4, 5])
 def test_fixed_points_agree_in_every_dimension_order(n):
     rng = np.random.default_rng(40 + n)

@@ -51,7 +51,8 @@ from tests.diagrams.monte_carlo.fault_loops import options as _options
 from tests.diagrams.monte_carlo.fault_loops import samples as _samples
 from tests.diagrams.monte_carlo.fault_loops import tracking_judge as _judge
 
-pytestmark = pytest.mark.timeout(300)  # a hang guard: a regression fails, CI does not stall
+pytestmark = [pytest.mark.timeout(300),  # a hang guard: a regression fails, CI does not stall
+              pytest.mark.slow]  # every test starts a Dask cluster
 
 HANG_GUARD_S = 180
 SLOW_JUDGE_S = 0.3

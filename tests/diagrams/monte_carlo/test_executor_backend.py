@@ -65,6 +65,7 @@ class _BreaksAfter(Executor):
         return future
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(HANG_GUARD_S)
 def test_every_executor_gives_the_default_pools_result():
     expected = run_monte_carlo(_Decay(), JUDGE, _samples(), OPTIONS)
@@ -79,6 +80,7 @@ def test_every_executor_gives_the_default_pools_result():
             assert result.verdicts.tolist() == expected.verdicts.tolist()
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(HANG_GUARD_S)
 def test_a_build_failure_in_an_executors_worker_raises():
     # (under fork a worker inherits the parent's built session and never builds)

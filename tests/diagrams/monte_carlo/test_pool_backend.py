@@ -88,6 +88,7 @@ def test_a_sample_that_kills_its_worker_twice_is_an_error_and_the_rest_is_kept(t
     assert np.all(np.delete(result.verdicts, 7) == SUCCESS)
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(HANG_GUARD_S)
 def test_a_run_stuck_inside_drake_is_killed_and_recorded():
     samples = _samples(9, bad=(5,))
@@ -181,6 +182,7 @@ if __name__ == "__main__":  # the workers import this script again
 '''
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(HANG_GUARD_S)
 def test_ctrl_c_stops_stuck_workers_and_raises_promptly(tmp_path):
     import subprocess
@@ -246,6 +248,7 @@ class _DiesWritingItsResultJudge:
         return self.inner(record)
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(HANG_GUARD_S)
 def test_a_worker_killed_while_sending_its_result_does_not_hang_the_pool(tmp_path):
     samples = _samples(9)

@@ -60,6 +60,7 @@ def _samples(reference, count, radius=0.5, seed=7, random_start_time=False):
                                     random_start_time=random_start_time)
 
 
+@pytest.mark.slow
 def test_identical_results_for_one_and_two_workers(reference, factory, judge):
     samples = _samples(reference, 24, random_start_time=True)
     one = run_monte_carlo(factory, judge, samples, MonteCarloOptions(workers=1, chunk_size=5,
@@ -162,6 +163,7 @@ def test_random_start_times_lie_on_the_reference(reference):
     np.testing.assert_allclose(samples.initial_states, reference.x(samples.start_times).T)
 
 
+@pytest.mark.slow
 def test_results_are_bit_identical_for_every_start_method_and_chunk_size(reference, factory,
                                                                          judge):
     samples = _samples(reference, 12, random_start_time=True)

@@ -2,12 +2,15 @@
 
 
 
+import pytest
+
 from studies.bench.abcd import SCOTS_REFERENCE, median_record
 from studies.bench.abcd_tables import case_table, target_table
 from studies.harness.abcd_case_run import run_case_in_subprocess
 from systems.abcd.catalog import case_names
 
 
+@pytest.mark.slow
 def test_names_records_and_tables():
     assert "car_5d" not in case_names(False) and "car_5d" in case_names(False, beyond=True)
     assert "scots_vehicle_full_rk4" in case_names(False)

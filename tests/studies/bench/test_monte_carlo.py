@@ -12,6 +12,7 @@ pytestmark = pytest.mark.timeout(600)  # a hang guard: a regression fails, CI do
 
 
 # The benchmark measures the start-up of every start method, "fork" too, on purpose
+@pytest.mark.slow
 @pytest.mark.filterwarnings("ignore:This process .* is multi-threaded:DeprecationWarning")
 def test_quick_benchmark_records_each_backend_and_its_executor(tmp_path, monkeypatch):
     monkeypatch.setattr(bench_monte_carlo, "REPEATS", 1)  # correctness here, not speed

@@ -2,12 +2,15 @@
 
 import json
 
+import pytest
+
 from studies import STUDIES
 from studies.bench import plants as bench_plants
 from studies.harness.cli import run_study
 from studies.harness.config import StudyConfig
 
 
+@pytest.mark.slow
 def test_quick_benchmark_writes_records_and_passes_its_checks(tmp_path):
     result = run_study(bench_plants.NAME, bench_plants.run,
                        StudyConfig(out_dir=tmp_path, quick=True))

@@ -15,6 +15,7 @@ PROBLEM_NAMES = {"pendulum_swing_up", "pendulum_moving_start", "nonlinear3d_tran
                  "cartpole_swing_up"}
 
 
+@pytest.mark.slow
 def test_quick_benchmark_writes_records(tmp_path):
     result = run_study(bench_trajopt.NAME, bench_trajopt.run,
                        StudyConfig(out_dir=tmp_path, quick=True))

@@ -16,7 +16,8 @@ from systems.errors import IdentityMismatchError
 from systems.lqr.tracker import TwoStageTracker
 from systems.plants.cart_pole import cart_pole_sdf as cart_pole_plant
 
-pytestmark = pytest.mark.timeout(900)  # a hang guard: the study runs about a minute
+pytestmark = [pytest.mark.timeout(900),  # a hang guard: the study runs about a minute
+              pytest.mark.slow]  # the module runs the study once for all its tests
 
 EXPECTED_FIGURES = 8
 """References (cart-pole, acrobot, quadrotor), runs (cart-pole, acrobot, quadrotor), the

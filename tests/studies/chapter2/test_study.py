@@ -11,6 +11,8 @@ from studies.harness.config import StudyConfig
 from systems.trajopt import Reference
 from systems.trajopt.catalog import PROBLEMS
 
+pytestmark = pytest.mark.slow  # the module runs the study once for all its tests
+
 
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):

@@ -11,6 +11,8 @@ from studies.harness.config import StudyConfig
 from systems.lqr.tracker import TwoStageTracker
 from tests.studies.replays import assert_replays_recorded
 
+pytestmark = pytest.mark.slow  # the module runs the study once for all its tests
+
 
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):

@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from studies.chapter4 import study as chapter4
 from studies.harness.abcd_case_run import run_case
 from studies.harness.cli import run_study
@@ -10,6 +12,7 @@ from systems.abcd.catalog import case_names
 from tests.studies.replays import assert_replays_recorded
 
 
+@pytest.mark.slow
 def test_chapter4_quick(tmp_path):
     result = run_study(chapter4.NAME, chapter4.run, StudyConfig(out_dir=tmp_path, quick=True))
     assert result.passed, [c for c in result.checks if not c.passed]

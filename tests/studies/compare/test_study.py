@@ -80,6 +80,7 @@ def test_the_badness_exceeds_one_exactly_when_a_run_fails():
     assert not judge(slow).success and judge.badness(slow) > 1.0
 
 
+@pytest.mark.slow
 def test_the_paper_pendulum_tube_has_gaps_that_the_connected_case_closes():
     paper = comparison_case("pendulum_w", quick=False)
     connected = comparison_case("pendulum_w_connected", quick=False)
@@ -213,6 +214,7 @@ def test_a_variant_that_follows_the_diagnostics_is_checked_against_them():
     assert checks("inputs", [5.0], 0.1) == [True, False]  # a cell of the coarse grid lost
 
 
+@pytest.mark.slow
 def test_compare_quick_writes_the_report_section(tmp_path):
     assert ("compare", "studies.compare.study") in STUDIES
     result = run_study(compare.NAME, compare.run, StudyConfig(out_dir=tmp_path, quick=True))

@@ -11,6 +11,7 @@ from systems.abcd.abstraction import AUTO_COMPILED_PAIRS
 
 @pytest.mark.parametrize("name, dimension", [("double_integrator_4d", 4), ("cartpole_4d", 4),
                                              ("car_5d", 5)])
+@pytest.mark.slow
 def test_cases_past_three_dimensions_run_on_the_compiled_path_and_verify(name, dimension):
     record = run_case(name, True, seed=5)
     json.dumps(record)  # plain data, as abcd.json stores it
@@ -30,6 +31,7 @@ def test_cases_past_three_dimensions_run_on_the_compiled_path_and_verify(name, d
         assert record["safety_compiled_winning"] == record["safety_numpy_winning"] > 0
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_a_case_in_a_child_process_joins_a_dask_cluster_and_gives_the_local_result(tmp_path):
     """chapter 4 and bench_abcd run each case in a child process: with --executor dask the
