@@ -120,7 +120,7 @@ def test_from_box_counts_follow_the_alignment_and_the_docstring_says_so():
     assert "multiples of eta" in doc and "from_counts" in doc and "counts" in doc
 
 
-@pytest.mark.parametrize("counts", [[20], [17, 16], [20, 20, 20, 20, 20, 20]])
+@pytest.mark.parametrize("counts", [[20], [17, 16], [3, 2, 4, 2, 3, 2]])
 def test_from_counts_gives_exactly_the_counts_asked_and_tiles_the_box(counts):
     lower = np.linspace(-0.37, 0.05, len(counts))
     box = Box(lower, lower + np.linspace(1.0, 2.3, len(counts)))

@@ -164,6 +164,7 @@ def test_random_start_times_lie_on_the_reference(reference):
 
 
 @pytest.mark.slow
+@pytest.mark.filterwarnings("ignore:This process .* is multi-threaded:DeprecationWarning")
 def test_results_are_bit_identical_for_every_start_method_and_chunk_size(reference, factory,
                                                                          judge):
     samples = _samples(reference, 12, random_start_time=True)
@@ -204,6 +205,7 @@ def test_states_of_the_wrong_size_and_bad_arguments_raise(reference, factory, ju
         run_monte_carlo(factory, judge, samples, {"workers": 2})
 
 
+@pytest.mark.filterwarnings("ignore:This process .* is multi-threaded:DeprecationWarning")
 def test_an_unpicklable_judge_is_refused_by_default_and_fine_under_an_explicit_fork(reference,
                                                                                     factory):
     samples = _samples(reference, 4)

@@ -80,7 +80,7 @@ def test_the_case_child_dies_when_the_main_job_is_killed(tmp_path):
     parent, child, grandchild = _start_parent(tmp_path)
     try:
         parent.kill()  # SIGKILL: no exit path of the parent runs
-        parent.wait()
+        parent.communicate(timeout=30)  # reaps it and closes its pipes
         assert _wait_dead([child]) == []  # the kernel's parent-death signal
     finally:
         _cleanup([child, grandchild])
