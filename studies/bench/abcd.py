@@ -1,8 +1,10 @@
 """Benchmark of the abstraction core: abstraction + synthesis time and peak memory per case.
 
-``python -m studies.bench.abcd [--quick]`` runs every case ``REPEATS`` times (5; 2 quick),
-each in a fresh Python process (so peak RSS is per case, not cumulative), the first with
-empty kernel and numba caches, prints the medians and writes
+``python -m studies.bench.abcd [--quick]`` runs every case ``REPEATS`` times (5; 1 quick),
+each in a fresh Python process (so peak RSS is per case, not cumulative), at full size the
+first with empty kernel and numba caches (``COLD_FIRST``: the kernels' first compile is
+measured there only; quick mode, which the main job runs, loads the cached kernels), prints
+the medians and writes
 ``results/benchmarks/abcd.json``: one record per case with case, dimension, cells, inputs,
 transitions, bytes_per_pair, bytes_per_transition, kernel (compiled / table / numpy),
 compile_cold_s and compile_cached_s (the kernels' first compile and their cache load, not
@@ -47,8 +49,13 @@ from systems.executors import scheduler_address
 
 NAME = "bench_abcd"
 TITLE = "Abstraction-based control: abstraction and synthesis cost per case"
-REPEATS = {True: 2, False: 5}
-"""Fresh processes per case whose medians are reported (quick, full)."""
+REPEATS = {True: 1, False: 5}
+"""Fresh processes per case whose medians are reported (quick, full). Quick timings are not
+judged, so one process per case."""
+
+COLD_FIRST = {True: False, False: True}
+"""Whether a case's first process runs with empty kernel and numba caches (quick, full): that
+recompiles every numba kernel, seconds per case, so only the full benchmark measures it."""
 
 SCOTS_REFERENCE = {
     "abstraction_s": [2.8, 3.05], "synthesis_s": [0.19, 0.21], "peak_rss_mb": 266,
@@ -59,7 +66,7 @@ SCOTS_REFERENCE = {
 """SCOTS's own figures for its vehicle example, with where they come from."""
 
 def median_record(records: list[dict]) -> dict:
-    """Medians over the fresh processes; the first ran with cold caches (its compile apart)."""
+    """Medians over the fresh processes; a cold-cache first process has its compile apart."""
     out = dict(records[0])
     for key in ("abstraction_s", "synthesis_s", "abstraction_cpu_s", "synthesis_cpu_s",
                 "load_average_1min", "peak_rss_mb", "baseline_rss_mb", "safety_compiled_s",
@@ -80,6 +87,12 @@ def median_record(records: list[dict]) -> dict:
     return out
 
 
+def cold_flags(quick: bool) -> list[bool]:
+    """Per fresh process of a case, whether it runs with empty caches (``REPEATS``,
+    ``COLD_FIRST``)."""
+    return [COLD_FIRST[quick] and repeat == 0 for repeat in range(REPEATS[quick])]
+
+
 def run(config: StudyConfig) -> StudyResult:
     result = StudyResult(NAME, TITLE)
     directory = config.study_dir(NAME)
@@ -87,9 +100,8 @@ def run(config: StudyConfig) -> StudyResult:
     names = case_names(config.quick, beyond=True)
     for i, name in enumerate(names):
         runs = [run_case_in_subprocess(name, config.quick, directory / "runs", seed=config.seed,
-                                       cold=repeat == 0,
-                                       scheduler=scheduler_address(config.executor))
-                for repeat in range(REPEATS[config.quick])]
+                                       cold=cold, scheduler=scheduler_address(config.executor))
+                for cold in cold_flags(config.quick)]
         records.append(median_record(runs))
         config.report("bench_abcd cases", i + 1, len(names))
     result.tables.append(case_table(records, REPEATS[config.quick], config.quick))

@@ -2,9 +2,11 @@
 
 
 
+from studies.bench import abcd
 from studies.bench.abcd import SCOTS_REFERENCE, median_record
 from studies.bench.abcd_tables import case_table, target_table
 from studies.harness.abcd_case_run import run_case_in_subprocess
+from studies.harness.config import StudyConfig
 from systems.abcd.catalog import case_names
 
 
@@ -28,3 +30,28 @@ def _tmp():
     from pathlib import Path
 
     return Path(tempfile.mkdtemp(prefix="bench-abcd-"))
+
+
+def test_quick_mode_runs_each_case_once_with_warm_caches_and_keeps_its_checks(tmp_path,
+                                                                               monkeypatch):
+    """The main job runs the benchmark quick: one fresh process per case and no cold-cache
+    process (that one recompiles every numba kernel); the full benchmark still measures the
+    first compile in its first process. Every check that is not about timing stays."""
+    calls = []
+
+    def spy(name, quick, workdir, **kwargs):
+        calls.append((name, kwargs["cold"]))
+        return run_case_in_subprocess(name, quick, workdir, **kwargs)
+
+    monkeypatch.setattr(abcd, "run_case_in_subprocess", spy)
+    monkeypatch.setattr(abcd, "case_names", lambda quick, beyond: ["pendulum_w"])
+    result = abcd.run(StudyConfig(out_dir=tmp_path, quick=True))
+    assert calls == [("pendulum_w", False)]
+    names = [check.name for check in result.checks]
+    assert names == ["pendulum_w: initial state wins",
+                     "pendulum_w: verify_controller finds no violation"]
+    assert all(check.passed for check in result.checks)
+    row = result.tables[0].rows[0]
+    assert row[result.tables[0].columns.index("compile s (cold cache)")] is None
+    assert "median of 1 fresh processes" in result.tables[0].title
+    assert abcd.cold_flags(False) == [True, False, False, False, False]
