@@ -1,4 +1,4 @@
-"""Each design of the comparison in a fresh process: its time, its peak memory, its stored size.
+"""Each design of the comparison: its time, its memory, its stored size (ABCD in a fresh process).
 
 ``python -m studies.compare.designs --case NAME --controller C --record PATH --out PATH
 [--reference PATH] [--quick] [--seed S]`` builds the case (``studies.compare.cases``; with the
@@ -10,7 +10,9 @@ and the case's set-up come before), the stored file's size, and for ABCD the
 abstraction's counts, ``verify_controller``'s independent check and the
 synthesis diagnostics (``systems.abcd.diagnostics``) with the measured effect
 of the binding suggestion where it is cheap (``systems.abcd.diagnostics.tuning``; after
-the peak is read, so it does not count).
+the peak is read, so it does not count). The study runs its ABCD designs so; its LQR designs
+(Riccati solves) run in the study's own process through :func:`lqr_record`, which then
+records the resident memory the design adds instead of a peak.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import numpy as np
 from studies.compare.cases import comparison_case
 from studies.compare.lqr import design_lqr
 from studies.harness.config import DEFAULT_SEED
-from studies.harness.metadata import peak_rss_mb
+from studies.harness.metadata import peak_rss_mb, resident_mb
 from systems.abcd import (
     Controller,
     SynthesisOptions,
@@ -38,6 +40,7 @@ from systems.abcd import (
 )
 from systems.abcd.diagnostics.diagnosis import diagnose_synthesis
 from systems.abcd.diagnostics.tuning import TuningProblem, measure_suggestion
+from systems.errors import ParameterError
 from systems.trajopt import Reference
 
 VERIFY_SAMPLES = {True: 300, False: 2000}
@@ -56,18 +59,30 @@ def design_record(case_name: str, controller: str, quick: bool, out: Path,
     case = comparison_case(case_name, quick, reference)
     if case.abcd_variant(controller) is not None:
         return _abcd_record(case, controller, quick, out, seed)
+    return lqr_record(case, controller, out)
 
+
+def lqr_record(case, controller: str, out: Path, fresh_process: bool = True) -> dict:
+    """Design the LQR variant ``controller`` of ``case``, save it to ``out``, return its record.
+
+    ``fresh_process``: this process does nothing else (``run_design_in_subprocess``'s child),
+    so its peak resident memory (VmHWM, MB) before and after is the design's. In the study's
+    own process (False) that peak is the study's: ``peak_rss_mb`` is then None and the record
+    holds the resident memory (VmRSS, MB) before and after the design instead.
+    """
     variants = {v.name: v for v in case.lqr_variants}
     if controller not in variants:
-        raise ValueError(f"unknown controller {controller!r} for {case_name}; controllers are "
-                         f"{case.controllers}")
-    before = peak_rss_mb()
+        raise ParameterError(f"unknown controller {controller!r} for {case.name}; controllers "
+                             f"are {case.controllers}")
+    memory = peak_rss_mb if fresh_process else resident_mb
+    before = memory()
     design = design_lqr(case, variants[controller])
-    peak = peak_rss_mb()
+    after = memory()
     path = design.tracker.save(out)
-    return {"case": case_name, "controller": controller, "design_s": design.design_s,
-            "rss_before_mb": before, "peak_rss_mb": peak, "stored_bytes": path.stat().st_size,
-            "note": design.note}
+    return {"case": case.name, "controller": controller, "design_s": design.design_s,
+            "rss_before_mb": before, "peak_rss_mb": after if fresh_process else None,
+            "rss_after_mb": after, "fresh_process": fresh_process,
+            "stored_bytes": path.stat().st_size, "note": design.note}
 
 
 def _abcd_record(case, variant: str, quick: bool, out: Path, seed: int) -> dict:

@@ -13,8 +13,9 @@ same disturbance classes: none, uniform, vertex (bang-bang), and a worst case
 searched for each controller (``diagrams.worst_case``). One judge
 (``studies.compare.judge``) scores every run: in the tube at every sample and
 at every integration step, the goal reached, tracking error and effort.
-Each design runs in a fresh process for its time and peak memory
-(``studies.compare.designs``); each controller's guarantee is stated: ABCD's
+Each ABCD design runs in a fresh process for its time and peak memory
+(``studies.compare.designs``), each LQR design (Riccati solves) in the study's process
+with the resident memory it adds; each controller's guarantee is stated: ABCD's
 winning set, certified ball and ``verify_controller`` result, the LQR's
 sampled region of attraction; each abstraction gets its synthesis diagnostics.
 
@@ -42,7 +43,7 @@ from studies.compare.cases import (
     SOLVED_REFERENCE_CASES,
     comparison_case,
 )
-from studies.compare.designs import run_design_in_subprocess
+from studies.compare.designs import lqr_record, run_design_in_subprocess
 from studies.compare.figures import runs_figure
 from studies.compare.runs import (
     CLASSES,
@@ -79,13 +80,14 @@ SIZES = {
     True: RunSizes(runs=8, worst_starts=1, roa_samples=8, roa_steps=3,
                    worst=WorstCaseOptions(segments=4, refinements=1, random_starts=2,
                                           max_evaluations=24)),
-    False: RunSizes(runs=40, worst_starts=1, roa_samples=20, roa_steps=5,
-                    worst=WorstCaseOptions(segments=8, refinements=2, random_starts=4,
-                                           max_evaluations=60)),
+    False: RunSizes(runs=20, worst_starts=1, roa_samples=20, roa_steps=3,
+                    worst=WorstCaseOptions(segments=8, refinements=2, random_starts=2,
+                                           max_evaluations=30)),
 }
-"""Per case (quick, full): initial states, worst-case starts and search, ROA sampling."""
+"""Per case (quick, full): initial states, worst-case starts and search, ROA sampling. The full
+sizes are the main job's: every check runs on every class and controller, with fewer draws."""
 
-CASE_RUNS = {"cart_pole_w": {True: 8, False: 120}}
+CASE_RUNS = {"cart_pole_w": {True: 8, False: 60}}
 """Initial states where a case needs other than ``SIZES``: the cart-pole's abcd wins about one
 in eight states of its first node box, so its 'where abcd wins x0' column needs more draws."""
 
@@ -116,12 +118,8 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
     reference_path = _shared_reference(case, directory / "designs", result)
     records, controllers = {}, {}
     for controller in case.controllers:
-        record, path = run_design_in_subprocess(name, controller, config.quick,
-                                                directory / "designs", config.seed,
-                                                reference_path)
-        records[controller] = record
-        controllers[controller] = (Controller.load(path) if case.abcd_variant(controller)
-                                   else TwoStageTracker.load(path))
+        records[controller], controllers[controller] = designed(
+            case, controller, config, directory / "designs", reference_path)
     states = initial_states(case, sizes.runs, config.rng(stream))
     values = winning_values(controllers, states)
     end = horizon(case, {k: v[v >= 0] for k, v in values.items()})
@@ -154,6 +152,19 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
         f"{name}: the same first initial state under vertex w, one run per controller",
         [label for label, _ in runs]))
     (directory / f"{name}_designs.json").write_text(json.dumps(records, indent=2))
+
+
+def designed(case, controller: str, config: StudyConfig, directory, reference_path):
+    """(record, loaded controller) of one design: an ABCD variant in a fresh process (its peak
+    memory alone), an LQR variant in this process (``lqr_record``: the memory it adds)."""
+    if case.abcd_variant(controller):
+        record, path = run_design_in_subprocess(case.name, controller, config.quick, directory,
+                                                config.seed, reference_path)
+        return record, Controller.load(path)
+    directory.mkdir(parents=True, exist_ok=True)
+    record = lqr_record(case, controller, directory / f"{case.name}_{controller}.npz",
+                        fresh_process=False)
+    return record, TwoStageTracker.load(directory / f"{case.name}_{controller}.npz")
 
 
 def _shared_reference(case, directory, result: StudyResult):

@@ -80,8 +80,9 @@ def worst_table(rows: list, options) -> Table:
 
 def design_row(case: str, controller: str, record: dict, guarantee: str, radius: float,
                kind: str) -> list:
-    return [case, controller, record["design_s"], record["peak_rss_mb"],
-            record["peak_rss_mb"] - record["rss_before_mb"], record["stored_bytes"] / 1024,
+    peak = record["peak_rss_mb"]  # None: designed in the study's process (no peak of its own)
+    growth = (record["rss_after_mb"] if peak is None else peak) - record["rss_before_mb"]
+    return [case, controller, record["design_s"], peak, growth, record["stored_bytes"] / 1024,
             kind, radius, guarantee, record.get("note", "")]
 
 
@@ -91,10 +92,12 @@ def design_table(rows: list) -> Table:
         ["case", "controller", "design s", "peak RSS MB (process)", "RSS growth in design MB",
          "stored kB", "guarantee kind", "radius around x_ref(t0)", "guarantee", "design"],
         rows,
-        note="Each design in a fresh process: design s is the two-stage Riccati solves (LQR) "
+        note="Each ABCD design in a fresh process, each LQR design in the study's process: "
+             "design s is the two-stage Riccati solves (LQR) "
              "or abstraction + synthesis (ABCD; the reference and the tube are shared and not "
-             "counted); peak RSS includes the interpreter, Drake and the case set-up, the "
-             "growth is the part the design added. Stored: the saved .npz. Radius (2-norm, "
+             "counted); peak RSS (ABCD) includes the interpreter, Drake and the case set-up, "
+             "the growth is the part the design added (LQR: resident memory after the design "
+             "minus before, no peak of its own). Stored: the saved .npz. Radius (2-norm, "
              "state units): ABCD, the largest ball around x_ref(t0) inside the winning cells "
              "(certified: every point of a winning cell wins; checked by verify_controller); "
              "LQR, the largest radius at which every sampled initial state under vertex "

@@ -8,11 +8,12 @@ from diagrams.monte_carlo.records import INPUT_SIGNAL, STATE_SIGNAL, LoggedSigna
 from studies import STUDIES
 from studies.compare import study as compare
 from studies.compare.cases import CART_POLE, AbcdVariant, comparison_case
-from studies.compare.designs import design_record
+from studies.compare.designs import design_record, lqr_record
 from studies.compare.judge import TubeJudge
 from studies.compare.lqr import design_lqr, shifted_tracker
 from studies.compare.runs import winning_ball_radius
 from studies.compare.study import _check_follows
+from studies.compare.tables import design_row
 from studies.harness.cli import run_study
 from studies.harness.config import StudyConfig
 from studies.harness.metadata import environment_metadata
@@ -237,3 +238,43 @@ def test_compare_quick_writes_the_report_section(tmp_path):
     assert f"| {CART_POLE} | lqr_beyond | vertex |" in markdown
     cart_pole_checks = [c.name for c in result.checks if c.name.startswith(CART_POLE)]
     assert any("verify_controller finds no violation" in name for name in cart_pole_checks)
+
+
+class _DesignProcessStarted(Exception):
+    """Raised by the stand-in for ``run_design_in_subprocess``: a fresh process was asked for."""
+
+
+def test_lqr_designs_run_in_the_study_process_and_abcd_designs_in_a_fresh_one(tmp_path,
+                                                                              monkeypatch):
+    """An LQR design is a few Riccati solves: a fresh interpreter for it costs more than the
+    design. ABCD designs keep their own process (their peak memory is the table's point)."""
+    asked = []
+
+    def fresh_process(case_name, controller, *args):
+        asked.append(controller)
+        raise _DesignProcessStarted(controller)
+
+    monkeypatch.setattr(compare, "run_design_in_subprocess", fresh_process)
+    case = comparison_case("pendulum_w", quick=True)
+    config = StudyConfig(out_dir=tmp_path, quick=True)
+    record, tracker = compare.designed(case, "lqr_paper", config, tmp_path / "designs", None)
+    assert asked == [] and isinstance(tracker, TwoStageTracker)
+    assert record["peak_rss_mb"] is None and record["fresh_process"] is False
+    assert record["rss_after_mb"] > 0 and record["stored_bytes"] > 0
+    row = design_row(case.name, "lqr_paper", record, "", 0.0, "sampled estimate")
+    assert row[3] is None and row[4] == record["rss_after_mb"] - record["rss_before_mb"]
+    with pytest.raises(_DesignProcessStarted):
+        compare.designed(case, "abcd", config, tmp_path / "designs", None)
+    assert asked == ["abcd"]
+    with pytest.raises(ParameterError, match="unknown controller"):
+        lqr_record(case, "lqr_beyond", tmp_path / "x.npz", fresh_process=False)
+
+
+def test_the_main_jobs_sizes_run_every_class_with_fewer_draws():
+    """The full sizes are the main job's: 20 initial states a case, 60 for the cart-pole (its
+    abcd wins about one in eight, so some 7 winning states face every check), a worst-case
+    search of 30 runs, a region of attraction of 3 bisection steps."""
+    full = compare.SIZES[False]
+    assert full.runs == 20 and full.worst.max_evaluations == 30 and full.roa_steps == 3
+    assert compare.CASE_RUNS[CART_POLE][False] / 8 >= 6
+    assert full.worst.segments == 8 and full.worst_starts == 1  # the search's resolution kept
