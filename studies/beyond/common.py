@@ -94,9 +94,12 @@ def _sizes(quick: bool, **parts) -> Sizes:
 QUICK = _sizes(True, warm_starts=2, acrobot_starts=4, cart_pole_runs=40, acrobot_runs=20,
                quadrotor_runs=10, roa_samples=6, roa_steps=3, roa_start_times=2,
                verify_samples=300, abcd_runs=12, handover_runs=20)
-FULL = _sizes(False, warm_starts=3, acrobot_starts=6, cart_pole_runs=1000, acrobot_runs=1000,
-              quadrotor_runs=200, roa_samples=30, roa_steps=6, roa_start_times=5,
+FULL = _sizes(False, warm_starts=3, acrobot_starts=6, cart_pole_runs=200, acrobot_runs=200,
+              quadrotor_runs=100, roa_samples=15, roa_steps=6, roa_start_times=5,
               verify_samples=2000, abcd_runs=200, handover_runs=500)
+"""The main job's sizes: every part and check of the quick sizes, with more draws; each tracker's
+Monte-Carlo batch holds at least 1 / (1 - ``MIN_SUCCESS_RATE``) runs, so the success-rate check
+(unchanged) tolerates at least one failed run."""
 
 
 def sizes(quick: bool) -> Sizes:

@@ -8,7 +8,7 @@ constructors, and is then used as any other ``Plant``:
   against the textbook equations): swing-up references by multiple shooting
   and collocation, fixed and free t_f, with multi-start; the two-stage tracker
   saturated at the actuator limit the SDF does not have (imposed: |F| <= 80 N);
-  Monte-Carlo from 1000 initial states (per-state box half-widths, the track
+  Monte-Carlo from many initial states (per-state box half-widths, the track
   |p| <= 1.5 m judged on every step); a sampled region of attraction; and a
   4-D abstraction-based reach-avoid controller in a tube around the upright
   over the end of the swing-up, under a bounded disturbance, with the growth

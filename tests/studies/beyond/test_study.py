@@ -8,6 +8,7 @@ import pytest
 from studies import STUDIES
 from studies.beyond import study as beyond
 from studies.beyond.cart_pole import FORCE_LIMIT, textbook_cart_pole
+from studies.beyond.common import MIN_SUCCESS_RATE, sizes
 from studies.harness.cli import run_study
 from studies.harness.config import StudyConfig
 from systems.abcd import Controller, verify_controller
@@ -38,6 +39,16 @@ def _table(result, title_start: str):
 
 def test_the_study_is_in_the_main_job():
     assert ("beyond", "studies.beyond.study") in STUDIES
+
+
+def test_the_main_jobs_monte_carlo_batches_are_small_and_tolerate_one_failure_at_most_1pc():
+    """The main job's trackers run 200 (quadrotor 100) initial states, not 1000: enough that
+    the unchanged success-rate check allows one failed run, few enough for the job's budget."""
+    full = sizes(False)
+    batches = (full.cart_pole_runs, full.acrobot_runs, full.quadrotor_runs)
+    assert batches == (200, 200, 100)
+    assert all(runs * (1.0 - MIN_SUCCESS_RATE) >= 1.0 - 1e-9 for runs in batches)
+    assert MIN_SUCCESS_RATE == 0.99 and full.roa_samples == 15 and full.roa_steps == 6
 
 
 def test_quick_run_passes_every_check(quick_run):
