@@ -8,6 +8,7 @@ import pytest
 from studies import STUDIES
 from studies.beyond import study as beyond
 from studies.beyond.cart_pole import FORCE_LIMIT, textbook_cart_pole
+from studies.beyond.common import MIN_SUCCESS_RATE, sizes
 from studies.harness.cli import run_study
 from studies.harness.config import StudyConfig
 from systems.abcd import Controller, verify_controller
@@ -15,6 +16,7 @@ from systems.abcd.catalog import CART_POLE_DISTURBANCE as DISTURBANCE
 from systems.errors import IdentityMismatchError
 from systems.lqr.tracker import TwoStageTracker
 from systems.plants.cart_pole import cart_pole_sdf as cart_pole_plant
+from tests.studies.replays import assert_replays_recorded
 
 pytestmark = [pytest.mark.timeout(900),  # a hang guard: the study runs about a minute
               pytest.mark.slow]  # the module runs the study once for all its tests
@@ -41,6 +43,16 @@ def test_the_study_is_in_the_main_job():
     assert ("beyond", "studies.beyond.study") in STUDIES
 
 
+def test_the_main_jobs_monte_carlo_batches_are_small_and_tolerate_one_failure_at_most_1pc():
+    """The main job's trackers run 200 (quadrotor 100) initial states, not 1000: enough that
+    the unchanged success-rate check allows one failed run, few enough for the job's budget."""
+    full = sizes(False)
+    batches = (full.cart_pole_runs, full.acrobot_runs, full.quadrotor_runs)
+    assert batches == (200, 200, 100)
+    assert all(runs * (1.0 - MIN_SUCCESS_RATE) >= 1.0 - 1e-9 for runs in batches)
+    assert MIN_SUCCESS_RATE == 0.99 and full.roa_samples == 15 and full.roa_steps == 6
+
+
 def test_quick_run_passes_every_check(quick_run):
     result, _ = quick_run
     failed = [f"{c.name}: {c.detail}" for c in result.checks if not c.passed]
@@ -55,6 +67,11 @@ def test_quick_run_passes_every_check(quick_run):
                  "12-D abstraction (11 cells per side) is refused",
                  "PendulumPlant's derived L equals the paper's hand bound"):
         assert part in names, part
+
+
+def test_each_replay_is_recorded_in_the_study_directory(quick_run):
+    result, directory = quick_run
+    assert_replays_recorded(result, directory, 3)
 
 
 def test_every_reference_is_solved_and_free_time_is_free(quick_run):
