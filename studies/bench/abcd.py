@@ -82,6 +82,12 @@ def median_record(records: list[dict]) -> dict:
 
 def run(config: StudyConfig) -> StudyResult:
     result = StudyResult(NAME, TITLE)
+    result.summary = (
+        "The cost of the abstraction core: abstraction and synthesis of every case (the "
+        "paper's tubes, SCOTS's vehicle, the plants beyond the paper), each in a fresh "
+        "process. Measured: wall and CPU time, peak memory beside its estimate, the kernel's "
+        "compile cost, transitions and winning cells; judged by the independent verification "
+        "of each controller and, at full size, the targets of the compiled path.")
     directory = config.study_dir(NAME)
     records = []
     names = case_names(config.quick, beyond=True)

@@ -233,6 +233,12 @@ def run(config: StudyConfig) -> StudyResult:
 
 def _result(record, one, two, identical, path) -> StudyResult:
     result = StudyResult(NAME, TITLE)
+    result.summary = (
+        "The cost of Monte-Carlo closed-loop simulation: the pendulum swing-up tracked by the "
+        "unsaturated two-stage LQR from initial states in a box around the reference, run on "
+        "worker processes, on one worker, in this process and on a Dask cluster. Measured: "
+        "wall time per run, success rate, pool and cluster start-up and the overhead per "
+        "task; judged against the benchmark's wall-time target and identical outcomes.")
     rows = [[s["backend"], s["executor"], s["workers"], record["integration"]["accuracy"],
              s["runs"], s["wall_s"], s["ms_per_run"], s["success_rate"]]
             for s in (record, record["single_worker"], record["in_process"],

@@ -220,6 +220,12 @@ def run(config: StudyConfig) -> StudyResult:
 
 def _tables(record: dict, quick: bool) -> StudyResult:
     result = StudyResult(NAME, TITLE)
+    result.summary = (
+        "Plants from Drake models: the vectorized evaluator compiled from symbolic Expressions "
+        "against the hand-written f_batch (paper plants, SCOTS's vehicle, cart-pole), the "
+        "derived growth bound L(u) beside the hand-written one or the sampled Jacobian, and "
+        "what each constructor costs. Judged by agreement of the evaluators and by the "
+        "derived bound being sound.")
     evaluator = record["evaluator"]
     result.tables.append(Table(
         f"f_batch on {evaluator[0]['points']:,} points: hand-written vs compiled from "

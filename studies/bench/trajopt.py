@@ -286,6 +286,12 @@ def _checks(result: StudyResult, records: list[dict]) -> None:
 
 def run(config: StudyConfig) -> StudyResult:
     result = StudyResult(NAME, TITLE)
+    result.summary = (
+        "Every trajectory-optimization method of the toolkit beside the same transcription in "
+        "CasADi + IPOPT and beside plain Drake DirectCollocation, from the same guess, on the "
+        "paper's problems and the cart-pole swing-up. Measured: each solve (iterations, cost, "
+        "status), its median solve time beside the peers' and where that time goes; judged by "
+        "each case's verdict on what bounds the solve.")
     version = casadi_version()
     if version is None:
         result.notes.append("casadi cannot be imported (pip install -e '.[bench]'): the CasADi "

@@ -60,6 +60,12 @@ BOUND_AGREEMENT = 1e-9
 
 def run(config: StudyConfig) -> StudyResult:
     result = StudyResult(NAME, TITLE)
+    result.summary = (
+        "The whole pipeline on plants the paper does not have, built from Drake models: the "
+        "cart-pole (SDF), the acrobot (AcrobotPlant, URDF) and the quadrotor. Measured: "
+        "references by multi-start, closed-loop Monte-Carlo of the two-stage trackers, a "
+        "sampled region of attraction, and a 4-D abstraction-based reach-avoid controller for "
+        "the cart-pole; judged by each run's success and each controller's guarantee.")
     out = config.study_dir(NAME)
     size = sizes(config.quick)
     tables = (reference_table(), monte_carlo_table())

@@ -386,6 +386,13 @@ def _headline(result: StudyResult, references: dict) -> None:
 
 def run(config: StudyConfig) -> StudyResult:
     result = StudyResult(NAME, TITLE)
+    result.summary = (
+        "Open-loop references for the paper's three problems (pendulum swing-up, pendulum "
+        "moving start, 3-state transfer, |u| <= 5) by every transcription: Hermite-Simpson, "
+        "Legendre and Radau collocation, multiple and single shooting, free and fixed t_f. "
+        "Measured: cost, final time, solve effort and the open-loop replay error of each "
+        "reference; judged by the paper's costs, agreement of the methods warm-started in one "
+        "basin, multi-start optima and the mesh at which the replay error meets its tolerance.")
     directory = config.study_dir(NAME)
     rows, references = _solve_all(config, result, directory)
     result.tables.append(Table(

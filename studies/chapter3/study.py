@@ -114,6 +114,12 @@ def _sizes(quick: bool, settle: float) -> Sizes:
 
 def run(config: StudyConfig) -> StudyResult:
     result = StudyResult(NAME, TITLE)
+    result.summary = (
+        "Two-stage LQR tracking of the chapter-2 references (pendulum, 3-state system): the "
+        "stage-1 S at the goal beside the paper's, the stage-2 gains along the reference, "
+        "Monte-Carlo closed loops from boxes around the reference (unsaturated as in the paper "
+        "and saturated at |u| <= 5) and a sampled region of attraction along it. A run "
+        "succeeds if it settles within the success tolerance of the goal.")
     out = config.study_dir(NAME)
     mc = MonteCarloOptions(workers=max(1, min(2, os.cpu_count() or 1)), chunk_size=50)
     s_table = Table("Stage-1 S at the goal beside the paper",

@@ -77,6 +77,13 @@ class _Case:
 
 def run(config: StudyConfig) -> StudyResult:
     result = StudyResult(NAME, TITLE)
+    result.summary = (
+        "Abstraction-based control in a tube around a reference (paper Section 4.3): the "
+        "pendulum and the unicycle, without and with disturbance, and SCOTS's vehicle. "
+        "Measured: abstraction and synthesis cost beside the paper and SCOTS, winning cells, "
+        "and disturbed Drake closed loops from winning cells; judged by the independent "
+        "verification and by every run meeting its controller's guarantee, at the samples "
+        "and, where claimed, between them.")
     directory = config.study_dir(NAME)
     rows, mc_rows, loops, between = [], [], {}, {}
     names = [n for n in case_names(config.quick) if n != "scots_vehicle_full_rk4"]

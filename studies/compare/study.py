@@ -95,6 +95,13 @@ FIGURE_RUNS = 12
 
 def run(config: StudyConfig) -> StudyResult:
     result = StudyResult(NAME, TITLE)
+    result.summary = (
+        "Which controller, when: the saturated two-stage LQR tracker against the abstraction "
+        "controllers on the same tubes (disturbed pendulum, unicycle, cart-pole), from the "
+        "same initial states under the same disturbance classes (none, uniform, vertex, a "
+        "searched worst case). One judge scores every run: in the tube at every sample and "
+        "integration step, goal reached, tracking error and effort; beside each design's cost "
+        "and the guarantee it claims.")
     directory = config.study_dir(NAME)
     sizes = SIZES[config.quick]
     tables = {"runs": [], "worst": [], "designs": [], "diagnostics": []}

@@ -87,12 +87,17 @@ def config_from_arguments(args: argparse.Namespace) -> StudyConfig:
     )
 
 
+SUMMARY_CHECK = "its section opens with a summary of what it shows"
+"""The harness's check on a study whose result has no summary (StudyResult.summary)."""
+
+
 def write_study_outputs(result: StudyResult, config: StudyConfig) -> Path:
     """results/<name>/summary.json and summary.md for one study."""
     directory = config.study_dir(result.name)
     summary = {
         "name": result.name,
         "title": result.title,
+        "summary": result.summary,
         "passed": result.passed,
         "elapsed_s": result.elapsed_s,
         "metadata": environment_metadata(config.seed),
@@ -135,7 +140,8 @@ def run_study(name: str, run: Callable[[StudyConfig], StudyResult],
     main-job run still run and the report says what broke; but an error that means the
     results cannot be written (a full disk, a file-size limit, a read-only results
     directory: ``as_write_failure``) is raised as ResultsWriteError, as is a failed write
-    of the summary: no later study could write either.
+    of the summary: no later study could write either. A result without a ``summary`` (what
+    its report section shows) fails the harness's check ``SUMMARY_CHECK``.
     """
     start = time.perf_counter()
     try:
@@ -147,9 +153,14 @@ def run_study(name: str, run: Callable[[StudyConfig], StudyResult],
             raise failure from None
         logging.getLogger(f"studies.{name}").error("study %s raised:\n%s", name,
                                                    traceback.format_exc())
-        result = StudyResult(name, title or name)
+        result = StudyResult(name, title or name, summary=(
+            f"Study {name} raised an exception before it finished; this section holds only "
+            "the failed check that names it."))
         result.check("ran to the end without an exception", False,
                      f"{type(error).__name__}: {error}")
+    if not result.summary.strip():
+        result.check(SUMMARY_CHECK, False, "StudyResult.summary is empty: the study's run must "
+                     "say what its section shows")
     result.elapsed_s = time.perf_counter() - start
     write_study_outputs(result, config)
     return result

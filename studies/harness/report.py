@@ -114,12 +114,12 @@ def readme_headline(results: list[StudyResult], metadata: dict) -> list[str]:
 
 
 def results_page(results: list[StudyResult], metadata: dict) -> str:
-    """The generated results page: the run, the paper beside ours, then each study's tables,
-    notes and checks (its figures and animations stay in the run directory's report)."""
+    """The generated results page: the run, the paper beside ours, then each study's summary,
+    tables, notes and checks (its figures and animations stay in the run directory's report)."""
     lines = results_page_head(results, metadata)
     for result in results:
         passed = sum(check.passed for check in result.checks)
-        lines += ["", f"## {result.title}", "",
+        lines += ["", f"## {result.title}", "", markdown_text(result.summary), "",
                   f"Study `{result.name}`: {passed}/{len(result.checks)} checks passed, "
                   f"{result.elapsed_s:.1f} s."]
         for note in result.notes:
@@ -146,14 +146,15 @@ def _relative(path: Path, root: Path) -> str:
 
 
 def write_markdown(results: list[StudyResult], metadata: dict, out_dir: Path) -> Path:
-    """``report.md``; every name, cell, title, caption and note is literal text
-    (studies/harness/formatting.py :func:`markdown_text`: no raw tag, no broken table or link)."""
+    """``report.md``: the run, the paper beside ours, then per study its summary (what the
+    section shows), status, notes, tables, checks, figures and animations; every name, cell,
+    title, caption and note is literal text (studies/harness/formatting.py :func:`markdown_text`: no raw tag, no broken table or link)."""
     text, target = markdown_text, markdown_link_target
     lines = ["# Results", ""]
     lines += [f"- {text(line[2:])}" for line in _metadata_lines(results, metadata)]
     lines += ["", headline_table(results).to_markdown()]
     for result in results:
-        lines += ["", f"## {text(result.title)}", ""]
+        lines += ["", f"## {text(result.title)}", "", text(result.summary), ""]
         lines.append(f"Status: **{'passed' if result.passed else 'FAILED'}**, "
                      f"{result.elapsed_s:.1f} s.")
         for note in result.notes:
@@ -195,6 +196,7 @@ def _metadata_lines(results: list[StudyResult], metadata: dict) -> list[str]:
 
 
 def write_html(results: list[StudyResult], metadata: dict, out_dir: Path) -> Path:
+    """``report.html``, self-contained, the sections of :func:`write_markdown` in its order."""
     parts = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'><title>Results</title>",
         "<style>body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
@@ -208,7 +210,8 @@ def write_html(results: list[StudyResult], metadata: dict, out_dir: Path) -> Pat
     parts.append(_html_table(headline_table(results)))
     for result in results:
         state = "pass" if result.passed else "fail"
-        parts.append(f"<h2>{html.escape(result.title)}</h2><p class='{state}'>"
+        parts.append(f"<h2>{html.escape(result.title)}</h2>"
+                     f"<p class='summary'>{html.escape(result.summary)}</p><p class='{state}'>"
                      f"{'passed' if result.passed else 'FAILED'}, {result.elapsed_s:.1f} s</p>")
         parts += [f"<p>{html.escape(note)}</p>" for note in result.notes]
         for table in result.tables:

@@ -1,6 +1,9 @@
-"""A study's result: its tables, figures, animations, checks, notes and headline rows.
+"""A study's result: its summary, tables, figures, animations, checks, notes and headline rows.
 
-Tables format their numbers and headers through studies/harness/formatting.py.
+Tables format their numbers and headers through studies/harness/formatting.py. A table has
+at most ``MAX_COLUMNS`` columns (what a Markdown or PDF page holds); a wider one is refused
+at construction, and :func:`split_table` splits one set of rows into tables that share their
+key columns.
 """
 
 from __future__ import annotations
@@ -15,6 +18,10 @@ from studies.harness.formatting import (
     format_cell,
     markdown_table,
 )
+from systems.errors import ParameterError
+
+MAX_COLUMNS = 10
+"""The most columns a table may have: a wider one does not fit a page of the report."""
 
 
 @dataclass
@@ -34,6 +41,13 @@ class Table:
     rows: list[list]
     note: str = ""
     significant: dict[str, int] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if len(self.columns) > MAX_COLUMNS:
+            raise ParameterError(
+                f"table {self.title!r} has {len(self.columns)} columns, more than MAX_COLUMNS = "
+                f"{MAX_COLUMNS} (a page's width); split it into tables that belong apart "
+                "(studies.harness.results.split_table)")
 
     def headers(self) -> list[str]:
         """The column names as shown, with their units in brackets."""
@@ -66,6 +80,9 @@ class Check:
 class StudyResult:
     name: str
     title: str
+    summary: str = ""
+    """What the study's section shows (the experiment, the plants, what is measured and how it
+    is judged), the first paragraph of its section; prose only, never a measured figure."""
     tables: list[Table] = field(default_factory=list)
     figures: list[tuple[Path, str]] = field(default_factory=list)  # (path, caption)
     animations: list = field(default_factory=list)
@@ -93,3 +110,28 @@ class StudyResult:
         if not passed:
             logging.getLogger(f"studies.{self.name}").error("check failed: %s %s", name, detail)
         return bool(passed)
+
+
+def split_table(title: str, columns: list[str], rows: list[list], keys: list[str],
+                parts: list[tuple[str, list[str]]], note: str = "",
+                significant: dict[str, int] | None = None) -> list[Table]:
+    """One table per ``(suffix, columns)`` of ``parts``, titled ``f"{title}: {suffix}"``, each
+    with the ``keys`` columns first and then its own; every column of ``columns`` is in
+    ``keys`` or in exactly one part (nothing dropped, nothing twice, else ParameterError).
+    ``note`` goes to the first table; ``significant`` to each that has the column."""
+    named = list(keys) + [c for _, part in parts for c in part]
+    if sorted(named) != sorted(columns) or len(set(named)) != len(named):
+        raise ParameterError(
+            f"split of table {title!r}: keys and parts must name each of its columns exactly "
+            f"once; missing {sorted(set(columns) - set(named))}, unknown "
+            f"{sorted(set(named) - set(columns))}, repeated "
+            f"{sorted({c for c in named if named.count(c) > 1})}")
+    index = {c: k for k, c in enumerate(columns)}
+    tables = []
+    for number, (suffix, part) in enumerate(parts):
+        chosen = list(keys) + list(part)
+        tables.append(Table(f"{title}: {suffix}", chosen,
+                            [[row[index[c]] for c in chosen] for row in rows],
+                            note if number == 0 else "",
+                            {c: f for c, f in (significant or {}).items() if c in chosen}))
+    return tables
