@@ -42,7 +42,7 @@ from studies.bench.casadi_baseline import benchmark_casadi, casadi_version
 from studies.harness.cli import study_main
 from studies.harness.config import StudyConfig
 from studies.harness.metadata import environment_metadata
-from studies.harness.results import StudyResult, Table
+from studies.harness.results import StudyResult, Table, split_table
 from systems.errors import SolverFailedError
 from systems.trajopt import (
     CollocationOptions,
@@ -176,6 +176,16 @@ COLUMNS = ["problem", "objective", "method", "N", "quality", "cost", "casadi cos
            "ours_ipopt iterations", "solve [ms]", "casadi solve [ms]", "casadi_lm solve [ms]",
            "ours_ipopt solve [ms]", "ours / casadi", "within 2x", "per iteration [ms]",
            "evaluation [ms]", "solver and Drake [ms]", "build [ms]"]
+KEY_COLUMNS = ["problem", "objective", "method"]
+COLUMN_PARTS = [
+    ("the solve", ["N", "quality", "cost", "casadi cost", "same optimum"]),
+    ("iterations", ["iterations", "casadi iterations", "casadi_lm iterations",
+                    "ours_ipopt iterations", "per iteration [ms]"]),
+    ("solve time beside the peers", ["solve [ms]", "casadi solve [ms]", "casadi_lm solve [ms]",
+                                     "ours_ipopt solve [ms]", "ours / casadi", "within 2x"]),
+    ("where our time goes", ["evaluation [ms]", "solver and Drake [ms]", "build [ms]"]),
+]
+"""The main table (``COLUMNS``, one row per case) as four tables keyed by ``KEY_COLUMNS``."""
 
 
 FLOOR_BINDINGS = 40
@@ -309,9 +319,9 @@ def run(config: StudyConfig) -> StudyResult:
                                      "versions": machine["versions"],
                                      "casadi_version": version} for r in records], indent=2))
     ratios = [r["ratio"] for r in records if "ratio" in r]
-    result.tables.append(Table(
+    result.tables += split_table(
         f"Solve time beside CasADi {version or '(not available)'} + IPOPT, median of "
-        f"{REPEATS} solves", COLUMNS, [_row(r) for r in records],
+        f"{REPEATS} solves", COLUMNS, [_row(r) for r in records], KEY_COLUMNS, COLUMN_PARTS,
         note="ours: SNOPT (quasi-Newton Hessian: Drake passes none), derivatives generated "
              "from the plant's symbolic form, and (ours_ipopt_*) the same program through "
              "Drake's IPOPT (limited-memory BFGS); CasADi: IPOPT with exact Hessians, and with "
@@ -321,7 +331,7 @@ def run(config: StudyConfig) -> StudyResult:
              "evaluation_ms is the time in our callbacks (numba-compiled dynamics, numpy "
              "assembly, the AutoDiffXd conversion), solver_and_drake_ms the rest of the solve. "
              f"Target ours/casadi <= {TARGET_RATIO}: "
-             f"{sum(r <= TARGET_RATIO for r in ratios)} of {len(ratios)} cases meet it."))
+             f"{sum(r <= TARGET_RATIO for r in ratios)} of {len(ratios)} cases meet it.")
     limits = _limits_table(records)
     if limits is not None:
         result.tables.append(limits)

@@ -148,7 +148,8 @@ def _relative(path: Path, root: Path) -> str:
 def write_markdown(results: list[StudyResult], metadata: dict, out_dir: Path) -> Path:
     """``report.md``: the run, the paper beside ours, then per study its summary (what the
     section shows), status, notes, tables, checks, figures and animations; every name, cell,
-    title, caption and note is literal text (studies/harness/formatting.py :func:`markdown_text`: no raw tag, no broken table or link)."""
+    title, caption and note is literal text (studies/harness/formatting.py
+    :func:`markdown_text`: no raw tag, no broken table or link)."""
     text, target = markdown_text, markdown_link_target
     lines = ["# Results", ""]
     lines += [f"- {text(line[2:])}" for line in _metadata_lines(results, metadata)]
