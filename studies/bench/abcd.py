@@ -98,7 +98,7 @@ def run(config: StudyConfig) -> StudyResult:
                 for repeat in range(REPEATS[config.quick])]
         records.append(median_record(runs))
         config.report("bench_abcd cases", i + 1, len(names))
-    result.tables.append(case_table(records, REPEATS[config.quick], config.quick))
+    result.tables += case_table(records, REPEATS[config.quick], config.quick)
     result.tables.append(target_table(records, config.quick))
     out = Path(config.out_dir) / "benchmarks"
     out.mkdir(parents=True, exist_ok=True)

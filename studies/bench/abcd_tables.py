@@ -2,14 +2,28 @@
 
 from __future__ import annotations
 
-from studies.harness.results import Table
+from studies.harness.results import Table, split_table
 
 TARGETS_4D = {"seconds": 15.0, "mb": 2048.0}
 TARGETS_5D = {"seconds": 60.0, "mb": 6144.0}
 """Abstraction + synthesis on this machine (full sizes)."""
 
 
-def case_table(records: list[dict], repeats: int, quick: bool) -> Table:
+CASE_PARTS = [
+    ("size and result", ["n", "cells", "inputs", "transitions", "winning cells (with target)",
+                         "winning cells (SCOTS: without)", "initial wins", "verification"]),
+    ("time beside the paper and SCOTS",
+     ["kernel", "compile s (cold cache)", "kernel load s (cached)", "abstraction s",
+      "synthesis s", "total s", "paper/SCOTS total s", "ratio"]),
+    ("memory beside the paper and SCOTS",
+     ["bytes / pair", "bytes / transition", "peak RSS MB", "RSS before the work MB",
+      "estimate MB (numpy arrays)", "paper/SCOTS MB"]),
+]
+"""The case table's columns after ``case``, as three tables (size, time, memory)."""
+
+
+def case_table(records: list[dict], repeats: int, quick: bool) -> list[Table]:
+    """One row per case, split by ``CASE_PARTS`` into tables keyed by the case."""
     rows = [[r["case"], r["dimension"], r["cells"], r["inputs"], r["transitions"],
              r["bytes_per_pair"], r["bytes_per_transition"], r["kernel"],
              r["compile_cold_s"], r["compile_cached_s"], r["abstraction_s"], r["synthesis_s"],
@@ -18,7 +32,7 @@ def case_table(records: list[dict], repeats: int, quick: bool) -> Table:
              r["paper_ram_gb"] * 1024, r["winning_cells"],
              r["winning_cells_scots"], r["initial_winning"], r["verification"]["summary"]]
             for r in records]
-    return Table(
+    return split_table(
         f"Abstraction + synthesis, median of {repeats} fresh processes"
         + (" (quick sizes)" if quick else ""),
         ["case", "n", "cells", "inputs", "transitions", "bytes / pair", "bytes / transition",
@@ -27,6 +41,7 @@ def case_table(records: list[dict], repeats: int, quick: bool) -> Table:
          "RSS before the work MB",
          "estimate MB (numpy arrays)", "paper/SCOTS MB", "winning cells (with target)",
          "winning cells (SCOTS: without)", "initial wins", "verification"], rows,
+        ["case"], CASE_PARTS,
         note="Paper: GAMARA on a 2.4 GHz Xeon (CPU s); scots_*: SCOTS v0.2 measured on a "
              "machine of this kind (fastest of 3 runs; see the SCOTS reference note). Engine: "
              "compiled = the numba kernel (generic path), table = the translation-invariance "

@@ -33,7 +33,7 @@ import numpy as np  # noqa: E402
 
 from studies.harness.cli import study_main
 from studies.harness.config import StudyConfig
-from studies.harness.results import StudyResult, Table
+from studies.harness.results import StudyResult, Table, split_table
 from systems.errors import SolverFailedError  # noqa: E402
 from systems.trajopt import (  # noqa: E402
     START_COLUMNS,
@@ -123,6 +123,22 @@ COLUMNS = ["problem", "objective", "method", "guess", "N", "D", "success", "stat
            "replay max deviation", "paper t_f [s]", "paper CPU [s]", "paper/ours"]
 SIGNIFICANT = {"paper t_f [s]": 5}
 """The paper prints t_f with 4 decimals (1.9514 s)."""
+REFERENCE_PARTS = [
+    ("the solve", ["guess", "N", "D", "success", "status", "quality", "iterations"]),
+    ("the reference beside the paper's", ["t_f [s]", "cost", "replay final error",
+                                          "replay max deviation", "paper t_f [s]"]),
+    ("time beside the paper's", ["build [s]", "solve [s]", "paper CPU [s]", "paper/ours"]),
+]
+"""The references table's columns after problem, objective and method, as three tables."""
+MULTISTART_COLUMNS = ["problem", "starts", "usable", "best cost", "best t_f [s]", "best start",
+                      "best guess", "straight-line cost", "straight-line t_f [s]", "min cost",
+                      "max cost", "spread"]
+MULTISTART_PARTS = [
+    ("the best start", ["starts", "usable", "best cost", "best t_f [s]", "best start",
+                        "best guess"]),
+    ("beside the straight line, and the spread",
+     ["straight-line cost", "straight-line t_f [s]", "min cost", "max cost", "spread"]),
+]
 
 
 SINGLE_SHOOTING_SKIPPED = ("nonlinear3d_transfer",)
@@ -286,10 +302,9 @@ def _multistart(config: StudyConfig, result: StudyResult) -> list[Table]:
         starts.extend([problem.name] + row for row in outcome.rows())
     config.report("chapter 2 multi-start", len(names), len(names))
     return [
-        Table("Multi-start: the best local optimum of the free-t_f problems (collocation)",
-              ["problem", "starts", "usable", "best cost", "best t_f [s]", "best start",
-               "best guess", "straight-line cost", "straight-line t_f [s]", "min cost",
-               "max cost", "spread"], summary,
+        *split_table(
+              "Multi-start: the best local optimum of the free-t_f problems (collocation)",
+              MULTISTART_COLUMNS, summary, ["problem"], MULTISTART_PARTS,
               note=f"Starts: the straight line, then seeded rollouts, perturbed guesses and "
                    f"t_f spreads (seed {multistart.seed}); usable = quality solved or "
                    "acceptable. The chapter 3-4 references are the best start of "
@@ -395,15 +410,15 @@ def run(config: StudyConfig) -> StudyResult:
         "basin, multi-start optima and the mesh at which the replay error meets its tolerance.")
     directory = config.study_dir(NAME)
     rows, references = _solve_all(config, result, directory)
-    result.tables.append(Table(
+    result.tables += split_table(
         "References by every method at N = 20 (paper Tables 2.2-2.4)", COLUMNS, rows,
-        significant=SIGNIFICANT,
+        ["problem", "objective", "method"], REFERENCE_PARTS, significant=SIGNIFICANT,
         note=f"Objective: integral u^2 + {TIME_WEIGHT} t_f with free t_f, and min-effort with "
              "t_f fixed to the paper's value. |u| <= 5 for all three problems (the paper bounds "
              "u for the pendulum only). paper_cpu_s: OptimTraj/MATLAB on an i7-8565U (its "
              "collocation or multiple-shooting figure); paper/ours divides it by our build + "
              "solve time (single solve; medians in studies.bench.trajopt). Iterations are "
-             "SNOPT major iterations."))
+             "SNOPT major iterations.")
     _headline(result, references)
     result.tables.append(_agreement(config, result, references))
     mesh_table, series = _mesh_study(config, result,

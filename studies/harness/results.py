@@ -135,3 +135,13 @@ def split_table(title: str, columns: list[str], rows: list[list], keys: list[str
                             note if number == 0 else "",
                             {c: f for c, f in (significant or {}).items() if c in chosen}))
     return tables
+
+
+def merge_records(tables: list[Table]) -> list[dict]:
+    """The records of tables made by one :func:`split_table`, row by row in one dict each:
+    the records the one wide table would have had (ParameterError if their rows differ)."""
+    records = [table.to_records() for table in tables]
+    if len({len(r) for r in records}) > 1:
+        raise ParameterError(f"merge_records: tables {[t.title for t in tables]} have "
+                             f"{[len(r) for r in records]} rows; pass the parts of one split")
+    return [{k: v for part in row for k, v in part.items()} for row in zip(*records)]

@@ -5,6 +5,7 @@
 from studies.bench.abcd import SCOTS_REFERENCE, median_record
 from studies.bench.abcd_tables import case_table, target_table
 from studies.harness.abcd_case_run import run_case_in_subprocess
+from studies.harness.results import MAX_COLUMNS
 from systems.abcd.catalog import case_names
 
 
@@ -16,7 +17,10 @@ def test_names_records_and_tables():
     record = median_record(runs)
     assert record["compile_cold_s"] == runs[0]["compile_s"] > record["compile_cached_s"]
     assert record["repeats"] == 2 and record["safety_numpy_s"] > 0
-    table = case_table([record], 2, True)
+    tables = case_table([record], 2, True)
+    assert all(len(t.columns) <= MAX_COLUMNS and t.columns[0] == "case" for t in tables)
+    assert sum(len(t.columns) - 1 for t in tables) == 22  # every value of the one-table form
+    table = next(t for t in tables if "kernel" in t.columns)
     assert table.rows[0][table.columns.index("kernel")] == "compiled"
     targets = target_table([record], True)
     assert any("safety" in row[0] for row in targets.rows)

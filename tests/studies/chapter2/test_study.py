@@ -8,6 +8,7 @@ import pytest
 from studies.chapter2 import study as chapter2
 from studies.harness.cli import run_study
 from studies.harness.config import StudyConfig
+from studies.harness.results import MAX_COLUMNS, merge_records
 from systems.trajopt import Reference
 from systems.trajopt.catalog import PROBLEMS
 
@@ -38,7 +39,10 @@ def test_outputs_exist(quick_run):
     assert len(result.figures) == len(PROBLEMS) + 1
     for path, caption in result.figures:
         assert path.exists() and path.stat().st_size > 10_000 and caption
-    main_table = result.tables[0].to_records()
+    parts = [t for t in result.tables if t.title.startswith("References by every method")]
+    assert len(parts) == 3 and all(len(t.columns) <= MAX_COLUMNS for t in parts)
+    main_table = merge_records(parts)
+    assert set(main_table[0]) == set(chapter2.COLUMNS)
     assert {r["method"] for r in main_table} >= {"collocation", "legendre_D3",
                                                   "multiple_shooting", "single_shooting"}
     for record in main_table:
