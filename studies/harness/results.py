@@ -144,4 +144,4 @@ def merge_records(tables: list[Table]) -> list[dict]:
     if len({len(r) for r in records}) > 1:
         raise ParameterError(f"merge_records: tables {[t.title for t in tables]} have "
                              f"{[len(r) for r in records]} rows; pass the parts of one split")
-    return [{k: v for part in row for k, v in part.items()} for row in zip(*records)]
+    return [{k: v for part in row for k, v in part.items()} for row in zip(*records, strict=True)]
