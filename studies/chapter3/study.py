@@ -42,7 +42,7 @@ from studies.chapter3 import figures
 from studies.harness.animations import record_safely
 from studies.harness.cli import study_main
 from studies.harness.config import StudyConfig
-from studies.harness.results import StudyResult, Table
+from studies.harness.results import StudyResult, Table, split_table
 from systems.lqr.tracker import TwoStageTracker, TwoStageTrackerOptions, design_two_stage_tracker
 from systems.plants import Nonlinear3D, Pendulum, PendulumParameters, Plant
 from systems.trajopt.catalog import INPUT_LIMIT, paper_reference
@@ -60,6 +60,19 @@ SETTLE_TIME_CONSTANTS = 6.0
 RANDOM_START_RADIUS = 0.3  # Figs. 3.7, 3.11
 SATURATED_ROA_LIMIT = INPUT_LIMIT  # |u| <= 5
 MC_TABLE_TITLE = "Monte-Carlo closed-loop runs, unsaturated (the paper) and saturated at |u| <= 5"
+MC_COLUMNS = ["problem", "figure", "start", "box half-width", "input", "runs", "success rate",
+              "final error median", "final error max", "max deviation median",
+              "max deviation max", "max |u|", "runs with |u| > 5", "max |u| - 5", "wall [s]",
+              "per run [ms]"]
+MC_PARTS = [
+    ("success", ["start", "box half-width", "runs", "success rate"]),
+    ("tracking error", ["final error median", "final error max", "max deviation median",
+                        "max deviation max"]),
+    ("input and time", ["max |u|", "runs with |u| > 5", "max |u| - 5", "wall [s]",
+                        "per run [ms]"]),
+]
+"""The Monte-Carlo table's columns (one row per experiment) as three tables, ``MC_TABLE_TITLE``
+and the part's name as title."""
 INPUT_KINDS = ((False, "unsaturated (paper)"), (True, "|u| <= 5"))
 
 
@@ -130,16 +143,11 @@ def run(config: StudyConfig) -> StudyResult:
     design_table = Table("Two-stage designs", ["problem", "t_f [s]", "u_ref(t_f)", "u_f",
                          "|K(t_f) - K_inf|", "max |k0|", "stage-2 Riccati [s]", "settle [s]"],
                          [])
-    mc_table = Table(MC_TABLE_TITLE,
-                     ["problem", "figure", "start", "box half-width", "input", "runs",
-                      "success rate", "final error median", "final error max",
-                      "max deviation median", "max deviation max", "max |u|",
-                      "runs with |u| > 5", "max |u| - 5", "wall [s]", "per run [ms]"], [],
-                     note=f"success: |x(t_f + settle) - x_f|_2 <= {SUCCESS_TOLERANCE}; "
-                     "deviation |x - x_ref(t)|_2 and |u| at integration steps; both input "
-                     "kinds run on the same samples; the unsaturated runs are the paper's, "
-                     "and need inputs the plant (|u| <= 5) cannot apply where the table says "
-                     "so.")
+    mc_rows = []
+    mc_note = (f"success: |x(t_f + settle) - x_f|_2 <= {SUCCESS_TOLERANCE}; deviation "
+               "|x - x_ref(t)|_2 and |u| at integration steps; both input kinds run on the same "
+               "samples; the unsaturated runs are the paper's, and need inputs the plant "
+               "(|u| <= 5) cannot apply where the table says so.")
     roa_table = Table("Region of attraction along the reference (beyond the paper)",
                       ["problem", "t' [s]", "r unsaturated", "r with |u| <= 5", "runs"], [],
                       note="largest ball radius with every sample converging (bisection); "
@@ -147,13 +155,15 @@ def run(config: StudyConfig) -> StudyResult:
                       "the largest radius tried.")
     for index, problem in enumerate(PROBLEMS):
         _study_problem(problem, index, config, mc, out, result,
-                       (s_table, design_table, mc_table, roa_table))
-    result.tables += [s_table, design_table, mc_table, roa_table]
+                       (s_table, design_table, mc_rows, roa_table))
+    mc_tables = split_table(MC_TABLE_TITLE, MC_COLUMNS, mc_rows, ["problem", "figure", "input"],
+                            MC_PARTS, note=mc_note)
+    result.tables += [s_table, design_table, *mc_tables, roa_table]
     return result
 
 
 def _study_problem(problem, index, config, mc, out, result, tables) -> None:
-    s_table, design_table, mc_table, roa_table = tables
+    s_table, design_table, mc_rows, roa_table = tables
     reference = paper_reference(problem.name)
     plant = problem.plant
     tracker = design_two_stage_tracker(  # the paper's law is unsaturated
@@ -184,7 +194,7 @@ def _study_problem(problem, index, config, mc, out, result, tables) -> None:
                                       dataclasses.replace(mc, keep_trajectories=count),
                                       config.progress, f"{problem.name} {kind} {input_kind}",
                                       executor=config.executor)
-            mc_table.rows.append(_mc_row(problem, kind, start, radius, input_kind, outcome))
+            mc_rows.append(_mc_row(problem, kind, start, radius, input_kind, outcome))
             _judge_experiment(problem, kind, start, radius, input_kind, outcome, result)
             if not saturate:
                 result.figures.append(figures.trajectories(reference, outcome, problem, kind,

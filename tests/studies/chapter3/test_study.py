@@ -8,6 +8,7 @@ import pytest
 from studies.chapter3 import study as chapter3
 from studies.harness.cli import run_study
 from studies.harness.config import StudyConfig
+from studies.harness.results import merge_records
 from systems.lqr.tracker import TwoStageTracker
 
 
@@ -45,9 +46,12 @@ def test_outputs_exist(quick_run):
 def test_tables_hold_every_experiment(quick_run):
     result, _ = quick_run
     titles = [t.title for t in result.tables]
-    monte_carlo = result.tables[titles.index(chapter3.MC_TABLE_TITLE)]
-    assert len(monte_carlo.rows) == 3 * 2 * len(chapter3.PROBLEMS)  # kinds x input kinds
-    for row in monte_carlo.to_records():
+    parts = [t for t in result.tables if t.title.startswith(chapter3.MC_TABLE_TITLE + ": ")]
+    assert len(parts) == len(chapter3.MC_PARTS)
+    monte_carlo = merge_records(parts)
+    assert len(monte_carlo) == 3 * 2 * len(chapter3.PROBLEMS)  # kinds x input kinds
+    assert set(monte_carlo[0]) == set(chapter3.MC_COLUMNS)
+    for row in monte_carlo:
         assert row["success rate"] >= chapter3.MIN_SUCCESS_RATE
         if row["input"] == "|u| <= 5":
             assert row["max |u|"] <= chapter3.INPUT_LIMIT and row["max |u| - 5"] == 0.0
