@@ -38,7 +38,7 @@ from studies.harness.abcd_case_run import run_case_in_subprocess
 from studies.harness.animations import record_replays
 from studies.harness.cli import study_main
 from studies.harness.config import StudyConfig
-from studies.harness.results import StudyResult, Table
+from studies.harness.results import StudyResult, Table, split_table
 from systems.abcd import Abstraction, Controller, SynthesisOptions, solve_reach_stay
 from systems.abcd.catalog import INTER_CASES, INTER_SUFFIX, case_names, paper_figures, setup_case
 from systems.executors import scheduler_address
@@ -113,8 +113,8 @@ def run(config: StudyConfig) -> StudyResult:
             mc_rows.append(_mc_row(name, kind, mc))
             _guarantee_check(result, f"{name} (w: {kind})", case, mc)
         config.report("chapter4 cases", i + 1, len(names))
-    result.tables += [_cases_table(rows), _mc_table(mc_rows),
-                      _between_table(between, mc_rows)]
+    result.tables += [*_cases_table(rows), *_mc_table(mc_rows),
+                      *_between_table(between, mc_rows)]
     result.tables.append(_stay_table(result, directory, config))
     result.figures += _figures(loops, directory)
     record_replays(NAME, result, config, chapter4_animations)
@@ -162,13 +162,26 @@ def _case_checks(result: StudyResult, case: _Case, quick: bool) -> None:
                      f"{record['transitions']} transitions")
 
 
-def _cases_table(rows: list) -> Table:
-    return Table(
+CASE_PARTS = [
+    ("size and result", ["cells", "inputs", "transitions", "winning cells (with target)",
+                         "winning cells (SCOTS: without target)", "initial wins",
+                         "verification", "note"]),
+    ("cost beside the paper and SCOTS", ["bytes / transition", "abstraction s",
+                                         "paper abstraction s", "synthesis s",
+                                         "paper synthesis s", "time ratio", "peak RSS MB",
+                                         "paper MB"]),
+]
+"""The per-case table's columns after ``case`` as two tables."""
+
+
+def _cases_table(rows: list) -> list[Table]:
+    return split_table(
         "Abstraction and synthesis per case, beside the paper (GAMARA) and SCOTS",
         ["case", "cells", "inputs", "transitions", "bytes / transition", "abstraction s",
          "paper abstraction s", "synthesis s", "paper synthesis s", "time ratio",
          "peak RSS MB", "paper MB", "winning cells (with target)",
          "winning cells (SCOTS: without target)", "initial wins", "verification", "note"], rows,
+        ["case"], CASE_PARTS,
         note="Paper: CPU seconds and RAM of GAMARA (Xeon 2.4 GHz); scots_vehicle: SCOTS v0.2 "
              "measured on this machine. Our peak RSS includes the interpreter and Drake. "
              "Winning cells: the paper's fixed point counts the target cells, SCOTS's "
@@ -192,15 +205,27 @@ def _mc_row(name: str, kind: str, mc) -> list:
             float(np.nanmax(mc.metric("largest_gap_s"))), mc.wall_s]
 
 
-def _mc_table(rows: list) -> Table:
-    return Table(
+MC_PARTS = [
+    ("the verdicts at the samples", ["runs", "success (continuous time)",
+                                     "sampled guarantee met (t = k tau)",
+                                     "samples outside domain", "samples in avoid set",
+                                     "max goal sample"]),
+    ("between samples", ["steps outside domain (between samples)",
+                         "steps in avoid set (between samples)", "states checked",
+                         "largest step s", "wall s"]),
+]
+"""The Monte-Carlo table's columns after case and disturbance as two tables."""
+
+
+def _mc_table(rows: list) -> list[Table]:
+    return split_table(
         "Closed-loop Monte-Carlo from random winning cells (Drake: disturbed plant + lookup "
         "controller)",
         ["case", "disturbance", "runs", "success (continuous time)",
          "sampled guarantee met (t = k tau)", "samples outside domain",
          "samples in avoid set", "max goal sample", "steps outside domain (between samples)",
          "steps in avoid set (between samples)", "states checked", "largest step s",
-         "wall s"], rows,
+         "wall s"], rows, ["case", "disturbance"], MC_PARTS,
         note="The first run starts at x_ref(t0) (SCOTS vehicle: (0.6, 0.6, 0)) if it wins, the "
              "others at centres of random winning cells; each lasts V(x0) + 1 samples. A reach "
              "controller is judged up to its first goal sample (it promises nothing after). "
@@ -212,7 +237,7 @@ def _mc_table(rows: list) -> Table:
              "'sampled'). The _inter controllers guarantee both.")
 
 
-def _between_table(between: dict, mc_rows: list) -> Table:
+def _between_table(between: dict, mc_rows: list) -> list[Table]:
     """Winning cells and measured between-samples violations without and with the option."""
     rows = []
     for base in INTER_CASES:
@@ -235,9 +260,11 @@ def _between_table(between: dict, mc_rows: list) -> Table:
         columns += [f"winning cells ({label})", f"initial wins ({label})", f"runs ({label})",
                     f"steps outside domain ({label})", f"steps in avoid set ({label})",
                     f"verification: states between samples outside/avoid ({label})"]
-    return Table(
+    return split_table(
         "Guarantees between samples: AbstractionOptions(inter_sample=True) versus the sampled "
-        "guarantee", columns, rows,
+        "guarantee", columns, rows, ["case"],
+        [(f"{label} the option", columns[1 + 6 * k:7 + 6 * k])
+         for k, label in enumerate(("without", "with"))],
         note="'with': each (cell, input) pair whose reach set over [0, tau] (the RK4 substep "
              "boxes inflated by the growth bound, see systems/abcd/between_samples.py) could "
              "meet the avoid set or leave the domain is refused. Steps: logged integration "

@@ -6,6 +6,7 @@ from studies.chapter4 import study as chapter4
 from studies.harness.abcd_case_run import run_case
 from studies.harness.cli import run_study
 from studies.harness.config import StudyConfig
+from studies.harness.results import MAX_COLUMNS, merge_records
 from systems.abcd.catalog import case_names
 
 
@@ -20,12 +21,12 @@ def test_chapter4_quick(tmp_path):
     assert all(path.exists() for path, _ in result.figures) and len(result.figures) == 3
     assert (tmp_path / "chapter4" / "summary.json").exists()
     assert (tmp_path / "chapter4" / "pendulum_controller.npz").exists()
-    cases = next(t for t in result.tables if t.title.startswith("Abstraction and synthesis"))
-    assert "winning cells (SCOTS: without target)" in cases.columns
-    between = next(t for t in result.tables if t.title.startswith("Guarantees between"))
-    assert [row[0] for row in between.rows] == ["pendulum_w", "unicycle_w", "scots_vehicle"]
+    cases = _merged(result, "Abstraction and synthesis", 2)
+    assert "winning cells (SCOTS: without target)" in cases[0] and len(cases[0]) == 17
+    between = _merged(result, "Guarantees between", 2)
+    assert [row["case"] for row in between] == ["pendulum_w", "unicycle_w", "scots_vehicle"]
     for label in ("steps outside domain (with)", "steps in avoid set (with)"):
-        assert [row[between.columns.index(label)] for row in between.rows] == [0, 0, 0]
+        assert [row[label] for row in between] == [0, 0, 0]
     stay = next(t for t in result.tables if t.title.startswith("Reach versus reach-and-stay"))
     assert stay.rows[1][0] == "reach_stay" and stay.rows[1][4] == 1.0
     _both_verdicts_are_named(result)
@@ -34,18 +35,25 @@ def test_chapter4_quick(tmp_path):
 def _both_verdicts_are_named(result):
     """The Monte-Carlo table gives the continuous-time verdict and the sampled guarantee apart,
     and each check says which guarantee it holds its controller to."""
-    mc = next(t for t in result.tables if t.title.startswith("Closed-loop Monte-Carlo"))
-    success = mc.columns.index("success (continuous time)")
-    sampled = mc.columns.index("sampled guarantee met (t = k tau)")
-    assert mc.columns[chapter4.MC_STEPS_OUTSIDE] == "steps outside domain (between samples)"
-    for row in mc.rows:
-        assert row[sampled] == 1.0 and row[success] <= row[sampled]
-        if row[success] < 1.0:  # only a crossing between samples, of a sampled controller
-            assert not row[0].endswith("_inter")
-            assert row[chapter4.MC_STEPS_OUTSIDE] + row[chapter4.MC_STEPS_OUTSIDE + 1] > 0
+    mc = _merged(result, "Closed-loop Monte-Carlo", 2)
+    assert list(mc[0])[chapter4.MC_STEPS_OUTSIDE] == "steps outside domain (between samples)"
+    for row in mc:
+        assert row["sampled guarantee met (t = k tau)"] == 1.0
+        assert row["success (continuous time)"] <= row["sampled guarantee met (t = k tau)"]
+        if row["success (continuous time)"] < 1.0:  # a crossing between samples, of a
+            assert not row["case"].endswith("_inter")  # sampled controller only
+            assert (row["steps outside domain (between samples)"]
+                    + row["steps in avoid set (between samples)"]) > 0
     closed = [c for c in result.checks if "every closed-loop run" in c.name]
     assert closed and all("t = k tau only" in c.name or "_inter" in c.name for c in closed)
     assert all("success (continuous time)" in c.detail for c in closed)
+
+
+def _merged(result, prefix: str, parts: int) -> list[dict]:
+    """The records of the table split into ``parts`` tables whose titles start with prefix."""
+    tables = [t for t in result.tables if t.title.startswith(prefix)]
+    assert len(tables) == parts and all(len(t.columns) <= MAX_COLUMNS for t in tables)
+    return merge_records(tables)
 
 
 def test_case_records_hold_both_winning_conventions_and_the_verification():
