@@ -44,7 +44,7 @@ from studies.beyond import figures
 from studies.beyond.common import SUCCESS_TOLERANCE, monte_carlo_options
 from studies.harness.animations import record_safely
 from studies.harness.metadata import peak_rss_mb
-from studies.harness.results import Table
+from studies.harness.results import Table, split_table
 from systems.abcd import (
     Controller,
     SynthesisOptions,
@@ -101,7 +101,7 @@ def run_abstraction(config, sizes, out, result, cart_pole) -> None:
     config.report("beyond: 4-D abstraction", 2, 4)
     x_start = tube.node_states[0]
     value = int(controller.lookup(x_start[None, :])[2][0])
-    result.tables.append(_abstraction_table(tube, abstraction, synthesis, controller, value,
+    result.tables.extend(_abstraction_table(tube, abstraction, synthesis, controller, value,
                                             verification, abstraction_s, synthesis_s, window))
     result.check("cart-pole 4-D: x_ref(t_f - window) wins", value >= 0, f"V = {value}")
     result.check("cart-pole 4-D: verify_controller finds no violation",
@@ -123,16 +123,21 @@ def run_abstraction(config, sizes, out, result, cart_pole) -> None:
 
 
 def _abstraction_table(tube, abstraction, synthesis, controller, value, verification,
-                       abstraction_s, synthesis_s, window) -> Table:
+                       abstraction_s, synthesis_s, window) -> list[Table]:
     row = [f"last {window:g} s of the swing-up", tube.num_cells, abstraction.num_inputs,
            abstraction.num_transitions, abstraction.bytes_per_transition, abstraction_s,
            synthesis_s, peak_rss_mb(), synthesis.num_winning, synthesis.num_goal,
            controller.num_winning, value, verification.summary()]
-    return Table(
+    return split_table(
         "Cart-pole 4-D abstraction: reach-avoid in a tube around the upright (derived L(u))",
         ["tube", "cells", "inputs", "transitions", "bytes / transition", "abstraction s",
          "synthesis s", "peak RSS MB (process)", "winning cells (with goal)", "goal cells",
-         "controller cells", "V(x_ref(t_start))", "verification"], [row],
+         "controller cells", "V(x_ref(t_start))", "verification"], [row], ["tube"],
+        [("size and result", ["cells", "inputs", "transitions", "winning cells (with goal)",
+                              "goal cells", "controller cells", "V(x_ref(t_start))",
+                              "verification"]),
+         ("cost", ["bytes / transition", "abstraction s", "synthesis s",
+                   "peak RSS MB (process)"])],
         note=f"tau = {TAU} s ({SUBSTEPS} RK4 substeps), eta = {tuple(ETA.tolist())}, tube "
              f"half-width {tube.delta.tolist()}, inputs every "
              f"{abstraction.inputs[1, 0] - abstraction.inputs[0, 0]:g} N in the plant's box, "

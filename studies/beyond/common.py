@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloResult
-from studies.harness.results import StudyResult, Table
+from studies.harness.results import SplitTable, StudyResult
 from systems.abcd.catalog import CART_POLE_TUBE_SIZES
 from systems.lqr.tracker import TwoStageTracker
 from systems.plants import Plant
@@ -153,14 +153,23 @@ def reference_row(solved: SolvedReference) -> list:
             r.replay_final_error, float(np.max(np.abs(r.inputs))), r.quality_detail]
 
 
-def reference_table() -> Table:
-    return Table("References by multi-start (every plant, method and final-time mode)",
-                 list(REFERENCE_COLUMNS), [],
-                 note="Quality: the solver's exit, the open-loop replay (RK5 at 1e-10 under "
-                      "u_ref, tolerance 2 % of the knots' state range) and the path "
-                      "constraints, worst of the three (README 'Reference quality'). "
-                      "'starts (usable)': guesses solved / not failed; the best is the lowest "
-                      "cost among the usable ones.")
+REFERENCE_PARTS = [
+    ("the solve", ["guesses", "starts (usable)", "best start", "quality", "status",
+                   "quality detail"]),
+    ("the reference", ["cost", "t_f s", "N", "replay |x(t_f) - x_g|", "max |u|"]),
+    ("time", ["wall s (all starts)", "best: build + solve s"]),
+]
+"""The reference table's columns after plant, method and t_f, as three tables."""
+
+
+def reference_table() -> SplitTable:
+    return SplitTable("References by multi-start (every plant, method and final-time mode)",
+                      list(REFERENCE_COLUMNS), ["plant", "method", "t_f"], REFERENCE_PARTS,
+                      note="Quality: the solver's exit, the open-loop replay (RK5 at 1e-10 under "
+                           "u_ref, tolerance 2 % of the knots' state range) and the path "
+                           "constraints, worst of the three (README 'Reference quality'). "
+                           "'starts (usable)': guesses solved / not failed; the best is the lowest "
+                           "cost among the usable ones.")
 
 
 def check_reference(result: StudyResult, solved: SolvedReference, why_acceptable: str) -> None:
@@ -187,12 +196,21 @@ MC_COLUMNS = ["plant", "experiment", "runs", "region", "success rate", "errors",
               "runs over the input box", "wall s", "ms/run"]
 
 
-def monte_carlo_table() -> Table:
-    return Table("Closed-loop Monte-Carlo of the trackers", list(MC_COLUMNS), [],
-                 note=f"success: |x(end) - x_f|_2 <= {SUCCESS_TOLERANCE} and no simulator "
-                      "failure (and, where the experiment says so, the track kept); deviation "
-                      "|x - x_ref(t)|_2 at integration steps; 'region': the sampling box "
-                      "half-widths per state around x_ref(t').")
+MC_PARTS = [
+    ("success and time", ["runs", "region", "success rate", "errors", "wall s", "ms/run"]),
+    ("tracking error and input", ["final error median", "final error max",
+                                  "max deviation max", "max |u|", "runs over the input box"]),
+]
+"""The Monte-Carlo table's columns after plant and experiment, as two tables."""
+
+
+def monte_carlo_table() -> SplitTable:
+    return SplitTable("Closed-loop Monte-Carlo of the trackers", list(MC_COLUMNS),
+                      ["plant", "experiment"], MC_PARTS,
+                      note=f"success: |x(end) - x_f|_2 <= {SUCCESS_TOLERANCE} and no simulator "
+                           "failure (and, where the experiment says so, the track kept); deviation "
+                           "|x - x_ref(t)|_2 at integration steps; 'region': the sampling box "
+                           "half-widths per state around x_ref(t').")
 
 
 def monte_carlo_row(plant: str, experiment: str, region: str,

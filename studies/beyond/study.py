@@ -76,7 +76,7 @@ def run(config: StudyConfig) -> StudyResult:
     run_acrobot(config, size, out, result, tables)
     run_quadrotor(config, size, out, result, tables)
     _pendulum_plant(result)
-    result.tables[:0] = list(tables)
+    result.tables[:0] = [part for table in tables for part in table.tables()]
     return result
 
 

@@ -145,3 +145,23 @@ def merge_records(tables: list[Table]) -> list[dict]:
         raise ParameterError(f"merge_records: tables {[t.title for t in tables]} have "
                              f"{[len(r) for r in records]} rows; pass the parts of one split")
     return [{k: v for part in row for k, v in part.items()} for row in zip(*records, strict=True)]
+
+
+@dataclass
+class SplitTable:
+    """Rows gathered under one set of ``columns`` wider than a page, shown as the tables of
+    :func:`split_table` (``tables()``); a study appends to ``rows`` as it goes. The split is
+    checked at construction (ParameterError)."""
+
+    title: str
+    columns: list[str]
+    keys: list[str]
+    parts: list[tuple[str, list[str]]]
+    rows: list[list] = field(default_factory=list)
+    note: str = ""
+
+    def __post_init__(self) -> None:
+        split_table(self.title, self.columns, [], self.keys, self.parts)
+
+    def tables(self) -> list[Table]:
+        return split_table(self.title, self.columns, self.rows, self.keys, self.parts, self.note)

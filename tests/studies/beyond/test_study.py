@@ -8,8 +8,10 @@ import pytest
 from studies import STUDIES
 from studies.beyond import study as beyond
 from studies.beyond.cart_pole import FORCE_LIMIT, textbook_cart_pole
+from studies.beyond.common import MC_COLUMNS, MC_PARTS, REFERENCE_COLUMNS, REFERENCE_PARTS
 from studies.harness.cli import run_study
 from studies.harness.config import StudyConfig
+from studies.harness.results import MAX_COLUMNS, merge_records
 from systems.abcd import Controller, verify_controller
 from systems.abcd.catalog import CART_POLE_DISTURBANCE as DISTURBANCE
 from systems.errors import IdentityMismatchError
@@ -30,10 +32,12 @@ def quick_run(tmp_path_factory):
     return run_study(beyond.NAME, beyond.run, config), out / beyond.NAME
 
 
-def _table(result, title_start: str):
+def _records(result, title_start: str, parts: int) -> list[dict]:
+    """The records of the table split into ``parts`` tables whose titles start so."""
     tables = [t for t in result.tables if t.title.startswith(title_start)]
-    assert len(tables) == 1, [t.title for t in result.tables]
-    return tables[0]
+    assert len(tables) == parts, [t.title for t in result.tables]
+    assert all(len(t.columns) <= MAX_COLUMNS for t in tables)
+    return merge_records(tables)
 
 
 def test_the_study_is_in_the_main_job():
@@ -58,7 +62,8 @@ def test_quick_run_passes_every_check(quick_run):
 
 def test_every_reference_is_solved_and_free_time_is_free(quick_run):
     result, _ = quick_run
-    rows = _table(result, "References by multi-start").to_records()
+    rows = _records(result, "References by multi-start", len(REFERENCE_PARTS))
+    assert set(rows[0]) == set(REFERENCE_COLUMNS)
     kinds = {(r["plant"], r["method"], r["t_f"]) for r in rows}
     for method in ("multiple shooting", "collocation"):
         for mode in ("fixed", "free"):
@@ -78,7 +83,8 @@ def test_every_reference_is_solved_and_free_time_is_free(quick_run):
 
 def test_monte_carlo_rows_converge_and_the_saturated_loop_stays_in_the_box(quick_run):
     result, _ = quick_run
-    rows = _table(result, "Closed-loop Monte-Carlo of the trackers").to_records()
+    rows = _records(result, "Closed-loop Monte-Carlo of the trackers", len(MC_PARTS))
+    assert set(rows[0]) == set(MC_COLUMNS)
     assert {r["plant"] for r in rows} == {"cart-pole", "acrobot", "quadrotor"}
     for row in rows:
         assert row["errors"] == 0, row
