@@ -111,9 +111,9 @@ def run(config: StudyConfig) -> StudyResult:
         _run_case(name, config, dataclasses.replace(sizes, runs=runs), directory, result, tables,
                   stream=100 * (i + 1))
         config.report("compare cases", i + 1, len(names))
-    result.tables += [runs_table(tables["runs"], config.quick), worst_table(tables["worst"],
-                                                                            sizes.worst),
-                      design_table(tables["designs"]), diagnostics_table(tables["diagnostics"])]
+    result.tables += [*runs_table(tables["runs"], config.quick),
+                      *worst_table(tables["worst"], sizes.worst), design_table(tables["designs"]),
+                      *diagnostics_table(tables["diagnostics"])]
     return result
 
 

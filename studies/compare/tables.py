@@ -7,7 +7,30 @@ from __future__ import annotations
 import numpy as np
 
 from studies.compare.runs import STEPS_PER_SAMPLE
-from studies.harness.results import Table
+from studies.harness.results import Table, split_table
+
+RUN_PARTS = [
+    ("verdicts", ["runs", "in tube at samples", "in tube between samples (dense)", "reach goal",
+                  "success (continuous time: dense + goal)",
+                  "success (continuous time) where abcd wins x0", "errors"]),
+    ("tracking and effort", ["goal time s (median)",
+                             "tracking error max (tube half-widths, median)",
+                             "tracking error RMS (median)", "effort int |u|^2 dt (median)",
+                             "max |u|"]),
+]
+WORST_PARTS = [
+    ("the search", ["abcd wins x0", "evaluations", "badness with w = 0", "worst badness found",
+                    "search s"]),
+    ("verdicts under the worst case found", ["in tube at samples", "in tube between samples",
+                                             "reaches goal"]),
+]
+DIAGNOSTICS_PARTS = [
+    ("the winning set", ["winning cells", "tube cells", "winning fraction", "layers",
+                         "x_ref(t0)", "tube at its node spacing"]),
+    ("advice", ["binding parameter", "first suggestion", "measured effect"]),
+]
+"""How the runs, worst-case and diagnostics tables split (each keyed by case and controller,
+the first two also by disturbance or initial state)."""
 
 
 def _rate(values: np.ndarray) -> float:
@@ -31,8 +54,8 @@ def run_row(case: str, controller: str, kind: str, mc, abcd_wins: np.ndarray) ->
             float(np.nanmax(mc.metric("max_abs_input"))), mc.num_errors]
 
 
-def runs_table(rows: list, quick: bool) -> Table:
-    return Table(
+def runs_table(rows: list, quick: bool) -> list[Table]:
+    return split_table(
         "LQR against ABCD: the same initial states under the same disturbance classes"
         + (" (quick sizes)" if quick else ""),
         ["case", "controller", "disturbance", "runs", "in tube at samples",
@@ -41,6 +64,7 @@ def runs_table(rows: list, quick: bool) -> Table:
          "success (continuous time) where abcd wins x0", "goal time s (median)",
          "tracking error max (tube half-widths, median)", "tracking error RMS (median)",
          "effort int |u|^2 dt (median)", "max |u|", "errors"], rows,
+        ["case", "controller", "disturbance"], RUN_PARTS,
         note="Initial states: x_ref(t0) and uniform draws in the tube's first node box "
              "x_ref(t0) +- delta, the same for every controller. Disturbances |w_i| <= W_i, "
              "piecewise constant over tau, drawn from the same seeds for every controller "
@@ -64,12 +88,13 @@ def worst_row(case: str, controller: str, index: int, abcd_wins: bool, worst,
             bool(metrics["reached_goal"] > 0), worst.seconds]
 
 
-def worst_table(rows: list, options) -> Table:
-    return Table(
+def worst_table(rows: list, options) -> list[Table]:
+    return split_table(
         "Worst-case disturbance searched for each controller",
         ["case", "controller", "initial state", "abcd wins x0", "evaluations",
          "badness with w = 0", "worst badness found", "in tube at samples",
          "in tube between samples", "reaches goal", "search s"], rows,
+        ["case", "controller", "initial state"], WORST_PARTS,
         note="Search (diagrams.worst_case): w piecewise constant on segments of whole "
              f"sampling times, each component at a vertex +-W_i; {options.segments} segments "
              f"halved {options.refinements} times, w = 0, every constant vertex and "
@@ -117,12 +142,13 @@ def diagnostics_row(case: str, controller: str, record: dict) -> list:
             "; ".join(d["measured"])]
 
 
-def diagnostics_table(rows: list) -> Table:
-    return Table(
+def diagnostics_table(rows: list) -> list[Table]:
+    return split_table(
         "Synthesis diagnostics of each abstraction (systems.abcd.diagnostics)",
         ["case", "controller", "winning cells", "tube cells", "winning fraction",
          "layers", "x_ref(t0)", "tube at its node spacing", "binding parameter",
-         "first suggestion", "measured effect"], rows,
+         "first suggestion", "measured effect"], rows, ["case", "controller"],
+        DIAGNOSTICS_PARTS,
         note="Binding: the parameter to change first when x_ref(t0) loses or fewer than half "
              "the cells win (none otherwise); advice that does not bind is listed as 'also "
              "consider'. Measured effect: abstraction + reach re-run with the suggested value "

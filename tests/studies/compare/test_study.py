@@ -17,7 +17,7 @@ from studies.harness.cli import run_study
 from studies.harness.config import StudyConfig
 from studies.harness.metadata import environment_metadata
 from studies.harness.report import write_markdown
-from studies.harness.results import StudyResult
+from studies.harness.results import MAX_COLUMNS, StudyResult, merge_records
 from systems.abcd import Controller, UniformGrid
 from systems.abcd.catalog import CART_POLE_DISTURBANCE as DISTURBANCE
 from systems.abcd.catalog import CART_POLE_ETA as ETA
@@ -218,15 +218,18 @@ def test_compare_quick_writes_the_report_section(tmp_path):
     result = run_study(compare.NAME, compare.run, StudyConfig(out_dir=tmp_path, quick=True))
     assert result.passed, [c for c in result.checks if not c.passed]
     titles = [t.title for t in result.tables]
-    assert titles[0].startswith("LQR against ABCD") and len(titles) == 4
-    runs = result.tables[0]
-    controllers = {row[1] for row in runs.rows}
+    assert titles[0].startswith("LQR against ABCD") and len(titles) == 7  # 4 before the split
+    assert all(len(t.columns) <= MAX_COLUMNS for t in result.tables)
+    runs = merge_records(result.tables[:2])
+    controllers = {row["controller"] for row in runs}
     assert {"lqr_paper", "lqr_beyond", "lqr_bryson", "abcd", "abcd_inter"} <= controllers
-    assert {row[0] for row in runs.rows} == {"pendulum_w", "unicycle_w", CART_POLE}
-    assert {row[2] for row in runs.rows} == {"none", "uniform", "vertex"}
-    worst = result.tables[1]
-    assert {row[1] for row in worst.rows} == controllers
-    assert all(row[4] > 0 and row[6] >= row[5] for row in worst.rows)  # searched, never below w=0
+    assert {row["case"] for row in runs} == {"pendulum_w", "unicycle_w", CART_POLE}
+    assert {row["disturbance"] for row in runs} == {"none", "uniform", "vertex"}
+    assert "max |u|" in runs[0] and "reach goal" in runs[0]
+    worst = merge_records(result.tables[2:4])
+    assert {row["controller"] for row in worst} == controllers
+    assert all(row["evaluations"] > 0  # searched, never below w = 0
+               and row["worst badness found"] >= row["badness with w = 0"] for row in worst)
     assert any("guarantee" in c.name for c in result.checks)
     assert all(path.exists() for path, _ in result.figures) and len(result.figures) == 3
     markdown = write_markdown([result], environment_metadata(0), tmp_path).read_text()
