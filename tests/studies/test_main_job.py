@@ -41,7 +41,7 @@ FAKE_STUDIES = textwrap.dedent('''
         EXECUTORS.append(config.executor)
         directory = config.study_dir(name)
         (directory / "data.txt").write_text(f"seed {config.seed}")
-        result = StudyResult(name, TITLE)
+        result = StudyResult(name, TITLE, summary="A fake study: one check, one headline.")
         if os.environ.get("FAKE_STUDY_FIGURE_BYTES"):  # embedded in report.html as base64
             figure = directory / "figure.png"
             figure.write_bytes(b"x" * int(os.environ["FAKE_STUDY_FIGURE_BYTES"]))

@@ -13,12 +13,15 @@ from studies.harness.metadata import environment_metadata
 from studies.harness.report import (  # noqa: E402,E501
     README_BEGIN,
     README_END,
+    RESULTS_PAGE,
     update_readme,
     write_html,
     write_markdown,
 )
 from studies.harness.results import StudyResult, Table
 from tests.studies.harness.test_formatting import HOSTILE_NAMES, unescaped_pipes
+
+SUMMARY = "A demo: one table, one figure, one check; judged by the check."
 
 
 def _result(tmp_path):
@@ -27,7 +30,7 @@ def _result(tmp_path):
     plt.plot([0, 1])
     plt.savefig(figure_path)
     plt.close("all")
-    result = StudyResult("demo", "Demo study", elapsed_s=1.5)
+    result = StudyResult("demo", "Demo study", summary=SUMMARY, elapsed_s=1.5)
     result.tables.append(Table("t", ["a", "b"], [[1, 2.5]]))
     result.figures.append((figure_path, "a line"))
     result.compare("pendulum", "CPU time s", 2.01, 0.0201)
@@ -118,3 +121,22 @@ def test_names_reach_report_md_as_literal_text(tmp_path):
     image = next(line for line in lines if line.startswith("!["))
     assert re.fullmatch(r"!\[[^()]*\]\(fig%20%281%29%5D\.png\)", image.replace("\\](", "")), image
     assert "- [x] " in markdown and f"## {markdown_text(names[0])}" in markdown
+
+
+def test_each_section_opens_with_its_summary(tmp_path):
+    """In report.md, report.html and the results page the study's summary comes right after
+    its heading, before its status, notes and tables."""
+    metadata = {**environment_metadata(7), "total_s": 3.0}
+    result = _result(tmp_path)
+    result.notes.append("a note")
+    markdown = write_markdown([result], metadata, tmp_path).read_text()
+    section = markdown.split("## Demo study\n", 1)[1]
+    assert section.startswith(f"\n{SUMMARY}\n\nStatus: ")
+    assert section.index(SUMMARY) < section.index("a note") < section.index("**t**")
+    html = write_html([result], metadata, tmp_path).read_text()
+    assert f"<h2>Demo study</h2><p class='summary'>{SUMMARY}</p><p class='pass'>" in html
+    readme = tmp_path / "README.md"
+    readme.write_text(f"{README_BEGIN}\n{README_END}\n")
+    assert update_readme(readme, [result], metadata)
+    page = (tmp_path / RESULTS_PAGE).read_text().split("## Demo study\n", 1)[1]
+    assert page.startswith(f"\n{SUMMARY}\n\nStudy `demo`: ")
