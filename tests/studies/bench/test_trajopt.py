@@ -8,6 +8,7 @@ from studies.bench import trajopt as bench_trajopt
 from studies.bench.casadi_baseline import casadi_version
 from studies.harness.cli import run_study
 from studies.harness.config import StudyConfig
+from studies.harness.results import MAX_COLUMNS, merge_records
 
 REQUIRED = {"problem", "objective", "method", "N", "D", "build_s", "solve_s", "iterations", "t_f",
             "cost", "replay_error", "quality", "success"}
@@ -20,6 +21,14 @@ def test_quick_benchmark_writes_records(tmp_path):
                        StudyConfig(out_dir=tmp_path, quick=True))
     assert result.passed
     assert any(note.startswith("Drake's per-binding floor: ") for note in result.notes)
+    parts = [t for t in result.tables if t.title.startswith("Solve time beside CasADi")]
+    assert len(parts) == len(bench_trajopt.COLUMN_PARTS)
+    assert all(len(t.columns) <= MAX_COLUMNS for t in result.tables)
+    merged = merge_records(parts)  # every value of the one 22-column table, none dropped
+    assert len(merged) == len(bench_trajopt.cases(quick=True))
+    assert list(merged[0]) == bench_trajopt.KEY_COLUMNS + [
+        c for _, part in bench_trajopt.COLUMN_PARTS for c in part]
+    assert set(merged[0]) == set(bench_trajopt.COLUMNS)
     records = json.loads((tmp_path / "benchmarks" / "trajopt.json").read_text())
     assert isinstance(records, list)
     assert len(records) == len(bench_trajopt.cases(quick=True))
