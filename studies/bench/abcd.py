@@ -95,6 +95,12 @@ def cold_flags(quick: bool) -> list[bool]:
 
 def run(config: StudyConfig) -> StudyResult:
     result = StudyResult(NAME, TITLE)
+    result.summary = (
+        "The cost of the abstraction core: abstraction and synthesis of every case (the "
+        "paper's tubes, SCOTS's vehicle, the plants beyond the paper), each in a fresh "
+        "process. Measured: wall and CPU time, peak memory beside its estimate, the kernel's "
+        "compile cost, transitions and winning cells; judged by the independent verification "
+        "of each controller and, at full size, the targets of the compiled path.")
     directory = config.study_dir(NAME)
     records = []
     names = case_names(config.quick, beyond=True)
@@ -104,7 +110,7 @@ def run(config: StudyConfig) -> StudyResult:
                 for cold in cold_flags(config.quick)]
         records.append(median_record(runs))
         config.report("bench_abcd cases", i + 1, len(names))
-    result.tables.append(case_table(records, REPEATS[config.quick], config.quick))
+    result.tables += case_table(records, REPEATS[config.quick], config.quick)
     result.tables.append(target_table(records, config.quick))
     out = Path(config.out_dir) / "benchmarks"
     out.mkdir(parents=True, exist_ok=True)

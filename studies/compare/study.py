@@ -97,6 +97,13 @@ FIGURE_RUNS = 12
 
 def run(config: StudyConfig) -> StudyResult:
     result = StudyResult(NAME, TITLE)
+    result.summary = (
+        "Which controller, when: the saturated two-stage LQR tracker against the abstraction "
+        "controllers on the same tubes (disturbed pendulum, unicycle, cart-pole), from the "
+        "same initial states under the same disturbance classes (none, uniform, vertex, a "
+        "searched worst case). One judge scores every run: in the tube at every sample and "
+        "integration step, goal reached, tracking error and effort; beside each design's cost "
+        "and the guarantee it claims.")
     directory = config.study_dir(NAME)
     sizes = SIZES[config.quick]
     tables = {"runs": [], "worst": [], "designs": [], "diagnostics": []}
@@ -106,9 +113,9 @@ def run(config: StudyConfig) -> StudyResult:
         _run_case(name, config, dataclasses.replace(sizes, runs=runs), directory, result, tables,
                   stream=100 * (i + 1))
         config.report("compare cases", i + 1, len(names))
-    result.tables += [runs_table(tables["runs"], config.quick), worst_table(tables["worst"],
-                                                                            sizes.worst),
-                      design_table(tables["designs"]), diagnostics_table(tables["diagnostics"])]
+    result.tables += [*runs_table(tables["runs"], config.quick),
+                      *worst_table(tables["worst"], sizes.worst), design_table(tables["designs"]),
+                      *diagnostics_table(tables["diagnostics"])]
     return result
 
 
