@@ -60,14 +60,12 @@ class NanAbove(LeafSystem):
 
 
 @dataclasses.dataclass(frozen=True)
-class KillingJudge:
-    """SIGKILLs its own worker on sample ``victim``, at most ``times`` times over all
-    processes (counted by marker files in ``markers``)."""
+class FaultyJudge:
+    """The judge ``inner``, with a fault on sample ``victim``: each subclass defines
+    ``fault(record)``."""
 
     inner: TrackingJudge
     victim: int
-    markers: str
-    times: int
 
     @property
     def metric_names(self):
@@ -75,28 +73,31 @@ class KillingJudge:
 
     def __call__(self, record):
         if record.index == self.victim:
-            done = sorted(Path(self.markers).glob("kill-*"))
-            if len(done) < self.times:
-                (Path(self.markers) / f"kill-{len(done)}-{os.getpid()}").touch()
-                os.kill(os.getpid(), signal.SIGKILL)
+            self.fault(record)
         return self.inner(record)
 
 
 @dataclasses.dataclass(frozen=True)
-class RaisingJudge:
+class KillingJudge(FaultyJudge):
+    """SIGKILLs its own worker on sample ``victim``, at most ``times`` times over all
+    processes (counted by marker files in ``markers``)."""
+
+    markers: str
+    times: int
+
+    def fault(self, record):
+        done = sorted(Path(self.markers).glob("kill-*"))
+        if len(done) < self.times:
+            (Path(self.markers) / f"kill-{len(done)}-{os.getpid()}").touch()
+            os.kill(os.getpid(), signal.SIGKILL)
+
+
+@dataclasses.dataclass(frozen=True)
+class RaisingJudge(FaultyJudge):
     """Raises ZeroDivisionError on sample ``victim``."""
 
-    inner: TrackingJudge
-    victim: int
-
-    @property
-    def metric_names(self):
-        return self.inner.metric_names
-
-    def __call__(self, record):
-        if record.index == self.victim:
-            raise ZeroDivisionError("the judge divided by zero")
-        return self.inner(record)
+    def fault(self, record):
+        raise ZeroDivisionError("the judge divided by zero")
 
 
 def tracking_judge() -> TrackingJudge:
@@ -159,54 +160,28 @@ def options(**changes) -> MonteCarloOptions:
 
 
 @dataclasses.dataclass(frozen=True)
-class HangingJudge:
+class HangingJudge(FaultyJudge):
     """Sleeps ``seconds`` on sample ``victim`` before judging it (a judge that hangs)."""
 
-    inner: TrackingJudge
-    victim: int
     seconds: float
 
-    @property
-    def metric_names(self):
-        return self.inner.metric_names
-
-    def __call__(self, record):
-        if record.index == self.victim:
-            time.sleep(self.seconds)
-        return self.inner(record)
+    def fault(self, record):
+        time.sleep(self.seconds)
 
 
 @dataclasses.dataclass(frozen=True)
-class InterruptingJudge:
+class InterruptingJudge(FaultyJudge):
     """Raises KeyboardInterrupt from its own code on sample ``victim`` (no signal involved)."""
 
-    inner: TrackingJudge
-    victim: int
-
-    @property
-    def metric_names(self):
-        return self.inner.metric_names
-
-    def __call__(self, record):
-        if record.index == self.victim:
-            raise KeyboardInterrupt("the judge raised KeyboardInterrupt itself")
-        return self.inner(record)
+    def fault(self, record):
+        raise KeyboardInterrupt("the judge raised KeyboardInterrupt itself")
 
 
 @dataclasses.dataclass(frozen=True)
-class CtrlCJudge:
+class CtrlCJudge(FaultyJudge):
     """Sends SIGINT to its own process on sample ``victim`` (a user's Ctrl-C during judging,
     in the process that runs the judge)."""
 
-    inner: TrackingJudge
-    victim: int
-
-    @property
-    def metric_names(self):
-        return self.inner.metric_names
-
-    def __call__(self, record):
-        if record.index == self.victim:
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(1.0)  # the handler raises KeyboardInterrupt here
-        return self.inner(record)
+    def fault(self, record):
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(1.0)  # the handler raises KeyboardInterrupt here
