@@ -17,14 +17,18 @@ $(STAMP): pyproject.toml
 studies: $(STAMP)
 	$(PY) -m studies $(ARGS)
 
+# Every test, on two processes (one per core); a module's tests stay in one process, so a
+# module that runs a study once for all its tests runs it once.
+TEST_PROCESSES := -n 2 --dist loadfile
+
 test: $(STAMP)
 	$(PY) -m ruff check .
-	$(PY) -m pytest -q $(ARGS)
+	$(PY) -m pytest -q $(TEST_PROCESSES) $(ARGS)
 
 # The inner loop: every test not marked slow (pyproject.toml's markers).
 test-fast: $(STAMP)
 	$(PY) -m ruff check .
-	$(PY) -m pytest -q -m "not slow" $(ARGS)
+	$(PY) -m pytest -q -m "not slow" $(TEST_PROCESSES) $(ARGS)
 
 # The benchmarks at full size (the main job runs them at their quick sizes), into results/bench/.
 bench: $(STAMP)

@@ -43,7 +43,7 @@ def case_table(records: list[dict], repeats: int, quick: bool) -> list[Table]:
          "winning cells (SCOTS: without)", "initial wins", "verification"], rows,
         ["case"], CASE_PARTS,
         note="Paper: GAMARA on a 2.4 GHz Xeon (CPU s); scots_*: SCOTS v0.2 measured on a "
-             "machine of this kind (fastest of 3 runs; see the SCOTS reference note). Engine: "
+             "machine of this kind (fastest of 3 runs; see the SCOTS reference note). Kernel: "
              "compiled = the numba kernel (generic path), table = the translation-invariance "
              "shortcut, numpy = the vectorized path. Compile: first run with empty kernel and "
              "numba caches (not in the abstraction time; full size only, '-' in quick mode); later "

@@ -59,7 +59,7 @@ def test_quick_mode_runs_each_case_once_with_warm_caches_and_keeps_its_checks(tm
     assert names == ["pendulum_w: initial state wins",
                      "pendulum_w: verify_controller finds no violation"]
     assert all(check.passed for check in result.checks)
-    row = result.tables[0].rows[0]
-    assert row[result.tables[0].columns.index("compile s (cold cache)")] is None
+    timing = next(t for t in result.tables if t.title.endswith("time beside the paper and SCOTS"))
+    assert timing.rows[0][timing.columns.index("compile s (cold cache)")] is None
     assert "median of 1 fresh processes" in result.tables[0].title
     assert abcd.cold_flags(False) == [True, False, False, False, False]
