@@ -249,7 +249,10 @@ class TwoStageTracker:
 
     def save(self, path: str | Path) -> Path:
         """Write to ``.npz`` (systems/fileformat.py: kind "two_stage_tracker", the plant's
-        identity; arrays, each trajectory as breaks + coefficients, no pickle)."""
+        identity; arrays, each trajectory as breaks + coefficients, no pickle).
+
+        Raises ParameterError when ``plant_identity`` is empty (a file without one would bind
+        to any plant): set ``plant_identity=plant.identity()`` first."""
         fields = {name: getattr(self, name)
                   for name in (*ARRAYS, *SCALARS, *TRAJECTORIES, "saturate")}
         return write_tracker_fields(path, fields, self.plant_identity)
