@@ -213,7 +213,7 @@ class SupervisedPool:
             _release(pool, processes_of(pool))
             raise
         if outcome.broken:
-            self._diagnose(processes, slots, workers, outcome)
+            self._diagnose(pool, processes, slots, workers, outcome)
             outcome.lost = [r for f, r in futures.items() if not _succeeded(f)]
             _release(pool, processes)
         else:
@@ -268,8 +268,14 @@ class SupervisedPool:
                     outcome.killed_judging.add(int(index))
                 _kill_pid(int(pid))
 
-    def _diagnose(self, processes, slots, workers: int, outcome: _PoolOutcome) -> None:
+    def _diagnose(self, pool, processes, slots, workers: int, outcome: _PoolOutcome) -> None:
         """Which samples were running in a worker that died, and how it died."""
+        manager = getattr(pool, "_executor_manager_thread", None)
+        if manager is not None:
+            # The broken executor reaps its workers in this thread; polling them at the same
+            # time races it, and under forkserver a status read twice at once is lost (Python
+            # then reports exit code 255): let it finish first.
+            manager.join(timeout=REAP_S)
         deadline = time.monotonic() + REAP_S
         while any(p.exitcode is None for p in processes) and time.monotonic() < deadline:
             time.sleep(0.01)
