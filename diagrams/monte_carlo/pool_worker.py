@@ -18,6 +18,7 @@ import time
 
 from diagrams.monte_carlo.batch import Batch
 from diagrams.monte_carlo.session import ChunkResult, SimulationSession
+from systems.parent_death import arm_parent_death_signal
 
 IDLE, BUILDING = -1.0, -2.0
 SIMULATING, JUDGING = 0.0, 1.0
@@ -51,21 +52,11 @@ class _SlotReporter:
         self.slots[self.base + 1] = IDLE
 
 
-def _die_with_parent() -> None:
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):  # not Linux: the parent still kills us on exit paths
-        pass
-
-
 def init_worker(batch: Batch, slots, counter) -> None:
     """The pool's initializer: claim a slot, ignore SIGINT, die with the parent. It never
     builds (a build that raised here would only kill the worker without a word)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
-    _die_with_parent()
+    arm_parent_death_signal()
     with counter.get_lock():
         slot = counter.value
         counter.value += 1

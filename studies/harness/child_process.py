@@ -21,7 +21,6 @@ this module then runs the module or code of ARGUMENTS as ``__main__`` with ``sys
 
 from __future__ import annotations
 
-import ctypes
 import os
 import runpy
 import signal
@@ -29,9 +28,9 @@ import subprocess
 import sys
 from collections.abc import Mapping, Sequence
 
+from systems.parent_death import arm_parent_death_signal
+
 LAUNCHER = "studies.harness.child_process"
-PR_SET_PDEATHSIG = 1
-"""prctl option: the signal the kernel sends this process when its parent thread ends."""
 PARENT_GONE_EXIT = 125
 """Exit status of a child whose parent died before the child could run."""
 
@@ -73,11 +72,7 @@ def kill_group(process: subprocess.Popen) -> None:
 def die_with_parent(parent: int) -> None:
     """In the child: SIGKILL when ``parent`` (this process's parent) dies (Linux); exit at
     once with PARENT_GONE_EXIT if it died already."""
-    if sys.platform.startswith("linux"):
-        libc = ctypes.CDLL(None, use_errno=True)
-        if libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) != 0:
-            error = ctypes.get_errno()
-            raise OSError(error, f"prctl(PR_SET_PDEATHSIG) failed: {os.strerror(error)}")
+    arm_parent_death_signal()
     if os.getppid() != parent:
         os._exit(PARENT_GONE_EXIT)
 
