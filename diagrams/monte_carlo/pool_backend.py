@@ -34,9 +34,12 @@ the workers are forked from multiprocessing's fork server, a process started
 fresh (fork + exec) that runs nothing but forks; it imports PRELOAD once when
 it starts, so a worker starts with Drake and its own code already imported.
 
-The factory's closed loop is built once per worker: with "fork" the parent's
-already built session is inherited (nothing pickles); with "spawn" and
-"forkserver" the factory, judge and options are pickled once per worker.
+Under "forkserver" and "spawn" the workers outlive the batch (worker_pool.py):
+the next batch of the same worker count reuses them, and they stop after a
+minute without work, at exit, or when a batch breaks or is interrupted. The
+batch is pickled once and sent with each chunk; a worker builds its closed loop
+once per batch. Under "fork" every batch gets fresh workers that inherit the
+parent's already built session (nothing pickles).
 """
 
 from __future__ import annotations
@@ -44,8 +47,10 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import pickle
 import signal
 import time
+import uuid
 from collections import deque
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -53,16 +58,10 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 
 from diagrams.monte_carlo.batch import Batch
-from diagrams.monte_carlo.pool_worker import (
-    BUILDING,
-    FIELDS,
-    IDLE,
-    JUDGING,
-    init_worker,
-    pool_task,
-)
+from diagrams.monte_carlo.pool_worker import BUILDING, FIELDS, JUDGING, pool_task
 from diagrams.monte_carlo.records import STAGE_BUDGET, STAGE_JUDGE, STAGE_WORKER, SampleError
 from diagrams.monte_carlo.session import ChunkResult, describe, kill_after_s, overrun_error
+from diagrams.monte_carlo.worker_pool import LivePool, acquire, give_back, shutdown_worker_pools
 from systems.errors import ClosedLoopBuildError, ExecutorStartError
 
 _log = logging.getLogger(__name__)
@@ -107,6 +106,10 @@ class SupervisedPool:
         self.batch, self.workers, self.on_chunk = batch, workers, on_chunk
         self.context = worker_context(batch.options.start_method)
         self.kill_after = kill_after_s(batch.options)
+        self.token, self.payload = uuid.uuid4().hex, None
+        if batch.options.start_method != "fork":  # pickled once, sent with every task
+            self.payload = pickle.dumps(Batch(batch.factory, batch.judge, batch.samples,
+                                              batch.options, batch.num_metrics))
 
     def run(self, ranges: list[tuple[int, int]]) -> None:
         """Run every range; every sample ends in on_chunk, as a result or an error record."""
@@ -193,31 +196,30 @@ class SupervisedPool:
     # -- one pool ---------------------------------------------------------------
 
     def _run_pool(self, ranges: list[tuple[int, int]], workers: int) -> _PoolOutcome:
-        slots = self.context.Array("d", FIELDS * workers, lock=False)
-        for k in range(workers):
-            slots[FIELDS * k], slots[FIELDS * k + 1] = -1.0, IDLE
-        counter = self.context.Value("i", 0)
-        batch = self.batch if self.batch.options.start_method == "fork" else \
-            Batch(self.batch.factory, self.batch.judge, self.batch.samples, self.batch.options,
-                  self.batch.num_metrics)
+        method = self.batch.options.start_method
         threads = _os_threads()
-        pool = ProcessPoolExecutor(workers, mp_context=self.context, initializer=init_worker,
-                                   initargs=(batch, slots, counter))
+        if method == "fork":  # a fresh pool inherits this batch and its built session
+            shutdown_worker_pools()  # a fork must not copy an idle pool's threads
+            pool, task = LivePool(self.context, workers, self.batch), (None, None)
+        else:  # the workers of earlier batches, given this one by token
+            pool, task = acquire(self.context, method, workers), (self.token, self.payload)
         futures, outcome = {}, _PoolOutcome()
         try:
             for start, stop in ranges:
-                futures[pool.submit(pool_task, start, stop)] = (start, stop)
-            processes = processes_of(pool)
-            self._supervise(futures, slots, workers, processes, outcome)
+                futures[pool.executor.submit(pool_task, *task, start, stop)] = (start, stop)
+            processes = pool.processes()
+            self._supervise(futures, pool.slots, workers, processes, outcome)
         except BaseException:  # Ctrl-C or a fatal error: stop every worker now
-            _release(pool, processes_of(pool))
+            _release(pool.executor, pool.processes())
             raise
         if outcome.broken:
-            self._diagnose(pool, processes, slots, workers, outcome)
+            self._diagnose(pool.executor, processes, pool.slots, workers, outcome)
             outcome.lost = [r for f, r in futures.items() if not _succeeded(f)]
-            _release(pool, processes)
+            _release(pool.executor, processes)
+        elif method == "fork" or workers != self.workers:
+            pool.shutdown()  # a retry's one-worker pool is not kept
         else:
-            pool.shutdown(wait=True)
+            give_back(pool, method)
         _let_threads_exit(threads)
         return outcome
 
@@ -353,10 +355,6 @@ def _let_threads_exit(before: int) -> None:
     deadline = time.monotonic() + THREAD_EXIT_S
     while _os_threads() > before and time.monotonic() < deadline:
         time.sleep(0.001)
-
-
-def processes_of(pool: ProcessPoolExecutor) -> list:
-    return list((getattr(pool, "_processes", None) or {}).values())
 
 
 def _succeeded(future) -> bool:

@@ -19,7 +19,8 @@ import pytest
 from pydrake.systems.primitives import MatrixGain
 
 from diagrams.closed_loop import assemble_closed_loop
-from diagrams.monte_carlo import run_monte_carlo
+from diagrams.monte_carlo import run_monte_carlo, worker_pool
+from diagrams.monte_carlo.worker_pool import idle_worker_pids, shutdown_worker_pools
 from diagrams.monte_carlo.records import ERROR, STAGE_BUDGET, STAGE_JUDGE, STAGE_WORKER, SUCCESS
 from diagrams.monte_carlo.session import JUDGE_OVERRUN
 from diagrams.tracking_judge import TrackingJudge
@@ -131,9 +132,35 @@ class _BuildsOnlyIn:
 
 
 @pytest.mark.timeout(HANG_GUARD_S)
-def test_no_worker_process_outlives_a_batch():
+def test_the_next_batch_reuses_the_workers_and_none_outlives_their_idle_time(monkeypatch):
+    shutdown_worker_pools()
     before = workers_of(os.getpid())
-    run_monte_carlo(_StableLoop(), _judge(), _samples(12), _options())
+    first = run_monte_carlo(_StableLoop(), _judge(), _samples(12), _options())
+    kept = set(idle_worker_pids())
+    assert len(kept) == 2 and kept <= workers_of(os.getpid())
+    second = run_monte_carlo(_StableLoop(nan_above=True), _judge(), _samples(12), _options())
+    assert set(idle_worker_pids()) == kept  # the same processes ran the other closed loop
+    assert np.array_equal(first.final_states, second.final_states)
+    monkeypatch.setattr(worker_pool, "IDLE_S", 0.2)
+    run_monte_carlo(_StableLoop(), _judge(), _samples(4), _options())
+    deadline = time.monotonic() + 30
+    while workers_of(os.getpid()) - before and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not workers_of(os.getpid()) - before and not idle_worker_pids()
+
+
+@pytest.mark.timeout(HANG_GUARD_S)
+def test_a_batch_that_breaks_its_pool_leaves_no_worker_behind(tmp_path):
+    shutdown_worker_pools()
+    before = workers_of(os.getpid())
+    run_monte_carlo(_StableLoop(), _judge(), _samples(4), _options())
+    reused = set(idle_worker_pids())
+    judge = _KillingJudge(_judge(), victim=4, markers=str(tmp_path), times=1)
+    result = run_monte_carlo(_StableLoop(), judge, _samples(12), _options())
+    killed = {int(marker.name.split("-")[-1]) for marker in tmp_path.glob("kill-*")}
+    assert result.num_errors == 0 and len(killed) == 1 and killed <= reused
+    assert not (reused & set(idle_worker_pids()))  # the broken pool was stopped, not kept
+    shutdown_worker_pools()
     assert workers_of(os.getpid()) <= before
 
 
