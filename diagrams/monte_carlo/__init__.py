@@ -58,7 +58,6 @@ session.py         ``SimulationSession`` (one Simulator, many runs), ``simulate_
 batch.py           ``Batch``: what every backend receives
 backends.py        which backend runs a batch
 pool_backend.py    the supervised process pool (the default), pool_worker.py its worker side
-worker_pool.py     worker processes kept between batches, ``shutdown_worker_pools``
 dask_backend.py    supervised chunks on a Dask cluster, dask_worker.py its worker side
 executor_backend.py  chunks on any caller's ``concurrent.futures.Executor``
 """
@@ -92,7 +91,6 @@ from diagrams.monte_carlo.session import (
     SimulationSession,
     simulate_chunk,
 )
-from diagrams.monte_carlo.worker_pool import shutdown_worker_pools
 
 __all__ = [
     "BOUND_METRICS", "ERROR", "FAILURE", "INPUT_SIGNAL", "STAGES", "STAGE_BUDGET",
@@ -100,5 +98,5 @@ __all__ = [
     "STATE_SIGNAL", "SUCCESS", "TRACKING_ERROR_SIGNAL", "VERDICTS", "ChunkResult",
     "ClosedLoopFactory", "InputBoundSummary", "Judge", "LoggedSignal", "MonteCarloOptions",
     "MonteCarloResult", "MonteCarloSamples", "RunRecord", "SampleError", "SimulationSession",
-    "Verdict", "run_monte_carlo", "shutdown_worker_pools", "simulate_chunk",
+    "Verdict", "run_monte_carlo", "simulate_chunk",
 ]

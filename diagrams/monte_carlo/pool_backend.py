@@ -34,7 +34,7 @@ the workers are forked from multiprocessing's fork server, a process started
 fresh (fork + exec) that runs nothing but forks; it imports PRELOAD once when
 it starts, so a worker starts with Drake and its own code already imported.
 
-Under "forkserver" and "spawn" the workers outlive the batch (worker_pool.py):
+Under "forkserver" and "spawn" the workers outlive the batch (systems/process_pools.py):
 the next batch of the same worker count reuses them, and they stop after a
 minute without work, at exit, or when a batch breaks or is interrupted. The
 batch is pickled once and sent with each chunk; a worker builds its closed loop
@@ -45,7 +45,6 @@ parent's already built session (nothing pickles).
 from __future__ import annotations
 
 import logging
-import multiprocessing
 import os
 import pickle
 import signal
@@ -58,11 +57,18 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 
 from diagrams.monte_carlo.batch import Batch
-from diagrams.monte_carlo.pool_worker import BUILDING, FIELDS, JUDGING, pool_task
+from diagrams.monte_carlo.pool_worker import BUILDING, FIELDS, IDLE, JUDGING, init_worker, pool_task
 from diagrams.monte_carlo.records import STAGE_BUDGET, STAGE_JUDGE, STAGE_WORKER, SampleError
 from diagrams.monte_carlo.session import ChunkResult, describe, kill_after_s, overrun_error
-from diagrams.monte_carlo.worker_pool import LivePool, acquire, give_back, shutdown_worker_pools
 from systems.errors import ClosedLoopBuildError, ExecutorStartError
+from systems.process_pools import (
+    LivePool,
+    acquire,
+    give_back,
+    preload,
+    shutdown_process_pools,
+    worker_context,
+)
 
 _log = logging.getLogger(__name__)
 
@@ -79,6 +85,7 @@ PRELOAD = ("diagrams.monte_carlo.pool_worker", "diagrams.closed_loop", "diagrams
 """What the fork server imports when it starts (multiprocessing's forkserver preload): the
 worker's code with Drake and numpy, and the closed loops and judge the toolkit ships (a module
 that fails to import is skipped). The caller's main module is imported by each worker."""
+preload(PRELOAD)
 
 MAX_CRASHED_SAMPLES = 3
 MAX_UNEXPLAINED_BREAKS = 3
@@ -199,27 +206,29 @@ class SupervisedPool:
         method = self.batch.options.start_method
         threads = _os_threads()
         if method == "fork":  # a fresh pool inherits this batch and its built session
-            shutdown_worker_pools()  # a fork must not copy an idle pool's threads
-            pool, task = LivePool(self.context, workers, self.batch), (None, None)
+            shutdown_process_pools()  # a fork must not copy an idle pool's threads
+            pool, task = _new_pool(self.context, workers, self.batch), (None, None)
         else:  # the workers of earlier batches, given this one by token
-            pool, task = acquire(self.context, method, workers), (self.token, self.payload)
+            pool = acquire(("monte carlo", method, workers),
+                           lambda: _new_pool(self.context, workers))
+            task = (self.token, self.payload)
         futures, outcome = {}, _PoolOutcome()
         try:
             for start, stop in ranges:
                 futures[pool.executor.submit(pool_task, *task, start, stop)] = (start, stop)
             processes = pool.processes()
-            self._supervise(futures, pool.slots, workers, processes, outcome)
+            self._supervise(futures, pool.state, workers, processes, outcome)
         except BaseException:  # Ctrl-C or a fatal error: stop every worker now
             _release(pool.executor, pool.processes())
             raise
         if outcome.broken:
-            self._diagnose(pool.executor, processes, pool.slots, workers, outcome)
+            self._diagnose(pool.executor, processes, pool.state, workers, outcome)
             outcome.lost = [r for f, r in futures.items() if not _succeeded(f)]
             _release(pool.executor, processes)
         elif method == "fork" or workers != self.workers:
             pool.shutdown()  # a retry's one-worker pool is not kept
         else:
-            give_back(pool, method)
+            give_back(("monte carlo", method, workers), pool)
         _let_threads_exit(threads)
         return outcome
 
@@ -317,13 +326,13 @@ def _notice_dead_workers(processes: list, outcome: _PoolOutcome) -> None:
         outcome.broken = True
 
 
-def worker_context(method: str):
-    """The multiprocessing context of start ``method``; under "forkserver" the server imports
-    PRELOAD when it starts (nothing changes for a server already running)."""
-    context = multiprocessing.get_context(method)
-    if method == "forkserver":
-        context.set_forkserver_preload(list(PRELOAD))
-    return context
+def _new_pool(context, workers: int, batch: Batch | None = None) -> LivePool:
+    """A pool whose workers claim the slots of its state (``batch``: under "fork" only)."""
+    slots = context.Array("d", FIELDS * workers, lock=False)
+    for k in range(workers):
+        slots[FIELDS * k], slots[FIELDS * k + 1] = -1.0, IDLE
+    counter = context.Value("i", 0)
+    return LivePool(context, workers, init_worker, (slots, counter, batch), state=slots)
 
 
 def _release(pool: ProcessPoolExecutor, processes: list) -> None:

@@ -9,7 +9,7 @@ and -2 while the worker builds its closed loop. A worker ignores SIGINT (the
 parent handles Ctrl-C and stops it) and asks the kernel to kill it if the
 parent dies (Linux ``PR_SET_PDEATHSIG``).
 
-A worker outlives its batch (worker_pool.py): each task names its batch by a
+A worker outlives its batch (systems/process_pools.py): each task names its batch by a
 token and carries it pickled; the worker unpickles and builds it only when the
 token is new to it, and then holds that batch alone. Under "fork" the batch is
 the initializer's, inherited with the parent's built session.

@@ -20,18 +20,24 @@ from it), solves each, serially or on a process pool (``workers`` or a
 is not "failed" (ties: the earliest start); if every solve raised, SolverFailedError lists
 their statuses. The guesses come from one seeded Generator in the calling process and each
 solve is deterministic, so the result does not depend on the number of workers.
+
+The worker processes (``workers`` > 1, no executor) are forked from a fork server, never from
+the caller (which may run threads), and are kept for the next multi-start
+(systems/process_pools.py); a script that uses them must guard its top level with
+``if __name__ == "__main__":``, or it is refused with an ExecutorStartError saying so.
 """
 
 from __future__ import annotations
 
 import logging
-import multiprocessing
 import pickle
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor
+from concurrent.futures.process import BrokenProcessPool
 
 import numpy as np
 
-from systems.errors import DimensionError, ParameterError, SolverFailedError
+from systems.errors import DimensionError, ExecutorStartError, ParameterError, SolverFailedError
+from systems.process_pools import LivePool, acquire, give_back, preload, worker_context
 from systems.progress import ProgressCallback
 from systems.trajopt.guess import start_guesses
 from systems.trajopt.hermite_simpson_collocation import solve_collocation
@@ -52,6 +58,10 @@ from systems.trajopt.single_shooting import solve_single_shooting
 from systems.validation import instance_of
 
 _log = logging.getLogger(__name__)
+
+START_METHOD = "forkserver"
+"""How multi-start workers start: forked from a fork server that has imported this module."""
+preload(("systems.trajopt.solve",))
 
 
 def solve_trajectory(
@@ -183,23 +193,32 @@ def _run(problem, options, guesses, executor: Executor | None, workers: int,
             f"solve_multistart: the problem cannot be sent to worker processes ({error}); "
             "define its plant and path-constraint functions at module level, or use "
             "workers=1") from None
-    own = executor is None
-    pool = executor or ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
-    futures = [pool.submit(solve_start, problem, options, guess) for _, guess in guesses]
+    key = ("multi-start", START_METHOD, workers)
+    pool = None if executor is not None else acquire(
+        key, lambda: LivePool(worker_context(START_METHOD), workers))
+    submit = executor.submit if pool is None else pool.executor.submit
+    futures = [submit(solve_start, problem, options, guess) for _, guess in guesses]
     try:
         outcomes = []
         for i, future in enumerate(futures):
             outcomes.append(future.result())
             if progress is not None:
                 progress("multi-start", i + 1, len(guesses))
-        return outcomes
+    except BrokenProcessPool:
+        pool.shutdown()
+        raise ExecutorStartError(
+            "solve_multistart: its worker processes died (their own error is on stderr). Each "
+            "worker imports the main script again: guard its top-level code with `if __name__ "
+            "== \"__main__\":`, or use MultiStartOptions(workers=1)") from None
     except BaseException:
         for future in futures:
             future.cancel()
+        if pool is not None:
+            pool.shutdown()
         raise
-    finally:
-        if own:
-            pool.shutdown(wait=True, cancel_futures=True)
+    if pool is not None:
+        give_back(key, pool)
+    return outcomes
 
 
 def solve_multistart(

@@ -2,12 +2,17 @@
 
 import dataclasses
 import multiprocessing
+import os
+import subprocess
+import sys
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from systems.errors import ParameterError
+from systems.process_pools import idle_worker_pids, shutdown_process_pools
 from systems.trajopt import (
     CollocationOptions,
     MultipleShootingOptions,
@@ -19,6 +24,7 @@ from systems.trajopt import (
 from systems.trajopt.catalog import make_problem, pendulum_swing_up
 from systems.trajopt.guess import straight_line
 
+ROOT = Path(__file__).resolve().parents[2]
 CARTPOLE_TARGET = 34.0
 """The issue's bound for the cart-pole at N = 40 by Hermite-Simpson (CasADi found 33.79)."""
 
@@ -85,3 +91,48 @@ def test_solve_trajectory_takes_the_multistart_option():
     best = solve_trajectory(problem, CollocationOptions(), guess,
                             multistart=MultiStartOptions(starts=2))
     assert best.cost <= solve_trajectory(problem, CollocationOptions(), guess).cost + 1e-12
+
+
+def test_workers_give_the_serial_result_and_are_kept_for_the_next_multistart():
+    problem = pendulum_swing_up(num_segments=10)
+    multistart = MultiStartOptions(starts=3, seed=1)
+    serial = solve_multistart(problem, CollocationOptions(), multistart)
+    shutdown_process_pools()
+    pooled = solve_multistart(problem, CollocationOptions(),
+                              dataclasses.replace(multistart, workers=2))
+    kept = set(idle_worker_pids())
+    again = solve_multistart(problem, CollocationOptions(),
+                             dataclasses.replace(multistart, workers=2))
+    assert len(kept) == 2 and set(idle_worker_pids()) == kept
+    for result in (pooled, again):
+        assert [r.cost for r in result.starts] == [r.cost for r in serial.starts]
+        np.testing.assert_array_equal(result.best.states, serial.best.states)
+    shutdown_process_pools()
+    assert not idle_worker_pids()
+
+
+UNGUARDED_SCRIPT = """
+from systems.errors import ExecutorStartError
+from systems.trajopt import CollocationOptions, MultiStartOptions, solve_multistart
+from systems.trajopt.catalog import pendulum_swing_up
+
+print("top level", flush=True)
+try:  # no `if __name__ == "__main__":`: every worker runs this again while it starts
+    solve_multistart(pendulum_swing_up(num_segments=10), CollocationOptions(),
+                     MultiStartOptions(starts=2, workers=2))
+except ExecutorStartError as error:
+    print("refused:", error, flush=True)
+    raise SystemExit(4)
+"""
+
+
+@pytest.mark.timeout(240)
+def test_a_script_without_a_main_guard_is_refused_in_one_line_with_the_fix(tmp_path):
+    script = tmp_path / "unguarded.py"
+    script.write_text(UNGUARDED_SCRIPT)
+    done = subprocess.run([sys.executable, str(script)], cwd=ROOT, capture_output=True,
+                          text=True, env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=200)
+    assert done.returncode == 4, done.stdout + done.stderr
+    refusal = [line for line in done.stdout.splitlines() if line.startswith("refused:")]
+    assert len(refusal) == 1 and 'if __name__ == "__main__":' in refusal[0]
+    assert "workers=1" in refusal[0]

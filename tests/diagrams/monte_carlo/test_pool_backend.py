@@ -19,12 +19,13 @@ import pytest
 from pydrake.systems.primitives import MatrixGain
 
 from diagrams.closed_loop import assemble_closed_loop
-from diagrams.monte_carlo import run_monte_carlo, worker_pool
-from diagrams.monte_carlo.worker_pool import idle_worker_pids, shutdown_worker_pools
+from diagrams.monte_carlo import run_monte_carlo
 from diagrams.monte_carlo.records import ERROR, STAGE_BUDGET, STAGE_JUDGE, STAGE_WORKER, SUCCESS
 from diagrams.monte_carlo.session import JUDGE_OVERRUN
 from diagrams.tracking_judge import TrackingJudge
+from systems import process_pools
 from systems.errors import ClosedLoopBuildError, MonteCarloInterrupted
+from systems.process_pools import idle_worker_pids, shutdown_process_pools
 from tests.diagrams.monte_carlo.fault_loops import HangingJudge as _HangingJudge
 from tests.diagrams.monte_carlo.fault_loops import InterruptingJudge as _InterruptingJudge
 from tests.diagrams.monte_carlo.fault_loops import KillingJudge as _KillingJudge
@@ -133,7 +134,7 @@ class _BuildsOnlyIn:
 
 @pytest.mark.timeout(HANG_GUARD_S)
 def test_the_next_batch_reuses_the_workers_and_none_outlives_their_idle_time(monkeypatch):
-    shutdown_worker_pools()
+    shutdown_process_pools()
     before = workers_of(os.getpid())
     first = run_monte_carlo(_StableLoop(), _judge(), _samples(12), _options())
     kept = set(idle_worker_pids())
@@ -141,7 +142,7 @@ def test_the_next_batch_reuses_the_workers_and_none_outlives_their_idle_time(mon
     second = run_monte_carlo(_StableLoop(nan_above=True), _judge(), _samples(12), _options())
     assert set(idle_worker_pids()) == kept  # the same processes ran the other closed loop
     assert np.array_equal(first.final_states, second.final_states)
-    monkeypatch.setattr(worker_pool, "IDLE_S", 0.2)
+    monkeypatch.setattr(process_pools, "IDLE_S", 0.2)
     run_monte_carlo(_StableLoop(), _judge(), _samples(4), _options())
     deadline = time.monotonic() + 30
     while workers_of(os.getpid()) - before and time.monotonic() < deadline:
@@ -151,7 +152,7 @@ def test_the_next_batch_reuses_the_workers_and_none_outlives_their_idle_time(mon
 
 @pytest.mark.timeout(HANG_GUARD_S)
 def test_a_batch_that_breaks_its_pool_leaves_no_worker_behind(tmp_path):
-    shutdown_worker_pools()
+    shutdown_process_pools()
     before = workers_of(os.getpid())
     run_monte_carlo(_StableLoop(), _judge(), _samples(4), _options())
     reused = set(idle_worker_pids())
@@ -160,7 +161,7 @@ def test_a_batch_that_breaks_its_pool_leaves_no_worker_behind(tmp_path):
     killed = {int(marker.name.split("-")[-1]) for marker in tmp_path.glob("kill-*")}
     assert result.num_errors == 0 and len(killed) == 1 and killed <= reused
     assert not (reused & set(idle_worker_pids()))  # the broken pool was stopped, not kept
-    shutdown_worker_pools()
+    shutdown_process_pools()
     assert workers_of(os.getpid()) <= before
 
 
