@@ -58,6 +58,19 @@ class StudyCheckError(ToolkitError, RuntimeError):
     """A study's own check failed (a reference missed its goal, a success rate fell short...)."""
 
 
+class UnobservableError(ToolkitError, ValueError):
+    """A measurement model cannot reconstruct the state: (A, C) fails the observability rank
+    test at the goal or along the reference (systems/estimation/observability.py).
+
+    ``where`` says where ("goal" or "reference") and ``rank`` the rank found (n is needed).
+    """
+
+    def __init__(self, message: str, where: str = "", rank: int = -1):
+        super().__init__(message)
+        self.where = where
+        self.rank = rank
+
+
 class ParameterTypeError(ParameterError, TypeError):
     """A parameter has the wrong type (a string where a number is expected, ...)."""
 

@@ -8,6 +8,7 @@ The layers, lowest first (a module may import its own layer and the ones below):
     plants         systems.plants
     trajopt        systems.trajopt
     lqr | abcd     systems.lqr, systems.abcd (side by side: neither imports the other)
+    estimation     systems.estimation (output feedback: builds on systems.lqr)
     diagrams       diagrams
     studies        studies
 
@@ -36,6 +37,7 @@ LAYERS = {
     "systems.trajopt": 2,
     "systems.lqr": 3,
     "systems.abcd": 3,
+    "systems.estimation": 3.5,
     "diagrams": 4,
     "studies": 5,
 }

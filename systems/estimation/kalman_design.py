@@ -1,0 +1,318 @@
+"""The two-stage Kalman filter: time-varying along the reference, Drake's steady state at the goal.
+
+Joined like the two-stage tracker (systems/lqr/tracker.py), but forward in time:
+
+- stage 2 (t0 <= t < t_f): the filter Riccati equation integrated forward from
+  P(t0) = P0 on the linearization along the reference (systems/estimation/covariance.py),
+  gain L(t) = P(t) C^T V^{-1} (continuous) or M_k at the samples t_k < t_f (sampled);
+- stage 1 (t >= t_f): Drake's steady-state Kalman filter at the goal,
+  ``SteadyStateKalmanFilter(A_f, C, W, V)`` (continuous) or
+  ``DiscreteTimeSteadyStateKalmanFilter(e^{A_f T_s}, C, W_d, V)`` (sampled; Drake's
+  predictor gain L_d = A_d M_inf gives the update gain M_inf = A_d^{-1} L_d).
+
+The estimate x̂ obeys the nonlinear model, corrected by the innovation (an extended
+Kalman filter whose gains are scheduled along the reference, as the tracker's are):
+x̂' = f(x̂, u) + L(t) (y - C x̂) (continuous) or x̂' = f(x̂, u) between samples and
+x̂ <- x̂ + M_k (y_k - C x̂) at each t_k (sampled). ``KalmanFilterDesign.covariance(t)``
+is the predicted covariance of x - x̂ (the band of the estimation-error figure and the
+NEES's normalizer).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.controllers import (
+    DiscreteTimeLinearQuadraticRegulator,
+    LinearQuadraticRegulator,
+)
+from pydrake.systems.estimators import (
+    DiscreteTimeSteadyStateKalmanFilter,
+    SteadyStateKalmanFilter,
+)
+from pydrake.trajectories import PiecewisePolynomial
+
+from systems.errors import DimensionError, SolverFailedError
+from systems.estimation import covariance as cov
+from systems.estimation.measurement import MeasurementModel, ProcessNoise
+from systems.estimation.observability import check_observable_along, check_observable_at_goal
+from systems.lqr.piecewise import from_arrays
+from systems.lqr.stage2 import check_reference_matches
+from systems.plants.plant import Plant
+from systems.trajopt.dynamics import dynamics_derivatives
+from systems.trajopt.reference import Reference
+from systems.validation import finite_array, instance_of, positive_real
+from systems.weights import validated_positive_semidefinite
+
+_log = logging.getLogger(__name__)
+
+GAIN_KNOT_SPACING = 0.01
+"""Seconds between the knots of the cubic Hermite L(t) (the Riccati grid is finer)."""
+
+STEADY_STATE_MISMATCH = 1e-6
+"""Largest relative difference accepted between Drake's steady-state gain and ours."""
+
+
+@dataclass(frozen=True, eq=False)
+class KalmanFilterOptions:
+    """Options of :func:`design_kalman_filter`.
+
+    Attributes
+    ----------
+    P0 : array_like (n, n)
+        Covariance of the initial estimation error x(t0) - x̂(t0), positive semidefinite.
+    initial_estimate : array_like (n,), optional
+        x̂(t0); default x_ref(t0).
+    covariance_horizon : float
+        Seconds after t_f over which the fixed-gain covariance is propagated (then held,
+        or repeated sample by sample when sampled).
+    check_observability : bool
+        Run the rank tests (goal and reference); False only to study an unobservable case.
+    riccati_step : float
+        RK4 step of the continuous filter Riccati equation, in seconds (the sampled filter
+        takes ``SUBSTEPS_PER_SAMPLE`` steps per sample period).
+    """
+
+    P0: np.ndarray
+    initial_estimate: np.ndarray | None = None
+    covariance_horizon: float = 5.0
+    check_observability: bool = True
+    riccati_step: float = 0.002
+
+    def __post_init__(self):
+        P0 = finite_array(self.P0, "KalmanFilterOptions.P0", (None, None))
+        object.__setattr__(self, "P0", P0)
+        if self.initial_estimate is not None:
+            object.__setattr__(self, "initial_estimate", finite_array(
+                self.initial_estimate, "KalmanFilterOptions.initial_estimate", (None,)))
+        object.__setattr__(self, "covariance_horizon", positive_real(
+            self.covariance_horizon, "KalmanFilterOptions.covariance_horizon"))
+        instance_of(self.check_observability, "KalmanFilterOptions.check_observability",
+                    (bool, np.bool_))
+        object.__setattr__(self, "riccati_step", positive_real(
+            self.riccati_step, "KalmanFilterOptions.riccati_step"))
+
+
+@dataclass(frozen=True, eq=False)
+class KalmanFilterDesign:
+    """The two-stage filter as plain data (module docstring).
+
+    Attributes
+    ----------
+    measurement : MeasurementModel
+    process_noise : ProcessNoise
+    initial_estimate, P0 : ndarray
+        x̂(t0) and the covariance of x(t0) - x̂(t0).
+    t0, t_f : float
+    x_f, u_f, A_f : ndarray
+        The goal and the plant's Jacobian there.
+    gain_trajectory : PiecewisePolynomial or None
+        L(t) on [t0, t_f] (continuous measurement), cubic Hermite in P.
+    sample_times, sample_gains : ndarray
+        t_k < t_f and M_k (K, n, p) (sampled measurement; empty when continuous).
+    steady_gain : ndarray (n, p)
+        L_inf (continuous) or M_inf (sampled), from Drake's steady-state filter.
+    steady_covariance : ndarray (n, n)
+        The stationary P (continuous) or a-priori P^- (sampled) of the goal.
+    covariance_times, covariances : ndarray
+        The predicted covariance of x - x̂ on a grid (a time listed twice is a jump).
+    """
+
+    measurement: MeasurementModel
+    process_noise: ProcessNoise
+    initial_estimate: np.ndarray
+    P0: np.ndarray
+    t0: float
+    t_f: float
+    x_f: np.ndarray
+    u_f: np.ndarray
+    A_f: np.ndarray
+    gain_trajectory: PiecewisePolynomial | None
+    sample_times: np.ndarray
+    sample_gains: np.ndarray
+    steady_gain: np.ndarray
+    steady_covariance: np.ndarray
+    covariance_times: np.ndarray
+    covariances: np.ndarray
+
+    @property
+    def num_states(self) -> int:
+        return int(self.P0.shape[0])
+
+    @property
+    def sampled(self) -> bool:
+        return self.measurement.sampled
+
+    def gain(self, t: float) -> np.ndarray:
+        """L(t) (continuous) or the update gain of the sample at t (sampled); steady from t_f."""
+        if t >= self.t_f:
+            return self.steady_gain.copy()
+        if self.gain_trajectory is not None:
+            return self.gain_trajectory.value(t)
+        k = int(np.clip(round((t - self.t0) / self.measurement.sample_period), 0,
+                        self.sample_times.size - 1))
+        return self.sample_gains[k].copy()
+
+    def covariance(self, t: float) -> np.ndarray:
+        """Predicted covariance of x(t) - x̂(t) (after the update at a sample time)."""
+        times = self.covariance_times
+        if self.sampled and t > times[-1]:
+            period = self.measurement.sample_period
+            t = times[-1] - period + np.mod(t - times[-1], period)
+        return cov.interpolate(times, self.covariances, float(t))
+
+    def three_sigma(self, times) -> np.ndarray:
+        """3 sqrt(diag P(t)) at each time, shape (n, len(times)): the band of the figure."""
+        return np.column_stack([3.0 * np.sqrt(np.maximum(np.diag(self.covariance(t)), 0.0))
+                                for t in np.asarray(times, dtype=float).reshape(-1)])
+
+
+def design_kalman_filter(plant: Plant, reference: Reference, measurement: MeasurementModel,
+                         process_noise: ProcessNoise, options: KalmanFilterOptions,
+                         goal_state=None, goal_input=None) -> KalmanFilterDesign:
+    """The two-stage Kalman filter of ``plant`` along ``reference`` (module docstring).
+
+    Parameters
+    ----------
+    plant : Plant
+    reference : Reference
+    measurement : MeasurementModel
+        C (p, n), V; continuous or sampled.
+    process_noise : ProcessNoise
+        W (n, n), the PSD of w in x' = f(x, u) + w.
+    options : KalmanFilterOptions
+    goal_state, goal_input : array_like, optional
+        (x_f, u_f) of the steady-state stage; default the reference's goal (or last knot)
+        and u_ref(t_f). The LQG design passes the tracker's.
+
+    Returns
+    -------
+    KalmanFilterDesign
+
+    Raises
+    ------
+    UnobservableError
+        (A_f, C) at the goal or the linearization along the reference is not observable.
+    DimensionError, MatrixConditionError, IdentityMismatchError
+        Sizes that do not match the plant, P0 or W not positive semidefinite, a reference
+        of another plant.
+    SolverFailedError
+        Drake's steady-state filter fails, or disagrees with the algebraic Riccati equation.
+    """
+    instance_of(plant, "design_kalman_filter plant", Plant)
+    instance_of(measurement, "design_kalman_filter measurement", MeasurementModel)
+    instance_of(process_noise, "design_kalman_filter process_noise", ProcessNoise)
+    instance_of(options, "design_kalman_filter options", KalmanFilterOptions)
+    check_reference_matches(plant, reference)
+    measurement.check_plant(plant)
+    if process_noise.num_states != plant.n:
+        raise DimensionError(f"ProcessNoise.W is {process_noise.num_states} x "
+                             f"{process_noise.num_states}; {plant.name} has n = {plant.n}")
+    P0 = validated_positive_semidefinite(options.P0, plant.n, "KalmanFilterOptions.P0")
+    x_hat0 = reference.x(reference.t0) if options.initial_estimate is None \
+        else finite_array(options.initial_estimate, "initial_estimate", (plant.n,))
+    x_f = reference.x_final if goal_state is None else finite_array(goal_state, "goal_state",
+                                                                    (plant.n,))
+    u_f = reference.u_final if goal_input is None else finite_array(goal_input, "goal_input",
+                                                                    (plant.m,))
+    A_f = plant.jacobians(x_f, u_f)[0]
+    C = measurement.C
+    t0, t_f = reference.t0, reference.t_f
+
+    x_ref, u_ref = reference.state_trajectory(), reference.input_trajectory()
+    derivatives = dynamics_derivatives(plant, "generated")
+
+    def jacobian(times):
+        times = np.minimum(times, t_f)
+        return derivatives(x_ref.vector_values(times), u_ref.vector_values(times))[1]
+
+    if measurement.sampled:
+        samples = max(1, int(np.ceil((t_f - t0) / measurement.sample_period - 1e-9)))
+        grid = cov.JacobianGrid(jacobian, t0, t0 + samples * measurement.sample_period,
+                                measurement.sample_period / cov.SUBSTEPS_PER_SAMPLE)
+    else:
+        grid = cov.JacobianGrid(jacobian, t0, t_f, options.riccati_step)
+    if options.check_observability:
+        check_observable_at_goal(plant, A_f, C)
+        check_observable_along(plant, grid, C)
+    common = dict(measurement=measurement, process_noise=process_noise, initial_estimate=x_hat0,
+                  P0=P0, t0=t0, t_f=t_f, x_f=x_f, u_f=u_f, A_f=A_f)
+    try:
+        if measurement.sampled:
+            return _sampled_design(grid, common, options.covariance_horizon, plant.name)
+        return _continuous_design(grid, common, options.covariance_horizon, plant.name)
+    except FloatingPointError as error:
+        raise SolverFailedError(f"the Kalman filter of {plant.name}: {error}; lower "
+                                "KalmanFilterOptions.riccati_step or raise V",
+                                status="riccati_diverged") from error
+
+
+def _continuous_design(grid, common: dict, horizon: float, name: str) -> KalmanFilterDesign:
+    C, V = common["measurement"].C, common["measurement"].V
+    W, A_f = common["process_noise"].W, common["A_f"]
+    times, P, dP = cov.continuous_riccati(grid, common["P0"], C, V, W)
+    CtVinv = np.linalg.solve(V, C).T
+    stride = max(1, int(round(GAIN_KNOT_SPACING / grid.h)))
+    knots = np.unique(np.append(np.arange(0, times.size, stride), times.size - 1))
+    gain_trajectory = from_arrays(times[knots], cov.hermite_coefficients(
+        times[knots], P[knots] @ CtVinv, dP[knots] @ CtVinv))
+    L_inf = _drake_gain(SteadyStateKalmanFilter, A_f, C, W, V, name, "continuous")
+    P_inf = cov.symmetric(LinearQuadraticRegulator(A_f.T, C.T, W, V)[1])
+    _check_agreement(L_inf, P_inf @ CtVinv, name)
+    post_t, post_P = cov.fixed_gain_continuous(A_f, C, V, W, L_inf, P[-1], common["t_f"], horizon)
+    return KalmanFilterDesign(
+        **common, gain_trajectory=gain_trajectory, sample_times=np.zeros(0),
+        sample_gains=np.zeros((0,) + L_inf.shape), steady_gain=L_inf, steady_covariance=P_inf,
+        covariance_times=np.concatenate([times, post_t]),
+        covariances=np.concatenate([P, post_P]))
+
+
+def _sampled_design(grid, common: dict, horizon: float, name: str) -> KalmanFilterDesign:
+    measurement = common["measurement"]
+    C, V, Ts = measurement.C, measurement.V, measurement.sample_period
+    W, A_f, t0, t_f = common["process_noise"].W, common["A_f"], common["t0"], common["t_f"]
+    sample_times = t0 + Ts * np.arange(grid.steps // cov.SUBSTEPS_PER_SAMPLE)
+    sample_times = sample_times[sample_times < t_f]
+    gains, times, covariances, prior = cov.sampled_riccati(grid, sample_times.size,
+                                                           common["P0"], C, V, W)
+    A_d, W_d = cov.van_loan(A_f, W, Ts)
+    L_d = _drake_gain(DiscreteTimeSteadyStateKalmanFilter, A_d, C, W_d, V, name, "sampled")
+    M_inf = np.linalg.solve(A_d, L_d)
+    P_prior_inf = cov.symmetric(DiscreteTimeLinearQuadraticRegulator(A_d.T, C.T, W_d, V)[1])
+    _check_agreement(M_inf, cov.kalman_update(P_prior_inf, C, V)[0], name)
+    first = t0 + Ts * sample_times.size
+    if sample_times.size == 0:
+        prior = common["P0"]
+    post_t, post_P = cov.fixed_gain_sampled(A_f, C, V, W, M_inf, prior, first, Ts,
+                                            max(1, int(np.ceil(horizon / Ts))))
+    if gains.size == 0:
+        gains = np.zeros((0,) + M_inf.shape)
+    return KalmanFilterDesign(
+        **common, gain_trajectory=None, sample_times=sample_times, sample_gains=gains,
+        steady_gain=M_inf, steady_covariance=P_prior_inf,
+        covariance_times=np.concatenate([times, post_t]) if times.size else post_t,
+        covariances=np.concatenate([covariances, post_P]) if times.size else post_P)
+
+
+def _drake_gain(function, A, C, W, V, name: str, kind: str) -> np.ndarray:
+    try:
+        return np.asarray(function(A, C, W, V), dtype=float)
+    except (RuntimeError, SystemExit) as error:
+        raise SolverFailedError(
+            f"Drake's {kind} steady-state Kalman filter at the goal of {name} failed "
+            f"({error}); (A_f, C) must be detectable and (A_f, W^(1/2)) stabilizable: add "
+            f"process noise on every unstable mode or measure more states",
+            status="kalman_failed") from error
+
+
+def _check_agreement(drake_gain: np.ndarray, ours: np.ndarray, name: str) -> None:
+    scale = max(1.0, float(np.max(np.abs(ours))))
+    difference = float(np.max(np.abs(drake_gain - ours)))
+    if difference > STEADY_STATE_MISMATCH * scale:
+        raise SolverFailedError(
+            f"Drake's steady-state Kalman gain at the goal of {name} differs from the "
+            f"algebraic Riccati solution by {difference:.3g}; the goal's noise model is "
+            f"ill-conditioned: scale V and W", status="kalman_mismatch")
+    _log.info("steady-state Kalman gain of %s agrees with the ARE to %.2e", name, difference)

@@ -1,0 +1,176 @@
+"""LQG tracking: the two-stage LQR tracker acting on the two-stage Kalman filter's estimate.
+
+The law is the tracker's (systems/lqr/tracker.py) with x replaced by x̂,
+
+.. math::
+
+    u(t) = u_{ref}(t) - K(t) (\\hat x - x_{ref}(t)) - k_0(t) \\quad (t < t_f), \\qquad
+    u(t) = u_f - K_\\infty (\\hat x - x_f) \\quad (t \\ge t_f),
+
+saturated to the input box when the tracker saturates, and x̂ from
+:func:`~systems.estimation.estimator.kalman_estimator_system` fed with the measurement y
+and the applied u. By the separation principle (linear plant, Gaussian noise, no
+saturation), the regulator and the filter are designed apart and the expected cost is
+the full-state LQR's plus the estimation cost,
+J = tr(S W) + tr(K^T R K P) per unit time at the goal (see :func:`stationary_costs`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.framework import Diagram, DiagramBuilder
+
+from systems.errors import DimensionError
+from systems.estimation.covariance import lyapunov
+from systems.estimation.estimator import (
+    ESTIMATE_PORT,
+    INPUT_PORT,
+    MEASUREMENT_PORT,
+    kalman_estimator_system,
+    raw_measurement_system,
+)
+from systems.estimation.kalman_design import (
+    KalmanFilterDesign,
+    KalmanFilterOptions,
+    design_kalman_filter,
+)
+from systems.estimation.measurement import MeasurementModel, ProcessNoise
+from systems.lqr.tracker import TwoStageTracker, TwoStageTrackerOptions, design_two_stage_tracker
+from systems.plants.plant import Plant
+from systems.trajopt.reference import Reference
+from systems.validation import instance_of, one_of
+
+ESTIMATORS = ("kalman", "raw")
+"""What the tracker acts on: the Kalman estimate, or the raw measurement (the baseline)."""
+
+ESTIMATED_ERROR_PORT = "estimated_tracking_error"
+
+
+@dataclass(frozen=True, eq=False)
+class LqgTracker:
+    """The two-stage tracker and the two-stage Kalman filter, designed apart (separation).
+
+    Attributes
+    ----------
+    tracker : TwoStageTracker
+    kalman : KalmanFilterDesign
+    """
+
+    tracker: TwoStageTracker
+    kalman: KalmanFilterDesign
+
+    @property
+    def measurement(self) -> MeasurementModel:
+        return self.kalman.measurement
+
+    @property
+    def process_noise(self) -> ProcessNoise:
+        return self.kalman.process_noise
+
+    def check_plant(self, plant: Plant, allow_identity_mismatch: bool = False) -> None:
+        """The tracker's check (n, m, identity) and the measurement's (columns of C)."""
+        self.tracker.check_plant(plant, allow_identity_mismatch)
+        self.measurement.check_plant(plant)
+
+    def controller_system(self, plant: Plant, estimator: str = "kalman") -> Diagram:
+        """The output-feedback controller: input "y" (p); outputs "u" (m), "x_hat" (n) and
+        "estimated_tracking_error" (x̂ - x_ref(t)).
+
+        Parameters
+        ----------
+        plant : Plant
+            The model inside the filter (the plant the design is for).
+        estimator : str
+            "kalman" (the LQG controller) or "raw" (the tracker fed
+            x_ref + C^+ (y - C x_ref), the baseline without a filter).
+
+        Raises
+        ------
+        DimensionError, IdentityMismatchError
+            Another plant than the design's.
+        """
+        one_of(estimator, "LqgTracker.controller_system estimator", ESTIMATORS)
+        self.check_plant(plant)
+        builder = DiagramBuilder()
+        if estimator == "kalman":
+            observer = builder.AddSystem(kalman_estimator_system(plant, self.kalman))
+        else:
+            observer = builder.AddSystem(raw_measurement_system(
+                self.tracker.x_ref, self.tracker.x_f, self.measurement.C, plant.m))
+        observer.set_name("estimator")
+        law = builder.AddSystem(self.tracker.controller_system())
+        law.set_name("tracker")
+        builder.Connect(observer.GetOutputPort(ESTIMATE_PORT), law.GetInputPort("x"))
+        builder.Connect(law.GetOutputPort("u"), observer.GetInputPort(INPUT_PORT))
+        builder.ExportInput(observer.GetInputPort(MEASUREMENT_PORT), MEASUREMENT_PORT)
+        builder.ExportOutput(law.GetOutputPort("u"), "u")
+        builder.ExportOutput(observer.GetOutputPort(ESTIMATE_PORT), ESTIMATE_PORT)
+        builder.ExportOutput(law.GetOutputPort("tracking_error"), ESTIMATED_ERROR_PORT)
+        diagram = builder.Build()
+        diagram.set_name(f"lqg_tracker_{estimator}")
+        return diagram
+
+
+def design_lqg_tracker(plant: Plant, reference: Reference, tracker_options: TwoStageTrackerOptions,
+                       measurement: MeasurementModel, process_noise: ProcessNoise,
+                       filter_options: KalmanFilterOptions) -> LqgTracker:
+    """The two-stage tracker and the two-stage Kalman filter along ``reference``.
+
+    Parameters
+    ----------
+    plant : Plant
+    reference : Reference
+    tracker_options : TwoStageTrackerOptions
+        Q, R, saturation, goal (as for :func:`~systems.lqr.design_two_stage_tracker`).
+    measurement : MeasurementModel
+        y = C x + v, continuous or sampled.
+    process_noise : ProcessNoise
+        w of PSD W in x' = f(x, u) + w.
+    filter_options : KalmanFilterOptions
+        P0, x̂(t0).
+
+    Returns
+    -------
+    LqgTracker
+
+    Raises
+    ------
+    UnobservableError
+        The measurement cannot reconstruct the state at the goal or along the reference.
+    NotAnEquilibriumError, DimensionError, MatrixConditionError, SolverFailedError
+        As the tracker design and :func:`design_kalman_filter` raise them.
+    """
+    instance_of(plant, "design_lqg_tracker plant", Plant)
+    tracker = design_two_stage_tracker(plant, reference, tracker_options)
+    kalman = design_kalman_filter(plant, reference, measurement, process_noise, filter_options,
+                                  goal_state=tracker.x_f, goal_input=tracker.u_f)
+    return LqgTracker(tracker=tracker, kalman=kalman)
+
+
+def stationary_costs(A, B, Q, R, K, S, L, C, V, W) -> dict[str, float]:
+    """Stationary cost rates E[x^T Q x + u^T R u] at the goal of a linear plant (continuous).
+
+    With the LQR gain K (S its Riccati solution) and the Kalman gain L (P its covariance):
+    ``"lqr"`` = tr(S W), the full-state regulator under the process noise;
+    ``"estimation"`` = tr(K^T R K P); ``"lqg"`` = their sum (separation principle), with P
+    the error covariance of the gain L from (A - L C) P + P (A - L C)^T + W + L V L^T = 0.
+    The sum is the LQG cost for the optimal L (the Kalman gain), for which x̂ and x - x̂ are
+    uncorrelated; K and S must be the LQR's.
+
+    Raises
+    ------
+    DimensionError
+        Inconsistent sizes.
+    """
+    A, B, K, L, C = (np.asarray(M, dtype=float) for M in (A, B, K, L, C))
+    n = A.shape[0]
+    if B.shape[0] != n or K.shape != (B.shape[1], n) or L.shape != (n, C.shape[0]):
+        raise DimensionError("stationary_costs: A (n, n), B (n, m), K (m, n), L (n, p), "
+                             "C (p, n) expected")
+    closed = A - L @ C
+    P = lyapunov(closed, W + L @ V @ L.T)
+    lqr = float(np.trace(np.asarray(S) @ W))
+    estimation = float(np.trace(K.T @ np.asarray(R) @ K @ P))
+    return {"lqr": lqr, "estimation": estimation, "lqg": lqr + estimation}
