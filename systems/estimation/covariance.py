@@ -215,7 +215,7 @@ def fixed_gain_sampled(A, C, V, W, M, P_prior, first_sample: float, sample_perio
 
 def interpolate(times: np.ndarray, values: np.ndarray, t: float) -> np.ndarray:
     """Linear interpolation, right-continuous at repeated times (a jump), held at both ends."""
-    if t <= times[0]:
+    if t < times[0]:
         return values[0].copy()
     if t >= times[-1]:
         return values[-1].copy()

@@ -27,7 +27,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from systems.errors import DimensionError
 from systems.estimation.kalman_design import KalmanFilterDesign
-from systems.lqr.piecewise import affine_combination, held_after
+from systems.lqr.piecewise import affine_combination, held_after, scaled
 from systems.plants.plant import Plant
 from systems.validation import instance_of
 
@@ -137,8 +137,7 @@ def raw_measurement_system(x_ref: PiecewisePolynomial, x_f, C, num_inputs: int) 
     held = held_after(x_ref, x_f)
     breaks = [held.start_time(), held.end_time()]
     constant = PiecewisePolynomial.ZeroOrderHold(breaks, np.stack([projector, projector], -1))
-    offset = affine_combination([PiecewisePolynomial(np.zeros((C.shape[1], 1)))],
-                                [(constant, held)])
+    offset = affine_combination([scaled(held, 0.0)], [(constant, held)])
     builder = DiagramBuilder()
     law = builder.AddSystem(_stateless_affine(PiecewisePolynomial(pinv), offset))
     law.set_name("raw_measurement")
