@@ -123,7 +123,7 @@ def test_the_pages_have_the_examples_their_tests_check():
     assert {"quick-start", "add-a-plant", "add-a-plant-from-drake", "cart-pole-sdf",
             "cart-pole-abstraction", "dask", "tuning", "animation", "abstraction-on-an-executor",
             "every-method", "monte-carlo", "file-format", "conventions",
-            "main-job-list"} <= set(EXAMPLES)
+            "main-job-list", "lqg-pendulum"} <= set(EXAMPLES)
     assert EXAMPLES["quick-start"]["page"] == "README.md"
     for name, example in EXAMPLES.items():
         assert example["continues"] is None or example["continues"] in EXAMPLES, name
@@ -243,6 +243,14 @@ def test_animation_example_records_both_runs():
     replay = namespace["replay"]
     assert replay.labels == ("run 0", "run 1") and replay.frames > 100
     assert replay.path.is_file() and "30 fps" in namespace["PRINTED"]
+
+
+def test_lqg_example_filter_is_consistent_and_reports_its_band():
+    namespace = _run("lqg-pendulum")
+    band, result = namespace["band"], namespace["result"]
+    assert not result.errors and band.fraction_inside >= 0.7
+    assert np.all(namespace["lqg"].kalman.three_sigma([1.0]) > 0)
+    assert "mean NEES" in namespace["PRINTED"]
 
 
 def test_file_format_example_refuses_another_plant_and_another_kind():

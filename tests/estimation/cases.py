@@ -6,9 +6,8 @@ import dataclasses
 import numpy as np
 
 from systems.box import Box
-from systems.plants import Pendulum, Plant
+from systems.plants import Plant
 from systems.trajopt import CollocationOptions, solve_trajectory
-from systems.trajopt.catalog import cartpole_swing_up, pendulum_swing_up
 from systems.trajopt.reference import Reference
 
 

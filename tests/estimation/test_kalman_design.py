@@ -3,8 +3,8 @@ steady states of scalar and double-integrator plants, the sampled recursion by h
 
 import numpy as np
 import pytest
-from pydrake.systems.estimators import SteadyStateKalmanFilter
 from pydrake.systems.analysis import DiscreteTimeApproximation
+from pydrake.systems.estimators import SteadyStateKalmanFilter
 from pydrake.systems.primitives import LinearSystem
 
 from systems.errors import DimensionError, MatrixConditionError
