@@ -16,7 +16,8 @@ prior mean: ``KalmanFilterOptions.initial_estimate`` at t0) whenever the runner 
 initial state, so each run starts from the filter's prior.
 
 ``lqg_samples`` draws initial states x0 ~ N(x̂(t0), P0) and noise seeds (reproducible);
-``estimation_errors`` and ``lqg_nees_band`` read the kept runs of a Monte-Carlo result;
+``estimation_errors``, ``estimation_error_series`` (errors with the predicted 3-sigma band,
+for a figure) and ``lqg_nees_band`` read the kept runs of a Monte-Carlo result;
 ``LqgJudge`` adds the estimation metrics to the tracking verdict.
 """
 
@@ -231,6 +232,36 @@ def estimation_errors(records, times) -> np.ndarray:
     return np.array(errors)
 
 
+@dataclass(frozen=True)
+class EstimationErrorSeries:
+    """Estimation errors of runs on a time grid, with the filter's predicted band.
+
+    Attributes
+    ----------
+    times : ndarray (K,)
+    errors : ndarray (N, n, K)
+        x - x̂ of each run.
+    three_sigma : ndarray (n, K)
+        3 sqrt(diag P(t)): about 99.7 % of a consistent filter's errors lie inside.
+    """
+
+    times: np.ndarray
+    errors: np.ndarray
+    three_sigma: np.ndarray
+
+    @property
+    def fraction_inside(self) -> float:
+        """Fraction of the error samples (runs x states x times) inside +-3 sigma."""
+        return float(np.mean(np.abs(self.errors) <= self.three_sigma[None]))
+
+
+def estimation_error_series(records, lqg: LqgTracker, times) -> EstimationErrorSeries:
+    """What the estimation-error figure draws: e(t) of each run and the predicted 3-sigma band."""
+    times = np.asarray(times, dtype=float).reshape(-1)
+    return EstimationErrorSeries(times, estimation_errors(records, times),
+                                 lqg.kalman.three_sigma(times))
+
+
 def lqg_nees_band(records, lqg: LqgTracker, times, probability: float = 0.95) -> NeesBand:
     """The average NEES of the runs at ``times`` against the filter's predicted covariance."""
     covariances = np.array([lqg.kalman.covariance(t) for t in np.asarray(times).reshape(-1)])
@@ -270,6 +301,7 @@ class LqgJudge:
         return Verdict(success=verdict.success, metrics=tuple(verdict.metrics) + extra)
 
 
-__all__ = ["ESTIMATE_SIGNAL", "ESTIMATION_METRICS", "LOOP_ESTIMATORS", "MEASUREMENT_SIGNAL",
+__all__ = ["ESTIMATE_SIGNAL", "ESTIMATION_METRICS", "EstimationErrorSeries",
+           "estimation_error_series", "LOOP_ESTIMATORS", "MEASUREMENT_SIGNAL",
            "LqgClosedLoop", "LqgClosedLoopFactory", "LqgJudge", "build_lqg_closed_loop",
            "estimation_errors", "lqg_nees_band", "lqg_samples"]

@@ -107,3 +107,21 @@ def funnel(reference, estimates, problem, out: Path) -> tuple[Path, str]:
                   "reference without and with saturation, and the funnel x_ref(t) +- r(t) per "
                   "state (beyond the paper; open markers: no failure up to the largest radius "
                   "tried).")
+
+
+def estimation_errors(series, reference, out: Path) -> tuple[Path, str]:
+    """LQG: x - x̂ of a few runs per state, inside the filter's predicted +-3 sigma band."""
+    names = ("theta [rad]", "theta_dot [rad/s]")
+    figure, axes = plt.subplots(series.errors.shape[1], 1, figsize=(6.4, 5.0), sharex=True)
+    for i, axis in enumerate(np.atleast_1d(axes)):
+        axis.fill_between(series.times, -series.three_sigma[i], series.three_sigma[i],
+                          color="tab:blue", alpha=0.2, label="predicted +-3 sigma")
+        for run in series.errors:
+            axis.plot(series.times, run[i], color=RUN_COLOR, lw=0.6, alpha=0.8)
+        axis.axvline(reference.t_f, color="k", ls=":", lw=1.0)
+        axis.set_ylabel(f"error {names[i] if i < len(names) else i}")
+    axis.set_xlabel("t [s] (t_f dotted: the steady-state filter after)")
+    axis.legend(fontsize=8, loc="upper right")
+    path = _save(figure, out / "pendulum_lqg_estimation_error.png")
+    return path, ("LQG on the pendulum swing-up measuring its angle only: estimation errors "
+                  "x - x̂ of the first runs and the Kalman filter's predicted 3-sigma band.")

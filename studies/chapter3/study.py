@@ -14,7 +14,10 @@ For each reference (pendulum swing-up, pendulum moving start, 3-state transfer):
   (the table says in how many runs, and by how much, u left |u| <= 5, which
   the plant cannot apply), and saturated at |u| <= 5, the tracker's default;
 - the largest ball radius r(t') for which all N samples converge, by
-  bisection, without and with saturation |u| <= 5, drawn as a funnel.
+  bisection, without and with saturation |u| <= 5, drawn as a funnel;
+- (beyond the paper, its Sec. 5.2) LQG on the swing-up measuring the angle only
+  (``studies.chapter3.lqg``): the tracker on the Kalman estimate, beside the raw
+  measurement and the exact state, with the filter's consistency checked.
 
 A run succeeds if |x(t_f + T_settle) - x_f|_2 <= SUCCESS_TOLERANCE, with
 T_settle = SETTLE_TIME_CONSTANTS slowest stage-1 time constants (rounded up to
@@ -39,6 +42,7 @@ from diagrams.monte_carlo import MonteCarloOptions, MonteCarloResult, run_monte_
 from diagrams.region_of_attraction import RegionOfAttractionOptions, estimate_radii
 from diagrams.tracking_judge import TrackingJudge
 from studies.chapter3 import figures
+from studies.chapter3.lqg import run_lqg
 from studies.harness.animations import record_safely
 from studies.harness.cli import study_main
 from studies.harness.config import StudyConfig
@@ -153,16 +157,19 @@ def run(config: StudyConfig) -> StudyResult:
                       note="largest ball radius with every sample converging (bisection); "
                       "a sampled estimate, not a certificate; '>= r': no sample failed up to "
                       "the largest radius tried.")
-    for index, problem in enumerate(PROBLEMS):
-        _study_problem(problem, index, config, mc, out, result,
-                       (s_table, design_table, mc_rows, roa_table))
+    references = [_study_problem(problem, index, config, mc, out, result,
+                                 (s_table, design_table, mc_rows, roa_table))
+                  for index, problem in enumerate(PROBLEMS)]
     mc_tables = split_table(MC_TABLE_TITLE, MC_COLUMNS, mc_rows, ["problem", "figure", "input"],
                             MC_PARTS, note=mc_note)
     result.tables += [s_table, design_table, *mc_tables, roa_table]
+    swing_up = PROBLEMS[0]
+    run_lqg(swing_up.plant, references[0], swing_up.Q, PAPER_R, config, mc, out, result)
     return result
 
 
-def _study_problem(problem, index, config, mc, out, result, tables) -> None:
+def _study_problem(problem, index, config, mc, out, result, tables):
+    """Every experiment of one problem; returns its reference."""
     s_table, design_table, mc_rows, roa_table = tables
     reference = paper_reference(problem.name)
     plant = problem.plant
@@ -204,6 +211,7 @@ def _study_problem(problem, index, config, mc, out, result, tables) -> None:
     record_safely(result, lambda: _animation(problem, reference, replays, out))
     _region_of_attraction(problem, index, reference, factory, judge, sizes, config, mc,
                           roa_table, result, out)
+    return reference
 
 
 def _animation(problem, reference, replays, out):
