@@ -18,11 +18,13 @@ initial state, so each run starts from the filter's prior.
 ``lqg_samples`` draws initial states x0 ~ N(x̂(t0), P0) and noise seeds (reproducible);
 ``estimation_errors``, ``estimation_error_series`` (errors with the predicted 3-sigma band,
 for a figure) and ``lqg_nees_band`` read the kept runs of a Monte-Carlo result;
-``LqgJudge`` adds the estimation metrics to the tracking verdict.
+``LqgJudge`` adds the estimation metrics to the tracking verdict; ``run_lqg_monte_carlo`` does
+it all in one call (loop, runner, errors with their band, NEES).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,8 +38,10 @@ from pydrake.systems.primitives import (
 )
 
 from diagrams.closed_loop import ClosedLoop
-from diagrams.monte_carlo.inputs import MonteCarloSamples
+from diagrams.monte_carlo.inputs import MonteCarloOptions, MonteCarloSamples
 from diagrams.monte_carlo.records import STATE_SIGNAL, RunRecord, Verdict
+from diagrams.monte_carlo.result import MonteCarloResult
+from diagrams.monte_carlo.runner import run_monte_carlo
 from diagrams.noise import add_gaussian_noise, square_root
 from diagrams.tracking_judge import TrackingJudge
 from systems.errors import ParameterError
@@ -81,7 +85,8 @@ class LqgClosedLoop(ClosedLoop):
 def build_lqg_closed_loop(plant: Plant, lqg: LqgTracker, estimator: str = "kalman",
                           process_noise: bool = True, measurement_noise: bool = True,
                           log_input: bool = True, log_estimate: bool = True,
-                          allow_identity_mismatch: bool = False) -> LqgClosedLoop:
+                          allow_identity_mismatch: bool = False,
+                          log_measurement: bool = False) -> LqgClosedLoop:
     """The noisy closed loop (module docstring) with loggers of x, u and x̂.
 
     Parameters
@@ -94,6 +99,10 @@ def build_lqg_closed_loop(plant: Plant, lqg: LqgTracker, estimator: str = "kalma
         Switch each noise source off (a zero signal) for a noiseless comparison.
     log_input, log_estimate : bool
         Log u, and x̂ (signal "estimate"; for "exact" x̂ = x).
+    allow_identity_mismatch : bool
+        Drive a plant other than the design's (a robustness study).
+    log_measurement : bool
+        Log y as the controller receives it (signal "measurement"; not for "exact").
 
     Raises
     ------
@@ -132,6 +141,8 @@ def build_lqg_closed_loop(plant: Plant, lqg: LqgTracker, estimator: str = "kalma
     extra = {}
     if log_estimate:
         extra[ESTIMATE_SIGNAL] = LogVectorOutput(estimate_port, builder)
+    if log_measurement and measurement_port is not None:
+        extra[MEASUREMENT_SIGNAL] = LogVectorOutput(measurement_port, builder)
     diagram = builder.Build()
     diagram.set_name(f"{plant.name}_lqg_loop_{estimator}")
     return LqgClosedLoop(diagram=diagram, plant=drake_plant, controller=controller,
@@ -182,6 +193,7 @@ class LqgClosedLoopFactory:
     log_input: bool = True
     log_estimate: bool = True
     allow_identity_mismatch: bool = False
+    log_measurement: bool = False
 
     def __post_init__(self):
         instance_of(self.lqg, "LqgClosedLoopFactory.lqg", LqgTracker)
@@ -191,7 +203,7 @@ class LqgClosedLoopFactory:
     def build(self) -> LqgClosedLoop:
         return build_lqg_closed_loop(self.plant, self.lqg, self.estimator, self.process_noise,
                                      self.measurement_noise, self.log_input, self.log_estimate,
-                                     self.allow_identity_mismatch)
+                                     self.allow_identity_mismatch, self.log_measurement)
 
 
 def lqg_samples(lqg: LqgTracker, count: int, rng: np.random.Generator,
@@ -301,7 +313,72 @@ class LqgJudge:
         return Verdict(success=verdict.success, metrics=tuple(verdict.metrics) + extra)
 
 
-__all__ = ["ESTIMATE_SIGNAL", "ESTIMATION_METRICS", "EstimationErrorSeries",
-           "estimation_error_series", "LOOP_ESTIMATORS", "MEASUREMENT_SIGNAL",
-           "LqgClosedLoop", "LqgClosedLoopFactory", "LqgJudge", "build_lqg_closed_loop",
-           "estimation_errors", "lqg_nees_band", "lqg_samples"]
+@dataclass(frozen=True, eq=False)
+class LqgMonteCarlo:
+    """What :func:`run_lqg_monte_carlo` returns.
+
+    Attributes
+    ----------
+    result : MonteCarloResult
+        Every run kept (``trajectories``), judged by the judge given.
+    errors : EstimationErrorSeries or None
+        x - x̂ of the finished runs on ``times`` with the predicted 3-sigma band (None for the
+        "exact" loop or when no run finished).
+    nees : NeesBand or None
+        Their average NEES and its chi-square band (meaningful when the initial states were
+        drawn from the filter's prior, :func:`lqg_samples`).
+    """
+
+    result: MonteCarloResult
+    errors: EstimationErrorSeries | None
+    nees: NeesBand | None
+
+
+def run_lqg_monte_carlo(plant: Plant, lqg: LqgTracker, samples: MonteCarloSamples,
+                        estimator: str = "kalman", judge=None,
+                        options: MonteCarloOptions | None = None, times=None, progress=None,
+                        executor=None) -> LqgMonteCarlo:
+    """One call: the noisy closed loop of ``estimator`` through the Monte-Carlo runner.
+
+    Parameters
+    ----------
+    plant : Plant
+    lqg : LqgTracker
+        From :func:`~systems.estimation.design_lqg_tracker` or
+        :func:`~systems.estimation.lqg_from_tracker`.
+    samples : MonteCarloSamples
+        Initial states, times and noise seeds (:func:`lqg_samples`, or any, e.g.
+        ``samples_around_reference``: the same seeds give the same noise in every loop).
+    estimator : str
+        "kalman", "raw" or "exact".
+    judge : callable, optional
+        Default ``LqgJudge(TrackingJudge.for_tracker(lqg.tracker, 0.1), lqg)``.
+    options : MonteCarloOptions, optional
+        ``keep_trajectories`` is raised to the number of samples (the errors need them).
+    times : array_like, optional
+        Where the errors and the NEES are evaluated; default 200 times over the runs' span.
+    progress, executor
+        As for :func:`~diagrams.monte_carlo.run_monte_carlo`.
+    """
+    instance_of(samples, "run_lqg_monte_carlo samples", MonteCarloSamples)
+    judge = judge if judge is not None else LqgJudge(TrackingJudge.for_tracker(lqg.tracker, 0.1),
+                                                     lqg)
+    options = options if options is not None else MonteCarloOptions()
+    options = dataclasses.replace(options, keep_trajectories=max(options.keep_trajectories,
+                                                                 len(samples)))
+    result = run_monte_carlo(LqgClosedLoopFactory(plant, lqg, estimator), judge, samples, options,
+                             progress, f"{plant.name} LQG {estimator}", executor)
+    if times is None:
+        times = np.linspace(float(np.max(samples.start_times)),
+                            float(np.min(samples.end_times)), 200)
+    finished = [record for record in result.trajectories if not record.failure]
+    if estimator == "exact" or not finished:
+        return LqgMonteCarlo(result, None, None)
+    return LqgMonteCarlo(result, estimation_error_series(finished, lqg, times),
+                         lqg_nees_band(finished, lqg, times))
+
+
+__all__ = ["ESTIMATE_SIGNAL", "ESTIMATION_METRICS", "LOOP_ESTIMATORS", "MEASUREMENT_SIGNAL",
+           "EstimationErrorSeries", "LqgClosedLoop", "LqgClosedLoopFactory", "LqgJudge",
+           "LqgMonteCarlo", "build_lqg_closed_loop", "estimation_error_series",
+           "estimation_errors", "lqg_nees_band", "lqg_samples", "run_lqg_monte_carlo"]

@@ -20,7 +20,13 @@ from systems.estimation.kalman_design import (
     KalmanFilterOptions,
     design_kalman_filter,
 )
-from systems.estimation.lqg import ESTIMATORS, LqgTracker, design_lqg_tracker, stationary_costs
+from systems.estimation.lqg import (
+    ESTIMATORS,
+    LqgTracker,
+    design_lqg_tracker,
+    lqg_from_tracker,
+    stationary_costs,
+)
 from systems.estimation.measurement import (
     DEFAULT_MEASURED_STATES,
     MeasurementModel,
@@ -39,7 +45,7 @@ __all__ = [
     "DEFAULT_MEASURED_STATES", "ESTIMATE_PORT", "ESTIMATORS", "KalmanFilterDesign",
     "KalmanFilterOptions", "LqgTracker", "MeasurementModel", "NeesBand", "ProcessNoise",
     "SampledKalmanFilter", "check_observable_along", "check_observable_at_goal",
-    "design_kalman_filter", "design_lqg_tracker", "kalman_estimator_system",
+    "design_kalman_filter", "design_lqg_tracker", "kalman_estimator_system", "lqg_from_tracker",
     "measure_states", "nees", "nees_band", "observability_gramian", "observability_matrix",
     "position_states", "raw_measurement_system", "set_estimate", "stationary_costs",
 ]

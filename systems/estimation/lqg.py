@@ -149,6 +149,27 @@ def design_lqg_tracker(plant: Plant, reference: Reference, tracker_options: TwoS
     return LqgTracker(tracker=tracker, kalman=kalman)
 
 
+def lqg_from_tracker(plant: Plant, reference: Reference, tracker: TwoStageTracker,
+                     measurement: MeasurementModel, process_noise: ProcessNoise,
+                     filter_options: KalmanFilterOptions) -> LqgTracker:
+    """An :class:`LqgTracker` around an existing two-stage tracker (e.g. the one a comparison
+    already runs saturated on the true state): only the filter is designed, along
+    ``reference`` with the tracker's goal.
+
+    Raises
+    ------
+    DimensionError, IdentityMismatchError
+        The tracker was designed for another plant.
+    UnobservableError, SolverFailedError
+        As :func:`design_kalman_filter` raises them.
+    """
+    instance_of(tracker, "lqg_from_tracker tracker", TwoStageTracker)
+    tracker.check_plant(plant)
+    kalman = design_kalman_filter(plant, reference, measurement, process_noise, filter_options,
+                                  goal_state=tracker.x_f, goal_input=tracker.u_f)
+    return LqgTracker(tracker=tracker, kalman=kalman)
+
+
 def stationary_costs(A, B, Q, R, K, S, L, C, V, W) -> dict[str, float]:
     """Stationary cost rates E[x^T Q x + u^T R u] at the goal of a linear plant (continuous).
 

@@ -13,6 +13,7 @@ from diagrams.lqg_loop import (
     estimation_errors,
     lqg_nees_band,
     lqg_samples,
+    run_lqg_monte_carlo,
 )
 from diagrams.monte_carlo import MonteCarloOptions, Verdict, run_monte_carlo
 from diagrams.tracking_judge import TrackingJudge
@@ -22,6 +23,7 @@ from systems.estimation import (
     ProcessNoise,
     design_kalman_filter,
     design_lqg_tracker,
+    lqg_from_tracker,
     measure_states,
     stationary_costs,
 )
@@ -124,6 +126,26 @@ def test_runs_are_reproducible_and_the_filter_beats_the_raw_measurement(pendulum
         source = loop.diagram.GetSubsystemByName("process_noise")
         values.append(source.get_output_port(0).Eval(source.GetMyContextFromRoot(context)))
     assert np.any(values[0]) and all(np.array_equal(values[0], v) for v in values)
+
+
+def test_one_call_monte_carlo_around_an_existing_tracker(pendulum_case):
+    plant, reference = pendulum_case
+    designed = _pendulum_lqg(plant, reference)
+    lqg = lqg_from_tracker(plant, reference, designed.tracker, designed.measurement,
+                           designed.process_noise, KalmanFilterOptions(np.diag([0.01, 0.04])))
+    np.testing.assert_array_equal(lqg.kalman.steady_gain, designed.kalman.steady_gain)
+    samples = lqg_samples(lqg, 3, np.random.default_rng(1), reference.t_f)
+    times = np.linspace(0.0, reference.t_f, 25)
+    outcome = run_lqg_monte_carlo(plant, lqg, samples, times=times,
+                                  executor=InProcessExecutor())
+    assert outcome.errors.errors.shape == (3, 2, 25)
+    assert outcome.errors.three_sigma.shape == (2, 25)
+    np.testing.assert_allclose(outcome.errors.three_sigma[:, 0], 3 * np.sqrt([0.01, 0.04]))
+    assert outcome.nees.runs == 3 and outcome.nees.average.shape == (25,)
+    assert run_lqg_monte_carlo(plant, lqg, samples, "exact",
+                               executor=InProcessExecutor()).errors is None
+    loop = build_lqg_closed_loop(plant, lqg, "raw", log_measurement=True)
+    assert set(loop.loggers()) == {"state", "input", "estimate", "measurement"}
 
 
 class _CostRate:
