@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+from studies.chapter3 import lqg
 from studies.chapter3 import study as chapter3
 from studies.harness.cli import run_study
 from studies.harness.config import StudyConfig
@@ -38,12 +39,22 @@ def test_outputs_exist(quick_run):
     directory = out / chapter3.NAME
     summary = json.loads((directory / "summary.json").read_text())
     assert summary["passed"] and summary["quick"]
-    assert len(result.figures) == 5 * len(chapter3.PROBLEMS)
+    assert len(result.figures) == 5 * len(chapter3.PROBLEMS) + 1  # + the LQG estimation errors
     for path, caption in result.figures:
         assert path.exists() and path.stat().st_size > 1000 and caption
     for problem in chapter3.PROBLEMS:
         tracker = TwoStageTracker.load(directory / f"{problem.name}_tracker.npz")
         np.testing.assert_allclose(tracker.S_stage1, problem.paper_S, atol=chapter3.S_AGREEMENT)
+
+
+def test_lqg_section_compares_the_filter_the_raw_measurement_and_the_exact_state(quick_run):
+    result, _ = quick_run
+    table = next(t for t in result.tables if t.title.startswith("LQG tracking on the angle"))
+    rows = {row["controller fed"]: row for row in table.to_records()}
+    assert set(rows) == set(lqg.LABELS.values())
+    kalman, raw = rows[lqg.LABELS["kalman"]], rows[lqg.LABELS["raw"]]
+    assert kalman["RMS estimation error median"] < raw["RMS estimation error median"]
+    assert [c for c in result.checks if c.name.startswith("LQG pendulum")]
 
 
 def test_each_replay_is_recorded_in_the_study_directory(quick_run):
