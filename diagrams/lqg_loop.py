@@ -201,6 +201,7 @@ class LqgClosedLoopFactory:
         self.lqg.tracker.check_plant(self.plant, self.allow_identity_mismatch)
 
     def build(self) -> LqgClosedLoop:
+        """The closed loop (called in each worker process)."""
         return build_lqg_closed_loop(self.plant, self.lqg, self.estimator, self.process_noise,
                                      self.measurement_noise, self.log_input, self.log_estimate,
                                      self.allow_identity_mismatch, self.log_measurement)

@@ -52,6 +52,7 @@ class NeesBand:
 
     @property
     def inside(self) -> np.ndarray:
+        """Per time: is eps_bar inside the band."""
         return (self.average >= self.lower) & (self.average <= self.upper)
 
     @property

@@ -46,6 +46,7 @@ _TAYLOR_TERMS = 18
 
 
 def symmetric(P: np.ndarray) -> np.ndarray:
+    """(P + P^T) / 2 over the last two axes."""
     return 0.5 * (P + np.swapaxes(P, -1, -2))
 
 

@@ -139,10 +139,12 @@ class KalmanFilterDesign:
 
     @property
     def num_states(self) -> int:
+        """n, the size of the state."""
         return int(self.P0.shape[0])
 
     @property
     def sampled(self) -> bool:
+        """True for a sampled measurement (the continuous-discrete filter)."""
         return self.measurement.sampled
 
     def gain(self, t: float) -> np.ndarray:
@@ -220,20 +222,7 @@ def design_kalman_filter(plant: Plant, reference: Reference, measurement: Measur
     A_f = plant.jacobians(x_f, u_f)[0]
     C = measurement.C
     t0, t_f = reference.t0, reference.t_f
-
-    x_ref, u_ref = reference.state_trajectory(), reference.input_trajectory()
-    derivatives = dynamics_derivatives(plant, "generated")
-
-    def jacobian(times):
-        times = np.minimum(times, t_f)
-        return derivatives(x_ref.vector_values(times), u_ref.vector_values(times))[1]
-
-    if measurement.sampled:
-        samples = max(1, int(np.ceil((t_f - t0) / measurement.sample_period - 1e-9)))
-        grid = cov.JacobianGrid(jacobian, t0, t0 + samples * measurement.sample_period,
-                                measurement.sample_period / cov.SUBSTEPS_PER_SAMPLE)
-    else:
-        grid = cov.JacobianGrid(jacobian, t0, t_f, options.riccati_step)
+    grid = _jacobian_grid(plant, reference, measurement, options.riccati_step)
     if options.check_observability:
         check_observable_at_goal(plant, A_f, C)
         check_observable_along(plant, grid, C)
@@ -247,6 +236,26 @@ def design_kalman_filter(plant: Plant, reference: Reference, measurement: Measur
         raise SolverFailedError(f"the Kalman filter of {plant.name}: {error}; lower "
                                 "KalmanFilterOptions.riccati_step or raise V",
                                 status="riccati_diverged") from error
+
+
+def _jacobian_grid(plant: Plant, reference: Reference, measurement: MeasurementModel,
+                   step: float) -> cov.JacobianGrid:
+    """A(t) along the reference on the RK4 grid: step ``step`` (continuous) or
+    SUBSTEPS_PER_SAMPLE steps per sample period up to the first sample at or after t_f."""
+    t0, t_f = reference.t0, reference.t_f
+    x_ref, u_ref = reference.state_trajectory(), reference.input_trajectory()
+    derivatives = dynamics_derivatives(plant, "generated")
+
+    def jacobian(times):
+        times = np.minimum(times, t_f)
+        return derivatives(x_ref.vector_values(times), u_ref.vector_values(times))[1]
+
+    if not measurement.sampled:
+        return cov.JacobianGrid(jacobian, t0, t_f, step)
+    period = measurement.sample_period
+    samples = max(1, int(np.ceil((t_f - t0) / period - 1e-9)))
+    return cov.JacobianGrid(jacobian, t0, t0 + samples * period,
+                            period / cov.SUBSTEPS_PER_SAMPLE)
 
 
 def _continuous_design(grid, common: dict, horizon: float, name: str) -> KalmanFilterDesign:

@@ -63,10 +63,12 @@ class LqgTracker:
 
     @property
     def measurement(self) -> MeasurementModel:
+        """The filter's measurement model."""
         return self.kalman.measurement
 
     @property
     def process_noise(self) -> ProcessNoise:
+        """The filter's process noise."""
         return self.kalman.process_noise
 
     def check_plant(self, plant: Plant, allow_identity_mismatch: bool = False) -> None:

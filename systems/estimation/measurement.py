@@ -98,14 +98,17 @@ class MeasurementModel:
 
     @property
     def num_outputs(self) -> int:
+        """p, the number of measured outputs."""
         return int(self.C.shape[0])
 
     @property
     def num_states(self) -> int:
+        """n, the columns of C."""
         return int(self.C.shape[1])
 
     @property
     def sampled(self) -> bool:
+        """True when y is sampled every ``sample_period``."""
         return self.sample_period is not None
 
     def check_plant(self, plant: Plant) -> None:
@@ -144,6 +147,7 @@ class ProcessNoise:
 
     @property
     def num_states(self) -> int:
+        """n, the size of W."""
         return int(self.W.shape[0])
 
     def simulated_covariance(self) -> np.ndarray:
