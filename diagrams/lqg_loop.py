@@ -33,7 +33,6 @@ from pydrake.systems.primitives import (
     Adder,
     ConstantVectorSource,
     LogVectorOutput,
-    MatrixGain,
     ZeroOrderHold,
 )
 
@@ -161,12 +160,12 @@ def _noise(builder: DiagramBuilder, covariance: np.ndarray, interval: float, nam
 
 
 def _measurement(builder: DiagramBuilder, lqg: LqgTracker, x_port, enabled: bool, hold: bool):
-    """y = C x + v; held on T_s for the raw baseline when the measurement is sampled."""
+    """y = h(x) + v; held on T_s for the raw baseline when the measurement is sampled."""
     model = lqg.measurement
     interval = model.sample_period if model.sampled else model.noise_interval
     v = _noise(builder, model.simulated_covariance(), interval, "measurement_noise", enabled)
-    output = builder.AddSystem(MatrixGain(model.C))
-    output.set_name("C")
+    output = builder.AddSystem(model.drake_system())
+    output.set_name("h")
     y = builder.AddSystem(Adder(2, model.num_outputs))
     y.set_name("measurement")
     builder.Connect(x_port, output.get_input_port(0))

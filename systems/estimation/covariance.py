@@ -91,18 +91,28 @@ class JacobianGrid:
         self.A = np.asarray(jacobians(self.times), dtype=float)
 
 
+def at_node(C, j: int) -> np.ndarray:
+    """C at grid node j: C itself (p, n), or C[j] of a per-node array (2N + 1, p, n)."""
+    return C[j] if C.ndim == 3 else C
+
+
 def continuous_riccati(grid: JacobianGrid, P0, C, V, W):
     """Forward Kalman-Bucy Riccati on the grid's [t0, t_f] by RK4.
+
+    ``C`` is (p, n), or (2N + 1, p, n) at the grid's nodes (a nonlinear h's Jacobian).
 
     Returns
     -------
     times (N + 1,), P (N + 1, n, n), dP/dt (N + 1, n, n)
     """
-    CVC = C.T @ np.linalg.solve(V, C)
+    C = np.asarray(C, dtype=float)
+    nodes = C if C.ndim == 3 else C[None]
+    CVC = np.einsum("kpi,kpj->kij", nodes, np.linalg.solve(V, nodes))
+    CVC = CVC if C.ndim == 3 else CVC[0]
 
     def derivative(j, P):
         A = grid.A[j]
-        return symmetric(A @ P + P @ A.T + W - P @ CVC @ P)
+        return symmetric(A @ P + P @ A.T + W - P @ at_node(CVC, j) @ P)
 
     h, P = grid.h, np.asarray(P0, dtype=float)
     values, slopes = [P], [derivative(0, P)]
@@ -164,8 +174,10 @@ def sampled_riccati(grid: JacobianGrid, samples: int, P0, C, V, W):
 
     ``grid`` has SUBSTEPS_PER_SAMPLE RK4 steps per sample period. Returns the update gains
     (K, n, p), the grid times (with each sample time twice: before and after its update),
-    the covariances on that grid, and the a-priori covariance at the next sample.
+    the covariances on that grid, and the a-priori covariance at the next sample. ``C`` is
+    (p, n) or per grid node (2N + 1, p, n).
     """
+    C = np.asarray(C, dtype=float)
     def derivative(j, P):
         A = grid.A[j]
         return A @ P + P @ A.T + W
@@ -175,7 +187,7 @@ def sampled_riccati(grid: JacobianGrid, samples: int, P0, C, V, W):
     for k in range(samples):
         times.append(grid.times[2 * SUBSTEPS_PER_SAMPLE * k])
         covariances.append(P)
-        M, P = kalman_update(P, C, V)
+        M, P = kalman_update(P, at_node(C, 2 * SUBSTEPS_PER_SAMPLE * k), V)
         gains.append(M)
         for j in range(SUBSTEPS_PER_SAMPLE):
             node = 2 * (SUBSTEPS_PER_SAMPLE * k + j)

@@ -4,11 +4,11 @@
   :class:`~systems.estimation.kalman_design.KalmanFilterDesign`:
 
   * continuous measurement: a Diagram of C++ systems only, the plant's
-    ``disturbed_drake_system()`` driven by w = L(t) (y - C x̂) (a stateless
-    TrajectoryAffineSystem with L(t), held at L_inf from t_f on), so that
-    x̂' = f(x̂, u) + L(t) (y - C x̂);
+    ``disturbed_drake_system()`` driven by w = L(t) (y - h(x̂)) (a stateless
+    TrajectoryAffineSystem with L(t), held at L_inf from t_f on; h the measurement's
+    ``drake_system()``), so that x̂' = f(x̂, u) + L(t) (y - h(x̂)), h(x̂) = C x̂ when linear;
   * sampled measurement: :class:`SampledKalmanFilter`, a LeafSystem with continuous state
-    x̂ (x̂' = f(x̂, u)) and a periodic unrestricted update x̂ <- x̂ + M_k (y - C x̂) at
+    x̂ (x̂' = f(x̂, u)) and a periodic unrestricted update x̂ <- x̂ + M_k (y - h(x̂)) at
     t_k = t0 + k T_s.
 
   Its state is x̂; the default state is not x̂(t0): set it with :func:`set_estimate`
@@ -44,7 +44,7 @@ class SampledKalmanFilter(LeafSystem):
     def __init__(self, plant: Plant, design: KalmanFilterDesign):
         super().__init__()
         self._plant, self._design = plant, design
-        self._C = design.measurement.C
+        self._measurement = design.measurement
         period = design.measurement.sample_period
         self._y = self.DeclareVectorInputPort(MEASUREMENT_PORT, design.measurement.num_outputs)
         self._u = self.DeclareVectorInputPort(INPUT_PORT, plant.m)
@@ -64,7 +64,7 @@ class SampledKalmanFilter(LeafSystem):
 
     def _update(self, context, state):
         x_hat = context.get_continuous_state_vector().CopyToVector()
-        innovation = self._y.Eval(context) - self._C @ x_hat
+        innovation = self._y.Eval(context) - self._measurement.output(x_hat)
         corrected = x_hat + self._design.gain(context.get_time()) @ innovation
         state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(corrected)
 
@@ -99,15 +99,18 @@ def _continuous_filter(plant: Plant, design: KalmanFilterDesign) -> Diagram:
     builder = DiagramBuilder()
     model = builder.AddSystem(plant.disturbed_drake_system())
     model.set_name(MODEL_NAME)
-    predicted = builder.AddSystem(MatrixGain(-design.measurement.C))
-    predicted.set_name("minus_C")
+    predicted = builder.AddSystem(design.measurement.drake_system())
+    predicted.set_name("h")
+    negated = builder.AddSystem(MatrixGain(-np.eye(p)))
+    negated.set_name("minus_h")
     innovation = builder.AddSystem(Adder(2, p))
     innovation.set_name("innovation")
     gain = builder.AddSystem(_stateless_gain(held_after(design.gain_trajectory,
                                                         design.steady_gain)))
     gain.set_name("kalman_gain")
     builder.Connect(model.GetOutputPort("x"), predicted.get_input_port(0))
-    builder.Connect(predicted.get_output_port(0), innovation.get_input_port(1))
+    builder.Connect(predicted.get_output_port(0), negated.get_input_port(0))
+    builder.Connect(negated.get_output_port(0), innovation.get_input_port(1))
     builder.Connect(innovation.get_output_port(0), gain.get_input_port(0))
     builder.Connect(gain.get_output_port(0), model.GetInputPort("w"))
     builder.ExportInput(innovation.get_input_port(0), MEASUREMENT_PORT)

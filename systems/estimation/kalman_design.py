@@ -108,6 +108,8 @@ class KalmanFilterDesign:
     t0, t_f : float
     x_f, u_f, A_f : ndarray
         The goal and the plant's Jacobian there.
+    C_f : ndarray (p, n)
+        The measurement's Jacobian at the goal (C when linear).
     gain_trajectory : PiecewisePolynomial or None
         L(t) on [t0, t_f] (continuous measurement), cubic Hermite in P.
     sample_times, sample_gains : ndarray
@@ -129,6 +131,7 @@ class KalmanFilterDesign:
     x_f: np.ndarray
     u_f: np.ndarray
     A_f: np.ndarray
+    C_f: np.ndarray
     gain_trajectory: PiecewisePolynomial | None
     sample_times: np.ndarray
     sample_gains: np.ndarray
@@ -220,18 +223,20 @@ def design_kalman_filter(plant: Plant, reference: Reference, measurement: Measur
     u_f = reference.u_final if goal_input is None else finite_array(goal_input, "goal_input",
                                                                     (plant.m,))
     A_f = plant.jacobians(x_f, u_f)[0]
-    C = measurement.C
+    C_f = measurement.jacobian(x_f)
     t0, t_f = reference.t0, reference.t_f
     grid = _jacobian_grid(plant, reference, measurement, options.riccati_step)
+    C = measurement.C if measurement.linear else measurement.jacobians(
+        reference.state_trajectory().vector_values(np.minimum(grid.times, t_f)))
     if options.check_observability:
-        check_observable_at_goal(plant, A_f, C)
+        check_observable_at_goal(plant, A_f, C_f)
         check_observable_along(plant, grid, C)
     common = dict(measurement=measurement, process_noise=process_noise, initial_estimate=x_hat0,
-                  P0=P0, t0=t0, t_f=t_f, x_f=x_f, u_f=u_f, A_f=A_f)
+                  P0=P0, t0=t0, t_f=t_f, x_f=x_f, u_f=u_f, A_f=A_f, C_f=C_f)
     try:
         if measurement.sampled:
-            return _sampled_design(grid, common, options.covariance_horizon, plant.name)
-        return _continuous_design(grid, common, options.covariance_horizon, plant.name)
+            return _sampled_design(grid, C, common, options.covariance_horizon, plant.name)
+        return _continuous_design(grid, C, common, options.covariance_horizon, plant.name)
     except FloatingPointError as error:
         raise SolverFailedError(f"the Kalman filter of {plant.name}: {error}; lower "
                                 "KalmanFilterOptions.riccati_step or raise V",
@@ -258,15 +263,21 @@ def _jacobian_grid(plant: Plant, reference: Reference, measurement: MeasurementM
                             period / cov.SUBSTEPS_PER_SAMPLE)
 
 
-def _continuous_design(grid, common: dict, horizon: float, name: str) -> KalmanFilterDesign:
-    C, V = common["measurement"].C, common["measurement"].V
+def _continuous_design(grid, C_grid, common: dict, horizon: float,
+                       name: str) -> KalmanFilterDesign:
+    V, C = common["measurement"].V, common["C_f"]
     W, A_f = common["process_noise"].W, common["A_f"]
-    times, P, dP = cov.continuous_riccati(grid, common["P0"], C, V, W)
+    times, P, dP = cov.continuous_riccati(grid, common["P0"], C_grid, V, W)
     CtVinv = np.linalg.solve(V, C).T
-    stride = max(1, int(round(GAIN_KNOT_SPACING / grid.h)))
-    knots = np.unique(np.append(np.arange(0, times.size, stride), times.size - 1))
-    gain_trajectory = from_arrays(times[knots], cov.hermite_coefficients(
-        times[knots], P[knots] @ CtVinv, dP[knots] @ CtVinv))
+    if C_grid.ndim == 2:  # linear: L = P C^T V^-1 is cubic Hermite with L' = P' C^T V^-1
+        stride = max(1, int(round(GAIN_KNOT_SPACING / grid.h)))
+        knots = np.unique(np.append(np.arange(0, times.size, stride), times.size - 1))
+        gain_trajectory = from_arrays(times[knots], cov.hermite_coefficients(
+            times[knots], P[knots] @ CtVinv, dP[knots] @ CtVinv))
+    else:  # C(t) varies: L at every RK4 node, linear in between
+        gains = P @ np.swapaxes(np.linalg.solve(V, C_grid[::2]), 1, 2)
+        slopes = np.diff(gains, axis=0) / np.diff(times)[:, None, None]
+        gain_trajectory = from_arrays(times, np.stack([gains[:-1], slopes], axis=-1))
     L_inf = _drake_gain(SteadyStateKalmanFilter, A_f, C, W, V, name, "continuous")
     P_inf = cov.symmetric(LinearQuadraticRegulator(A_f.T, C.T, W, V)[1])
     _check_agreement(L_inf, P_inf @ CtVinv, name)
@@ -278,14 +289,15 @@ def _continuous_design(grid, common: dict, horizon: float, name: str) -> KalmanF
         covariances=np.concatenate([P, post_P]))
 
 
-def _sampled_design(grid, common: dict, horizon: float, name: str) -> KalmanFilterDesign:
+def _sampled_design(grid, C_grid, common: dict, horizon: float,
+                    name: str) -> KalmanFilterDesign:
     measurement = common["measurement"]
-    C, V, Ts = measurement.C, measurement.V, measurement.sample_period
+    C, V, Ts = common["C_f"], measurement.V, measurement.sample_period
     W, A_f, t0, t_f = common["process_noise"].W, common["A_f"], common["t0"], common["t_f"]
     sample_times = t0 + Ts * np.arange(grid.steps // cov.SUBSTEPS_PER_SAMPLE)
     sample_times = sample_times[sample_times < t_f]
     gains, times, covariances, prior = cov.sampled_riccati(grid, sample_times.size,
-                                                           common["P0"], C, V, W)
+                                                           common["P0"], C_grid, V, W)
     A_d, W_d = cov.van_loan(A_f, W, Ts)
     L_d = _drake_gain(DiscreteTimeSteadyStateKalmanFilter, A_d, C, W_d, V, name, "sampled")
     M_inf = np.linalg.solve(A_d, L_d)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
-from systems.errors import DimensionError
+from systems.errors import DimensionError, ParameterError
 from systems.estimation.covariance import lyapunov
 from systems.estimation.estimator import (
     ESTIMATE_PORT,
@@ -95,6 +95,9 @@ class LqgTracker:
         """
         one_of(estimator, "LqgTracker.controller_system estimator", ESTIMATORS)
         self.check_plant(plant)
+        if estimator == "raw" and not self.measurement.linear:
+            raise ParameterError("LqgTracker.controller_system: the raw-measurement baseline "
+                                 "needs a linear measurement y = C x + v; use 'kalman'")
         builder = DiagramBuilder()
         if estimator == "kalman":
             observer = builder.AddSystem(kalman_estimator_system(plant, self.kalman))

@@ -28,14 +28,18 @@ an interval is the O(delta) approximation).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.symbolic import Expression, MakeVectorVariable
+from pydrake.systems.framework import System
+from pydrake.systems.primitives import MatrixGain, SymbolicVectorSystem
 
-from systems.errors import DimensionError, ParameterError
+from systems.errors import DimensionError, ParameterError, ParameterTypeError
 from systems.plants.plant import Plant
-from systems.validation import finite_array, instance_of, positive_real
+from systems.trajopt.forward_jet import ForwardJet
+from systems.validation import finite_array, instance_of, positive_integer, positive_real
 from systems.weights import validated_positive_definite, validated_positive_semidefinite
 
 DEFAULT_NOISE_INTERVAL = 0.005
@@ -52,12 +56,12 @@ pendulum's angle, the cart-pole's two positions (other plants: :func:`position_s
 
 @dataclass(frozen=True, eq=False)
 class MeasurementModel:
-    """y = C x + v, continuous or sampled (module docstring).
+    """y = C x + v (or y = h(x) + v), continuous or sampled (module docstring).
 
     Attributes
     ----------
-    C : ndarray (p, n)
-        Output matrix; every row must be nonzero.
+    C : ndarray (p, n) or None
+        Output matrix; every row must be nonzero. None for a nonlinear h.
     V : ndarray (p, p)
         Symmetric positive definite: the PSD of v (continuous, y^2 s) or the
         covariance of each v_k (sampled, y^2).
@@ -67,44 +71,93 @@ class MeasurementModel:
         Hold interval delta of the simulated continuous v (ignored when sampled).
     output_names : tuple of str
         One name per row of C.
+    output_function : callable or None
+        h(x) written with numpy operations (as a plant's f: it must accept object arrays of
+        symbolic Expressions), a module-level function so that it pickles; None: h = C x.
+    function_states : int
+        n of a nonlinear h (0 for a linear model).
     """
 
-    C: np.ndarray
+    C: np.ndarray | None
     V: np.ndarray
     sample_period: float | None = None
     noise_interval: float = DEFAULT_NOISE_INTERVAL
     output_names: tuple[str, ...] = ()
+    output_function: Callable | None = None
+    function_states: int = 0
 
     def __post_init__(self):
         set_ = object.__setattr__
-        C = finite_array(self.C, "MeasurementModel.C", (None, None),
-                         fix="give C as a (p, n) matrix, one row per measured output")
-        if C.shape[0] == 0 or np.any(np.all(C == 0, axis=1)):
-            raise ParameterError("MeasurementModel.C has a zero row (or none): every output "
-                                 "must measure something; drop the row")
-        set_(self, "C", C)
-        set_(self, "V", validated_positive_definite(self.V, C.shape[0], "MeasurementModel.V"))
+        if self.output_function is None:
+            C = finite_array(self.C, "MeasurementModel.C", (None, None),
+                             fix="give C as a (p, n) matrix, one row per measured output")
+            if C.shape[0] == 0 or np.any(np.all(C == 0, axis=1)):
+                raise ParameterError("MeasurementModel.C has a zero row (or none): every "
+                                     "output must measure something; drop the row")
+            set_(self, "C", C)
+            p = C.shape[0]
+        else:
+            if self.C is not None or not callable(self.output_function):
+                raise ParameterTypeError("MeasurementModel: give either C or a callable "
+                                         "output_function h (MeasurementModel.from_function)")
+            set_(self, "function_states", positive_integer(
+                self.function_states, "MeasurementModel.function_states"))
+            p = self._expressions().size
+        set_(self, "V", validated_positive_definite(self.V, p, "MeasurementModel.V"))
         if self.sample_period is not None:
             set_(self, "sample_period", positive_real(
                 self.sample_period, "MeasurementModel.sample_period",
                 fix="give T_s in seconds, or None for a continuous measurement"))
         set_(self, "noise_interval", positive_real(self.noise_interval,
                                                    "MeasurementModel.noise_interval"))
-        names = tuple(self.output_names) or tuple(f"y{i}" for i in range(C.shape[0]))
-        if len(names) != C.shape[0]:
+        names = tuple(self.output_names) or tuple(f"y{i}" for i in range(p))
+        if len(names) != p:
             raise DimensionError(f"MeasurementModel.output_names has {len(names)} names for "
-                                 f"{C.shape[0]} outputs; give one per row of C")
+                                 f"{p} outputs; give one per row of C")
         set_(self, "output_names", names)
+
+    @classmethod
+    def from_function(cls, h: Callable, num_states: int, V, sample_period: float | None = None,
+                      noise_interval: float = DEFAULT_NOISE_INTERVAL,
+                      output_names: Sequence[str] = ()) -> MeasurementModel:
+        """y = h(x) + v with a nonlinear h (numpy operations; a module-level function).
+
+        Raises
+        ------
+        ParameterError, ParameterTypeError
+            h does not evaluate on symbolic states, or V does not match its outputs.
+        """
+        return cls(None, V, sample_period, noise_interval, tuple(output_names), h,
+                   num_states)
+
+    def _expressions(self) -> np.ndarray:
+        n = self.function_states
+        x = np.array([Expression(v) for v in MakeVectorVariable(n, "x")], dtype=object)
+        try:
+            with np.errstate(invalid="ignore"):  # numpy's flags after a ufunc on Expressions
+                values = np.array(self.output_function(x), dtype=object).reshape(-1)
+        except Exception as error:  # a user's function: report what it raised, with the fix
+            raise ParameterError(f"MeasurementModel: output_function failed on symbolic "
+                                 f"states ({type(error).__name__}: {error}); write h with "
+                                 "numpy operations, as a plant's f") from error
+        if values.size == 0:
+            raise ParameterError("MeasurementModel: output_function returned no output")
+        return values
+
+    @property
+    def linear(self) -> bool:
+        """True for y = C x + v."""
+        return self.output_function is None
 
     @property
     def num_outputs(self) -> int:
         """p, the number of measured outputs."""
-        return int(self.C.shape[0])
+        return int(self.V.shape[0])
 
     @property
     def num_states(self) -> int:
-        """n, the columns of C."""
-        return int(self.C.shape[1])
+        """n, the columns of C (or the states h takes)."""
+        return int(self.C.shape[1]) if self.linear else int(self.function_states)
 
     @property
     def sampled(self) -> bool:
@@ -121,6 +174,52 @@ class MeasurementModel:
     def simulated_covariance(self) -> np.ndarray:
         """Covariance of one held draw of v: V / delta (continuous) or V (sampled)."""
         return self.V.copy() if self.sampled else self.V / self.noise_interval
+
+    def output(self, x) -> np.ndarray:
+        """h(x) (C x when linear) at one state."""
+        x = np.asarray(x, dtype=float).reshape(-1)
+        if self.linear:
+            return self.C @ x
+        return np.asarray(self.output_function(x), dtype=float).reshape(-1)
+
+    def jacobians(self, X) -> np.ndarray:
+        """dh/dx at the columns of X (n, K): (K, p, n) (C repeated when linear), exactly by
+        forward-mode derivatives."""
+        X = np.asarray(X, dtype=float).reshape(self.num_states, -1)
+        K, n = X.shape[1], self.num_states
+        if self.linear:
+            return np.repeat(self.C[None], K, axis=0)
+        eye = np.eye(n)
+        jets = np.array([ForwardJet(X[i], np.tile(eye[i], (K, 1))) for i in range(n)],
+                        dtype=object)
+        with np.errstate(invalid="ignore"):  # as systems.trajopt.dynamics: jets through ufuncs
+            out = np.array(self.output_function(jets), dtype=object).reshape(-1)
+        J = np.zeros((K, out.size, n))
+        for i, value in enumerate(out):
+            if isinstance(value, ForwardJet):
+                J[:, i, :] = value.gradient
+        return J
+
+    def jacobian(self, x) -> np.ndarray:
+        """dh/dx at one state, (p, n)."""
+        return self.jacobians(np.asarray(x, dtype=float).reshape(-1, 1))[0]
+
+    def drake_system(self) -> System:
+        """y = h(x) as a Drake system (MatrixGain(C) when linear): input x, output y.
+
+        A nonlinear h is a SymbolicVectorSystem with one idle state z' = 0 (Drake 1.58's
+        SymbolicVectorSystem cannot be simulated without a state); y does not depend on it.
+        """
+        if self.linear:
+            return MatrixGain(self.C)
+        variables = MakeVectorVariable(self.function_states, "x")
+        x = np.array([Expression(v) for v in variables], dtype=object)
+        with np.errstate(invalid="ignore"):
+            output = np.array(self.output_function(x), dtype=object).reshape(-1)
+        idle = MakeVectorVariable(1, "idle")
+        return SymbolicVectorSystem(state=idle, input=variables, dynamics=[Expression(0.0)],
+                                    output=[e if isinstance(e, Expression) else Expression(e)
+                                            for e in output])
 
 
 @dataclass(frozen=True, eq=False)

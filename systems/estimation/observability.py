@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from systems.errors import UnobservableError
-from systems.estimation.covariance import JacobianGrid
+from systems.estimation.covariance import JacobianGrid, at_node
 from systems.plants.plant import Plant
 
 RANK_TOLERANCE = 1e-9
@@ -70,13 +70,15 @@ def check_observable_at_goal(plant: Plant, A, C, state_names=None) -> None:
 
 def observability_gramian(grid: JacobianGrid, C) -> np.ndarray:
     """The observability Gramian M(t_f) of the linearization on ``grid`` (module docstring),
-    by RK4 on (Phi, M) with A from the grid."""
+    by RK4 on (Phi, M) with A from the grid; ``C`` is (p, n) or per grid node (2N + 1, p, n)."""
     C = np.asarray(C, dtype=float)
-    CtC = C.T @ C
-    n = CtC.shape[0]
+    nodes = C if C.ndim == 3 else C[None]
+    CtC = np.einsum("kpi,kpj->kij", nodes, nodes)
+    CtC = CtC if C.ndim == 3 else CtC[0]
+    n = CtC.shape[-1]
 
     def derivative(j, phi):
-        return grid.A[j] @ phi, phi.T @ CtC @ phi
+        return grid.A[j] @ phi, phi.T @ at_node(CtC, j) @ phi
 
     phi, gramian, h = np.eye(n), np.zeros((n, n)), grid.h
     for k in range(grid.steps):

@@ -107,6 +107,24 @@ def test_cart_pole_filter_is_consistent_measuring_its_two_positions():
     _assert_consistent(lqg, _runs(plant, lqg, 24, end_time), end_time)
 
 
+def pendulum_tip(x):
+    """A camera's view of the pendulum: its tip (l sin theta, -l cos theta), l = 0.5 m."""
+    return [0.5 * np.sin(x[0]), -0.5 * np.cos(x[0])]
+
+
+@pytest.mark.slow
+def test_pendulum_filter_is_consistent_seeing_its_tip_through_a_nonlinear_h(pendulum_case):
+    plant, reference = pendulum_case
+    measurement = MeasurementModel.from_function(pendulum_tip, 2, 1e-5 * np.eye(2),
+                                                 noise_interval=DELTA)
+    lqg = design_lqg_tracker(plant, reference,
+                             TwoStageTrackerOptions(np.diag([10.0, 1.0]), [[1.0]]), measurement,
+                             ProcessNoise(np.diag([0.0, 0.05]), DELTA),
+                             KalmanFilterOptions(np.diag([0.01, 0.04])))
+    end_time = reference.t_f + 1.0
+    _assert_consistent(lqg, _runs(plant, lqg, 24, end_time), end_time)
+
+
 def test_runs_are_reproducible_and_the_filter_beats_the_raw_measurement(pendulum_case):
     plant, reference = pendulum_case
     lqg = _pendulum_lqg(plant, reference)

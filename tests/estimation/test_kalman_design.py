@@ -107,3 +107,20 @@ def test_bad_designs_are_refused():
     with pytest.raises(DimensionError):
         design_kalman_filter(plant, reference, MeasurementModel([[1.0]], [[0.01]]),
                              ProcessNoise(np.eye(2)), KalmanFilterOptions(np.eye(2)))
+
+
+def test_a_linear_h_given_as_a_function_gives_the_design_of_its_matrix():
+    plant = double_integrator()
+    reference = constant_reference(plant, 1.0)
+    noise, options = ProcessNoise(np.diag([0.0, 0.5])), KalmanFilterOptions(np.diag([0.2, 0.1]))
+    for period in (None, 0.1):
+        by_matrix = design_kalman_filter(plant, reference,
+                                         MeasurementModel([[1.0, 0.0]], [[0.01]], period),
+                                         noise, options)
+        by_function = design_kalman_filter(
+            plant, reference, MeasurementModel.from_function(lambda x: [x[0]], 2, [[0.01]],
+                                                             period), noise, options)
+        for t in (0.0, 0.35, 0.8, 3.0):
+            np.testing.assert_allclose(by_function.covariance(t), by_matrix.covariance(t),
+                                       rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(by_function.gain(t), by_matrix.gain(t), rtol=1e-6)

@@ -42,3 +42,27 @@ def test_bad_models_are_refused_with_the_fix():
         ProcessNoise(-np.eye(2))
     with pytest.raises(ParameterError):
         MeasurementModel([[1.0, 0.0]], [[1.0]], sample_period=0.0)
+
+
+def pendulum_tip(x):
+    """The pendulum's tip seen by a camera: (l sin theta, -l cos theta), l = 0.5 m."""
+    return [0.5 * np.sin(x[0]), -0.5 * np.cos(x[0])]
+
+
+def test_a_nonlinear_measurement_evaluates_and_differentiates_exactly():
+    model = MeasurementModel.from_function(pendulum_tip, 2, 1e-4 * np.eye(2),
+                                           output_names=("tip_x", "tip_y"))
+    assert not model.linear and model.num_outputs == 2 and model.num_states == 2
+    x = np.array([0.7, -1.2])
+    np.testing.assert_allclose(model.output(x), [0.5 * np.sin(0.7), -0.5 * np.cos(0.7)])
+    step = 1e-6
+    numeric = np.column_stack([(model.output(x + step * e) - model.output(x - step * e))
+                               / (2 * step) for e in np.eye(2)])
+    np.testing.assert_allclose(model.jacobian(x), numeric, atol=1e-9)
+    assert model.jacobians(np.zeros((2, 5))).shape == (5, 2, 2)
+    system = model.drake_system()
+    context = system.CreateDefaultContext()
+    system.get_input_port(0).FixValue(context, x)
+    np.testing.assert_allclose(system.get_output_port(0).Eval(context), model.output(x))
+    with pytest.raises(ParameterError, match="numpy operations"):
+        MeasurementModel.from_function(lambda x: [x[0].no_such_method()], 2, [[1.0]])
