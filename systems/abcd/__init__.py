@@ -5,6 +5,9 @@ abstraction_chunk: one block of cells; posts: SCOTS's recipe and the translation
 distribute: chunks on any concurrent.futures.Executor; between_samples for guarantees on
 [0, tau]; plant_abstraction: F2 of a Plant) -> synthesis (reach / reach-avoid /
 reach-and-stay / safe) -> controller (plain data) -> lookup_controller (Drake LeafSystem);
+specification (automata over named regions: sequences, co-safe DFAs, recurrence) ->
+product_synthesis (the product game, kernels.product_game) -> product_controller (C2(q, x2))
+-> product_lookup_controller (the LeafSystem keeping q as discrete state);
 verify checks a controller independently by fine simulation. tube builds GAMARA's workspace
 around a reference; cells, region and memory keep every array proportional to the domain
 and refuse what does not fit before allocating it.
@@ -34,6 +37,18 @@ from systems.abcd.grid import UniformGrid
 from systems.abcd.growth_bound import GrowthBound, expm
 from systems.abcd.lookup_controller import LookupController, LookupControllerOptions
 from systems.abcd.plant_abstraction import PlantAbstractionOptions, abstract_plant
+from systems.abcd.product_controller import ProductController
+from systems.abcd.product_lookup_controller import ProductLookupController
+from systems.abcd.product_synthesis import ProductSynthesisResult, solve_specification
+from systems.abcd.specification import (
+    ANY,
+    Automaton,
+    Region,
+    Specification,
+    co_safe,
+    recurrence,
+    sequence,
+)
 from systems.abcd.synthesis import (
     SPECIFICATIONS,
     SynthesisOptions,
@@ -46,15 +61,22 @@ from systems.abcd.tube import Tube, TubeOptions, build_tube
 from systems.abcd.verify import VerificationOptions, VerificationResult, verify_controller
 
 __all__ = [
+    "ANY",
     "SPECIFICATIONS",
     "Abstraction",
     "AbstractionOptions",
+    "Automaton",
     "Controller",
     "DiagnosticsOptions",
     "GrowthBound",
     "LookupController",
     "LookupControllerOptions",
     "PlantAbstractionOptions",
+    "ProductController",
+    "ProductLookupController",
+    "ProductSynthesisResult",
+    "Region",
+    "Specification",
     "SynthesisOptions",
     "SynthesisDiagnostics",
     "SynthesisResult",
@@ -67,12 +89,16 @@ __all__ = [
     "abstract_plant",
     "build_tube",
     "check_abstraction_size",
+    "co_safe",
     "compute_abstraction",
     "diagnose_synthesis",
     "expm",
     "measure_suggestion",
+    "recurrence",
+    "sequence",
     "solve_reach",
     "solve_reach_stay",
     "solve_safe",
+    "solve_specification",
     "verify_controller",
 ]
