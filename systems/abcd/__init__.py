@@ -7,7 +7,8 @@ distribute: chunks on any concurrent.futures.Executor; between_samples for guara
 reach-and-stay / safe) -> controller (plain data) -> lookup_controller (Drake LeafSystem);
 specification (automata over named regions: sequences, co-safe DFAs, recurrence) ->
 product_synthesis (the product game, kernels.product_game) -> product_controller (C2(q, x2))
--> product_lookup_controller (the LeafSystem keeping q as discrete state);
+-> product_lookup_controller (the LeafSystem keeping q as discrete state); specification_check
+and verify_specification check the specification itself on sampled runs of the true system;
 verify checks a controller independently by fine simulation. tube builds GAMARA's workspace
 around a reference; cells, region and memory keep every array proportional to the domain
 and refuse what does not fit before allocating it.
@@ -59,6 +60,11 @@ from systems.abcd.synthesis import (
 )
 from systems.abcd.tube import Tube, TubeOptions, build_tube
 from systems.abcd.verify import VerificationOptions, VerificationResult, verify_controller
+from systems.abcd.verify_specification import (
+    SpecificationVerification,
+    SpecificationVerificationOptions,
+    verify_specification,
+)
 
 __all__ = [
     "ANY",
@@ -77,6 +83,8 @@ __all__ = [
     "ProductSynthesisResult",
     "Region",
     "Specification",
+    "SpecificationVerification",
+    "SpecificationVerificationOptions",
     "SynthesisOptions",
     "SynthesisDiagnostics",
     "SynthesisResult",
@@ -101,4 +109,5 @@ __all__ = [
     "solve_safe",
     "solve_specification",
     "verify_controller",
+    "verify_specification",
 ]

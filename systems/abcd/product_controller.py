@@ -10,8 +10,8 @@ and applies the input u_k = C2(q_k, x2_k) of the product synthesis
 What it promises from a winning (q_0, x2_0) (sampled system):
 
 - ``co_safe``: an accepting q within V(q_0, x2_0) samples, no avoided cell before;
-  then the task is done (status ``STATUS_GOAL``; the held ``goal_input`` need not
-  keep the state anywhere);
+  then the task is done: q stays accepting wherever the state goes, with status
+  ``STATUS_GOAL`` and the held ``goal_input`` (which need not keep the state anywhere);
 - ``buchi``: an accepting q within V samples, and again within the value of each
   accepting product state's successor, for ever; no avoided cell ever.
 
@@ -153,14 +153,24 @@ class ProductController:
         return np.where((flat >= 0) & (self.cells[pos] == flat), pos, -1)
 
     def advance(self, states, points) -> np.ndarray:
-        """(N,) q_k = delta(q_{k-1}, L(x2_k)); -1 where q_{k-1} < 0 or x_k is outside."""
-        states = np.broadcast_to(np.asarray(states, dtype=np.int64), (np.atleast_2d(points)
-                                                                     .shape[0],))
+        """(N,) q_k = delta(q_{k-1}, L(x2_k)); -1 where q_{k-1} < 0 or x_k is outside.
+
+        A completed co-safe task stays completed (its accepting q is kept wherever x goes).
+        """
         pos = self.winning_index(points)
+        states = np.broadcast_to(np.asarray(states, dtype=np.int64), pos.shape)
         ok = (pos >= 0) & (states >= 0)
         out = np.full(pos.shape, -1, dtype=np.int64)
         out[ok] = self.next_state[states[ok], pos[ok]]
+        done = self._done(states)
+        out[done] = states[done]
         return out
+
+    def _done(self, states: np.ndarray) -> np.ndarray:
+        """(N,) bool: q is an accepting state of a co-safe task."""
+        if self.condition != "co_safe":
+            return np.zeros(states.shape, dtype=bool)
+        return (states >= 0) & self.accepting[np.maximum(states, 0)]
 
     def start(self, points) -> np.ndarray:
         """(N,) q_0 = delta(q_init, L(x2_0)) (-1 outside the kept cells)."""
@@ -169,8 +179,8 @@ class ProductController:
     def lookup(self, points, states) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(inputs (N, m), status (N,), value (N,)) at product states (q_k, x_k).
 
-        NaN inputs and ``STATUS_OUTSIDE`` where (q, x2) loses; ``STATUS_GOAL`` (and
-        ``goal_input``) on an accepting q of a co-safe task.
+        NaN inputs and ``STATUS_OUTSIDE`` where (q, x2) loses; ``STATUS_GOAL``,
+        ``goal_input`` and value 0 on an accepting q of a co-safe task (wherever x is).
         """
         pos = self.winning_index(points)
         states = np.broadcast_to(np.asarray(states, dtype=np.int64), pos.shape)
@@ -179,8 +189,10 @@ class ProductController:
         index = np.full(pos.shape, -1, dtype=np.int64)
         value[ok] = self.value[states[ok], pos[ok]]
         index[ok] = self.input_index[states[ok], pos[ok]]
+        done = self._done(states)
+        value[done] = 0
+        index[done] = -1
         inside = value >= 0
-        done = inside & (self.condition == "co_safe") & self.accepting[np.maximum(states, 0)]
         status = np.where(~inside, STATUS_OUTSIDE, np.where(done, STATUS_GOAL, STATUS_ACTIVE))
         u = np.full((pos.size, self.inputs.shape[1]), np.nan)
         has = inside & (index >= 0)

@@ -23,6 +23,10 @@ What is checked, per specification (``controller`` module docstring):
   The between-samples count is measured (``between_samples_violations``) in
   either case, so a controller without the claim shows what it would miss.
 
+An automaton-carrying controller (``ProductController``) is checked on its
+specification itself instead: whole sampled runs, judged from the states on the
+regions' boxes (``verify_specification``; pass ``specification=``).
+
 Every random draw comes from the given seeded Generator.
 """
 
@@ -37,8 +41,10 @@ from systems.abcd.abstraction import Abstraction
 from systems.abcd.cells import CellSet, cell_set
 from systems.abcd.controller import Controller
 from systems.abcd.grid import UniformGrid
+from systems.abcd.product_controller import ProductController
 from systems.abcd.successor import rk4_step
 from systems.abcd.synthesis import STAY_SPECIFICATIONS
+from systems.abcd.verify_specification import SpecificationVerification, verify_specification
 from systems.errors import (
     DimensionError,
     IdentityMismatchError,
@@ -143,9 +149,10 @@ class VerificationResult:
 
 
 def verify_controller(plant: Plant, abstraction_or_grid: Abstraction | UniformGrid,
-                      controller: Controller, samples: int = 2000, disturbance=None, *,
-                      avoid=None, rng: np.random.Generator | None = None,
-                      options: VerificationOptions | None = None) -> VerificationResult:
+                      controller: Controller | ProductController, samples: int = 2000,
+                      disturbance=None, *, avoid=None, rng: np.random.Generator | None = None,
+                      options=None, specification=None
+                      ) -> VerificationResult | SpecificationVerification:
     """Check ``controller`` on ``plant`` by fine simulation from sampled points (module docstring).
 
     Parameters
@@ -163,7 +170,18 @@ def verify_controller(plant: Plant, abstraction_or_grid: Abstraction | UniformGr
         Cells never to be entered (default: the abstraction's avoid cells).
     rng : numpy Generator, optional
         Default ``np.random.default_rng(0)``.
+    options : VerificationOptions, optional
+        (``SpecificationVerificationOptions`` for a ``ProductController``.)
+    specification : Specification, optional
+        A ``ProductController``'s specification: then ``samples`` whole runs are checked
+        against it (``verify_specification``) and its result returned.
     """
+    if isinstance(controller, ProductController):
+        if specification is None:
+            raise ParameterError("verify_controller: an automaton-carrying controller is "
+                                 "checked on its specification; pass specification=")
+        return verify_specification(plant, controller, specification, samples, disturbance,
+                                    rng=rng, options=options)
     start = time.perf_counter()
     instance_of(plant, "verify_controller: plant", Plant)
     instance_of(controller, "verify_controller: controller", Controller)

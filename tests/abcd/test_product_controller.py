@@ -16,6 +16,7 @@ from systems.abcd import (
     UniformGrid,
     compute_abstraction,
     recurrence,
+    verify_controller,
     sequence,
     solve_specification,
 )
@@ -151,7 +152,12 @@ def test_verify_specification_passes_the_synthesized_and_catches_a_broken_one(ab
     assert strong.failed > 0
 
 
-def test_verify_specification_refuses_a_foreign_specification(abstraction):
-    c = _controller(abstraction, sequence([A, B], avoid=[O]))
+def test_verify_controller_checks_the_specification_of_a_product_controller(abstraction):
+    spec = sequence([A, B], avoid=[O])
+    c = _controller(abstraction, spec)
+    result = verify_controller(integrator_plant(), abstraction, c, 20, W, specification=spec)
+    assert result.passed and result.runs == 20
+    with pytest.raises(ParameterError, match="specification="):
+        verify_controller(integrator_plant(), abstraction, c, 20, W)
     with pytest.raises(ParameterError, match="not the controller's"):
         verify_specification(integrator_plant(), c, recurrence([A, B]), 5)
