@@ -20,7 +20,9 @@ verdicts: "success (continuous time)" is the Monte-Carlo verdict (no logged
 state in an obstacle or outside the domain, at the samples or between them),
 "sampled guarantee met" the criterion at t = k tau alone. A reach-and-stay
 controller on the disturbed pendulum shows what a reach controller does not
-promise: staying in the goal.
+promise: staying in the goal. Beyond reach-avoid (``specifications``): a sequenced task
+of the vehicle and a recurrent patrol of the unicycle, specified as automata over regions,
+synthesized on the product abstraction and checked on the specification itself.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from diagrams.abcd_loop import AbcdClosedLoopFactory, AbcdJudge, CellRegion
 from diagrams.disturbance import BoundedDisturbance
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
 from studies.chapter4.animations import chapter4_animations
+from studies.chapter4.specifications import specification_section
 from studies.harness.abcd_case_run import run_case_in_subprocess
 from studies.harness.animations import record_replays
 from studies.harness.cli import study_main
@@ -118,6 +121,7 @@ def run(config: StudyConfig) -> StudyResult:
     result.tables.append(_stay_table(result, directory, config))
     result.figures += _figures(loops, directory)
     record_replays(NAME, result, config, chapter4_animations)
+    specification_section(result, config)
     return result
 
 

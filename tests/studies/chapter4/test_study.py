@@ -22,7 +22,7 @@ def test_chapter4_quick(tmp_path):
     assert len(verified) == len(names)
     assert all(c.detail.startswith("violations: 0 of ") for c in verified)
     assert any("reach-and-stay" in c.name for c in result.checks)
-    assert all(path.exists() for path, _ in result.figures) and len(result.figures) == 3
+    assert all(path.exists() for path, _ in result.figures) and len(result.figures) == 5
     assert (tmp_path / "chapter4" / "summary.json").exists()
     assert (tmp_path / "chapter4" / "pendulum_controller.npz").exists()
     cases = _merged(result, "Abstraction and synthesis", 2)
@@ -34,7 +34,10 @@ def test_chapter4_quick(tmp_path):
     stay = next(t for t in result.tables if t.title.startswith("Reach versus reach-and-stay"))
     assert stay.rows[1][0] == "reach_stay" and stay.rows[1][4] == 1.0
     _both_verdicts_are_named(result)
-    assert_replays_recorded(result, tmp_path / "chapter4", 3)
+    assert_replays_recorded(result, tmp_path / "chapter4", 5)
+    specs = next(t for t in result.tables if t.title.startswith("Specifications beyond"))
+    assert [row[0] for row in specs.rows] == ["vehicle_sequence", "unicycle_patrol"]
+    assert sum("meets the specification" in c.name for c in result.checks) == 3
 
 
 def _both_verdicts_are_named(result):
