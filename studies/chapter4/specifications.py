@@ -227,7 +227,7 @@ def _figure(o: _Outcome, directory):
             ax.add_patch(Rectangle((box.lower[0], box.lower[1]), box.upper[0] - box.lower[0],
                                    box.upper[1] - box.lower[1], color=color, alpha=0.6,
                                    label=region.name))
-    for kind, mc in o.loops:
+    for _, mc in o.loops:
         for k, record in enumerate(mc.trajectories):
             x = record.signals["state"].values
             ax.plot(x[0], x[1], lw=1.0 if k == 0 else 0.5, color="red" if k == 0 else "green")

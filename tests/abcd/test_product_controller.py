@@ -16,9 +16,9 @@ from systems.abcd import (
     UniformGrid,
     compute_abstraction,
     recurrence,
-    verify_controller,
     sequence,
     solve_specification,
+    verify_controller,
 )
 from systems.abcd.specification_check import check_run
 from systems.abcd.verify_specification import (
