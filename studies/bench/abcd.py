@@ -25,7 +25,10 @@ vehicle with ``AbstractionOptions(inter_sample=True)``; and past three dimension
 (``systems.abcd.catalog``): a 4-D double integrator with drag (safety beside reach), the
 cart-pole from ``cart_pole.sdf``, a 5-D kinematic car. The child mode ``--case NAME --record
 PATH [--controller PATH] [--abstraction PATH] [--seed S]`` runs one case and is what the
-parent and ``studies.chapter4`` call.
+parent and ``studies.chapter4`` call. Beside them (``abcd_specifications``, in this process):
+the specification cases beyond reach-avoid -- product synthesis time and controller size
+against plain reach-avoid on the same abstraction, medians of ``REPEATS`` alternating runs
+and their ratio (record list ``specifications`` of the JSON).
 """
 
 from __future__ import annotations
@@ -37,6 +40,11 @@ from pathlib import Path
 
 import numpy as np
 
+from studies.bench.abcd_specifications import (
+    specification_case_names,
+    specification_record,
+    specification_table,
+)
 from studies.bench.abcd_tables import case_table, target_table
 from studies.harness.abcd_case_run import main as run_case_main
 from studies.harness.abcd_case_run import run_case_in_subprocess
@@ -112,10 +120,14 @@ def run(config: StudyConfig) -> StudyResult:
         config.report("bench_abcd cases", i + 1, len(names))
     result.tables += case_table(records, REPEATS[config.quick], config.quick)
     result.tables.append(target_table(records, config.quick))
+    specs = [specification_record(name, config.quick, REPEATS[config.quick], config.seed)
+             for name in specification_case_names(config.quick)]
+    if specs:
+        result.tables.append(specification_table(specs, REPEATS[config.quick]))
     out = Path(config.out_dir) / "benchmarks"
     out.mkdir(parents=True, exist_ok=True)
     payload = {"metadata": environment_metadata(config.seed), "scots_reference": SCOTS_REFERENCE,
-               "records": records}
+               "records": records, "specifications": specs}
     (out / "abcd.json").write_text(json.dumps(payload, indent=2))
     result.notes.append(f"records written to {out / 'abcd.json'}")
     result.notes.append("SCOTS reference: " + SCOTS_REFERENCE["provenance"])
@@ -130,6 +142,9 @@ def run(config: StudyConfig) -> StudyResult:
                          "inputs", r["numpy_fixed_point_same_result"], "")
             result.check(f"{r['case']}: the numpy abstraction gives the same posts",
                          r["numpy_abstraction_same"], "")
+    for r in specs:
+        result.check(f"{r['case']}: verify_specification finds no run that breaks it",
+                     r["verification"]["passed"], r["verification"]["summary"])
     return result
 
 

@@ -53,12 +53,19 @@ def test_quick_mode_runs_each_case_once_with_warm_caches_and_keeps_its_checks(tm
 
     monkeypatch.setattr(abcd, "run_case_in_subprocess", spy)
     monkeypatch.setattr(abcd, "case_names", lambda quick, beyond: ["pendulum_w"])
+    monkeypatch.setattr(abcd, "specification_case_names", lambda quick: ("unicycle_patrol",))
     result = abcd.run(StudyConfig(out_dir=tmp_path, quick=True))
     assert calls == [("pendulum_w", False)]
     names = [check.name for check in result.checks]
     assert names == ["pendulum_w: initial state wins",
-                     "pendulum_w: verify_controller finds no violation"]
+                     "pendulum_w: verify_controller finds no violation",
+                     "unicycle_patrol: verify_specification finds no run that breaks it"]
     assert all(check.passed for check in result.checks)
+    specs = next(t for t in result.tables if t.title.startswith("Specifications beyond"))
+    row = dict(zip(specs.columns, specs.rows[0], strict=True))
+    assert row["case"] == "unicycle_patrol" and row["winning initial cells"] > 0
+    assert row["ratio"] == row["product synthesis s"] / row["plain reach-avoid s"]
+    assert row["product controller kB"] > row["plain controller kB"]
     timing = next(t for t in result.tables if t.title.endswith("time beside the paper and SCOTS"))
     assert timing.rows[0][timing.columns.index("compile s (cold cache)")] is None
     assert "median of 1 fresh processes" in result.tables[0].title
