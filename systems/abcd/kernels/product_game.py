@@ -17,6 +17,8 @@ so each step costs what a step of the plain game costs, once per automaton state
 - ``reach``: least fixed point, level by level (all q against the set of the
   previous level): Y_0 = goal, Y_{i+1} = Y_i u cpre(Y_i); the product states first
   added at level i have worst-case value i; the lowest-ranked winning input is kept.
+  Each q runs ``game_kernel``'s watch lists on its set Y_q (a pair scans on from its
+  witness only when that cell joins Y_q), so a pair's box is scanned about once.
 - ``safe``: greatest fixed point inside a set, every input kept that stays inside.
 - ``buchi``: W = nu Z. mu Y. (F n cpre(Z)) u cpre(Y) (F: the accepting product
   states): Z_0 = the safe set; T_k = F n cpre(Z_k); Z_{k+1} = the reach fixed point
@@ -27,11 +29,12 @@ so each step costs what a step of the plain game costs, once per automaton state
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 import systems.abcd.kernels.game_kernel as game_kernel
 from systems.abcd.abstraction import Abstraction
-from systems.abcd.kernels.compiled_game import CompiledGame
+from systems.abcd.kernels.compiled_game import PARALLEL_PAIRS, CompiledGame
 from systems.abcd.kernels.numba_threads import PARALLEL_LOCK
 from systems.abcd.memory import memory_limit, refuse_if_over
 
@@ -106,9 +109,15 @@ class ProductGame:
         a = g.abstraction
         candidates = np.asarray(candidates, dtype=np.int64)
         with PARALLEL_LOCK:
-            game_kernel.safe_step(candidates, candidates.size, self.M, g.source, a.post_offset,
-                                  a.post_extent, allowed, self.members[q], g.counts, g.strides,
-                                  g.periodic, self.keeps)
+            threads = numba.get_num_threads()
+            if candidates.size * self.M < PARALLEL_PAIRS:  # waking the threads costs more
+                numba.set_num_threads(1)
+            try:
+                game_kernel.safe_step(candidates, candidates.size, self.M, g.source,
+                                      a.post_offset, a.post_extent, allowed, self.members[q],
+                                      g.counts, g.strides, g.periodic, self.keeps)
+            finally:
+                numba.set_num_threads(threads)
         return self.keeps[:candidates.size] > 0
 
     def best_inputs(self, q: int, candidates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -122,38 +131,64 @@ class ProductGame:
         return candidates[ok], best.astype(np.int32)
 
 
+class _Watches:
+    """One automaton state's watch lists (``game_kernel``'s reach scheme on Y_q)."""
+
+    def __init__(self, game: ProductGame, dtype):
+        D, M = game.D, game.M
+        self.witness = np.zeros(D * M, dtype=dtype)
+        self.link = np.empty(D * M, dtype=np.int32 if D * M < 2**31 - 1 else np.int64)
+        self.head = np.full(D, -1, dtype=self.link.dtype)
+        self.stamp = np.zeros(D, dtype=np.int64)
+        self.best = np.zeros(D, dtype=np.int64)
+        self.touched = np.empty(D, dtype=np.int64)
+
+
 def reach(game: ProductGame, goal: np.ndarray, blocked: np.ndarray, progress=None):
-    """Least fixed point from ``goal`` (Q, D): (won, value, choice, levels), level by level."""
-    Q, D = game.Q, game.D
+    """Least fixed point from ``goal`` (Q, D): (won, value, choice, levels), level by level.
+
+    Each automaton state q keeps the watch lists of ``game_kernel`` on its set Y_q; the
+    cells won at level i (all q) join the sets before any q computes level i + 1, so the
+    values are the exact worst-case levels.
+    """
+    Q, D, M = game.Q, game.D, game.M
+    g, a = game.game, game.game.abstraction
     won = goal & ~blocked
     value = np.where(won, 0, -1).astype(np.int32)
     choice = np.full((Q, D), -1, dtype=np.int32)
     excluded = won | blocked
     game.load(won)
-    changed = [np.flatnonzero(~excluded[q]) for q in range(Q)]
-    first, level = True, 0
-    while True:
-        level += 1
-        found = []
-        for q in range(Q):
-            candidates = changed[q] if first else game.near(changed[q], excluded[q])
-            if candidates.size:
-                cells, best = game.best_inputs(q, candidates)
-                if cells.size:
-                    found.append((q, cells, best))
-        first = False
-        if not found:
-            break
-        changed = [np.empty(0, dtype=np.int64) for _ in range(Q)]
-        for q, cells, best in found:
+    shifts, masks, dtype = g.packing()
+    arrays = (g.source, a.post_offset, a.post_extent)
+    grid = (g.counts, g.strides, g.periodic, shifts, masks, g.local_of_flat)
+    watches, found = [], []
+    for q in range(Q):
+        w = _Watches(game, dtype)
+        with PARALLEL_LOCK:
+            game_kernel.first_witnesses(M, *arrays, game.usable, game.members[q], *grid,
+                                        excluded[q], w.witness, w.link)
+        found.append(game_kernel.link_watchers(M, w.link, w.head, game.rank, w.stamp, w.best,
+                                               w.touched))
+        watches.append(w)
+    level = 1
+    while any(found):
+        flipped = [np.empty(0, dtype=np.int64) for _ in range(Q)]
+        for q, w in enumerate(watches):
+            cells = w.touched[:found[q]].copy()
             won[q, cells] = True
             excluded[q, cells] = True
             value[q, cells] = level
-            choice[q, cells] = best
-            for p, flipped in enumerate(game.change(q, cells, 1)):
-                changed[p] = np.concatenate([changed[p], flipped])
+            choice[q, cells] = w.best[cells]
+        for q, w in enumerate(watches):  # the sets change only once every q is done
+            for p, cells in enumerate(game.change(q, w.touched[:found[q]].copy(), 1)):
+                flipped[p] = np.concatenate([flipped[p], cells])
         if progress is not None:
             progress("product reachability", int(np.count_nonzero(won)), Q * D)
+        level += 1
+        found = [game_kernel.reach_level(flipped[q], level, M, *arrays, game.members[q], *grid,
+                                         excluded[q], game.rank, w.witness, w.link, w.head,
+                                         w.stamp, w.best, w.touched)
+                 if flipped[q].size else 0 for q, w in enumerate(watches)]
     return won, value, choice, level - 1
 
 
