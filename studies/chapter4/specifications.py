@@ -98,6 +98,7 @@ def _solve(case: SpecificationCase, config: StudyConfig, stream: int) -> _Outcom
     if synthesis.num_initial_winning == 0:
         return outcome
     controller = ProductController.from_synthesis(abstraction, synthesis)
+    controller.save(config.study_dir("chapter4") / f"{case.name}_product_controller.npz")
     outcome.controller = controller
     outcome.verification = verify_specification(
         case.plant, controller, case.specification, VERIFY_RUNS[config.quick], case.disturbance,

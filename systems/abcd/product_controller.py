@@ -16,12 +16,14 @@ What it promises from a winning (q_0, x2_0) (sampled system):
   accepting product state's successor, for ever; no avoided cell ever.
 
 Only cells winning for some q are kept (a winning play never leaves them: every
-successor of a winning product state is a winning product state).
+successor of a winning product state is a winning product state). The controller saves
+to and loads from a checked ``.npz`` (``product_controller_file``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -35,6 +37,10 @@ from systems.abcd.controller import (
     Controller,
 )
 from systems.abcd.grid import UniformGrid
+from systems.abcd.product_controller_file import (
+    read_product_controller_file,
+    write_product_controller_file,
+)
 from systems.abcd.product_synthesis import ProductSynthesisResult
 from systems.abcd.specification import CONDITIONS
 from systems.errors import DimensionError, ParameterError
@@ -203,3 +209,15 @@ class ProductController:
     def check_plant(self, plant, allow_identity_mismatch: bool = False) -> tuple[str, ...]:
         """Refuse a plant this controller was not made for (as ``Controller.check_plant``)."""
         return Controller.check_plant(self, plant, allow_identity_mismatch)
+
+    # -- persistence --------------------------------------------------------------
+
+    def save(self, path: str | Path) -> Path:
+        """Write to ``.npz`` with kind, format version and identity
+        (``product_controller_file``)."""
+        return write_product_controller_file(path, vars(self))
+
+    @classmethod
+    def load(cls, path: str | Path) -> ProductController:
+        """Read and check a file written by ``save`` (FileFormatError naming the field)."""
+        return cls(**read_product_controller_file(path))

@@ -26,7 +26,7 @@ from systems.abcd.verify_specification import (
     verify_specification,
 )
 from systems.box import Box
-from systems.errors import OutsideDomainError, ParameterError
+from systems.errors import FileFormatError, OutsideDomainError, ParameterError
 from systems.plants.plant import Plant
 
 TAU = 0.125
@@ -161,3 +161,21 @@ def test_verify_controller_checks_the_specification_of_a_product_controller(abst
         verify_controller(integrator_plant(), abstraction, c, 20, W)
     with pytest.raises(ParameterError, match="not the controller's"):
         verify_specification(integrator_plant(), c, recurrence([A, B]), 5)
+
+
+def test_save_load_round_trip_and_a_damaged_file_is_refused(abstraction, tmp_path):
+    c = _controller(abstraction, recurrence([A, B], avoid=[O]))
+    path = c.save(tmp_path / "patrol")
+    back = ProductController.load(path)
+    for name in ("cells", "next_state", "value", "input_index", "accepting", "goal_input"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(c, name))
+    assert (back.condition, back.initial_state, back.tau) == (c.condition, c.initial_state,
+                                                              c.tau)
+    points = np.array([[0.15, 0.85], [0.85, 0.85], [0.3, 0.2]])
+    q = c.start(points)
+    np.testing.assert_array_equal(back.lookup(points, q)[0], c.lookup(points, q)[0])
+    broken = dict(np.load(path))
+    broken["next_state"] = broken["next_state"] + 5  # successors outside the automaton
+    np.savez(tmp_path / "broken.npz", **broken)
+    with pytest.raises(FileFormatError, match="next_state"):
+        ProductController.load(tmp_path / "broken.npz")
