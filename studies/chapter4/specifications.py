@@ -52,8 +52,8 @@ LOOP_RUNS = {True: 1, False: 4}
 """Drake closed-loop runs per case and disturbance kind: from the case's start, then random
 winning cells (quick, full)."""
 
-VERIFY_OPTIONS = SpecificationVerificationOptions(substeps=16, tolerance_cells=1e-4)
-"""Fine RK4 from 16 steps per tau, refined to 1e-4 cell widths per sampling interval."""
+VERIFY_OPTIONS = SpecificationVerificationOptions(substeps=8, tolerance_cells=1e-4)
+"""Fine RK4 from 8 steps per tau, refined until two resolutions agree to 1e-4 cell widths."""
 
 PATROL_ROUNDS = 4
 """A patrol run lasts this many times the promised longest round."""
