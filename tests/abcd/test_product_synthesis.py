@@ -10,6 +10,7 @@ the member sets or the level bookkeeping.
 import numpy as np
 import pytest
 
+import systems.abcd.kernels.product_game as product_game
 from systems.abcd import (
     ANY,
     AbstractionOptions,
@@ -25,6 +26,7 @@ from systems.abcd import (
     solve_reach,
     solve_specification,
 )
+from systems.abcd.product_synthesis import input_rank, product_table
 from systems.box import Box
 from systems.errors import DimensionError, ParameterError
 
@@ -170,6 +172,31 @@ def test_recurrence_loses_where_the_regions_are_walled_apart(tiny):
     np.testing.assert_array_equal(r.winning, _brute_buchi(tiny, often))
     right = recurrence([C, B], avoid=[wall])  # both on the right: wins there
     assert solve_specification(tiny, right).num_initial_winning > 0
+
+
+def test_product_safety_is_the_greatest_fixed_point(tiny):
+    # Stay out of O; once A was seen (q = 1), stay in one row of cells, which no post (two
+    # cells wide) can: A becomes a trap, the rest can keep clear of it.
+    spec = co_safe(Automaton(2, 0, (1,), ((0, "A", 1),)), [A, D], avoid=[O])
+    table = product_table(tiny, spec)
+    blocked = np.repeat((spec.avoid_mask(tiny.grid)[tiny.domain_cells] | tiny.avoid_cells)[None],
+                        2, axis=0)
+    game = product_game.ProductGame(tiny, table, blocked, input_rank(SynthesisOptions(), 16))
+    keep = ~blocked
+    row = Region("row", (Box([0.0, 0.5], [1.0, 0.65]),)).cell_mask(tiny.grid)
+    keep[1] &= row[tiny.domain_cells]
+    won, allowed, _ = product_game.safe(game, keep)
+    _, blocked_cells, succ = _product(tiny, spec)
+    Z = keep.copy()
+    while True:
+        Z_new = Z & _cpre(succ, 2, tiny.num_cells, tiny.num_inputs, Z, blocked_cells)
+        if np.array_equal(Z_new, Z):
+            break
+        Z = Z_new
+    np.testing.assert_array_equal(won, Z)
+    assert not won[1].any() and 0 < won[0].sum() < keep[0].sum()
+    for q, x, j in zip(*np.nonzero(allowed), strict=True):
+        assert all(Z[s] for s in succ[(q, x, j)])
 
 
 def test_one_region_sequence_is_plain_reach_avoid(tiny):
