@@ -8,12 +8,14 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from systems.abcd import (
     AbstractionOptions,
+    Automaton,
     GrowthBound,
     LookupControllerOptions,
     ProductController,
     ProductLookupController,
     Region,
     UniformGrid,
+    co_safe,
     compute_abstraction,
     recurrence,
     sequence,
@@ -49,6 +51,7 @@ def integrator_plant() -> Plant:
 A = Region("A", (Box([0.0, 0.7], [0.3, 1.0]),))
 B = Region("B", (Box([0.7, 0.0], [1.0, 0.3]),))
 O = Region("O", (Box([0.4, 0.3], [0.6, 0.7]),), cover="meeting")
+_GRID = UniformGrid.from_box(Box([0.0, 0.0], [1.0, 1.0]), [0.1, 0.1])
 
 
 @pytest.fixture(scope="module")
@@ -129,6 +132,13 @@ def test_check_run_reads_boxes_in_order():
     check = check_run(patrol, loops)
     assert check.acceptances.tolist() == [1, 4]
     assert check.meets(1, 3) and not check.meets(1, 2)
+    # A general automaton (no order) is run on the box labels: B before A is fatal here.
+    trap = co_safe(Automaton(4, 0, (2,), ((0, "B", 3), (0, "A", 1), (1, "B", 2))), [A, B])
+    assert check_run(trap, path).rounds == 0
+    assert check_run(trap, path[1:]).first_acceptance == 2
+    # Regions given as cells are read on their closed cells.
+    cells = Region("cells", cells=A.cell_mask(_GRID), grid=_GRID)
+    assert cells.contains(np.array([[0.15, 0.85], [0.5, 0.5]])).tolist() == [True, False]
 
 
 @pytest.mark.parametrize("make", [lambda: sequence([A, B], avoid=[O]),

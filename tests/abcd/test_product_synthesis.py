@@ -70,17 +70,19 @@ def _product(a, spec):
     return table, blocked, succ
 
 
-def _brute_reach(a, spec, goal):
-    """Bellman iteration: V(s) = 0 on goal, else 1 + min_u max V(s') (inf if unusable)."""
+def _brute_reach(a, spec, goal, allowed_states=None):
+    """Bellman iteration: V(s) = 0 on goal, else 1 + min_u max V(s') (inf if unusable);
+    states outside ``allowed_states`` (Q, D) never win."""
     _, blocked, succ = _product(a, spec)
     Q, D_, M = spec.num_states, a.num_cells, a.num_inputs
+    inside = np.ones((Q, D_), dtype=bool) if allowed_states is None else allowed_states
     V = np.where(goal, 0.0, np.inf)
     V[:, blocked] = np.inf
     while True:
         new = V.copy()
         for q in range(Q):
             for x in range(D_):
-                if goal[q, x] or blocked[x]:
+                if goal[q, x] or blocked[x] or not inside[q, x]:
                     continue
                 options = [max(V[s] for s in succ[(q, x, j)]) for j in range(M)
                            if (q, x, j) in succ]
@@ -150,8 +152,15 @@ def test_co_safe_values_match_brute_force(tiny, make):
 def test_recurrence_winning_set_matches_brute_force(tiny, regions):
     spec = recurrence(regions, avoid=[O])
     result = solve_specification(tiny, spec)
-    np.testing.assert_array_equal(result.winning, _brute_buchi(tiny, spec))
+    W_ = _brute_buchi(tiny, spec)
+    np.testing.assert_array_equal(result.winning, W_)
     assert result.num_initial_winning > 0
+    # Values: worst-case samples to T = F n cpre(W), inside W.
+    _, blocked, succ_all = _product(tiny, spec)
+    F = np.repeat(spec.automaton.accepting_mask()[:, None], tiny.num_cells, axis=1)
+    T = F & _cpre(succ_all, spec.num_states, tiny.num_cells, tiny.num_inputs, W_, blocked)
+    V = _brute_reach(tiny, spec, T, W_)
+    np.testing.assert_array_equal(result.value, np.where(np.isfinite(V), V, -1))
     # From an accepting winning state the chosen input keeps every successor winning.
     _, _, succ = _product(tiny, spec)
     for q, x in zip(*np.nonzero(result.winning), strict=True):

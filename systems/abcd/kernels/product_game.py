@@ -60,7 +60,9 @@ class ProductGame:
         D, M = self.game.D, self.game.M
         self.Q = int(next_state.shape[0])
         window = self.game.member.size
-        need = self.Q * (D * M + window + 40 * D) + 2 * D * M
+        # Per automaton state: allowed flags and watch lists (witness + link: 8 bytes) per
+        # pair, a set over the window, per cell a dozen int32/int64 vectors; two scratch rows.
+        need = self.Q * (9 * D * M + window + 64 * D) + 2 * D * M
         refuse_if_over(need, memory_limit(memory_limit_bytes),
                        f"product game on {self.Q} automaton states x {D:,} cells x {M} inputs",
                        "use a coarser grid or fewer automaton states, or raise "
