@@ -28,7 +28,7 @@ from systems.abcd import (
 from systems.abcd.specification_catalog import SPECIFICATION_CASES, setup_specification_case
 
 VERIFY_RUNS = {True: 4, False: 40}
-VERIFY_OPTIONS = SpecificationVerificationOptions(substeps=8, tolerance_cells=1e-4)
+VERIFY_OPTIONS = SpecificationVerificationOptions(substeps=4, tolerance_cells=1e-4)
 
 
 def specification_case_names(quick: bool) -> tuple[str, ...]:

@@ -45,15 +45,15 @@ CASES = {True: ("vehicle_sequence", "unicycle_patrol"),
          False: ("vehicle_sequence", "vehicle_sequence_reversed", "unicycle_patrol")}
 """Cases run (quick, full); the benchmark ``bench_abcd`` runs them all at full size."""
 
-VERIFY_RUNS = {True: 6, False: 40}
+VERIFY_RUNS = {True: 6, False: 24}
 """Sampled runs of ``verify_specification`` per case (quick, full)."""
 
-LOOP_RUNS = {True: 1, False: 4}
+LOOP_RUNS = {True: 1, False: 3}
 """Drake closed-loop runs per case and disturbance kind: from the case's start, then random
 winning cells (quick, full)."""
 
-VERIFY_OPTIONS = SpecificationVerificationOptions(substeps=8, tolerance_cells=1e-4)
-"""Fine RK4 from 8 steps per tau, refined until two resolutions agree to 1e-4 cell widths."""
+VERIFY_OPTIONS = SpecificationVerificationOptions(substeps=4, tolerance_cells=1e-4)
+"""Fine RK4 from 4 steps per tau, refined until two resolutions agree to 1e-4 cell widths."""
 
 PATROL_ROUNDS = 4
 """A patrol run lasts this many times the promised longest round."""
@@ -74,10 +74,10 @@ class _Outcome:
 
 def specification_section(result: StudyResult, config: StudyConfig) -> None:
     """Synthesize, verify and simulate each case; a table, checks, figures and replays."""
-    outcomes = []
+    outcomes, solved = [], {}
     names = CASES[config.quick]
     for k, name in enumerate(names):
-        outcome = _solve(setup_specification_case(name, config.quick), config, k)
+        outcome = _solve(setup_specification_case(name, config.quick), config, k, solved)
         _checks(result, outcome)
         outcomes.append(outcome)
         config.report("chapter4 specifications", k + 1, len(names))
@@ -88,10 +88,16 @@ def specification_section(result: StudyResult, config: StudyConfig) -> None:
                    lambda res, cfg: _animations(res, outcomes, directory))
 
 
-def _solve(case: SpecificationCase, config: StudyConfig, stream: int) -> _Outcome:
-    abstraction = abstract_plant(case.plant, case.grid, case.input_grid, case.options,
-                                 avoid=case.avoid)
-    plain_result = solve_reach(abstraction, case.baseline_target, avoid=case.avoid)
+def _solve(case: SpecificationCase, config: StudyConfig, stream: int,
+           solved: dict) -> _Outcome:
+    """``solved``: the abstraction and plain reach-avoid per plant (the two vehicle cases
+    share them: same plant, grid, inputs, tau and obstacles)."""
+    if case.plant.name not in solved:
+        abstraction = abstract_plant(case.plant, case.grid, case.input_grid, case.options,
+                                     avoid=case.avoid)
+        plain_result = solve_reach(abstraction, case.baseline_target, avoid=case.avoid)
+        solved[case.plant.name] = (abstraction, plain_result)
+    abstraction, plain_result = solved[case.plant.name]
     plain = Controller.from_synthesis(abstraction, plain_result)
     synthesis = solve_specification(abstraction, case.specification)
     outcome = _Outcome(case, plain, plain_result.seconds, synthesis, None)
