@@ -50,6 +50,7 @@ from systems.abcd.specification import (
     recurrence,
     sequence,
 )
+from systems.abcd.specification_check import RunCheck, check_run
 from systems.abcd.synthesis import (
     SPECIFICATIONS,
     SynthesisOptions,
@@ -82,6 +83,7 @@ __all__ = [
     "ProductLookupController",
     "ProductSynthesisResult",
     "Region",
+    "RunCheck",
     "Specification",
     "SpecificationVerification",
     "SpecificationVerificationOptions",
@@ -97,6 +99,7 @@ __all__ = [
     "abstract_plant",
     "build_tube",
     "check_abstraction_size",
+    "check_run",
     "co_safe",
     "compute_abstraction",
     "diagnose_synthesis",
