@@ -46,6 +46,9 @@ class RunCheck:
         Samples, and given states between samples, in an avoided region (within the
         horizon of the condition).
     samples : int
+    visits : tuple of (str, int)
+        The regions matched in order, with their sample indices (sequences and
+        recurrence; empty for a general automaton).
     """
 
     condition: str
@@ -53,6 +56,7 @@ class RunCheck:
     samples_in_avoid: int
     states_in_avoid: int
     samples: int
+    visits: tuple = ()
 
     @property
     def first_acceptance(self) -> float:
@@ -84,23 +88,29 @@ class RunCheck:
 
 def acceptances(specification: Specification, sample_states) -> np.ndarray:
     """Sample indices of the acceptances of a run (module docstring)."""
+    return _match(specification, sample_states)[0]
+
+
+def _match(specification: Specification, sample_states) -> tuple[np.ndarray, tuple]:
+    """(acceptances, visits): the greedy match of ``order``, or the automaton's run."""
     labels = specification.point_labels(sample_states)
     if specification.order:
         column = {name: k for k, name in enumerate(specification.names)}
         order = [column[name] for name in specification.order]
-        hits, i = [], 0
+        hits, visits, i = [], [], 0
         for k in range(labels.shape[0]):
             if labels[k, order[i]]:
+                visits.append((specification.order[i], k))
                 i += 1
                 if i == len(order):
                     hits.append(k)
                     i = 0
                     if specification.condition == "co_safe":
                         break
-        return np.array(hits, dtype=np.int64)
+        return np.array(hits, dtype=np.int64), tuple(visits)
     states = specification.automaton.run(labels, specification.names)
     hits = np.flatnonzero(specification.automaton.accepting_mask()[states])
-    return hits[:1] if specification.condition == "co_safe" else hits
+    return (hits[:1] if specification.condition == "co_safe" else hits), ()
 
 
 def check_run(specification: Specification, sample_states, states=None,
@@ -109,7 +119,7 @@ def check_run(specification: Specification, sample_states, states=None,
     them at (fractional) sample indices ``state_samples`` (P,)."""
     instance_of(specification, "check_run: specification", Specification)
     xs = np.atleast_2d(np.asarray(sample_states, dtype=float))
-    hits = acceptances(specification, xs)
+    hits, visits = _match(specification, xs)
     co_safe = specification.condition == "co_safe"
     end = hits[0] if co_safe and hits.size else xs.shape[0] - 1
     in_avoid = int(np.count_nonzero(specification.in_avoid(xs[:end + 1])))
@@ -121,4 +131,4 @@ def check_run(specification: Specification, sample_states, states=None,
             raise DimensionError(f"check_run: {states.shape[0]} states but {phase.size} "
                                  "sample indices")
         between = int(np.count_nonzero(specification.in_avoid(states[phase <= end + 1e-9])))
-    return RunCheck(specification.condition, hits, in_avoid, between, xs.shape[0])
+    return RunCheck(specification.condition, hits, in_avoid, between, xs.shape[0], visits)

@@ -123,6 +123,7 @@ def test_check_run_reads_boxes_in_order():
     path = np.array([[0.85, 0.15], [0.15, 0.85], [0.5, 0.9], [0.85, 0.15]])
     check = check_run(spec, path)
     assert check.first_acceptance == 3  # B before A does not count
+    assert check.visits == (("A", 1), ("B", 3))
     assert check.meets(3) and not check.meets(2)
     crossing = np.array([[0.15, 0.85], [0.5, 0.5], [0.85, 0.15]])
     assert not check_run(spec, crossing).meets(10)
