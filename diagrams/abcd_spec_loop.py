@@ -14,8 +14,9 @@ the avoided regions at every sample and every logged step.
 
 - ``sampled_guarantee_met``: no simulator failure, the controller never lost its
   winning product state before acceptance (status -1), the first acceptance within
-  V(q_0, x_0) samples, for a recurrence every next one within ``round_bound``
-  (max V + 1) samples up to the run's end, and no sample in an avoided region;
+  V(q_0, x_0) samples, for a recurrence the k-th within V(q_0, x_0) + (k - 1)
+  ``round_bound`` (max V + 1) samples for every k the run holds
+  (``RunCheck.meets``), and no sample in an avoided region;
 - success (the Monte-Carlo verdict): that, and no logged step in an avoided region
   or outside the grid up to acceptance (co-safe) or over the run (recurrence);
 - ``guarantee_met``: what the controller claims (success with ``inter_sample``).

@@ -17,10 +17,12 @@ acceptance (co-safe) or over the whole run (Büchi).
 
 What a winning controller promises (``ProductController``), against which
 ``RunCheck.meets`` compares: the first acceptance within V(q_0, x_0) samples, and
-for a recurrence every next acceptance within ``round_bound`` = max V + 1 samples
-of the previous one (from an accepting product state the successor has value <=
-max V). On the boxes these come no later than on the cells (a cell "inside" a
-region lies in its box, so the greedy match advances no later).
+for a recurrence each next one within ``round_bound`` = max V + 1 samples of the
+previous (from an accepting product state the successor has value <= max V), so the
+k-th within V(q_0, x_0) + (k - 1) round_bound. On the boxes the k-th acceptance comes
+no later than on the cells (a cell "inside" a region lies in its box, and the greedy
+match of a word whose labels hold more regions advances no later), so the check is the
+k-th-acceptance bound, not the gap between two acceptances on the boxes.
 """
 
 from __future__ import annotations
@@ -74,16 +76,17 @@ class RunCheck:
 
     def meets(self, first_bound: float, round_bound: float | None = None,
               between_samples: bool = False) -> bool:
-        """The promise: first acceptance within ``first_bound`` samples, no avoided sample
-        (nor state, with ``between_samples``), and for Büchi every acceptance within
-        ``round_bound`` samples of the previous one up to the run's end."""
+        """The promise: the first acceptance within ``first_bound`` samples, no avoided
+        sample (nor state, with ``between_samples``); for Büchi the k-th acceptance within
+        first_bound + (k - 1) round_bound samples, for every k that fits in the run."""
         clean = self.samples_in_avoid == 0 and (not between_samples or self.states_in_avoid == 0)
         if not clean or not self.acceptances.size or self.first_acceptance > first_bound:
             return False
         if self.condition != "buchi":
             return True
-        marks = np.concatenate([self.acceptances, [self.samples - 1]])
-        return bool(np.all(np.diff(marks) <= round_bound))
+        due = first_bound + round_bound * np.arange(self.acceptances.size)
+        promised = 1 + int((self.samples - 1 - first_bound) // round_bound)
+        return bool(np.all(self.acceptances <= due) and self.acceptances.size >= promised)
 
 
 def acceptances(specification: Specification, sample_states) -> np.ndarray:

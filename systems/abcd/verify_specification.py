@@ -13,8 +13,9 @@ draw per piece (in turn over the runs). Nothing of the abstraction is used.
 Each run is then judged by ``specification_check.check_run`` on the regions' boxes,
 from the states alone (not the controller's automaton state): first acceptance
 within V(q_0, x0) samples, no avoided region at a sample or (with
-``between_samples``) at any fine step, and for a recurrence every next acceptance
-within max V + 1 samples, over the whole horizon. Runs whose automaton state is
+``between_samples``) at any fine step, and for a recurrence the k-th acceptance
+within V(q_0, x0) + (k - 1)(max V + 1) samples for every k the horizon holds
+(``RunCheck.meets``). Runs whose automaton state is
 lost (a sample outside the winning product states) fail too.
 """
 

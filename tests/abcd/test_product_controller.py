@@ -132,7 +132,10 @@ def test_check_run_reads_boxes_in_order():
                       [0.5, 0.9]])
     check = check_run(patrol, loops)
     assert check.acceptances.tolist() == [1, 4]
-    assert check.meets(1, 3) and not check.meets(1, 2)
+    assert check.meets(1, 3) and not check.meets(1, 2)  # the 2nd round due by sample 3
+    assert not check_run(patrol, loops[:5]).meets(0, 3)  # the first acceptance is late
+    longer = np.vstack([loops, loops[2:3].repeat(4, axis=0)])  # idles 4 samples at the end
+    assert not check_run(patrol, longer).meets(1, 3)  # a 3rd round was due by sample 7
     # A general automaton (no order) is run on the box labels: B before A is fatal here.
     trap = co_safe(Automaton(4, 0, (2,), ((0, "B", 3), (0, "A", 1), (1, "B", 2))), [A, B])
     assert check_run(trap, path).rounds == 0

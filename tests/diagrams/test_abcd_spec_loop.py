@@ -91,7 +91,7 @@ def test_patrol_closed_loop_keeps_visiting(abstraction):
                             "uniform")
     assert result.success_rate == 1.0
     assert np.all(result.metric("acceptances") >= 3)
-    assert np.all(result.metric("largest_gap") <= judge.round_bound)
+    assert np.all(result.metric("sampled_guarantee_met") == 1.0)
 
 
 def judge_bound(abstraction, spec):
