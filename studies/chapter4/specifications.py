@@ -55,6 +55,9 @@ winning cells (quick, full)."""
 VERIFY_OPTIONS = SpecificationVerificationOptions(substeps=4, tolerance_cells=1e-4)
 """Fine RK4 from 4 steps per tau, refined until two resolutions agree to 1e-4 cell widths."""
 
+DISTURBANCE_KINDS = {True: ("vertex",), False: ("uniform", "vertex")}
+"""Disturbances of the closed loops of a disturbed case (quick, full)."""
+
 PATROL_ROUNDS = 4
 """A patrol run lasts this many times the promised longest round."""
 
@@ -109,7 +112,7 @@ def _solve(case: SpecificationCase, config: StudyConfig, stream: int,
     outcome.verification = verify_specification(
         case.plant, controller, case.specification, VERIFY_RUNS[config.quick], case.disturbance,
         rng=config.rng(240 + stream), options=VERIFY_OPTIONS)
-    kinds = ("none",) if case.disturbance is None else ("uniform", "vertex")
+    kinds = ("none",) if case.disturbance is None else DISTURBANCE_KINDS[config.quick]
     outcome.loops = [(kind, _closed_loops(case, controller, kind, config, stream))
                      for kind in kinds]
     return outcome

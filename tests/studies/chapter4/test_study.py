@@ -37,7 +37,7 @@ def test_chapter4_quick(tmp_path):
     assert_replays_recorded(result, tmp_path / "chapter4", 5)
     specs = next(t for t in result.tables if t.title.startswith("Specifications beyond"))
     assert [row[0] for row in specs.rows] == ["vehicle_sequence", "unicycle_patrol"]
-    assert sum("meets the specification" in c.name for c in result.checks) == 3
+    assert sum("meets the specification" in c.name for c in result.checks) == 2
 
 
 def _both_verdicts_are_named(result):
