@@ -5,6 +5,10 @@ abstraction_chunk: one block of cells; posts: SCOTS's recipe and the translation
 distribute: chunks on any concurrent.futures.Executor; between_samples for guarantees on
 [0, tau]; plant_abstraction: F2 of a Plant) -> synthesis (reach / reach-avoid /
 reach-and-stay / safe) -> controller (plain data) -> lookup_controller (Drake LeafSystem);
+specification (automata over named regions: sequences, co-safe DFAs, recurrence) ->
+product_synthesis (the product game, kernels.product_game) -> product_controller (C2(q, x2))
+-> product_lookup_controller (the LeafSystem keeping q as discrete state); specification_check
+and verify_specification check the specification itself on sampled runs of the true system;
 verify checks a controller independently by fine simulation. tube builds GAMARA's workspace
 around a reference; cells, region and memory keep every array proportional to the domain
 and refuse what does not fit before allocating it.
@@ -34,6 +38,19 @@ from systems.abcd.grid import UniformGrid
 from systems.abcd.growth_bound import GrowthBound, expm
 from systems.abcd.lookup_controller import LookupController, LookupControllerOptions
 from systems.abcd.plant_abstraction import PlantAbstractionOptions, abstract_plant
+from systems.abcd.product_controller import ProductController
+from systems.abcd.product_lookup_controller import ProductLookupController
+from systems.abcd.product_synthesis import ProductSynthesisResult, solve_specification
+from systems.abcd.specification import (
+    ANY,
+    Automaton,
+    Region,
+    Specification,
+    co_safe,
+    recurrence,
+    sequence,
+)
+from systems.abcd.specification_check import RunCheck, check_run
 from systems.abcd.synthesis import (
     SPECIFICATIONS,
     SynthesisOptions,
@@ -44,17 +61,32 @@ from systems.abcd.synthesis import (
 )
 from systems.abcd.tube import Tube, TubeOptions, build_tube
 from systems.abcd.verify import VerificationOptions, VerificationResult, verify_controller
+from systems.abcd.verify_specification import (
+    SpecificationVerification,
+    SpecificationVerificationOptions,
+    verify_specification,
+)
 
 __all__ = [
+    "ANY",
     "SPECIFICATIONS",
     "Abstraction",
     "AbstractionOptions",
+    "Automaton",
     "Controller",
     "DiagnosticsOptions",
     "GrowthBound",
     "LookupController",
     "LookupControllerOptions",
     "PlantAbstractionOptions",
+    "ProductController",
+    "ProductLookupController",
+    "ProductSynthesisResult",
+    "Region",
+    "RunCheck",
+    "Specification",
+    "SpecificationVerification",
+    "SpecificationVerificationOptions",
     "SynthesisOptions",
     "SynthesisDiagnostics",
     "SynthesisResult",
@@ -67,12 +99,18 @@ __all__ = [
     "abstract_plant",
     "build_tube",
     "check_abstraction_size",
+    "check_run",
+    "co_safe",
     "compute_abstraction",
     "diagnose_synthesis",
     "expm",
     "measure_suggestion",
+    "recurrence",
+    "sequence",
     "solve_reach",
     "solve_reach_stay",
     "solve_safe",
+    "solve_specification",
     "verify_controller",
+    "verify_specification",
 ]
