@@ -96,6 +96,38 @@ class PlantConversionError(ToolkitError, ValueError):
         self.source = str(source)
 
 
+class ModelElementError(PlantConversionError):
+    """A model file or MultibodyPlant has an element the toolkit cannot turn into a plant.
+
+    ``element`` names it (a joint, a body, a URL, the file), ``source`` the model.
+    """
+
+    def __init__(self, message: str, source: str = "", element: str = ""):
+        super().__init__(message, source)
+        self.element = str(element)
+
+
+class ExpressionSizeError(PlantConversionError):
+    """A plant's symbolic expressions are too large for the symbolic route's stages.
+
+    ``nodes`` is their measured size (distinct expression nodes), ``limit`` the largest
+    size the symbolic route accepts.
+    """
+
+    def __init__(self, message: str, source: str = "", nodes: int = 0, limit: int = 0):
+        super().__init__(message, source)
+        self.nodes = int(nodes)
+        self.limit = int(limit)
+
+
+class SymbolicFormError(ToolkitError, TypeError):
+    """A step needs a plant's symbolic Expressions, and the plant is on the numeric route.
+
+    A numeric-route plant (``Plant.from_multibody(..., route="numeric")``) is evaluated
+    by Drake in double and AutoDiffXd; it has no Expressions to differentiate or bound.
+    """
+
+
 class UnsupportedExpressionError(ToolkitError, ValueError):
     """A symbolic expression uses an operation that a step cannot handle (e.g. if_then_else).
 

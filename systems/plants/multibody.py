@@ -20,7 +20,15 @@ variable"). Each entry is brought to a trigonometric normal form
 Cramer's rule, v'_k = det(M_k) / det(M), for nv <= ``MAX_VELOCITIES`` (the
 expressions grow as nv!); larger models, floating bases, joints with nq != nv
 (ball, quaternion), models without actuators and discrete-time plants are
-refused with :class:`~systems.errors.PlantConversionError`.
+refused with :class:`~systems.errors.PlantConversionError` on this route.
+
+Two routes. ``route="symbolic"`` is the exact solve above; ``route="numeric"`` leaves f to
+Drake (:mod:`systems.plants.multibody_field`: ``EvalTimeDerivatives`` in double and
+AutoDiffXd, the MultibodyPlant with its SceneGraph as the Drake system), for any number of
+velocities, roll-pitch-yaw floating bases (:mod:`systems.plants.multibody_load`) and models
+given as files with any time step (parsed continuous). ``route="auto"`` (the default) takes
+the symbolic route where it is in reach (nv <= ``MAX_VELOCITIES``, no floating base) and the
+numeric one otherwise.
 
 Input bounds default to the actuators' effort limits (unbounded where a model
 gives none). Joint limits are not part of the continuous-time dynamics (Drake
@@ -49,13 +57,19 @@ from pydrake.multibody.tree import BodyIndex, JointActuatorIndex, MultibodyForce
 
 from systems.box import Box
 from systems.errors import PlantConversionError
+from systems.plants.multibody_field import MultibodyVectorField, NumericModel
+from systems.plants.multibody_load import MultibodySource
 from systems.plants.symbolic import SymbolicModel, symbolic_model
 from systems.plants.trigonometric import reduce_trigonometric
+from systems.validation import one_of
 
 _log = logging.getLogger(__name__)
 
 MAX_VELOCITIES = 3
 """Largest nv solved exactly (Cramer's rule with nv! terms per determinant)."""
+
+ROUTES = ("auto", "symbolic", "numeric")
+"""How ``from_multibody`` evaluates f: symbolic where in reach, or always one of the two."""
 
 SELF_CHECK_POINTS = 5
 SELF_CHECK_TOLERANCE = 1e-8
@@ -200,8 +214,9 @@ def _effort_box(plant: MultibodyPlant) -> Box:
 
 
 def multibody_model(model, name: str | None = None, input_box: Box | None = None,
-                    state_box: Box | None = None, state_names=None,
-                    input_names=None) -> SymbolicModel:
+                    state_box: Box | None = None, state_names=None, input_names=None,
+                    route: str = "auto", floating_base: str = "rpy"
+                    ) -> SymbolicModel | NumericModel:
     """The plant data of a MultibodyPlant model (see module docstring).
 
     Parameters
@@ -215,24 +230,53 @@ def multibody_model(model, name: str | None = None, input_box: Box | None = None
         Default: +-effort limits of the actuators (unbounded where none is given).
     state_box, state_names, input_names : optional
         Defaults: none, ``GetStateNames(False)``, ``GetActuatorNames(False)``.
+    route : str
+        "auto", "symbolic" or "numeric" (module docstring).
+    floating_base : str
+        "rpy" (a free body gets a roll-pitch-yaw floating joint on load) or "refuse".
     """
+    one_of(route, "from_multibody route", ROUTES)
+    if route != "symbolic":
+        field = _numeric_field(model, floating_base)
+        plant = field.plant
+        floating = len(plant.GetFloatingBaseBodies()) > 0
+        if route == "numeric" or floating or plant.num_velocities() > MAX_VELOCITIES:
+            return NumericModel(**_names_and_boxes(plant, name, input_box, state_box,
+                                                   state_names, input_names), vector_field=field)
     plant, label = load_multibody(model)
     check_multibody(plant, label)
     x, u, f = multibody_dynamics(plant, label)
-    if name is None:
-        name = plant.GetModelInstanceName(
-            plant.get_joint_actuator(JointActuatorIndex(0)).model_instance())
-    result = symbolic_model(
-        x, u, f, name=name, state_box=state_box,
-        state_names=state_names if state_names is not None else tuple(plant.GetStateNames(False)),
-        input_names=input_names if input_names is not None else tuple(
-            plant.GetActuatorNames(False)),
-        input_box=input_box if input_box is not None else _effort_box(plant))
+    result = symbolic_model(x, u, f, **_names_and_boxes(plant, name, input_box, state_box,
+                                                        state_names, input_names))
     self_check(result, plant, label)
     _log.info("from_multibody %s: n = %d, m = %d, %d lines of compiled source", label,
               len(result.state_names), len(result.input_names),
               result.vector_field.source.count("\n"))
     return result
+
+
+def _numeric_field(model, floating_base: str) -> MultibodyVectorField:
+    if isinstance(model, MultibodyPlant):
+        load_multibody(model)  # finalized?
+        return MultibodyVectorField(model)
+    if not isinstance(model, str | Path):
+        raise PlantConversionError(f"from_multibody: model must be a file path, a package:// URL "
+                                   f"or a MultibodyPlant, got {model!r}", repr(model))
+    return MultibodyVectorField(MultibodySource(model=str(model), floating_base=floating_base))
+
+
+def _names_and_boxes(plant: MultibodyPlant, name, input_box, state_box, state_names,
+                     input_names) -> dict:
+    """The plant's name, names and boxes, each defaulting to the model's own."""
+    if name is None:
+        name = plant.GetModelInstanceName(
+            plant.get_joint_actuator(JointActuatorIndex(0)).model_instance())
+    return dict(
+        name=name, state_box=state_box,
+        state_names=state_names if state_names is not None else tuple(plant.GetStateNames(False)),
+        input_names=input_names if input_names is not None else tuple(
+            plant.GetActuatorNames(False)),
+        input_box=input_box if input_box is not None else _effort_box(plant))
 
 
 def self_check(result: SymbolicModel, plant: MultibodyPlant, label: str) -> None:

@@ -42,16 +42,18 @@ from typing import Any
 
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
-from pydrake.symbolic import Expression, MakeVectorVariable
+from pydrake.symbolic import MakeVectorVariable
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Multiplexer, SymbolicVectorSystem
 
 from systems.box import Box
 from systems.errors import (
     DimensionError,
+    GrowthBoundError,
     NotAnEquilibriumError,
     ParameterError,
     PlantConversionError,
+    SymbolicFormError,
 )
 from systems.plants.arguments import (
     as_batch,
@@ -64,7 +66,13 @@ from systems.plants.derived_growth_bound import DerivedGrowthBound
 from systems.plants.drake_system import system_model
 from systems.plants.growth_bound_check import check_growth_bound
 from systems.plants.multibody import multibody_model
-from systems.plants.symbolic import SymbolicModel, symbolic_model
+from systems.plants.multibody_field import MultibodyVectorField, NumericModel
+from systems.plants.symbolic import (
+    SymbolicModel,
+    described,
+    symbolic_model,
+    symbolic_vector_field,
+)
 from systems.validation import instance_of, positive_real
 
 _log = logging.getLogger(__name__)
@@ -144,9 +152,15 @@ class Plant:
         self._growth_bound = growth_bound
         self._derived_bound = None
         self._compiled = vector_field if isinstance(vector_field, CompiledVectorField) else None
+        # The numeric route (Drake evaluates f): no Expressions, no compiled evaluator.
+        self._numeric = vector_field if isinstance(vector_field, MultibodyVectorField) else None
+        if self._numeric is not None:
+            self._batch_field = vector_field.batch
         self._x_vars = MakeVectorVariable(self.n, "x")
         self._u_vars = MakeVectorVariable(self.m, "u")
-        self._f_expr = self._evaluate_symbolic(self._x_vars, self._u_vars)
+        self._f_expr = (None if self._numeric is not None
+                        else symbolic_vector_field(self.vector_field, self._x_vars, self._u_vars,
+                                                   self.name))
 
     # -- constructors from Drake's world ---------------------------------------------------
 
@@ -163,14 +177,20 @@ class Plant:
 
     @classmethod
     def from_multibody(cls, model, name: str | None = None, input_box=None, state_box=None,
-                       state_names=None, input_names=None) -> Plant:
+                       state_names=None, input_names=None, route: str = "auto",
+                       growth_bound: GrowthBound | None = None,
+                       floating_base: str = "rpy") -> Plant:
         """A plant from an SDF/URDF file, a ``package://`` URL or a MultibodyPlant.
 
+        ``route``: "symbolic" (exact Expressions, nv <= 3), "numeric" (Drake evaluates f:
+        :mod:`systems.plants.multibody_field`) or "auto" (symbolic where it is in reach).
+        ``growth_bound``: a hand-written L(u, box) (the abstraction needs one on the numeric
+        route). ``floating_base``: "rpy" or "refuse" (:mod:`systems.plants.multibody_load`).
         See :func:`systems.plants.multibody.multibody_model`.
         """
         return Plant.from_model(multibody_model(
             model, name=name, input_box=input_box, state_box=state_box, state_names=state_names,
-            input_names=input_names))
+            input_names=input_names, route=route, floating_base=floating_base), growth_bound)
 
     @classmethod
     def from_system(cls, system, context=None, name: str | None = None, input_box=None,
@@ -184,12 +204,25 @@ class Plant:
             state_names=state_names, input_names=input_names))
 
     @classmethod
-    def from_model(cls, model: SymbolicModel) -> Plant:
-        """The Plant of a converter's data (a compiled f with its names and boxes)."""
-        instance_of(model, "from_model: model", SymbolicModel)
+    def from_model(cls, model: SymbolicModel | NumericModel,
+                   growth_bound: GrowthBound | None = None) -> Plant:
+        """The Plant of a converter's data (a compiled or numeric f with its names and boxes)."""
+        instance_of(model, "from_model: model", (SymbolicModel, NumericModel))
         return Plant(name=model.name, vector_field=model.vector_field,
                      state_names=model.state_names, input_names=model.input_names,
-                     input_box=model.input_box, state_box=model.state_box)
+                     input_box=model.input_box, state_box=model.state_box,
+                     growth_bound=growth_bound)
+
+    @property
+    def route(self) -> str:
+        """"symbolic" (f as Expressions) or "numeric" (f evaluated by Drake's MultibodyPlant)."""
+        return "symbolic" if self._numeric is None else "numeric"
+
+    @property
+    def numeric_field(self) -> MultibodyVectorField | None:
+        """The numeric route's evaluator (``.plant`` the MultibodyPlant, ``.context`` its
+        context, ``.derivatives(X, U)``); None on the symbolic route."""
+        return self._numeric
 
     # -- the vector field in every scalar type ---------------------------------
 
@@ -231,45 +264,22 @@ class Plant:
             xdot += W
         return xdot
 
-    def _evaluate_symbolic(self, x_vars, u_vars) -> np.ndarray:
-        """f on Drake Expressions, from which the Drake system and every derivative come.
-
-        A vector field that raises here (a branch on x or u, a function numpy
-        cannot apply to Expressions, a bug) raises PlantConversionError naming
-        the plant and the original exception, chained to it; so does one whose
-        Expressions hold a Variable other than x and u.
-        """
-        as_expressions = [np.array([Expression(v) for v in variables], dtype=object)
-                          for variables in (x_vars, u_vars)]
-        try:
-            out = self.vector_field(*as_expressions)
-            f_expr = np.array([c if isinstance(c, Expression) else Expression(c) for c in out])
-        except DimensionError:
-            raise
-        except (Exception, SystemExit) as error:  # Drake reports some errors as SystemExit
-            raise PlantConversionError(
-                f"{self.name}: the vector field f(x, u) raised {_described(error)} when "
-                "evaluated on Drake symbolic Expressions (the Drake system, Jacobians and "
-                "growth bound are derived from them); write f with arithmetic and np.sin, "
-                "np.cos, np.exp... on x and u, without `if` on their values",
-                source=self.name) from error
-        known = {v.get_id() for v in (*x_vars, *u_vars)}
-        foreign = sorted({v.get_name() for e in f_expr for v in e.GetVariables()
-                          if v.get_id() not in known})
-        if foreign:
-            raise PlantConversionError(
-                f"{self.name}: the vector field f(x, u) depends on the variables {foreign}, "
-                "which are neither states nor inputs; make them numbers (parameters) or "
-                "states", source=self.name)
-        return f_expr
-
     @property
     def symbolic_dynamics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(x variables, u variables, f(x, u) Expressions)."""
+        """(x variables, u variables, f(x, u) Expressions); SymbolicFormError if numeric."""
+        self._require_symbolic("its symbolic dynamics")
         return self._x_vars, self._u_vars, self._f_expr
+
+    def _require_symbolic(self, what: str) -> None:
+        if self._numeric is not None:
+            raise SymbolicFormError(
+                f"{self.name}: {what} needs f as Expressions, and this plant is on the "
+                "numeric route (Drake evaluates its MultibodyPlant); use a numeric option of "
+                "the step, or Plant.from_multibody(..., route='symbolic') where nv <= 3")
 
     def compiled_vector_field(self) -> CompiledVectorField:
         """f compiled from its Expressions: ``.source`` is the Python text, ``.batch`` numpy's."""
+        self._require_symbolic("the compiled vector field")
         if self._compiled is None:
             self._compiled = CompiledVectorField.from_expressions(self._x_vars, self._u_vars,
                                                                   self._f_expr)
@@ -281,8 +291,11 @@ class Plant:
         """The plant as a Drake LeafSystem: input port 0 is u (if m > 0), output port 0 is x.
 
         Raises PlantConversionError, naming the plant and chained to Drake's error, if Drake
-        refuses the dynamics.
+        refuses the dynamics. On the numeric route: the MultibodyPlant (time step 0) with its
+        SceneGraph in a new Diagram (ports "u" and "x").
         """
+        if self._numeric is not None:
+            return self._numeric.drake_system(self.name)
         try:
             system = SymbolicVectorSystem(
                 state=self._x_vars, input=self._u_vars, dynamics=self._f_expr,
@@ -290,7 +303,7 @@ class Plant:
         except (Exception, SystemExit) as error:  # Drake reports some errors as SystemExit
             raise PlantConversionError(
                 f"{self.name}: Drake's SymbolicVectorSystem refused the dynamics f(x, u): "
-                f"{_described(error)}", source=self.name) from error
+                f"{described(error)}", source=self.name) from error
         system.set_name(self.name)
         return system
 
@@ -298,8 +311,11 @@ class Plant:
         """x' = f(x, u) + w as a Drake system with input ports "u", "w" and output port "x".
 
         Inside is one SymbolicVectorSystem on the stacked input [u; w] (so the
-        whole stays scalar-convertible), fed by a Multiplexer.
+        whole stays scalar-convertible), fed by a Multiplexer. On the numeric route a
+        LeafSystem evaluating the MultibodyPlant (double only: for simulation).
         """
+        if self._numeric is not None:
+            return self._numeric.disturbed_drake_system(self.name)
         w_vars = MakeVectorVariable(self.n, "w")
         disturbed = np.array([f_i + w_i for f_i, w_i in zip(self._f_expr, w_vars, strict=True)])
         inner = SymbolicVectorSystem(
@@ -326,6 +342,8 @@ class Plant:
         """(A, B) = (df/dx, df/du) at (x, u), by forward-mode automatic differentiation."""
         x = as_vector(x, self.n, "x")
         u = as_vector(u, self.m, "u")
+        if self._numeric is not None:
+            return self._numeric.jacobians(x, u)
         xu = InitializeAutoDiff(np.concatenate([x, u])).reshape(-1)
         f_ad = self.vector_field(xu[: self.n], xu[self.n :])
         gradient = ExtractGradient(np.array([_to_autodiff(v, xu[0]) for v in f_ad]))
@@ -391,6 +409,12 @@ class Plant:
 
     def derived_growth_bound(self):
         """The :class:`~systems.plants.derived_growth_bound.DerivedGrowthBound` of f (cached)."""
+        if self._numeric is not None:
+            raise GrowthBoundError(
+                f"{self.name}: a numeric-route plant has no symbolic Jacobian to bound by "
+                "interval arithmetic, so no sound growth bound L(u) can be derived; pass a "
+                "hand-written one, Plant.from_multibody(..., growth_bound=L) with L(u, box) "
+                "an (n, n) matrix satisfying eq. (4.1.16) over the box")
         if self._derived_bound is None:
             self._derived_bound = DerivedGrowthBound(self._x_vars, self._u_vars, self._f_expr,
                                                      self.state_names, self.input_names,
@@ -426,7 +450,8 @@ class Plant:
         SHA-256 of the symbolic vector field (so a pendulum of another mass
         differs even under the same name). Plain JSON data.
         """
-        dynamics = "\n".join(str(e) for e in self._f_expr)
+        dynamics = (self._numeric.fingerprint() if self._numeric is not None
+                     else "\n".join(str(e) for e in self._f_expr))
         return {
             "kind": "plant",
             "plant": self.name,
@@ -465,9 +490,3 @@ def _to_autodiff(value, like):
     if isinstance(value, (int, float, np.floating, np.integer)):
         return like * 0.0 + float(value)
     return value
-
-
-def _described(error: BaseException) -> str:
-    """"Type: first line of the message" of an exception, for messages that wrap it."""
-    text = str(error).strip().splitlines()
-    return f"{type(error).__name__}: {text[0] if text else '(no message)'}"

@@ -28,7 +28,12 @@ import numpy as np
 from pydrake.symbolic import Expression, Variable
 
 from systems.box import Box
-from systems.errors import DimensionError, ParameterTypeError, UnsupportedExpressionError
+from systems.errors import (
+    DimensionError,
+    ParameterTypeError,
+    PlantConversionError,
+    UnsupportedExpressionError,
+)
 from systems.plants.compiled import CompiledVectorField
 
 
@@ -118,3 +123,42 @@ def symbolic_model(x, u, f, state_names=None, input_names=None, input_box: Box |
         input_box=input_box,
         state_box=state_box,
     )
+
+
+def symbolic_vector_field(vector_field, x_vars, u_vars, name: str) -> np.ndarray:
+    """f on Drake Expressions (``vector_field(x, u)`` on the Variables), checked.
+
+    A vector field that raises here (a branch on x or u, a function numpy
+    cannot apply to Expressions, a bug) raises PlantConversionError naming
+    the plant and the original exception, chained to it; so does one whose
+    Expressions hold a Variable other than x and u.
+    """
+    as_expressions = [np.array([Expression(v) for v in variables], dtype=object)
+                      for variables in (x_vars, u_vars)]
+    try:
+        out = vector_field(*as_expressions)
+        f_expr = np.array([c if isinstance(c, Expression) else Expression(c) for c in out])
+    except DimensionError:
+        raise
+    except (Exception, SystemExit) as error:  # Drake reports some errors as SystemExit
+        raise PlantConversionError(
+            f"{name}: the vector field f(x, u) raised {described(error)} when "
+            "evaluated on Drake symbolic Expressions (the Drake system, Jacobians and "
+            "growth bound are derived from them); write f with arithmetic and np.sin, "
+            "np.cos, np.exp... on x and u, without `if` on their values",
+            source=name) from error
+    known = {v.get_id() for v in (*x_vars, *u_vars)}
+    foreign = sorted({v.get_name() for e in f_expr for v in e.GetVariables()
+                      if v.get_id() not in known})
+    if foreign:
+        raise PlantConversionError(
+            f"{name}: the vector field f(x, u) depends on the variables {foreign}, "
+            "which are neither states nor inputs; make them numbers (parameters) or "
+            "states", source=name)
+    return f_expr
+
+
+def described(error: BaseException) -> str:
+    """"Type: first line of the message" of an exception, for messages that wrap it."""
+    text = str(error).strip().splitlines()
+    return f"{type(error).__name__}: {text[0] if text else '(no message)'}"

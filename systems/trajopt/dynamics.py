@@ -15,7 +15,9 @@ By default (``"compiled"``) from code generated from the plant's symbolic form
 methods their RK4 flow and sensitivities); ``"generated"`` runs the same text
 as numpy operations over all points; where the symbolic form has a node the
 generator does not translate, forward-mode jets through the plant's numpy
-vector field (:class:`~systems.trajopt.forward_jet.ForwardJet`). All are exact;
+vector field (:class:`~systems.trajopt.forward_jet.ForwardJet`). A numeric-route plant
+(a MultibodyPlant evaluated by Drake) always takes ``"numeric"``: Drake's AutoDiffXd at
+each point (:mod:`systems.trajopt.numeric_dynamics`). All are exact;
 the tests check them against each other and against ``Plant.jacobians``.
 """
 
@@ -30,10 +32,11 @@ from systems.plants.plant import Plant
 from systems.trajopt.codegen import UnsupportedExpressionError, compile_source, generate_source
 from systems.trajopt.compiled_dynamics import CompiledDynamics
 from systems.trajopt.forward_jet import ForwardJet
+from systems.trajopt.numeric_dynamics import NumericDynamics
 
 _log = logging.getLogger(__name__)
 
-DERIVATIVE_SOURCES = ("compiled", "generated", "forward_jet")
+DERIVATIVE_SOURCES = ("compiled", "generated", "forward_jet", "numeric")
 
 
 class DynamicsDerivatives:
@@ -44,9 +47,9 @@ class DynamicsDerivatives:
     source : str
         ``"compiled"``, ``"generated"`` or ``"forward_jet"`` (what was asked for, or what
         it fell back to: compiled -> generated when numba fails, -> jets when the
-        generator cannot translate the plant).
-    compiled : CompiledDynamics or None
-        The numba kernels (source ``"compiled"``).
+        generator cannot translate the plant); ``"numeric"`` for a numeric-route plant.
+    compiled : CompiledDynamics or NumericDynamics or None
+        The numba kernels (source ``"compiled"``), or Drake's evaluation (``"numeric"``).
     mask : (n, n + m) bool
         Entries of [A B] that may be nonzero (structural; all True for jets).
     """
@@ -59,6 +62,13 @@ class DynamicsDerivatives:
         self.n, self.m = plant.n, plant.m
         self._generated = None
         self.compiled = None
+        if plant.route == "numeric":
+            self.compiled, self.mask, self.source = (NumericDynamics(plant),
+                                                     plant.numeric_field.mask(), "numeric")
+            return
+        if source == "numeric":
+            raise ValueError(f"DynamicsDerivatives: source 'numeric' is for numeric-route "
+                             f"plants; {plant.name} is symbolic")
         if source in ("compiled", "generated"):
             try:
                 x_vars, u_vars, f_exprs = plant.symbolic_dynamics

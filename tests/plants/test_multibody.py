@@ -85,15 +85,15 @@ def test_file_paths_work_and_missing_files_are_named():
         Plant.from_multibody("package://drake/examples/no_such_model.sdf")
 
 
-@pytest.mark.parametrize("text, message", [
-    (chain_urdf(2, actuated=()), "no actuators"),
-    (chain_urdf(2, floating=True), "floating base"),
-    (chain_urdf(4), r"nv = 4 velocities.*nv <= 3"),
-    (chain_urdf(2, masses=[0.0, 1.0]), r"moving bodies \['l0'\] have no mass"),
+@pytest.mark.parametrize("text, message, route", [
+    (chain_urdf(2, actuated=()), "no actuators", "auto"),
+    (chain_urdf(2, floating=True), "floating base", "auto"),
+    (chain_urdf(4), r"nv = 4 velocities.*nv <= 3", "symbolic"),
+    (chain_urdf(2, masses=[0.0, 1.0]), r"moving bodies \['l0'\] have no mass", "auto"),
 ])
-def test_unsupported_models_are_refused_clearly(text, message):
+def test_unsupported_models_are_refused_clearly(text, message, route):
     with pytest.raises(PlantConversionError, match=message):
-        Plant.from_multibody(multibody_from_text(text))
+        Plant.from_multibody(multibody_from_text(text), route=route)
 
 
 def test_discrete_or_unfinalized_plants_are_refused():
