@@ -27,8 +27,9 @@ Drake (:mod:`systems.plants.multibody_field`: ``EvalTimeDerivatives`` in double 
 AutoDiffXd, the MultibodyPlant with its SceneGraph as the Drake system), for any number of
 velocities, roll-pitch-yaw floating bases (:mod:`systems.plants.multibody_load`) and models
 given as files with any time step (parsed continuous). ``route="auto"`` (the default) takes
-the symbolic route where it is in reach (nv <= ``MAX_VELOCITIES``, no floating base) and the
-numeric one otherwise.
+the symbolic route where it is in reach (nv <= ``MAX_VELOCITIES``, no floating base, f
+within the size guard of :mod:`systems.plants.expression_size`) and the numeric one
+otherwise.
 
 Input bounds default to the actuators' effort limits (unbounded where a model
 gives none). Joint limits are not part of the continuous-time dynamics (Drake
@@ -56,7 +57,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import BodyIndex, JointActuatorIndex, MultibodyForces_
 
 from systems.box import Box
-from systems.errors import PlantConversionError
+from systems.errors import ExpressionSizeError, PlantConversionError
 from systems.plants.multibody_field import MultibodyVectorField, NumericModel
 from systems.plants.multibody_load import MultibodySource
 from systems.plants.symbolic import SymbolicModel, symbolic_model
@@ -246,8 +247,15 @@ def multibody_model(model, name: str | None = None, input_box: Box | None = None
     plant, label = load_multibody(model)
     check_multibody(plant, label)
     x, u, f = multibody_dynamics(plant, label)
-    result = symbolic_model(x, u, f, **_names_and_boxes(plant, name, input_box, state_box,
-                                                        state_names, input_names))
+    try:
+        result = symbolic_model(x, u, f, **_names_and_boxes(plant, name, input_box, state_box,
+                                                            state_names, input_names))
+    except ExpressionSizeError:
+        if route == "symbolic":
+            raise
+        _log.info("from_multibody %s: the symbolic f is too large; the numeric route", label)
+        return NumericModel(**_names_and_boxes(field.plant, name, input_box, state_box,
+                                               state_names, input_names), vector_field=field)
     self_check(result, plant, label)
     _log.info("from_multibody %s: n = %d, m = %d, %d lines of compiled source", label,
               len(result.state_names), len(result.input_names),

@@ -35,6 +35,7 @@ from systems.errors import (
     UnsupportedExpressionError,
 )
 from systems.plants.compiled import CompiledVectorField
+from systems.plants.expression_size import check_expression_size
 
 
 @dataclass(frozen=True)
@@ -107,6 +108,7 @@ def symbolic_model(x, u, f, state_names=None, input_names=None, input_box: Box |
         if not isinstance(entry, Expression | Variable | float | int | np.floating | np.integer):
             raise ParameterTypeError(f"from_symbolic: f[{k}] must be an Expression, got "
                                      f"{entry!r} ({type(entry).__name__})")
+    check_expression_size(expressions, f"from_symbolic ({name})")
     try:
         compiled = CompiledVectorField.from_expressions(x_vars, u_vars, expressions)
     except UnsupportedExpressionError as error:
@@ -155,6 +157,7 @@ def symbolic_vector_field(vector_field, x_vars, u_vars, name: str) -> np.ndarray
             f"{name}: the vector field f(x, u) depends on the variables {foreign}, "
             "which are neither states nor inputs; make them numbers (parameters) or "
             "states", source=name)
+    check_expression_size(f_expr, name)
     return f_expr
 
 

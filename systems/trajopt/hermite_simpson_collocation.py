@@ -38,6 +38,7 @@ from pydrake.symbolic import Expression
 from systems.trajopt.direct_collocation_check import solve_drake_collocation
 from systems.trajopt.dynamics import dynamics_derivatives
 from systems.trajopt.guess import resample_guess
+from systems.trajopt.hermite_numeric import add_path_points, add_state_cost
 from systems.trajopt.hermite_simpson_defects import (
     block_structure,
     defects_and_blocks,
@@ -164,6 +165,8 @@ def _hermite(problem: TrajectoryProblem, p: _Program, k: int, tau: float):
 
 def _add_state_cost(p: _Program, problem: TrajectoryProblem) -> None:
     """Simpson's rule on (x - x_g)'Q(x - x_g) with the Hermite midpoint (Expressions)."""
+    if problem.plant.route == "numeric":
+        return add_state_cost(p, problem)
     Q, g = problem.state_weight, problem.goal_point
     h = p.t_f / problem.num_segments
     for k in range(problem.num_segments):
@@ -198,6 +201,8 @@ def _add_path(p: _Program, problem: TrajectoryProblem) -> None:
     N, P = problem.num_segments, problem.path_points_per_segment
     for k in range(N + 1):
         add_path_constraints(p.prog, problem, _expr(p.X[k]), _expr(p.U[k]), f"{k}")
+    if problem.plant.route == "numeric" and P:
+        return add_path_points(p, problem)
     for k in range(N):
         for j in range(1, P + 1):
             x, u = _hermite(problem, p, k, j / (P + 1))
