@@ -58,6 +58,9 @@ class MultibodyScene:
     camera_position, camera_target : (3,) floats
         The view of one copy [m]; several copies are seen from further back.
     description : str
+    floating_base : str
+        "quaternion" (Drake's default joint of a free body) or "rpy" (a roll-pitch-yaw
+        floating joint, as ``Plant.from_multibody`` loads free bodies), so that q matches.
     """
 
     model: str = ""
@@ -67,12 +70,14 @@ class MultibodyScene:
     camera_position: tuple[float, float, float] = (0.0, -4.0, 1.0)
     camera_target: tuple[float, float, float] = (0.0, 0.0, 0.0)
     description: str = ""
+    floating_base: str = "quaternion"
 
     def __post_init__(self):
         if bool(self.model) == bool(self.model_text):
             raise ParameterError("MultibodyScene: give exactly one of model (a file or "
                                  "package:// URL) and model_text")
         one_of(self.model_format, "MultibodyScene.model_format", MODEL_FORMATS)
+        one_of(self.floating_base, "MultibodyScene.floating_base", ("quaternion", "rpy"))
         for name in ("copy_offset", "camera_position", "camera_target"):
             finite_array(getattr(self, name), f"MultibodyScene.{name}", shape=(3,))
 
@@ -120,7 +125,7 @@ class MultibodyScene:
         """Copies of the model in one MultibodyPlant, q as the diagram's input, a visualizer."""
         from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role, SceneGraph
         from pydrake.multibody.parsing import Parser
-        from pydrake.multibody.plant import MultibodyPlant
+        from pydrake.multibody.plant import BaseBodyJointType, MultibodyPlant
         from pydrake.systems.framework import DiagramBuilder
         from pydrake.systems.primitives import PassThrough
         from pydrake.systems.rendering import MultibodyPositionToGeometryPose
@@ -129,6 +134,8 @@ class MultibodyScene:
         scene_graph = builder.AddSystem(SceneGraph())
         plant = MultibodyPlant(0.0)
         plant.RegisterAsSourceForSceneGraph(scene_graph)
+        if self.floating_base == "rpy":
+            plant.SetBaseBodyJointType(BaseBodyJointType.kRpyFloatingJoint)
         parser = Parser(plant)
         parser.SetAutoRenaming(True)
         instances = []
@@ -217,6 +224,8 @@ def scene_for_plant(plant, tube=None, reference=None):
     - the cart-pole (``systems.plants.cart_pole.cartpole``, or ``cart_pole.sdf`` through
       ``Plant.from_multibody``, recognised by its state names): :func:`cart_pole_scene`;
     - the acrobot of ``Acrobot.urdf``: :func:`acrobot_scene`;
+    - a numeric-route plant of a model file (``Plant.from_multibody``): a
+      :class:`MultibodyScene` of that model's own geometry;
     - any other plant: a :class:`StateSpaceScene` of its first three states
       (two for n = 2) with the tube's cells and the reference.
 
@@ -237,6 +246,14 @@ def scene_for_plant(plant, tube=None, reference=None):
         return cart_pole_scene()
     if names[:2] == ("shoulder_q", "elbow_q"):
         return acrobot_scene()
+    field = plant.numeric_field
+    if field is not None and field.source is not None:
+        source = field.source
+        return MultibodyScene(model=source.model, model_text=source.text,
+                              model_format=source.text_format,
+                              floating_base="rpy" if source.floating_base == "rpy"
+                              else "quaternion",
+                              description=f"{plant.name}: the model's own geometry")
     states = None if reference is None else reference.x(
         np.linspace(reference.t0, reference.t_f, REFERENCE_POINTS))
     if isinstance(plant, Unicycle):

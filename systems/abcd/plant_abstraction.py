@@ -32,7 +32,7 @@ from systems.abcd.kernels.compiled_field import CompiledField
 from systems.abcd.memory import memory_limit, refuse_if_over
 from systems.abcd.successor import invariant_dimensions
 from systems.box import Box
-from systems.errors import DimensionError, ParameterError, ParameterTypeError
+from systems.errors import DimensionError, GrowthBoundError, ParameterError, ParameterTypeError
 from systems.plants.plant import Plant
 from systems.validation import finite_array, instance_of
 
@@ -80,7 +80,10 @@ def abstract_plant(plant: Plant, grid: UniformGrid, input_grid: UniformGrid,
     The vector field is handed over as a ``CompiledField`` (``plant.f_batch``
     with the plant's compiled kernel), so the generic path runs compiled unless
     ``AbstractionOptions.kernel`` says "numpy". Raises MemoryLimitError before
-    any work if the problem does not fit.
+    any work if the problem does not fit. A numeric-route plant (a MultibodyPlant evaluated
+    by Drake) has no symbolic Jacobian to derive L(u) from: without a hand-written growth
+    bound (or ``radius_post``) it is refused with GrowthBoundError; with one, f comes from
+    ``plant.f_batch`` (Drake, point by point) and the bound is used unchecked.
     """
     instance_of(plant, "abstract_plant: plant", Plant)
     instance_of(grid, "abstract_plant: grid", UniformGrid)
@@ -92,6 +95,14 @@ def abstract_plant(plant: Plant, grid: UniformGrid, input_grid: UniformGrid,
     if options.disturbance_bound is not None and options.disturbance_bound.shape != (plant.n,):
         raise DimensionError(f"abstract_plant: disturbance_bound has shape "
                              f"{options.disturbance_bound.shape}, {plant.name} has n = {plant.n}")
+    numeric = plant.route == "numeric"
+    if numeric and options.radius_post is None and not plant.has_growth_bound:
+        raise GrowthBoundError(
+            f"abstract_plant: {plant.name} is on the numeric route (Drake evaluates its "
+            "MultibodyPlant), so no sound growth bound L(u) can be derived from a symbolic "
+            "Jacobian; pass a hand-written one (Plant.from_multibody(..., growth_bound=L), L(u, "
+            "box) an (n, n) matrix satisfying eq. (4.1.16)) or PlantAbstractionOptions("
+            "radius_post=...)")
     invariant = invariant_dimensions(plant)
     if options.radius_post is not None:
         growth = GrowthBound(radius_post=options.radius_post)
@@ -101,13 +112,14 @@ def abstract_plant(plant: Plant, grid: UniformGrid, input_grid: UniformGrid,
     # Refuse first: the input alphabet and the default growth box are the first big costs.
     _refuse_if_inputs_too_many(input_grid, grid, options.abstraction)
     inputs = input_grid.centers()
-    field = plant.f_batch if options.abstraction.kernel == "numpy" else CompiledField(plant)
+    field = (plant.f_batch if options.abstraction.kernel == "numpy" or numeric
+             else CompiledField(plant))
     check_abstraction_size(field, grid, inputs, growth, options.abstraction, domain, avoid,
                            invariant, executor)
     if options.radius_post is None and options.growth_box is None:
         box = default_growth_box(plant, grid, inputs, options.abstraction.tau, domain)
         growth = replace(growth, box=box)
-    if options.radius_post is None and plant.has_growth_bound:
+    if options.radius_post is None and plant.has_growth_bound and not numeric:
         # A hand-written L(u) may be unsound: set it beside the derived one and warn.
         plant.check_growth_bound(growth.box, inputs)
     abstraction = compute_abstraction(field, grid, inputs, growth, options.abstraction,

@@ -68,7 +68,10 @@ def rk4_step(f: BatchVectorField, x: np.ndarray, U: np.ndarray, h: float,
 
 
 def invariant_dimensions(plant) -> tuple[int, ...]:
-    """State dimensions on which the plant's vector field does not depend (exact, symbolic)."""
+    """State dimensions on which the plant's vector field does not depend (exact, symbolic;
+    none claimed for a numeric-route plant, whose f has no Expressions to read)."""
+    if plant.route == "numeric":
+        return ()
     x_vars, _, f_expr = plant.symbolic_dynamics
     used = set()
     for expr in f_expr:

@@ -24,8 +24,9 @@ so the plant is valid for |pitch| < pi/2 only (keep the state box inside it). Wi
 
 :func:`check_multibody_elements` refuses, with a :class:`~systems.errors.ModelElementError`
 naming the element and the fix: a discrete MultibodyPlant object (time step > 0), a
-quaternion floating base on a MultibodyPlant object (it cannot be re-parsed), a ball or
-other joint with nq != nv, a model without actuators, and collision geometry on moving
+quaternion floating base on a MultibodyPlant object (it cannot be re-parsed), a ball joint
+(Drake's ``ball_rpy``: unactuated rotations in angles singular at pitch +-pi/2), any other
+joint with nq != nv, a model without actuators, and collision geometry on moving
 bodies with nothing welded to the world to collide with (a forgotten ground).
 """
 
@@ -168,6 +169,12 @@ def check_multibody_elements(plant: MultibodyPlant, scene_graph: SceneGraph | No
             element=floating[0])
     for index in plant.GetJointIndices():
         joint = plant.get_joint(index)
+        if "ball" in joint.type_name():
+            raise ModelElementError(
+                f"{label}: joint {joint.name()!r} is a ball joint ({joint.type_name()}: three "
+                "rotations no URDF/SDF actuator drives, in roll-pitch-yaw angles singular at "
+                "pitch +-pi/2); replace it by revolute joints (three about x, y, z, with "
+                "light links between) and actuate those you need", label, element=joint.name())
         if joint.num_positions() != joint.num_velocities():
             raise ModelElementError(
                 f"{label}: joint {joint.name()!r} ({joint.type_name()}) has nq = "
