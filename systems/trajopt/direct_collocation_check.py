@@ -59,7 +59,9 @@ def _add_running_cost(problem: TrajectoryProblem, dircol: DirectCollocation) -> 
         h = dircol.time_step(k)[0]
         ua, ub = dircol.input(k), dircol.input(k + 1)
         cost = h / 3.0 * (ua @ R @ ua + ua @ R @ ub + ub @ R @ ub)
-        if problem.has_state_cost:
+        if problem.has_state_cost and problem.plant.route == "numeric":
+            _add_numeric_state_cost(problem, dircol, k)
+        elif problem.has_state_cost:
             xa, xb = _expressions(dircol.state(k)), _expressions(dircol.state(k + 1))
             fa = problem.plant.vector_field(xa, _expressions(ua))
             fb = problem.plant.vector_field(xb, _expressions(ub))
@@ -71,6 +73,27 @@ def _add_running_cost(problem: TrajectoryProblem, dircol: DirectCollocation) -> 
     if problem.free_final_time and problem.time_weight > 0:
         steps = np.array([dircol.time_step(k)[0] for k in range(problem.num_segments)])
         prog.AddLinearCost(problem.time_weight * np.ones(steps.size), 0.0, steps)
+
+
+def _add_numeric_state_cost(problem: TrajectoryProblem, dircol: DirectCollocation,
+                            k: int) -> None:
+    """Simpson's state cost of segment k as a function of (h, x_k, x_k+1, u_k, u_k+1), f
+    evaluated by a numeric-route plant in Drake's scalar type (float or AutoDiffXd)."""
+    n, m = problem.n, problem.m
+    Q, g = problem.state_weight, problem.goal_point
+
+    def cost(z):
+        h, xa, xb = z[0], z[1:1 + n], z[1 + n:1 + 2 * n]
+        ua, ub = z[1 + 2 * n:1 + 2 * n + m], z[1 + 2 * n + m:]
+        fa = problem.plant.vector_field(xa, ua)
+        fb = problem.plant.vector_field(xb, ub)
+        x_mid = 0.5 * (xa + xb) + h / 8.0 * (fa - fb)
+        return h / 6.0 * ((xa - g) @ Q @ (xa - g) + 4 * (x_mid - g) @ Q @ (x_mid - g)
+                          + (xb - g) @ Q @ (xb - g))
+
+    variables = np.concatenate([dircol.time_step(k), dircol.state(k), dircol.state(k + 1),
+                                dircol.input(k), dircol.input(k + 1)])
+    dircol.prog().AddCost(cost, variables, description=f"state cost [{k}]")
 
 
 def _add_bounds(problem: TrajectoryProblem, dircol: DirectCollocation) -> None:

@@ -166,7 +166,8 @@ def _hermite(problem: TrajectoryProblem, p: _Program, k: int, tau: float):
 def _add_state_cost(p: _Program, problem: TrajectoryProblem) -> None:
     """Simpson's rule on (x - x_g)'Q(x - x_g) with the Hermite midpoint (Expressions)."""
     if problem.plant.route == "numeric":
-        return add_state_cost(p, problem)
+        return add_state_cost(p, problem, _local_columns(
+            problem.num_segments, problem.n, problem.m, p.t_f_var is not None, p.Um is not None))
     Q, g = problem.state_weight, problem.goal_point
     h = p.t_f / problem.num_segments
     for k in range(problem.num_segments):
@@ -202,7 +203,9 @@ def _add_path(p: _Program, problem: TrajectoryProblem) -> None:
     for k in range(N + 1):
         add_path_constraints(p.prog, problem, _expr(p.X[k]), _expr(p.U[k]), f"{k}")
     if problem.plant.route == "numeric" and P:
-        return add_path_points(p, problem)
+        add_path_points(p, problem, _local_columns(N, problem.n, problem.m,
+                                                   p.t_f_var is not None, p.Um is not None))
+        return
     for k in range(N):
         for j in range(1, P + 1):
             x, u = _hermite(problem, p, k, j / (P + 1))

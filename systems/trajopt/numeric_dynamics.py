@@ -17,13 +17,23 @@ transcriptions the same two calls as the compiled kernels of
             + \tfrac16 (k_1 + 2k_2 + 2k_3 + k_4)\,\partial s,
 
   each stage one ``evaluate`` over all N segments.
+
+Drake's AutoDiffXd evaluation is the cost of every numeric solve, and a transcription asks
+for the same points several times per NLP evaluation (shooting defects, path points and the
+running cost each replay the same RK4 flow), so ``evaluate`` keeps the last
+:data:`CACHE_SIZE` results keyed by the exact bytes of (X, U).
 """
 
 from __future__ import annotations
 
+from collections import OrderedDict
+
 import numpy as np
 
 from systems.plants.plant import Plant
+
+CACHE_SIZE = 256
+"""Evaluations of (X, U) kept (the stages of a few RK4 flows)."""
 
 
 class NumericDynamics:
@@ -32,12 +42,22 @@ class NumericDynamics:
     def __init__(self, plant: Plant):
         self.field = plant.numeric_field
         self.n, self.m = plant.n, plant.m
+        self._cache: OrderedDict = OrderedDict()
 
     def evaluate(self, X: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """F (n, K) and J (K, n, n + m) at the columns of X (n, K), U (m, K)."""
-        X = np.asarray(X, dtype=float)
-        U = np.asarray(U, dtype=float).reshape(self.m, X.shape[1])
-        return self.field.derivatives(X, U)
+        """F (n, K) and J (K, n, n + m) at the columns of X (n, K), U (m, K) (copies)."""
+        X = np.ascontiguousarray(X, dtype=float)
+        U = np.ascontiguousarray(U, dtype=float).reshape(self.m, X.shape[1])
+        key = (X.shape, X.tobytes(), U.tobytes())
+        found = self._cache.get(key)
+        if found is None:
+            found = self.field.derivatives(X, U)
+            self._cache[key] = found
+            if len(self._cache) > CACHE_SIZE:
+                self._cache.popitem(last=False)
+        else:
+            self._cache.move_to_end(key)
+        return found[0].copy(), found[1].copy()
 
     def rk4(self, X: np.ndarray, U: np.ndarray, step: np.ndarray, substeps: int,
             free_time: bool, ds: float) -> tuple[np.ndarray, np.ndarray]:

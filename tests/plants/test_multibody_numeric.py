@@ -14,27 +14,11 @@ from systems.plants.models import model_path
 CARTPOLE = "package://drake/examples/multibody/cart_pole/cart_pole.sdf"
 ACROBOT = "package://drake/examples/acrobot/Acrobot.urdf"
 AGREEMENT = 1e-9
-PENDULUM = """<?xml version="1.0"?>
-<robot name="pendulum">
-  <link name="arm">
-    <inertial><origin xyz="0 0 -0.5"/><mass value="1"/>
-      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
-  </link>
-  <joint name="theta" type="continuous">
-    <parent link="world"/><child link="arm"/><axis xyz="0 1 0"/>
-    <limit effort="3"/><dynamics damping="0.1"/>
-  </joint>
-  <transmission type="SimpleTransmission" name="t">
-    <actuator name="torque"/><joint name="theta"/><mechanicalReduction>1</mechanicalReduction>
-  </transmission>
-</robot>
-"""
 
 
-def _models(tmp_path):
-    pendulum = tmp_path / "pendulum.urdf"
-    pendulum.write_text(PENDULUM)
-    return [str(pendulum), CARTPOLE, ACROBOT, str(model_path("cart_double_pendulum.urdf"))]
+def _models():
+    return [str(model_path("pendulum.urdf")), CARTPOLE, ACROBOT,
+            str(model_path("cart_double_pendulum.urdf"))]
 
 
 def _points(plant, rng, count):
@@ -43,9 +27,9 @@ def _points(plant, rng, count):
     return X, U
 
 
-def test_numeric_and_symbolic_routes_agree_in_f_and_jacobians(tmp_path):
+def test_numeric_and_symbolic_routes_agree_in_f_and_jacobians():
     rng = np.random.default_rng(5)
-    for model in _models(tmp_path):
+    for model in _models():
         symbolic = Plant.from_multibody(model, route="symbolic")
         numeric = Plant.from_multibody(model, route="numeric")
         assert (symbolic.route, numeric.route) == ("symbolic", "numeric")

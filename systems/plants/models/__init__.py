@@ -1,5 +1,6 @@
 """Model files the toolkit ships (URDF/SDFormat), for tests, studies and examples.
 
+``pendulum.urdf``: a 1 kg bob 0.5 m below a damped revolute joint, |torque| <= 3 N m;
 ``planar_arm4.urdf``: four links hanging from a fixed base, revolute joints about y with
 effort limits (nv = 4: the numeric route); ``cart_double_pendulum.urdf``: a force-driven
 cart carrying a double pendulum whose shoulder is actuated (nv = 3: both routes).
