@@ -350,3 +350,12 @@ def test_the_results_page_is_generated():
     assert GENERATED.read_text().startswith("# Results\n")
     assert "do not edit by hand" in GENERATED.read_text()
     assert not [b for b in _blocks(GENERATED) if b[0] in ("python", "py")]
+
+
+def test_numeric_route_example_stabilizes_the_arm_and_refuses_the_abstraction():
+    namespace = _run("numeric-route")
+    arm, stage1 = namespace["arm"], namespace["stage1"]
+    assert arm.route == "numeric" and namespace["refused"]
+    assert np.linalg.eigvals(stage1.A - stage1.B @ stage1.K).real.max() < 0
+    np.testing.assert_allclose(namespace["gravity"], 0.0, atol=1e-9)
+    assert "numeric route, n = 8" in namespace["PRINTED"]

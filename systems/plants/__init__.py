@@ -3,7 +3,10 @@
 ``plant`` (the Plant), the paper's plants (``pendulum``, ``nonlinear3d``,
 ``unicycle``) and SCOTS's ``scots_vehicle``; plants from Drake: ``symbolic``
 (``Plant.from_symbolic``), ``multibody`` (``Plant.from_multibody``, with
-``trigonometric`` normal forms), ``drake_system`` (``Plant.from_system``);
+``trigonometric`` normal forms), its numeric route (``multibody_load``,
+``multibody_field``: any MultibodyPlant evaluated by Drake), ``drake_system``
+(``Plant.from_system``); ``expression_size`` (the symbolic route's size guard);
+``models`` (the model files the toolkit ships);
 ``expression_graph`` and ``compiled`` (Expressions walked once and compiled to
 one vectorized function); ``interval``, ``interval_program``,
 ``derived_growth_bound`` and ``growth_bound_check`` (L(u) by interval
