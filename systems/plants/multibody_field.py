@@ -43,7 +43,7 @@ from pydrake.symbolic import Expression, Variable
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 
 from systems.box import Box
-from systems.errors import DimensionError, SymbolicFormError
+from systems.errors import DimensionError, ParameterTypeError, SymbolicFormError
 from systems.plants.multibody_load import (
     build_multibody,
     check_multibody_elements,
@@ -114,6 +114,12 @@ class MultibodyVectorField:
             return self._evaluate_autodiff(x_list, u_list)
         if any(np.ndim(e) > 0 for e in entries):
             return self.batch(x_list, u_list)
+        unknown = sorted({type(e).__name__ for e in entries
+                          if not isinstance(e, int | float | np.integer | np.floating)})
+        if unknown:
+            raise ParameterTypeError(
+                f"{self.label}: a numeric-route plant evaluates f on floats, float arrays and "
+                f"AutoDiffXd, not on {unknown}")
         return self.evaluate(np.asarray(x_list, float), np.asarray(u_list, float))
 
     def batch(self, x, u) -> np.ndarray:
@@ -188,9 +194,11 @@ class MultibodyVectorField:
         return mask
 
     def fingerprint(self) -> str:
-        """SHA-256 of the source and of f at seeded points (12 significant digits)."""
+        """SHA-256 of f at seeded points (12 significant digits): the same model gives the
+        same value whatever path or process loaded it, another model (or a model with
+        other masses) another."""
         rng = np.random.default_rng(0)
-        values = [self.label]
+        values = [f"numeric n={self.n} m={self.m}"]
         for _ in range(FINGERPRINT_POINTS):
             x = np.concatenate([rng.uniform(-1.0, 1.0, self.nq), rng.uniform(-1, 1, self.nv)])
             values.append(" ".join(f"{v:.12e}" for v in self.evaluate(x, rng.uniform(

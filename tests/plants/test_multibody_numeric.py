@@ -74,3 +74,14 @@ def test_numeric_plant_reaches_its_multibody_plant_and_pickles_with_its_identity
         _ = plant.symbolic_dynamics
     with pytest.raises(GrowthBoundError, match="growth_bound="):
         plant.derived_growth_bound()
+
+
+def test_the_identity_does_not_depend_on_how_the_file_was_named(tmp_path, monkeypatch):
+    path = model_path("planar_arm4.urdf")
+    monkeypatch.chdir(path.parent)
+    relative = Plant.from_multibody("planar_arm4.urdf")
+    assert relative.identity() == Plant.from_multibody(path).identity()
+    heavier = tmp_path / "heavier.urdf"
+    heavier.write_text(path.read_text().replace('<mass value="0.6"/>', '<mass value="0.7"/>'))
+    other = Plant.from_multibody(heavier, name=relative.name)
+    assert other.identity()["dynamics_sha256"] != relative.identity()["dynamics_sha256"]
