@@ -12,6 +12,7 @@ from diagrams.closed_loop import TrackingClosedLoopFactory
 from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import MonteCarloOptions, run_monte_carlo
 from diagrams.tracking_judge import TrackingJudge
+from diagrams.worst_case import WorstCaseOptions, search_worst_disturbance
 from systems.lqr import TwoStageTrackerOptions, design_two_stage_tracker
 from systems.plants import Plant
 from systems.plants.models import model_path
@@ -56,6 +57,24 @@ def test_tracker_and_saturated_monte_carlo_equal_the_symbolic_routes(routes):
                for plant, other in ((numeric, False), (symbolic, True))]
     assert list(results[0].verdicts) == ["success"] * 4
     np.testing.assert_allclose(results[0].final_states, results[1].final_states, atol=1e-6)
+
+
+@pytest.mark.slow
+def test_the_worst_case_search_finds_the_symbolic_routes_worst_disturbance(routes):
+    symbolic, numeric, reference = routes
+    options = TwoStageTrackerOptions(Q=np.diag([10.0, 1.0]), R=np.array([[1.0]]))
+    tracker = design_two_stage_tracker(numeric, reference, options)
+    found = []
+    for plant, other in ((numeric, False), (symbolic, True)):
+        factory = TrackingClosedLoopFactory(plant=plant, tracker=tracker,
+                                            allow_identity_mismatch=other)
+        found.append(search_worst_disturbance(
+            factory, [0.0, 0.5], 0.5, lambda record: float(abs(record.final_state[0] - np.pi)),
+            reference.states[:, 0], 0.0, reference.t_f, np.random.default_rng(3),
+            WorstCaseOptions(segments=3, refinements=0, random_starts=2, max_evaluations=10)))
+    assert found[0].objective > found[0].zero_objective
+    assert found[0].objective == pytest.approx(found[1].objective, rel=1e-6)
+    np.testing.assert_array_equal(found[0].values, found[1].values)
 
 
 def test_the_disturbed_system_adds_w_to_drakes_f(routes):
