@@ -33,6 +33,7 @@ from a MultibodyPlant object does not pickle: pass the model file).
 from __future__ import annotations
 
 import hashlib
+import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -43,11 +44,18 @@ from pydrake.symbolic import Expression, Variable
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 
 from systems.box import Box
-from systems.errors import DimensionError, ParameterTypeError, SymbolicFormError
+from systems.errors import (
+    DimensionError,
+    ModelElementError,
+    ParameterTypeError,
+    SymbolicFormError,
+)
 from systems.plants.multibody_load import (
     build_multibody,
     check_multibody_elements,
 )
+
+_log = logging.getLogger(__name__)
 
 FINGERPRINT_POINTS = 6
 """Seeded random points at which f is hashed into the plant's identity."""
@@ -85,12 +93,29 @@ class MultibodyVectorField:
             self.plant = self.loaded.plant
             self._root = self.loaded.diagram
         self.root_context = self._root.CreateDefaultContext()
-        self.context = self.plant.GetMyMutableContextFromRoot(self.root_context)
+        self.context = (self.root_context if self.loaded is None
+                        else self.plant.GetMyMutableContextFromRoot(self.root_context))
         self.nq, self.nv = self.plant.num_positions(), self.plant.num_velocities()
         self.n, self.m = self.nq + self.nv, self.plant.num_actuators()
         self._fixed_u = self.plant.get_actuation_input_port().FixValue(
             self.context, np.zeros(self.m))
         self._autodiff = None
+        if self.loaded is None:
+            self._check_standalone()
+
+    def _check_standalone(self) -> None:
+        """A plant object is evaluated in its own context: refuse one that needs its diagram."""
+        try:
+            self.evaluate(np.zeros(self.n), np.zeros(self.m))
+        except RuntimeError as error:
+            first = (str(error).strip().splitlines() or [""])[0]
+            raise ModelElementError(
+                f"{self.label}: the MultibodyPlant cannot be evaluated on its own ({first}); "
+                "pass its model file to Plant.from_multibody (it is loaded with its own "
+                "SceneGraph)", self.label, element="geometry_query") from None
+        if self.plant.geometry_source_is_registered():
+            _log.info("%s: a plant object is evaluated without its SceneGraph; pass the "
+                      "file for the model's geometry in animations", self.label)
 
     # -- evaluation --------------------------------------------------------------------
 

@@ -85,3 +85,18 @@ def test_the_identity_does_not_depend_on_how_the_file_was_named(tmp_path, monkey
     heavier.write_text(path.read_text().replace('<mass value="0.6"/>', '<mass value="0.7"/>'))
     other = Plant.from_multibody(heavier, name=relative.name)
     assert other.identity()["dynamics_sha256"] != relative.identity()["dynamics_sha256"]
+
+
+def test_a_plant_object_is_evaluated_in_place_and_names_the_file_to_pickle():
+    path = model_path("planar_arm4.urdf")
+    mbp = MultibodyPlant(0.0)
+    Parser(mbp).AddModels(str(path))
+    mbp.Finalize()
+    plant, from_file = Plant.from_multibody(mbp), Plant.from_multibody(path)
+    rng = np.random.default_rng(7)
+    X, U = _points(plant, rng, 4)
+    np.testing.assert_allclose(plant.f_batch(X, U), from_file.f_batch(X, U), rtol=1e-13,
+                               atol=1e-13)
+    assert plant.drake_system().num_continuous_states() == 8
+    with pytest.raises(TypeError, match="pass the model file"):
+        pickle.dumps(plant)
