@@ -65,17 +65,17 @@ def test_numeric_derivatives_and_flow_equal_the_generated_ones():
 SLOW = pytest.mark.slow  # Drake's AutoDiffXd at every point: seconds per solve
 
 
-@pytest.mark.parametrize("options, path_points, state_cost", [
-    (CollocationOptions(derivatives="drake"), 0, False),
-    pytest.param(OrthogonalCollocationOptions(points="radau"), 0, True, marks=SLOW),
-    pytest.param(CollocationOptions(), 1, True, marks=SLOW),
-    pytest.param(SingleShootingOptions(), 0, False, marks=SLOW),
-    pytest.param(MultipleShootingOptions(), 0, False, marks=SLOW),
+@pytest.mark.parametrize("options, path_points, state_cost, segments", [
+    (CollocationOptions(derivatives="drake"), 0, False, 10),
+    pytest.param(OrthogonalCollocationOptions(points="radau"), 0, True, 12, marks=SLOW),
+    pytest.param(CollocationOptions(), 1, True, 10, marks=SLOW),
+    pytest.param(SingleShootingOptions(), 0, False, 10, marks=SLOW),
+    pytest.param(MultipleShootingOptions(), 0, False, 10, marks=SLOW),
 ])
 def test_every_method_finds_the_symbolic_routes_optimum(pendulums, options, path_points,
-                                                        state_cost):
-    symbolic, numeric = (solve_trajectory(_swing_up(p, path_points, state_cost), options)
-                         for p in pendulums)
+                                                        state_cost, segments):
+    symbolic, numeric = (solve_trajectory(_swing_up(p, path_points, state_cost, segments),
+                                          options) for p in pendulums)
     assert symbolic.quality == numeric.quality == "solved"
     assert abs(numeric.cost - symbolic.cost) <= AGREEMENT * abs(symbolic.cost)
     # the optimum is flat (SNOPT's optimality tolerance 1e-6): states agree less tightly
