@@ -80,3 +80,21 @@ def test_every_method_finds_the_symbolic_routes_optimum(pendulums, options, path
     assert abs(numeric.cost - symbolic.cost) <= AGREEMENT * abs(symbolic.cost)
     # the optimum is flat (SNOPT's optimality tolerance 1e-6): states agree less tightly
     np.testing.assert_allclose(numeric.states, symbolic.states, atol=1e-4)
+
+
+@pytest.mark.parametrize("model, goal", [
+    ("package://drake/examples/multibody/cart_pole/cart_pole.sdf", [0.5, 0.0, 0.0, 0.0]),
+    ("package://drake/examples/acrobot/Acrobot.urdf", [0.3, -0.2, 0.0, 0.0]),
+    ("cart_double_pendulum.urdf", [0.4, 0.2, -0.1, 0.0, 0.0, 0.0]),
+])
+def test_the_other_models_reach_the_symbolic_routes_optimum(model, goal):
+    model = str(model_path(model)) if "://" not in model else model
+    costs = []
+    for route in ("symbolic", "numeric"):
+        plant = Plant.from_multibody(model, route=route)
+        problem = TrajectoryProblem(plant=plant, num_segments=10, initial_state=np.zeros(plant.n),
+                                    goal_state=np.array(goal), final_time=1.5)
+        reference = solve_trajectory(problem, CollocationOptions())
+        assert reference.quality == "solved", reference.quality_detail
+        costs.append(reference.cost)
+    assert abs(costs[1] - costs[0]) <= AGREEMENT * abs(costs[0])
