@@ -11,7 +11,9 @@ plant enters in one of four ways, all giving the same ``Plant``:
   ``np.exp`` and plain arithmetic, returning n components;
 - ``Plant.from_symbolic(x, u, f)``: Drake ``Variable`` vectors and ``Expression`` s;
 - ``Plant.from_multibody(model)``: an SDF/URDF file or ``package://`` URL
-  (``systems.plants.multibody``);
+  (``systems.plants.multibody``), symbolic where in reach, else on the numeric route
+  (``route == "numeric"``: f evaluated by Drake's MultibodyPlant, no Expressions;
+  ``numeric_field`` reaches the MultibodyPlant and its context);
 - ``Plant.from_system(system)``: any Drake System that converts to symbolic
   (``systems.plants.drake_system``).
 
