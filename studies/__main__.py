@@ -166,6 +166,9 @@ def _run_studies(args: argparse.Namespace, run: _Run, config: StudyConfig,
     run_dir = run.directory
     results: list[StudyResult] = []
     try:
+        for name, module_name in STUDIES:  # all imported first: the fork server, started by the
+            if name in args.selected:  # first study that needs it, preloads what they register
+                importlib.import_module(module_name)
         for name, module_name in STUDIES:
             if name in args.selected:
                 check_run_directory(run_dir, run.identity)

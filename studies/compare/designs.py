@@ -40,7 +40,12 @@ from systems.abcd import (
 from systems.abcd.diagnostics.diagnosis import diagnose_synthesis
 from systems.abcd.diagnostics.tuning import TuningProblem, measure_suggestion
 from systems.errors import ParameterError
+from systems.process_pools import preload
 from systems.trajopt import Reference
+
+DESIGN_MODULE = "studies.compare.designs"
+"""What ``run_design_in_subprocess`` runs with ``python -m``."""
+preload((DESIGN_MODULE,))  # the fork server imports it, so each design's child starts at once
 
 VERIFY_SAMPLES = {True: 300, False: 2000}
 """Points ``verify_controller`` checks per ABCD design (quick, full)."""
@@ -149,7 +154,7 @@ def run_design_in_subprocess(case_name: str, controller: str, quick: bool, direc
     directory.mkdir(parents=True, exist_ok=True)
     record_path = directory / f"{case_name}_{controller}_record.json"
     out = directory / f"{case_name}_{controller}.npz"
-    command = ["-m", "studies.compare.designs", "--case", case_name,
+    command = ["-m", DESIGN_MODULE, "--case", case_name,
                "--controller", controller, "--record", str(record_path), "--out", str(out),
                "--seed", str(int(seed))] + (["--quick"] if quick else [])
     if reference_path is not None:

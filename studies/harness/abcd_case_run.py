@@ -37,9 +37,11 @@ from systems.abcd import (
 )
 from systems.abcd.catalog import CaseSetup, setup_case
 from systems.executors import ExecutorOptions, executor_kind, open_executor
+from systems.process_pools import preload
 
 CHILD_MODULE = "studies.harness.abcd_case_run"
 """What ``run_case_in_subprocess`` runs with ``python -m``."""
+preload((CHILD_MODULE,))  # the fork server imports it, so each case's child starts at once
 
 VERIFY_SAMPLES = {True: 300, False: 2000}
 """Points ``verify_controller`` checks per case (quick, full)."""
@@ -148,9 +150,9 @@ def run_case_in_subprocess(name: str, quick: bool, workdir: Path,
     if scheduler is not None:
         command += ["--scheduler", scheduler]
     with tempfile.TemporaryDirectory(dir=workdir, prefix="cold-cache-") as cache:
-        env = dict(os.environ)
-        if cold:
-            env.update(DGC_KERNEL_DIR=cache, NUMBA_CACHE_DIR=cache)
+        # a cold run needs a new interpreter (the caches are read at import); a warm one is
+        # forked from the fork server, which has imported this module already
+        env = {**os.environ, "DGC_KERNEL_DIR": cache, "NUMBA_CACHE_DIR": cache} if cold else None
         completed = run_python(command, env=env)  # dies with this process
     if completed.returncode != 0:
         raise RuntimeError(f"case {name} failed:\n{completed.stderr[-4000:]}")

@@ -115,3 +115,36 @@ def test_a_child_whose_parent_is_gone_does_not_run():
     done = subprocess.run([sys.executable, "-c", code.replace(" + 1", "")], capture_output=True,
                           text=True, cwd=ROOT)
     assert done.returncode == 0 and done.stdout == "ran\n"  # its own parent: it runs
+
+
+FORKING_PARENT = textwrap.dedent("""
+    import os, sys
+    import studies.harness.abcd_case_run  # registers the case child: the server preloads Drake
+    from studies.harness.child_process import run_python
+    for arguments, env in ((["5"], None), (["5"], dict(os.environ)), (["fail"], None),
+                           (["message"], None)):
+        done = run_python(["-m", "probe_child", *arguments], env=env)
+        print(repr((done.returncode, done.stdout, done.stderr.strip().splitlines()[-1:])))
+""")
+
+
+def test_a_module_child_is_forked_from_the_preloaded_server_and_reports_as_a_new_one(
+        tmp_path):
+    (tmp_path / "probe_child.py").write_text(textwrap.dedent("""
+        import sys
+        print("drake preloaded:", "pydrake" in sys.modules, sys.argv[1:], flush=True)
+        if sys.argv[1] == "fail":
+            raise ZeroDivisionError("the child divided by zero")
+        if sys.argv[1] == "message":
+            sys.exit("a message instead of a status")
+        sys.exit(int(sys.argv[1]))
+    """))
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)])}
+    done = subprocess.run([sys.executable, "-c", FORKING_PARENT], env=env, cwd=ROOT,
+                          capture_output=True, text=True, timeout=100)
+    assert done.returncode == 0, done.stderr
+    forked, fresh, failed, message = (eval(line) for line in done.stdout.splitlines())
+    assert forked == (5, "drake preloaded: True ['5']\n", [])  # no new interpreter
+    assert fresh == (5, "drake preloaded: False ['5']\n", [])  # env given: a new one
+    assert failed[0] == 1 and failed[2] == ["ZeroDivisionError: the child divided by zero"]
+    assert message[0] == 1 and message[2] == ["a message instead of a status"]
