@@ -1,0 +1,166 @@
+"""The sums-of-squares program that certifies one level of V on every piece of the law.
+
+With V(z) = z' P z (P = D S D), V' = z' D S' D z + 2 z' D S f̄(z), f̄ = p + r and the
+remainder written r_i = c_i q_i(z) w_i with |w_i| <= q_i(z) = sum_{j in J_i} z_j^2 (the
+remainder bound of systems/certificates/taylor_model.py), each piece's region {g >= 0}
+and the uncertainty {q_i^2 - w_i^2 >= 0} enter by the S-procedure:
+
+``sublevel`` (the goal; V' = 2 z' D S f̄): with lambda free and sigma SOS,
+
+.. math::
+
+    (z^T z)^2 (V - \\rho) + \\lambda(z, w) \\dot V - \\sum_i \\sigma_i (q_i^2 - w_i^2)
+    - \\sum_k \\sigma_k g_k \\ \\text{is SOS},
+
+so V' = 0 only where V >= rho: V' has no zero in {0 < V < rho} (a punctured, hence
+connected or origin-adjacent, set) and is negative near 0 (the LQR's linearization), so
+V' < 0 on all of it for every admissible remainder, the true one included.
+
+``boundary`` (a funnel knot; rho' the slope of rho(t) on the segment):
+
+.. math::
+
+    \\dot\\rho - \\dot V - \\lambda(z, w) (V - \\rho) - \\sum_i \\sigma_i (q_i^2 - w_i^2)
+    - \\sum_k \\sigma_k g_k \\ \\text{is SOS},
+
+so V' < rho' on the boundary V = rho. Each SDP is a feasibility problem (an interior-point
+solver returns an interior point); its answer counts only if the solver reports success
+and the Gram check of systems/certificates/gram_check.py holds for every piece.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.solvers import ClarabelSolver, CsdpSolver, MathematicalProgram, ScsSolver
+from pydrake.symbolic import MonomialBasis, Polynomial, Variables
+
+from systems.certificates.gram_check import GramCheck, check_gram
+from systems.certificates.law_pieces import LawPiece, LocalLoop
+from systems.errors import ParameterError
+
+SOLVERS = {"clarabel": ClarabelSolver, "scs": ScsSolver, "csdp": CsdpSolver}
+"""The SDP solvers of the wheel (Mosek needs a license)."""
+
+KINDS = ("sublevel", "boundary")
+
+MAX_MARGIN = 1.0
+"""The program maximizes t <= this with G - t I PSD: an interior Gram matrix, so the
+Gram check has a margin to spare (a feasibility solve may return a boundary point)."""
+
+
+@dataclass(frozen=True)
+class LevelCheck:
+    """The verdict of one level.
+
+    Attributes
+    ----------
+    certified : bool
+        The solver succeeded and every piece's Gram check holds.
+    status : str
+        The solver's result ("kSolutionFound", ...).
+    margin : float
+        The smallest Gram margin over the pieces (> 0 certifies; -inf when unsolved).
+    pieces : int
+        Pieces of the law that reach the level set.
+    """
+
+    certified: bool
+    status: str
+    margin: float
+    pieces: int
+
+
+def check_level(pieces: list[LawPiece], loop: LocalLoop, z, rho: float, kind: str,
+                rho_dot: float = 0.0, solver: str = "clarabel") -> LevelCheck:
+    """Solve the SOS program of the module docstring for the level ``rho``."""
+    if kind not in KINDS:
+        raise ParameterError(f"kind must be one of {KINDS}, got {kind!r}")
+    if solver not in SOLVERS:
+        raise ParameterError(f"solver must be one of {sorted(SOLVERS)}, got {solver!r}")
+    D = loop.scaling
+    P = D[:, None] * loop.S * D[None, :]
+    P_dot = D[:, None] * loop.S_dot * D[None, :]
+    active = [piece for piece in pieces if piece.reaches(rho, np.linalg.inv(P))]
+    prog = MathematicalProgram()
+    prog.AddIndeterminates(np.asarray(z))
+    margin = prog.NewContinuousVariables(1, "t")[0]
+    prog.AddBoundingBoxConstraint(0.0, MAX_MARGIN, margin)
+    prog.AddLinearCost(-margin)
+    constraints = []
+    for piece in active:
+        constraints.append(_add_piece(prog, piece, z, P, P_dot, D[:, None] * loop.S, rho,
+                                      rho_dot, kind, margin))
+    result = SOLVERS[solver]().Solve(prog)
+    status = result.get_solution_result().name
+    if not result.is_success():
+        return LevelCheck(False, status, -np.inf, len(active))
+    checks = [check_gram(result, *c) for c in constraints]
+    margin = min((c.margin for c in checks), default=np.inf)
+    return LevelCheck(bool(margin > 0 and all(c.valid for c in checks)), status, float(margin),
+                      len(active))
+
+
+def _add_piece(prog, piece: LawPiece, z, P, P_dot, DS, rho, rho_dot, kind, margin):
+    """Add one piece's SOS constraint; return what the Gram check needs."""
+    n = len(z)
+    bound = piece.model.remainder_bound(np.full(n, np.sqrt(rho)))
+    indeterminates = Variables(np.asarray(z))
+    zp = [Polynomial(v, indeterminates) for v in z]
+    field = [Polynomial(p.ToExpression(), indeterminates) for p in piece.model.taylor]
+    V = _quadratic(P, zp)
+    gradient = [sum(2.0 * DS[i, j] * zp[i] for i in range(n)) for j in range(n)]
+    V_dot = sum(gradient[j] * field[j] for j in range(n)) + _quadratic(P_dot, zp)
+    for i in range(n):
+        if bound.c[i] > 0:
+            # 2|a| c q^2 <= c q (a^2 / gamma + gamma q^2), a = dV/dz_i-part, any gamma > 0.
+            q = sum(zp[j] * zp[j] for j in bound.support[i])
+            gamma = max(np.linalg.norm(2.0 * DS[:, i]), 1e-12) / np.sqrt(rho)
+            V_dot += bound.c[i] * q * (gradient[i] * gradient[i] * (1.0 / gamma) + gamma * q * q)
+    degree = max(V_dot.TotalDegree(), 2)
+    degree += degree % 2
+    lam = prog.NewFreePolynomial(indeterminates, 2 if kind == "sublevel" else degree - 2)
+    if kind == "sublevel":
+        norm = sum(v * v for v in zp)
+        base, partner = norm ** (degree // 2) * (V - rho), V_dot
+        region_degree = degree
+    else:
+        base, partner = rho_dot - V_dot, rho - V
+        region_degree = degree - 2
+    total = base + lam * partner
+    multipliers = []
+    for g in piece.region:
+        sigma, gram = _sos(prog, indeterminates, region_degree)
+        multipliers.append((sigma, gram, g))
+        total = total - sigma * g
+    basis = _newton_basis(total, indeterminates)
+    square_norm = Polynomial()
+    for monomial in basis:
+        square_norm += Polynomial({monomial * monomial: 1.0})
+    gram = prog.AddSosConstraint(total - margin * square_norm, basis)
+    return base, lam, partner, multipliers, gram, basis, margin
+
+
+def _newton_basis(p: Polynomial, indeterminates):
+    """Drake's monomial basis of ``p`` (its Newton polytope), read from a scratch program."""
+    scratch = MathematicalProgram()
+    scratch.AddIndeterminates(indeterminates)
+    scratch.AddDecisionVariables(list(p.decision_variables()))
+    return scratch.AddSosConstraint(p)[1]
+
+
+def _sos(prog, indeterminates, degree):
+    """A SOS multiplier of ``degree``: (polynomial, Gram variables, monomial basis)."""
+    basis = MonomialBasis(indeterminates, degree // 2)
+    poly, gram = prog.NewSosPolynomial(basis)
+    return poly, (gram, basis)
+
+
+def _quadratic(M, zp):
+    n = len(zp)
+    return sum(M[i, j] * zp[i] * zp[j] for i in range(n) for j in range(n) if M[i, j] != 0.0) \
+        if np.any(M != 0) else 0.0 * zp[0]
+
+
+__all__ = ["GramCheck", "LevelCheck", "SOLVERS", "check_level"]
