@@ -67,6 +67,19 @@ class LawPiece:
     region: list
     input_offsets: np.ndarray
     input_gain: np.ndarray
+    slack: np.ndarray
+
+    def region_at(self, rho: float, P_inv: np.ndarray) -> list:
+        """The region's polynomials that {z' P z <= rho} does not already imply: an
+        unsaturated input's slab is implied while sqrt(rho k P^-1 k') <= its slack."""
+        kept = []
+        for j, g in self.region:
+            k = self.input_gain[j]
+            reach = np.sqrt(max(rho, 0.0) * k @ P_inv @ k)
+            if self.modes[j] == "linear" and reach <= self.slack[j]:
+                continue
+            kept.append(g)
+        return kept
 
     def reaches(self, rho: float, P_inv: np.ndarray) -> bool:
         """Whether the piece's region can meet {z' P z <= rho} (each saturated input must
@@ -105,6 +118,7 @@ def law_pieces(plant: Plant, loop: LocalLoop, z, mode: str, lower, upper) -> lis
     u_linear = [loop.u_c[j] - sum(gain[j, i] * z[i] for i in range(len(z)))
                 for j in range(loop.u_c.size)]
     indeterminates = Variables(np.asarray(z))
+    slack = np.minimum(upper - loop.u_c, loop.u_c - lower)
     choices = []
     for j in range(loop.u_c.size):
         options = ["linear"]
@@ -120,20 +134,21 @@ def law_pieces(plant: Plant, loop: LocalLoop, z, mode: str, lower, upper) -> lis
             if m == "linear":
                 u.append(lin)
                 if mode == "piecewise" and (np.isfinite(upper[j]) or np.isfinite(lower[j])):
-                    region.append(Polynomial(_slab(lin, lower[j], upper[j]), indeterminates))
+                    region.append((j, Polynomial(_slab(lin, lower[j], upper[j]),
+                                                 indeterminates)))
             elif m == "upper":
                 u.append(as_expression(upper[j]))
-                region.append(Polynomial(lin - upper[j], indeterminates))
+                region.append((j, Polynomial(lin - upper[j], indeterminates)))
                 offsets[j] = loop.u_c[j] - upper[j]
             else:
                 u.append(as_expression(lower[j]))
-                region.append(Polynomial(lower[j] - lin, indeterminates))
+                region.append((j, Polynomial(lower[j] - lin, indeterminates)))
                 offsets[j] = loop.u_c[j] - lower[j]
         substitution = {v: as_expression(e) for v, e in zip(x_vars, x, strict=True)}
         substitution.update({v: e for v, e in zip(u_vars, u, strict=True)})
         field = [f[i].Substitute(substitution) - loop.xdot_c[i] for i in range(plant.n)]
         pieces.append(LawPiece(modes=tuple(modes), model=TaylorModel(z, field), region=region,
-                               input_offsets=offsets, input_gain=gain))
+                               input_offsets=offsets, input_gain=gain, slack=slack))
     return pieces
 
 

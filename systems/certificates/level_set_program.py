@@ -1,31 +1,40 @@
-"""The sums-of-squares program that certifies one level of V on every piece of the law.
+r"""The sums-of-squares program that certifies one level of V on every piece of the law.
 
-With V(z) = z' P z (P = D S D), V' = z' D S' D z + 2 z' D S f̄(z), f̄ = p + r and the
-remainder written r_i = c_i q_i(z) w_i with |w_i| <= q_i(z) = sum_{j in J_i} z_j^2 (the
-remainder bound of systems/certificates/taylor_model.py), each piece's region {g >= 0}
-and the uncertainty {q_i^2 - w_i^2 >= 0} enter by the S-procedure:
-
-``sublevel`` (the goal; V' = 2 z' D S f̄): with lambda free and sigma SOS,
+With V(z) = z' P z (P = D S D), the Taylor part V'_p = z' D S' D z + 2 z' D S p(z) and the
+remainder of systems/certificates/taylor_model.py (|r_i| <= c_i q_i^{k/2}, q_i = sum_{j in
+J_i} z_j^2), V' = V'_p + sum_i a_i r_i with a_i = 2 (S D z)_i. With e = 1 for an odd order k
+and e = 2 for an even one, h = (k - e)/2, |a_i| q_i^{k/2} = q_i^h |a_i| q_i^{e/2}, and for any
+gamma_i > 0, |a_i| q_i^{e/2} <= (a_i^2 / gamma_i + gamma_i q_i^e) / 2, so the rate is bounded
+by a polynomial:
 
 .. math::
 
-    (z^T z)^2 (V - \\rho) + \\lambda(z, w) \\dot V - \\sum_i \\sigma_i (q_i^2 - w_i^2)
-    - \\sum_k \\sigma_k g_k \\ \\text{is SOS},
+    \dot V \le W(z) = \dot V_p(z) + \sum_i \frac{c_i q_i^h}{2} \big(a_i^2 / \gamma_i
+                    + \gamma_i q_i^e\big), \qquad
+    \gamma_i = |2 (D S)_{:, i}| / \rho^{(e - 1)/2} .
 
-so V' = 0 only where V >= rho: V' has no zero in {0 < V < rho} (a punctured, hence
-connected or origin-adjacent, set) and is negative near 0 (the LQR's linearization), so
-V' < 0 on all of it for every admissible remainder, the true one included.
+Each piece's region {g_k >= 0} enters by the S-procedure:
+
+``sublevel`` (the goal; d = deg W / 2): with lambda free and sigma_k SOS,
+
+.. math::
+
+    (z^T z)^d (V - \rho) + \lambda(z) W(z) - \sum_k \sigma_k g_k \ \text{is SOS},
+
+so W = 0 only where V >= rho: W has no zero in {0 < V < rho} on the piece, and since W is
+continuous, negative near 0 (the LQR's linearization) and the pieces cover a punctured
+ellipsoid whose components all touch 0, W < 0 there, hence V' < 0 for the true field.
 
 ``boundary`` (a funnel knot; rho' the slope of rho(t) on the segment):
 
 .. math::
 
-    \\dot\\rho - \\dot V - \\lambda(z, w) (V - \\rho) - \\sum_i \\sigma_i (q_i^2 - w_i^2)
-    - \\sum_k \\sigma_k g_k \\ \\text{is SOS},
+    \dot\rho - W(z) - \lambda(z) (\rho - V) - \sum_k \sigma_k g_k \ \text{is SOS},
 
-so V' < rho' on the boundary V = rho. Each SDP is a feasibility problem (an interior-point
-solver returns an interior point); its answer counts only if the solver reports success
-and the Gram check of systems/certificates/gram_check.py holds for every piece.
+so V' <= W < rho' on the boundary V = rho. Each program maximizes t <= 1 with the
+constraint's Gram matrix minus t I positive semidefinite; its answer counts only if the
+solver reports success and the Gram check of systems/certificates/gram_check.py holds for
+every piece.
 """
 
 from __future__ import annotations
@@ -82,7 +91,8 @@ def check_level(pieces: list[LawPiece], loop: LocalLoop, z, rho: float, kind: st
     D = loop.scaling
     P = D[:, None] * loop.S * D[None, :]
     P_dot = D[:, None] * loop.S_dot * D[None, :]
-    active = [piece for piece in pieces if piece.reaches(rho, np.linalg.inv(P))]
+    P_inv = np.linalg.inv(P)
+    active = [piece for piece in pieces if piece.reaches(rho, P_inv)]
     prog = MathematicalProgram()
     prog.AddIndeterminates(np.asarray(z))
     margin = prog.NewContinuousVariables(1, "t")[0]
@@ -91,7 +101,7 @@ def check_level(pieces: list[LawPiece], loop: LocalLoop, z, rho: float, kind: st
     constraints = []
     for piece in active:
         constraints.append(_add_piece(prog, piece, z, P, P_dot, D[:, None] * loop.S, rho,
-                                      rho_dot, kind, margin))
+                                      rho_dot, kind, margin, piece.region_at(rho, P_inv)))
     result = SOLVERS[solver]().Solve(prog)
     status = result.get_solution_result().name
     if not result.is_success():
@@ -102,7 +112,7 @@ def check_level(pieces: list[LawPiece], loop: LocalLoop, z, rho: float, kind: st
                       len(active))
 
 
-def _add_piece(prog, piece: LawPiece, z, P, P_dot, DS, rho, rho_dot, kind, margin):
+def _add_piece(prog, piece: LawPiece, z, P, P_dot, DS, rho, rho_dot, kind, margin, region):
     """Add one piece's SOS constraint; return what the Gram check needs."""
     n = len(z)
     bound = piece.model.remainder_bound(np.full(n, np.sqrt(rho)))
@@ -114,10 +124,13 @@ def _add_piece(prog, piece: LawPiece, z, P, P_dot, DS, rho, rho_dot, kind, margi
     V_dot = sum(gradient[j] * field[j] for j in range(n)) + _quadratic(P_dot, zp)
     for i in range(n):
         if bound.c[i] > 0:
-            # 2|a| c q^2 <= c q (a^2 / gamma + gamma q^2), a = dV/dz_i-part, any gamma > 0.
+            # |a| c q^(k/2) <= c q^h (a^2 / gamma + gamma q^e) / 2 (module docstring).
             q = sum(zp[j] * zp[j] for j in bound.support[i])
-            gamma = max(np.linalg.norm(2.0 * DS[:, i]), 1e-12) / np.sqrt(rho)
-            V_dot += bound.c[i] * q * (gradient[i] * gradient[i] * (1.0 / gamma) + gamma * q * q)
+            e = 2 - bound.order % 2
+            h = (bound.order - e) // 2
+            gamma = _balance(DS[:, i], bound.support[i], e, P, rho)
+            V_dot += (0.5 * bound.c[i]) * q ** h * (gradient[i] * gradient[i] * (1.0 / gamma)
+                                                    + gamma * q ** e)
     degree = max(V_dot.TotalDegree(), 2)
     degree += degree % 2
     lam = prog.NewFreePolynomial(indeterminates, 2 if kind == "sublevel" else degree - 2)
@@ -130,7 +143,7 @@ def _add_piece(prog, piece: LawPiece, z, P, P_dot, DS, rho, rho_dot, kind, margi
         region_degree = degree - 2
     total = base + lam * partner
     multipliers = []
-    for g in piece.region:
+    for g in region:
         sigma, gram = _sos(prog, indeterminates, region_degree)
         multipliers.append((sigma, gram, g))
         total = total - sigma * g
@@ -140,6 +153,18 @@ def _add_piece(prog, piece: LawPiece, z, P, P_dot, DS, rho, rho_dot, kind, margi
         square_norm += Polynomial({monomial * monomial: 1.0})
     gram = prog.AddSosConstraint(total - margin * square_norm, basis)
     return base, lam, partner, multipliers, gram, basis, margin
+
+
+def _balance(column, support, e: int, P: np.ndarray, rho: float) -> float:
+    """gamma = sqrt(mean a^2 / mean q^e) over points of the boundary z' P z = rho (a fixed
+    grid of directions): the AM-GM bound is tight where |a| = gamma q^(e/2)."""
+    n = P.shape[0]
+    directions = np.random.default_rng(0).standard_normal((256, n))
+    directions /= np.sqrt(np.einsum("ki,ij,kj->k", directions, P, directions))[:, None]
+    Z = np.sqrt(rho) * directions
+    a = 2.0 * Z @ column
+    q = np.sum(Z[:, list(support)] ** 2, axis=1)
+    return float(max(np.sqrt(np.mean(a**2) / max(np.mean(q**e), 1e-300)), 1e-12))
 
 
 def _newton_basis(p: Polynomial, indeterminates):
