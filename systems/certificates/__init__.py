@@ -14,7 +14,8 @@ from systems.certificates.goal_region import (
     certify_goal_region,
     certify_stage1_region,
 )
+from systems.certificates.funnel import FunnelCertificate, certify_funnel
 from systems.certificates.options import CertificateOptions
 
-__all__ = ["METHOD", "CertificateOptions", "GoalRegionCertificate", "certify_goal_region",
-           "certify_stage1_region"]
+__all__ = ["METHOD", "CertificateOptions", "FunnelCertificate", "GoalRegionCertificate",
+           "certify_funnel", "certify_goal_region", "certify_stage1_region"]
