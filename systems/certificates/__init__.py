@@ -8,13 +8,13 @@ polynomial with a certified remainder, and report the solver status, the Gram ma
 and a sampled margin; nothing unverified is reported as certified.
 """
 
+from systems.certificates.funnel import FunnelCertificate, certify_funnel
 from systems.certificates.goal_region import (
     METHOD,
     GoalRegionCertificate,
     certify_goal_region,
     certify_stage1_region,
 )
-from systems.certificates.funnel import FunnelCertificate, certify_funnel
 from systems.certificates.options import CertificateOptions
 
 __all__ = ["METHOD", "CertificateOptions", "FunnelCertificate", "GoalRegionCertificate",

@@ -13,7 +13,7 @@ is forward invariant and every state in it converges to x_f (V' < 0 on Omega_rho
 x_f), so Omega_rho lies in the region of attraction. The line search starts from the
 sampled bound (the smallest sampled level where V' >= 0, which no certificate can
 exceed), tries just below it, then halves until a level is certified, then bisects.
-Every non-polynomial term is handled by the Taylor polynomial of degree 3 with its
+Every non-polynomial term is handled by the Taylor polynomial of degree 4 with its
 certified remainder (``method``); sin and cos are not substituted (the LQR law is linear in
 the angle itself, not in its sine and cosine).
 """
@@ -35,6 +35,7 @@ from systems.certificates.sampled_check import (
     lyapunov_rate,
     sampled_level_bound,
 )
+from systems.certificates.taylor_model import TAYLOR_DEGREE
 from systems.lqr.tracker import TwoStageTracker
 from systems.plants.plant import Plant
 from systems.validation import finite_array, instance_of, real_array
@@ -42,9 +43,9 @@ from systems.weights import validated_positive_definite
 
 _log = logging.getLogger(__name__)
 
-METHOD = "taylor3+remainder"
-"""How non-polynomial dynamics enter every certificate: the degree-3 Taylor polynomial
-and the interval bound of its fourth-order Lagrange remainder."""
+METHOD = f"taylor{TAYLOR_DEGREE}+remainder"
+"""How non-polynomial dynamics enter every certificate: the Taylor polynomial of degree
+TAYLOR_DEGREE and the interval bound of its Lagrange remainder (one order higher)."""
 
 
 @dataclass(frozen=True, eq=False)

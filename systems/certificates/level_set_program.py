@@ -15,7 +15,8 @@ by a polynomial:
 
 Each piece's region {g_k >= 0} enters by the S-procedure:
 
-``sublevel`` (the goal; d = deg W / 2): with lambda free and sigma_k SOS,
+``sublevel`` (the goal; d = max(1, (deg W + deg lambda) / 2 - 1)): with lambda free
+(a constant by default) and sigma_k SOS,
 
 .. math::
 
@@ -53,6 +54,9 @@ SOLVERS = {"clarabel": ClarabelSolver, "scs": ScsSolver, "csdp": CsdpSolver}
 """The SDP solvers of the wheel (Mosek needs a license)."""
 
 KINDS = ("sublevel", "boundary")
+
+SUBLEVEL_MULTIPLIER_DEGREE = 0
+"""Degree of lambda in the ``sublevel`` program (0: a constant multiplier, a smaller SDP)."""
 
 MAX_MARGIN = 1.0
 """The program maximizes t <= this with G - t I PSD: an interior Gram matrix, so the
@@ -133,10 +137,12 @@ def _add_piece(prog, piece: LawPiece, z, P, P_dot, DS, rho, rho_dot, kind, margi
                                                     + gamma * q ** e)
     degree = max(V_dot.TotalDegree(), 2)
     degree += degree % 2
-    lam = prog.NewFreePolynomial(indeterminates, 2 if kind == "sublevel" else degree - 2)
+    lam = prog.NewFreePolynomial(indeterminates,
+                                 SUBLEVEL_MULTIPLIER_DEGREE if kind == "sublevel" else degree - 2)
     if kind == "sublevel":
         norm = sum(v * v for v in zp)
-        base, partner = norm ** (degree // 2) * (V - rho), V_dot
+        power = max(1, (degree + SUBLEVEL_MULTIPLIER_DEGREE) // 2 - 1)
+        base, partner = norm ** power * (V - rho), V_dot
         region_degree = degree
     else:
         base, partner = rho_dot - V_dot, rho - V

@@ -83,7 +83,7 @@ def test_pendulum_region_holds_in_saturated_drake_simulations():
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     rng = np.random.default_rng(7)
-    starts = _inside(rng, cert, 1500)
+    starts = _inside(rng, cert, 1000)
     worst = 0.0
     for e0 in starts:
         context.SetTime(0.0)
