@@ -58,6 +58,10 @@ KINDS = ("sublevel", "boundary")
 SUBLEVEL_MULTIPLIER_DEGREE = 0
 """Degree of lambda in the ``sublevel`` program (0: a constant multiplier, a smaller SDP)."""
 
+REGION_MULTIPLIER_DEGREE = 2
+"""Degree of lambda in the ``sublevel`` program of a piece with region constraints (a
+saturated piece, or the unsaturated one past rho_sat)."""
+
 MAX_MARGIN = 1.0
 """The program maximizes t <= this with G - t I PSD: an interior Gram matrix, so the
 Gram check has a margin to spare (a feasibility solve may return a boundary point)."""
@@ -137,20 +141,24 @@ def _add_piece(prog, piece: LawPiece, z, P, P_dot, DS, rho, rho_dot, kind, margi
                                                     + gamma * q ** e)
     degree = max(V_dot.TotalDegree(), 2)
     degree += degree % 2
-    lam = prog.NewFreePolynomial(indeterminates,
-                                 SUBLEVEL_MULTIPLIER_DEGREE if kind == "sublevel" else degree - 2)
+    lam_degree = (SUBLEVEL_MULTIPLIER_DEGREE if not region else REGION_MULTIPLIER_DEGREE) \
+        if kind == "sublevel" else degree - 2
+    lam = prog.NewFreePolynomial(indeterminates, lam_degree)
     if kind == "sublevel":
         norm = sum(v * v for v in zp)
-        power = max(1, (degree + SUBLEVEL_MULTIPLIER_DEGREE) // 2 - 1)
+        power = max(1, (degree + lam_degree) // 2 - 1)
         base, partner = norm ** power * (V - rho), V_dot
-        region_degree = degree
     else:
         base, partner = rho_dot - V_dot, rho - V
-        region_degree = degree - 2
     total = base + lam * partner
     multipliers = []
+    top = max(total.TotalDegree(), 2)
     for g in region:
-        sigma, gram = _sos(prog, indeterminates, region_degree)
+        if kind == "sublevel" and _constant_term(g) > 0:
+            g = g * norm  # the origin is inside {g > 0}: keep p(0) = 0 (Parrilo's form)
+        sigma_degree = top - g.TotalDegree()
+        sigma_degree -= sigma_degree % 2
+        sigma, gram = _sos(prog, indeterminates, max(sigma_degree, 0))
         multipliers.append((sigma, gram, g))
         total = total - sigma * g
     basis = _newton_basis(total, indeterminates)
@@ -179,6 +187,13 @@ def _newton_basis(p: Polynomial, indeterminates):
     scratch.AddIndeterminates(indeterminates)
     scratch.AddDecisionVariables(list(p.decision_variables()))
     return scratch.AddSosConstraint(p)[1]
+
+
+def _constant_term(g: Polynomial) -> float:
+    for monomial, coefficient in g.monomial_to_coefficient_map().items():
+        if monomial.total_degree() == 0:
+            return float(coefficient.Evaluate())
+    return 0.0
 
 
 def _sos(prog, indeterminates, degree):

@@ -39,6 +39,35 @@ def test_double_integrator_restricted_region_is_the_unsaturated_ellipse():
     assert cert.rho == pytest.approx(analytic, rel=1e-12)
 
 
+def _saturated_double_integrator_level(S, K, limit, rays=200_001) -> float:
+    """inf { V(x) : V'(x) >= 0 } of q'' = sat(-K x) on rays x = r e, e' S e = 1 (V = r^2).
+
+    Unsaturated (r |K e| <= limit) V' = -x'(Q + K'RK)x < 0; saturated, u = -limit sign(K e)
+    and V' = 2 r (r e'SAe + e'SB u), which first vanishes at r = -e'SB u / e'SAe."""
+    A, B = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([0.0, 1.0])
+    phi = np.linspace(0.0, 2.0 * np.pi, rays)
+    L = np.linalg.cholesky(S)
+    E = np.linalg.solve(L.T, np.stack([np.cos(phi), np.sin(phi)])).T
+    ke = E @ K
+    r_sat = limit / np.abs(ke)
+    a = np.einsum("ki,ij,kj->k", E, S @ A, E)
+    b = (E @ S @ B) * (-limit * np.sign(ke))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        crossing = np.where((a > 0) & (b < 0), np.maximum(-b / a, r_sat), np.inf)
+    crossing = np.where((a > 0) & (b >= 0), r_sat, crossing)
+    return float(np.min(crossing) ** 2)
+
+
+def test_saturated_double_integrator_region_is_the_analytic_one():
+    plant = double_integrator(1.0)
+    s1 = design_stage1(plant, [0.0, 0.0], [0.0], np.eye(2), np.eye(1))
+    cert = certify_stage1_region(plant, s1.x_f, s1.u_f, s1.K, s1.S, [-1.0], [1.0],
+                                 CertificateOptions(saturation="piecewise"))
+    exact = _saturated_double_integrator_level(s1.S, s1.K[0], 1.0)
+    assert cert.certified and cert.rho > 2 * cert.rho_saturation  # past saturation
+    assert exact * (1 - 2 * SEARCH) <= cert.rho <= exact
+
+
 def test_cubic_plant_region_is_the_analytic_one():
     plant = cubic(10.0)
     s1 = design_stage1(plant, [0.0], [0.0], np.eye(1), np.eye(1))
@@ -69,12 +98,13 @@ def _stage1_loop(plant, s1, limit):
 
 @pytest.mark.slow
 def test_pendulum_region_holds_in_saturated_drake_simulations():
-    limit = 2.0  # tighter than the paper's 5, so that the certificate meets saturation
+    limit = 1.0  # tighter than the paper's 5: the certified set reaches into saturation
     plant = Pendulum(input_limit=limit)
     s1 = design_stage1(plant, [np.pi, 0.0], [0.0], np.diag([10.0, 1.0]), np.array([[20.0]]))
-    cert = certify_stage1_region(plant, s1.x_f, s1.u_f, s1.K, s1.S, [-limit], [limit])
-    assert cert.certified and cert.rho > 0 and cert.rho <= cert.rho_upper
-    assert cert.rho <= cert.rho_saturation  # restrict: the law never saturates inside
+    cert = certify_stage1_region(plant, s1.x_f, s1.u_f, s1.K, s1.S, [-limit], [limit],
+                                 CertificateOptions(saturation="piecewise"))
+    assert cert.certified and cert.rho <= cert.rho_upper
+    assert cert.rho > 2 * cert.rho_saturation  # the law saturates in much of the set
     # Shift the loop so that the goal is the origin of the gain: x - x_f enters MatrixGain.
     shifted = Plant("pendulum_error", lambda e, u: plant.vector_field(
         np.array([e[0] + np.pi, e[1]], dtype=object), u), ("e1", "e2"), ("u",),
