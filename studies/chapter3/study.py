@@ -14,7 +14,9 @@ For each reference (pendulum swing-up, pendulum moving start, 3-state transfer):
   (the table says in how many runs, and by how much, u left |u| <= 5, which
   the plant cannot apply), and saturated at |u| <= 5, the tracker's default;
 - the largest ball radius r(t') for which all N samples converge, by
-  bisection, without and with saturation |u| <= 5, drawn as a funnel.
+  bisection, without and with saturation |u| <= 5, drawn as a funnel;
+- beside it the certified stage-1 region and funnel by sums of squares
+  (``studies/chapter3/certificates.py``), radii in the same norm.
 
 A run succeeds if |x(t_f + T_settle) - x_f|_2 <= SUCCESS_TOLERANCE, with
 T_settle = SETTLE_TIME_CONSTANTS slowest stage-1 time constants (rounded up to
@@ -38,7 +40,7 @@ from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloResult, run_monte_carlo
 from diagrams.region_of_attraction import RegionOfAttractionOptions, estimate_radii
 from diagrams.tracking_judge import TrackingJudge
-from studies.chapter3 import figures
+from studies.chapter3 import certificates, figures
 from studies.harness.animations import record_safely
 from studies.harness.cli import study_main
 from studies.harness.config import StudyConfig
@@ -153,17 +155,18 @@ def run(config: StudyConfig) -> StudyResult:
                       note="largest ball radius with every sample converging (bisection); "
                       "a sampled estimate, not a certificate; '>= r': no sample failed up to "
                       "the largest radius tried.")
+    certificate_table = certificates.new_table()
     for index, problem in enumerate(PROBLEMS):
         _study_problem(problem, index, config, mc, out, result,
-                       (s_table, design_table, mc_rows, roa_table))
+                       (s_table, design_table, mc_rows, roa_table, certificate_table))
     mc_tables = split_table(MC_TABLE_TITLE, MC_COLUMNS, mc_rows, ["problem", "figure", "input"],
                             MC_PARTS, note=mc_note)
-    result.tables += [s_table, design_table, *mc_tables, roa_table]
+    result.tables += [s_table, design_table, *mc_tables, roa_table, certificate_table]
     return result
 
 
 def _study_problem(problem, index, config, mc, out, result, tables) -> None:
-    s_table, design_table, mc_rows, roa_table = tables
+    s_table, design_table, mc_rows, roa_table, certificate_table = tables
     reference = paper_reference(problem.name)
     plant = problem.plant
     tracker = design_two_stage_tracker(  # the paper's law is unsaturated
@@ -202,8 +205,10 @@ def _study_problem(problem, index, config, mc, out, result, tables) -> None:
             if kind == "few":
                 replays.append((outcome.trajectories[0], input_kind))
     record_safely(result, lambda: _animation(problem, reference, replays, out))
-    _region_of_attraction(problem, index, reference, factory, judge, sizes, config, mc,
-                          roa_table, result, out)
+    estimates = _region_of_attraction(problem, index, reference, factory, judge, sizes, config,
+                                      mc, roa_table, result, out)
+    certificates.certify_problem(problem, tracker, estimates, config.quick, certificate_table,
+                                 result, out)
 
 
 def _animation(problem, reference, replays, out):
@@ -283,7 +288,8 @@ def _mc_row(problem, kind, start, radius, input_kind, outcome: MonteCarloResult)
 
 
 def _region_of_attraction(problem, index, reference, factory, judge, sizes, config, mc,
-                          table, result, out) -> None:
+                          table, result, out) -> dict:
+    """The sampled estimates {saturate: RadiusEstimates}, tabulated, drawn and checked."""
     starts = np.linspace(reference.t0, reference.t_f, sizes.roa_start_times + 1)[:-1]
     options = RegionOfAttractionOptions(
         samples_per_trial=sizes.roa.samples_per_trial, radius_upper=problem.roa_radius_upper,
@@ -311,6 +317,7 @@ def _region_of_attraction(problem, index, reference, factory, judge, sizes, conf
                      f"sampling box", at_start >= needed,
                      f"r(t0) = {at_start:.3f} >= {problem.radius} sqrt({reference.num_states})"
                      f" = {needed:.3f}")
+    return estimates
 
 
 def _radius_cell(estimate, k: int):

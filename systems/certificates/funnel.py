@@ -45,7 +45,7 @@ from systems.validation import instance_of
 
 _log = logging.getLogger(__name__)
 
-SCREEN_SAMPLES = 256
+SCREEN_SAMPLES = 1024
 """Boundary points sampled at both ends of a segment and at its inside times before an
 SDP is tried (a sampled violation rejects the trial level without a solve)."""
 
@@ -129,7 +129,9 @@ def certify_funnel(plant: Plant, tracker: TwoStageTracker, goal: GoalRegionCerti
     lower, upper = tracker_bounds(tracker)
     times = np.linspace(tracker.t0, tracker.t_f, options.knots + 1)
     loops = [local_loop(tracker, t) for t in times]
-    fractions = np.linspace(0.0, 1.0, options.between_samples + 2)[1:-1]
+    # The screen's inside times interleave the final check's (which are j / (b + 1)).
+    screens = 2 * options.between_samples + 1
+    fractions = (np.arange(screens) + 0.5) / screens
     inside = [[(f, local_loop(tracker, times[k] + f * (times[k + 1] - times[k])))
                for f in fractions] for k in range(options.knots)]
     z = MathematicalProgram().NewIndeterminates(plant.n, "z")
