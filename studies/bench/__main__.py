@@ -3,9 +3,9 @@
 
 import sys
 
-from studies.bench import abcd, monte_carlo, plants, trajopt
+from studies.bench import abcd, certificates, monte_carlo, plants, trajopt
 
-BENCHMARKS = (trajopt, monte_carlo, abcd, plants)
+BENCHMARKS = (trajopt, monte_carlo, abcd, plants, certificates)
 
 
 def main(argv=None) -> int:
