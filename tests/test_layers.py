@@ -8,6 +8,7 @@ The layers, lowest first (a module may import its own layer and the ones below):
     plants         systems.plants
     trajopt        systems.trajopt
     lqr | abcd     systems.lqr, systems.abcd (side by side: neither imports the other)
+    certificates   systems.certificates (certified regions of the LQR's designs)
     diagrams       diagrams
     studies        studies
 
