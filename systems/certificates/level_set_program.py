@@ -22,9 +22,10 @@ Each piece's region {g_k >= 0} enters by the S-procedure:
 
     (z^T z)^d (V - \rho) + \lambda(z) W(z) - \sum_k \sigma_k g_k \ \text{is SOS},
 
-so W = 0 only where V >= rho: W has no zero in {0 < V < rho} on the piece, and since W is
-continuous, negative near 0 (the LQR's linearization) and the pieces cover a punctured
-ellipsoid whose components all touch 0, W < 0 there, hence V' < 0 for the true field.
+so W = 0 only where V >= rho: W has no zero on the piece's region within {0 < V < rho}, a
+convex set minus the origin, so W has one sign there, checked negative at a sample point
+(``_negative_somewhere``; near 0 for the unsaturated piece). Then V' <= W < 0 for the true
+field on every piece, and the pieces cover the ellipsoid.
 
 ``boundary`` (a funnel knot; rho' the slope of rho(t) on the segment):
 
@@ -106,10 +107,15 @@ def check_level(pieces: list[LawPiece], loop: LocalLoop, z, rho: float, kind: st
     margin = prog.NewContinuousVariables(1, "t")[0]
     prog.AddBoundingBoxConstraint(0.0, MAX_MARGIN, margin)
     prog.AddLinearCost(-margin)
-    constraints = []
+    constraints, signs = [], []
     for piece in active:
-        constraints.append(_add_piece(prog, piece, z, P, P_dot, D[:, None] * loop.S, rho,
-                                      rho_dot, kind, margin, piece.region_at(rho, P_inv)))
+        *constraint, W = _add_piece(prog, piece, z, P, P_dot, D[:, None] * loop.S, rho,
+                                    rho_dot, kind, margin, piece.region_at(rho, P_inv))
+        constraints.append(constraint)
+        if kind == "sublevel":
+            signs.append(_negative_somewhere(W, [g for _, g in piece.region], z, P, rho))
+    if not all(signs):
+        return LevelCheck(False, "rate bound not negative in a piece", -np.inf, len(active))
     result = SOLVERS[solver]().Solve(prog)
     status = result.get_solution_result().name
     if not result.is_success():
@@ -166,7 +172,54 @@ def _add_piece(prog, piece: LawPiece, z, P, P_dot, DS, rho, rho_dot, kind, margi
     for monomial in basis:
         square_norm += Polynomial({monomial * monomial: 1.0})
     gram = prog.AddSosConstraint(total - margin * square_norm, basis)
-    return base, lam, partner, multipliers, gram, basis, margin
+    return base, lam, partner, multipliers, gram, basis, margin, V_dot
+
+
+SIGN_SAMPLES = 512
+"""Points of the ellipse tried for the sign of W on a piece (see _negative_somewhere)."""
+
+
+def _negative_somewhere(W: Polynomial, region, z, P: np.ndarray, rho: float) -> bool:
+    """Whether W < 0 at a point of the piece's region inside {0 < z' P z < rho}.
+
+    The ``sublevel`` program shows that W has no zero on the piece's region within the
+    punctured ellipsoid, a convex set (minus the origin) for every piece: one point with
+    W < 0 fixes the sign on all of it (for the unsaturated piece the LQR's linearization
+    already does near 0). Points: a fixed sample of the ellipse, scaled towards the origin,
+    and the points nearest the origin of each region's boundary plane."""
+    n = len(z)
+    rng = np.random.default_rng(0)
+    directions = rng.standard_normal((SIGN_SAMPLES, n))
+    directions /= np.sqrt(np.einsum("ki,ij,kj->k", directions, P, directions))[:, None]
+    Z = np.sqrt(rho) * directions * np.linspace(0.02, 0.98, SIGN_SAMPLES)[:, None]
+    for g in region:
+        a, b = _affine(g, z)
+        if a is not None and np.any(a):
+            nearest = -b * np.linalg.solve(P, a) / (a @ np.linalg.solve(P, a))
+            Z = np.vstack([Z, nearest * (1.0 + 1e-9)])
+    inside = np.einsum("ki,ij,kj->k", Z, P, Z) < rho
+    for g in region:
+        inside &= np.asarray(g.EvaluateIndeterminates(list(z), Z.T)) >= 0
+    if not inside.any():
+        return False
+    return bool(np.any(np.asarray(W.EvaluateIndeterminates(list(z), Z[inside].T)) < 0))
+
+
+def _affine(g: Polynomial, z):
+    """(a, b) with g = a' z + b when g has degree 1, else (None, None)."""
+    if g.TotalDegree() != 1:
+        return None, None
+    a, b = np.zeros(len(z)), 0.0
+    index = {v.get_id(): i for i, v in enumerate(z)}
+    for monomial, coefficient in g.monomial_to_coefficient_map().items():
+        value = float(coefficient.Evaluate())
+        powers = monomial.get_powers()
+        if not powers:
+            b = value
+        else:
+            (variable,) = powers
+            a[index[variable.get_id()]] = value
+    return a, b
 
 
 def _balance(column, support, e: int, P: np.ndarray, rho: float) -> float:

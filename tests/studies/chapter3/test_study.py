@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+from studies.chapter3 import certificates
 from studies.chapter3 import study as chapter3
 from studies.harness.cli import run_study
 from studies.harness.config import StudyConfig
@@ -38,7 +39,8 @@ def test_outputs_exist(quick_run):
     directory = out / chapter3.NAME
     summary = json.loads((directory / "summary.json").read_text())
     assert summary["passed"] and summary["quick"]
-    assert len(result.figures) == 5 * len(chapter3.PROBLEMS)
+    # Five per problem, and in quick mode the certificates' figure of each funnel problem.
+    assert len(result.figures) == 5 * len(chapter3.PROBLEMS) + len(certificates.FUNNEL_PROBLEMS)
     for path, caption in result.figures:
         assert path.exists() and path.stat().st_size > 1000 and caption
     for problem in chapter3.PROBLEMS:
@@ -71,3 +73,16 @@ def test_tables_hold_every_experiment(quick_run):
             value = row[column]
             radius = float(value.removeprefix(">= ")) if isinstance(value, str) else value
             assert radius >= 0.0
+
+
+def test_certified_funnel_is_tabulated_beside_the_sampled_estimate(quick_run):
+    result, _ = quick_run
+    table = next(t for t in result.tables if t.columns == certificates.COLUMNS)
+    rows = table.to_records()
+    assert [row["problem"] for row in rows] == list(certificates.FUNNEL_PROBLEMS)
+    for row in rows:
+        assert row["method"].startswith("taylor") and row["SDPs"] > 0
+        assert 0 < row["funnel radius at t0"] <= row["sampled r(t0)"]
+        assert 0 < row["goal radius"] and row["rho goal"] > 0
+    names = [c.name for c in result.checks]
+    assert any("lies inside the sampled estimate" in n for n in names)
