@@ -20,7 +20,9 @@ level around x_ref(t_f) inside the certified stage-1 set (S(t_f) = S_stage1),
     \\sqrt{\\rho_N} = \\sqrt{\\rho_{goal}} - \\|x_{ref}(t_f) - x_f\\|_{S_1},
 
 so every state in the funnel's entrance {V(t_0, x) <= rho_0} reaches the goal's certified
-region at t_f, where the stage-1 law takes over.
+region at t_f, where the stage-1 law takes over. With ``saturation="restrict"`` every knot's
+level is also capped by rho_sat(t_k), the largest level where the law does not saturate (the
+SOS programs then certify the unsaturated law alone); ``"piecewise"`` certifies every piece.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ import numpy as np
 from pydrake.solvers import MathematicalProgram
 
 from systems.certificates.goal_region import METHOD, GoalRegionCertificate, tracker_bounds
-from systems.certificates.law_pieces import LocalLoop, law_pieces
+from systems.certificates.law_pieces import LocalLoop, law_pieces, saturation_level
 from systems.certificates.level_set_program import check_level
 from systems.certificates.options import CertificateOptions
 from systems.certificates.sampled_check import ellipsoid_points, lyapunov_rate
@@ -139,6 +141,8 @@ def certify_funnel(plant: Plant, tracker: TwoStageTracker, goal: GoalRegionCerti
     gap = loops[-1].x_c - goal.x_f
     rho = np.zeros(times.size)
     rho[-1] = max(np.sqrt(goal.rho) - np.sqrt(gap @ goal.S @ gap), 0.0) ** 2
+    if options.saturation == "restrict":
+        rho[-1] = min(rho[-1], saturation_level(loops[-1], lower, upper))
     rng = np.random.default_rng(options.seed)
     margins, programs, certified = [], 0, rho[-1] > 0
     for k in range(times.size - 2, -1, -1):
@@ -179,6 +183,9 @@ def _segment(plant, loops, pieces, inside, z, k, level, next_level, h, lower, up
     Returns (certified, smallest Gram margin, SDPs solved)."""
     slope = (next_level - level) / h
     ends = ((k, level), (k + 1, next_level))
+    if options.saturation == "restrict" and any(
+            rho_j > saturation_level(loops[j], lower, upper) for j, rho_j in ends):
+        return False, -np.inf, 0  # the unsaturated piece alone holds only where u is inside
     screened = [(loops[j], rho_j) for j, rho_j in ends]
     screened += [(loop, level + f * (next_level - level)) for f, loop in inside]
     for loop, rho_j in screened:
