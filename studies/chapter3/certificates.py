@@ -57,7 +57,10 @@ def new_table() -> Table:
 
 
 def options(quick: bool) -> CertificateOptions:
-    return CertificateOptions(knots=12, check_samples=500 if quick else 2000)
+    """Twelve knots; ``--quick``: a coarser line search and fewer sampled points."""
+    if quick:
+        return CertificateOptions(knots=12, check_samples=500, relative_tolerance=0.1)
+    return CertificateOptions(knots=12, check_samples=2000)
 
 
 def certify_problem(problem, tracker, estimates, quick: bool, table: Table, result, out):
