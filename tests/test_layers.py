@@ -9,6 +9,7 @@ The layers, lowest first (a module may import its own layer and the ones below):
     trajopt        systems.trajopt
     lqr | abcd     systems.lqr, systems.abcd (side by side: neither imports the other)
     estimation     systems.estimation (output feedback: builds on systems.lqr)
+    certificates   systems.certificates (certified regions of the LQR's designs)
     diagrams       diagrams
     studies        studies
 
@@ -38,6 +39,7 @@ LAYERS = {
     "systems.lqr": 3,
     "systems.abcd": 3,
     "systems.estimation": 3.5,
+    "systems.certificates": 3.5,
     "diagrams": 4,
     "studies": 5,
 }

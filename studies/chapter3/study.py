@@ -18,6 +18,8 @@ For each reference (pendulum swing-up, pendulum moving start, 3-state transfer):
 - (beyond the paper, its Sec. 5.2) LQG on the swing-up measuring the angle only
   (``studies.chapter3.lqg``): the tracker on the Kalman estimate, beside the raw
   measurement and the exact state, with the filter's consistency checked.
+- beside it the certified stage-1 region and funnel by sums of squares
+  (``studies/chapter3/certificates.py``), radii in the same norm.
 
 A run succeeds if |x(t_f + T_settle) - x_f|_2 <= SUCCESS_TOLERANCE, with
 T_settle = SETTLE_TIME_CONSTANTS slowest stage-1 time constants (rounded up to
@@ -41,7 +43,7 @@ from diagrams.initial_states import samples_around_reference
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloResult, run_monte_carlo
 from diagrams.region_of_attraction import RegionOfAttractionOptions, estimate_radii
 from diagrams.tracking_judge import TrackingJudge
-from studies.chapter3 import figures
+from studies.chapter3 import certificates, figures
 from studies.chapter3.lqg import run_lqg
 from studies.harness.animations import record_safely
 from studies.harness.cli import study_main
@@ -157,12 +159,13 @@ def run(config: StudyConfig) -> StudyResult:
                       note="largest ball radius with every sample converging (bisection); "
                       "a sampled estimate, not a certificate; '>= r': no sample failed up to "
                       "the largest radius tried.")
+    certificate_table = certificates.new_table()
     references = [_study_problem(problem, index, config, mc, out, result,
-                                 (s_table, design_table, mc_rows, roa_table))
+                                 (s_table, design_table, mc_rows, roa_table, certificate_table))
                   for index, problem in enumerate(PROBLEMS)]
     mc_tables = split_table(MC_TABLE_TITLE, MC_COLUMNS, mc_rows, ["problem", "figure", "input"],
                             MC_PARTS, note=mc_note)
-    result.tables += [s_table, design_table, *mc_tables, roa_table]
+    result.tables += [s_table, design_table, *mc_tables, roa_table, certificate_table]
     swing_up = PROBLEMS[0]
     run_lqg(swing_up.plant, references[0], swing_up.Q, PAPER_R, config, mc, out, result)
     return result
@@ -170,7 +173,7 @@ def run(config: StudyConfig) -> StudyResult:
 
 def _study_problem(problem, index, config, mc, out, result, tables):
     """Every experiment of one problem; returns its reference."""
-    s_table, design_table, mc_rows, roa_table = tables
+    s_table, design_table, mc_rows, roa_table, certificate_table = tables
     reference = paper_reference(problem.name)
     plant = problem.plant
     tracker = design_two_stage_tracker(  # the paper's law is unsaturated
@@ -209,8 +212,10 @@ def _study_problem(problem, index, config, mc, out, result, tables):
             if kind == "few":
                 replays.append((outcome.trajectories[0], input_kind))
     record_safely(result, lambda: _animation(problem, reference, replays, out))
-    _region_of_attraction(problem, index, reference, factory, judge, sizes, config, mc,
-                          roa_table, result, out)
+    estimates = _region_of_attraction(problem, index, reference, factory, judge, sizes, config,
+                                      mc, roa_table, result, out)
+    certificates.certify_problem(problem, tracker, estimates, config.quick, certificate_table,
+                                 result, out)
     return reference
 
 
@@ -291,7 +296,8 @@ def _mc_row(problem, kind, start, radius, input_kind, outcome: MonteCarloResult)
 
 
 def _region_of_attraction(problem, index, reference, factory, judge, sizes, config, mc,
-                          table, result, out) -> None:
+                          table, result, out) -> dict:
+    """The sampled estimates {saturate: RadiusEstimates}, tabulated, drawn and checked."""
     starts = np.linspace(reference.t0, reference.t_f, sizes.roa_start_times + 1)[:-1]
     options = RegionOfAttractionOptions(
         samples_per_trial=sizes.roa.samples_per_trial, radius_upper=problem.roa_radius_upper,
@@ -319,6 +325,7 @@ def _region_of_attraction(problem, index, reference, factory, judge, sizes, conf
                      f"sampling box", at_start >= needed,
                      f"r(t0) = {at_start:.3f} >= {problem.radius} sqrt({reference.num_states})"
                      f" = {needed:.3f}")
+    return estimates
 
 
 def _radius_cell(estimate, k: int):
