@@ -23,9 +23,11 @@ synthesis beside it in the same process), to compare like for like with SCOTS, w
 integrates every (cell, input); with the suffix ``_inter``, the disturbed tubes and the
 vehicle with ``AbstractionOptions(inter_sample=True)``; and past three dimensions
 (``systems.abcd.catalog``): a 4-D double integrator with drag (safety beside reach), the
-cart-pole from ``cart_pole.sdf``, a 5-D kinematic car. The child mode ``--case NAME --record
-PATH [--controller PATH] [--abstraction PATH] [--seed S]`` runs one case and is what the
-parent and ``studies.chapter4`` call.
+cart-pole from ``cart_pole.sdf``, a 5-D kinematic car; at full size also the 5-D car that
+wins, ``car_5d_lane`` (``systems.abcd.car_lane``: a two-layer synthesis, run by
+``studies.harness.two_layer_case_run``, with its disturbed Drake closed loops). The child
+mode ``--case NAME --record PATH [--controller PATH] [--abstraction PATH] [--seed S]`` runs
+one case and is what the parent and ``studies.chapter4`` call.
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ from studies.harness.cli import study_main
 from studies.harness.config import StudyConfig
 from studies.harness.metadata import environment_metadata
 from studies.harness.results import StudyResult
+from studies.harness.two_layer_case_run import TWO_LAYER_CASES, run_two_layer_case_in_subprocess
 from systems.abcd.catalog import PAPER_CASES, case_names, paper_figures
 from systems.executors import scheduler_address
 
@@ -110,6 +113,7 @@ def run(config: StudyConfig) -> StudyResult:
                 for cold in cold_flags(config.quick)]
         records.append(median_record(runs))
         config.report("bench_abcd cases", i + 1, len(names))
+    records += _two_layer_records(config, directory)
     result.tables += case_table(records, REPEATS[config.quick], config.quick)
     result.tables.append(target_table(records, config.quick))
     out = Path(config.out_dir) / "benchmarks"
@@ -125,12 +129,37 @@ def run(config: StudyConfig) -> StudyResult:
                          f"value {r['initial_value']}")
         result.check(f"{r['case']}: verify_controller finds no violation",
                      r["verification"]["violations"] == 0, r["verification"]["summary"])
+        if "two_layer" in r:
+            _two_layer_checks(result, r)
         if "numpy_fixed_point_same_result" in r:
             result.check(f"{r['case']}: the numpy fixed point gives the same values and "
                          "inputs", r["numpy_fixed_point_same_result"], "")
             result.check(f"{r['case']}: the numpy abstraction gives the same posts",
                          r["numpy_abstraction_same"], "")
     return result
+
+
+def _two_layer_records(config: StudyConfig, directory: Path) -> list[dict]:
+    """The two-layer cases (``TWO_LAYER_CASES``: the 5-D car that wins), full size only: the
+    quick mode, which the main job runs, leaves them out (their reduced size is tested)."""
+    if config.quick:
+        return []
+    return [median_record([run_two_layer_case_in_subprocess(name, False, directory / "runs",
+                                                            seed=config.seed, cold=cold)
+                           for cold in cold_flags(False)]) for name in TWO_LAYER_CASES]
+
+
+def _two_layer_checks(result: StudyResult, r: dict) -> None:
+    """A two-layer case: its initial state wins, and every disturbed Drake closed loop meets
+    the sampled reach-avoid guarantee and succeeds in continuous time."""
+    result.check(f"{r['case']}: initial state wins", r["initial_winning"],
+                 f"value {r['initial_value']}")
+    for kind, loops in r["closed_loops"].items():
+        result.check(f"{r['case']}: disturbed Drake closed loops (w {kind}) succeed",
+                     loops["success_rate"] == 1.0
+                     and loops["sampled_guarantee_met"] == loops["runs"],
+                     f"{loops['sampled_guarantee_met']} of {loops['runs']} meet the guarantee, "
+                     f"success rate {loops['success_rate']:.3f}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

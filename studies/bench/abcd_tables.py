@@ -77,7 +77,7 @@ def target_table(records: list[dict], quick: bool) -> Table:
         rows.append(["SCOTS vehicle: reach synthesis, numpy fixed point (before), same run",
                      vehicle["synthesis_numpy_s"], "-", None])
     for name, target in (("double_integrator_4d", TARGETS_4D), ("cartpole_4d", TARGETS_4D),
-                         ("car_5d", TARGETS_5D)):
+                         ("car_5d", TARGETS_5D), ("car_5d_lane", TARGETS_5D)):
         r = by_case.get(name)
         if r is None:
             continue
