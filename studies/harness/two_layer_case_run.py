@@ -35,6 +35,7 @@ from systems.abcd.car_lane import car_lane_case
 from systems.abcd.kernels import compiled_game
 from systems.abcd.kernels.compiled_field import CompiledField
 from systems.abcd.two_layer import solve_two_layer
+from systems.executors import InProcessExecutor
 
 CHILD_MODULE = "studies.harness.two_layer_case_run"
 TWO_LAYER_CASES = {"car_5d_lane": car_lane_case}
@@ -122,8 +123,11 @@ def _closed_loops(case, result, quick: bool, seed: int) -> dict:
         factory = AbcdClosedLoopFactory(case.problem.plant, controller,
                                         BoundedDisturbance(case.disturbance, controller.tau,
                                                            kind))
+        # In this process: the car's plant is built by a function (its vector field does not
+        # pickle), and a handful of runs do not need a pool.
         outcome = run_monte_carlo(factory, judge, samples, MonteCarloOptions(
-            workers=1, chunk_size=len(x0), max_step_size=controller.tau / 10))
+            workers=1, chunk_size=len(x0), max_step_size=controller.tau / 10),
+            executor=InProcessExecutor())
         met = outcome.metric("sampled_guarantee_met")
         out[kind] = {"runs": outcome.num_runs, "success_rate": outcome.success_rate,
                      "sampled_guarantee_met": int(np.count_nonzero(met == 1.0)),

@@ -1,5 +1,5 @@
 """The 5-D car's lane case: inputs that keep integrator posts off cell boundaries, a growth box
-that holds every path whose end stays in the domain, and the lane and obstacle cells."""
+that holds every path whose end stays in the domain, the grids and the lane cells."""
 
 import numpy as np
 import pytest
@@ -8,12 +8,11 @@ from systems.abcd import AbstractionOptions, PlantAbstractionOptions, UniformGri
 from systems.abcd.car_lane import (
     COARSE_ETA,
     LANE_DISTURBANCE,
-    LANE_HALF_WIDTH,
     LANE_STATE_BOX,
     LANE_TAU,
     REFINEMENT,
     car_lane_case,
-    lane_centre,
+    coarse_grid_over,
     lane_growth_box,
     lane_inputs,
 )
@@ -52,10 +51,10 @@ def test_a_whole_cell_shift_meets_three_cells_and_a_half_cell_shift_two():
 
 def test_paths_that_end_in_the_domain_stay_in_the_growth_box():
     plant = kinematic_car()
-    box = lane_growth_box(LANE_STATE_BOX, FINE_ETA, LANE_TAU, LANE_DISTURBANCE)
+    covered = coarse_grid_over(LANE_STATE_BOX, FINE_ETA, REFINEMENT).covered_box
+    box = lane_growth_box(covered, LANE_TAU, LANE_DISTURBANCE)
     rng = np.random.default_rng(3)
-    lower = LANE_STATE_BOX.lower - 0.5 * FINE_ETA
-    upper = LANE_STATE_BOX.upper + 0.5 * FINE_ETA
+    lower, upper = covered.lower, covered.upper
     x = rng.uniform(lower, upper, size=(4000, 5))
     u = lane_inputs().centers()[rng.integers(0, 16, size=4000)]
     w = rng.uniform(-1, 1, size=(4000, 5)) * LANE_DISTURBANCE
@@ -69,13 +68,22 @@ def test_paths_that_end_in_the_domain_stay_in_the_growth_box():
     assert inside_path[ends_inside].all()
 
 
-def test_the_lane_follows_its_centre_and_the_quick_case_is_smaller():
+def test_the_coarse_grid_refines_to_cells_centred_on_the_box_corners():
+    coarse = coarse_grid_over(LANE_STATE_BOX, FINE_ETA, REFINEMENT)
+    fine = car_lane_case(False).problem.fine_grid
+    np.testing.assert_allclose(fine.origin, LANE_STATE_BOX.lower)
+    np.testing.assert_allclose(fine.eta, FINE_ETA)
+    assert np.all(fine.last >= LANE_STATE_BOX.upper - 1e-9)  # padded to whole coarse cells
+    assert np.all(coarse.counts * REFINEMENT == fine.counts)
+
+
+def test_the_lane_is_the_box_and_the_quick_case_is_smaller():
     case = car_lane_case(True)
     fine = case.problem.fine_grid
     lane = case.problem.cells("region", fine)
-    centers = fine.centers(np.flatnonzero(lane))
-    assert np.all(np.abs(centers[:, 1] - lane_centre(centers[:, 0]))
-                  <= LANE_HALF_WIDTH + fine.eta[1])
+    y = fine.centers(np.flatnonzero(lane))[:, 1]
+    assert np.all((y >= LANE_STATE_BOX.lower[1] - 1e-9) & (y <= LANE_STATE_BOX.upper[1] + 1e-9))
+    assert lane.sum() < fine.num_cells  # the padded top row is left out
     full = car_lane_case(False)
     assert full.problem.coarse_grid.num_cells > case.problem.coarse_grid.num_cells
     assert full.initial_state[0] < case.initial_state[0]
