@@ -4,7 +4,8 @@ grid (X2, U2) -> growth_bound (beta) + successor (phi) -> abstraction (F2, Algor
 abstraction_chunk: one block of cells; posts: SCOTS's recipe and the translation-invariance table;
 distribute: chunks on any concurrent.futures.Executor; between_samples for guarantees on
 [0, tau]; plant_abstraction: F2 of a Plant) -> synthesis (reach / reach-avoid /
-reach-and-stay / safe) -> controller (plain data) -> lookup_controller (Drake LeafSystem);
+reach-and-stay / safe; two_layer: a coarse grid, then a nested fine grid where needed) ->
+controller (plain data) -> lookup_controller (Drake LeafSystem);
 verify checks a controller independently by fine simulation. tube builds GAMARA's workspace
 around a reference; cells, region and memory keep every array proportional to the domain
 and refuse what does not fit before allocating it.
@@ -43,6 +44,7 @@ from systems.abcd.synthesis import (
     solve_safe,
 )
 from systems.abcd.tube import Tube, TubeOptions, build_tube
+from systems.abcd.two_layer import TwoLayerProblem, TwoLayerResult, refine_grid, solve_two_layer
 from systems.abcd.verify import VerificationOptions, VerificationResult, verify_controller
 
 __all__ = [
@@ -61,6 +63,8 @@ __all__ = [
     "Tube",
     "TubeOptions",
     "TuningProblem",
+    "TwoLayerProblem",
+    "TwoLayerResult",
     "UniformGrid",
     "VerificationOptions",
     "VerificationResult",
@@ -71,8 +75,10 @@ __all__ = [
     "diagnose_synthesis",
     "expm",
     "measure_suggestion",
+    "refine_grid",
     "solve_reach",
     "solve_reach_stay",
     "solve_safe",
+    "solve_two_layer",
     "verify_controller",
 ]
