@@ -26,9 +26,10 @@ case name the causes, each addressed here:
    free bands in y do not overlap) asks for a lateral swing close to what a car of turning
    radius l / tan(delta_max) = 6.5 m can do. With posts a few cells wide the abstraction can
    keep the car in a lane (the lane-keeping game above has an invariant set once the lane is
-   about 2 m wide) but cannot steer it across one: obstacles that narrow the lane, even by a
-   fifth of its width from alternate sides, cut that invariant set and the winning set dies
-   a few metres before them (measured while building this case). ``car_5d_lane`` is
+   about 2 m wide) but cannot steer it across one: two obstacles that narrow this case's
+   2.2 m lane by 0.2 m from alternate sides (at x = 5.4 and 8.4 m) cut that invariant set,
+   and the winning set then dies about 3 m from the start (measured while building this
+   case). ``car_5d_lane`` is
    therefore the drive down a lane (the walls y = 0.9 and 3.1 m are the avoid set: the
    domain ends there) from ``LANE_INITIAL_STATE`` to ``LANE_TARGET``, 10 m on, under
    disturbance; obstacles inside the lane are left open.
