@@ -4,7 +4,8 @@ grid (X2, U2) -> growth_bound (beta) + successor (phi) -> abstraction (F2, Algor
 abstraction_chunk: one block of cells; posts: SCOTS's recipe and the translation-invariance table;
 distribute: chunks on any concurrent.futures.Executor; between_samples for guarantees on
 [0, tau]; plant_abstraction: F2 of a Plant) -> synthesis (reach / reach-avoid /
-reach-and-stay / safe) -> controller (plain data) -> lookup_controller (Drake LeafSystem);
+reach-and-stay / safe; two_layer: a coarse grid, then a nested fine grid where needed) ->
+controller (plain data) -> lookup_controller (Drake LeafSystem);
 specification (automata over named regions: sequences, co-safe DFAs, recurrence) ->
 product_synthesis (the product game, kernels.product_game) -> product_controller (C2(q, x2))
 -> product_lookup_controller (the LeafSystem keeping q as discrete state); specification_check
@@ -60,6 +61,7 @@ from systems.abcd.synthesis import (
     solve_safe,
 )
 from systems.abcd.tube import Tube, TubeOptions, build_tube
+from systems.abcd.two_layer import TwoLayerProblem, TwoLayerResult, refine_grid, solve_two_layer
 from systems.abcd.verify import VerificationOptions, VerificationResult, verify_controller
 from systems.abcd.verify_specification import (
     SpecificationVerification,
@@ -93,6 +95,8 @@ __all__ = [
     "Tube",
     "TubeOptions",
     "TuningProblem",
+    "TwoLayerProblem",
+    "TwoLayerResult",
     "UniformGrid",
     "VerificationOptions",
     "VerificationResult",
@@ -106,11 +110,13 @@ __all__ = [
     "expm",
     "measure_suggestion",
     "recurrence",
+    "refine_grid",
     "sequence",
     "solve_reach",
     "solve_reach_stay",
     "solve_safe",
     "solve_specification",
+    "solve_two_layer",
     "verify_controller",
     "verify_specification",
 ]
