@@ -131,7 +131,7 @@ class SpecificationJudge:
         at_sample = np.abs(phase - np.round(phase)) * self.tau <= SAMPLE_TIME_TOLERANCE
         _, first = np.unique(np.round(phase[at_sample]).astype(np.int64), return_index=True)
         xs = x[at_sample][first]
-        check = check_run(self.specification, xs, x, phase)
+        check = check_run(self.specification, xs, x, phase, self.grid)
         co_safe = self.specification.condition == "co_safe"
         end = check.first_acceptance if co_safe and check.rounds else np.inf
         steps = phase <= end + SAMPLE_TIME_TOLERANCE / self.tau

@@ -295,6 +295,17 @@ class UniformGrid:
         flat = np.where(inside, np.clip(k, 0, self.counts - 1) @ self.strides, OVERFLOW)
         return flat.astype(np.int64)
 
+    def wrap_points(self, points) -> np.ndarray:
+        """Points (N, n) with each periodic coordinate taken into the grid's period
+        [origin - eta/2, origin - eta/2 + count eta); other coordinates unchanged."""
+        p = np.array(points, dtype=float, ndmin=2)
+        periodic = np.array(self.periodic)
+        if periodic.any():
+            low = (self.origin - 0.5 * self.eta)[periodic]
+            period = (self.counts * self.eta)[periodic]
+            p[:, periodic] = low + np.mod(p[:, periodic] - low, period)
+        return p
+
     def _wrap(self, k: np.ndarray) -> np.ndarray:
         if any(self.periodic):
             k = k.copy()

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from systems.abcd.grid import UniformGrid
 from systems.abcd.specification import Specification
 from systems.errors import DimensionError
 from systems.validation import instance_of
@@ -117,11 +118,17 @@ def _match(specification: Specification, sample_states) -> tuple[np.ndarray, tup
 
 
 def check_run(specification: Specification, sample_states, states=None,
-              state_samples=None) -> RunCheck:
+              state_samples=None, grid: UniformGrid | None = None) -> RunCheck:
     """Check one run: ``sample_states`` (K, n) at t = k tau; ``states`` (P, n) between
-    them at (fractional) sample indices ``state_samples`` (P,)."""
+    them at (fractional) sample indices ``state_samples`` (P,). ``grid``: the controller's,
+    whose periodic coordinates (angles) are taken into its period before the regions are
+    read, as the controller reads them (a run may wind past +-pi)."""
     instance_of(specification, "check_run: specification", Specification)
     xs = np.atleast_2d(np.asarray(sample_states, dtype=float))
+    if grid is not None:
+        xs = grid.wrap_points(xs)
+        if states is not None:
+            states = grid.wrap_points(states)
     hits, visits = _match(specification, xs)
     co_safe = specification.condition == "co_safe"
     end = hits[0] if co_safe and hits.size else xs.shape[0] - 1

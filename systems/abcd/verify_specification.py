@@ -156,7 +156,7 @@ def verify_specification(plant: Plant, controller: ProductController,
     firsts, rounds, crossed = [], [], 0
     phase = np.arange(1, horizon * substeps + 1) / substeps  # fine states, in samples
     for r in range(runs):
-        check = check_run(specification, samples[r], fine[r], phase)
+        check = check_run(specification, samples[r], fine[r], phase, controller.grid)
         crossed += check.states_in_avoid > 0
         failed[r] = lost[r] or not check.meets(v0[r], round_bound, between)
         firsts.append(check.first_acceptance)

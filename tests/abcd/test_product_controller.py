@@ -193,3 +193,17 @@ def test_save_load_round_trip_and_a_damaged_file_is_refused(abstraction, tmp_pat
     np.savez(tmp_path / "broken.npz", **broken)
     with pytest.raises(FileFormatError, match="next_state"):
         ProductController.load(tmp_path / "broken.npz")
+
+
+def test_check_run_reads_a_periodic_angle_in_the_period_of_the_controllers_grid():
+    """A run that winds past +-pi reaches its regions where the controller reads them."""
+    grid = UniformGrid.from_counts(Box([-np.pi, -1.0], [np.pi, 1.0]), (16, 4), (True, False))
+    near_pi = Region("near_pi", boxes=(Box([2.8, -1.0], [np.pi, 1.0]),))
+    near_zero = Region("near_zero", boxes=(Box([-0.3, -1.0], [0.3, 1.0]),))
+    spec = sequence([near_pi, near_zero])
+    wound = np.array([[2.0, 0.0], [3.0, 0.0], [2 * np.pi + 0.1, 0.0]])  # pi region, then 0
+    assert check_run(spec, wound).rounds == 0  # read unwrapped, 2 pi + 0.1 is in neither
+    check = check_run(spec, wound, grid=grid)
+    assert check.first_acceptance == 2 and check.visits == (("near_pi", 1), ("near_zero", 2))
+    np.testing.assert_allclose(grid.wrap_points([[2 * np.pi + 0.1, 0.5], [-3 * np.pi, 7.0]]),
+                               [[0.1, 0.5], [-np.pi, 7.0]], atol=1e-12)
