@@ -9,6 +9,7 @@ is armed, and the parent's own exit paths stop its children.
 from __future__ import annotations
 
 import ctypes
+import multiprocessing.forkserver
 import os
 import signal
 import sys
@@ -31,3 +32,21 @@ def arm_parent_death_signal() -> None:
     if libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) != 0:
         error = ctypes.get_errno()
         raise OSError(error, f"prctl(PR_SET_PDEATHSIG) failed: {os.strerror(error)}")
+
+
+def release_fork_server() -> None:
+    """In a process forked from multiprocessing's fork server: close this process's copy of
+    the server's "alive" pipe (multiprocessing hands every child one).
+
+    The server stops when every copy is closed; a child holding one keeps the server, its
+    parent, alive after the process that started them died, so the parent-death signal never
+    comes (and a pool worker holding both ends of its task queue never sees end of file).
+    Released, the starting process's death stops the server, and the server's death kills
+    each armed child. A child that later starts worker processes of its own under
+    "forkserver" gets a server of its own. A no-op in any other process.
+    """
+    server = getattr(getattr(multiprocessing, "forkserver", None), "_forkserver", None)
+    descriptor = getattr(server, "_forkserver_alive_fd", None)
+    if descriptor is not None and getattr(server, "_forkserver_pid", None) is None:
+        os.close(descriptor)
+        server._forkserver_alive_fd = None

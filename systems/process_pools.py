@@ -28,6 +28,8 @@ import threading
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 
+from systems.parent_death import arm_parent_death_signal, release_fork_server
+
 IDLE_S = 60.0
 """Seconds an idle pool's workers wait for the next call before they are stopped."""
 
@@ -57,6 +59,14 @@ class LivePool:
 
 _IDLE: dict[tuple, LivePool] = {}
 _LOCK = threading.Lock()
+
+
+def die_with_parent() -> None:
+    """A worker's initializer: it dies with the process that started the pool (also when that
+    one is SIGKILLed: the parent-death signal, and under "forkserver" the server's pipe
+    released, systems/parent_death.py)."""
+    release_fork_server()
+    arm_parent_death_signal()
 
 
 def preload(modules) -> None:

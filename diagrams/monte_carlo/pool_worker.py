@@ -25,7 +25,7 @@ import time
 from diagrams.monte_carlo.batch import Batch
 from diagrams.monte_carlo.session import ChunkResult, SimulationSession
 from systems.errors import ClosedLoopBuildError
-from systems.parent_death import arm_parent_death_signal
+from systems.parent_death import arm_parent_death_signal, release_fork_server
 
 IDLE, BUILDING = -1.0, -2.0
 SIMULATING, JUDGING = 0.0, 1.0
@@ -65,6 +65,7 @@ def init_worker(slots, counter, batch: Batch | None = None) -> None:
     builds (a build that raised here would only kill the worker without a word). ``batch``:
     under "fork" only, the batch every task runs (with the parent's session)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
+    release_fork_server()  # else this worker would keep the server, its parent, alive
     arm_parent_death_signal()
     with counter.get_lock():
         slot = counter.value

@@ -29,7 +29,6 @@ after the same imports), MODULE run as ``__main__``, its output captured, its ow
 
 from __future__ import annotations
 
-import multiprocessing.forkserver
 import os
 import runpy
 import signal
@@ -40,7 +39,7 @@ import traceback
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from systems.parent_death import arm_parent_death_signal
+from systems.parent_death import arm_parent_death_signal, release_fork_server
 from systems.process_pools import worker_context
 
 LAUNCHER = "studies.harness.child_process"
@@ -100,13 +99,7 @@ def _forked_child(module: str, rest: list[str], out: str, err: str) -> None:
     MODULE as ``__main__`` (its SystemExit is the exit status)."""
     os.setsid()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # as in its own session: the parent kills it
-    # The fork server stops when every copy of its "alive" pipe is closed; multiprocessing hands
-    # the child one, which would keep the server, and so this child, alive after the parent
-    # died. Closed here, the parent's death stops the server, whose death kills the child.
-    server = multiprocessing.forkserver._forkserver
-    if server._forkserver_alive_fd is not None:
-        os.close(server._forkserver_alive_fd)
-        server._forkserver_alive_fd = None
+    release_fork_server()  # the parent's death stops the server, whose death kills this child
     arm_parent_death_signal()
     for path, stream in ((out, sys.stdout), (err, sys.stderr)):
         stream.flush()

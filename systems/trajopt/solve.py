@@ -37,7 +37,14 @@ from concurrent.futures.process import BrokenProcessPool
 import numpy as np
 
 from systems.errors import DimensionError, ExecutorStartError, ParameterError, SolverFailedError
-from systems.process_pools import LivePool, acquire, give_back, preload, worker_context
+from systems.process_pools import (
+    LivePool,
+    acquire,
+    die_with_parent,
+    give_back,
+    preload,
+    worker_context,
+)
 from systems.progress import ProgressCallback
 from systems.trajopt.guess import start_guesses
 from systems.trajopt.hermite_simpson_collocation import solve_collocation
@@ -195,7 +202,7 @@ def _run(problem, options, guesses, executor: Executor | None, workers: int,
             "workers=1") from None
     key = ("multi-start", START_METHOD, workers)
     pool = None if executor is not None else acquire(
-        key, lambda: LivePool(worker_context(START_METHOD), workers))
+        key, lambda: LivePool(worker_context(START_METHOD), workers, die_with_parent))
     submit = executor.submit if pool is None else pool.executor.submit
     futures = [submit(solve_start, problem, options, guess) for _, guess in guesses]
     try:
