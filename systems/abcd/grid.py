@@ -285,7 +285,9 @@ class UniformGrid:
         k = np.clip(scaled, -1, self.counts).astype(np.int64)  # clip: no overflow in the cast
         periodic = np.array(self.periodic)
         if periodic.any():
-            k[:, periodic] = np.floor(scaled[:, periodic]).astype(np.int64) % self.counts[periodic]
+            # The remainder in floating point (exact on whole numbers), then the cast: a huge
+            # angle wraps to its true cell instead of overflowing the int64 cast.
+            k[:, periodic] = np.mod(scaled[:, periodic], self.counts[periodic]).astype(np.int64)
         inside = np.all((k >= 0) & (k < self.counts), axis=1) & finite
         return k, inside
 

@@ -47,6 +47,14 @@ def test_periodic_dimension_wraps():
         UniformGrid.from_box(Box([0.0], [1.0]), [0.3], periodic=[True])
 
 
+def test_a_huge_periodic_coordinate_wraps_to_its_cell():
+    grid = UniformGrid.from_counts(Box([0.0], [6.0]), [6], periodic=[True])  # eta = 1
+    points = np.array([[1e300], [-1e300], [2.0**70], [-2.5]])
+    # 1e300 and 2^70 are whole numbers of cells: their remainders mod 6, exactly.
+    expected = [int(1e300) % 6, int(-1e300) % 6, 2**70 % 6, 3]
+    assert grid.point_to_flat(points).tolist() == expected
+
+
 def test_cells_inside_and_meeting_a_box():
     grid = UniformGrid.from_box(Box([0.0], [1.0]), [0.1])
     inside = grid.cells_inside(Box([0.25], [0.55]))

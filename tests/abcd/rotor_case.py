@@ -1,0 +1,87 @@
+"""A case the paper does not have: a damped rotor with a periodic angle, its games, cached.
+
+theta' = omega, omega' = -0.5 omega + u + w (|u| <= 1, |w| <= 0.02 on omega), theta in
+[-pi, pi) periodic, omega in [-1.5, 1.5]; reach(-avoid) a box around the rest state past an
+obstacle, reach-and-stay a wider box, safety away from the obstacle. Built once per process
+(module-level plant callables, so it pickles for the Monte-Carlo workers).
+"""
+
+from functools import lru_cache
+
+import numpy as np
+
+from systems.abcd import (
+    AbstractionOptions,
+    Controller,
+    PlantAbstractionOptions,
+    SynthesisOptions,
+    UniformGrid,
+    abstract_plant,
+    solve_reach,
+    solve_reach_stay,
+    solve_safe,
+)
+from systems.box import Box
+from systems.plants.plant import Plant
+
+DISTURBANCE = np.array([0.0, 0.02])
+TAU = 0.25
+GROWTH = np.array([[0.0, 1.0], [0.0, -0.5]])
+TARGET = Box([-0.3, -0.3], [0.3, 0.3])
+STAY_TARGET = Box([-0.6, -0.4], [0.6, 0.4])
+OBSTACLE = Box([1.5, -0.2], [1.9, 1.5])
+SAFE = Box([-4.0, -1.2], [4.0, 1.2])
+
+
+def _field(x, u):
+    return [x[1] + 0.0 * x[0], -0.5 * x[1] + u[0]]
+
+
+def _growth(u, box):
+    return GROWTH
+
+
+def rotor_plant() -> Plant:
+    return Plant("damped_rotor", _field, ("theta", "omega"), ("torque",), Box([-1.0], [1.0]),
+                 growth_bound=_growth)
+
+
+@lru_cache(maxsize=1)
+def rotor_abstraction():
+    """(plant, grid, abstraction, target mask, avoid mask)."""
+    plant = rotor_plant()
+    grid = UniformGrid.from_counts(Box([-np.pi, -1.5], [np.pi, 1.5]), [48, 30],
+                                   periodic=(True, False))
+    inputs = UniformGrid.from_box(plant.input_box, [0.25])
+    options = PlantAbstractionOptions(AbstractionOptions(tau=TAU, substeps=5),
+                                      disturbance_bound=DISTURBANCE)
+    a = abstract_plant(plant, grid, inputs, options)
+    return plant, grid, a, grid.cells_inside(TARGET), grid.cells_meeting(OBSTACLE)
+
+
+@lru_cache(maxsize=8)
+def rotor_controller(specification: str, input_cost: bool = False) -> Controller:
+    """The rotor's controller of ``specification`` ("reach_avoid", "reach_avoid_stay",
+    "safe"); ``input_cost``: the synthesis breaks ties by |u|^2 (else by index)."""
+    _, grid, a, target, avoid = rotor_abstraction()
+    options = SynthesisOptions(input_cost=np.sum(a.inputs**2, axis=1) if input_cost else None)
+    if specification == "reach_avoid":
+        result = solve_reach(a, target, avoid=avoid, options=options)
+    elif specification == "reach_avoid_stay":
+        result = solve_reach_stay(a, grid.cells_inside(STAY_TARGET), avoid=avoid,
+                                  options=options)
+    else:
+        result = solve_safe(a, ~avoid & grid.cells_inside(SAFE), options=options)
+    return Controller.from_synthesis(a, result)
+
+
+def random_states(grid, count, rng):
+    """States over three times the grid's box, cell edges and centres, and non-finite ones."""
+    box = grid.covered_box
+    width = box.upper - box.lower
+    spread = rng.uniform(box.lower - width, box.upper + width, size=(count, grid.dim))
+    k = rng.integers(-2, grid.counts + 2, size=(count // 4, grid.dim))
+    edges = grid.origin + (k + 0.5) * grid.eta
+    centres = grid.origin + k * grid.eta
+    odd = np.array([[np.nan, 0.0], [0.0, np.inf], [-np.inf, 0.0], [1e300, 0.0], [0.0, -1e300]])
+    return np.vstack([spread, edges, centres, odd])
