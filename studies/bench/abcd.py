@@ -13,8 +13,10 @@ synthesis_cpu_s (CPU of all threads), load_average_1min, peak_rss_mb, baseline_r
 (resident memory once the interpreter, Drake and the kernels are loaded, before the work),
 estimated_mb (the refuse-first estimate), executor, winning_cells (the paper's fixed point:
 target cells included), winning_cells_scots (SCOTS's ``WinningDomain::get_size``: target cells
-excluded), initial_winning, and verification: ``verify_controller``'s independent check
-(violations of samples; fine RK4, not timed).
+excluded), initial_winning, verification: ``verify_controller``'s independent check
+(violations of samples; fine RK4, not timed), and controller_sizes: the controller's bytes as
+a list, as dense window tables, compactly encoded and as a C header
+(``systems.abcd.compact_controller``, ``systems.abcd.c_export``; not timed).
 
 Cases (``case_names``): the paper's pendulum and unicycle tubes with and without
 disturbance (chapter 4.3) and SCOTS v0.2's vehicle example (reach-avoid), the latter also
@@ -37,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from studies.bench.abcd_tables import case_table, target_table
+from studies.bench.abcd_tables import case_table, size_table, target_table
 from studies.harness.abcd_case_run import main as run_case_main
 from studies.harness.abcd_case_run import run_case_in_subprocess
 from studies.harness.cli import study_main
@@ -112,6 +114,7 @@ def run(config: StudyConfig) -> StudyResult:
         config.report("bench_abcd cases", i + 1, len(names))
     result.tables += case_table(records, REPEATS[config.quick], config.quick)
     result.tables.append(target_table(records, config.quick))
+    result.tables.append(size_table(records, config.quick))
     out = Path(config.out_dir) / "benchmarks"
     out.mkdir(parents=True, exist_ok=True)
     payload = {"metadata": environment_metadata(config.seed), "scots_reference": SCOTS_REFERENCE,
@@ -125,6 +128,11 @@ def run(config: StudyConfig) -> StudyResult:
                          f"value {r['initial_value']}")
         result.check(f"{r['case']}: verify_controller finds no violation",
                      r["verification"]["violations"] == 0, r["verification"]["summary"])
+        sizes = r["controller_sizes"]
+        result.check(f"{r['case']}: the compact controller answers as the synthesized one",
+                     sizes["compact_lookup_same"],
+                     f"{sizes['compact_lookup_states']} random states; {sizes['compact_bytes']} "
+                     f"compact bytes, {sizes['list_bytes']} as a list")
         if "numpy_fixed_point_same_result" in r:
             result.check(f"{r['case']}: the numpy fixed point gives the same values and "
                          "inputs", r["numpy_fixed_point_same_result"], "")

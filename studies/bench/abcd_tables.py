@@ -1,4 +1,5 @@
-"""The tables of ``studies.bench.abcd``: every case, and the targets of the compiled path."""
+"""The tables of ``studies.bench.abcd``: every case, the targets of the compiled path, and the
+controllers' sizes before and after the compact encoding."""
 
 from __future__ import annotations
 
@@ -95,3 +96,28 @@ def target_table(records: list[dict], quick: bool) -> Table:
                  ["quantity", "ours", "target / reference", "met"], rows,
                  note="Timings on a shared 2-core machine (records: load_average_1min): compare "
                       "ratios within one run. SCOTS was timed on a quiet machine, one thread.")
+
+
+def size_table(records: list[dict], quick: bool) -> Table:
+    """The controller of every case: list form, dense window tables, encoded, C header."""
+    rows = []
+    for r in records:
+        s = r["controller_sizes"]
+        rows.append([r["case"], s["winning_cells"], s["window_cells"], s["list_bytes"],
+                     s["dense_bytes"], s["compact_bytes"], s["list_bytes"] / s["compact_bytes"],
+                     f"{s['symbol_encoding']} {s['symbol_dtype']} ({s['symbol_runs']})",
+                     f"{s['value_encoding']} {s['value_dtype']} ({s['value_runs']})",
+                     s["c_header_bytes"]])
+    return Table("Controller sizes: list form, dense window, compact tables, C header"
+                 + (" (quick sizes)" if quick else ""),
+                 ["case", "winning cells", "window cells", "list bytes", "dense window bytes",
+                  "compact bytes", "list / compact", "input symbols: encoding dtype (entries)",
+                  "values: encoding dtype (entries)", "C header bytes"], rows,
+                 note="List form: what a Controller file stores per winning cell (flat index, "
+                      "value and input index as int32, the allowed inputs bit-packed). Dense "
+                      "window: one input symbol and one value per cell of the winning cells' "
+                      "bounding box, each in its smallest unsigned dtype. Compact: each table "
+                      "dense or run-length encoded, whichever is smaller (entries: cells or "
+                      "runs). The controller is determinized first (least worst-case successor "
+                      "value, then least |u|^2, then lowest index). C header: the text of "
+                      "systems.abcd.c_export (tables, grid, lookup function).")

@@ -1,6 +1,7 @@
 """What ``studies.bench.abcd`` measures around a case's reach game: kernels loaded before the
-clocks start, the memory estimate, and the runs beside it (numpy's kernel and fixed point on SCOTS's
-vehicle, the "before" of the compiled ones, in the same process; safety on the 4-D case)."""
+clocks start, the memory estimate, the runs beside it (numpy's kernel and fixed point on SCOTS's
+vehicle, the "before" of the compiled ones, in the same process; safety on the 4-D case), and the
+controller's size as a list, as dense window tables, compactly encoded and as a C header."""
 
 from __future__ import annotations
 
@@ -17,6 +18,8 @@ from systems.abcd import (
     solve_safe,
 )
 from systems.abcd.abstraction import planned_kernel
+from systems.abcd.c_export import c_header
+from systems.abcd.compact_controller import CompactController
 from systems.abcd.kernels import compiled_game
 from systems.abcd.kernels.compiled_field import CompiledField
 from systems.abcd.memory import synthesis_bytes
@@ -92,3 +95,23 @@ def extra_games(name: str, setup, abstraction, result, options) -> dict:
             extra[f"safety_{fixed_point}_winning"] = kept.num_winning
         extra["safety_s"] = extra["safety_compiled_s"]
     return extra
+
+
+def controller_sizes(controller, rng: np.random.Generator, states: int = 2000) -> dict:
+    """Bytes of the controller as a list, dense window tables, encoded tables and a C header.
+
+    ``compact_lookup_same``: on ``states`` random states of the grid's box the compact
+    tables answer (input, status, value) as the synthesized controller does -- its synthesis
+    breaks ties by |u|^2, so determinizing it (``determinize.RULE``) keeps every input.
+    """
+
+    compact = CompactController.from_controller(controller)
+    sizes = compact.sizes(controller)
+    sizes["c_header_bytes"] = len(c_header(compact).encode())
+    box = controller.grid.covered_box
+    points = rng.uniform(box.lower, box.upper, size=(states, controller.grid.dim))
+    expected, got = controller.lookup(points), compact.lookup(points)
+    sizes["compact_lookup_same"] = all(np.array_equal(e, g, equal_nan=True)
+                                       for e, g in zip(expected, got, strict=True))
+    sizes["compact_lookup_states"] = states
+    return sizes

@@ -23,7 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
-from studies.harness.abcd_case_measure import estimate_mb, extra_games, prepare
+from studies.harness.abcd_case_measure import (
+    controller_sizes,
+    estimate_mb,
+    extra_games,
+    prepare,
+)
 from studies.harness.child_process import run_python
 from studies.harness.config import DEFAULT_SEED
 from studies.harness.metadata import peak_rss_mb, resident_mb
@@ -99,6 +104,7 @@ def run_case(name: str, quick: bool, controller_path: Path | None = None,
             "inter_sample": bool(abstraction.inter_sample),
             "verification": _verify(setup, abstraction, controller, quick, seed),
             "diagnostics": "" if initial else _diagnostics(setup, abstraction, result),
+            "controller_sizes": controller_sizes(controller, np.random.default_rng([seed, 8])),
             "note": setup.note, **extra}
 
 

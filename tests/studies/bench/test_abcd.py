@@ -6,7 +6,7 @@ import pytest
 
 from studies.bench import abcd
 from studies.bench.abcd import SCOTS_REFERENCE, median_record
-from studies.bench.abcd_tables import case_table, target_table
+from studies.bench.abcd_tables import case_table, size_table, target_table
 from studies.harness.abcd_case_run import run_case_in_subprocess
 from studies.harness.config import StudyConfig
 from studies.harness.results import MAX_COLUMNS
@@ -30,6 +30,9 @@ def test_names_records_and_tables():
     targets = target_table([record], True)
     assert any("safety" in row[0] for row in targets.rows)
     assert "cannot be built in CI" in SCOTS_REFERENCE["provenance"]
+    sizes = record["controller_sizes"]
+    assert sizes["compact_lookup_same"] and sizes["compact_bytes"] < sizes["list_bytes"]
+    assert size_table([record], True).rows[0][0] == "double_integrator_4d"
 
 
 def _tmp():
@@ -57,7 +60,8 @@ def test_quick_mode_runs_each_case_once_with_warm_caches_and_keeps_its_checks(tm
     assert calls == [("pendulum_w", False)]
     names = [check.name for check in result.checks]
     assert names == ["pendulum_w: initial state wins",
-                     "pendulum_w: verify_controller finds no violation"]
+                     "pendulum_w: verify_controller finds no violation",
+                     "pendulum_w: the compact controller answers as the synthesized one"]
     assert all(check.passed for check in result.checks)
     timing = next(t for t in result.tables if t.title.endswith("time beside the paper and SCOTS"))
     assert timing.rows[0][timing.columns.index("compile s (cold cache)")] is None
