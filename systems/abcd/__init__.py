@@ -5,6 +5,8 @@ abstraction_chunk: one block of cells; posts: SCOTS's recipe and the translation
 distribute: chunks on any concurrent.futures.Executor; between_samples for guarantees on
 [0, tau]; plant_abstraction: F2 of a Plant) -> synthesis (reach / reach-avoid /
 reach-and-stay / safe) -> controller (plain data) -> lookup_controller (Drake LeafSystem);
+determinize (one input per cell by a documented rule) -> compact_controller (cell_table:
+dense or run-length tables) -> c_export (a self-contained C header);
 verify checks a controller independently by fine simulation. tube builds GAMARA's workspace
 around a reference; cells, region and memory keep every array proportional to the domain
 and refuse what does not fit before allocating it.
@@ -12,8 +14,8 @@ and refuse what does not fit before allocating it.
 Subpackages: kernels (the compiled kernel of Algorithm 4, the compiled and numpy fixed
 points, numba's threading layer) and diagnostics (why a synthesis wins too little, and the
 measured effect of a suggested change). Files: the saved types own ``save``/``load``;
-abstraction_file and controller_file read and write their checked ``.npz`` arrays
-(file_fields: the fields both share).
+abstraction_file, controller_file and compact_controller_file read and write their checked
+``.npz`` arrays (file_fields: the fields they share).
 """
 
 import systems.abcd.kernels.numba_threads  # noqa: F401 - numba's threading layer first
@@ -23,7 +25,10 @@ from systems.abcd.abstraction import (
     check_abstraction_size,
     compute_abstraction,
 )
+from systems.abcd.c_export import c_header, write_c_header
+from systems.abcd.compact_controller import CompactController
 from systems.abcd.controller import Controller
+from systems.abcd.determinize import determinize
 from systems.abcd.diagnostics.diagnosis import (
     DiagnosticsOptions,
     SynthesisDiagnostics,
@@ -49,6 +54,7 @@ __all__ = [
     "SPECIFICATIONS",
     "Abstraction",
     "AbstractionOptions",
+    "CompactController",
     "Controller",
     "DiagnosticsOptions",
     "GrowthBound",
@@ -66,8 +72,10 @@ __all__ = [
     "VerificationResult",
     "abstract_plant",
     "build_tube",
+    "c_header",
     "check_abstraction_size",
     "compute_abstraction",
+    "determinize",
     "diagnose_synthesis",
     "expm",
     "measure_suggestion",
@@ -75,4 +83,5 @@ __all__ = [
     "solve_reach_stay",
     "solve_safe",
     "verify_controller",
+    "write_c_header",
 ]
