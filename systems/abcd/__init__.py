@@ -7,6 +7,10 @@ distribute: chunks on any concurrent.futures.Executor; between_samples for guara
 reach-and-stay / safe) -> controller (plain data) -> lookup_controller (Drake LeafSystem);
 determinize (one input per cell by a documented rule) -> compact_controller (cell_table:
 dense or run-length tables) -> c_export (a self-contained C header);
+specification (automata over named regions: sequences, co-safe DFAs, recurrence) ->
+product_synthesis (the product game, kernels.product_game) -> product_controller (C2(q, x2))
+-> product_lookup_controller (the LeafSystem keeping q as discrete state); specification_check
+and verify_specification check the specification itself on sampled runs of the true system;
 verify checks a controller independently by fine simulation. tube builds GAMARA's workspace
 around a reference; cells, region and memory keep every array proportional to the domain
 and refuse what does not fit before allocating it.
@@ -39,6 +43,18 @@ from systems.abcd.grid import UniformGrid
 from systems.abcd.growth_bound import GrowthBound, expm
 from systems.abcd.lookup_controller import LookupController, LookupControllerOptions
 from systems.abcd.plant_abstraction import PlantAbstractionOptions, abstract_plant
+from systems.abcd.product_controller import ProductController
+from systems.abcd.product_lookup_controller import ProductLookupController
+from systems.abcd.product_synthesis import ProductSynthesisResult, solve_specification
+from systems.abcd.specification import (
+    ANY,
+    Automaton,
+    Region,
+    Specification,
+    co_safe,
+    recurrence,
+    sequence,
+)
 from systems.abcd.synthesis import (
     SPECIFICATIONS,
     SynthesisOptions,
@@ -49,11 +65,18 @@ from systems.abcd.synthesis import (
 )
 from systems.abcd.tube import Tube, TubeOptions, build_tube
 from systems.abcd.verify import VerificationOptions, VerificationResult, verify_controller
+from systems.abcd.verify_specification import (
+    SpecificationVerification,
+    SpecificationVerificationOptions,
+    verify_specification,
+)
 
 __all__ = [
+    "ANY",
     "SPECIFICATIONS",
     "Abstraction",
     "AbstractionOptions",
+    "Automaton",
     "CompactController",
     "Controller",
     "DiagnosticsOptions",
@@ -61,6 +84,13 @@ __all__ = [
     "LookupController",
     "LookupControllerOptions",
     "PlantAbstractionOptions",
+    "ProductController",
+    "ProductLookupController",
+    "ProductSynthesisResult",
+    "Region",
+    "Specification",
+    "SpecificationVerification",
+    "SpecificationVerificationOptions",
     "SynthesisOptions",
     "SynthesisDiagnostics",
     "SynthesisResult",
@@ -74,14 +104,19 @@ __all__ = [
     "build_tube",
     "c_header",
     "check_abstraction_size",
+    "co_safe",
     "compute_abstraction",
     "determinize",
     "diagnose_synthesis",
     "expm",
     "measure_suggestion",
+    "recurrence",
+    "sequence",
     "solve_reach",
     "solve_reach_stay",
     "solve_safe",
+    "solve_specification",
     "verify_controller",
+    "verify_specification",
     "write_c_header",
 ]
