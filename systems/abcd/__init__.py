@@ -5,8 +5,9 @@ abstraction_chunk: one block of cells; posts: SCOTS's recipe and the translation
 distribute: chunks on any concurrent.futures.Executor; between_samples for guarantees on
 [0, tau]; plant_abstraction: F2 of a Plant) -> synthesis (reach / reach-avoid /
 reach-and-stay / safe) -> controller (plain data) -> lookup_controller (Drake LeafSystem);
-determinize (one input per cell by a documented rule) -> compact_controller (cell_table:
-dense or run-length tables) -> c_export (a self-contained C header);
+determinize (one input per cell, or product state, by a documented rule) ->
+compact_controller, compact_product_controller (cell_table: dense or run-length tables; the
+automaton as label classes) -> c_export (a self-contained C header);
 specification (automata over named regions: sequences, co-safe DFAs, recurrence) ->
 product_synthesis (the product game, kernels.product_game) -> product_controller (C2(q, x2))
 -> product_lookup_controller (the LeafSystem keeping q as discrete state); specification_check
@@ -18,8 +19,9 @@ and refuse what does not fit before allocating it.
 Subpackages: kernels (the compiled kernel of Algorithm 4, the compiled and numpy fixed
 points, numba's threading layer) and diagnostics (why a synthesis wins too little, and the
 measured effect of a suggested change). Files: the saved types own ``save``/``load``;
-abstraction_file, controller_file and compact_controller_file read and write their checked
-``.npz`` arrays (file_fields: the fields they share).
+abstraction_file, controller_file, compact_controller_file and
+compact_product_controller_file read and write their checked ``.npz`` arrays (file_fields: the
+fields they share).
 """
 
 import systems.abcd.kernels.numba_threads  # noqa: F401 - numba's threading layer first
@@ -31,8 +33,9 @@ from systems.abcd.abstraction import (
 )
 from systems.abcd.c_export import c_header, write_c_header
 from systems.abcd.compact_controller import CompactController
+from systems.abcd.compact_product_controller import CompactProductController
 from systems.abcd.controller import Controller
-from systems.abcd.determinize import determinize
+from systems.abcd.determinize import determinize, determinize_product
 from systems.abcd.diagnostics.diagnosis import (
     DiagnosticsOptions,
     SynthesisDiagnostics,
@@ -78,6 +81,7 @@ __all__ = [
     "AbstractionOptions",
     "Automaton",
     "CompactController",
+    "CompactProductController",
     "Controller",
     "DiagnosticsOptions",
     "GrowthBound",
@@ -107,6 +111,7 @@ __all__ = [
     "co_safe",
     "compute_abstraction",
     "determinize",
+    "determinize_product",
     "diagnose_synthesis",
     "expm",
     "measure_suggestion",

@@ -1,4 +1,4 @@
-r"""A compact controller as one self-contained C header: grid, tables and the lookup function.
+r"""A compact controller as one self-contained C header: grid, tables, automaton, lookup.
 
 ``c_header(compact, prefix)`` returns the text of a C99 header (``write_c_header``
 writes it) that needs only ``<math.h>`` and ``<stdint.h>``: the grid
@@ -10,6 +10,21 @@ three ``static inline`` functions::
     int64_t PREFIX_position(const double *x);  /* window position of x's cell, or -1 */
     int     PREFIX_lookup(const double *x, double *u);
     int32_t PREFIX_value(const double *x);     /* V of x's cell, or -1 */
+
+For an automaton-carrying ``CompactProductController`` the header also holds
+the label-class table, the automaton's transitions ``PREFIX_delta[C][Q]`` and its
+accepting states, and the functions take the automaton state q::
+
+    int PREFIX_start(const double *x);           /* q_0 = delta(q_init, L(x_0)) */
+    int PREFIX_advance(int q, const double *x);  /* q_k = delta(q_(k-1), L(x_k)) */
+    int PREFIX_lookup(int q, const double *x, double *u);
+    int32_t PREFIX_value(int q, const double *x);
+    int PREFIX_step(int *q, const double *x, double *u);  /* one sample: both */
+
+as ``CompactProductController``'s ``start``, ``advance`` and ``lookup`` (q =
+``PREFIX_LOST``, -1, once the play left the winning product states; ``PREFIX_step``
+starts from q = ``PREFIX_NOT_STARTED``, -2, and keeps q in the caller's variable, as
+``ProductLookupController`` keeps it as discrete state).
 
 ``PREFIX_lookup`` writes the input for the state x (n doubles) into u
 (m doubles) and returns ``PREFIX_ACTIVE`` (0), ``PREFIX_GOAL`` (1: a goal
@@ -45,6 +60,7 @@ from systems.abcd.compact_controller import (
     CompactController,
     window_strides,
 )
+from systems.abcd.compact_product_controller import CompactProductController
 from systems.abcd.synthesis import STAY_SPECIFICATIONS
 from systems.errors import ParameterError
 from systems.validation import instance_of
@@ -59,9 +75,10 @@ PER_LINE = 16
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
 
-def c_header(compact: CompactController, prefix: str = "abcd") -> str:
+def c_header(compact: CompactController | CompactProductController,
+             prefix: str = "abcd") -> str:
     """The C99 header of ``compact`` (module docstring); names start with ``prefix``."""
-    instance_of(compact, "c_header: compact", CompactController)
+    instance_of(compact, "c_header: compact", (CompactController, CompactProductController))
     if not isinstance(prefix, str) or not _IDENTIFIER.match(prefix):
         raise ParameterError(f"c_header: prefix {prefix!r} is not a C identifier; give letters, "
                              "digits and underscores, not starting with a digit")
@@ -79,11 +96,20 @@ def c_header(compact: CompactController, prefix: str = "abcd") -> str:
              _array(f"{p}_goal_input", "double", compact.goal_input),
              _table(f"{p}_symbol", compact.symbols),
              _table(f"{p}_value", compact.values),
-             _functions(compact, p, P)]
+             _position_function(p, P)]
+    if isinstance(compact, CompactProductController):
+        parts += [_table(f"{p}_class", compact.classes),
+                  _array(f"{p}_delta", C_TYPES[compact.transitions.dtype],
+                         compact.transitions.reshape(-1)),
+                  _array(f"{p}_accepting", "int", compact.accepting.astype(np.int64)),
+                  _product_functions(p, P)]
+    else:
+        parts.append(_lookup_functions(p, P))
     return "\n".join(parts) + f"\n#endif /* {P}_CONTROLLER_H */\n"
 
 
-def write_c_header(compact: CompactController, path: str | Path, prefix: str = "abcd") -> Path:
+def write_c_header(compact: CompactController | CompactProductController, path: str | Path,
+                   prefix: str = "abcd") -> Path:
     """Write ``c_header(compact, prefix)`` to ``path``; returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -91,27 +117,34 @@ def write_c_header(compact: CompactController, path: str | Path, prefix: str = "
     return path
 
 
-def _preamble(compact: CompactController, p: str, P: str) -> str:
+def _preamble(compact, p: str, P: str) -> str:
     plant = compact.plant_identity.get("name", "unknown plant")
-    stay = int(compact.specification in STAY_SPECIFICATIONS)
-    return (f"/* Abstraction-based controller for {plant}: {compact.specification}, "
-            f"tau = {compact.tau!r} s,\n"
+    product = isinstance(compact, CompactProductController)
+    task = f"{compact.condition}: {compact.description}" if product else compact.specification
+    usage = (f" * int {p}_step(int *q, const double x[{P}_N], double u[{P}_M]), q starting at\n"
+             f" * {P}_NOT_STARTED, returns" if product else
+             f" * int {p}_lookup(const double x[{P}_N], double u[{P}_M]) returns")
+    text = (f"/* Abstraction-based controller for {plant}: {task}, tau = {compact.tau!r} s,\n"
             f" * guarantee {'continuous' if compact.inter_sample else 'at the samples'}; "
             f"inputs chosen by {compact.rule}.\n"
             f" * Generated by systems.abcd.c_export; C99, needs <math.h> and <stdint.h>.\n"
-            f" * int {p}_lookup(const double x[{P}_N], double u[{P}_M]) returns {P}_ACTIVE,\n"
-            f" * {P}_GOAL or {P}_NO_INPUT (u unchanged). */\n"
+            f"{usage} {P}_ACTIVE, {P}_GOAL or {P}_NO_INPUT (u unchanged). */\n"
             f"#ifndef {P}_CONTROLLER_H\n#define {P}_CONTROLLER_H\n\n"
             "#include <math.h>\n#include <stdint.h>\n\n"
             f"#define {P}_N {compact.grid.dim}\n"
             f"#define {P}_M {compact.inputs.shape[1]}\n"
             f"#define {P}_NUM_INPUTS {compact.inputs.shape[0]}\n"
             f"#define {P}_TAU {compact.tau!r}\n"
-            f"#define {P}_STAY {stay}\n"
             f"#define {P}_ACTIVE 0\n#define {P}_GOAL 1\n#define {P}_NO_INPUT (-1)\n"
             f"#define {P}_SYMBOL_GOAL {SYMBOL_GOAL}\n"
             f"#define {P}_SYMBOL_FIRST_INPUT {SYMBOL_FIRST_INPUT}\n"
             f"#define {P}_WINDOW_SIZE INT64_C({compact.window_size})\n")
+    if not product:
+        return text + f"#define {P}_STAY {int(compact.specification in STAY_SPECIFICATIONS)}\n"
+    return text + (f"#define {P}_Q {compact.num_states}\n"
+                   f"#define {P}_INITIAL_STATE {int(compact.initial_state)}\n"
+                   f"#define {P}_CO_SAFE {int(compact.condition == 'co_safe')}\n"
+                   f"#define {P}_LOST (-1)\n#define {P}_NOT_STARTED (-2)\n")
 
 
 def _number(value, ctype: str) -> str:
@@ -151,7 +184,7 @@ def _table(name: str, table: CellTable) -> str:
             f"    return (uint64_t){name}_entries[low];\n}}\n")
 
 
-def _functions(compact: CompactController, p: str, P: str) -> str:
+def _position_function(p: str, P: str) -> str:
     return f"""
 /* Window position of the cell of x, or -1 outside the grid or the window. */
 static inline int64_t {p}_position(const double *x) {{
@@ -177,7 +210,11 @@ static inline int64_t {p}_position(const double *x) {{
     }}
     return position;
 }}
+"""
 
+
+def _lookup_functions(p: str, P: str) -> str:
+    return f"""
 /* The input for state x (n values) into u (m values): {P}_ACTIVE, {P}_GOAL, or
  * {P}_NO_INPUT (outside the winning domain; u unchanged). */
 static inline int {p}_lookup(const double *x, double *u) {{
@@ -201,5 +238,83 @@ static inline int32_t {p}_value(const double *x) {{
     int64_t position = {p}_position(x);
     if (position < 0 || {p}_symbol_at(position) == 0) return -1;
     return (int32_t){p}_value_at(position);
+}}
+"""
+
+
+def _product_functions(p: str, P: str) -> str:
+    return f"""
+/* The label class of x's cell (its window position in *position), or -1 off the kept cells. */
+static inline int64_t {p}_kept(const double *x, int64_t *position) {{
+    int64_t k = {p}_position(x);
+    uint64_t label;
+    if (k < 0) return -1;
+    label = {p}_class_at(k);
+    if (label == 0) return -1;
+    *position = k;
+    return (int64_t)label - 1;
+}}
+
+/* A completed co-safe task: q accepting, kept wherever x goes. */
+static inline int {p}_done(int q) {{
+    return {P}_CO_SAFE && q >= 0 && q < {P}_Q && {p}_accepting[q];
+}}
+
+/* q_k = delta(q_(k-1), L(x_k)), or {P}_LOST (q lost, or x off the kept cells). */
+static inline int {p}_advance(int q, const double *x) {{
+    int64_t position, label;
+    if ({p}_done(q)) return q;
+    if (q < 0 || q >= {P}_Q) return {P}_LOST;
+    label = {p}_kept(x, &position);
+    if (label < 0) return {P}_LOST;
+    return (int){p}_delta[label * {P}_Q + q];
+}}
+
+/* q_0 = delta(q_init, L(x_0)). */
+static inline int {p}_start(const double *x) {{
+    return {p}_advance({P}_INITIAL_STATE, x);
+}}
+
+/* The input at (q, x) into u: {P}_ACTIVE, {P}_GOAL (task done: the goal input) or
+ * {P}_NO_INPUT ((q, x) loses; u unchanged). */
+static inline int {p}_lookup(int q, const double *x, double *u) {{
+    int64_t position, label;
+    uint64_t symbol;
+    const double *source = {p}_goal_input;
+    int i, status = {P}_GOAL;
+    if (!{p}_done(q)) {{
+        if (q < 0 || q >= {P}_Q) return {P}_NO_INPUT;
+        label = {p}_kept(x, &position);
+        if (label < 0) return {P}_NO_INPUT;
+        symbol = {p}_symbol_at(q * {P}_WINDOW_SIZE + position);
+        if (symbol == 0) return {P}_NO_INPUT;
+        if (symbol != {P}_SYMBOL_GOAL)
+            source = {p}_inputs + (symbol - {P}_SYMBOL_FIRST_INPUT) * {P}_M;
+        status = {P}_ACTIVE;
+    }}
+    for (i = 0; i < {P}_M; ++i) u[i] = source[i];
+    return status;
+}}
+
+/* V(q, x): worst-case samples to (the next) acceptance; 0 once done, -1 where it loses. */
+static inline int32_t {p}_value(int q, const double *x) {{
+    int64_t position, label, at;
+    if ({p}_done(q)) return 0;
+    if (q < 0 || q >= {P}_Q) return -1;
+    label = {p}_kept(x, &position);
+    if (label < 0) return -1;
+    at = q * {P}_WINDOW_SIZE + position;
+    if ({p}_symbol_at(at) == 0) return -1;
+    return (int32_t){p}_value_at(at);
+}}
+
+/* One sample: advance the automaton kept in *q ({P}_NOT_STARTED before the first sample)
+ * and look the input up; where (q, x) loses, *q becomes {P}_LOST for good. */
+static inline int {p}_step(int *q, const double *x, double *u) {{
+    int status;
+    *q = *q == {P}_NOT_STARTED ? {p}_start(x) : {p}_advance(*q, x);
+    status = {p}_lookup(*q, x, u);
+    if (status == {P}_NO_INPUT) *q = {P}_LOST;
+    return status;
 }}
 """

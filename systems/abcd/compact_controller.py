@@ -117,14 +117,7 @@ class CompactController:
         instance_of(controller, "CompactController.from_controller: controller", Controller)
         single = determinize(controller, abstraction)
         grid = controller.grid
-        if single.num_winning:
-            multi = grid.flat_to_multi(single.cells)
-            lower, upper = multi.min(axis=0), multi.max(axis=0)
-        else:
-            multi = np.zeros((0, grid.dim), dtype=np.int64)
-            lower = upper = np.zeros(grid.dim, dtype=np.int64)
-        counts = upper - lower + 1
-        position = (multi - lower) @ window_strides(counts)
+        lower, counts, position = cell_window(grid, single.cells)
         symbol = np.zeros(int(np.prod(counts)), dtype=np.int64)
         symbol[position] = np.where(single.input_index >= 0,
                                     single.input_index.astype(np.int64) + SYMBOL_FIRST_INPUT,
@@ -142,12 +135,7 @@ class CompactController:
 
     def window_position(self, points) -> np.ndarray:
         """Window position of each point's cell (N,); -1 outside the grid or the window."""
-        multi, inside = self.grid.point_to_multi(np.atleast_2d(points))
-        local = multi - self.window_lower
-        inside &= np.all((local >= 0) & (local < self.window_counts), axis=1)
-        position = np.where(inside, np.where(inside[:, None], local, 0)
-                            @ window_strides(self.window_counts), -1)
-        return position.astype(np.int64)
+        return window_positions(self.grid, self.window_lower, self.window_counts, points)
 
     def lookup(self, points) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(inputs (N, m), status (N,), value (N,)) as ``Controller.lookup``; NaN inputs outside."""
@@ -168,9 +156,7 @@ class CompactController:
         """The deterministic ``Controller`` the tables encode (cells sorted, one-hot allowed)."""
         symbol = self.symbols.decode()
         position = np.flatnonzero(symbol != SYMBOL_NONE)
-        multi = self.window_lower + (position[:, None] // window_strides(self.window_counts)
-                                     % self.window_counts)
-        cells = self.grid.multi_to_flat(multi).astype(self.grid.index_dtype)
+        cells = window_cells(self.grid, self.window_lower, self.window_counts, position)
         index = (symbol[position] - SYMBOL_FIRST_INPUT).astype(np.int32)
         index[index < 0] = -1
         allowed = np.zeros((position.size, self.inputs.shape[0]), dtype=bool)
@@ -225,3 +211,34 @@ def window_strides(counts) -> np.ndarray:
     """Window-position strides (int64), dimension 0 fastest."""
     counts = np.asarray(counts, dtype=np.int64)
     return np.concatenate([[1], np.cumprod(counts[:-1])]).astype(np.int64)
+
+
+def cell_window(grid: UniformGrid, cells) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lower, counts, positions): the smallest multi-index box holding ``cells`` (flat
+    indices) and their positions in it (one cell at the origin when there are none)."""
+    cells = np.asarray(cells, dtype=np.int64).reshape(-1)
+    if cells.size:
+        multi = grid.flat_to_multi(cells)
+        lower, upper = multi.min(axis=0), multi.max(axis=0)
+    else:
+        multi = np.zeros((0, grid.dim), dtype=np.int64)
+        lower = upper = np.zeros(grid.dim, dtype=np.int64)
+    counts = upper - lower + 1
+    return lower, counts, (multi - lower) @ window_strides(counts)
+
+
+def window_positions(grid: UniformGrid, lower, counts, points) -> np.ndarray:
+    """Window position of each point's cell (N,); -1 outside the grid or the window."""
+    multi, inside = grid.point_to_multi(np.atleast_2d(points))
+    local = multi - lower
+    inside &= np.all((local >= 0) & (local < counts), axis=1)
+    position = np.where(inside, np.where(inside[:, None], local, 0) @ window_strides(counts),
+                        -1)
+    return position.astype(np.int64)
+
+
+def window_cells(grid: UniformGrid, lower, counts, positions) -> np.ndarray:
+    """Flat grid indices (in ``grid.index_dtype``) of window positions (N,)."""
+    positions = np.asarray(positions, dtype=np.int64).reshape(-1)
+    multi = lower + positions[:, None] // window_strides(counts) % counts
+    return grid.multi_to_flat(multi).astype(grid.index_dtype)

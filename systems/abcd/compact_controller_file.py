@@ -80,8 +80,8 @@ def read_compact_controller_file(path: str | Path) -> dict:
                                             f"{counts.tolist()} leave the grid of "
                                             f"{grid.counts.tolist()} cells")
     size = int(np.prod(counts))
-    symbols = _read_table(stored, "symbols", size, M + 1)
-    values = _read_table(stored, "values", size, None)
+    symbols = read_table(stored, "symbols", size, M + 1)
+    values = read_table(stored, "values", size, None)
     return dict(specification=specification, grid=grid, inputs=inputs, tau=tau,
                 goal_input=stored.array("goal_input", shape=(m,)), window_lower=lower,
                 window_counts=counts, symbols=symbols, values=values,
@@ -89,7 +89,7 @@ def read_compact_controller_file(path: str | Path) -> dict:
                 plant_identity=read_plant_identity(stored), rule=rule)
 
 
-def _read_table(stored: StoredArrays, name: str, size: int, largest: int | None) -> dict:
+def read_table(stored: StoredArrays, name: str, size: int, largest: int | None) -> dict:
     """One table's ``CellTable`` arguments, checked against the window's ``size``."""
     encoding = stored.text(f"{name}_encoding", ENCODINGS)
     if stored.integer(f"{name}_size", lower=0) != size:

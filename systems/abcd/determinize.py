@@ -32,14 +32,28 @@ makes its tie-break this rule's), and only steps 2-3 choose among them.
 Every determinized controller is a ``Controller`` whose ``allowed`` row holds
 only the chosen input, so ``verify_controller``, the lookup and the closed
 loops take it unchanged.
+
+An automaton-carrying ``ProductController`` (``determinize_product``) holds
+one input per winning product state (q, x) already; with the abstraction the
+rule is applied on the product: the successor of (q, x) through a post cell x'
+is (delta(q, L(x')), x'), so
+
+.. math:: M(q, x, u) = \max_{x' \in F_2(x, u)} V(\delta(q, L(x')), x'),
+
+with the candidates M <= V(q, x) - 1 where V > 0 and, on the accepting states
+of a Büchi task (V = 0), every input whose successors all win; a completed
+co-safe task (accepting q) needs no input.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 
 from systems.abcd.abstraction import Abstraction
 from systems.abcd.controller import Controller
+from systems.abcd.product_controller import ProductController
 from systems.abcd.synthesis import STAY_SPECIFICATIONS
 from systems.errors import IdentityMismatchError, SolverFailedError
 from systems.validation import instance_of
@@ -131,7 +145,48 @@ def determinize(controller: Controller, abstraction: Abstraction | None = None) 
                       dict(controller.plant_identity))
 
 
-def _check_same_game(controller: Controller, abstraction: Abstraction) -> None:
+def determinize_product(controller: ProductController,
+                        abstraction: Abstraction | None = None) -> ProductController:
+    """One input per winning product state chosen by ``RULE`` (module docstring).
+
+    Without ``abstraction`` the controller is returned as it is (its synthesis keeps one
+    input per product state, the lowest-ranked of least value).
+
+    Raises
+    ------
+    IdentityMismatchError, SolverFailedError
+        As ``determinize``.
+    """
+    instance_of(controller, "determinize_product: controller", ProductController)
+    if abstraction is None:
+        return controller
+    instance_of(abstraction, "determinize_product: abstraction", Abstraction)
+    _check_same_game(controller, abstraction)
+    effort = input_effort(controller.inputs)
+    index = controller.input_index.copy()
+    columns = np.arange(controller.cells.size)
+    co_safe = controller.condition == "co_safe"
+    for q in range(controller.num_states):
+        if co_safe and controller.accepting[q]:
+            continue  # the task is done: the goal input
+        rows = np.flatnonzero(controller.value[q] >= 0)
+        successor = controller.value[controller.next_state[q].astype(np.int64), columns]
+        maxima = post_maxima(controller.cells, successor.astype(np.int64), abstraction,
+                             controller.cells, rows)
+        value = controller.value[q, rows].astype(np.int64)
+        bound = np.where(value > 0, value - 1, 0 if co_safe else NO_CANDIDATE - 1)
+        candidates = maxima <= bound[:, None]
+        chosen = choose(candidates, effort, np.where(candidates, maxima, 0))
+        if np.any(chosen < 0):
+            raise SolverFailedError(f"determinize_product: {int(np.sum(chosen < 0))} winning "
+                                    f"product states of q = {q} have no candidate input; the "
+                                    "controller was not synthesized on this abstraction",
+                                    "no candidate")
+        index[q, rows] = chosen
+    return replace(controller, input_index=index)
+
+
+def _check_same_game(controller, abstraction: Abstraction) -> None:
     if (abstraction.grid != controller.grid or abstraction.tau != controller.tau
             or abstraction.inputs.shape != controller.inputs.shape
             or not np.array_equal(abstraction.inputs, controller.inputs)):
@@ -145,27 +200,40 @@ def successor_values(controller: Controller, abstraction: Abstraction) -> np.nda
 
     ``NO_CANDIDATE`` where the post is empty or meets a cell outside the winning domain.
     """
-    W, M = controller.num_winning, abstraction.num_inputs
-    out = np.full((W, M), NO_CANDIDATE, dtype=np.int64)
-    if W == 0:
+    return post_maxima(controller.cells, controller.value.astype(np.int64), abstraction,
+                       controller.cells, np.arange(controller.num_winning))
+
+
+def post_maxima(cells: np.ndarray, cell_value: np.ndarray, abstraction: Abstraction,
+                sources: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """max of ``cell_value`` over F2(x, u) for the cells ``sources[rows]`` and every input.
+
+    ``cells`` are sorted flat indices, ``cell_value`` (len(cells),) their values (< 0:
+    losing); a post cell that is not in ``cells`` or loses gives ``NO_CANDIDATE``, as an
+    empty post does. Returns (len(rows), M) int64.
+    """
+    M = abstraction.num_inputs
+    out = np.full((rows.size, M), NO_CANDIDATE, dtype=np.int64)
+    if rows.size == 0:
         return out
-    local = abstraction.local_index(controller.cells)
+    local = abstraction.local_index(sources[rows])
     if np.any(local < 0):
         raise IdentityMismatchError("determinize: a winning cell is not in the abstraction's "
                                     "domain; pass the abstraction the controller was made on",
                                     ("domain_cells",))
-    rows = np.repeat(np.arange(W), M)
-    inputs = np.tile(np.arange(M), W)
-    for first in range(0, rows.size, PAIRS_PER_CHUNK):
-        r, j = rows[first:first + PAIRS_PER_CHUNK], inputs[first:first + PAIRS_PER_CHUNK]
-        out[r, j] = _post_maximum(controller, abstraction, local[r], j)
+    value = np.where(cell_value >= 0, cell_value, NO_CANDIDATE).astype(np.int64)
+    pair_rows = np.repeat(np.arange(rows.size), M)
+    inputs = np.tile(np.arange(M), rows.size)
+    for first in range(0, pair_rows.size, PAIRS_PER_CHUNK):
+        r, j = pair_rows[first:first + PAIRS_PER_CHUNK], inputs[first:first + PAIRS_PER_CHUNK]
+        out[r, j] = _post_maximum(cells, value, abstraction, local[r], j)
     return out
 
 
-def _post_maximum(controller: Controller, abstraction: Abstraction, local: np.ndarray,
-                  j: np.ndarray) -> np.ndarray:
-    """The largest winning value over each pair's post box; NO_CANDIDATE if any cell loses."""
-    grid = controller.grid
+def _post_maximum(cells: np.ndarray, value: np.ndarray, abstraction: Abstraction,
+                  local: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """The largest ``value`` over each pair's post box; NO_CANDIDATE if any cell loses."""
+    grid = abstraction.grid
     lower, extent = abstraction.post_box(local, j)
     best = np.where(extent[:, 0] > 0, np.int64(-1), NO_CANDIDATE)
     largest = extent.max(axis=0)
@@ -174,9 +242,8 @@ def _post_maximum(controller: Controller, abstraction: Abstraction, local: np.nd
         if not inside.any():
             continue
         flat = grid.multi_to_flat(lower[inside] + np.asarray(offset)[None, :])
-        pos = np.minimum(np.searchsorted(controller.cells, flat), controller.num_winning - 1)
-        won = controller.cells[pos] == flat
-        value = np.where(won, controller.value[pos].astype(np.int64), NO_CANDIDATE)
+        pos = np.minimum(np.searchsorted(cells, flat), cells.size - 1)
+        found = np.where(cells[pos] == flat, value[pos], NO_CANDIDATE)
         rows = np.flatnonzero(inside)
-        best[rows] = np.maximum(best[rows], value)
+        best[rows] = np.maximum(best[rows], found)
     return best

@@ -1,9 +1,11 @@
 """A case the paper does not have: a damped rotor with a periodic angle, its games, cached.
 
 theta' = omega, omega' = -0.5 omega + u + w (|u| <= 1, |w| <= 0.02 on omega), theta in
-[-pi, pi) periodic, omega in [-1.5, 1.5]; reach(-avoid) a box around the rest state past an
-obstacle, reach-and-stay a wider box, safety away from the obstacle. Built once per process
-(module-level plant callables, so it pickles for the Monte-Carlo workers).
+[-pi, pi) periodic (or not: the sequence task), omega in [-1.5, 1.5]; reach(-avoid) a box
+around the rest state past an obstacle, reach-and-stay a wider box, safety away from the
+obstacle; a sequence and a recurrence over two regions at rest (``rotor_product_controller``).
+Built once per process (module-level plant callables, so it pickles for the Monte-Carlo
+workers).
 """
 
 from functools import lru_cache
@@ -14,12 +16,17 @@ from systems.abcd import (
     AbstractionOptions,
     Controller,
     PlantAbstractionOptions,
+    ProductController,
+    Region,
     SynthesisOptions,
     UniformGrid,
     abstract_plant,
+    recurrence,
+    sequence,
     solve_reach,
     solve_reach_stay,
     solve_safe,
+    solve_specification,
 )
 from systems.box import Box
 from systems.plants.plant import Plant
@@ -46,12 +53,12 @@ def rotor_plant() -> Plant:
                  growth_bound=_growth)
 
 
-@lru_cache(maxsize=1)
-def rotor_abstraction():
-    """(plant, grid, abstraction, target mask, avoid mask)."""
+@lru_cache(maxsize=2)
+def rotor_abstraction(periodic: bool = True):
+    """(plant, grid, abstraction, target mask, avoid mask); ``periodic``: the angle wraps."""
     plant = rotor_plant()
     grid = UniformGrid.from_counts(Box([-np.pi, -1.5], [np.pi, 1.5]), [48, 30],
-                                   periodic=(True, False))
+                                   periodic=(periodic, False))
     inputs = UniformGrid.from_box(plant.input_box, [0.25])
     options = PlantAbstractionOptions(AbstractionOptions(tau=TAU, substeps=5),
                                       disturbance_bound=DISTURBANCE)
@@ -85,3 +92,23 @@ def random_states(grid, count, rng):
     centres = grid.origin + k * grid.eta
     odd = np.array([[np.nan, 0.0], [0.0, np.inf], [-np.inf, 0.0], [1e300, 0.0], [0.0, -1e300]])
     return np.vstack([spread, edges, centres, odd])
+
+
+SEEK_A = Region("A", (Box([np.pi / 3 - 0.3, -0.3], [np.pi / 3 + 0.3, 0.3]),))
+SEEK_B = Region("B", (Box([-np.pi / 3 - 0.3, -0.3], [-np.pi / 3 + 0.3, 0.3]),))
+"""Four angle cells wide each (a post spans three): at rest around +-pi/3."""
+OBSTACLE_REGION = Region("O", (OBSTACLE,), cover="meeting")
+
+
+@lru_cache(maxsize=4)
+def rotor_product_controller(condition: str, input_cost: bool = False) -> ProductController:
+    """The rotor visiting A then B (``"co_safe"``, a sequence) or A and B for ever
+    (``"buchi"``, a recurrence), avoiding the obstacle. The sequence runs on the grid whose
+    angle does not wrap (``verify_specification`` reads the regions' boxes on the unwrapped
+    state, so a run that wraps around would miss them), the recurrence on the periodic one
+    (on the other, no state wins it)."""
+    _, _, a, _, _ = rotor_abstraction(periodic=condition == "buchi")
+    builder = sequence if condition == "co_safe" else recurrence
+    options = SynthesisOptions(input_cost=np.sum(a.inputs**2, axis=1) if input_cost else None)
+    result = solve_specification(a, builder([SEEK_A, SEEK_B], avoid=[OBSTACLE_REGION]), options)
+    return ProductController.from_synthesis(a, result)
