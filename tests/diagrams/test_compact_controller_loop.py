@@ -26,6 +26,7 @@ from tests.abcd.rotor_case import (
 RUNS = 16
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("specification, goal_box", [("reach_avoid", TARGET),
                                                      ("reach_avoid_stay", STAY_TARGET)])
 def test_compact_controller_closed_loop_succeeds(specification, goal_box):
