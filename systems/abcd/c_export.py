@@ -102,7 +102,7 @@ def c_header(compact: CompactController | CompactProductController,
                   _array(f"{p}_delta", C_TYPES[compact.transitions.dtype],
                          compact.transitions.reshape(-1)),
                   _array(f"{p}_accepting", "int", compact.accepting.astype(np.int64)),
-                  _product_functions(p, P)]
+                  _automaton_functions(p, P), _product_lookup_functions(p, P)]
     else:
         parts.append(_lookup_functions(p, P))
     return "\n".join(parts) + f"\n#endif /* {P}_CONTROLLER_H */\n"
@@ -242,7 +242,7 @@ static inline int32_t {p}_value(const double *x) {{
 """
 
 
-def _product_functions(p: str, P: str) -> str:
+def _automaton_functions(p: str, P: str) -> str:
     return f"""
 /* The label class of x's cell (its window position in *position), or -1 off the kept cells. */
 static inline int64_t {p}_kept(const double *x, int64_t *position) {{
@@ -274,7 +274,11 @@ static inline int {p}_advance(int q, const double *x) {{
 static inline int {p}_start(const double *x) {{
     return {p}_advance({P}_INITIAL_STATE, x);
 }}
+"""
 
+
+def _product_lookup_functions(p: str, P: str) -> str:
+    return f"""
 /* The input at (q, x) into u: {P}_ACTIVE, {P}_GOAL (task done: the goal input) or
  * {P}_NO_INPUT ((q, x) loses; u unchanged). */
 static inline int {p}_lookup(int q, const double *x, double *u) {{
