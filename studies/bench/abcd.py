@@ -45,6 +45,7 @@ import numpy as np
 from studies.bench.abcd_specifications import (
     specification_case_names,
     specification_record,
+    specification_size_table,
     specification_table,
 )
 from studies.bench.abcd_tables import case_table, size_table, target_table
@@ -127,6 +128,7 @@ def run(config: StudyConfig) -> StudyResult:
              for name in specification_case_names(config.quick)]
     if specs:
         result.tables.append(specification_table(specs, REPEATS[config.quick]))
+        result.tables.append(specification_size_table(specs))
     out = Path(config.out_dir) / "benchmarks"
     out.mkdir(parents=True, exist_ok=True)
     payload = {"metadata": environment_metadata(config.seed), "scots_reference": SCOTS_REFERENCE,
@@ -153,6 +155,8 @@ def run(config: StudyConfig) -> StudyResult:
     for r in specs:
         result.check(f"{r['case']}: verify_specification finds no run that breaks it",
                      r["verification"]["passed"], r["verification"]["summary"])
+        result.check(f"{r['case']}: the compact product controller answers as the controller",
+                     r["product_compact"]["same"], f"{r['product_compact']['bytes']} bytes")
     return result
 
 

@@ -5,8 +5,9 @@ For each case of ``systems.abcd.specification_catalog`` the abstraction is built
 reach-avoid counterpart on the same abstraction (``solve_reach`` of the case's
 ``baseline_target`` avoiding its obstacles) are timed ``repeats`` times each,
 alternating, and their medians and ratio reported, with the controllers' sizes (the
-bytes of their tables), the winning counts and, for the winning cases, the independent
-check of the specification (``verify_specification``, not timed).
+bytes of their tables; the product one also compactly encoded,
+``CompactProductController``), the winning counts and, for the winning cases, the
+independent check of the specification (``verify_specification``, not timed).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 
 from studies.harness.results import Table
 from systems.abcd import (
+    CompactProductController,
     Controller,
     ProductController,
     SpecificationVerificationOptions,
@@ -46,6 +48,20 @@ def tables_bytes(controller) -> int:
     return int(sum(a.nbytes for a in arrays))
 
 
+def compact_record(controller: ProductController, rng: np.random.Generator,
+                   states: int = 2000) -> dict:
+    """The compact tables' bytes and whether they answer (q, x) as ``controller`` does on
+    ``states`` random states of the grid's box and random automaton states."""
+    compact = CompactProductController.from_controller(controller)
+    box = controller.grid.covered_box
+    points = rng.uniform(box.lower, box.upper, size=(states, controller.grid.dim))
+    q = rng.integers(-1, controller.num_states, size=states)
+    same = np.array_equal(compact.advance(q, points), controller.advance(q, points)) and all(
+        np.array_equal(e, g, equal_nan=True)
+        for e, g in zip(controller.lookup(points, q), compact.lookup(points, q), strict=True))
+    return {"bytes": compact.nbytes, "same": bool(same), "states": states}
+
+
 def specification_record(name: str, quick: bool, repeats: int, seed: int) -> dict:
     """One case: medians of ``repeats`` alternating product and plain syntheses, sizes, check."""
     case = setup_specification_case(name, quick)
@@ -73,12 +89,14 @@ def specification_record(name: str, quick: bool, repeats: int, seed: int) -> dic
     if product.num_initial_winning:
         controller = ProductController.from_synthesis(a, product)
         record["product_controller_bytes"] = tables_bytes(controller)
+        record["product_compact"] = compact_record(controller, np.random.default_rng(seed))
         check = verify_specification(case.plant, controller, case.specification,
                                      VERIFY_RUNS[quick], case.disturbance,
                                      rng=np.random.default_rng(seed), options=VERIFY_OPTIONS)
         record["verification"] = {"passed": check.passed, "summary": check.summary()}
     else:
         record["product_controller_bytes"] = 0
+        record["product_compact"] = {"bytes": 0, "same": True}
         record["verification"] = {"passed": True, "summary": "no initial state wins"}
     return record
 
@@ -98,3 +116,19 @@ def specification_table(records: list[dict], repeats: int) -> Table:
              "of its tables (cells, values, inputs; the product one also the automaton "
              "successor per automaton state and cell). Plain reach-avoid reaches the "
              "vehicle's target (the patrol's region B).")
+
+
+def specification_size_table(records: list[dict]) -> Table:
+    """The product controllers' bytes as tables and compactly encoded (the winning cases)."""
+    rows = [[r["case"], r["automaton_states"], r["product_controller_bytes"],
+             r["product_compact"]["bytes"],
+             r["product_controller_bytes"] / r["product_compact"]["bytes"],
+             r["product_compact"]["same"]] for r in records if r["product_compact"]["bytes"]]
+    return Table("Specification controllers compactly encoded",
+                 ["case", "automaton states", "product controller bytes", "compact bytes",
+                  "ratio", "compact answers as the controller"], rows,
+                 note="Compact: CompactProductController (the label classes of the cells, the "
+                      "automaton's table over them, the input symbols and values of every "
+                      "automaton state, each dense or run-length in its smallest dtype); it "
+                      "answers start, advance and lookup as the ProductController on random "
+                      "states and automaton states.")

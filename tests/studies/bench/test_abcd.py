@@ -63,13 +63,18 @@ def test_quick_mode_runs_each_case_once_with_warm_caches_and_keeps_its_checks(tm
     assert names == ["pendulum_w: initial state wins",
                      "pendulum_w: verify_controller finds no violation",
                      "pendulum_w: the compact controller answers as the synthesized one",
-                     "unicycle_patrol: verify_specification finds no run that breaks it"]
+                     "unicycle_patrol: verify_specification finds no run that breaks it",
+                     "unicycle_patrol: the compact product controller answers as the "
+                     "controller"]
     assert all(check.passed for check in result.checks)
     specs = next(t for t in result.tables if t.title.startswith("Specifications beyond"))
     row = dict(zip(specs.columns, specs.rows[0], strict=True))
     assert row["case"] == "unicycle_patrol" and row["winning initial cells"] > 0
     assert row["ratio"] == row["product synthesis s"] / row["plain reach-avoid s"]
     assert row["product controller kB"] > row["plain controller kB"]
+    compact = next(t for t in result.tables if t.title.startswith("Specification controllers"))
+    row = dict(zip(compact.columns, compact.rows[0], strict=True))
+    assert row["compact bytes"] < row["product controller bytes"]
     timing = next(t for t in result.tables if t.title.endswith("time beside the paper and SCOTS"))
     assert timing.rows[0][timing.columns.index("compile s (cold cache)")] is None
     assert "median of 1 fresh processes" in result.tables[0].title
