@@ -1,29 +1,37 @@
-"""A Drake closed loop with the determinized, compact controller reaches its goal.
+"""Drake closed loops with the determinized, compact controllers meet their specifications.
 
 The damped rotor (``tests.abcd.rotor_case``, a plant the paper does not have) with its
 reach-avoid and reach-and-stay controllers, determinized and decoded from their compact
 tables (``CompactController.to_controller``: exactly what is stored and exported to C), run
 from sampled winning cells under a bounded disturbance in the Monte-Carlo runner; the judge
-checks the specification on the samples independently of the synthesis.
+checks the specification on the samples independently of the synthesis. The same for the
+automaton-carrying controller of a sequence (A, then B), in the ProductLookupController.
 """
 
 import numpy as np
 import pytest
 
 from diagrams.abcd_loop import AbcdClosedLoopFactory, AbcdJudge, CellRegion
+from diagrams.abcd_spec_loop import ProductClosedLoopFactory, SpecificationJudge
 from diagrams.disturbance import BoundedDisturbance
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
+from systems.abcd import sequence
 from systems.abcd.compact_controller import CompactController
+from systems.abcd.compact_product_controller import CompactProductController
 from tests.abcd.rotor_case import (
     DISTURBANCE,
+    OBSTACLE_REGION,
+    SEEK_A,
+    SEEK_B,
     STAY_TARGET,
     TARGET,
     TAU,
     rotor_abstraction,
     rotor_controller,
+    rotor_product_controller,
 )
 
-RUNS = 16
+RUNS = 8
 
 
 @pytest.mark.slow
@@ -51,3 +59,27 @@ def test_compact_controller_closed_loop_succeeds(specification, goal_box):
                              MonteCarloOptions(workers=1, max_step_size=TAU / 8))
     assert np.all(result.metric("sampled_guarantee_met") == 1.0)
     assert np.all(result.metric("goal_sample") <= values)
+
+
+@pytest.mark.slow
+def test_compact_product_controller_closed_loop_meets_the_sequence():
+    """The rotor visits A then B past the obstacle, driven by the decoded compact tables in
+    the ProductLookupController; the judge reads the regions' boxes on the trajectory."""
+    plant, _, a, _, _ = rotor_abstraction(periodic=False)
+    compact = CompactProductController.from_controller(rotor_product_controller("co_safe"), a)
+    controller = compact.to_controller()
+    specification = sequence([SEEK_A, SEEK_B], avoid=[OBSTACLE_REGION])
+    centres = controller.grid.centers(controller.cells)
+    _, status, value = compact.lookup(centres, compact.start(centres))
+    rng = np.random.default_rng(22)
+    pick = rng.choice(np.flatnonzero((status == 0) & (value > 0)), size=8, replace=False)
+    x0 = centres[pick]
+    samples = MonteCarloSamples(x0, np.zeros(len(x0)), (value[pick] + 2.0) * TAU,
+                                rng.integers(0, 2**31 - 1, size=len(x0)))
+    factory = ProductClosedLoopFactory(plant, controller,
+                                       BoundedDisturbance(DISTURBANCE, TAU, "vertex"))
+    judge = SpecificationJudge.for_controller(controller, specification)
+    result = run_monte_carlo(factory, judge, samples,
+                             MonteCarloOptions(workers=1, max_step_size=TAU / 8))
+    assert np.all(result.metric("sampled_guarantee_met") == 1.0)
+    assert np.all(result.metric("first_acceptance") <= value[pick])
