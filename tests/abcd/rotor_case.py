@@ -90,7 +90,9 @@ def random_states(grid, count, rng):
     k = rng.integers(-2, grid.counts + 2, size=(count // 4, grid.dim))
     edges = grid.origin + (k + 0.5) * grid.eta
     centres = grid.origin + k * grid.eta
-    odd = np.array([[np.nan, 0.0], [0.0, np.inf], [-np.inf, 0.0], [1e300, 0.0], [0.0, -1e300]])
+    odd = np.zeros((5 * grid.dim, grid.dim))
+    for j in range(grid.dim):  # each component in turn: NaN, +-inf, +-1e300
+        odd[5 * j:5 * j + 5, j] = [np.nan, np.inf, -np.inf, 1e300, -1e300]
     return np.vstack([spread, edges, centres, odd])
 
 

@@ -15,6 +15,7 @@ import subprocess
 import numpy as np
 import pytest
 
+from systems.abcd import Controller, UniformGrid
 from systems.abcd.c_export import c_header, write_c_header
 from systems.abcd.compact_controller import CompactController
 from systems.abcd.determinize import determinize
@@ -108,3 +109,41 @@ def test_header_is_self_contained_and_the_prefix_checked():
     assert f"rotor_ctrl_symbol_starts[{compact.symbols.num_runs}]" in text
     with pytest.raises(ParameterError, match="not a C identifier"):
         c_header(compact, "9lives")
+
+
+def random_controller(n, periodic, m, rng):
+    """A reach-and-stay-like Controller of random cells, values and inputs on a random grid
+    (no synthesis: the export is checked for any table, any dimension)."""
+    counts = rng.integers(3, 12, size=n)
+    eta = rng.uniform(0.05, 0.7, size=n)
+    grid = UniformGrid(rng.uniform(-2.0, 2.0, size=n), eta, counts, tuple(periodic))
+    cells = np.sort(rng.choice(grid.num_cells, size=grid.num_cells // 3, replace=False))
+    M = int(rng.integers(2, 300))
+    inputs = rng.uniform(-1.0, 1.0, size=(M, m))
+    value = np.repeat(rng.integers(0, 600, size=cells.size // 4 + 1), 4)[:cells.size]
+    index = np.repeat(rng.integers(0, M, size=cells.size // 3 + 1), 3)[:cells.size]
+    index = np.where(value == 0, -1, index).astype(np.int32)
+    allowed = np.zeros((cells.size, M), dtype=bool)
+    allowed[np.flatnonzero(index >= 0), index[index >= 0]] = True
+    return Controller("reach", grid, inputs, 0.1, cells, value.astype(np.int32), index, allowed,
+                      inputs[0])
+
+
+@needs_compiler
+@pytest.mark.parametrize("n, periodic, m, seed", [
+    (1, [False], 1, 0), (3, [False, True, False], 2, 1), (4, [True, False, False, True], 3, 2)])
+def test_c_lookup_of_any_table_in_any_dimension(tmp_path, n, periodic, m, seed):
+    rng = np.random.default_rng(seed)
+    c = random_controller(n, periodic, m, rng)
+    compact = CompactController.from_controller(c)
+    largest_symbol = c.inputs.shape[0] + 1
+    assert compact.symbols.entries.dtype == (np.uint8 if largest_symbol <= 255 else np.uint16)
+    program = compile_driver(compact, tmp_path)
+    states = random_states(c.grid, 3000, rng)
+    status, value, u = run_driver(program, states, m)
+    expected_u, expected_status, expected_value = c.lookup(states)
+    np.testing.assert_array_equal(status, expected_status)
+    np.testing.assert_array_equal(value, expected_value)
+    inside = expected_status >= 0
+    np.testing.assert_array_equal(u[inside], expected_u[inside])
+    assert np.all(u[~inside] == UNTOUCHED) and inside.sum() > 100
