@@ -58,6 +58,7 @@ from systems.abcd.specification import (
     recurrence,
     sequence,
 )
+from systems.abcd.specification_check import RunCheck, check_run
 from systems.abcd.synthesis import (
     SPECIFICATIONS,
     SynthesisOptions,
@@ -92,6 +93,7 @@ __all__ = [
     "ProductLookupController",
     "ProductSynthesisResult",
     "Region",
+    "RunCheck",
     "Specification",
     "SpecificationVerification",
     "SpecificationVerificationOptions",
@@ -108,6 +110,7 @@ __all__ = [
     "build_tube",
     "c_header",
     "check_abstraction_size",
+    "check_run",
     "co_safe",
     "compute_abstraction",
     "determinize",

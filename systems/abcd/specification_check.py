@@ -17,10 +17,12 @@ acceptance (co-safe) or over the whole run (Büchi).
 
 What a winning controller promises (``ProductController``), against which
 ``RunCheck.meets`` compares: the first acceptance within V(q_0, x_0) samples, and
-for a recurrence every next acceptance within ``round_bound`` = max V + 1 samples
-of the previous one (from an accepting product state the successor has value <=
-max V). On the boxes these come no later than on the cells (a cell "inside" a
-region lies in its box, so the greedy match advances no later).
+for a recurrence each next one within ``round_bound`` = max V + 1 samples of the
+previous (from an accepting product state the successor has value <= max V), so the
+k-th within V(q_0, x_0) + (k - 1) round_bound. On the boxes the k-th acceptance comes
+no later than on the cells (a cell "inside" a region lies in its box, and the greedy
+match of a word whose labels hold more regions advances no later), so the check is the
+k-th-acceptance bound, not the gap between two acceptances on the boxes.
 """
 
 from __future__ import annotations
@@ -46,6 +48,9 @@ class RunCheck:
         Samples, and given states between samples, in an avoided region (within the
         horizon of the condition).
     samples : int
+    visits : tuple of (str, int)
+        The regions matched in order, with their sample indices (sequences and
+        recurrence; empty for a general automaton).
     """
 
     condition: str
@@ -53,6 +58,7 @@ class RunCheck:
     samples_in_avoid: int
     states_in_avoid: int
     samples: int
+    visits: tuple = ()
 
     @property
     def first_acceptance(self) -> float:
@@ -70,37 +76,44 @@ class RunCheck:
 
     def meets(self, first_bound: float, round_bound: float | None = None,
               between_samples: bool = False) -> bool:
-        """The promise: first acceptance within ``first_bound`` samples, no avoided sample
-        (nor state, with ``between_samples``), and for Büchi every acceptance within
-        ``round_bound`` samples of the previous one up to the run's end."""
+        """The promise: the first acceptance within ``first_bound`` samples, no avoided
+        sample (nor state, with ``between_samples``); for Büchi the k-th acceptance within
+        first_bound + (k - 1) round_bound samples, for every k that fits in the run."""
         clean = self.samples_in_avoid == 0 and (not between_samples or self.states_in_avoid == 0)
         if not clean or not self.acceptances.size or self.first_acceptance > first_bound:
             return False
         if self.condition != "buchi":
             return True
-        marks = np.concatenate([self.acceptances, [self.samples - 1]])
-        return bool(np.all(np.diff(marks) <= round_bound))
+        due = first_bound + round_bound * np.arange(self.acceptances.size)
+        promised = 1 + int((self.samples - 1 - first_bound) // round_bound)
+        return bool(np.all(self.acceptances <= due) and self.acceptances.size >= promised)
 
 
 def acceptances(specification: Specification, sample_states) -> np.ndarray:
     """Sample indices of the acceptances of a run (module docstring)."""
+    return _match(specification, sample_states)[0]
+
+
+def _match(specification: Specification, sample_states) -> tuple[np.ndarray, tuple]:
+    """(acceptances, visits): the greedy match of ``order``, or the automaton's run."""
     labels = specification.point_labels(sample_states)
     if specification.order:
         column = {name: k for k, name in enumerate(specification.names)}
         order = [column[name] for name in specification.order]
-        hits, i = [], 0
+        hits, visits, i = [], [], 0
         for k in range(labels.shape[0]):
             if labels[k, order[i]]:
+                visits.append((specification.order[i], k))
                 i += 1
                 if i == len(order):
                     hits.append(k)
                     i = 0
                     if specification.condition == "co_safe":
                         break
-        return np.array(hits, dtype=np.int64)
+        return np.array(hits, dtype=np.int64), tuple(visits)
     states = specification.automaton.run(labels, specification.names)
     hits = np.flatnonzero(specification.automaton.accepting_mask()[states])
-    return hits[:1] if specification.condition == "co_safe" else hits
+    return (hits[:1] if specification.condition == "co_safe" else hits), ()
 
 
 def check_run(specification: Specification, sample_states, states=None,
@@ -109,7 +122,7 @@ def check_run(specification: Specification, sample_states, states=None,
     them at (fractional) sample indices ``state_samples`` (P,)."""
     instance_of(specification, "check_run: specification", Specification)
     xs = np.atleast_2d(np.asarray(sample_states, dtype=float))
-    hits = acceptances(specification, xs)
+    hits, visits = _match(specification, xs)
     co_safe = specification.condition == "co_safe"
     end = hits[0] if co_safe and hits.size else xs.shape[0] - 1
     in_avoid = int(np.count_nonzero(specification.in_avoid(xs[:end + 1])))
@@ -121,4 +134,4 @@ def check_run(specification: Specification, sample_states, states=None,
             raise DimensionError(f"check_run: {states.shape[0]} states but {phase.size} "
                                  "sample indices")
         between = int(np.count_nonzero(specification.in_avoid(states[phase <= end + 1e-9])))
-    return RunCheck(specification.condition, hits, in_avoid, between, xs.shape[0])
+    return RunCheck(specification.condition, hits, in_avoid, between, xs.shape[0], visits)
