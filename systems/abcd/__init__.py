@@ -6,6 +6,9 @@ distribute: chunks on any concurrent.futures.Executor; between_samples for guara
 [0, tau]; plant_abstraction: F2 of a Plant) -> synthesis (reach / reach-avoid /
 reach-and-stay / safe; two_layer: a coarse grid, then a nested fine grid where needed) ->
 controller (plain data) -> lookup_controller (Drake LeafSystem);
+determinize (one input per cell, or product state, by a documented rule) ->
+compact_controller, compact_product_controller (cell_table: dense or run-length tables; the
+automaton as label classes) -> c_export (a self-contained C header);
 specification (automata over named regions: sequences, co-safe DFAs, recurrence) ->
 product_synthesis (the product game, kernels.product_game) -> product_controller (C2(q, x2))
 -> product_lookup_controller (the LeafSystem keeping q as discrete state); specification_check
@@ -17,8 +20,9 @@ and refuse what does not fit before allocating it.
 Subpackages: kernels (the compiled kernel of Algorithm 4, the compiled and numpy fixed
 points, numba's threading layer) and diagnostics (why a synthesis wins too little, and the
 measured effect of a suggested change). Files: the saved types own ``save``/``load``;
-abstraction_file and controller_file read and write their checked ``.npz`` arrays
-(file_fields: the fields both share).
+abstraction_file, controller_file, compact_controller_file and
+compact_product_controller_file read and write their checked ``.npz`` arrays (file_fields: the
+fields they share).
 """
 
 import systems.abcd.kernels.numba_threads  # noqa: F401 - numba's threading layer first
@@ -28,7 +32,11 @@ from systems.abcd.abstraction import (
     check_abstraction_size,
     compute_abstraction,
 )
+from systems.abcd.c_export import c_header, write_c_header
+from systems.abcd.compact_controller import CompactController
+from systems.abcd.compact_product_controller import CompactProductController
 from systems.abcd.controller import Controller
+from systems.abcd.determinize import determinize, determinize_product
 from systems.abcd.diagnostics.diagnosis import (
     DiagnosticsOptions,
     SynthesisDiagnostics,
@@ -75,6 +83,8 @@ __all__ = [
     "Abstraction",
     "AbstractionOptions",
     "Automaton",
+    "CompactController",
+    "CompactProductController",
     "Controller",
     "DiagnosticsOptions",
     "GrowthBound",
@@ -102,10 +112,13 @@ __all__ = [
     "VerificationResult",
     "abstract_plant",
     "build_tube",
+    "c_header",
     "check_abstraction_size",
     "check_run",
     "co_safe",
     "compute_abstraction",
+    "determinize",
+    "determinize_product",
     "diagnose_synthesis",
     "expm",
     "measure_suggestion",
@@ -119,4 +132,5 @@ __all__ = [
     "solve_two_layer",
     "verify_controller",
     "verify_specification",
+    "write_c_header",
 ]

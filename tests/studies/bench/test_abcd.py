@@ -6,7 +6,7 @@ import pytest
 
 from studies.bench import abcd
 from studies.bench.abcd import SCOTS_REFERENCE, median_record
-from studies.bench.abcd_tables import case_table, target_table
+from studies.bench.abcd_tables import case_table, size_table, target_table
 from studies.harness.abcd_case_run import run_case_in_subprocess
 from studies.harness.config import StudyConfig
 from studies.harness.results import MAX_COLUMNS
@@ -30,6 +30,9 @@ def test_names_records_and_tables():
     targets = target_table([record], True)
     assert any("safety" in row[0] for row in targets.rows)
     assert "cannot be built in CI" in SCOTS_REFERENCE["provenance"]
+    sizes = record["controller_sizes"]
+    assert sizes["compact_lookup_same"] and sizes["compact_bytes"] < sizes["list_bytes"]
+    assert size_table([record], True).rows[0][0] == "double_integrator_4d"
 
 
 def _tmp():
@@ -59,13 +62,19 @@ def test_quick_mode_runs_each_case_once_with_warm_caches_and_keeps_its_checks(tm
     names = [check.name for check in result.checks]
     assert names == ["pendulum_w: initial state wins",
                      "pendulum_w: verify_controller finds no violation",
-                     "unicycle_patrol: verify_specification finds no run that breaks it"]
+                     "pendulum_w: the compact controller answers as the synthesized one",
+                     "unicycle_patrol: verify_specification finds no run that breaks it",
+                     "unicycle_patrol: the compact product controller answers as the "
+                     "controller"]
     assert all(check.passed for check in result.checks)
     specs = next(t for t in result.tables if t.title.startswith("Specifications beyond"))
     row = dict(zip(specs.columns, specs.rows[0], strict=True))
     assert row["case"] == "unicycle_patrol" and row["winning initial cells"] > 0
     assert row["ratio"] == row["product synthesis s"] / row["plain reach-avoid s"]
     assert row["product controller kB"] > row["plain controller kB"]
+    compact = next(t for t in result.tables if t.title.startswith("Specification controllers"))
+    row = dict(zip(compact.columns, compact.rows[0], strict=True))
+    assert row["compact bytes"] < row["product controller bytes"]
     timing = next(t for t in result.tables if t.title.endswith("time beside the paper and SCOTS"))
     assert timing.rows[0][timing.columns.index("compile s (cold cache)")] is None
     assert "median of 1 fresh processes" in result.tables[0].title
