@@ -149,13 +149,12 @@ def run(config: StudyConfig) -> StudyResult:
                      r["verification"]["violations"] == 0, r["verification"]["summary"])
         if "two_layer" in r:
             _two_layer_checks(result, r)
-        sizes = r.get("controller_sizes")
-        if sizes is None:  # the two-layer case's record has its own checks
-            continue
-        result.check(f"{r['case']}: the compact controller answers as the synthesized one",
-                     sizes["compact_lookup_same"],
-                     f"{sizes['compact_lookup_states']} random states; {sizes['compact_bytes']} "
-                     f"compact bytes, {sizes['list_bytes']} as a list")
+        sizes = r.get("controller_sizes")  # (the two-layer case's record has none)
+        if sizes is not None:
+            result.check(f"{r['case']}: the compact controller answers as the synthesized one",
+                         sizes["compact_lookup_same"],
+                         f"{sizes['compact_lookup_states']} random states; "
+                         f"{sizes['compact_bytes']} compact bytes, {sizes['list_bytes']} as a list")
         if "numpy_fixed_point_same_result" in r:
             result.check(f"{r['case']}: the numpy fixed point gives the same values and "
                          "inputs", r["numpy_fixed_point_same_result"], "")
