@@ -139,7 +139,8 @@ def raw_measurement_system(x_ref: PiecewisePolynomial, x_f, C, num_inputs: int) 
     projector = np.eye(C.shape[1]) - pinv @ C
     held = held_after(x_ref, x_f)
     breaks = [held.start_time(), held.end_time()]
-    constant = PiecewisePolynomial.ZeroOrderHold(breaks, np.stack([projector, projector], -1))
+    constant = PiecewisePolynomial.ZeroOrderHold(breaks, [projector, projector])  # a list:
+    # a stacked (n, n, 2) array is read along the wrong axis (silently zero)
     offset = affine_combination([scaled(held, 0.0)], [(constant, held)])
     builder = DiagramBuilder()
     law = builder.AddSystem(_stateless_affine(PiecewisePolynomial(pinv), offset))
