@@ -36,6 +36,7 @@ LAYERS = {
     "systems.trajopt": 2,
     "systems.lqr": 3,
     "systems.abcd": 3,
+    "systems.mpc": 3.5,
     "diagrams": 4,
     "studies": 5,
 }

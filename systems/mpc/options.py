@@ -1,0 +1,88 @@
+"""The options of the MPC tracker: sample period, horizon, soft constraints, the QP solver.
+
+Frozen and validated on construction; :func:`systems.mpc.design.design_mpc` reads them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from systems.box import Box
+from systems.errors import ParameterError
+from systems.trajopt.problem import PathConstraint, TrajectoryProblem
+from systems.validation import (
+    instance_of,
+    nonnegative_real,
+    one_of,
+    positive_integer,
+    positive_real,
+)
+
+SOLVERS = ("osqp", "clarabel")
+"""The QP solvers that ship with Drake and that the MPC can use."""
+
+
+@dataclass(frozen=True, eq=False)
+class MpcOptions:
+    """Options of :func:`~systems.mpc.design.design_mpc`.
+
+    Attributes
+    ----------
+    sample_period : float
+        dt in s: the QP is solved at t = k dt and its first input held for dt.
+    horizon : int
+        H >= 1 samples predicted.
+    state_box : Box, optional
+        Soft state bounds; None takes the plant's ``state_box`` (none if it has none).
+    path_constraints : tuple of PathConstraint
+        h(x, u) >= margin, linearized along the reference, soft.
+    slack_linear_weight, slack_quadratic_weight : float
+        Cost rho_1 eps + rho_2 eps^2 of every slack eps >= 0 (per horizon step and
+        constraint group; box slack in box half-widths, path slack in units of h). An
+        exact penalty needs rho_1 above the constraint's multiplier.
+    solver : str
+        "osqp" (warm-started with the shifted previous solution) or "clarabel".
+    tolerance : float
+        Absolute and relative tolerance of the solver.
+    max_iterations : int
+        Iteration limit of the solver; a step that hits it falls back to the two-stage law.
+    """
+
+    sample_period: float
+    horizon: int = 20
+    state_box: Box | None = None
+    path_constraints: tuple[PathConstraint, ...] = field(default_factory=tuple)
+    slack_linear_weight: float = 1e3
+    slack_quadratic_weight: float = 1e2
+    solver: str = "osqp"
+    tolerance: float = 1e-6
+    max_iterations: int = 4000
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        set_(self, "sample_period", positive_real(self.sample_period,
+                                                  "MpcOptions.sample_period"))
+        set_(self, "horizon", positive_integer(self.horizon, "MpcOptions.horizon"))
+        if self.state_box is not None:
+            instance_of(self.state_box, "MpcOptions.state_box", Box)
+        constraints = tuple(self.path_constraints)
+        for c in constraints:
+            instance_of(c, "MpcOptions.path_constraints[i]", PathConstraint)
+        set_(self, "path_constraints", constraints)
+        for name in ("slack_linear_weight", "slack_quadratic_weight"):
+            set_(self, name, nonnegative_real(getattr(self, name), f"MpcOptions.{name}"))
+        if self.slack_linear_weight + self.slack_quadratic_weight <= 0:
+            raise ParameterError("MpcOptions: slack_linear_weight + slack_quadratic_weight must "
+                                 "be > 0 (a free slack removes the soft constraints)")
+        one_of(self.solver, "MpcOptions.solver", SOLVERS)
+        set_(self, "tolerance", positive_real(self.tolerance, "MpcOptions.tolerance"))
+        set_(self, "max_iterations", positive_integer(self.max_iterations,
+                                                     "MpcOptions.max_iterations"))
+
+    @classmethod
+    def for_problem(cls, problem: TrajectoryProblem, sample_period: float,
+                    horizon: int = 20, **others) -> MpcOptions:
+        """The options with ``problem``'s state box and path constraints as soft constraints."""
+        instance_of(problem, "MpcOptions.for_problem problem", TrajectoryProblem)
+        return cls(sample_period=sample_period, horizon=horizon, state_box=problem.state_box,
+                   path_constraints=problem.path_constraints, **others)
