@@ -41,7 +41,10 @@ class MpcOptions:
         constraint group; box slack in box half-widths, path slack in units of h). An
         exact penalty needs rho_1 above the constraint's multiplier.
     solver : str
-        "osqp" (warm-started with the shifted previous solution) or "clarabel".
+        "clarabel" (interior point; Drake's binding takes no warm start) or "osqp" (first
+        order, warm-started with the shifted previous solution). Clarabel is the default:
+        its iteration count hardly depends on the conditioning, where OSQP's grows into
+        the hundreds on the cart-pole's weights (R dt against S(t)) even warm-started.
     tolerance : float
         Absolute and relative tolerance of the solver.
     max_iterations : int
@@ -54,7 +57,7 @@ class MpcOptions:
     path_constraints: tuple[PathConstraint, ...] = field(default_factory=tuple)
     slack_linear_weight: float = 1e3
     slack_quadratic_weight: float = 1e2
-    solver: str = "osqp"
+    solver: str = "clarabel"
     tolerance: float = 1e-6
     max_iterations: int = 4000
 
@@ -82,7 +85,9 @@ class MpcOptions:
     @classmethod
     def for_problem(cls, problem: TrajectoryProblem, sample_period: float,
                     horizon: int = 20, **others) -> MpcOptions:
-        """The options with ``problem``'s state box and path constraints as soft constraints."""
+        """The options with ``problem``'s state box and path constraints as soft constraints
+        (``path_constraints`` in ``others`` are added to the problem's)."""
         instance_of(problem, "MpcOptions.for_problem problem", TrajectoryProblem)
+        added = tuple(others.pop("path_constraints", ()))
         return cls(sample_period=sample_period, horizon=horizon, state_box=problem.state_box,
-                   path_constraints=problem.path_constraints, **others)
+                   path_constraints=tuple(problem.path_constraints) + added, **others)

@@ -38,7 +38,7 @@ def test_inputs_in_the_box_at_every_step_and_the_goal_reached(tight_pendulum, ti
     u = inputs.data()
     assert u.shape[1] > 200
     assert np.all(u >= -TIGHT_INPUT) and np.all(u <= TIGHT_INPUT)
-    assert np.count_nonzero(np.abs(u) == TIGHT_INPUT) > 10  # held exactly at the bound
+    assert np.count_nonzero(np.abs(u) > TIGHT_INPUT - 1e-4) > 10  # the bound binds
     last = log.data()[:, -1]
     assert last[FIELD["failures"]] == 0
     assert last[FIELD["steps"]] == int(round(end / 0.02)) + 1  # one solve per sample

@@ -10,7 +10,7 @@ import pytest
 from systems.box import Box
 from systems.mpc import MpcOptions, TrackingQp, design_mpc
 
-QP_AGREEMENT = 1e-6  # N m: OSQP (polished) vs the Riccati recursion
+QP_AGREEMENT = 1e-6  # N m: Clarabel and OSQP (polished) vs the Riccati recursion
 SOLVER_AGREEMENT = 1e-4  # N m: OSQP vs Clarabel on a program with active constraints
 
 
@@ -36,6 +36,8 @@ def riccati_first_input(design, k, dx0):
 def test_unconstrained_qp_is_the_discrete_lqr(wide_pendulum, wide_tracker, horizon):
     design = design_mpc(wide_pendulum, wide_tracker, MpcOptions(0.02, horizon))
     qp = TrackingQp(design)
+    osqp = TrackingQp(design_mpc(wide_pendulum, wide_tracker, MpcOptions(0.02, horizon,
+                                                                        solver="osqp")))
     rng = np.random.default_rng(1)
     for k in (0, 30, 95, 106, 140):  # along the swing-up, across t_f (about 2.14 s), after
         dx0 = rng.uniform(-0.3, 0.3, 2)
@@ -43,6 +45,7 @@ def test_unconstrained_qp_is_the_discrete_lqr(wide_pendulum, wide_tracker, horiz
         assert step.success and step.box_slack == 0.0 and step.path_slack == 0.0
         expected = design.u_ref[design.window(k)[0]] + riccati_first_input(design, k, dx0)
         np.testing.assert_allclose(step.input, expected, atol=QP_AGREEMENT)
+        np.testing.assert_allclose(osqp.solve(k, dx0).input, expected, atol=QP_AGREEMENT)
 
 
 def test_law_tends_to_the_two_stage_tracker_as_dt_shrinks(wide_pendulum, wide_tracker):
@@ -70,7 +73,7 @@ def test_active_constraints_osqp_agrees_with_clarabel(paper_pendulum, paper_trac
     """|u| <= 5 binds on the swing-up and a velocity bound below the reference's peak forces
     slack: two solvers, one program."""
     box = Box([-10.0, -4.0], [10.0, 4.0])
-    osqp = MpcOptions(0.02, 20, state_box=box)
+    osqp = MpcOptions(0.02, 20, state_box=box, solver="osqp")
     clarabel = dataclasses.replace(osqp, solver="clarabel")
     designs = [design_mpc(paper_pendulum, paper_tracker, o) for o in (osqp, clarabel)]
     assert np.max(np.abs(designs[0].x_ref[:, 1])) > 4.0
