@@ -36,6 +36,7 @@ bench: $(STAMP)
 	$(PY) -m studies.bench.monte_carlo --out results/bench $(ARGS)
 	$(PY) -m studies.bench.abcd --out results/bench $(ARGS)
 	$(PY) -m studies.bench.plants --out results/bench $(ARGS)
+	$(PY) -m studies.bench.mpc --out results/bench $(ARGS)
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

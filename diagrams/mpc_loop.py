@@ -8,7 +8,8 @@ worst-case search need (each worker builds its own controller and QP). It refuse
 design made for another plant unless ``allow_identity_mismatch=True``.
 
 :func:`solve_log_summary` reads one run's log: samples solved, failed solves (each
-fell back to the two-stage law), the median and largest wall time per solve, the
+fell back to the two-stage law), the median and largest wall time per solve, its
+median CPU time, the
 largest slack of the soft state box and path constraints.
 """
 
@@ -72,11 +73,12 @@ class MpcClosedLoopFactory:
 
 
 def solve_log_summary(record: RunRecord) -> dict[str, float]:
-    """One run's solves: ``steps``, ``failures``, ``solve_median_s``, ``solve_max_s``,
-    ``box_slack_max``, ``path_slack_max`` (NaN without a solve log or before the first
-    sample). Each sample is read once (the logger writes every integration step)."""
-    names = ("steps", "failures", "solve_median_s", "solve_max_s", "box_slack_max",
-             "path_slack_max")
+    """One run's solves: ``steps``, ``failures``, ``solve_median_s``, ``solve_max_s``
+    (wall), ``solve_cpu_median_s`` (this process's CPU time), ``box_slack_max``,
+    ``path_slack_max`` (NaN without a solve log or before the first sample). Each sample is
+    read once (the logger writes every integration step)."""
+    names = ("steps", "failures", "solve_median_s", "solve_max_s", "solve_cpu_median_s",
+             "box_slack_max", "path_slack_max")
     log = record.signals.get(SOLVE_LOG_SIGNAL)
     if log is None or log.values.size == 0:
         return dict.fromkeys(names, np.nan)
@@ -90,6 +92,7 @@ def solve_log_summary(record: RunRecord) -> dict[str, float]:
         "failures": float(values[_FIELD["failures"], -1]),
         "solve_median_s": float(np.median(solve)),
         "solve_max_s": float(np.max(solve)),
+        "solve_cpu_median_s": float(np.median(per_sample[_FIELD["solve_cpu_s"]])),
         "box_slack_max": float(np.nanmax(per_sample[_FIELD["box_slack"]], initial=0.0)),
         "path_slack_max": float(np.nanmax(per_sample[_FIELD["path_slack"]], initial=0.0)),
     }

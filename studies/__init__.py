@@ -22,4 +22,5 @@ STUDIES: list[tuple[str, str]] = [
     ("bench_monte_carlo", "studies.bench.monte_carlo"),
     ("bench_abcd", "studies.bench.abcd"),
     ("bench_plants", "studies.bench.plants"),
+    ("bench_mpc", "studies.bench.mpc"),
 ]

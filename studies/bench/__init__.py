@@ -1,5 +1,5 @@
 """The benchmarks: ``trajopt`` (against plain Drake and CasADi, ``casadi_baseline``),
-``monte_carlo``, ``abcd`` (with ``abcd_tables``) and ``plants``. Each runs alone at full size
-(``python -m studies.bench.trajopt``); ``python -m studies.bench`` runs all four; the main job
+``monte_carlo``, ``abcd`` (with ``abcd_tables``), ``plants`` and ``mpc``. Each runs alone at full
+size (``python -m studies.bench.trajopt``); ``python -m studies.bench`` runs all five; the main job
 runs them in their quick mode. They share only the harness and the library.
 """

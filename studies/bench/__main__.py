@@ -3,9 +3,9 @@
 
 import sys
 
-from studies.bench import abcd, monte_carlo, plants, trajopt
+from studies.bench import abcd, monte_carlo, mpc, plants, trajopt
 
-BENCHMARKS = (trajopt, monte_carlo, abcd, plants)
+BENCHMARKS = (trajopt, monte_carlo, abcd, plants, mpc)
 
 
 def main(argv=None) -> int:

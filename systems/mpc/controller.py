@@ -37,11 +37,11 @@ from systems.validation import instance_of
 _log = logging.getLogger(__name__)
 
 LOG_FIELDS = ("steps", "failures", "failed", "box_slack", "path_slack", "solve_s",
-              "iterations", "clipped")
+              "solve_cpu_s", "iterations", "clipped")
 """The entries of the "solve_log" output, in order: samples solved, failed solves so far,
 1 if the last one failed, its max state-box slack (half-widths) and path slack (units of
-h), its wall time in s, solver iterations, and how far the solver's input lay outside
-the box before the clip."""
+h), its wall time and this process's CPU time in s, solver iterations, and how far the
+solver's input lay outside the box before the clip."""
 
 
 class MpcController(LeafSystem):
@@ -102,7 +102,8 @@ class MpcController(LeafSystem):
             warm_next = np.full(self._qp.num_variables, np.nan)
             _log.info("MPC at t = %.4g: %s (%s); the two-stage law is applied (failure %d)",
                       t, "solve failed", step.status, int(log["failures"]))
-        log.update(solve_s=step.solve_s, iterations=float(step.iterations))
+        log.update(solve_s=step.solve_s, solve_cpu_s=step.solve_cpu_s,
+                   iterations=float(step.iterations))
         values = np.concatenate([u, [log[name] for name in LOG_FIELDS]])
         discrete_state.get_mutable_vector(self._log_state).SetFromVector(values)
         discrete_state.get_mutable_vector(self._warm_state).SetFromVector(warm_next)

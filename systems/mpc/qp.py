@@ -49,8 +49,8 @@ class QpStep:
     box_slack, path_slack : float
         max_j ε_j and max_j σ_j (0 without such constraints).
     iterations : int
-    solve_s : float
-        Wall time of the update and the solve.
+    solve_s, solve_cpu_s : float
+        Wall time and CPU time of this process for the update and the solve.
     solution : ndarray
         The whole decision vector z (the next warm start), NaN if the solve failed.
     status : str
@@ -62,6 +62,7 @@ class QpStep:
     path_slack: float
     iterations: int
     solve_s: float
+    solve_cpu_s: float
     solution: np.ndarray
     status: str
 
@@ -102,6 +103,7 @@ class TrackingQp:
         self._inputs = prog.AddBoundingBoxConstraint(np.zeros(H * m), np.zeros(H * m), du)
         self._box = self._box_rows(d) if self._has_box else None
         self._path_matrix = np.zeros((H * p, H * (m + n) + sigma.size))
+        self._block_indices()
         self._path = (prog.AddLinearConstraint(self._path_matrix, np.zeros(H * p),
                                                np.full(H * p, np.inf),
                                                np.concatenate([du, dx, sigma]))
@@ -142,19 +144,17 @@ class TrackingQp:
 
     def update(self, k: int, dx0: np.ndarray) -> None:
         """Rewrite the program for the sample at grid index k with deviation δx_0 = dx0."""
-        d, H, n, m = self.design, self._H, self._n, self._m
+        d, H, n = self.design, self._H, self._n
         window = d.window(k)
         steps, ahead = window[:-1], window[1:]
         M = self._dynamics_matrix
-        for j, g in enumerate(steps):
-            M[j * n:(j + 1) * n, j * m:(j + 1) * m] = -d.Bd[g]
-            if j:
-                M[j * n:(j + 1) * n, H * m + (j - 1) * n:H * m + j * n] = -d.Ad[g]
+        M[self._b_rows, self._b_cols] = -d.Bd[steps]
+        if H > 1:
+            M[self._a_rows, self._a_cols] = -d.Ad[steps[1:]]
         rhs = d.c[steps].reshape(-1).copy()
         rhs[:n] += d.Ad[steps[0]] @ dx0
         self._dynamics.evaluator().UpdateCoefficients(M, rhs)
-        S = d.S[ahead[-1]]
-        self._terminal.evaluator().UpdateCoefficients(2.0 * S, np.zeros(n))
+        self._terminal.evaluator().UpdateCoefficients(2.0 * d.S[ahead[-1]], np.zeros(n))
         u_ref = d.u_ref[steps].reshape(-1)
         self._inputs.evaluator().set_bounds(np.tile(d.input_lower, H) - u_ref,
                                             np.tile(d.input_upper, H) - u_ref)
@@ -165,23 +165,33 @@ class TrackingQp:
             self._box[1].evaluator().set_bounds(np.full(H * n, -np.inf),
                                                 np.tile(d.state_upper, H) - x_ref)
         if self._path is not None:
-            self._update_path(ahead)
+            P = self._path_matrix
+            P[self._hx_rows, self._hx_cols] = d.path_state_jacobian[ahead]
+            if H > 1:
+                P[self._hu_rows, self._hu_cols] = d.path_input_jacobian[ahead[:-1]]
+            self._path.evaluator().UpdateCoefficients(
+                P, -d.path_value[ahead].reshape(-1), np.full(H * self._p, np.inf))
 
-    def _update_path(self, ahead: np.ndarray) -> None:
-        d, H, n, m, p = self.design, self._H, self._n, self._m, self._p
-        P = self._path_matrix
-        for j, g in enumerate(ahead):  # row block j is the step j + 1
-            rows = slice(j * p, (j + 1) * p)
-            P[rows, H * m + j * n:H * m + (j + 1) * n] = d.path_state_jacobian[g]
-            if j + 1 < H:
-                P[rows, (j + 1) * m:(j + 2) * m] = d.path_input_jacobian[g]
-            P[rows, H * (m + n) + j] = 1.0
-        self._path.evaluator().UpdateCoefficients(P, -d.path_value[ahead].reshape(-1),
-                                                  np.full(H * p, np.inf))
+    def _block_indices(self) -> None:
+        """Where each step's blocks sit: B^d_j and A^d_j (j >= 1) in the dynamics rows,
+        H^x (step j + 1) and H^u (step j + 1 < H) in the path rows; sigma's 1s set once."""
+        H, n, m, p = self._H, self._n, self._m, self._p
+        j = np.arange(H)[:, None, None]
+        r, cn, cm = np.arange(n)[None, :, None], np.arange(n)[None, None, :], \
+            np.arange(m)[None, None, :]
+        self._b_rows, self._b_cols = np.broadcast_arrays(j * n + r, j * m + cm)
+        j1 = j[1:]
+        self._a_rows, self._a_cols = np.broadcast_arrays(j1 * n + r, H * m + (j1 - 1) * n + cn)
+        rp = np.arange(p)[None, :, None]
+        self._hx_rows, self._hx_cols = np.broadcast_arrays(j * p + rp, H * m + j * n + cn)
+        self._hu_rows, self._hu_cols = np.broadcast_arrays(j[:-1] * p + rp,
+                                                           (j[:-1] + 1) * m + cm)
+        if p:
+            self._path_matrix[np.arange(H * p), H * (m + n) + np.repeat(np.arange(H), p)] = 1.0
 
     def solve(self, k: int, dx0, warm_start=None) -> QpStep:
         """Update for (k, δx_0), solve (warm-started by ``warm_start`` if given), report."""
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         dx0 = np.asarray(dx0, dtype=float).reshape(-1)
         self.update(k, dx0)
         guess = None
@@ -189,18 +199,19 @@ class TrackingQp:
             guess = np.asarray(warm_start, dtype=float)
         result = self._solver.Solve(self.prog, guess, self._solver_options)
         z = result.GetSolution()
-        elapsed = time.perf_counter() - start
+        elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu
         iterations = _iterations(result)
         success = bool(result.is_success()) and bool(np.all(np.isfinite(z)))
         status = result.get_solution_result().name
         if not success:
             nan = np.full(self._m, np.nan)
-            return QpStep(False, nan, np.nan, np.nan, iterations, elapsed,
+            return QpStep(False, nan, np.nan, np.nan, iterations, elapsed, cpu,
                           np.full(z.size, np.nan), status)
         u = self.design.u_ref[self.design.window(k)[0]] + z[:self._m]
         first = self._H * (self._m + self._n)
         eps, sigma = z[first:first + self._eps.size], z[first + self._eps.size:]
-        return QpStep(True, u, _largest(eps), _largest(sigma), iterations, elapsed, z, status)
+        return QpStep(True, u, _largest(eps), _largest(sigma), iterations, elapsed, cpu, z,
+                      status)
 
     def shifted(self, z: np.ndarray) -> np.ndarray:
         """The warm start of the next sample: z shifted by one step, its last step repeated."""

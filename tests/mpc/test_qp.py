@@ -9,6 +9,7 @@ import pytest
 
 from systems.box import Box
 from systems.mpc import MpcOptions, TrackingQp, design_mpc
+from systems.trajopt.problem import PathConstraint
 
 QP_AGREEMENT = 1e-6  # N m: Clarabel and OSQP (polished) vs the Riccati recursion
 SOLVER_AGREEMENT = 1e-4  # N m: OSQP vs Clarabel on a program with active constraints
@@ -108,3 +109,28 @@ def test_soft_box_holds_when_it_can(paper_pendulum, paper_tracker):
     assert step.success and step.box_slack < 1e-6
     states = step.solution[H * m:H * (m + n)].reshape(H, n) + design.x_ref[design.window(10)[1:]]
     assert np.all(states[:, 1] <= upper[1] + 1e-5)
+
+
+def test_linearized_path_constraint_equals_the_same_bound_as_a_box(paper_pendulum,
+                                                                   paper_tracker):
+    """h(x, u) = v_max - x_2 >= 0 as a path constraint and x_2 <= v_max as a state box: one
+    feasible set, the same solution with zero slack; and a bound no input can keep is
+    reported as path slack."""
+    x0 = np.array([0.3, 0.0])
+    free = design_mpc(paper_pendulum, paper_tracker, MpcOptions(0.02, 20))
+    step = TrackingQp(free).solve(10, x0)
+    H, n, m = free.horizon, 2, 1
+    velocity = step.solution[H * m:H * (m + n)].reshape(H, n)[:, 1] + free.x_ref[
+        free.window(10)[1:], 1]
+    v_max = float(np.max(velocity)) - 0.05
+    box = design_mpc(paper_pendulum, paper_tracker, MpcOptions(
+        0.02, 20, state_box=Box([-10.0, -10.0], [10.0, v_max])))
+    path = design_mpc(paper_pendulum, paper_tracker, MpcOptions(
+        0.02, 20, path_constraints=(PathConstraint("speed", lambda x, u: [v_max - x[1]]),)))
+    a, b = TrackingQp(box).solve(10, x0), TrackingQp(path).solve(10, x0)
+    assert a.box_slack < 1e-6 and b.path_slack < 1e-6 and b.box_slack == 0.0
+    np.testing.assert_allclose(b.input, a.input, atol=SOLVER_AGREEMENT)
+    np.testing.assert_allclose(b.solution[:H * (m + n)], a.solution[:H * (m + n)], atol=1e-4)
+    tight = design_mpc(paper_pendulum, paper_tracker, MpcOptions(
+        0.02, 20, path_constraints=(PathConstraint("speed", lambda x, u: [0.5 - x[1]]),)))
+    assert TrackingQp(tight).solve(40, x0).path_slack > 0.1
