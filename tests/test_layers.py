@@ -8,7 +8,8 @@ The layers, lowest first (a module may import its own layer and the ones below):
     plants         systems.plants
     trajopt        systems.trajopt
     lqr | abcd     systems.lqr, systems.abcd (side by side: neither imports the other)
-    estimation     systems.estimation (output feedback: builds on systems.lqr)
+    estimation|mpc systems.estimation (output feedback), systems.mpc (MPC): both build on
+                   systems.lqr, side by side
     diagrams       diagrams
     studies        studies
 

@@ -68,6 +68,8 @@ class MpcDesign:
         path constraints).
     state_lower, state_upper : ndarray (n,)
         The soft state box (+-inf where unbounded).
+    deviation_bound : ndarray (n,)
+        The soft bound on |x - x̄_k| (inf where unbounded).
     input_lower, input_upper : ndarray (m,)
         The hard input box (the plant's).
     plant_identity : dict
@@ -87,6 +89,7 @@ class MpcDesign:
     path_input_jacobian: np.ndarray
     state_lower: np.ndarray
     state_upper: np.ndarray
+    deviation_bound: np.ndarray
     input_lower: np.ndarray
     input_upper: np.ndarray
     plant_identity: dict = field(default_factory=dict)
@@ -163,11 +166,17 @@ def design_mpc(plant: Plant, tracker: TwoStageTracker, options: MpcOptions,
     if box.dim != n:
         raise DimensionError(f"design_mpc: MpcOptions.state_box has dimension {box.dim}, the "
                              f"plant has n = {n}")
+    deviation = np.full(n, np.inf) if options.deviation_bound is None else \
+        options.deviation_bound
+    if deviation.size != n:
+        raise DimensionError(f"design_mpc: MpcOptions.deviation_bound has {deviation.size} "
+                             f"components, the plant has n = {n}")
     value, hx, hu = linearized_path(options.path_constraints, x_ref, u_ref)
     return MpcDesign(
         tracker=tracker, options=options, times=times, x_ref=x_ref, u_ref=u_ref, Ad=Ad, Bd=Bd,
         c=c, S=S, path_value=value, path_state_jacobian=hx, path_input_jacobian=hu,
         state_lower=np.array(box.lower, dtype=float), state_upper=np.array(box.upper, float),
+        deviation_bound=np.array(deviation, dtype=float),
         input_lower=np.array(plant.input_box.lower, float),
         input_upper=np.array(plant.input_box.upper, float), plant_identity=plant.identity())
 

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from systems.box import Box
 from systems.errors import ParameterError
 from systems.trajopt.problem import PathConstraint, TrajectoryProblem
@@ -16,6 +18,7 @@ from systems.validation import (
     one_of,
     positive_integer,
     positive_real,
+    real_array,
 )
 
 SOLVERS = ("osqp", "clarabel")
@@ -34,6 +37,10 @@ class MpcOptions:
         H >= 1 samples predicted.
     state_box : Box, optional
         Soft state bounds; None takes the plant's ``state_box`` (none if it has none).
+    deviation_bound : ndarray (n,), optional
+        Soft bound |x_i - x_ref,i(t)| <= d_i on the predicted states (a tube around the
+        reference, e.g. the abstraction's half-widths delta), beside the state box; None
+        (default) or inf entries: no such bound.
     path_constraints : tuple of PathConstraint
         h(x, u) >= margin, linearized along the reference, soft.
     slack_linear_weight, slack_quadratic_weight : float
@@ -54,6 +61,7 @@ class MpcOptions:
     sample_period: float
     horizon: int = 20
     state_box: Box | None = None
+    deviation_bound: np.ndarray | None = None
     path_constraints: tuple[PathConstraint, ...] = field(default_factory=tuple)
     slack_linear_weight: float = 1e3
     slack_quadratic_weight: float = 1e2
@@ -68,6 +76,12 @@ class MpcOptions:
         set_(self, "horizon", positive_integer(self.horizon, "MpcOptions.horizon"))
         if self.state_box is not None:
             instance_of(self.state_box, "MpcOptions.state_box", Box)
+        if self.deviation_bound is not None:
+            bound = real_array(self.deviation_bound, "MpcOptions.deviation_bound").reshape(-1)
+            if np.any(np.isnan(bound)) or np.any(bound <= 0):
+                raise ParameterError("MpcOptions.deviation_bound must be > 0 (inf: unbounded) "
+                                     f"in every component, got {bound.tolist()}")
+            set_(self, "deviation_bound", bound)
         constraints = tuple(self.path_constraints)
         for c in constraints:
             instance_of(c, "MpcOptions.path_constraints[i]", PathConstraint)

@@ -13,6 +13,7 @@ At the sample t_k with measured deviation δx_0 = x - x̄_k, over the horizon j 
 subject to the dynamics δx_{j+1} = A^d δx_j + B^d δu_j + c (equalities), the input box
 u_min <= ū_{k+j} + δu_j <= u_max (hard: bounds on δu), the state box relaxed by
 ε_j >= 0 in half-widths w_i, x_min,i - w_i ε_j <= x̄_{k+j,i} + δx_{j,i} <= x_max,i + w_i ε_j,
+(and |δx_{j,i}| <= d_i + w_i ε_j for a deviation bound d, a tube around the reference),
 and the linearized path constraints relaxed by σ_j >= 0,
 h_{k+j} + H^x δx_j + H^u δu_j + σ_j >= 0 (H^u dropped at j = H). The program's
 bindings keep their sparsity; each sample rewrites the dynamics' coefficients, the
@@ -82,7 +83,8 @@ class TrackingQp:
         prog = MathematicalProgram()
         du = prog.NewContinuousVariables(H * m, "du")
         dx = prog.NewContinuousVariables(H * n, "dx")
-        finite = np.isfinite(d.state_lower) | np.isfinite(d.state_upper)
+        finite = np.isfinite(d.state_lower) | np.isfinite(d.state_upper) | \
+            np.isfinite(d.deviation_bound)
         self._has_box = bool(np.any(finite))
         eps = prog.NewContinuousVariables(H if self._has_box else 0, "eps")
         sigma = prog.NewContinuousVariables(H if p else 0, "sigma")
@@ -130,10 +132,12 @@ class TrackingQp:
                                    is_convex=True)
 
     def _box_rows(self, d: MpcDesign):
-        """x̄ + δx_j + w ε_j >= x_min and x̄ + δx_j - w ε_j <= x_max, j = 1..H."""
+        """x̄ + δx_j + w ε_j >= x_min and x̄ + δx_j - w ε_j <= x_max, j = 1..H (and
+        |δx_j| <= d relaxed alike); w is d where finite, else the box's half-width, else 1."""
         H, n = self._H, self._n
         width = 0.5 * (d.state_upper - d.state_lower)
         width = np.where(np.isfinite(width) & (width > 0), width, 1.0)
+        width = np.where(np.isfinite(d.deviation_bound), d.deviation_bound, width)
         column = np.kron(np.eye(H), width.reshape(n, 1))
         variables = np.concatenate([self._dx, self._eps])
         lower = self.prog.AddLinearConstraint(np.hstack([np.eye(H * n), column]),
@@ -160,10 +164,11 @@ class TrackingQp:
                                             np.tile(d.input_upper, H) - u_ref)
         if self._box is not None:
             x_ref = d.x_ref[ahead].reshape(-1)
-            self._box[0].evaluator().set_bounds(np.tile(d.state_lower, H) - x_ref,
-                                                np.full(H * n, np.inf))
-            self._box[1].evaluator().set_bounds(np.full(H * n, -np.inf),
-                                                np.tile(d.state_upper, H) - x_ref)
+            deviation = np.tile(d.deviation_bound, H)
+            self._box[0].evaluator().set_bounds(
+                np.maximum(np.tile(d.state_lower, H) - x_ref, -deviation), np.full(H * n, np.inf))
+            self._box[1].evaluator().set_bounds(
+                np.full(H * n, -np.inf), np.minimum(np.tile(d.state_upper, H) - x_ref, deviation))
         if self._path is not None:
             P = self._path_matrix
             P[self._hx_rows, self._hx_cols] = d.path_state_jacobian[ahead]

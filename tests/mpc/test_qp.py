@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from systems.box import Box
+from systems.errors import ParameterError
 from systems.mpc import MpcOptions, TrackingQp, design_mpc
 from systems.trajopt.problem import PathConstraint
 
@@ -134,3 +135,29 @@ def test_linearized_path_constraint_equals_the_same_bound_as_a_box(paper_pendulu
     tight = design_mpc(paper_pendulum, paper_tracker, MpcOptions(
         0.02, 20, path_constraints=(PathConstraint("speed", lambda x, u: [0.5 - x[1]]),)))
     assert TrackingQp(tight).solve(40, x0).path_slack > 0.1
+
+
+def test_deviation_bound_is_a_soft_tube(paper_pendulum, paper_tracker):
+    """|x - x_ref| <= d on the predicted states: loose, the free solution; tighter than the free
+    prediction, held with zero slack; tighter than the first step allows, reported slack."""
+    x0 = np.array([0.1, -0.3])
+    H, n, m = 20, 2, 1
+    free = TrackingQp(design_mpc(paper_pendulum, paper_tracker, MpcOptions(0.02, H))).solve(
+        30, x0)
+    deviation = np.abs(free.solution[H * m:H * (m + n)].reshape(H, n))
+    loose = TrackingQp(design_mpc(paper_pendulum, paper_tracker, MpcOptions(
+        0.02, H, deviation_bound=deviation.max(axis=0) * 2))).solve(30, x0)
+    np.testing.assert_allclose(loose.input, free.input, atol=SOLVER_AGREEMENT)
+    bound = np.array([np.inf, 0.8 * deviation[:, 1].max()])
+    held = TrackingQp(design_mpc(paper_pendulum, paper_tracker, MpcOptions(
+        0.02, H, deviation_bound=bound))).solve(30, x0)
+    assert held.box_slack < 1e-6
+    assert np.max(np.abs(held.solution[H * m:H * (m + n)].reshape(H, n)[:, 1])) <= bound[1] + 1e-5
+    assert not np.allclose(held.input, free.input, atol=1e-3)
+    tight = TrackingQp(design_mpc(paper_pendulum, paper_tracker, MpcOptions(
+        0.02, H, deviation_bound=[np.inf, 0.01]))).solve(30, np.array([0.0, -3.0]))
+    # |u| <= 5 changes v by at most about 0.8 rad/s per sample: |v - v_ref| <= 0.01 cannot hold
+    # at the first step (slack in units of d)
+    assert tight.box_slack > 10.0
+    with pytest.raises(ParameterError, match="deviation_bound"):
+        MpcOptions(0.02, deviation_bound=[0.1, 0.0])
