@@ -23,6 +23,7 @@ of horizon T:
 - ``effort``: the integral of |u|_2^2 over [0, window] (trapezoid on the steps).
 
 Success: the run finished, reached the goal and stayed in the tube at every step.
+An MPC run is judged alike, with its solve log beside (:class:`SolvingTubeJudge`).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ import numpy as np
 
 from diagrams.abcd_loop import CellRegion
 from diagrams.monte_carlo.records import INPUT_SIGNAL, STATE_SIGNAL, RunRecord, Verdict
+from diagrams.mpc_loop import solve_log_summary
 from systems.errors import DimensionError
 from systems.validation import finite_array, instance_of, positive_real
 
@@ -180,3 +182,31 @@ def _max_abs(record: RunRecord) -> float:
     if inputs is None or inputs.values.size == 0:
         return np.nan
     return float(np.max(np.abs(inputs.values)))
+
+
+SOLVE_METRICS = ("failed_solves", "solve_median_s")
+
+
+@dataclass(frozen=True, eq=False)
+class SolvingTubeJudge:
+    """:class:`TubeJudge`'s verdict of an MPC run plus its solve log (``solve_log_summary``):
+    ``failed_solves`` (each replaced by the two-stage law) and ``solve_median_s``."""
+
+    tube: TubeJudge
+    metric_names: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        instance_of(self.tube, "SolvingTubeJudge.tube", TubeJudge)
+        object.__setattr__(self, "metric_names", tuple(self.tube.metric_names) + SOLVE_METRICS)
+
+    def __call__(self, record: RunRecord) -> Verdict:
+        verdict = self.tube(record)
+        log = solve_log_summary(record)
+        return Verdict(verdict.success, tuple(verdict.metrics) + (log["failures"],
+                                                                  log["solve_median_s"]))
+
+    def badness(self, record: RunRecord) -> float:
+        return self.tube.badness(record)
+
+    def measure(self, record: RunRecord, depth: bool = False) -> dict[str, float]:
+        return self.tube.measure(record, depth)

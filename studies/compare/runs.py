@@ -25,11 +25,14 @@ from diagrams.abcd_loop import AbcdClosedLoopFactory
 from diagrams.closed_loop import TrackingClosedLoopFactory
 from diagrams.disturbance import BoundedDisturbance
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
+from diagrams.mpc_loop import MpcClosedLoopFactory
 from diagrams.region_of_attraction import RegionOfAttractionOptions, estimate_radii
 from diagrams.worst_case import WorstCaseOptions, search_worst_disturbance
 from studies.compare.cases import ComparisonCase
+from studies.compare.judge import SolvingTubeJudge
 from systems.abcd.controller import Controller
 from systems.errors import ParameterError
+from systems.mpc import MpcDesign
 
 CLASSES = ("none", "uniform", "vertex")
 """The drawn disturbance classes (``worst`` is searched)."""
@@ -76,15 +79,31 @@ def disturbance(case: ComparisonCase, kind: str) -> BoundedDisturbance:
 
 
 def factory(case: ComparisonCase, controller, source):
-    """The closed-loop factory of a tracker or an ABCD controller with ``source``."""
+    """The closed-loop factory of a tracker, an MPC design or an ABCD controller with
+    ``source``."""
     if isinstance(controller, Controller):
         return AbcdClosedLoopFactory(case.plant, controller, source)
+    if isinstance(controller, MpcDesign):
+        return MpcClosedLoopFactory(case.plant, controller, source)
     return TrackingClosedLoopFactory(case.plant, controller, source, log_input=True)
+
+
+def judge_of(case: ComparisonCase, controller):
+    """The case's judge; an MPC's adds its solve log (``SolvingTubeJudge``)."""
+    if isinstance(controller, MpcDesign):
+        return SolvingTubeJudge(case.judge())
+    return case.judge()
 
 
 def simulation_options(case: ComparisonCase, runs: int, keep: int = 0) -> MonteCarloOptions:
     return MonteCarloOptions(workers=2, chunk_size=max(1, runs // 4),
                              max_step_size=case.tau / STEPS_PER_SAMPLE, keep_trajectories=keep)
+
+
+def compute_per_sample_ms(case: ComparisonCase, mc, end: float) -> float:
+    """Simulation time per sample of the runs (plant, controller, loggers), in ms."""
+    samples = mc.num_runs * (int(np.floor(end / case.tau + 1e-9)) + 1)
+    return 1e3 * mc.simulation_s / samples if samples else float("nan")
 
 
 def run_class(case: ComparisonCase, controller, kind: str, states: np.ndarray, end: float,
@@ -95,9 +114,9 @@ def run_class(case: ComparisonCase, controller, kind: str, states: np.ndarray, e
     count = states.shape[0]
     samples = MonteCarloSamples(states, np.zeros(count), np.full(count, end),
                                 rng.integers(0, 2**62, size=count))
-    return run_monte_carlo(factory(case, controller, disturbance(case, kind)), case.judge(),
-                           samples, simulation_options(case, count, keep), progress,
-                           f"{case.name} {kind}")
+    return run_monte_carlo(factory(case, controller, disturbance(case, kind)),
+                           judge_of(case, controller), samples,
+                           simulation_options(case, count, keep), progress, f"{case.name} {kind}")
 
 
 def search_worst(case: ComparisonCase, controller, state: np.ndarray, end: float,

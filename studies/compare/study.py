@@ -45,9 +45,21 @@ from studies.compare.cases import (
 )
 from studies.compare.designs import lqr_record, run_design_in_subprocess
 from studies.compare.figures import runs_figure
+from studies.compare.mpc import MPC, MPC_CASES, MPC_RUNS, design_case_mpc, mpc_guarantee
+from studies.compare.output_feedback import (
+    NOISY_CASES,
+    design_case_lqg,
+    estimation_figure,
+    inside_band,
+    noisy_rows,
+    noisy_table,
+    rms_estimation_error,
+    run_noisy,
+)
 from studies.compare.runs import (
     CLASSES,
     RunSizes,
+    compute_per_sample_ms,
     horizon,
     initial_states,
     lqr_region_of_attraction,
@@ -94,6 +106,13 @@ in eight states of its first node box, so its 'where abcd wins x0' column needs 
 FIGURE_RUNS = 12
 """Runs per controller drawn in the figures."""
 
+NOISY_RUNS = {True: 8, False: 20}
+"""Initial states (the first of the case's) of the three noisy loops (quick, full)."""
+
+BAND_FRACTION = 0.95
+"""The LQG's estimation error must lie inside its predicted 3-sigma band (99.7 % for a
+consistent Gaussian error) at this fraction of the points at least."""
+
 
 def run(config: StudyConfig) -> StudyResult:
     result = StudyResult(NAME, TITLE)
@@ -106,7 +125,7 @@ def run(config: StudyConfig) -> StudyResult:
         "and the guarantee it claims.")
     directory = config.study_dir(NAME)
     sizes = SIZES[config.quick]
-    tables = {"runs": [], "worst": [], "designs": [], "diagnostics": []}
+    tables = {"runs": [], "worst": [], "designs": [], "diagnostics": [], "noisy": []}
     names = CASE_NAMES[config.quick]
     for i, name in enumerate(names):
         runs = CASE_RUNS.get(name, {}).get(config.quick, sizes.runs)
@@ -115,7 +134,8 @@ def run(config: StudyConfig) -> StudyResult:
         config.report("compare cases", i + 1, len(names))
     result.tables += [*runs_table(tables["runs"], config.quick),
                       *worst_table(tables["worst"], sizes.worst), design_table(tables["designs"]),
-                      *diagnostics_table(tables["diagnostics"])]
+                      *diagnostics_table(tables["diagnostics"]),
+                      noisy_table(tables["noisy"], config.quick)]
     return result
 
 
@@ -127,6 +147,9 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
     for controller in case.controllers:
         records[controller], controllers[controller] = designed(
             case, controller, config, directory / "designs", reference_path)
+    if case.name in MPC_CASES:
+        lqr_name = case.lqr_variants[0].name
+        records[MPC], controllers[MPC] = design_case_mpc(case, controllers[lqr_name], lqr_name)
     states = initial_states(case, sizes.runs, config.rng(stream))
     values = winning_values(controllers, states)
     end = horizon(case, {k: v[v >= 0] for k, v in values.items()})
@@ -134,23 +157,29 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
     panels = {}
     for c, (controller_name, controller) in enumerate(controllers.items()):
         kept = None
+        count = MPC_RUNS[config.quick] if controller_name == MPC else states.shape[0]
         for kind in CLASSES:
-            mc = run_class(case, controller, kind, states, end, config.rng(stream + 1 + kind_index(
-                kind)), FIGURE_RUNS if kind == "vertex" else 0, config.progress)
-            tables["runs"].append(run_row(name, controller_name, kind, mc, abcd_wins))
+            mc = run_class(case, controller, kind, states[:count], end, config.rng(
+                stream + 1 + kind_index(kind)), FIGURE_RUNS if kind == "vertex" else 0,
+                config.progress)
+            tables["runs"].append(run_row(name, controller_name, kind, mc, abcd_wins[:count],
+                                          compute_per_sample_ms(case, mc, end)))
             _check_abcd(result, case, controller_name, kind, mc, values)
             kept = mc if kind == "vertex" else kept
         worst = _worst_cases(case, controller_name, controller, states, end, sizes,
                              config.rng(stream + 10 + c), values, tables, result)
         panels[controller_name] = (kept, worst)
         tables["designs"].append(_design(case, controller_name, controller, records, end, sizes,
-                                         config.rng(stream + 20 + c)))
+                                         config.rng(stream + 20 + c), kept))
         if case.abcd_variant(controller_name):
             tables["diagnostics"].append(diagnostics_row(name, controller_name,
                                                          records[controller_name]))
             _check_design(result, name, controller_name, records[controller_name])
     _check_follows(result, case, records, controllers)
     result.figures.append(runs_figure(case, panels, directory))
+    if name in NOISY_CASES:
+        _noisy(case, states[:NOISY_RUNS[config.quick]], end, config, directory, result, tables,
+               stream + 30)
     runs = [(label, kept.trajectories[0]) for label, (kept, _) in panels.items()
             if kept is not None and kept.trajectories]
     record_safely(result, lambda: animate_runs(
@@ -159,6 +188,24 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
         f"{name}: the same first initial state under vertex w, one run per controller",
         [label for label, _ in runs]))
     (directory / f"{name}_designs.json").write_text(json.dumps(records, indent=2))
+
+
+def _noisy(case, states, end, config: StudyConfig, directory, result: StudyResult, tables: dict,
+           stream: int) -> None:
+    """The three noisy loops of ``studies.compare.output_feedback``: rows, figure, checks."""
+    lqg = design_case_lqg(case)
+    runs = run_noisy(case, lqg, states, end, config.rng(stream), states.shape[0],
+                     config.progress)
+    kalman = runs["lqg"]
+    tables["noisy"] += noisy_rows(case, runs, end, rms_estimation_error(case, kalman, end))
+    result.figures.append(estimation_figure(case, lqg, kalman, end, directory))
+    inside = inside_band(case, lqg, kalman, end)
+    result.check(f"{case.name} lqg: the estimation error stays inside its predicted 3-sigma "
+                 f"band (at >= {BAND_FRACTION:.0%} of the run x state x time points)",
+                 inside >= BAND_FRACTION, f"{inside:.1%} inside")
+    result.check(f"{case.name}: every noisy loop finished (lqr, lqr_raw, lqg)",
+                 all(mc.num_errors == 0 for mc in runs.values()),
+                 ", ".join(f"{k}: {mc.num_errors} errors" for k, mc in runs.items()))
 
 
 def designed(case, controller: str, config: StudyConfig, directory, reference_path):
@@ -231,9 +278,12 @@ def _check_abcd(result, case, controller_name, kind, mc, values) -> None:
                  "state meets the guarantee", bool(np.all(ok[wins])), detail)
 
 
-def _design(case, controller_name, controller, records, end, sizes, rng) -> list:
+def _design(case, controller_name, controller, records, end, sizes, rng, vertex_runs) -> list:
     record = records[controller_name]
     center = case.tube.node_states[0]
+    if controller_name == MPC:
+        return design_row(case.name, controller_name, record, mpc_guarantee(vertex_runs),
+                          float("nan"), "none")
     if case.abcd_variant(controller_name):
         radius = winning_ball_radius(controller, center)
         initial = (f"V(x_ref(t0)) = {record['initial_value']}" if record["initial_wins"]

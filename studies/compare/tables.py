@@ -16,7 +16,7 @@ RUN_PARTS = [
     ("tracking and effort", ["goal time s (median)",
                              "tracking error max (tube half-widths, median)",
                              "tracking error RMS (median)", "effort int |u|^2 dt (median)",
-                             "max |u|"]),
+                             "max |u|", "compute per sample ms"]),
 ]
 WORST_PARTS = [
     ("the search", ["abcd wins x0", "evaluations", "badness with w = 0", "worst badness found",
@@ -43,7 +43,8 @@ def _median(values: np.ndarray) -> float:
     return float(np.median(values)) if values.size else float("nan")
 
 
-def run_row(case: str, controller: str, kind: str, mc, abcd_wins: np.ndarray) -> list:
+def run_row(case: str, controller: str, kind: str, mc, abcd_wins: np.ndarray,
+            compute_ms: float = float("nan")) -> list:
     success = mc.success
     subset = success[abcd_wins]
     return [case, controller, kind, mc.num_runs, _rate(mc.metric("in_tube_samples")),
@@ -51,19 +52,19 @@ def run_row(case: str, controller: str, kind: str, mc, abcd_wins: np.ndarray) ->
             float(np.mean(success)), float(np.mean(subset)) if subset.size else float("nan"),
             _median(mc.metric("goal_time_s")), _median(mc.metric("tracking_max")),
             _median(mc.metric("tracking_rms")), _median(mc.metric("effort")),
-            float(np.nanmax(mc.metric("max_abs_input"))), mc.num_errors]
+            float(np.nanmax(mc.metric("max_abs_input"))), compute_ms, mc.num_errors]
 
 
 def runs_table(rows: list, quick: bool) -> list[Table]:
     return split_table(
-        "LQR against ABCD: the same initial states under the same disturbance classes"
+        "LQR, MPC and ABCD: the same initial states under the same disturbance classes"
         + (" (quick sizes)" if quick else ""),
         ["case", "controller", "disturbance", "runs", "in tube at samples",
          "in tube between samples (dense)", "reach goal",
          "success (continuous time: dense + goal)",
          "success (continuous time) where abcd wins x0", "goal time s (median)",
          "tracking error max (tube half-widths, median)", "tracking error RMS (median)",
-         "effort int |u|^2 dt (median)", "max |u|", "errors"], rows,
+         "effort int |u|^2 dt (median)", "max |u|", "compute per sample ms", "errors"], rows,
         ["case", "controller", "disturbance"], RUN_PARTS,
         note="Initial states: x_ref(t0) and uniform draws in the tube's first node box "
              "x_ref(t0) +- delta, the same for every controller. Disturbances |w_i| <= W_i, "
@@ -77,7 +78,10 @@ def runs_table(rows: list, quick: bool) -> list[Table]:
              "abcd_inter also the dense column ('continuous'). Tracking error: max_i |x_i - "
              "x_ref,i(t)| / delta_i over the tube's window (1 = the tube's edge). Effort over "
              "the window. Fractions are of all runs; 'where abcd wins x0' only of the initial "
-             "states in the abcd controller's winning set.")
+             "states in the abcd controller's winning set. The MPC runs from the first of the "
+             "initial states only (a QP every sample). Compute per sample: the closed loop's "
+             "simulation time (plant, controller, loggers) per sampling time tau, in this "
+             "process's workers.")
 
 
 def worst_row(case: str, controller: str, index: int, abcd_wins: bool, worst,

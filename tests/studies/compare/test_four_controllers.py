@@ -1,0 +1,82 @@
+"""The comparison's MPC and noisy loops: the reference from the tube's first node, the MPC on
+the case's tube, and the three noisy loops (LQR on x, on raw y, LQG) on the same seeds."""
+
+import numpy as np
+import pytest
+
+from diagrams.disturbance import BoundedDisturbance
+from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
+from diagrams.mpc_loop import MpcClosedLoopFactory
+from studies.compare.cases import comparison_case
+from studies.compare.judge import SOLVE_METRICS, SolvingTubeJudge
+from studies.compare.lqr import design_lqr
+from studies.compare.mpc import MPC_CASES, design_case_mpc
+from studies.compare.output_feedback import (
+    design_case_lqg,
+    inside_band,
+    rms_estimation_error,
+    run_noisy,
+    sliced_reference,
+)
+from studies.compare.runs import factory, initial_states, judge_of
+from systems.executors import InProcessExecutor
+from systems.plants import Pendulum
+from tests.lqr.conftest import collocated_swing_up
+
+
+def test_the_sliced_reference_is_the_same_trajectory_on_run_time():
+    reference = collocated_swing_up(Pendulum())
+    t_start = 0.37 * reference.t_f  # between two knots
+    sliced = sliced_reference(reference, t_start)
+    assert sliced.t0 == 0.0 and sliced.t_f == pytest.approx(reference.t_f - t_start)
+    for s in np.linspace(0.0, sliced.t_f, 23):
+        np.testing.assert_allclose(sliced.x(s), reference.x(s + t_start), atol=1e-12)
+        np.testing.assert_allclose(sliced.u(s), reference.u(s + t_start), atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def pendulum_case():
+    return comparison_case("pendulum_w", quick=True)
+
+
+@pytest.mark.slow
+def test_the_mpc_runs_on_the_cases_tube_with_its_solve_log(pendulum_case):
+    case = pendulum_case
+    tracker = design_lqr(case, case.lqr_variants[0]).tracker
+    record, design = design_case_mpc(case, tracker, case.lqr_variants[0].name)
+    assert design.sample_period == case.tau and design.horizon == MPC_CASES[case.name]
+    np.testing.assert_array_equal(design.deviation_bound, case.tube.delta)
+    source = BoundedDisturbance(case.disturbance_bound, case.tau, "vertex")
+    assert isinstance(factory(case, design, source), MpcClosedLoopFactory)
+    judge = judge_of(case, design)
+    assert isinstance(judge, SolvingTubeJudge) and judge.metric_names[-2:] == SOLVE_METRICS
+    states = initial_states(case, 3, np.random.default_rng(1))
+    samples = MonteCarloSamples(states, np.zeros(3), np.full(3, case.window + case.tau),
+                                np.arange(3))
+    mc = run_monte_carlo(factory(case, design, source), judge, samples,
+                         MonteCarloOptions(max_step_size=case.tau / 10),
+                         executor=InProcessExecutor())
+    assert np.all(mc.metric("failed_solves") == 0)
+    assert np.all(mc.metric("max_abs_input") <= case.plant.input_box.upper[0])
+    assert np.all(mc.metric("solve_median_s") > 0)
+    assert mc.success_rate == 1.0  # the tube held under vertex w from these states
+    assert record["controller"] == "mpc" and record["stored_bytes"] > 0
+
+
+@pytest.mark.slow
+def test_the_noisy_loops_share_seeds_and_the_filter_beats_raw_measurements(pendulum_case):
+    case = pendulum_case
+    lqg = design_case_lqg(case)
+    assert lqg.kalman.t0 == 0.0  # designed from the tube's first node on
+    states = initial_states(case, 4, np.random.default_rng(2))
+    end = case.window + case.tau
+    runs = run_noisy(case, lqg, states, end, np.random.default_rng(3), 4,
+                     executor=InProcessExecutor())
+    again = run_noisy(case, lqg, states, end, np.random.default_rng(3), 0,
+                      executor=InProcessExecutor())
+    for name in runs:
+        np.testing.assert_array_equal(runs[name].final_states, again[name].final_states)
+    raw, kalman = runs["lqr_raw"].metric("tracking_rms"), runs["lqg"].metric("tracking_rms")
+    assert np.median(kalman) < np.median(raw)
+    assert inside_band(case, lqg, runs["lqg"], end) >= 0.95
+    assert 0 < rms_estimation_error(case, runs["lqg"], end) < 1.0
