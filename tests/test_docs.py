@@ -123,7 +123,7 @@ def test_the_pages_have_the_examples_their_tests_check():
     assert {"quick-start", "add-a-plant", "add-a-plant-from-drake", "cart-pole-sdf",
             "cart-pole-abstraction", "dask", "tuning", "animation", "abstraction-on-an-executor",
             "every-method", "monte-carlo", "file-format", "conventions",
-            "main-job-list", "lqg-pendulum"} <= set(EXAMPLES)
+            "main-job-list", "lqg-pendulum", "mpc-pendulum"} <= set(EXAMPLES)
     assert EXAMPLES["quick-start"]["page"] == "README.md"
     for name, example in EXAMPLES.items():
         assert example["continues"] is None or example["continues"] in EXAMPLES, name
@@ -251,6 +251,15 @@ def test_lqg_example_filter_is_consistent_and_reports_its_band():
     assert not result.errors and band.fraction_inside >= 0.7
     assert np.all(namespace["lqg"].kalman.three_sigma([1.0]) > 0)
     assert "mean NEES" in namespace["PRINTED"]
+
+
+def test_mpc_example_holds_the_bound_and_reaches_the_goal():
+    namespace = _run("mpc-pendulum")
+    record, log, result = namespace["record"], namespace["log"], namespace["result"]
+    u = record.signals["input"].values
+    assert np.all(np.abs(u) <= 3.0) and np.max(np.abs(u)) > 3.0 - 1e-3  # the bound binds
+    assert result.success_rate == 1.0 and log["failures"] == 0
+    assert "failed solves" in namespace["PRINTED"]
 
 
 def test_file_format_example_refuses_another_plant_and_another_kind():
