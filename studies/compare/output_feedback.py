@@ -43,8 +43,8 @@ from systems.trajopt.reference import Reference
 
 NOISY_CASES = ("pendulum_w", "cart_pole_w")
 MEASUREMENT_PSD = {"pendulum_w": 1e-6, "cart_pole_w": 1e-6}
-"""V of y = C x + v per case (units of y^2 s): an angle (and a cart position) read with a
-white-noise error of standard deviation 0.01 over 10 ms."""
+"""V of y = C x + v per case (units of y^2 s): averaged over an interval T, the error's
+standard deviation is sqrt(V / T), 0.01 (rad, m) for T = 0.01 s."""
 NOISE_INTERVAL_FRACTION = 0.5
 """Hold interval of the simulated white noises, as a fraction of tau."""
 LOOPS = (("lqr", "exact"), ("lqr_raw", "raw"), ("lqg", "kalman"))

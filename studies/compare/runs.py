@@ -107,8 +107,9 @@ def compute_per_sample_ms(case: ComparisonCase, mc, end: float) -> float:
 
 
 def run_class(case: ComparisonCase, controller, kind: str, states: np.ndarray, end: float,
-              rng: np.random.Generator, keep: int = 0, progress=None):
-    """Every initial state under disturbance class ``kind``: a MonteCarloResult."""
+              rng: np.random.Generator, keep: int = 0, progress=None, executor=None):
+    """Every initial state under disturbance class ``kind``: a MonteCarloResult (on the worker
+    pool, or on ``executor``: the few MPC runs cost less than a pool's start-up)."""
     if kind not in CLASSES:
         raise ParameterError(f"run_class: kind must be one of {CLASSES}, got {kind!r}")
     count = states.shape[0]
@@ -116,7 +117,8 @@ def run_class(case: ComparisonCase, controller, kind: str, states: np.ndarray, e
                                 rng.integers(0, 2**62, size=count))
     return run_monte_carlo(factory(case, controller, disturbance(case, kind)),
                            judge_of(case, controller), samples,
-                           simulation_options(case, count, keep), progress, f"{case.name} {kind}")
+                           simulation_options(case, count, keep), progress, f"{case.name} {kind}",
+                           executor)
 
 
 def search_worst(case: ComparisonCase, controller, state: np.ndarray, end: float,

@@ -1,4 +1,4 @@
-"""Which controller, when? The two-stage LQR against ABCD on the same tube, under the same w.
+"""Which controller, when? The two-stage LQR, MPC, LQG and ABCD on the same tube, under the same w.
 
 For the paper's disturbed pendulum and unicycle tube cases (``studies.bench.abcd``),
 the cart-pole of ``cart_pole.sdf`` in the beyond study's 4-D tube over the end
@@ -18,6 +18,13 @@ Each ABCD design runs in a fresh process for its time and peak memory
 with the resident memory it adds; each controller's guarantee is stated: ABCD's
 winning set, certified ball and ``verify_controller`` result, the LQR's
 sampled region of attraction; each abstraction gets its synthesis diagnostics.
+
+On the pendulum and cart-pole cases two more: the MPC tracker of
+``studies.compare.mpc`` (from the first few initial states: a QP every sample) runs
+every class and the worst-case search like the others; and the noisy loops of
+``studies.compare.output_feedback`` (the tracker on the exact state, on the raw partial
+measurements, LQG) run from the same initial states under the same noise seeds, with a
+table, an estimation-error figure against the predicted 3-sigma band and its check.
 
 Checks: every ABCD run from a winning initial state, under every class and
 the worst case found, meets its guarantee (the goal, in the tube at every
@@ -83,10 +90,12 @@ from studies.harness.cli import study_main
 from studies.harness.config import StudyConfig
 from studies.harness.results import StudyResult
 from systems.abcd import Controller
+from systems.executors import InProcessExecutor
 from systems.lqr import TwoStageTracker
 
 NAME = "compare"
-TITLE = "Which controller, when? Two-stage LQR against ABCD under the same disturbances"
+TITLE = ("Which controller, when? Two-stage LQR, LQG, MPC and ABCD under the same "
+         "disturbances")
 
 SIZES = {
     True: RunSizes(runs=8, worst_starts=1, roa_samples=8, roa_steps=3,
@@ -117,12 +126,14 @@ consistent Gaussian error) at this fraction of the points at least."""
 def run(config: StudyConfig) -> StudyResult:
     result = StudyResult(NAME, TITLE)
     result.summary = (
-        "Which controller, when: the saturated two-stage LQR tracker against the abstraction "
-        "controllers on the same tubes (disturbed pendulum, unicycle, cart-pole), from the "
-        "same initial states under the same disturbance classes (none, uniform, vertex, a "
-        "searched worst case). One judge scores every run: in the tube at every sample and "
-        "integration step, goal reached, tracking error and effort; beside each design's cost "
-        "and the guarantee it claims.")
+        "Which controller, when: the saturated two-stage LQR tracker, the MPC tracker (input "
+        "box hard, tube soft) and the abstraction controllers on the same tubes (disturbed "
+        "pendulum, unicycle, cart-pole of cart_pole.sdf), from the same initial states under "
+        "the same disturbance classes (none, uniform, vertex, a searched worst case); and, on "
+        "partial noisy measurements, the LQR on the exact state, on the raw measurements and "
+        "LQG, under the same noise seeds. One judge scores every run: in the tube at every "
+        "sample and integration step, goal reached, tracking error, effort and compute per "
+        "sample; beside each design's cost and the guarantee it claims.")
     directory = config.study_dir(NAME)
     sizes = SIZES[config.quick]
     tables = {"runs": [], "worst": [], "designs": [], "diagnostics": [], "noisy": []}
@@ -158,10 +169,11 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
     for c, (controller_name, controller) in enumerate(controllers.items()):
         kept = None
         count = MPC_RUNS[config.quick] if controller_name == MPC else states.shape[0]
+        executor = InProcessExecutor() if controller_name == MPC else None
         for kind in CLASSES:
             mc = run_class(case, controller, kind, states[:count], end, config.rng(
                 stream + 1 + kind_index(kind)), FIGURE_RUNS if kind == "vertex" else 0,
-                config.progress)
+                config.progress, executor)
             tables["runs"].append(run_row(name, controller_name, kind, mc, abcd_wins[:count],
                                           compute_per_sample_ms(case, mc, end)))
             _check_abcd(result, case, controller_name, kind, mc, values)
@@ -195,7 +207,7 @@ def _noisy(case, states, end, config: StudyConfig, directory, result: StudyResul
     """The three noisy loops of ``studies.compare.output_feedback``: rows, figure, checks."""
     lqg = design_case_lqg(case)
     runs = run_noisy(case, lqg, states, end, config.rng(stream), states.shape[0],
-                     config.progress)
+                     config.progress, InProcessExecutor())
     kalman = runs["lqg"]
     tables["noisy"] += noisy_rows(case, runs, end, rms_estimation_error(case, kalman, end))
     result.figures.append(estimation_figure(case, lqg, kalman, end, directory))

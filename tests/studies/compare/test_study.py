@@ -223,11 +223,13 @@ def test_compare_quick_writes_the_report_section(tmp_path):
     assert result.passed, [c for c in result.checks if not c.passed]
     assert_replays_recorded(result, tmp_path / compare.NAME, 3)
     titles = [t.title for t in result.tables]
-    assert titles[0].startswith("LQR against ABCD") and len(titles) == 7  # 4 before the split
+    assert titles[0].startswith("LQR, MPC and ABCD") and len(titles) == 8  # 5 before the split
     assert all(len(t.columns) <= MAX_COLUMNS for t in result.tables)
     runs = merge_records(result.tables[:2])
     controllers = {row["controller"] for row in runs}
-    assert {"lqr_paper", "lqr_beyond", "lqr_bryson", "abcd", "abcd_inter"} <= controllers
+    assert {"lqr_paper", "lqr_beyond", "lqr_bryson", "abcd", "abcd_inter", "mpc"} <= controllers
+    assert {row["case"] for row in runs if row["controller"] == "mpc"} == {"pendulum_w", CART_POLE}
+    assert all(row["compute per sample ms"] > 0 for row in runs)
     assert {row["case"] for row in runs} == {"pendulum_w", "unicycle_w", CART_POLE}
     assert {row["disturbance"] for row in runs} == {"none", "uniform", "vertex"}
     assert "max |u|" in runs[0] and "reach goal" in runs[0]
@@ -236,7 +238,11 @@ def test_compare_quick_writes_the_report_section(tmp_path):
     assert all(row["evaluations"] > 0  # searched, never below w = 0
                and row["worst badness found"] >= row["badness with w = 0"] for row in worst)
     assert any("guarantee" in c.name for c in result.checks)
-    assert all(path.exists() for path, _ in result.figures) and len(result.figures) == 3
+    assert all(path.exists() for path, _ in result.figures) and len(result.figures) == 5
+    noisy = result.tables[-1].to_records()
+    assert titles[-1].startswith("Under noise") and {(r["case"], r["controller"]) for r in noisy} \
+        == {(c, k) for c in ("pendulum_w", CART_POLE) for k in ("lqr", "lqr_raw", "lqg")}
+    assert any("3-sigma band" in c.name for c in result.checks)
     markdown = write_markdown([result], environment_metadata(0), tmp_path).read_text()
     assert f"## {compare.TITLE}" in markdown
     for title in titles:
