@@ -21,7 +21,7 @@ from systems.mpc import MpcDesign, MpcOptions, design_mpc
 from systems.trajopt.catalog import cart_pole_track_constraint
 
 MPC = "mpc"
-MPC_CASES = {"pendulum_w": 20, "pendulum_w_connected": 20, "cart_pole_w": 30}
+MPC_CASES = {"pendulum_w": 20, "cart_pole_w": 30}
 """The cases with an MPC, and its horizon H in samples."""
 MPC_RUNS = {True: 3, False: 8}
 """Initial states of the MPC's runs (quick, full): the first of the case's."""

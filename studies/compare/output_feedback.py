@@ -16,8 +16,9 @@ same noise seeds (``diagrams.lqg_loop``: one seed draws the same w in each):
   they come and the reference for the rest: what the filter is worth;
 - ``lqg`` (x̂): the tracker on the two-stage Kalman filter's estimate.
 
-The tube judge scores every run as it scores the other controllers; the LQG's
-estimation error is read from its kept runs and drawn with its predicted 3-sigma band.
+The tube judge scores every run as it scores the other controllers; the estimation error
+of what the tracker acts on (x_raw, x̂) is read from the kept runs, the LQG's drawn with
+its predicted 3-sigma band.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ import numpy as np
 
 from diagrams.lqg_loop import LqgClosedLoopFactory, estimation_errors
 from diagrams.monte_carlo import MonteCarloSamples, run_monte_carlo
+from studies.compare.raw_measurement import RawMeasurementLoopFactory
 from studies.compare.runs import compute_per_sample_ms, simulation_options
 from studies.harness.results import Table
 from systems.estimation import (
@@ -48,7 +50,8 @@ standard deviation is sqrt(V / T), 0.01 (rad, m) for T = 0.01 s."""
 NOISE_INTERVAL_FRACTION = 0.5
 """Hold interval of the simulated white noises, as a fraction of tau."""
 LOOPS = (("lqr", "exact"), ("lqr_raw", "raw"), ("lqg", "kalman"))
-"""(row name, ``LqgClosedLoopFactory`` estimator) of the three noisy loops."""
+"""(row name, estimator) of the three noisy loops: ``LqgClosedLoopFactory``'s, the raw one
+by ``studies.compare.raw_measurement``."""
 BAND_POINTS = 40
 """Times of the estimation-error figure and of the 3-sigma check."""
 
@@ -96,9 +99,11 @@ def run_noisy(case, lqg, states: np.ndarray, end: float, rng: np.random.Generato
                                 rng.integers(0, 2**62, size=count))
     results = {}
     for name, estimator in LOOPS:
+        loop = RawMeasurementLoopFactory(case.plant, lqg) if estimator == "raw" else \
+            LqgClosedLoopFactory(case.plant, lqg, estimator)
         results[name] = run_monte_carlo(
-            LqgClosedLoopFactory(case.plant, lqg, estimator), case.judge(), samples,
-            simulation_options(case, count, keep if estimator == "kalman" else 0), progress,
+            loop, case.judge(), samples,
+            simulation_options(case, count, keep if estimator != "exact" else 0), progress,
             f"{case.name} noise {name}", executor)
     return results
 
@@ -115,15 +120,17 @@ def inside_band(case, lqg, kalman_runs, end: float) -> float:
     return float(np.mean(np.abs(errors) <= band[None]))
 
 
-def noisy_rows(case, results: dict, end: float, estimation_rms: float) -> list[list]:
+def noisy_rows(case, results: dict, end: float) -> list[list]:
+    """One row per loop; the estimation error of the kept runs (0 for the exact state)."""
     rows = []
-    for name, _ in LOOPS:
+    for name, estimator in LOOPS:
         mc = results[name]
+        estimation = 0.0 if estimator == "exact" else rms_estimation_error(case, mc, end)
         rows.append([case.name, name, mc.num_runs, float(np.mean(mc.metric("in_tube_dense") > 0)),
                      float(np.mean(mc.metric("reached_goal") > 0)), float(np.mean(mc.success)),
                      float(np.nanmedian(mc.metric("tracking_max"))),
                      float(np.nanmedian(mc.metric("effort"))),
-                     estimation_rms if name == "lqg" else float("nan"),
+                     estimation,
                      compute_per_sample_ms(case, mc, end)])
     return rows
 
@@ -147,8 +154,8 @@ def noisy_table(rows: list, quick: bool) -> Table:
              "cart position and angle) with v white. lqr: the two-stage tracker on the exact "
              "state; lqr_raw: on x_ref + C^+ (y - C x_ref); lqg: on the two-stage Kalman "
              "filter's estimate (prior P0 = diag(delta^2 / 3), the spread of the initial "
-             "states). Verdicts and tracking error as in the runs table; estimation error in "
-             "tube half-widths over the kept LQG runs.")
+             "states). Verdicts and tracking error as in the runs table; estimation error: of "
+             "what the tracker acts on (x_raw, x_hat), in tube half-widths.")
 
 
 def estimation_figure(case, lqg, kalman_runs, end: float, directory: Path) -> tuple[Path, str]:

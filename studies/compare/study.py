@@ -60,7 +60,6 @@ from studies.compare.output_feedback import (
     inside_band,
     noisy_rows,
     noisy_table,
-    rms_estimation_error,
     run_noisy,
 )
 from studies.compare.runs import (
@@ -209,7 +208,7 @@ def _noisy(case, states, end, config: StudyConfig, directory, result: StudyResul
     runs = run_noisy(case, lqg, states, end, config.rng(stream), states.shape[0],
                      config.progress, InProcessExecutor())
     kalman = runs["lqg"]
-    tables["noisy"] += noisy_rows(case, runs, end, rms_estimation_error(case, kalman, end))
+    tables["noisy"] += noisy_rows(case, runs, end)
     result.figures.append(estimation_figure(case, lqg, kalman, end, directory))
     inside = inside_band(case, lqg, kalman, end)
     result.check(f"{case.name} lqg: the estimation error stays inside its predicted 3-sigma "

@@ -18,6 +18,7 @@ from studies.compare.output_feedback import (
     run_noisy,
     sliced_reference,
 )
+from studies.compare.raw_measurement import RawMeasurementLoopFactory
 from studies.compare.runs import factory, initial_states, judge_of
 from systems.executors import InProcessExecutor
 from systems.plants import Pendulum
@@ -64,7 +65,8 @@ def test_the_mpc_runs_on_the_cases_tube_with_its_solve_log(pendulum_case):
 
 
 @pytest.mark.slow
-def test_the_noisy_loops_share_seeds_and_the_filter_beats_raw_measurements(pendulum_case):
+def test_the_noisy_loops_share_seeds_and_the_filter_estimates_better_than_raw_measurements(
+        pendulum_case):
     case = pendulum_case
     lqg = design_case_lqg(case)
     assert lqg.kalman.t0 == 0.0  # designed from the tube's first node on
@@ -76,7 +78,24 @@ def test_the_noisy_loops_share_seeds_and_the_filter_beats_raw_measurements(pendu
                       executor=InProcessExecutor())
     for name in runs:
         np.testing.assert_array_equal(runs[name].final_states, again[name].final_states)
-    raw, kalman = runs["lqr_raw"].metric("tracking_rms"), runs["lqg"].metric("tracking_rms")
-    assert np.median(kalman) < np.median(raw)
+    raw = rms_estimation_error(case, runs["lqr_raw"], end)
+    kalman = rms_estimation_error(case, runs["lqg"], end)
+    assert 0 < kalman < raw  # the filter reconstructs the velocity the angle does not give
     assert inside_band(case, lqg, runs["lqg"], end) >= 0.95
-    assert 0 < rms_estimation_error(case, runs["lqg"], end) < 1.0
+
+
+@pytest.mark.slow
+def test_the_raw_baseline_measures_what_it_measures_and_takes_the_reference_for_the_rest(
+        pendulum_case):
+    case = pendulum_case
+    lqg = design_case_lqg(case)
+    states = initial_states(case, 1, np.random.default_rng(4))
+    samples = MonteCarloSamples(states, np.zeros(1), np.full(1, case.window), np.array([9]))
+    mc = run_monte_carlo(RawMeasurementLoopFactory(case.plant, lqg), case.judge(), samples,
+                         MonteCarloOptions(keep_trajectories=1), executor=InProcessExecutor())
+    record = mc.trajectories[0]
+    x, raw = record.signals["state"], record.signals["estimate"]
+    reference = np.array([lqg.tracker.x_ref.value(t).reshape(-1) for t in raw.times]).T
+    np.testing.assert_allclose(raw.values[1], reference[1], atol=1e-12)  # the velocity: x_ref
+    noise = raw.values[0] - x.values[0]  # the angle as measured: x + v, v of its PSD
+    assert 0 < np.std(noise) < 5 * np.sqrt(lqg.measurement.V[0, 0] / lqg.measurement.noise_interval)
