@@ -7,7 +7,8 @@ tau (the abstraction's sampling time: the same sample-and-hold as ABCD), the inp
 hard, the tube |x - x_ref(s)| <= delta soft (``MpcOptions.deviation_bound``) and for
 the cart-pole the track |p| <= 1.5 m as a soft path constraint; Clarabel. Its runs are
 the expensive ones (a QP every sample), so it runs from the first ``MPC_RUNS`` initial
-states only, the same for every class.
+states only, the same for every class, and its worst-case search stops after fewer
+simulations (``MPC_WORST_EVALUATIONS``; the worst-case table counts them).
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ MPC_CASES = {"pendulum_w": 20, "cart_pole_w": 30}
 """The cases with an MPC, and its horizon H in samples."""
 MPC_RUNS = {True: 3, False: 8}
 """Initial states of the MPC's runs (quick, full): the first of the case's."""
+MPC_WORST_EVALUATIONS = {True: 12, False: 16}
+"""Simulations of the MPC's worst-case search (quick, full): fewer than the others'."""
 
 
 def mpc_path_constraints(case) -> tuple:

@@ -52,7 +52,14 @@ from studies.compare.cases import (
 )
 from studies.compare.designs import lqr_record, run_design_in_subprocess
 from studies.compare.figures import runs_figure
-from studies.compare.mpc import MPC, MPC_CASES, MPC_RUNS, design_case_mpc, mpc_guarantee
+from studies.compare.mpc import (
+    MPC,
+    MPC_CASES,
+    MPC_RUNS,
+    MPC_WORST_EVALUATIONS,
+    design_case_mpc,
+    mpc_guarantee,
+)
 from studies.compare.output_feedback import (
     NOISY_CASES,
     design_case_lqg,
@@ -160,6 +167,10 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
     if case.name in MPC_CASES:
         lqr_name = case.lqr_variants[0].name
         records[MPC], controllers[MPC] = design_case_mpc(case, controllers[lqr_name], lqr_name)
+        result.notes.append(
+            f"{case.name} mpc: {records[MPC]['note']}; it runs from the first "
+            f"{MPC_RUNS[config.quick]} initial states, its worst-case search stops after "
+            f"{MPC_WORST_EVALUATIONS[config.quick]} simulations (a QP every sample).")
     states = initial_states(case, sizes.runs, config.rng(stream))
     values = winning_values(controllers, states)
     end = horizon(case, {k: v[v >= 0] for k, v in values.items()})
@@ -177,7 +188,10 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
                                           compute_per_sample_ms(case, mc, end)))
             _check_abcd(result, case, controller_name, kind, mc, values)
             kept = mc if kind == "vertex" else kept
-        worst = _worst_cases(case, controller_name, controller, states, end, sizes,
+        searched = sizes if controller_name != MPC else dataclasses.replace(
+            sizes, worst=dataclasses.replace(
+                sizes.worst, max_evaluations=MPC_WORST_EVALUATIONS[config.quick]))
+        worst = _worst_cases(case, controller_name, controller, states, end, searched,
                              config.rng(stream + 10 + c), values, tables, result)
         panels[controller_name] = (kept, worst)
         tables["designs"].append(_design(case, controller_name, controller, records, end, sizes,
