@@ -33,7 +33,6 @@ from pydrake.systems.primitives import (
     Adder,
     ConstantVectorSource,
     LogVectorOutput,
-    MatrixGain,
     ZeroOrderHold,
 )
 
@@ -161,12 +160,12 @@ def _noise(builder: DiagramBuilder, covariance: np.ndarray, interval: float, nam
 
 
 def _measurement(builder: DiagramBuilder, lqg: LqgTracker, x_port, enabled: bool, hold: bool):
-    """y = C x + v; held on T_s for the raw baseline when the measurement is sampled."""
+    """y = h(x) + v; held on T_s for the raw baseline when the measurement is sampled."""
     model = lqg.measurement
     interval = model.sample_period if model.sampled else model.noise_interval
     v = _noise(builder, model.simulated_covariance(), interval, "measurement_noise", enabled)
-    output = builder.AddSystem(MatrixGain(model.C))
-    output.set_name("C")
+    output = builder.AddSystem(model.drake_system())
+    output.set_name("h")
     y = builder.AddSystem(Adder(2, model.num_outputs))
     y.set_name("measurement")
     builder.Connect(x_port, output.get_input_port(0))
@@ -201,6 +200,7 @@ class LqgClosedLoopFactory:
         self.lqg.tracker.check_plant(self.plant, self.allow_identity_mismatch)
 
     def build(self) -> LqgClosedLoop:
+        """The closed loop (called in each worker process)."""
         return build_lqg_closed_loop(self.plant, self.lqg, self.estimator, self.process_noise,
                                      self.measurement_noise, self.log_input, self.log_estimate,
                                      self.allow_identity_mismatch, self.log_measurement)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
-from systems.errors import DimensionError
+from systems.errors import DimensionError, ParameterError
 from systems.estimation.covariance import lyapunov
 from systems.estimation.estimator import (
     ESTIMATE_PORT,
@@ -63,10 +63,12 @@ class LqgTracker:
 
     @property
     def measurement(self) -> MeasurementModel:
+        """The filter's measurement model."""
         return self.kalman.measurement
 
     @property
     def process_noise(self) -> ProcessNoise:
+        """The filter's process noise."""
         return self.kalman.process_noise
 
     def check_plant(self, plant: Plant, allow_identity_mismatch: bool = False) -> None:
@@ -93,6 +95,9 @@ class LqgTracker:
         """
         one_of(estimator, "LqgTracker.controller_system estimator", ESTIMATORS)
         self.check_plant(plant)
+        if estimator == "raw" and not self.measurement.linear:
+            raise ParameterError("LqgTracker.controller_system: the raw-measurement baseline "
+                                 "needs a linear measurement y = C x + v; use 'kalman'")
         builder = DiagramBuilder()
         if estimator == "kalman":
             observer = builder.AddSystem(kalman_estimator_system(plant, self.kalman))
