@@ -3,7 +3,8 @@
 ``python -m studies.bench.mpc [--quick]`` runs the MPC tracker (``systems.mpc``) in
 closed loop on
 
-- the paper's pendulum swing-up (|u| <= 5, Q = diag(10, 1), R = 20), H = 20,
+- the paper's pendulum swing-up (|u| <= 5, one collocation solve ending at u = 0;
+  Q = diag(10, 1), R = 20), H = 20,
   dt = 0.02 s; budget: median solve per sample <= 2 ms (issue 22);
 - the swing-up of Drake's ``cart_pole.sdf`` (|F| <= 80 N, the beyond study's weights,
   its reference's state box and the track |p| <= 1.5 m as a soft path constraint),
@@ -23,6 +24,7 @@ loaded machine); checked: every logged input inside the box, every run reaches t
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -44,6 +46,7 @@ from systems.lqr import TwoStageTrackerOptions, design_two_stage_tracker
 from systems.mpc import MpcOptions, design_mpc
 from systems.plants import Pendulum
 from systems.plants.cart_pole import cart_pole_sdf
+from systems.trajopt import CollocationOptions, solve_trajectory
 from systems.trajopt.catalog import (
     CART_POLE_SDF_FORCE_LIMIT,
     CART_POLE_SDF_TRACKER_WEIGHTS,
@@ -51,7 +54,7 @@ from systems.trajopt.catalog import (
     cart_pole_sdf_reference,
     cart_pole_sdf_swing_up,
     cart_pole_track_constraint,
-    paper_reference,
+    pendulum_swing_up,
 )
 
 NAME = "bench_mpc"
@@ -84,7 +87,8 @@ class Case:
 def cases() -> list[Case]:
     """The pendulum (H = 20, budget 2 ms) and the cart-pole (H = 30, budget 5 ms)."""
     pendulum = Pendulum(input_limit=INPUT_LIMIT)
-    reference = paper_reference("pendulum_swing_up")
+    reference = solve_trajectory(dataclasses.replace(pendulum_swing_up(), final_input=np.zeros(
+        1)), CollocationOptions())
     tracker = design_two_stage_tracker(pendulum, reference, TwoStageTrackerOptions(
         Q=np.diag([10.0, 1.0]), R=np.array([[20.0]])))
     cart = cart_pole_sdf(CART_POLE_SDF_FORCE_LIMIT)

@@ -24,9 +24,9 @@ from systems.trajopt.catalog import cart_pole_track_constraint
 MPC = "mpc"
 MPC_CASES = {"pendulum_w": 20, "cart_pole_w": 30}
 """The cases with an MPC, and its horizon H in samples."""
-MPC_RUNS = {True: 3, False: 8}
+MPC_RUNS = {True: 3, False: 5}
 """Initial states of the MPC's runs (quick, full): the first of the case's."""
-MPC_WORST_EVALUATIONS = {True: 12, False: 16}
+MPC_WORST_EVALUATIONS = {True: 12, False: 12}
 """Simulations of the MPC's worst-case search (quick, full): fewer than the others'."""
 
 

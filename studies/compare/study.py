@@ -121,7 +121,7 @@ in eight states of its first node box, so its 'where abcd wins x0' column needs 
 FIGURE_RUNS = 12
 """Runs per controller drawn in the figures."""
 
-NOISY_RUNS = {True: 8, False: 20}
+NOISY_RUNS = {True: 8, False: 12}
 """Initial states (the first of the case's) of the three noisy loops (quick, full)."""
 
 BAND_FRACTION = 0.95
