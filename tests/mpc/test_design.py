@@ -9,7 +9,7 @@ from pydrake.systems.primitives import LinearSystem
 from systems.mpc import MpcOptions, design_mpc, zero_order_hold
 from systems.mpc.design import linearized_path, matrix_exponential
 from systems.plants.cart_pole import cart_pole_sdf
-from systems.trajopt.catalog import cart_pole_track_constraint
+from systems.trajopt.catalog import cart_pole_sdf_swing_up, cart_pole_track_constraint
 
 
 def test_zero_order_hold_equals_drakes_discretization():
@@ -78,3 +78,12 @@ def test_path_constraint_linearization_matches_finite_differences():
             fd = (track.evaluate(X[k] + e, U[k]) - track.evaluate(X[k] - e, U[k]))[0] / (2 * h)
             assert np.isclose(hx[k, 0, i], fd, atol=1e-6)
     np.testing.assert_array_equal(hu, 0.0)
+
+
+def test_options_for_a_problem_take_its_state_box_and_path_constraints():
+    plant = cart_pole_sdf()
+    problem = cart_pole_sdf_swing_up(plant, False)
+    track = cart_pole_track_constraint()
+    options = MpcOptions.for_problem(problem, 0.02, 30, path_constraints=(track,))
+    assert options.state_box is problem.state_box and options.horizon == 30
+    assert options.path_constraints == tuple(problem.path_constraints) + (track,)
