@@ -22,8 +22,9 @@ from systems.mpc import MpcDesign, MpcOptions, design_mpc
 from systems.trajopt.catalog import cart_pole_track_constraint
 
 MPC = "mpc"
-MPC_CASES = {"pendulum_w": 20, "cart_pole_w": 30}
-"""The cases with an MPC, and its horizon H in samples."""
+MPC_CASES = {"pendulum_w": 20, "cart_pole_w": 10}
+"""The cases with an MPC, and its horizon H in samples (the cart-pole's 10 samples of tau are
+0.4 s, twice its tube's window; the benchmark measures H = 30 at dt = 0.02 s)."""
 MPC_RUNS = {True: 3, False: 5}
 """Initial states of the MPC's runs (quick, full): the first of the case's."""
 MPC_WORST_EVALUATIONS = {True: 12, False: 12}
