@@ -23,4 +23,5 @@ STUDIES: list[tuple[str, str]] = [
     ("bench_abcd", "studies.bench.abcd"),
     ("bench_plants", "studies.bench.plants"),
     ("bench_certificates", "studies.bench.certificates"),
+    ("bench_mpc", "studies.bench.mpc"),
 ]

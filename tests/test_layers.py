@@ -8,7 +8,8 @@ The layers, lowest first (a module may import its own layer and the ones below):
     plants         systems.plants
     trajopt        systems.trajopt
     lqr | abcd     systems.lqr, systems.abcd (side by side: neither imports the other)
-    estimation     systems.estimation (output feedback: builds on systems.lqr)
+    estimation|mpc systems.estimation (output feedback), systems.mpc (MPC): both build on
+                   systems.lqr, side by side
     certificates   systems.certificates (certified regions of the LQR's designs)
     diagrams       diagrams
     studies        studies
@@ -38,6 +39,7 @@ LAYERS = {
     "systems.trajopt": 2,
     "systems.lqr": 3,
     "systems.abcd": 3,
+    "systems.mpc": 3.5,
     "systems.estimation": 3.5,
     "systems.certificates": 3.5,
     "diagrams": 4,

@@ -3,9 +3,9 @@
 
 import sys
 
-from studies.bench import abcd, certificates, monte_carlo, plants, trajopt
+from studies.bench import abcd, certificates, monte_carlo, mpc, plants, trajopt
 
-BENCHMARKS = (trajopt, monte_carlo, abcd, plants, certificates)
+BENCHMARKS = (trajopt, monte_carlo, abcd, plants, certificates, mpc)
 
 
 def main(argv=None) -> int:

@@ -1,4 +1,4 @@
-"""Which controller, when? The two-stage LQR against ABCD on the same tube, under the same w.
+"""Which controller, when? The two-stage LQR, MPC, LQG and ABCD on the same tube, under the same w.
 
 For the paper's disturbed pendulum and unicycle tube cases (``studies.bench.abcd``),
 the cart-pole of ``cart_pole.sdf`` in the beyond study's 4-D tube over the end
@@ -18,6 +18,13 @@ Each ABCD design runs in a fresh process for its time and peak memory
 with the resident memory it adds; each controller's guarantee is stated: ABCD's
 winning set, certified ball and ``verify_controller`` result, the LQR's
 sampled region of attraction; each abstraction gets its synthesis diagnostics.
+
+On the pendulum and cart-pole cases two more: the MPC tracker of
+``studies.compare.mpc`` (from the first few initial states: a QP every sample) runs
+every class and the worst-case search like the others; and the noisy loops of
+``studies.compare.output_feedback`` (the tracker on the exact state, on the raw partial
+measurements, LQG) run from the same initial states under the same noise seeds, with a
+table, an estimation-error figure against the predicted 3-sigma band and its check.
 
 Checks: every ABCD run from a winning initial state, under every class and
 the worst case found, meets its guarantee (the goal, in the tube at every
@@ -45,9 +52,27 @@ from studies.compare.cases import (
 )
 from studies.compare.designs import lqr_record, run_design_in_subprocess
 from studies.compare.figures import runs_figure
+from studies.compare.mpc import (
+    MPC,
+    MPC_CASES,
+    MPC_RUNS,
+    MPC_WORST_EVALUATIONS,
+    design_case_mpc,
+    mpc_guarantee,
+)
+from studies.compare.output_feedback import (
+    NOISY_CASES,
+    design_case_lqg,
+    estimation_figure,
+    inside_band,
+    noisy_rows,
+    noisy_table,
+    run_noisy,
+)
 from studies.compare.runs import (
     CLASSES,
     RunSizes,
+    compute_per_sample_ms,
     horizon,
     initial_states,
     lqr_region_of_attraction,
@@ -71,10 +96,12 @@ from studies.harness.cli import study_main
 from studies.harness.config import StudyConfig
 from studies.harness.results import StudyResult
 from systems.abcd import Controller
+from systems.executors import InProcessExecutor
 from systems.lqr import TwoStageTracker
 
 NAME = "compare"
-TITLE = "Which controller, when? Two-stage LQR against ABCD under the same disturbances"
+TITLE = ("Which controller, when? Two-stage LQR, LQG, MPC and ABCD under the same "
+         "disturbances")
 
 SIZES = {
     True: RunSizes(runs=8, worst_starts=1, roa_samples=8, roa_steps=3,
@@ -94,19 +121,28 @@ in eight states of its first node box, so its 'where abcd wins x0' column needs 
 FIGURE_RUNS = 12
 """Runs per controller drawn in the figures."""
 
+NOISY_RUNS = {True: 8, False: 12}
+"""Initial states (the first of the case's) of the three noisy loops (quick, full)."""
+
+BAND_FRACTION = 0.95
+"""The LQG's estimation error must lie inside its predicted 3-sigma band (99.7 % for a
+consistent Gaussian error) at this fraction of the points at least."""
+
 
 def run(config: StudyConfig) -> StudyResult:
     result = StudyResult(NAME, TITLE)
     result.summary = (
-        "Which controller, when: the saturated two-stage LQR tracker against the abstraction "
-        "controllers on the same tubes (disturbed pendulum, unicycle, cart-pole), from the "
-        "same initial states under the same disturbance classes (none, uniform, vertex, a "
-        "searched worst case). One judge scores every run: in the tube at every sample and "
-        "integration step, goal reached, tracking error and effort; beside each design's cost "
-        "and the guarantee it claims.")
+        "Which controller, when: the saturated two-stage LQR tracker, the MPC tracker (input "
+        "box hard, tube soft) and the abstraction controllers on the same tubes (disturbed "
+        "pendulum, unicycle, cart-pole of cart_pole.sdf), from the same initial states under "
+        "the same disturbance classes (none, uniform, vertex, a searched worst case); and, on "
+        "partial noisy measurements, the LQR on the exact state, on the raw measurements and "
+        "LQG, under the same noise seeds. One judge scores every run: in the tube at every "
+        "sample and integration step, goal reached, tracking error, effort and compute per "
+        "sample; beside each design's cost and the guarantee it claims.")
     directory = config.study_dir(NAME)
     sizes = SIZES[config.quick]
-    tables = {"runs": [], "worst": [], "designs": [], "diagnostics": []}
+    tables = {"runs": [], "worst": [], "designs": [], "diagnostics": [], "noisy": []}
     names = CASE_NAMES[config.quick]
     for i, name in enumerate(names):
         runs = CASE_RUNS.get(name, {}).get(config.quick, sizes.runs)
@@ -115,7 +151,8 @@ def run(config: StudyConfig) -> StudyResult:
         config.report("compare cases", i + 1, len(names))
     result.tables += [*runs_table(tables["runs"], config.quick),
                       *worst_table(tables["worst"], sizes.worst), design_table(tables["designs"]),
-                      *diagnostics_table(tables["diagnostics"])]
+                      *diagnostics_table(tables["diagnostics"]),
+                      noisy_table(tables["noisy"], config.quick)]
     return result
 
 
@@ -127,6 +164,13 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
     for controller in case.controllers:
         records[controller], controllers[controller] = designed(
             case, controller, config, directory / "designs", reference_path)
+    if case.name in MPC_CASES:
+        lqr_name = case.lqr_variants[0].name
+        records[MPC], controllers[MPC] = design_case_mpc(case, controllers[lqr_name], lqr_name)
+        result.notes.append(
+            f"{case.name} mpc: {records[MPC]['note']}; it runs from the first "
+            f"{MPC_RUNS[config.quick]} initial states, its worst-case search stops after "
+            f"{MPC_WORST_EVALUATIONS[config.quick]} simulations (a QP every sample).")
     states = initial_states(case, sizes.runs, config.rng(stream))
     values = winning_values(controllers, states)
     end = horizon(case, {k: v[v >= 0] for k, v in values.items()})
@@ -134,23 +178,33 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
     panels = {}
     for c, (controller_name, controller) in enumerate(controllers.items()):
         kept = None
+        count = MPC_RUNS[config.quick] if controller_name == MPC else states.shape[0]
+        executor = InProcessExecutor() if controller_name == MPC else None
         for kind in CLASSES:
-            mc = run_class(case, controller, kind, states, end, config.rng(stream + 1 + kind_index(
-                kind)), FIGURE_RUNS if kind == "vertex" else 0, config.progress)
-            tables["runs"].append(run_row(name, controller_name, kind, mc, abcd_wins))
+            mc = run_class(case, controller, kind, states[:count], end, config.rng(
+                stream + 1 + kind_index(kind)), FIGURE_RUNS if kind == "vertex" else 0,
+                config.progress, executor)
+            tables["runs"].append(run_row(name, controller_name, kind, mc, abcd_wins[:count],
+                                          compute_per_sample_ms(case, mc, end)))
             _check_abcd(result, case, controller_name, kind, mc, values)
             kept = mc if kind == "vertex" else kept
-        worst = _worst_cases(case, controller_name, controller, states, end, sizes,
+        searched = sizes if controller_name != MPC else dataclasses.replace(
+            sizes, worst=dataclasses.replace(
+                sizes.worst, max_evaluations=MPC_WORST_EVALUATIONS[config.quick]))
+        worst = _worst_cases(case, controller_name, controller, states, end, searched,
                              config.rng(stream + 10 + c), values, tables, result)
         panels[controller_name] = (kept, worst)
         tables["designs"].append(_design(case, controller_name, controller, records, end, sizes,
-                                         config.rng(stream + 20 + c)))
+                                         config.rng(stream + 20 + c), kept))
         if case.abcd_variant(controller_name):
             tables["diagnostics"].append(diagnostics_row(name, controller_name,
                                                          records[controller_name]))
             _check_design(result, name, controller_name, records[controller_name])
     _check_follows(result, case, records, controllers)
     result.figures.append(runs_figure(case, panels, directory))
+    if name in NOISY_CASES:
+        _noisy(case, states[:NOISY_RUNS[config.quick]], end, config, directory, result, tables,
+               stream + 30)
     runs = [(label, kept.trajectories[0]) for label, (kept, _) in panels.items()
             if kept is not None and kept.trajectories]
     record_safely(result, lambda: animate_runs(
@@ -159,6 +213,24 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
         f"{name}: the same first initial state under vertex w, one run per controller",
         [label for label, _ in runs]))
     (directory / f"{name}_designs.json").write_text(json.dumps(records, indent=2))
+
+
+def _noisy(case, states, end, config: StudyConfig, directory, result: StudyResult, tables: dict,
+           stream: int) -> None:
+    """The three noisy loops of ``studies.compare.output_feedback``: rows, figure, checks."""
+    lqg = design_case_lqg(case)
+    runs = run_noisy(case, lqg, states, end, config.rng(stream), states.shape[0],
+                     config.progress, InProcessExecutor())
+    kalman = runs["lqg"]
+    tables["noisy"] += noisy_rows(case, runs, end)
+    result.figures.append(estimation_figure(case, lqg, kalman, end, directory))
+    inside = inside_band(case, lqg, kalman, end)
+    result.check(f"{case.name} lqg: the estimation error stays inside its predicted 3-sigma "
+                 f"band (at >= {BAND_FRACTION:.0%} of the run x state x time points)",
+                 inside >= BAND_FRACTION, f"{inside:.1%} inside")
+    result.check(f"{case.name}: every noisy loop finished (lqr, lqr_raw, lqg)",
+                 all(mc.num_errors == 0 for mc in runs.values()),
+                 ", ".join(f"{k}: {mc.num_errors} errors" for k, mc in runs.items()))
 
 
 def designed(case, controller: str, config: StudyConfig, directory, reference_path):
@@ -231,9 +303,12 @@ def _check_abcd(result, case, controller_name, kind, mc, values) -> None:
                  "state meets the guarantee", bool(np.all(ok[wins])), detail)
 
 
-def _design(case, controller_name, controller, records, end, sizes, rng) -> list:
+def _design(case, controller_name, controller, records, end, sizes, rng, vertex_runs) -> list:
     record = records[controller_name]
     center = case.tube.node_states[0]
+    if controller_name == MPC:
+        return design_row(case.name, controller_name, record, mpc_guarantee(vertex_runs),
+                          float("nan"), "none")
     if case.abcd_variant(controller_name):
         radius = winning_ball_radius(controller, center)
         initial = (f"V(x_ref(t0)) = {record['initial_value']}" if record["initial_wins"]
