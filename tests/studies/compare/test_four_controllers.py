@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from diagrams.disturbance import BoundedDisturbance
+from diagrams.lqg_loop import LqgClosedLoopFactory
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
 from diagrams.mpc_loop import MpcClosedLoopFactory
 from studies.compare.cases import comparison_case
@@ -18,7 +19,6 @@ from studies.compare.output_feedback import (
     run_noisy,
     sliced_reference,
 )
-from studies.compare.raw_measurement import RawMeasurementLoopFactory
 from studies.compare.runs import factory, initial_states, judge_of
 from systems.executors import InProcessExecutor
 from systems.plants import Pendulum
@@ -91,7 +91,7 @@ def test_the_raw_baseline_measures_what_it_measures_and_takes_the_reference_for_
     lqg = design_case_lqg(case)
     states = initial_states(case, 1, np.random.default_rng(4))
     samples = MonteCarloSamples(states, np.zeros(1), np.full(1, case.window), np.array([9]))
-    mc = run_monte_carlo(RawMeasurementLoopFactory(case.plant, lqg), case.judge(), samples,
+    mc = run_monte_carlo(LqgClosedLoopFactory(case.plant, lqg, "raw"), case.judge(), samples,
                          MonteCarloOptions(keep_trajectories=1), executor=InProcessExecutor())
     record = mc.trajectories[0]
     x, raw = record.signals["state"], record.signals["estimate"]
