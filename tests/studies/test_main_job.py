@@ -23,7 +23,8 @@ from studies.harness.report import README_BEGIN, README_END
 from studies.harness.run_directory import LATEST, MARKER
 from systems.executors import ExecutorOptions
 
-TIMING_COLUMNS = ("wall [s]", "per run [ms]", "stage-2 Riccati [s]")  # differ from run to run
+TIMING_COLUMNS = ("wall [s]", "per run [ms]", "stage-2 Riccati [s]", "goal [s]",
+                  "funnel [s]")  # differ from run to run
 
 FAKE_STUDIES = textwrap.dedent('''
     import os
