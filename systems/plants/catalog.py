@@ -6,8 +6,8 @@ the like), so a name never stands for two models. ``make_plant(name,
 **limits)`` builds one. The paper's plants (pendulum, 3-state system,
 unicycle), SCOTS's vehicle, the cart-pole twice (textbook equations;
 Drake's ``cart_pole.sdf``), Drake's acrobot twice (``AcrobotPlant``,
-``Acrobot.urdf``), Drake's quadrotor, a 4-D double integrator with drag and
-a 5-D kinematic car.
+``Acrobot.urdf``), Drake's quadrotor, a 4-D double integrator with drag,
+a 5-D kinematic car and the Goddard rocket.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from systems.errors import ParameterError
 from systems.plants.acrobot import acrobot_system, acrobot_urdf
 from systems.plants.cart_pole import cart_pole_sdf, cartpole
 from systems.plants.double_integrator_drag import double_integrator_drag
+from systems.plants.goddard import goddard_rocket
 from systems.plants.kinematic_car import kinematic_car
 from systems.plants.nonlinear3d import Nonlinear3D
 from systems.plants.pendulum import Pendulum
@@ -38,6 +39,7 @@ PLANTS: dict[str, Callable[..., Plant]] = {
     "quadrotor": quadrotor,
     "double_integrator_drag": double_integrator_drag,
     "kinematic_car_5d": kinematic_car,
+    "goddard_rocket": goddard_rocket,
 }
 """Name -> constructor; the name is the built plant's ``Plant.name``."""
 

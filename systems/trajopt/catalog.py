@@ -220,3 +220,30 @@ def cart_pole_sdf_reference(plant: Plant, starts: int, workers: int):
     """
     return solve_multistart(cart_pole_sdf_swing_up(plant, False), CART_POLE_SDF_REFERENCE_OPTIONS,
                             MultiStartOptions(starts=starts, seed=0, workers=workers))
+
+
+GODDARD_SEGMENTS = 40
+GODDARD_INPUT_WEIGHT = 1e-4
+"""R of the Goddard problem: a small penalty on T^2 that picks one thrust on the singular arc
+(the pure problem has none: its optimal thrust is bang-singular-bang); it lowers the final
+altitude by less than 1e-4 (checked against COPS's optimum in tests/plants/test_goddard.py)."""
+GODDARD_ALTITUDE_TARGET = 1.1
+"""h_g above any reachable altitude: min (h(t_f) - h_g)^2 is then max h(t_f)."""
+
+
+def goddard_problem(plant: Plant, num_segments: int = GODDARD_SEGMENTS) -> TrajectoryProblem:
+    """The Goddard rocket's maximum altitude (``systems.plants.goddard``) as a problem.
+
+    Maximizing h(t_f) is stated as minimizing Q_f (h(t_f) - h_g)^2 with h_g =
+    ``GODDARD_ALTITUDE_TARGET`` unreachable (the same maximizer: the square is decreasing in
+    h(t_f) below h_g) plus the integral of R T^2 with R = ``GODDARD_INPUT_WEIGHT``; t_f is
+    free in [0.05, 0.5], x(0) = (1, 0, 1), m(t_f) >= m_f, the state in the plant's box.
+    """
+    from_state = np.array([1.0, 0.0, 1.0])
+    low, high = plant.state_box.lower, plant.state_box.upper
+    goal = Box([low[0], -1.0, low[2]], [2.0 * GODDARD_ALTITUDE_TARGET - low[0], 1.0, high[2]])
+    return TrajectoryProblem(
+        plant=plant, num_segments=num_segments, initial_state=from_state, goal_box=goal,
+        input_weight=np.array([[GODDARD_INPUT_WEIGHT]]),
+        final_state_weight=np.diag([1.0, 0.0, 0.0]), final_time_bounds=(0.05, 0.5),
+        final_time_guess=0.2, name="goddard_max_altitude")

@@ -4,6 +4,9 @@
 ``planar_arm4.urdf``: four links hanging from a fixed base, revolute joints about y with
 effort limits (nv = 4: the numeric route); ``cart_double_pendulum.urdf``: a force-driven
 cart carrying a double pendulum whose shoulder is actuated (nv = 3: both routes).
+``arm7.urdf``: a 7-joint arm welded to the world, every joint actuated with an effort limit
+(the numeric route); ``quadrotor.urdf``: one body with a floating base and four rotor frames
+(its rotors are added by :mod:`systems.plants.rotorcraft`).
 :func:`model_path` gives a file's path.
 """
 
