@@ -48,6 +48,15 @@ from systems.weights import validated_positive_semidefinite
 
 _log = logging.getLogger(__name__)
 
+STIFF_STEP = 0.1
+"""Largest RK4 step of the continuous filter Riccati equation times its measurement rate
+2 lambda_max(C P0 C' V^-1) (the step is cut to it at the start)."""
+RICCATI_HALVINGS = 6
+MAX_RICCATI_STEPS = 200_000
+"""RK4 steps along the reference beyond which the design refuses instead of integrating."""
+"""Times the continuous filter's RK4 step is halved when its Riccati equation diverges (a
+small V makes it stiff: its rate grows as P C' V^-1 C P) before the design fails."""
+
 GAIN_KNOT_SPACING = 0.01
 """Seconds between the knots of the cubic Hermite L(t) (the Riccati grid is finer)."""
 
@@ -71,8 +80,10 @@ class KalmanFilterOptions:
     check_observability : bool
         Run the rank tests (goal and reference); False only to study an unobservable case.
     riccati_step : float
-        RK4 step of the continuous filter Riccati equation, in seconds (the sampled filter
-        takes ``SUBSTEPS_PER_SAMPLE`` steps per sample period).
+        RK4 step of the continuous filter Riccati equation, in seconds; cut to ``STIFF_STEP``
+        over the measurement rate where that is smaller, and halved up to
+        ``RICCATI_HALVINGS`` times where the integration diverges (the sampled filter takes
+        ``SUBSTEPS_PER_SAMPLE`` steps per sample period).
     """
 
     P0: np.ndarray
@@ -225,22 +236,46 @@ def design_kalman_filter(plant: Plant, reference: Reference, measurement: Measur
     A_f = plant.jacobians(x_f, u_f)[0]
     C_f = measurement.jacobian(x_f)
     t0, t_f = reference.t0, reference.t_f
-    grid = _jacobian_grid(plant, reference, measurement, options.riccati_step)
-    C = measurement.C if measurement.linear else measurement.jacobians(
-        reference.state_trajectory().vector_values(np.minimum(grid.times, t_f)))
-    if options.check_observability:
-        check_observable_at_goal(plant, A_f, C_f)
-        check_observable_along(plant, grid, C)
     common = dict(measurement=measurement, process_noise=process_noise, initial_estimate=x_hat0,
                   P0=P0, t0=t0, t_f=t_f, x_f=x_f, u_f=u_f, A_f=A_f, C_f=C_f)
-    try:
-        if measurement.sampled:
-            return _sampled_design(grid, C, common, options.covariance_horizon, plant.name)
-        return _continuous_design(grid, C, common, options.covariance_horizon, plant.name)
-    except FloatingPointError as error:
-        raise SolverFailedError(f"the Kalman filter of {plant.name}: {error}; lower "
-                                "KalmanFilterOptions.riccati_step or raise V",
-                                status="riccati_diverged") from error
+    step = _riccati_step(options.riccati_step, measurement, C_f, P0)
+    if (t_f - t0) / step > MAX_RICCATI_STEPS:
+        raise SolverFailedError(
+            f"the Kalman filter of {plant.name}: its Riccati equation is too stiff to integrate "
+            f"({(t_f - t0) / step:.3g} RK4 steps of {step:.3g} s: P0 is large against V); raise "
+            "V (MeasurementModel) or lower KalmanFilterOptions.P0", status="riccati_stiff")
+    for halving in range(RICCATI_HALVINGS + 1):  # a stiff equation (small V) needs finer steps
+        grid = _jacobian_grid(plant, reference, measurement, step)
+        C = measurement.C if measurement.linear else measurement.jacobians(
+            reference.state_trajectory().vector_values(np.minimum(grid.times, t_f)))
+        if options.check_observability and halving == 0:
+            check_observable_at_goal(plant, A_f, C_f)
+            check_observable_along(plant, grid, C)
+        try:
+            if measurement.sampled:
+                return _sampled_design(grid, C, common, options.covariance_horizon, plant.name)
+            return _continuous_design(grid, C, common, options.covariance_horizon, plant.name)
+        except FloatingPointError as error:
+            if measurement.sampled or halving == RICCATI_HALVINGS:
+                raise SolverFailedError(
+                    f"the Kalman filter of {plant.name}: {error} (RK4 step {step:g} s); lower "
+                    "KalmanFilterOptions.riccati_step or raise V", status="riccati_diverged"
+                ) from error
+            _log.info("the filter Riccati equation of %s diverged with RK4 step %g s (%s); "
+                      "halving the step", plant.name, step, error)
+            step /= 2.0
+    raise AssertionError("unreachable")
+
+
+def _riccati_step(step: float, measurement: MeasurementModel, C, P0) -> float:
+    """``step``, or less where the measurement term makes the Riccati equation stiff: its rate
+    2 lambda_max(C P0 C' V^-1) times the step at most STIFF_STEP (RK4's error is then small)."""
+    if measurement.sampled:
+        return step
+    C = np.atleast_2d(C)
+    rate = 2.0 * float(np.max(np.abs(np.linalg.eigvals(
+        C @ P0 @ C.T @ np.linalg.inv(np.atleast_2d(measurement.V))))))
+    return step if rate * step <= STIFF_STEP else STIFF_STEP / rate
 
 
 def _jacobian_grid(plant: Plant, reference: Reference, measurement: MeasurementModel,

@@ -7,7 +7,7 @@ from pydrake.systems.analysis import DiscreteTimeApproximation
 from pydrake.systems.estimators import SteadyStateKalmanFilter
 from pydrake.systems.primitives import LinearSystem
 
-from systems.errors import DimensionError, MatrixConditionError
+from systems.errors import DimensionError, MatrixConditionError, SolverFailedError
 from systems.estimation import (
     KalmanFilterOptions,
     MeasurementModel,
@@ -124,3 +124,21 @@ def test_a_linear_h_given_as_a_function_gives_the_design_of_its_matrix():
             np.testing.assert_allclose(by_function.covariance(t), by_matrix.covariance(t),
                                        rtol=1e-12, atol=1e-15)
             np.testing.assert_allclose(by_function.gain(t), by_matrix.gain(t), rtol=1e-6)
+
+
+def test_a_stiff_riccati_equation_gets_finer_steps_and_keeps_its_closed_form():
+    """V small against P0: the first RK4 step (h lambda = 2 h P0 / V = 4) diverges; halved, the
+    covariance is the closed form again."""
+    a, w, v, p0 = -1.0, 1.0, 1e-4, 0.1
+    plant = scalar_plant(a)
+    options = KalmanFilterOptions([[p0]], riccati_step=0.002)
+    design = design_kalman_filter(plant, constant_reference(plant, 0.2),
+                                  MeasurementModel([[1.0]], [[v]]), ProcessNoise([[w]]), options)
+    for t in (0.001, 0.01, 0.1, 0.2):
+        exact = _hamiltonian_solution(np.array([[a]]), np.eye(1), np.array([[v]]),
+                                      np.array([[w]]), np.array([[p0]]), t)
+        np.testing.assert_allclose(design.covariance(t), exact, rtol=1e-5)
+    hopeless = KalmanFilterOptions([[1e4]], riccati_step=0.002)  # 2 P0 / V = 2e8 per second
+    with pytest.raises(SolverFailedError, match="too stiff.*raise V"):
+        design_kalman_filter(plant, constant_reference(plant, 0.2),
+                             MeasurementModel([[1.0]], [[v]]), ProcessNoise([[w]]), hopeless)
