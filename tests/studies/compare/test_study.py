@@ -7,10 +7,11 @@ from diagrams.abcd_loop import CellRegion
 from diagrams.monte_carlo.records import INPUT_SIGNAL, STATE_SIGNAL, LoggedSignal, RunRecord
 from studies import STUDIES
 from studies.compare import study as compare
-from studies.compare.cases import CART_POLE, AbcdVariant, comparison_case
+from studies.compare.cases import CART_POLE, CASE_NAMES, AbcdVariant, comparison_case
 from studies.compare.designs import design_record, lqr_record
 from studies.compare.judge import TubeJudge
 from studies.compare.lqr import design_lqr, shifted_tracker
+from studies.compare.output_feedback import NOISY_CASES
 from studies.compare.runs import winning_ball_radius
 from studies.compare.study import _check_follows
 from studies.compare.tables import design_row
@@ -238,10 +239,12 @@ def test_compare_quick_writes_the_report_section(tmp_path):
     assert all(row["evaluations"] > 0  # searched, never below w = 0
                and row["worst badness found"] >= row["badness with w = 0"] for row in worst)
     assert any("guarantee" in c.name for c in result.checks)
-    assert all(path.exists() for path, _ in result.figures) and len(result.figures) == 5
+    # one figure per case, and the estimation errors of each noisy case
+    assert all(path.exists() for path, _ in result.figures) and \
+        len(result.figures) == len(CASE_NAMES[True]) + len(NOISY_CASES)
     noisy = result.tables[-1].to_records()
     assert titles[-1].startswith("Under noise") and {(r["case"], r["controller"]) for r in noisy} \
-        == {(c, k) for c in ("pendulum_w", CART_POLE) for k in ("lqr", "lqr_raw", "lqg")}
+        == {(c, k) for c in NOISY_CASES for k in ("lqr", "lqr_raw", "lqg")}
     assert any("3-sigma band" in c.name for c in result.checks)
     markdown = write_markdown([result], environment_metadata(0), tmp_path).read_text()
     assert f"## {compare.TITLE}" in markdown
