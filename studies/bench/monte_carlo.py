@@ -43,6 +43,7 @@ from systems.errors import StudyCheckError
 from systems.executors import DASK, ExecutorOptions, InProcessExecutor, executor_kind, open_executor
 from systems.lqr.tracker import TwoStageTrackerOptions, design_two_stage_tracker
 from systems.plants import Pendulum, PendulumParameters
+from systems.process_pools import shutdown_process_pools
 from systems.trajopt.catalog import INPUT_LIMIT, paper_reference
 
 NAME = "bench_monte_carlo"
@@ -92,11 +93,25 @@ def _measure(factory, judge, samples, options: MonteCarloOptions, repeats: int, 
 
 
 def _startup(factory, judge, samples, method: str) -> float:
-    """Wall time of a 2-worker pool that builds the diagram and runs 2 samples."""
+    """Wall time of a new 2-worker pool that builds the diagram and runs 2 samples."""
+    shutdown_process_pools()  # a cold start: no pool kept from an earlier batch
     options = MonteCarloOptions(workers=2, chunk_size=1, start_method=method)
     start = time.perf_counter()
     run_monte_carlo(factory, judge, samples.take(0, 2), options)
     return time.perf_counter() - start
+
+
+def _reused(factory, judge, samples) -> float:
+    """Median wall time of the same 2-sample batch on the 2-worker pool kept from the last
+    batch (systems/process_pools.py): what each of a study's many small batches pays."""
+    options = MonteCarloOptions(workers=2, chunk_size=1)
+    run_monte_carlo(factory, judge, samples.take(0, 2), options)  # the pool is kept from here
+    walls = []
+    for _ in range(REPEATS):
+        start = time.perf_counter()
+        run_monte_carlo(factory, judge, samples.take(0, 2), options)
+        walls.append(time.perf_counter() - start)
+    return float(np.median(walls))
 
 
 def _summary(result, walls, executor=None) -> dict:
@@ -185,6 +200,7 @@ def run(config: StudyConfig) -> StudyResult:
     inline, inline_walls = _measure(factory, judge, samples, base, REPEATS, config.progress,
                                     InProcessExecutor())
     startup = {method: _startup(factory, judge, samples, method) for method in START_METHODS}
+    reused = _reused(factory, judge, samples)
     coarse, coarse_walls = _measure(factory, judge, samples,
                                     dataclasses.replace(base, accuracy=COARSE_ACCURACY), REPEATS,
                                     config.progress)
@@ -211,6 +227,8 @@ def run(config: StudyConfig) -> StudyResult:
         "dask_wall_over_local_2_workers": dask["summary"]["wall_s"] / float(np.median(two_walls)),
         "overhead_per_task": overhead,
         "pool_startup_s": startup,
+        "kept_pool_batch_s": reused,
+        "kept_pool_speedup": startup["forkserver"] / reused,
         "coarse_accuracy": {
             **_summary(coarse, coarse_walls), "accuracy": COARSE_ACCURACY,
             "same_success_flags": bool(np.array_equal(coarse.success, two.success)),
@@ -252,6 +270,8 @@ def _result(record, one, two, identical, path) -> StudyResult:
                        "per run [ms]", "success rate"], rows,
         note="pool start-up (2 workers, build + 2 runs): "
         + ", ".join(f"{m} {s:.3f} s" for m, s in record["pool_startup_s"].items())
+        + f"; the same batch on the pool kept from the last one {record['kept_pool_batch_s']:.3f} "
+        f"s ({record['kept_pool_speedup']:.1f}x faster than a new forkserver pool)"
         + f"; speed-up 2 vs 1 worker {record['speedup']:.2f}; target <= {TARGET_WALL_S} s for "
         f"1000 runs: {_target_text(record['meets_target'])}; "
         f"accuracy {COARSE_ACCURACY}: same success flags "
