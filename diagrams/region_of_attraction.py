@@ -8,7 +8,10 @@ numbers), so success is tested on the same directions at every radius.
 
 This is a sampled estimate, not a certificate: a radius is accepted when N
 samples converge, so the true inscribed region can be smaller. All start
-times of one bisection step run in one Monte-Carlo call, over its workers.
+times of one bisection step run together, over the Monte-Carlo workers, in
+two calls: the directions most likely to fail first (those that failed at a
+larger radius), then the rest only where those converged (``_Trials``); a
+start time's answer is the one all N runs would give.
 """
 
 from __future__ import annotations
@@ -120,23 +123,13 @@ def estimate_radii(
     directions = np.stack([offsets_in_region(rng, count, n, 1.0, options.region)
                            for _ in starts])
     seeds = rng.integers(0, 2**62, size=(starts.size, count))
-    centres = reference.x(starts).T
+    trials = _Trials(factory, judge, reference, starts, directions, seeds,
+                     reference.t_f + options.settle_time, monte_carlo, executor)
     accepted = np.zeros(starts.size)
     rejected = np.full(starts.size, np.inf)
     trial = np.full(starts.size, options.radius_upper)
-    runs, wall = 0, 0.0
     for step in range(options.bisection_steps + 1):
-        samples = MonteCarloSamples(
-            initial_states=(centres[:, None, :] + trial[:, None, None] * directions)
-            .reshape(-1, n),
-            start_times=np.repeat(starts, count),
-            end_times=np.full(starts.size * count, reference.t_f + options.settle_time),
-            seeds=seeds.reshape(-1),
-        )
-        result = run_monte_carlo(factory, judge, samples, monte_carlo, executor=executor)
-        runs += len(samples)
-        wall += result.wall_s
-        all_converged = result.success.reshape(starts.size, count).all(axis=1)
+        all_converged = trials.all_converge(trial)
         accepted = np.where(all_converged, trial, accepted)
         rejected = np.where(all_converged, rejected, np.minimum(rejected, trial))
         if np.isinf(rejected).all():
@@ -145,7 +138,61 @@ def estimate_radii(
         trial = 0.5 * (accepted + upper)
         if progress is not None:
             progress(label, step + 1, options.bisection_steps + 1)
+    runs, wall = trials.runs, trials.wall_s
     if progress is not None:
         progress(label, options.bisection_steps + 1, options.bisection_steps + 1)
     return RadiusEstimates(start_times=starts, radii=accepted, rejected=rejected, runs=runs,
                            wall_s=wall)
+
+
+FIRST_PROBES = 8
+"""Samples per start time run first at a radius when none of its directions has failed yet."""
+
+
+class _Trials:
+    """"Do all N samples converge at radius r(t')?", for every start time t' at once.
+
+    The answer needs every sample only where it is yes: a start time is rejected by its first
+    failing sample. So each trial runs in two Monte-Carlo calls: first, per start time, the
+    directions that failed at an earlier (larger) radius, or the first ``FIRST_PROBES`` if none
+    has; then the other directions of only those start times where all of the first converged.
+    Each sample keeps its direction and seed, so the decisions are those of running all N.
+    """
+
+    def __init__(self, factory, judge, reference, starts, directions, seeds, end_time,
+                 monte_carlo, executor):
+        self.factory, self.judge, self.monte_carlo = factory, judge, monte_carlo
+        self.executor, self.end_time = executor, end_time
+        self.starts, self.directions, self.seeds = starts, directions, seeds
+        self.centres = reference.x(starts).T
+        self.failed_before = np.zeros(seeds.shape, dtype=bool)
+        self.runs, self.wall_s = 0, 0.0
+
+    def all_converge(self, radius: np.ndarray) -> np.ndarray:
+        """(T,) bool: every direction of start time i converges from radius[i]."""
+        first = self.failed_before.copy()
+        first[~first.any(axis=1), :FIRST_PROBES] = True
+        converged = np.ones(self.starts.size, dtype=bool)
+        for chosen in (first, ~first):
+            chosen = chosen & converged[:, None]
+            group, k = np.nonzero(chosen)
+            if group.size == 0:
+                continue
+            success = self._run(group, k, radius)
+            self.failed_before[group[~success], k[~success]] = True
+            converged &= np.bincount(group[~success], minlength=self.starts.size) == 0
+        return converged
+
+    def _run(self, group: np.ndarray, k: np.ndarray, radius: np.ndarray) -> np.ndarray:
+        samples = MonteCarloSamples(
+            initial_states=self.centres[group] + radius[group, None] * self.directions[group, k],
+            start_times=self.starts[group],
+            end_times=np.full(group.size, self.end_time),
+            seeds=self.seeds[group, k],
+        )
+        result = run_monte_carlo(self.factory, self.judge, samples, self.monte_carlo,
+                                 executor=self.executor)
+        self.runs += group.size
+        self.wall_s += result.wall_s
+        return np.asarray(result.success, dtype=bool)
+

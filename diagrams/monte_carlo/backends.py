@@ -28,10 +28,8 @@ def run_batch(executor: Executor | None, batch: Batch, ranges: list[tuple[int, i
               workers: int, session: SimulationSession, on_chunk) -> None:
     """Run every range of ``batch`` on the backend ``executor`` selects; every sample ends in
     ``on_chunk``, as a result or an error record."""
-    factory, judge, options = batch.factory, batch.judge, batch.options
-    if executor is None:
-        if options.start_method != "fork":
-            check_picklable(factory, judge, f"start_method {options.start_method!r}")
+    factory, judge = batch.factory, batch.judge
+    if executor is None:  # SupervisedPool checks that the batch pickles, pickling it once
         SupervisedPool(batch, workers, on_chunk).run(ranges)
     elif isinstance(executor, DaskExecutor):
         run_on_dask(executor, batch, ranges, on_chunk)

@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import logging
 import os
-import pickle
 import signal
 import time
 import uuid
@@ -56,7 +55,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 
-from diagrams.monte_carlo.batch import Batch
+from diagrams.monte_carlo.batch import Batch, check_picklable, dumps_for_workers
 from diagrams.monte_carlo.pool_worker import BUILDING, FIELDS, IDLE, JUDGING, init_worker, pool_task
 from diagrams.monte_carlo.records import STAGE_BUDGET, STAGE_JUDGE, STAGE_WORKER, SampleError
 from diagrams.monte_carlo.session import ChunkResult, describe, kill_after_s, overrun_error
@@ -115,8 +114,7 @@ class SupervisedPool:
         self.kill_after = kill_after_s(batch.options)
         self.token, self.payload = uuid.uuid4().hex, None
         if batch.options.start_method != "fork":  # pickled once, sent with every task
-            self.payload = pickle.dumps(Batch(batch.factory, batch.judge, batch.samples,
-                                              batch.options, batch.num_metrics))
+            self.payload = _payload(batch)
 
     def run(self, ranges: list[tuple[int, int]]) -> None:
         """Run every range; every sample ends in on_chunk, as a result or an error record."""
@@ -324,6 +322,18 @@ def _notice_dead_workers(processes: list, outcome: _PoolOutcome) -> None:
     if now - outcome.dead_since > REAP_S:
         _log.error("a worker process died and the process pool did not notice; stopping it")
         outcome.broken = True
+
+
+def _payload(batch: Batch) -> bytes:
+    """The batch without its session, pickled once for every task; a factory or judge that does
+    not pickle is named (check_picklable) before any work starts."""
+    try:
+        return dumps_for_workers(Batch(batch.factory, batch.judge, batch.samples, batch.options,
+                                       batch.num_metrics))
+    except Exception:
+        check_picklable(batch.factory, batch.judge,
+                        f"start_method {batch.options.start_method!r}", dumps_for_workers)
+        raise
 
 
 def _new_pool(context, workers: int, batch: Batch | None = None) -> LivePool:

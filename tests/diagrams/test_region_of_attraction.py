@@ -7,7 +7,8 @@ import pytest
 from pydrake.systems.primitives import MatrixGain
 
 from diagrams.closed_loop import assemble_closed_loop
-from diagrams.monte_carlo import MonteCarloOptions
+from diagrams.initial_states import offsets_in_region
+from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
 from diagrams.region_of_attraction import RegionOfAttractionOptions, estimate_radii
 from diagrams.tracking_judge import TrackingJudge
 from systems.box import Box
@@ -47,7 +48,48 @@ def test_bisection_brackets_the_true_radius():
     assert np.all(estimate.rejected > TRUE_RADIUS - INSIDE_MARGIN)
     assert np.all(estimate.radii < estimate.rejected)
     assert np.all(estimate.radii >= TRUE_RADIUS - resolution - INSIDE_MARGIN)
-    assert estimate.runs == 2 * 12 * (options.bisection_steps + 1)
+    assert estimate.runs <= 2 * 12 * (options.bisection_steps + 1)
+
+
+def _all_samples_bisection(factory, judge, reference, starts, rng, options):
+    """The bisection as it reads: every one of the N samples at every trial radius."""
+    count, n = options.samples_per_trial, reference.num_states
+    directions = np.stack([offsets_in_region(rng, count, n, 1.0, options.region)
+                           for _ in starts])
+    seeds = rng.integers(0, 2**62, size=(starts.size, count))
+    accepted, rejected = np.zeros(starts.size), np.full(starts.size, np.inf)
+    trial, runs = np.full(starts.size, options.radius_upper), 0
+    for _ in range(options.bisection_steps + 1):
+        samples = MonteCarloSamples(
+            (reference.x(starts).T[:, None, :] + trial[:, None, None] * directions)
+            .reshape(-1, n), np.repeat(starts, count),
+            np.full(starts.size * count, reference.t_f + options.settle_time), seeds.reshape(-1))
+        success = run_monte_carlo(factory, judge, samples, MonteCarloOptions()).success
+        runs += len(samples)
+        converged = np.asarray(success).reshape(starts.size, count).all(axis=1)
+        accepted = np.where(converged, trial, accepted)
+        rejected = np.where(converged, rejected, np.minimum(rejected, trial))
+        if np.isinf(rejected).all():
+            break
+        trial = 0.5 * (accepted + np.where(np.isinf(rejected), options.radius_upper, rejected))
+    return accepted, rejected, runs
+
+
+@pytest.mark.slow
+def test_failing_directions_first_decides_as_running_every_sample():
+    """The two-call trials (the directions that failed before first) give the radii of the
+    plain bisection on every sample, exactly, and spend fewer runs."""
+    options = RegionOfAttractionOptions(samples_per_trial=20, radius_upper=3.0,
+                                        bisection_steps=6, settle_time=10.0)
+    starts = np.array([0.0, 0.3, 0.6])
+    judge, reference = TrackingJudge(np.zeros(1), 1e-2), _rest_at_zero()
+    estimate = estimate_radii(_OpenLoop(), judge, reference, starts, np.random.default_rng(3),
+                              options, MonteCarloOptions())
+    radii, rejected, runs = _all_samples_bisection(_OpenLoop(), judge, reference, starts,
+                                                   np.random.default_rng(3), options)
+    np.testing.assert_array_equal(estimate.radii, radii)
+    np.testing.assert_array_equal(estimate.rejected, rejected)
+    assert estimate.runs < runs
 
 
 def test_start_times_outside_the_reference_raise():
