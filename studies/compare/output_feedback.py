@@ -1,6 +1,7 @@
 """The comparison under noise: the LQR on the exact state, on the raw measurements, and LQG.
 
-For the pendulum case (``NOISY_CASES``) the case's first LQR variant's
+For the pendulum and cart-pole cases (``NOISY_CASES``; the cart-pole is ``cart_pole.sdf``,
+a model file) the case's first LQR variant's
 weights are given partial, noisy measurements (``systems.estimation``): the pendulum
 measures its angle, the cart-pole its two positions, y = C x + v with v white noise of
 density V (``MEASUREMENT_PSD``); the process noise w is white of density
@@ -42,10 +43,9 @@ from systems.estimation import (
 from systems.lqr import TwoStageTrackerOptions
 from systems.trajopt.reference import Reference
 
-NOISY_CASES = ("pendulum_w",)
-"""The cart-pole (its two positions measured, ``MEASUREMENT_PSD``) is not among them: in the
-full tube its filter's errors leave the predicted 3-sigma band (the filter is linearized along
-the reference only), which is open work, not a result to report."""
+NOISY_CASES = ("pendulum_w", "cart_pole_w")
+"""The cases with the noisy loops: the pendulum (its angle measured) and the cart-pole of
+``cart_pole.sdf`` (its two positions)."""
 MEASUREMENT_PSD = {"pendulum_w": 1e-6, "cart_pole_w": 1e-6}
 """V of y = C x + v per case (units of y^2 s): averaged over an interval T, the error's
 standard deviation is sqrt(V / T), 0.01 (rad, m) for T = 0.01 s."""

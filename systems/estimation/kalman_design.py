@@ -58,7 +58,16 @@ MAX_RICCATI_STEPS = 200_000
 small V makes it stiff: its rate grows as P C' V^-1 C P) before the design fails."""
 
 GAIN_KNOT_SPACING = 0.01
-"""Seconds between the knots of the cubic Hermite L(t) (the Riccati grid is finer)."""
+"""Largest seconds between the knots of the cubic Hermite L(t) (the Riccati grid is finer)."""
+
+GAIN_KNOT_RATE_STEP = 0.5
+"""Knot spacing of L(t) times the measurement rate 2 lambda_max(C P(t) C' V^-1) at most: P
+falls as P0 / (1 + c P0 t) while that rate is large (P0 large against V), a transient a
+0.01 s spacing cannot follow (a cubic through it overshoots to gains of the wrong sign)."""
+
+GAIN_INTERPOLATION_TOLERANCE = 1e-3
+"""Largest error of the Hermite L(t) at any Riccati node, relative to its segment's largest
+|L| entry; a segment above it is split at its middle node until none is."""
 
 STEADY_STATE_MISMATCH = 1e-6
 """Largest relative difference accepted between Drake's steady-state gain and ours."""
@@ -305,10 +314,11 @@ def _continuous_design(grid, C_grid, common: dict, horizon: float,
     times, P, dP = cov.continuous_riccati(grid, common["P0"], C_grid, V, W)
     CtVinv = np.linalg.solve(V, C).T
     if C_grid.ndim == 2:  # linear: L = P C^T V^-1 is cubic Hermite with L' = P' C^T V^-1
-        stride = max(1, int(round(GAIN_KNOT_SPACING / grid.h)))
-        knots = np.unique(np.append(np.arange(0, times.size, stride), times.size - 1))
+        gains = P @ CtVinv
+        rates = 2.0 * np.max(np.abs(np.linalg.eigvals(C @ gains)), axis=-1)
+        knots = gain_knots(times, gains, dP @ CtVinv, rates)
         gain_trajectory = from_arrays(times[knots], cov.hermite_coefficients(
-            times[knots], P[knots] @ CtVinv, dP[knots] @ CtVinv))
+            times[knots], gains[knots], dP[knots] @ CtVinv))
     else:  # C(t) varies: L at every RK4 node, linear in between
         gains = P @ np.swapaxes(np.linalg.solve(V, C_grid[::2]), 1, 2)
         slopes = np.diff(gains, axis=0) / np.diff(times)[:, None, None]
@@ -322,6 +332,57 @@ def _continuous_design(grid, C_grid, common: dict, horizon: float,
         sample_gains=np.zeros((0,) + L_inf.shape), steady_gain=L_inf, steady_covariance=P_inf,
         covariance_times=np.concatenate([times, post_t]),
         covariances=np.concatenate([P, post_P]))
+
+
+def gain_knots(times, gains, slopes, rates) -> np.ndarray:
+    """Indices of the Riccati nodes that carry the knots of the cubic Hermite L(t).
+
+    Spaced ``min(GAIN_KNOT_SPACING, GAIN_KNOT_RATE_STEP / rate)`` apart (``rate`` the
+    measurement rate 2 lambda_max(C P C' V^-1) at the left knot), then every segment whose
+    cubic misses L at one of its inner nodes by more than ``GAIN_INTERPOLATION_TOLERANCE``
+    times its largest |L| entry is split at its middle node, until none does (a segment of
+    one step has no inner node: the loop ends).
+
+    Parameters
+    ----------
+    times : ndarray (N + 1,)
+        The Riccati nodes.
+    gains, slopes : ndarray (N + 1, n, p)
+        L = P C' V^-1 and L' = P' C' V^-1 there.
+    rates : ndarray (N + 1,)
+        The measurement rate at each node, 1/s.
+    """
+    spacing = np.minimum(GAIN_KNOT_SPACING, GAIN_KNOT_RATE_STEP / np.maximum(rates, 1e-300))
+    knots, last = [0], times.size - 1
+    while knots[-1] < last:
+        i = knots[-1]
+        j = int(np.searchsorted(times, times[i] + spacing[i] * (1 + 1e-9), side="right")) - 1
+        knots.append(min(max(j, i + 1), last))
+    knots = np.array(knots)
+    while True:
+        error = _hermite_error(times, gains, slopes, knots)
+        long_enough = np.diff(knots) > 1
+        split = long_enough & (error > GAIN_INTERPOLATION_TOLERANCE)
+        if not np.any(split):
+            return knots
+        middles = (knots[:-1][split] + knots[1:][split]) // 2
+        knots = np.union1d(knots, middles)
+
+
+def _hermite_error(times, gains, slopes, knots) -> np.ndarray:
+    """Per segment: the largest |cubic - L| at its nodes over its largest |L| entry."""
+    coefficients = cov.hermite_coefficients(times[knots], gains[knots], slopes[knots])
+    segment = np.clip(np.searchsorted(knots, np.arange(times.size), side="right") - 1, 0,
+                      knots.size - 2)
+    local = (times - times[knots][segment])[:, None, None]
+    c = coefficients[segment]
+    value = c[..., 0] + local * (c[..., 1] + local * (c[..., 2] + local * c[..., 3]))
+    miss = np.max(np.abs(value - gains), axis=(1, 2))
+    scale = np.maximum(np.max(np.abs(gains[knots]), axis=(1, 2)), 1e-300)
+    scale = np.maximum(scale[:-1], scale[1:])
+    error = np.zeros(knots.size - 1)
+    np.maximum.at(error, segment, miss / scale[segment])
+    return error
 
 
 def _sampled_design(grid, C_grid, common: dict, horizon: float,

@@ -142,3 +142,19 @@ def test_a_stiff_riccati_equation_gets_finer_steps_and_keeps_its_closed_form():
     with pytest.raises(SolverFailedError, match="too stiff.*raise V"):
         design_kalman_filter(plant, constant_reference(plant, 0.2),
                              MeasurementModel([[1.0]], [[v]]), ProcessNoise([[w]]), hopeless)
+
+
+def test_the_gain_follows_the_fast_fall_of_a_large_prior():
+    """P0 large against V (the full compare tube's cart-pole: rate 2 P0 / V = 2400 / s): P falls
+    to a tenth within milliseconds, and L(t) follows the closed form P(t) / V there (its
+    spline once overshot to -1.5 P0 / V between knots 0.01 s apart)."""
+    a, w, v, p0 = -1.0, 1e-3, 1e-6, 1.2e-3
+    plant = scalar_plant(a)
+    design = design_kalman_filter(plant, constant_reference(plant, 0.3),
+                                  MeasurementModel([[1.0]], [[v]]), ProcessNoise([[w]]),
+                                  KalmanFilterOptions([[p0]]))
+    for t in np.linspace(0.0005, 0.03, 60):
+        exact = _hamiltonian_solution(np.array([[a]]), np.eye(1), np.array([[v]]),
+                                      np.array([[w]]), np.array([[p0]]), t)
+        np.testing.assert_allclose(design.gain(t), exact / v, rtol=2e-3)
+    assert design.gain_trajectory.get_number_of_segments() < 200  # knots where P moves fast

@@ -5,23 +5,28 @@ import numpy as np
 import pytest
 
 from diagrams.disturbance import BoundedDisturbance
-from diagrams.lqg_loop import LqgClosedLoopFactory
+from diagrams.lqg_loop import LqgClosedLoopFactory, lqg_nees_band
 from diagrams.monte_carlo import MonteCarloOptions, MonteCarloSamples, run_monte_carlo
 from diagrams.mpc_loop import MpcClosedLoopFactory
-from studies.compare.cases import comparison_case
+from studies.compare.cases import CART_POLE, comparison_case
 from studies.compare.judge import SOLVE_METRICS, SolvingTubeJudge
 from studies.compare.lqr import design_lqr
 from studies.compare.mpc import MPC_CASES, design_case_mpc
 from studies.compare.output_feedback import (
+    NOISY_CASES,
+    band_times,
     design_case_lqg,
     inside_band,
     rms_estimation_error,
     run_noisy,
     sliced_reference,
 )
-from studies.compare.runs import factory, initial_states, judge_of
+from studies.compare.runs import factory, initial_states, judge_of, simulation_options
+from systems.abcd.catalog import CART_POLE_ETA, CART_POLE_TUBE_SIZES
 from systems.executors import InProcessExecutor
 from systems.plants import Pendulum
+from systems.plants.cart_pole import cart_pole_sdf
+from systems.trajopt.catalog import cart_pole_sdf_reference
 from tests.lqr.conftest import collocated_swing_up
 
 
@@ -99,3 +104,29 @@ def test_the_raw_baseline_measures_what_it_measures_and_takes_the_reference_for_
     np.testing.assert_allclose(raw.values[1], reference[1], atol=1e-12)  # the velocity: x_ref
     noise = raw.values[0] - x.values[0]  # the angle as measured: x + v, v of its PSD
     assert 0 < np.std(noise) < 5 * np.sqrt(lqg.measurement.V[0, 0] / lqg.measurement.noise_interval)
+
+
+@pytest.mark.slow
+def test_the_cart_pole_filter_is_consistent_in_the_full_tube():
+    """The full run's cart-pole case (cart_pole.sdf, its full tube: P0 = diag(delta^2 / 3),
+    V = 1e-6) on the quick swing-up: the NEES of 12 runs from the study's initial states under
+    the study's noise stays in its chi-square band. (The gain's spline once overshot to
+    gains of the wrong sign in the first milliseconds, where P falls fast: 3 % inside.)"""
+    quick = CART_POLE_TUBE_SIZES[True]
+    reference = cart_pole_sdf_reference(cart_pole_sdf(), quick.reference_starts,
+                                        quick.reference_workers).best
+    case = comparison_case(CART_POLE, quick=False, reference=reference)
+    assert CART_POLE in NOISY_CASES
+    np.testing.assert_allclose(case.tube.delta,
+                               CART_POLE_TUBE_SIZES[False].radius_cells * CART_POLE_ETA)
+    lqg = design_case_lqg(case)
+    count, end = 12, case.window + case.tau
+    states = initial_states(case, count, np.random.default_rng(5))
+    samples = MonteCarloSamples(states, np.zeros(count), np.full(count, end),
+                                np.random.default_rng(7).integers(0, 2**62, size=count))
+    mc = run_monte_carlo(LqgClosedLoopFactory(case.plant, lqg), case.judge(), samples,
+                         simulation_options(case, count, count), executor=InProcessExecutor())
+    assert mc.num_errors == 0
+    band = lqg_nees_band(mc.trajectories, lqg, band_times(case, end))
+    assert band.fraction_inside >= 0.8, (band.lower, band.upper, band.average)
+    assert inside_band(case, lqg, mc, end) >= 0.97
