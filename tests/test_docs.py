@@ -123,7 +123,7 @@ def test_the_pages_have_the_examples_their_tests_check():
     assert {"quick-start", "add-a-plant", "add-a-plant-from-drake", "cart-pole-sdf",
             "cart-pole-abstraction", "dask", "tuning", "animation", "abstraction-on-an-executor",
             "every-method", "monte-carlo", "file-format", "conventions",
-            "main-job-list", "lqg-pendulum", "mpc-pendulum"} <= set(EXAMPLES)
+            "main-job-list", "lqg-pendulum", "lqg-save", "mpc-pendulum"} <= set(EXAMPLES)
     assert EXAMPLES["quick-start"]["page"] == "README.md"
     for name, example in EXAMPLES.items():
         assert example["continues"] is None or example["continues"] in EXAMPLES, name

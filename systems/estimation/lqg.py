@@ -18,6 +18,7 @@ J = tr(S W) + tr(K^T R K P) per unit time at the goal (see :func:`stationary_cos
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
@@ -36,8 +37,11 @@ from systems.estimation.kalman_design import (
     KalmanFilterOptions,
     design_kalman_filter,
 )
+from systems.estimation.lqg_file import read_lqg_fields, write_lqg_fields
 from systems.estimation.measurement import MeasurementModel, ProcessNoise
 from systems.lqr.tracker import TwoStageTracker, TwoStageTrackerOptions, design_two_stage_tracker
+from systems.lqr.tracker_file import ARRAYS as TRACKER_ARRAYS
+from systems.lqr.tracker_file import SCALARS, TRAJECTORIES
 from systems.plants.plant import Plant
 from systems.trajopt.reference import Reference
 from systems.validation import instance_of, one_of
@@ -116,6 +120,66 @@ class LqgTracker:
         diagram = builder.Build()
         diagram.set_name(f"lqg_tracker_{estimator}")
         return diagram
+
+    def save(self, path: str | Path) -> Path:
+        """Write to ``.npz`` (systems/fileformat.py: kind "lqg_tracker", the plant's identity;
+        the tracker's fields and the filter's, plain arrays, no pickle;
+        systems/estimation/lqg_file.py). Returns the path written.
+
+        Raises
+        ------
+        ParameterError
+            A nonlinear measurement h (code, not data: keep the design in memory, or save
+            its tracker), or a tracker without ``plant_identity``.
+        """
+        if not self.measurement.linear:
+            raise ParameterError("LqgTracker.save: the measurement y = h(x) + v is a Python "
+                                 "function, which a file does not hold; only a linear "
+                                 "y = C x + v is saved (save the tracker alone instead)")
+        tracker = {name: getattr(self.tracker, name)
+                   for name in (*TRACKER_ARRAYS, *SCALARS, *TRAJECTORIES, "saturate")}
+        k = self.kalman
+        kalman = {name: getattr(k, name) for name in (
+            "initial_estimate", "P0", "t0", "t_f", "x_f", "u_f", "A_f", "C_f", "steady_gain",
+            "steady_covariance", "covariance_times", "covariances", "sample_times",
+            "sample_gains", "gain_trajectory")}
+        kalman.update(C=self.measurement.C, V=self.measurement.V,
+                      sample_period=self.measurement.sample_period or 0.0,
+                      noise_interval=self.measurement.noise_interval,
+                      output_names=self.measurement.output_names, W=self.process_noise.W,
+                      process_interval=self.process_noise.interval)
+        return write_lqg_fields(path, tracker, kalman, self.tracker.plant_identity)
+
+    @classmethod
+    def load(cls, path: str | Path, plant: Plant | None = None,
+             allow_identity_mismatch: bool = False) -> LqgTracker:
+        """Read a file written by :meth:`save`, checking every field.
+
+        Parameters
+        ----------
+        path : str or Path
+        plant : Plant, optional
+            Check that the design was made for it (:meth:`check_plant`).
+        allow_identity_mismatch : bool
+            Log, instead of raising, an identity that differs from ``plant``'s.
+
+        Raises
+        ------
+        FileFormatError
+            Not an LQG file, or a field that is missing, of the wrong shape or invalid.
+        IdentityMismatchError, DimensionError
+            ``plant`` is not the plant the design was made for.
+        """
+        tracker_fields, fields, identity = read_lqg_fields(path)
+        measurement = MeasurementModel(fields.pop("C"), fields.pop("V"),
+                                       fields.pop("sample_period"), fields.pop("noise_interval"),
+                                       fields.pop("output_names"))
+        noise = ProcessNoise(fields.pop("W"), fields.pop("process_interval"))
+        loaded = cls(TwoStageTracker(**tracker_fields, plant_identity=identity),
+                     KalmanFilterDesign(measurement=measurement, process_noise=noise, **fields))
+        if plant is not None:
+            loaded.check_plant(plant, allow_identity_mismatch)
+        return loaded
 
 
 def design_lqg_tracker(plant: Plant, reference: Reference, tracker_options: TwoStageTrackerOptions,

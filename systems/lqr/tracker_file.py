@@ -17,7 +17,9 @@ This module reads and writes the fields as plain data (arrays, scalars,
 PiecewisePolynomials, the identity dict) and never imports the tracker:
 ``TwoStageTracker.save`` and ``TwoStageTracker.load`` (systems/lqr/tracker.py)
 own the persistence and call :func:`write_tracker_fields` and
-:func:`read_tracker_fields`.
+:func:`read_tracker_fields`; :func:`tracker_arrays` and :func:`tracker_fields` are the same
+layout under a prefix, for a file that holds a tracker beside other fields (an LQG design,
+systems/estimation/lqg_file.py).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
+from pydrake.trajectories import PiecewisePolynomial
 
 from systems.fileformat import StoredArrays, load_arrays, save_arrays
 from systems.lqr.piecewise import from_arrays, to_arrays
@@ -44,12 +47,16 @@ SPAN_TOLERANCE = 1e-9
 """Trajectory breaks must start and end within this (relative to max(1, |t|)) of t0, t_f."""
 
 
-def write_tracker_fields(path: str | Path, fields: Mapping[str, object],
-                         identity: Mapping) -> Path:
-    """Write a tracker's fields to ``path`` (``.npz`` appended when missing); returns the path.
+def tracker_members(prefix: str = "") -> dict[str, int]:
+    """:data:`MEMBERS` under ``prefix`` (a file that holds a tracker beside other fields)."""
+    return {prefix + name: ndim for name, ndim in MEMBERS.items()}
+
+
+def tracker_arrays(fields: Mapping[str, object], prefix: str = "") -> dict[str, np.ndarray]:
+    """A tracker's fields as the plain arrays of its layout, each name under ``prefix``.
 
     ``fields`` maps every name of ARRAYS, SCALARS and TRAJECTORIES (PiecewisePolynomials)
-    and ``"saturate"`` to its value; ``identity`` is the plant's ``Plant.identity()``.
+    and ``"saturate"`` to its value.
     """
     data = {name: np.asarray(fields[name], dtype=float) for name in ARRAYS}
     for name in SCALARS:
@@ -59,7 +66,16 @@ def write_tracker_fields(path: str | Path, fields: Mapping[str, object],
         breaks, coefficients = to_arrays(fields[name])
         data[f"{name}__breaks"] = breaks
         data[f"{name}__coefficients"] = coefficients
-    return save_arrays(path, KIND, VERSION, data, identity)
+    return {prefix + name: value for name, value in data.items()}
+
+
+def write_tracker_fields(path: str | Path, fields: Mapping[str, object],
+                         identity: Mapping) -> Path:
+    """Write a tracker's fields to ``path`` (``.npz`` appended when missing); returns the path.
+
+    ``fields`` as for :func:`tracker_arrays`; ``identity`` is the plant's ``Plant.identity()``.
+    """
+    return save_arrays(path, KIND, VERSION, tracker_arrays(fields), identity)
 
 
 def read_tracker_fields(path: str | Path) -> tuple[dict, dict]:
@@ -68,47 +84,58 @@ def read_tracker_fields(path: str | Path) -> tuple[dict, dict]:
     ``fields`` holds the same names :func:`write_tracker_fields` takes.
     """
     stored = load_arrays(path, KIND, (VERSION,), MEMBERS)
-    x_f = stored.array("x_f", ndim=1)
-    u_f = stored.array("u_f", ndim=1)
+    return tracker_fields(stored), dict(stored.identity)
+
+
+def tracker_fields(stored: StoredArrays, prefix: str = "") -> dict:
+    """The tracker's fields read from ``stored`` (names under ``prefix``), every one checked
+    (module docstring); FileFormatError naming the field otherwise."""
+    p = prefix
+    x_f = stored.array(p + "x_f", ndim=1)
+    u_f = stored.array(p + "u_f", ndim=1)
     n, m = x_f.size, u_f.size
     if n == 0 or m == 0:
-        raise stored.error("x_f" if n == 0 else "u_f", "is empty")
+        raise stored.error(p + ("x_f" if n == 0 else "u_f"), "is empty")
     values = {"x_f": x_f, "u_f": u_f}
     for name, shape in (("Q", (n, n)), ("R", (m, m)), ("Qf", (n, n)), ("K_stage1", (m, n)),
                         ("S_stage1", (n, n))):
-        values[name] = stored.array(name, shape=shape)
-    values.update(_input_box(stored, m))
-    t0, t_f = stored.real("t0"), stored.real("t_f")
+        values[name] = stored.array(p + name, shape=shape)
+    values.update(_input_box(stored, m, p))
+    t0, t_f = stored.real(p + "t0"), stored.real(p + "t_f")
     if not t0 < t_f:
-        raise stored.error("t_f", f"is {t_f}, not after t0 = {t0}")
-    values.update(t0=t0, t_f=t_f, saturate=stored.flag("saturate"),
-                  stage2_solve_s=stored.real("stage2_solve_s", finite=False))
+        raise stored.error(p + "t_f", f"is {t_f}, not after t0 = {t0}")
+    values.update(t0=t0, t_f=t_f, saturate=stored.flag(p + "saturate"),
+                  stage2_solve_s=stored.real(p + "stage2_solve_s", finite=False))
     shapes = {"K": (m, n), "S": (n, n), "k0": (m, 1), "x_ref": (n, 1), "u_ref": (m, 1)}
     for name in TRAJECTORIES:
-        values[name] = _trajectory(stored, name, shapes[name], t0, t_f)
-    return values, dict(stored.identity)
+        values[name] = read_trajectory(stored, p + name, shapes[name], t0, t_f, "tracker")
+    return values
 
 
-def _input_box(stored: StoredArrays, m: int) -> dict:
-    lower = stored.array("input_lower", shape=(m,), finite=False)
-    upper = stored.array("input_upper", shape=(m,), finite=False)
+def _input_box(stored: StoredArrays, m: int, prefix: str) -> dict:
+    lower = stored.array(prefix + "input_lower", shape=(m,), finite=False)
+    upper = stored.array(prefix + "input_upper", shape=(m,), finite=False)
     for name, value in (("input_lower", lower), ("input_upper", upper)):
         if np.any(np.isnan(value)):
-            raise stored.error(name, "holds NaN")
+            raise stored.error(prefix + name, "holds NaN")
     if np.any(lower > upper):
-        raise stored.error("input_upper", f"is {upper.tolist()}, below input_lower "
+        raise stored.error(prefix + "input_upper", f"is {upper.tolist()}, below input_lower "
                            f"{lower.tolist()}")
     return {"input_lower": lower, "input_upper": upper}
 
 
-def _trajectory(stored: StoredArrays, name: str, shape: tuple[int, int], t0: float, t_f: float):
+def read_trajectory(stored: StoredArrays, name: str, shape: tuple[int, int], t0: float,
+                    t_f: float, owner: str = "tracker") -> PiecewisePolynomial:
+    """The PiecewisePolynomial stored as ``<name>__breaks`` and ``<name>__coefficients``,
+    checked: breaks strictly increasing and spanning [t0, t_f] (the ``owner``'s), values of
+    ``shape``; FileFormatError naming the member otherwise."""
     breaks = stored.array(f"{name}__breaks", ndim=1)
     if breaks.size < 2 or np.any(np.diff(breaks) <= 0):
         raise stored.error(f"{name}__breaks", "must hold >= 2 strictly increasing times")
     for end, expected in ((breaks[0], t0), (breaks[-1], t_f)):
         if abs(end - expected) > SPAN_TOLERANCE * max(1.0, abs(expected)):
             raise stored.error(f"{name}__breaks", f"span [{breaks[0]}, {breaks[-1]}], not the "
-                               f"tracker's [t0, t_f] = [{t0}, {t_f}]")
+                               f"{owner}'s [t0, t_f] = [{t0}, {t_f}]")
     coefficients = stored.array(f"{name}__coefficients", ndim=4)
     segments, rows, cols, terms = coefficients.shape
     if (segments, rows, cols) != (breaks.size - 1, *shape) or terms < 1:
