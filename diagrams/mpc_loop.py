@@ -74,11 +74,11 @@ class MpcClosedLoopFactory:
 
 def solve_log_summary(record: RunRecord) -> dict[str, float]:
     """One run's solves: ``steps``, ``failures``, ``solve_median_s``, ``solve_max_s``
-    (wall), ``solve_cpu_median_s`` (this process's CPU time), ``box_slack_max``,
-    ``path_slack_max`` (NaN without a solve log or before the first sample). Each sample is
-    read once (the logger writes every integration step)."""
+    (wall), ``solve_cpu_median_s`` (this process's CPU time), ``iterations_median`` (the
+    solver's), ``box_slack_max``, ``path_slack_max`` (NaN without a solve log or before the
+    first sample). Each sample is read once (the logger writes every integration step)."""
     names = ("steps", "failures", "solve_median_s", "solve_max_s", "solve_cpu_median_s",
-             "box_slack_max", "path_slack_max")
+             "iterations_median", "box_slack_max", "path_slack_max")
     log = record.signals.get(SOLVE_LOG_SIGNAL)
     if log is None or log.values.size == 0:
         return dict.fromkeys(names, np.nan)
@@ -93,6 +93,7 @@ def solve_log_summary(record: RunRecord) -> dict[str, float]:
         "solve_median_s": float(np.median(solve)),
         "solve_max_s": float(np.max(solve)),
         "solve_cpu_median_s": float(np.median(per_sample[_FIELD["solve_cpu_s"]])),
+        "iterations_median": float(np.median(per_sample[_FIELD["iterations"]])),
         "box_slack_max": float(np.nanmax(per_sample[_FIELD["box_slack"]], initial=0.0)),
         "path_slack_max": float(np.nanmax(per_sample[_FIELD["path_slack"]], initial=0.0)),
     }

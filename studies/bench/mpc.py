@@ -11,8 +11,11 @@ closed loop on
   H = 30, dt = 0.02 s; budget <= 5 ms;
 
 from initial states drawn around x_ref(0), over [0, t_f + 1 s], each with both
-solvers (Clarabel, the default, and OSQP warm-started); quick mode: one run per plant
-over [0, 1 s], Clarabel only. Per run it reads the controller's solve log (every sample's wall time,
+solvers: Clarabel, the default (Drake 1.58's ClarabelSolver ignores an initial guess), and
+OSQP with and without the warm start (the previous solution shifted by one sample; Drake
+passes OSQP the primal start only), the ratio of their median solves in a second table;
+quick mode: one run per plant over [0, 1 s], Clarabel, and OSQP warm and cold on the
+pendulum only. Per run it reads the controller's solve log (every sample's wall time,
 failures, slack); the table gives the median over runs of the per-run median solve,
 the largest, the ratio of the median to the budget, the failed solves (each replaced
 by the two-stage law) and, measured in the same run, the wall time of a closed-loop
@@ -67,6 +70,11 @@ QUICK_END_S = 1.0
 SETTLE_S = 1.0
 SAMPLE_PERIOD = 0.02
 GOAL_TOLERANCE = 0.05
+SOLVES = (("clarabel", True), ("osqp", True), ("osqp", False))
+"""(solver, warm start) of each row; quick mode runs OSQP on the first plant only."""
+WARM_START_PAYS = 1.5
+"""The cold / warm ratio of the median solve above which the warm start is worth its code
+(the project's rule for a faster path)."""
 REFERENCE_STARTS = 2
 """Multi-starts of the cart-pole swing-up (the first, the straight line, is infeasible)."""
 
@@ -104,10 +112,11 @@ def cases() -> list[Case]:
 
 
 def measure(case: Case, solver: str, runs: int, rng: np.random.Generator,
-            end_s: float | None = None) -> dict:
+            end_s: float | None = None, warm_start: bool = True) -> dict:
     """MPC and two-stage closed loops from the same ``runs`` initial states, in this process,
-    over [0, ``end_s``] (default t_f + SETTLE_S)."""
-    options = MpcOptions(**{**_fields(case.options), "solver": solver})
+    over [0, ``end_s``] (default t_f + SETTLE_S); ``warm_start`` as ``MpcOptions``'s."""
+    options = MpcOptions(**{**_fields(case.options), "solver": solver,
+                            "warm_start": warm_start})
     design = design_mpc(case.plant, case.tracker, options)
     end = case.reference.t_f + SETTLE_S if end_s is None else end_s
     samples = samples_around_reference(case.reference, case.radius, runs, rng,
@@ -127,7 +136,9 @@ def measure(case: Case, solver: str, runs: int, rng: np.random.Generator,
     median = float(np.median(medians))
     return {
         "plant": case.name, "horizon": options.horizon, "sample_period": options.sample_period,
-        "solver": solver, "runs": runs, "solve_median_s": median,
+        "solver": solver, "warm_start": options.warm_start and solver == "osqp",
+        "runs": runs, "solve_median_s": median,
+        "iterations_median": float(np.median([log["iterations_median"] for log in logs])),
         "solve_median_s_per_run": medians,
         "solve_max_s": float(max(log["solve_max_s"] for log in logs)),
         "solve_cpu_median_s": float(np.median([log["solve_cpu_median_s"] for log in logs])),
@@ -147,20 +158,21 @@ def measure(case: Case, solver: str, runs: int, rng: np.random.Generator,
 
 def _fields(options: MpcOptions) -> dict:
     names = ("sample_period", "horizon", "state_box", "path_constraints",
-             "slack_linear_weight", "slack_quadratic_weight", "solver", "tolerance",
-             "max_iterations")
+             "slack_linear_weight", "slack_quadratic_weight", "solver", "warm_start",
+             "tolerance", "max_iterations")
     return {name: getattr(options, name) for name in names}
 
 
 def run(config: StudyConfig) -> StudyResult:
     runs = RUNS[config.quick]
     records = []
-    solvers = ("clarabel",) if config.quick else ("clarabel", "osqp")
     end = QUICK_END_S if config.quick else None
-    for index, case in enumerate(cases()):
-        for solver in solvers:
-            records.append(measure(case, solver, runs, config.rng(10 * index), end))
-            config.report("mpc benchmark", len(records), 2 * len(solvers))
+    plan = [(index, case, solver, warm) for index, case in enumerate(cases())
+            for solver, warm in SOLVES
+            if not (config.quick and solver == "osqp" and index > 0)]
+    for index, case, solver, warm in plan:  # one rng stream per plant: the same states
+        records.append(measure(case, solver, runs, config.rng(10 * index), end, warm))
+        config.report("mpc benchmark", len(records), len(plan))
     record = {"records": records, "quick": config.quick,
               "metadata": environment_metadata(config.seed)}
     path = Path(config.out_dir) / "benchmarks" / "mpc.json"
@@ -177,7 +189,7 @@ def _result(records: list[dict], path: Path, runs: int) -> StudyResult:
         "sample in closed loop on the pendulum (H = 20) and the cart-pole of cart_pole.sdf "
         "(H = 30); the median solve against the issue's budgets, the failed solves (each "
         "replaced by the two-stage law), and a closed-loop run against the two-stage tracker's.")
-    rows = [[r["plant"], r["horizon"], r["solver"], 1e3 * r["solve_median_s"],
+    rows = [[r["plant"], r["horizon"], _solver_label(r), 1e3 * r["solve_median_s"],
              1e3 * r["solve_cpu_median_s"], 1e3 * r["solve_max_s"], 1e3 * r["budget_s"],
              r["ratio_to_budget"], r["failures"],
              r["mpc_wall_per_run_s"] / r["two_stage_wall_per_run_s"]]
@@ -195,8 +207,11 @@ def _result(records: list[dict], path: Path, runs: int) -> StudyResult:
         "two-stage law and are counted; the last column is the simulation time of a "
         "closed-loop MPC run over that of the saturated two-stage tracker from the same "
         "initial state, measured in the same run."))
+    warm = _warm_start_table(records)
+    if warm is not None:
+        result.tables.append(warm)
     for r in records:
-        label = f"{r['plant']} {r['solver']}"
+        label = f"{r['plant']} {_solver_label(r)}"
         result.check(f"{label}: every logged input inside the box", r["inputs_in_box"])
         if r["goal_checked"]:
             result.check(f"{label}: every run reaches the goal", r["success_rate"] == 1.0,
@@ -204,6 +219,41 @@ def _result(records: list[dict], path: Path, runs: int) -> StudyResult:
                          f"{r['samples']}")
     result.notes.append(f"written: {path}")
     return result
+
+
+def _solver_label(record: dict) -> str:
+    if record["solver"] != "osqp":
+        return record["solver"]
+    return "osqp warm" if record["warm_start"] else "osqp cold"
+
+
+def _warm_start_table(records: list[dict]) -> Table | None:
+    """Per plant with both OSQP rows: the median solve warm and cold, their ratio, and the
+    median iterations, measured from the same initial states in the same run."""
+    pairs = {}
+    for r in records:
+        if r["solver"] == "osqp":
+            pairs.setdefault(r["plant"], {})["warm" if r["warm_start"] else "cold"] = r
+    rows = []
+    for plant, pair in pairs.items():
+        if len(pair) < 2:
+            continue
+        warm, cold = pair["warm"], pair["cold"]
+        ratio = cold["solve_median_s"] / warm["solve_median_s"]
+        rows.append([plant, 1e3 * warm["solve_median_s"], 1e3 * cold["solve_median_s"], ratio,
+                     1e3 * cold["solve_cpu_median_s"] / (1e3 * warm["solve_cpu_median_s"]),
+                     warm["iterations_median"], cold["iterations_median"],
+                     "yes" if ratio >= WARM_START_PAYS else "no"])
+    if not rows:
+        return None
+    return Table(
+        "OSQP with and without the warm start (the previous solution shifted by one sample)",
+        ["plant", "warm: median solve [ms]", "cold: median solve [ms]", "cold / warm (wall)",
+         "cold / warm (CPU)", "warm: median iterations", "cold: median iterations",
+         f"pays (>= {WARM_START_PAYS:g}x)"], rows,
+        note="The same initial states, in the same run. Drake 1.58's OsqpSolver passes OSQP "
+        "the primal start only (its duals start at zero); ClarabelSolver ignores an initial "
+        "guess, so Clarabel has no warm-start row.")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

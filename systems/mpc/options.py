@@ -48,10 +48,17 @@ class MpcOptions:
         constraint group; box slack in box half-widths, path slack in units of h). An
         exact penalty needs rho_1 above the constraint's multiplier.
     solver : str
-        "clarabel" (interior point; Drake's binding takes no warm start) or "osqp" (first
-        order, warm-started with the shifted previous solution). Clarabel is the default:
-        its iteration count hardly depends on the conditioning, where OSQP's grows into
-        the hundreds on the cart-pole's weights (R dt against S(t)) even warm-started.
+        "clarabel" (interior point) or "osqp" (first order). Clarabel is the default: its
+        iteration count hardly depends on the conditioning, where OSQP's grows into the
+        hundreds on the cart-pole's weights (R dt against S(t)) even warm-started.
+    warm_start : bool
+        OSQP only: start each solve from the previous solution shifted by one sample. Drake
+        1.58's ``OsqpSolver`` passes OSQP the primal start only (its duals start at zero):
+        it cuts the iterations where OSQP needs many (the cart-pole's weights) and changes
+        little where it needs few; ``studies.bench.mpc`` measures both in one run. Drake
+        1.58's ``ClarabelSolver`` ignores any initial guess (the same iterations and
+        solution from any start), so Clarabel is never given one: with Clarabel this
+        option has no effect.
     tolerance : float
         Absolute and relative tolerance of the solver.
     max_iterations : int
@@ -66,6 +73,7 @@ class MpcOptions:
     slack_linear_weight: float = 1e3
     slack_quadratic_weight: float = 1e2
     solver: str = "clarabel"
+    warm_start: bool = True
     tolerance: float = 1e-6
     max_iterations: int = 4000
 
@@ -92,6 +100,8 @@ class MpcOptions:
             raise ParameterError("MpcOptions: slack_linear_weight + slack_quadratic_weight must "
                                  "be > 0 (a free slack removes the soft constraints)")
         one_of(self.solver, "MpcOptions.solver", SOLVERS)
+        instance_of(self.warm_start, "MpcOptions.warm_start", (bool, np.bool_))
+        set_(self, "warm_start", bool(self.warm_start))
         set_(self, "tolerance", positive_real(self.tolerance, "MpcOptions.tolerance"))
         set_(self, "max_iterations", positive_integer(self.max_iterations,
                                                      "MpcOptions.max_iterations"))

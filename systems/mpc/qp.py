@@ -18,8 +18,9 @@ and the linearized path constraints relaxed by σ_j >= 0,
 h_{k+j} + H^x δx_j + H^u δu_j + σ_j >= 0 (H^u dropped at j = H). The program's
 bindings keep their sparsity; each sample rewrites the dynamics' coefficients, the
 terminal cost, the bounds and the path rows (``UpdateCoefficients``, ``set_bounds``),
-never the structure. OSQP starts from the previous solution shifted by one sample
-(Drake passes OSQP a primal warm start only).
+never the structure. With ``MpcOptions.warm_start`` OSQP starts from the previous solution
+shifted by one sample (Drake 1.58 passes OSQP a primal start only, its duals start at zero);
+Clarabel is given no start (Drake 1.58's ClarabelSolver ignores one).
 """
 
 from __future__ import annotations
@@ -55,6 +56,8 @@ class QpStep:
     solution : ndarray
         The whole decision vector z (the next warm start), NaN if the solve failed.
     status : str
+    warm_started : bool
+        The solver was given a start (OSQP with ``MpcOptions.warm_start`` and a finite one).
     """
 
     success: bool
@@ -66,6 +69,7 @@ class QpStep:
     solve_cpu_s: float
     solution: np.ndarray
     status: str
+    warm_started: bool = False
 
 
 class TrackingQp:
@@ -111,6 +115,7 @@ class TrackingQp:
                                                np.concatenate([du, dx, sigma]))
                       if p else None)
         self._solver, self._solver_options = _solver(o)
+        self._warm = o.warm_start and o.solver == "osqp"
 
     @property
     def num_variables(self) -> int:
@@ -195,12 +200,13 @@ class TrackingQp:
             self._path_matrix[np.arange(H * p), H * (m + n) + np.repeat(np.arange(H), p)] = 1.0
 
     def solve(self, k: int, dx0, warm_start=None) -> QpStep:
-        """Update for (k, δx_0), solve (warm-started by ``warm_start`` if given), report."""
+        """Update for (k, δx_0), solve, report. ``warm_start`` (a previous z, shifted) is the
+        solver's start when the options ask for one and the solver is OSQP; else unused."""
         start, cpu = time.perf_counter(), time.process_time()
         dx0 = np.asarray(dx0, dtype=float).reshape(-1)
         self.update(k, dx0)
         guess = None
-        if warm_start is not None and np.all(np.isfinite(warm_start)):
+        if self._warm and warm_start is not None and np.all(np.isfinite(warm_start)):
             guess = np.asarray(warm_start, dtype=float)
         result = self._solver.Solve(self.prog, guess, self._solver_options)
         z = result.GetSolution()
@@ -211,12 +217,12 @@ class TrackingQp:
         if not success:
             nan = np.full(self._m, np.nan)
             return QpStep(False, nan, np.nan, np.nan, iterations, elapsed, cpu,
-                          np.full(z.size, np.nan), status)
+                          np.full(z.size, np.nan), status, guess is not None)
         u = self.design.u_ref[self.design.window(k)[0]] + z[:self._m]
         first = self._H * (self._m + self._n)
         eps, sigma = z[first:first + self._eps.size], z[first + self._eps.size:]
         return QpStep(True, u, _largest(eps), _largest(sigma), iterations, elapsed, cpu, z,
-                      status)
+                      status, guess is not None)
 
     def shifted(self, z: np.ndarray) -> np.ndarray:
         """The warm start of the next sample: z shifted by one step, its last step repeated."""

@@ -6,9 +6,10 @@ import dataclasses
 
 import numpy as np
 import pytest
+from pydrake.solvers import ClarabelSolver, OsqpSolver, SolverOptions
 
 from systems.box import Box
-from systems.errors import ParameterError
+from systems.errors import ParameterError, ParameterTypeError
 from systems.mpc import MpcOptions, TrackingQp, design_mpc
 from systems.trajopt.problem import PathConstraint
 
@@ -161,3 +162,53 @@ def test_deviation_bound_is_a_soft_tube(paper_pendulum, paper_tracker):
     assert tight.box_slack > 10.0
     with pytest.raises(ParameterError, match="deviation_bound"):
         MpcOptions(0.02, deviation_bound=[0.1, 0.0])
+
+
+def test_the_warm_start_is_given_to_osqp_only_and_only_when_asked(wide_pendulum, wide_tracker):
+    k, dx0 = 30, np.array([0.1, -0.2])
+    steps = {}
+    for solver, warm in (("osqp", True), ("osqp", False), ("clarabel", True)):
+        qp = TrackingQp(design_mpc(wide_pendulum, wide_tracker, MpcOptions(
+            0.02, 20, solver=solver, warm_start=warm)))
+        first = qp.solve(k, dx0)
+        steps[solver, warm] = (first, qp.solve(k + 1, dx0, qp.shifted(first.solution)),
+                               qp.solve(k, dx0, np.full(qp.num_variables, np.nan)))
+    assert [s.warm_started for s in steps["osqp", True]] == [False, True, False]
+    assert not any(s.warm_started for s in steps["osqp", False] + steps["clarabel", True])
+    # warm or cold, the same solution to the solver's tolerance
+    np.testing.assert_allclose(steps["osqp", True][1].input, steps["osqp", False][1].input,
+                               atol=SOLVER_AGREEMENT)
+
+
+def _program_solve(solver, prog, guess, options):
+    result = solver.Solve(prog, guess, options)
+    details = result.get_solver_details()
+    return result.GetSolution(), getattr(details, "iter", getattr(details, "iterations", -1))
+
+
+def test_drake_gives_osqp_the_initial_guess_and_clarabel_ignores_it(wide_pendulum, wide_tracker):
+    """What MpcOptions.warm_start's docstring says of Drake 1.58, on the MPC's own program:
+    OSQP (unpolished, termination checked every iteration) iterates from the guess it is given;
+    Clarabel returns bitwise the same solution after the same iterations from any guess."""
+    qp = TrackingQp(design_mpc(wide_pendulum, wide_tracker, MpcOptions(0.02, 20)))
+    qp.update(30, np.array([0.1, -0.2]))
+    far = np.full(qp.num_variables, 5.0)
+    osqp, settings = OsqpSolver(), SolverOptions()
+    for name, value in {"polishing": 0, "check_termination": 1, "eps_abs": 1e-6,
+                        "eps_rel": 1e-6, "max_iter": 20000}.items():
+        settings.SetOption(osqp.solver_id(), name, value)
+    cold, _ = _program_solve(osqp, qp.prog, None, settings)
+    started, _ = _program_solve(osqp, qp.prog, far, settings)
+    assert not np.array_equal(cold, started)  # another path of iterates: the guess arrived
+    np.testing.assert_allclose(cold, started, atol=1e-3)
+    clarabel = ClarabelSolver()
+    cold, cold_iterations = _program_solve(clarabel, qp.prog, None, None)
+    for guess in (far, cold):
+        again, iterations = _program_solve(clarabel, qp.prog, guess, None)
+        np.testing.assert_array_equal(again, cold)
+        assert iterations == cold_iterations
+
+
+def test_warm_start_must_be_a_flag():
+    with pytest.raises(ParameterTypeError, match="warm_start"):
+        MpcOptions(0.02, 20, warm_start="yes")
