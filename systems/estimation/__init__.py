@@ -5,6 +5,8 @@ process_noise, KalmanFilterOptions(P0))`` returns an :class:`LqgTracker`: the tw
 LQR tracker and the two-stage Kalman filter (time-varying along the reference, Drake's
 steady-state filter at the goal), whose ``controller_system(plant)`` takes the measurement
 y and returns u. ``measure_states(plant, names, V)`` builds y = C x + v.
+``LqgTracker.save(path)`` and ``LqgTracker.load(path, plant)`` keep a design in the checked
+``.npz`` format (systems/estimation/lqg_file.py).
 """
 
 from systems.estimation.consistency import NeesBand, nees, nees_band

@@ -316,7 +316,7 @@ def _continuous_design(grid, C_grid, common: dict, horizon: float,
     if C_grid.ndim == 2:  # linear: L = P C^T V^-1 is cubic Hermite with L' = P' C^T V^-1
         gains = P @ CtVinv
         rates = 2.0 * np.max(np.abs(np.linalg.eigvals(C @ gains)), axis=-1)
-        knots = gain_knots(times, gains, dP @ CtVinv, rates)
+        knots = _gain_knots(times, gains, dP @ CtVinv, rates)
         gain_trajectory = from_arrays(times[knots], cov.hermite_coefficients(
             times[knots], gains[knots], dP[knots] @ CtVinv))
     else:  # C(t) varies: L at every RK4 node, linear in between
@@ -334,7 +334,7 @@ def _continuous_design(grid, C_grid, common: dict, horizon: float,
         covariances=np.concatenate([P, post_P]))
 
 
-def gain_knots(times, gains, slopes, rates) -> np.ndarray:
+def _gain_knots(times, gains, slopes, rates) -> np.ndarray:
     """Indices of the Riccati nodes that carry the knots of the cubic Hermite L(t).
 
     Spaced ``min(GAIN_KNOT_SPACING, GAIN_KNOT_RATE_STEP / rate)`` apart (``rate`` the
