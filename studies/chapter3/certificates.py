@@ -53,7 +53,9 @@ def new_table() -> Table:
                  "stage-1 sublevel set; funnel: rho(t) piecewise linear on the knots, verified by "
                  "SOS at both ends of every segment and sampled between them; method: how "
                  "non-polynomial dynamics are bounded (Taylor polynomial with a certified "
-                 "remainder); a radius 0 is not certified; no funnel time: not attempted here.")
+                 "remainder); a radius 0 is not certified; no funnel time: not attempted here. "
+                 "ABCD's winning set is absent here: this study computes no abstraction (chapter "
+                 "4 does, on its own tube); the comparison study sets both on the same axes.")
 
 
 def options(quick: bool) -> CertificateOptions:

@@ -17,7 +17,11 @@ Each ABCD design runs in a fresh process for its time and peak memory
 (``studies.compare.designs``), each LQR design (Riccati solves) in the study's process
 with the resident memory it adds; each controller's guarantee is stated: ABCD's
 winning set, certified ball and ``verify_controller`` result, the LQR's
-sampled region of attraction; each abstraction gets its synthesis diagnostics.
+sampled region of attraction; each abstraction gets its synthesis diagnostics. Then
+certificates beside certificates (``studies.compare.certificates``): per case a table and a
+figure of each controller's certified set in one norm -- the LQR's sums-of-squares stage-1
+region and funnel over the window (w = 0), ABCD's winning set (|w| <= W) -- beside the
+sampled estimate, each absent set with the reason.
 
 On the pendulum and cart-pole cases two more: the MPC tracker of
 ``studies.compare.mpc`` (from the first few initial states: a QP every sample) runs
@@ -49,6 +53,14 @@ from studies.compare.cases import (
     CASE_NAMES,
     SOLVED_REFERENCE_CASES,
     comparison_case,
+)
+from studies.compare.certificates import (
+    abcd_row,
+    certificates_figure,
+    certificates_table,
+    lqr_sets,
+    mpc_row,
+    timed,
 )
 from studies.compare.designs import lqr_record, run_design_in_subprocess
 from studies.compare.figures import runs_figure
@@ -142,7 +154,8 @@ def run(config: StudyConfig) -> StudyResult:
         "sample; beside each design's cost and the guarantee it claims.")
     directory = config.study_dir(NAME)
     sizes = SIZES[config.quick]
-    tables = {"runs": [], "worst": [], "designs": [], "diagnostics": [], "noisy": []}
+    tables = {"runs": [], "worst": [], "designs": [], "diagnostics": [], "noisy": [],
+              "certificates": []}
     names = CASE_NAMES[config.quick]
     for i, name in enumerate(names):
         runs = CASE_RUNS.get(name, {}).get(config.quick, sizes.runs)
@@ -151,6 +164,7 @@ def run(config: StudyConfig) -> StudyResult:
         config.report("compare cases", i + 1, len(names))
     result.tables += [*runs_table(tables["runs"], config.quick),
                       *worst_table(tables["worst"], sizes.worst), design_table(tables["designs"]),
+                      *tables["certificates"],
                       *diagnostics_table(tables["diagnostics"]),
                       noisy_table(tables["noisy"], config.quick)]
     return result
@@ -175,7 +189,7 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
     values = winning_values(controllers, states)
     end = horizon(case, {k: v[v >= 0] for k, v in values.items()})
     abcd_wins = values["abcd"] >= 0
-    panels = {}
+    panels, sampled = {}, {}
     for c, (controller_name, controller) in enumerate(controllers.items()):
         kept = None
         count = MPC_RUNS[config.quick] if controller_name == MPC else states.shape[0]
@@ -195,12 +209,13 @@ def _run_case(name: str, config: StudyConfig, sizes: RunSizes, directory, result
                              config.rng(stream + 10 + c), values, tables, result)
         panels[controller_name] = (kept, worst)
         tables["designs"].append(_design(case, controller_name, controller, records, end, sizes,
-                                         config.rng(stream + 20 + c), kept))
+                                         config.rng(stream + 20 + c), kept, sampled))
         if case.abcd_variant(controller_name):
             tables["diagnostics"].append(diagnostics_row(name, controller_name,
                                                          records[controller_name]))
             _check_design(result, name, controller_name, records[controller_name])
     _check_follows(result, case, records, controllers)
+    _certificates(case, controllers, records, sampled, config, directory, result, tables)
     result.figures.append(runs_figure(case, panels, directory))
     if name in NOISY_CASES:
         _noisy(case, states[:NOISY_RUNS[config.quick]], end, config, directory, result, tables,
@@ -303,7 +318,29 @@ def _check_abcd(result, case, controller_name, kind, mc, values) -> None:
                  "state meets the guarantee", bool(np.all(ok[wins])), detail)
 
 
-def _design(case, controller_name, controller, records, end, sizes, rng, vertex_runs) -> list:
+def _certificates(case, controllers, records, sampled, config: StudyConfig, directory,
+                  result: StudyResult, tables: dict) -> None:
+    """Each controller's certified set in one norm (``studies.compare.certificates``)."""
+    rows, found = [], {}
+    for name, controller in controllers.items():
+        if name == MPC:
+            rows.append(mpc_row(case, name))
+        elif case.abcd_variant(name):
+            rows.append(abcd_row(case, name, controller, records[name]))
+        else:
+            found[name] = lqr_sets(case, name, controller, sampled[name], config.quick)
+            rows += found[name].rows
+            goal = found[name].goal
+            if goal is not None:
+                result.check(f"{case.name} {name}: its stage-1 region is certified by sums of "
+                             "squares (w = 0)", goal.certified,
+                             f"rho = {goal.rho:.4g}, {goal.status}")
+    tables["certificates"].append(certificates_table(case.name, rows))
+    result.figures.append(certificates_figure(case, found, controllers, sampled, directory))
+
+
+def _design(case, controller_name, controller, records, end, sizes, rng, vertex_runs,
+            sampled: dict) -> list:
     record = records[controller_name]
     center = case.tube.node_states[0]
     if controller_name == MPC:
@@ -316,7 +353,8 @@ def _design(case, controller_name, controller, records, end, sizes, rng, vertex_
         guarantee = (f"winning {record['winning']} of {record['cells']} tube cells; {initial}; "
                      f"verify_controller: {record['verification']['summary']}")
         return design_row(case.name, controller_name, record, guarantee, radius, "certified")
-    roa = lqr_region_of_attraction(case, controller, end, rng, sizes)
+    roa, seconds = timed(lambda: lqr_region_of_attraction(case, controller, end, rng, sizes))
+    sampled[controller_name] = (float(roa.radii[0]), seconds)
     rejected = float(roa.rejected[0])
     guarantee = (f"every one of {sizes.roa_samples} vertex-disturbed runs succeeds at radius "
                  f"{roa.radii[0]:.3g}" + ("" if np.isinf(rejected) else

@@ -43,7 +43,7 @@ from systems.errors import ParameterError
 from systems.lqr.tracker import TwoStageTracker
 from systems.plants.plant import Plant
 from systems.progress import ProgressCallback
-from systems.validation import instance_of
+from systems.validation import instance_of, real
 
 _log = logging.getLogger(__name__)
 
@@ -117,8 +117,13 @@ def local_loop(tracker: TwoStageTracker, t: float) -> LocalLoop:
 
 def certify_funnel(plant: Plant, tracker: TwoStageTracker, goal: GoalRegionCertificate,
                    options: CertificateOptions | None = None,
-                   progress: ProgressCallback | None = None) -> FunnelCertificate:
-    """The funnel of the module docstring, rho maximized knot by knot backward from t_f."""
+                   progress: ProgressCallback | None = None,
+                   start: float | None = None) -> FunnelCertificate:
+    """The funnel of the module docstring, rho maximized knot by knot backward from t_f.
+
+    ``start``: the funnel's first knot t_0 in [tracker.t0, tracker.t_f) (None: tracker.t0);
+    a funnel over the end of the reference alone (a tube's window) costs fewer knots.
+    """
     instance_of(tracker, "certify_funnel tracker", TwoStageTracker)
     instance_of(goal, "certify_funnel goal", GoalRegionCertificate)
     options = CertificateOptions() if options is None else options
@@ -127,9 +132,13 @@ def certify_funnel(plant: Plant, tracker: TwoStageTracker, goal: GoalRegionCerti
     if not goal.certified or not np.allclose(goal.x_f, tracker.x_f):
         raise ParameterError("certify_funnel goal must be a certified stage-1 region of this "
                              "tracker's goal: certify_goal_region(plant, tracker) first")
-    start = time.perf_counter()
+    clock = time.perf_counter()
     lower, upper = tracker_bounds(tracker)
-    times = np.linspace(tracker.t0, tracker.t_f, options.knots + 1)
+    first = tracker.t0 if start is None else real(start, "certify_funnel start")
+    if not tracker.t0 <= first < tracker.t_f:
+        raise ParameterError(f"certify_funnel start must lie in [t0, t_f) = [{tracker.t0:g}, "
+                             f"{tracker.t_f:g}), got {first:g}")
+    times = np.linspace(first, tracker.t_f, options.knots + 1)
     loops = [local_loop(tracker, t) for t in times]
     # The screen's inside times interleave the final check's (which are j / (b + 1)).
     screens = 2 * options.between_samples + 1
@@ -173,7 +182,7 @@ def certify_funnel(plant: Plant, tracker: TwoStageTracker, goal: GoalRegionCerti
         x_ref=np.array([lp.x_c for lp in loops]),
         gram_margin=float(min(margins)) if margins else -np.inf, between_margin=float(between),
         rho_goal=goal.rho, method=METHOD, saturation=options.saturation, programs=programs,
-        solve_s=time.perf_counter() - start)
+        solve_s=time.perf_counter() - clock)
 
 
 def _segment(plant, loops, pieces, inside, z, k, level, next_level, h, lower, upper, rng,

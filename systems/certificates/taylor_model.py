@@ -56,7 +56,7 @@ class RemainderBound:
 
     Attributes
     ----------
-    c : ndarray (n,)
+    c : ndarray (components,)
         The coefficients c_i (0: no remainder).
     support : tuple of tuple of int
         J_i, the variables of the bound of each component.
@@ -93,8 +93,8 @@ class TaylorModel:
     Parameters
     ----------
     z : ndarray of pydrake.symbolic.Variable (n,)
-        The indeterminates.
-    field : ndarray of Expression (n,)
+        The indeterminates (a funnel segment adds its time to the state's).
+    field : ndarray of Expression (components,)
         f̄(z), already in z (the state and the piece's input substituted).
     degree : int
         d, the Taylor polynomial's degree.
@@ -106,6 +106,7 @@ class TaylorModel:
         self.z = np.asarray(z)
         self.n = self.z.size
         field = [as_expression(e) for e in field]
+        self.components = len(field)
         self.field = field
         zero = {v: 0.0 for v in self.z}
         self.indeterminates = Variables(self.z)
@@ -143,7 +144,7 @@ class TaylorModel:
         Raises SolverFailedError when a derivative of order k has no finite bound on the box.
         """
         a = np.broadcast_to(np.asarray(half_width, dtype=float), (self.n,)).copy()
-        c = np.zeros(self.n)
+        c = np.zeros(self.components)
         if self._remainder_program is None:
             return RemainderBound(c, self.support, a, self.order)
         splits = BOUND_SPLITS
@@ -160,7 +161,7 @@ class TaylorModel:
                 "certificate: a derivative of order k of the closed-loop field has no finite "
                 f"bound on the box of half widths {a}; certify a smaller region",
                 status="remainder_unbounded")
-        for i in range(self.n):
+        for i in range(self.components):
             mine = magnitude[self._rows == i]
             if mine.size:
                 # A relative inflation covers the rounding of the Taylor coefficients.
