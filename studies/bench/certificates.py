@@ -45,7 +45,7 @@ STAGE1_BUDGET_S = 2.0
 FUNNEL_BUDGET_S = 60.0
 """The issue's budgets on this machine: the pendulum's stage-1 certificate, its funnel."""
 REPEATS, QUICK_REPEATS, FUNNEL_REPEATS = 5, 3, 3
-ACROBOT_PROGRAMS = 6
+ACROBOT_PROGRAMS = 10
 PAPER_R = np.array([[20.0]])
 
 

@@ -15,7 +15,10 @@ sampled bound (the smallest sampled level where V' >= 0, which no certificate ca
 exceed), tries just below it, then halves until a level is certified, then bisects.
 Every non-polynomial term is handled by the Taylor polynomial of degree 4 with its
 certified remainder (``method``); sin and cos are not substituted (the LQR law is linear in
-the angle itself, not in its sine and cosine).
+the angle itself, not in its sine and cosine). A rational field with one common denominator
+d (the acrobot's det M(q), Cramer's rule) is multiplied through by d: where d > 0 (checked
+by interval arithmetic on every level's box) d V' has the sign of V', and the remainder of
+d f is far smaller than that of f (``METHOD_CLEARED``).
 """
 
 from __future__ import annotations
@@ -46,6 +49,11 @@ _log = logging.getLogger(__name__)
 METHOD = f"taylor{TAYLOR_DEGREE}+remainder"
 """How non-polynomial dynamics enter every certificate: the Taylor polynomial of degree
 TAYLOR_DEGREE and the interval bound of its Lagrange remainder (one order higher)."""
+
+METHOD_CLEARED = f"taylor{TAYLOR_DEGREE}+remainder of d*f, d > 0 the common denominator"
+"""The stage-1 method for a rational field with one denominator d (the mass matrix's
+determinant of a plant solved by Cramer's rule): d V' is certified, of the same sign as V'
+where d > 0 (checked on every level's box), and its remainder is that of d f."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,7 +152,9 @@ def certify_stage1_region(plant: Plant, x_f, u_f, K, S, lower, upper,
     if options.saturation == "restrict":
         cap = min(cap, rho_sat)
     z = MathematicalProgram().NewIndeterminates(n, "z")
-    pieces = law_pieces(plant, loop, z, options.saturation, lower, upper)
+    pieces = law_pieces(plant, loop, z, options.saturation, lower, upper,
+                        clear_denominator=True)
+    method = METHOD_CLEARED if pieces[0].denominator is not None else METHOD
     rho, check, programs = search_level(
         lambda rho: check_level(pieces, loop, z, rho, "sublevel", solver=options.solver), cap,
         options, exact_cap=cap < rho_upper)
@@ -162,7 +172,7 @@ def certify_stage1_region(plant: Plant, x_f, u_f, K, S, lower, upper,
         rho_upper=rho_upper, rho_saturation=rho_sat,
         status=check.status if check is not None else "no level certified",
         gram_margin=check.margin if check is not None else -np.inf, sampled_margin=sampled,
-        method=METHOD, saturation=options.saturation, programs=programs,
+        method=method, saturation=options.saturation, programs=programs,
         solve_s=time.perf_counter() - start)
 
 

@@ -22,7 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.symbolic import Polynomial, Variables
 
+from systems.certificates.denominator import cleared, common_denominator
 from systems.certificates.taylor_model import TaylorModel, as_expression
+from systems.plants.expression_graph import ExpressionGraph
+from systems.plants.interval_program import IntervalProgram
 from systems.plants.plant import Plant
 
 SATURATION_MODES = ("piecewise", "restrict")
@@ -60,7 +63,12 @@ class LocalLoop:
 
 @dataclass(eq=False)
 class LawPiece:
-    """One piece: its Taylor model, its region's polynomials g >= 0 and its input modes."""
+    """One piece: its Taylor model, its region's polynomials g >= 0 and its input modes.
+
+    ``denominator``: None, or the interval program of the common denominator d(z) by which
+    the model's field was multiplied (systems/certificates/denominator.py); a level counts
+    only where d > 0 on the model's box (``denominator_lower``).
+    """
 
     modes: tuple
     model: TaylorModel
@@ -68,6 +76,20 @@ class LawPiece:
     input_offsets: np.ndarray
     input_gain: np.ndarray
     slack: np.ndarray
+    denominator: IntervalProgram | None = None
+
+    def denominator_lower(self, half_width: np.ndarray) -> float:
+        """A lower bound of d(z) on the box [-a, a]^n (inf without a denominator)."""
+        if self.denominator is None:
+            return np.inf
+        a = np.asarray(half_width, dtype=float)
+        splits = 4
+        edges = [np.linspace(-a[j], a[j], splits + 1) for j in range(a.size)]
+        cells = np.array(list(itertools.product(range(splits), repeat=a.size)))
+        lower = np.stack([edges[j][cells[:, j]] for j in range(a.size)], axis=1)
+        upper = np.stack([edges[j][cells[:, j] + 1] for j in range(a.size)], axis=1)
+        bound = self.denominator.evaluate(lower, upper).lower
+        return float(np.min(bound)) if np.all(np.isfinite(bound)) else -np.inf
 
     def region_at(self, rho: float, P_inv: np.ndarray) -> list:
         """The region's polynomials that {z' P z <= rho} does not already imply: an
@@ -108,10 +130,20 @@ def saturation_level(loop: LocalLoop, lower, upper) -> float:
     return float(rho)
 
 
-def law_pieces(plant: Plant, loop: LocalLoop, z, mode: str, lower, upper) -> list[LawPiece]:
+def law_pieces(plant: Plant, loop: LocalLoop, z, mode: str, lower, upper,
+               clear_denominator: bool = False) -> list[LawPiece]:
     """The pieces of the law saturated to [lower, upper] around ``loop`` in the
-    indeterminates z (infinite bounds: no saturation)."""
+    indeterminates z (infinite bounds: no saturation). ``clear_denominator``: a rational
+    field with one common denominator d is modelled as d f (systems/certificates/
+    denominator.py; at an equilibrium only, x'_c = 0)."""
     x_vars, u_vars, f = plant.symbolic_dynamics
+    denominator = common_denominator(f) if clear_denominator and not np.any(loop.xdot_c) \
+        else None
+    if denominator is not None:
+        try:
+            f = np.array([cleared(e, denominator) for e in f])
+        except ValueError:
+            denominator = None
     D = loop.scaling
     x = [loop.x_c[i] + D[i] * z[i] for i in range(len(z))]
     gain = loop.K * D[None, :]
@@ -147,8 +179,14 @@ def law_pieces(plant: Plant, loop: LocalLoop, z, mode: str, lower, upper) -> lis
         substitution = {v: as_expression(e) for v, e in zip(x_vars, x, strict=True)}
         substitution.update({v: e for v, e in zip(u_vars, u, strict=True)})
         field = [f[i].Substitute(substitution) - loop.xdot_c[i] for i in range(plant.n)]
+        program = None
+        if denominator is not None:
+            graph = ExpressionGraph(list(z))
+            program = IntervalProgram(graph, [graph.add_expression(
+                denominator.Substitute(substitution))])
         pieces.append(LawPiece(modes=tuple(modes), model=TaylorModel(z, field), region=region,
-                               input_offsets=offsets, input_gain=gain, slack=slack))
+                               input_offsets=offsets, input_gain=gain, slack=slack,
+                               denominator=program))
     return pieces
 
 

@@ -102,6 +102,9 @@ def check_level(pieces: list[LawPiece], loop: LocalLoop, z, rho: float, kind: st
     P_dot = D[:, None] * loop.S_dot * D[None, :]
     P_inv = np.linalg.inv(P)
     active = [piece for piece in pieces if piece.reaches(rho, P_inv)]
+    box = np.full(len(z), np.sqrt(rho))
+    if any(piece.denominator_lower(box) <= 0 for piece in active):
+        return LevelCheck(False, "denominator not positive on the box", -np.inf, len(active))
     prog = MathematicalProgram()
     prog.AddIndeterminates(np.asarray(z))
     margin = prog.NewContinuousVariables(1, "t")[0]
