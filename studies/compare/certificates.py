@@ -136,7 +136,8 @@ def lqr_sets(case, name: str, tracker: TwoStageTracker, sampled: tuple, quick: b
                          else "not certified", "w = 0", "x_0",
                          ellipse_radius(funnel.S[0], funnel.rho[0], delta) if funnel.certified
                          else 0.0, funnel.rho[0], funnel.solve_s,
-                         f"{funnel.times.size} knots over the window, {funnel.programs} SDPs"])
+                         f"{funnel.times.size} knots over the window (SOS at the knots, "
+                         f"{funnel.between_knots} between them), {funnel.programs} SDPs"])
         elif case.name in FUNNEL_CASES:
             rows.append(_absent(case, name, "funnel", "absent: the stage-1 region it must end "
                                 "in is not certified"))

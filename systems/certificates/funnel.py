@@ -47,6 +47,10 @@ from systems.validation import instance_of, real
 
 _log = logging.getLogger(__name__)
 
+BETWEEN_KNOTS = "sampled"
+"""What ``FunnelCertificate.between_knots`` says: V' < rho' is proved by SOS at the knots
+and sampled (``between_margin``), not proved, at times between them."""
+
 SCREEN_SAMPLES = 1024
 """Boundary points sampled at both ends of a segment and at its inside times before an
 SDP is tried (a sampled violation rejects the trial level without a solve)."""
@@ -75,6 +79,8 @@ class FunnelCertificate:
     method, saturation : str
     programs : int
     solve_s : float
+    between_knots : str
+        How the funnel holds between the knots (``BETWEEN_KNOTS``: sampled, not proved).
     """
 
     certified: bool
@@ -89,6 +95,7 @@ class FunnelCertificate:
     saturation: str
     programs: int
     solve_s: float
+    between_knots: str = "sampled"
 
     def inscribed_radii(self) -> np.ndarray:
         """sqrt(rho(t_k) / lambda_max(S(t_k))): the largest Euclidean ball in the funnel."""
@@ -182,7 +189,7 @@ def certify_funnel(plant: Plant, tracker: TwoStageTracker, goal: GoalRegionCerti
         x_ref=np.array([lp.x_c for lp in loops]),
         gram_margin=float(min(margins)) if margins else -np.inf, between_margin=float(between),
         rho_goal=goal.rho, method=METHOD, saturation=options.saturation, programs=programs,
-        solve_s=time.perf_counter() - clock)
+        solve_s=time.perf_counter() - clock, between_knots=BETWEEN_KNOTS)
 
 
 def _segment(plant, loops, pieces, inside, z, k, level, next_level, h, lower, upper, rng,

@@ -93,35 +93,29 @@ class TaylorModel:
     Parameters
     ----------
     z : ndarray of pydrake.symbolic.Variable (n,)
-        The indeterminates (a funnel segment adds its time to the state's).
+        The indeterminates.
     field : ndarray of Expression (components,)
         f̄(z), already in z (the state and the piece's input substituted).
     degree : int
         d, the Taylor polynomial's degree.
-    parameters : sequence of pydrake.symbolic.Variable
-        Variables the field depends on but is not expanded in (a funnel segment's time): the
-        polynomial's coefficients are Expressions of them, and the remainder is bounded over
-        the box of z and the parameters (``half_width`` then gives both, z first).
     """
 
-    def __init__(self, z, field, degree: int = TAYLOR_DEGREE, parameters=()):
+    def __init__(self, z, field, degree: int = TAYLOR_DEGREE):
         self.degree = int(degree)
         self.order = self.degree + 1
         self.z = np.asarray(z)
         self.n = self.z.size
-        self.parameters = list(parameters)
         field = [as_expression(e) for e in field]
         self.components = len(field)
         self.field = field
         zero = {v: 0.0 for v in self.z}
         self.indeterminates = Variables(self.z)
-        clean = _cleaned if not self.parameters else (lambda p: p)
-        self.taylor = [clean(Polynomial(TaylorExpand(e, zero, self.degree),
-                                        self.indeterminates)) for e in field]
+        self.taylor = [_cleaned(Polynomial(TaylorExpand(e, zero, self.degree),
+                                           self.indeterminates)) for e in field]
         self._remainder_program, self._rows, self.support = self._fourth_derivatives(field)
 
     def _fourth_derivatives(self, field):
-        graph = ExpressionGraph(list(self.z) + self.parameters)
+        graph = ExpressionGraph(list(self.z))
         nodes, rows, support = [], [], []
         for i, e in enumerate(field):
             root = graph.add_expression(e)
@@ -149,18 +143,17 @@ class TaylorModel:
 
         Raises SolverFailedError when a derivative of order k has no finite bound on the box.
         """
-        dims = self.n + len(self.parameters)
-        a = np.broadcast_to(np.asarray(half_width, dtype=float), (dims,)).copy()
+        a = np.broadcast_to(np.asarray(half_width, dtype=float), (self.n,)).copy()
         c = np.zeros(self.components)
         if self._remainder_program is None:
             return RemainderBound(c, self.support, a, self.order)
         splits = BOUND_SPLITS
-        while splits > 1 and splits ** dims > MAX_SPLIT_BOXES:
+        while splits > 1 and splits ** self.n > MAX_SPLIT_BOXES:
             splits -= 1
-        edges = [np.linspace(-a[j], a[j], splits + 1) for j in range(dims)]
-        cells = np.array(list(itertools.product(range(splits), repeat=dims)))
-        lower = np.stack([edges[j][cells[:, j]] for j in range(dims)], axis=1)
-        upper = np.stack([edges[j][cells[:, j] + 1] for j in range(dims)], axis=1)
+        edges = [np.linspace(-a[j], a[j], splits + 1) for j in range(self.n)]
+        cells = np.array(list(itertools.product(range(splits), repeat=self.n)))
+        lower = np.stack([edges[j][cells[:, j]] for j in range(self.n)], axis=1)
+        upper = np.stack([edges[j][cells[:, j] + 1] for j in range(self.n)], axis=1)
         result = self._remainder_program.evaluate(lower, upper)
         magnitude = np.maximum(np.abs(result.lower), np.abs(result.upper)).max(axis=0)
         if not np.all(np.isfinite(magnitude)):

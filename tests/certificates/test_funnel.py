@@ -40,6 +40,7 @@ def test_every_simulated_run_from_the_entrance_stays_in_the_funnel(design):
     plant, _, tracker, goal, funnel = design
     assert goal.certified and funnel.certified
     assert funnel.gram_margin > 0 and funnel.between_margin < 0
+    assert funnel.between_knots == "sampled"  # proved at the knots, sampled between them
     assert np.all(funnel.rho > 0) and funnel.rho[-1] <= goal.rho
     loop = build_tracking_closed_loop(plant, tracker, log_input=False, log_tracking_error=False)
     simulator = Simulator(loop.diagram)
