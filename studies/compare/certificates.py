@@ -53,7 +53,11 @@ FUNNEL_CASES = ("pendulum_w", "pendulum_w_connected")
 """Cases whose LQR funnels over the tube's window are certified (2 states)."""
 
 GOAL_ONLY = {"cart_pole_w": {"lqr_bryson": ""}}
-"""Cases whose 4-state stage-1 regions alone are certified here, by controller."""
+"""Cases whose 4-state stage-1 regions alone are certified here (full run only), by
+controller."""
+
+QUICK_ABSENT = "quick mode leaves the 4-state SOS program to the full run"
+"""Why a GOAL_ONLY region is absent in ``--quick``."""
 
 TOO_COSTLY = {"cart_pole_w": {
     "lqr_beyond": "its 4-state SOS line search (about ten SDPs past rho_sat) exceeds this "
@@ -124,6 +128,9 @@ def lqr_sets(case, name: str, tracker: TwoStageTracker, sampled: tuple, quick: b
         why = (f"absent: the goal is no equilibrium (|f(x_f, u_f)|_inf = {residual:.3g}), so no "
                "stage-1 region exists (and no funnel ends in one)")
         rows += [_absent(case, name, "stage-1 region", why), _absent(case, name, "funnel", why)]
+    elif quick and name in GOAL_ONLY.get(case.name, {}):
+        rows += [_absent(case, name, "stage-1 region", f"absent: {QUICK_ABSENT}"),
+                 _absent(case, name, "funnel", f"absent: {absent}")]
     elif name in GOAL_ONLY.get(case.name, {}) or case.name in FUNNEL_CASES:
         goal = certify_goal_region(plant, tracker, certificate_options(quick))
         rows.append([case.name, name, "stage-1 region (SOS)", "certified" if goal.certified
@@ -192,44 +199,57 @@ def timed(function):
 
 
 def certificates_figure(case, found: dict, controllers: dict, sampled: dict, directory):
-    """Per plane: ABCD's winning cells, each LQR's certified funnel and stage-1 region and its
-    sampled ball, on the same axes."""
+    """Per plane, the whole sets and a zoom on the tube: ABCD's winning cells, each LQR's
+    certified funnel and stage-1 region and its sampled ball, on the same axes."""
     planes = PLANES[case.plant.name]
-    fig, axes = plt.subplots(1, len(planes), figsize=(5.5 * len(planes), 4.6), squeeze=False)
-    colors = dict(zip(found, ["tab:purple", "tab:orange", "tab:green", "tab:red"], strict=False))
-    x0 = case.tube.node_states[0]
-    for axis, (i, j, x_label, y_label) in zip(axes[0], planes, strict=True):
-        for name, controller in controllers.items():
-            if isinstance(controller, Controller) and name == "abcd":
-                cells = np.unique(controller.grid.centers(controller.cells)[:, [i, j]], axis=0)
-                axis.scatter(cells[:, 0], cells[:, 1], s=0.5, c="0.7", rasterized=True,
-                             label="abcd winning cells (projection)")
-        for name, sets in found.items():
-            color = colors.get(name, "tab:red")
-            if sets.funnel is not None and sets.funnel.certified:
-                for k in range(sets.funnel.times.size):
-                    _ellipse(axis, sets.funnel.x_ref[k], sets.funnel.S[k], sets.funnel.rho[k],
-                             (i, j), color, 0.8, f"{name} SOS funnel" if k == 0 else None)
-            if sets.goal is not None and sets.goal.certified:
-                _ellipse(axis, sets.goal.x_f, sets.goal.S, sets.goal.rho, (i, j), color, 2.0,
-                         f"{name} SOS stage-1 region")
-            axis.add_patch(plt.Circle(x0[[i, j]], sampled[name][0], fill=False, color=color,
-                                      ls="--", lw=0.9, label=f"{name} sampled ball"))
-        nodes = case.tube.node_states
-        axis.plot(nodes[:, i], nodes[:, j], "b-", lw=1.0, label="reference")
-        axis.plot(x0[i], x0[j], "ko", ms=3)
-        axis.set_xlabel(x_label)
-        axis.set_ylabel(y_label)
-        axis.legend(fontsize=6, loc="best")
-    fig.suptitle(f"{case.name}: certified sets (SOS for w = 0, abcd for |w| <= W) and sampled "
-                 "estimates on the same axes", fontsize=10)
+    fig, axes = plt.subplots(len(planes), 2, figsize=(10.0, 4.4 * len(planes)), squeeze=False)
+    for row, plane in zip(axes, planes, strict=True):
+        for axis, zoom in zip(row, (False, True), strict=True):
+            _sets_panel(axis, case, plane, found, controllers, sampled, zoom)
+    fig.suptitle(f"{case.name}: certified sets (SOS for w = 0, abcd for |w| <= W) and the "
+                 "sampled estimates", fontsize=10)
     fig.tight_layout()
     path = directory / f"figure_certificates_{case.name}.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path, (f"{case.name}: abcd's winning cells (grey), each LQR's certified funnel "
                   "ellipses over the window and stage-1 region (solid) and its sampled region of "
-                  "attraction (dashed ball) about x_0 (black dot); projections on each plane.")
+                  "attraction (dashed ball) about x_0 (black dot); projections on each plane, "
+                  "left the whole sets, right the tube's window.")
+
+
+def _sets_panel(axis, case, plane, found, controllers, sampled, zoom: bool) -> None:
+    i, j, x_label, y_label = plane
+    colors = dict(zip(found, ["tab:purple", "tab:orange", "tab:green", "tab:red"], strict=False))
+    x0, nodes, delta = case.tube.node_states[0], case.tube.node_states, case.tube.delta
+    controller = controllers.get("abcd")
+    if isinstance(controller, Controller):
+        cells = np.unique(controller.grid.centers(controller.cells)[:, [i, j]], axis=0)
+        axis.scatter(cells[:, 0], cells[:, 1], s=0.5, c="0.7", rasterized=True,
+                     label="abcd winning cells (projection)")
+    for name, sets in found.items():
+        color = colors.get(name, "tab:red")
+        if sets.funnel is not None and sets.funnel.certified:
+            for k in range(sets.funnel.times.size):
+                _ellipse(axis, sets.funnel.x_ref[k], sets.funnel.S[k], sets.funnel.rho[k],
+                         (i, j), color, 0.8, f"{name} SOS funnel" if k == 0 else None)
+        if sets.goal is not None and sets.goal.certified:
+            _ellipse(axis, sets.goal.x_f, sets.goal.S, sets.goal.rho, (i, j), color, 2.0,
+                     f"{name} SOS stage-1 region")
+        axis.add_patch(plt.Circle(x0[[i, j]], sampled[name][0], fill=False, color=color,
+                                  ls="--", lw=0.9, label=f"{name} sampled ball"))
+    axis.plot(nodes[:, i], nodes[:, j], "b-", lw=1.0, label="reference")
+    axis.plot(x0[i], x0[j], "ko", ms=3)
+    if zoom:
+        low, high = nodes.min(axis=0) - 3.0 * delta, nodes.max(axis=0) + 3.0 * delta
+        axis.set_xlim(low[i], high[i])
+        axis.set_ylim(low[j], high[j])
+        axis.set_title("the tube's window (+- 3 delta)", fontsize=9)
+    else:
+        axis.set_title("the whole sets", fontsize=9)
+        axis.legend(fontsize=6, loc="best")
+    axis.set_xlabel(x_label)
+    axis.set_ylabel(y_label)
 
 
 def _ellipse(axis, centre, S, rho, plane, color, width, label) -> None:
