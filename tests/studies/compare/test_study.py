@@ -224,7 +224,8 @@ def test_compare_quick_writes_the_report_section(tmp_path):
     assert result.passed, [c for c in result.checks if not c.passed]
     assert_replays_recorded(result, tmp_path / compare.NAME, 3)
     titles = [t.title for t in result.tables]
-    assert titles[0].startswith("LQR, MPC and ABCD") and len(titles) == 8  # 5 before the split
+    cases = len(CASE_NAMES[True])  # and one table of certified sets per case
+    assert titles[0].startswith("LQR, MPC and ABCD") and len(titles) == 8 + cases
     assert all(len(t.columns) <= MAX_COLUMNS for t in result.tables)
     runs = merge_records(result.tables[:2])
     controllers = {row["controller"] for row in runs}
@@ -239,9 +240,16 @@ def test_compare_quick_writes_the_report_section(tmp_path):
     assert all(row["evaluations"] > 0  # searched, never below w = 0
                and row["worst badness found"] >= row["badness with w = 0"] for row in worst)
     assert any("guarantee" in c.name for c in result.checks)
-    # one figure per case, and the estimation errors of each noisy case
+    # two figures per case (runs, certified sets), and the estimation errors of each noisy case
     assert all(path.exists() for path, _ in result.figures) and \
-        len(result.figures) == len(CASE_NAMES[True]) + len(NOISY_CASES)
+        len(result.figures) == 2 * cases + len(NOISY_CASES)
+    certified = [r for t in result.tables if t.title.startswith("Certified sets")
+                 for r in t.to_records()]
+    by = {(r["case"], r["controller"], r["set"]): r for r in certified}
+    assert by[("pendulum_w", "lqr_paper", "stage-1 region (SOS)")]["kind"] == "certified"
+    assert by[("pendulum_w", "lqr_paper", "funnel at s = 0 (SOS)")]["radius |.|_delta"] > 0
+    assert by[("unicycle_w", "lqr_bryson", "stage-1 region")]["kind"] == "absent"  # no equilibrium
+    assert all(r["radius |.|_delta"] >= 0 for r in certified if r["set"] == "winning set")
     noisy = result.tables[-1].to_records()
     assert titles[-1].startswith("Under noise") and {(r["case"], r["controller"]) for r in noisy} \
         == {(c, k) for c in NOISY_CASES for k in ("lqr", "lqr_raw", "lqg")}
