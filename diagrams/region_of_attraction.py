@@ -29,6 +29,7 @@ from diagrams.monte_carlo import (
 from systems.errors import ParameterError
 from systems.progress import ProgressCallback
 from systems.trajopt.reference import Reference
+from systems.trajopt.reference_gate import check_reference_quality
 from systems.validation import finite_array, instance_of, one_of, positive_integer, positive_real
 
 MAX_BISECTION_STEPS = 40
@@ -104,10 +105,15 @@ def estimate_radii(
     progress: ProgressCallback | None = None,
     label: str = "region of attraction",
     executor: Executor | None = None,
+    allow_failed_reference: bool = False,
 ) -> RadiusEstimates:
     """Bisection on r at each start time t' (see module docstring); every trial's runs go to
-    ``run_monte_carlo(..., executor=executor)`` (None: its local process pool)."""
+    ``run_monte_carlo(..., executor=executor)`` (None: its local process pool).
+
+    A reference of quality "failed" is refused (FailedReferenceError) unless
+    ``allow_failed_reference``; "acceptable" warns (systems/trajopt/reference_gate.py)."""
     instance_of(reference, "estimate_radii reference", Reference)
+    check_reference_quality(reference, "estimate_radii", allow_failed_reference)
     instance_of(options, "estimate_radii options", RegionOfAttractionOptions)
     instance_of(monte_carlo, "estimate_radii monte_carlo", MonteCarloOptions)
     instance_of(rng, "estimate_radii rng", np.random.Generator)

@@ -201,3 +201,21 @@ class MonteCarloInterrupted(KeyboardInterrupt):
     def __init__(self, message: str, partial=None):
         super().__init__(message)
         self.partial = partial
+
+
+class FailedReferenceError(ToolkitError, ValueError):
+    """A design was handed a reference whose quality is "failed" (systems/trajopt/quality.py).
+
+    The message says why (the replay error against its tolerance, the solver's exit) and
+    what to try; ``quality_detail`` is the reference's own reasons. Pass
+    ``allow_failed_reference=True`` to the design to use it anyway (a study of failure).
+    """
+
+    def __init__(self, message: str, quality_detail: str = ""):
+        super().__init__(message)
+        self.quality_detail = str(quality_detail)
+
+
+class ReferenceQualityWarning(UserWarning):
+    """A design runs along a reference whose quality is only "acceptable" (or "failed",
+    allowed explicitly): the reference may not be what the plant does under u_ref."""

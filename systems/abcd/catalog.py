@@ -36,7 +36,7 @@ from systems.abcd.grid import UniformGrid
 from systems.abcd.plant_abstraction import PlantAbstractionOptions
 from systems.abcd.tube import TubeOptions, build_tube
 from systems.box import Box
-from systems.errors import ParameterError, SolverFailedError
+from systems.errors import ParameterError
 from systems.plants.cart_pole import cart_pole_sdf
 from systems.plants.double_integrator_drag import DRAG, double_integrator_drag
 from systems.plants.kinematic_car import kinematic_car
@@ -297,16 +297,19 @@ def box_cells(grid, boxes) -> np.ndarray:
 
 
 def cart_pole_tube_case(plant, reference, window: float, radius_cells: int,
-                        input_step: float, name: str = "cart_pole_w") -> CaseSetup:
+                        input_step: float, name: str = "cart_pole_w",
+                        allow_failed_reference: bool = False) -> CaseSetup:
     """The 4-D reach-avoid problem: tube, input alphabet, domain, goal and abstraction options.
 
     The tube covers the last ``window`` s of ``reference`` (the ``cart_pole.sdf``
     swing-up) at node spacing tau, ``radius_cells`` cells wide on each side; inputs
-    every ``input_step`` N of the plant's box; |w| <= CART_POLE_DISTURBANCE.
+    every ``input_step`` N of the plant's box; |w| <= CART_POLE_DISTURBANCE. A failed
+    reference is refused unless ``allow_failed_reference`` (:func:`build_tube`).
     """
     tube = build_tube(reference, TubeOptions(
         eta=CART_POLE_ETA, radius_cells=np.full(4, radius_cells), node_spacing=CART_POLE_TAU,
-        t_start=reference.t_f - window, t_end=reference.t_f))
+        t_start=reference.t_f - window, t_end=reference.t_f),
+        allow_failed_reference=allow_failed_reference)
     inputs = UniformGrid.from_box(plant.input_box, [input_step])
     # The domain as flat indices: default_growth_box stumbles on an empty chunk of a sparse
     # 4-D domain mask (a numpy max over zero points); flat indices never give one.
@@ -320,15 +323,17 @@ def cart_pole_tube_case(plant, reference, window: float, radius_cells: int,
                      tube.node_states[0], tube, reference, note)
 
 
-def cart_pole_tube_setup(quick: bool, reference=None, name: str = "cart_pole_w") -> CaseSetup:
+def cart_pole_tube_setup(quick: bool, reference=None, name: str = "cart_pole_w",
+                         allow_failed_reference: bool = False) -> CaseSetup:
     """:func:`cart_pole_tube_case` at :data:`CART_POLE_TUBE_SIZES` on ``cart_pole.sdf``
     (|F| <= CART_POLE_SDF_FORCE_LIMIT); ``reference`` None solves its swing-up
     (``systems.trajopt.catalog.cart_pole_sdf_reference``), else it must belong to the plant.
 
     Raises
     ------
-    SolverFailedError
-        The swing-up reference is neither solved nor acceptable.
+    FailedReferenceError
+        The swing-up reference is "failed" and ``allow_failed_reference`` is False
+        (:func:`build_tube`; "acceptable" warns).
     """
     plant, size = cart_pole_sdf(CART_POLE_SDF_FORCE_LIMIT), CART_POLE_TUBE_SIZES[quick]
     if reference is None:
@@ -336,9 +341,5 @@ def cart_pole_tube_setup(quick: bool, reference=None, name: str = "cart_pole_w")
                                             size.reference_workers).best
     else:
         reference.check_plant(plant)
-    if reference.quality not in ("solved", "acceptable"):
-        raise SolverFailedError(f"cart_pole_tube_setup: the swing-up reference is "
-                                f"{reference.quality} ({reference.quality_detail}); nothing to "
-                                "build a tube on", status=reference.status)
     return cart_pole_tube_case(plant, reference, size.window, size.radius_cells,
-                               size.input_step, name)
+                               size.input_step, name, allow_failed_reference)

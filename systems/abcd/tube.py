@@ -25,6 +25,7 @@ from systems.abcd.memory import memory_limit, refuse_if_over
 from systems.box import Box
 from systems.errors import DimensionError, ParameterError
 from systems.trajopt.reference import Reference
+from systems.trajopt.reference_gate import check_reference_quality
 from systems.validation import finite_array, instance_of, integer, positive_real, real
 
 MAX_NODES = 10**6
@@ -128,13 +129,17 @@ def tube_bounding_box(reference: Reference, options: TubeOptions) -> Box:
     return Box(states.min(axis=0) - delta - options.eta, states.max(axis=0) + delta + options.eta)
 
 
-def build_tube(reference: Reference, options: TubeOptions, state_box: Box | None = None) -> Tube:
+def build_tube(reference: Reference, options: TubeOptions, state_box: Box | None = None,
+               allow_failed_reference: bool = False) -> Tube:
     """The tube of eq. (4.2.1) on the grid over ``state_box`` (default: the tube's bounding box).
 
     Raises ParameterError if a node box leaves ``state_box`` (then pass
-    ``state_box=None`` to use the tube's bounding box).
+    ``state_box=None`` to use the tube's bounding box), FailedReferenceError if the
+    reference's quality is "failed" and not ``allow_failed_reference`` ("acceptable" warns;
+    systems/trajopt/reference_gate.py).
     """
     instance_of(reference, "build_tube: reference", Reference)
+    check_reference_quality(reference, "build_tube", allow_failed_reference)
     instance_of(options, "build_tube: options", TubeOptions)
     if state_box is not None:
         instance_of(state_box, "build_tube: state_box", Box)

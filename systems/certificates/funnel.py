@@ -117,13 +117,19 @@ def local_loop(tracker: TwoStageTracker, t: float) -> LocalLoop:
 
 def certify_funnel(plant: Plant, tracker: TwoStageTracker, goal: GoalRegionCertificate,
                    options: CertificateOptions | None = None,
-                   progress: ProgressCallback | None = None) -> FunnelCertificate:
-    """The funnel of the module docstring, rho maximized knot by knot backward from t_f."""
+                   progress: ProgressCallback | None = None,
+                   allow_failed_reference: bool = False) -> FunnelCertificate:
+    """The funnel of the module docstring, rho maximized knot by knot backward from t_f.
+
+    A tracker whose reference is "failed" is refused (FailedReferenceError) unless
+    ``allow_failed_reference``; "acceptable" warns (``TwoStageTracker.check_reference``).
+    """
     instance_of(tracker, "certify_funnel tracker", TwoStageTracker)
     instance_of(goal, "certify_funnel goal", GoalRegionCertificate)
     options = CertificateOptions() if options is None else options
     instance_of(options, "certify_funnel options", CertificateOptions)
     tracker.check_plant(plant)
+    tracker.check_reference("certify_funnel", allow_failed_reference)
     if not goal.certified or not np.allclose(goal.x_f, tracker.x_f):
         raise ParameterError("certify_funnel goal must be a certified stage-1 region of this "
                              "tracker's goal: certify_goal_region(plant, tracker) first")

@@ -43,6 +43,7 @@ from systems.lqr.stage2 import check_reference_matches
 from systems.plants.plant import Plant
 from systems.trajopt.dynamics import dynamics_derivatives
 from systems.trajopt.reference import Reference
+from systems.trajopt.reference_gate import check_reference_quality
 from systems.validation import finite_array, instance_of, positive_real
 from systems.weights import validated_positive_semidefinite
 
@@ -187,7 +188,8 @@ class KalmanFilterDesign:
 
 def design_kalman_filter(plant: Plant, reference: Reference, measurement: MeasurementModel,
                          process_noise: ProcessNoise, options: KalmanFilterOptions,
-                         goal_state=None, goal_input=None) -> KalmanFilterDesign:
+                         goal_state=None, goal_input=None,
+                         allow_failed_reference: bool = False) -> KalmanFilterDesign:
     """The two-stage Kalman filter of ``plant`` along ``reference`` (module docstring).
 
     Parameters
@@ -202,6 +204,9 @@ def design_kalman_filter(plant: Plant, reference: Reference, measurement: Measur
     goal_state, goal_input : array_like, optional
         (x_f, u_f) of the steady-state stage; default the reference's goal (or last knot)
         and u_ref(t_f). The LQG design passes the tracker's.
+    allow_failed_reference : bool
+        Design along a reference of quality "failed" (with a warning) instead of
+        refusing it (systems/trajopt/reference_gate.py).
 
     Returns
     -------
@@ -209,6 +214,8 @@ def design_kalman_filter(plant: Plant, reference: Reference, measurement: Measur
 
     Raises
     ------
+    FailedReferenceError
+        The reference is "failed" and ``allow_failed_reference`` is False.
     UnobservableError
         (A_f, C) at the goal or the linearization along the reference is not observable.
     DimensionError, MatrixConditionError, IdentityMismatchError
@@ -222,6 +229,7 @@ def design_kalman_filter(plant: Plant, reference: Reference, measurement: Measur
     instance_of(process_noise, "design_kalman_filter process_noise", ProcessNoise)
     instance_of(options, "design_kalman_filter options", KalmanFilterOptions)
     check_reference_matches(plant, reference)
+    check_reference_quality(reference, "design_kalman_filter", allow_failed_reference)
     measurement.check_plant(plant)
     if process_noise.num_states != plant.n:
         raise DimensionError(f"ProcessNoise.W is {process_noise.num_states} x "

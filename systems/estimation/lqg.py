@@ -120,7 +120,8 @@ class LqgTracker:
 
 def design_lqg_tracker(plant: Plant, reference: Reference, tracker_options: TwoStageTrackerOptions,
                        measurement: MeasurementModel, process_noise: ProcessNoise,
-                       filter_options: KalmanFilterOptions) -> LqgTracker:
+                       filter_options: KalmanFilterOptions,
+                       allow_failed_reference: bool = False) -> LqgTracker:
     """The two-stage tracker and the two-stage Kalman filter along ``reference``.
 
     Parameters
@@ -135,6 +136,9 @@ def design_lqg_tracker(plant: Plant, reference: Reference, tracker_options: TwoS
         w of PSD W in x' = f(x, u) + w.
     filter_options : KalmanFilterOptions
         P0, x̂(t0).
+    allow_failed_reference : bool
+        Design along a reference of quality "failed" (with a warning) instead of
+        refusing it (systems/trajopt/reference_gate.py).
 
     Returns
     -------
@@ -142,27 +146,34 @@ def design_lqg_tracker(plant: Plant, reference: Reference, tracker_options: TwoS
 
     Raises
     ------
+    FailedReferenceError
+        The reference is "failed" and ``allow_failed_reference`` is False.
     UnobservableError
         The measurement cannot reconstruct the state at the goal or along the reference.
     NotAnEquilibriumError, DimensionError, MatrixConditionError, SolverFailedError
         As the tracker design and :func:`design_kalman_filter` raise them.
     """
     instance_of(plant, "design_lqg_tracker plant", Plant)
-    tracker = design_two_stage_tracker(plant, reference, tracker_options)
+    tracker = design_two_stage_tracker(plant, reference, tracker_options,
+                                       allow_failed_reference=allow_failed_reference)
     kalman = design_kalman_filter(plant, reference, measurement, process_noise, filter_options,
-                                  goal_state=tracker.x_f, goal_input=tracker.u_f)
+                                  goal_state=tracker.x_f, goal_input=tracker.u_f,
+                                  allow_failed_reference=allow_failed_reference)
     return LqgTracker(tracker=tracker, kalman=kalman)
 
 
 def lqg_from_tracker(plant: Plant, reference: Reference, tracker: TwoStageTracker,
                      measurement: MeasurementModel, process_noise: ProcessNoise,
-                     filter_options: KalmanFilterOptions) -> LqgTracker:
+                     filter_options: KalmanFilterOptions,
+                     allow_failed_reference: bool = False) -> LqgTracker:
     """An :class:`LqgTracker` around an existing two-stage tracker (e.g. the one a comparison
     already runs saturated on the true state): only the filter is designed, along
     ``reference`` with the tracker's goal.
 
     Raises
     ------
+    FailedReferenceError
+        ``reference`` is "failed" and ``allow_failed_reference`` is False.
     DimensionError, IdentityMismatchError
         The tracker was designed for another plant.
     UnobservableError, SolverFailedError
@@ -171,7 +182,8 @@ def lqg_from_tracker(plant: Plant, reference: Reference, tracker: TwoStageTracke
     instance_of(tracker, "lqg_from_tracker tracker", TwoStageTracker)
     tracker.check_plant(plant)
     kalman = design_kalman_filter(plant, reference, measurement, process_noise, filter_options,
-                                  goal_state=tracker.x_f, goal_input=tracker.u_f)
+                                  goal_state=tracker.x_f, goal_input=tracker.u_f,
+                                  allow_failed_reference=allow_failed_reference)
     return LqgTracker(tracker=tracker, kalman=kalman)
 
 

@@ -43,6 +43,7 @@ from systems.lqr.stage2 import check_reference_matches, design_stage2
 from systems.lqr.tracker_file import (
     ARRAYS,
     SCALARS,
+    TEXTS,
     TRAJECTORIES,
     read_tracker_fields,
     write_tracker_fields,
@@ -50,6 +51,7 @@ from systems.lqr.tracker_file import (
 from systems.plants.arguments import parameters_from_mapping
 from systems.plants.plant import EQUILIBRIUM_TOLERANCE, Plant
 from systems.trajopt.reference import Reference
+from systems.trajopt.reference_gate import check_quality, check_reference_quality, reference_reason
 from systems.validation import finite_array, instance_of, positive_real
 
 _log = logging.getLogger(__name__)
@@ -134,6 +136,10 @@ class TwoStageTracker:
     plant_identity : dict
         ``Plant.identity()`` of the plant it was designed for (empty for a
         tracker assembled by hand); closed loops refuse another plant.
+    reference_quality, reference_reason : str
+        The quality of the reference it was designed along and why
+        (systems/trajopt/reference_gate.py; "" when not assessed): the designs
+        built on the tracker (MPC, funnel, LQG) check it again.
     """
 
     Q: np.ndarray
@@ -155,6 +161,8 @@ class TwoStageTracker:
     saturate: bool = True
     stage2_solve_s: float = float("nan")
     plant_identity: dict = field(default_factory=dict)
+    reference_quality: str = ""
+    reference_reason: str = ""
 
     @property
     def num_states(self) -> int:
@@ -203,6 +211,12 @@ class TwoStageTracker:
                 f"n = {plant.n}, m = {plant.m}: design the tracker for this plant")
         check_identity(plant.identity(), self.plant_identity, "the two-stage tracker",
                        allow_identity_mismatch)
+
+    def check_reference(self, where: str, allow_failed_reference: bool = False) -> None:
+        """The reference gate (systems/trajopt/reference_gate.py) on the quality this tracker
+        records of its reference: a design built on the tracker calls it first."""
+        check_quality(self.reference_quality, self.reference_reason, where,
+                      allow_failed_reference)
 
     def with_saturation(self, saturate: bool) -> TwoStageTracker:
         """The same design with saturation switched on or off."""
@@ -254,7 +268,7 @@ class TwoStageTracker:
         Raises ParameterError when ``plant_identity`` is empty (a file without one would bind
         to any plant): set ``plant_identity=plant.identity()`` first."""
         fields = {name: getattr(self, name)
-                  for name in (*ARRAYS, *SCALARS, *TRAJECTORIES, "saturate")}
+                  for name in (*ARRAYS, *SCALARS, *TRAJECTORIES, *TEXTS, "saturate")}
         return write_tracker_fields(path, fields, self.plant_identity)
 
     @classmethod
@@ -285,7 +299,7 @@ def _stateless_affine(D: PiecewisePolynomial, y0: PiecewisePolynomial) -> Trajec
 
 def design_two_stage_tracker(
     plant: Plant, reference: Reference, options: TwoStageTrackerOptions,
-    allow_identity_mismatch: bool = False,
+    allow_identity_mismatch: bool = False, allow_failed_reference: bool = False,
 ) -> TwoStageTracker:
     """Two-stage LQR design (paper Sec. 3.3): stage 1 at the goal, stage 2 along the reference.
 
@@ -298,6 +312,9 @@ def design_two_stage_tracker(
     allow_identity_mismatch : bool
         Design along a reference solved for other dynamics (a robustness study)
         with a logged warning instead of an error.
+    allow_failed_reference : bool
+        Design along a reference of quality "failed" (with a warning) instead of
+        refusing it (systems/trajopt/reference_gate.py); "acceptable" always warns.
 
     Returns
     -------
@@ -305,6 +322,8 @@ def design_two_stage_tracker(
 
     Raises
     ------
+    FailedReferenceError
+        The reference's quality is "failed" and ``allow_failed_reference`` is False.
     NotAnEquilibriumError
         If (x_f, u_f) is not an equilibrium of the plant.
     IdentityMismatchError
@@ -316,6 +335,7 @@ def design_two_stage_tracker(
     instance_of(reference, "design_two_stage_tracker reference", Reference)
     instance_of(options, "design_two_stage_tracker options", TwoStageTrackerOptions)
     instance_of(allow_identity_mismatch, "design_two_stage_tracker allow_identity_mismatch", bool)
+    check_reference_quality(reference, "design_two_stage_tracker", allow_failed_reference)
     check_reference_matches(plant, reference, allow_identity_mismatch)
     x_f, u_f = _goal(plant, reference, options)
     stage1 = design_stage1(plant, x_f, u_f, options.Q, options.R, options.equilibrium_tolerance)
@@ -328,7 +348,8 @@ def design_two_stage_tracker(
         t0=reference.t0, t_f=reference.t_f,
         input_lower=np.array(plant.input_box.lower), input_upper=np.array(plant.input_box.upper),
         saturate=bool(options.saturate), stage2_solve_s=stage2.solve_s,
-        plant_identity=plant.identity(),
+        plant_identity=plant.identity(), reference_quality=reference.quality,
+        reference_reason=reference_reason(reference) if reference.quality else "",
     )
     if tracker.terminal_gap > TERMINAL_GAP_WARNING:
         _log.warning("reference ends %.3e from the goal; the law jumps at t_f",

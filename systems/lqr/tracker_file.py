@@ -2,7 +2,8 @@
 
 Layout (systems/fileformat.py, kind ``"two_stage_tracker"``, version 1): the
 arrays Q, R, Qf, x_f, u_f, K_stage1, S_stage1, input_lower, input_upper; the
-scalars t0, t_f, stage2_solve_s, saturate; and each trajectory K, S, k0,
+scalars t0, t_f, stage2_solve_s, saturate; the texts reference_quality and
+reference_reason (optional: a file without them reads as ""); and each trajectory K, S, k0,
 x_ref, u_ref as ``<name>__breaks`` (S + 1,) and ``<name>__coefficients``
 (S, rows, cols, degree + 1) (systems/lqr/piecewise.py). The header's
 identity is the plant's ``Plant.identity()``.
@@ -35,8 +36,9 @@ VERSION = 1
 ARRAYS = ("Q", "R", "Qf", "x_f", "u_f", "K_stage1", "S_stage1", "input_lower", "input_upper")
 SCALARS = ("t0", "t_f", "stage2_solve_s")
 TRAJECTORIES = ("K", "S", "k0", "x_ref", "u_ref")
+TEXTS = ("reference_quality", "reference_reason")
 MEMBERS = (dict(zip(ARRAYS, (2, 2, 2, 1, 1, 2, 2, 1, 1), strict=True))
-           | dict.fromkeys(SCALARS + ("saturate",), 0)
+           | dict.fromkeys(SCALARS + TEXTS + ("saturate",), 0)
            | {f"{name}__{part}": ndim for name in TRAJECTORIES
               for part, ndim in (("breaks", 1), ("coefficients", 4))})
 """The members of a tracker file and their numbers of dimensions (the only ones read)."""
@@ -55,6 +57,8 @@ def write_tracker_fields(path: str | Path, fields: Mapping[str, object],
     for name in SCALARS:
         data[name] = np.float64(fields[name])
     data["saturate"] = np.bool_(fields["saturate"])
+    for name in TEXTS:
+        data[name] = np.str_(fields.get(name, ""))
     for name in TRAJECTORIES:
         breaks, coefficients = to_arrays(fields[name])
         data[f"{name}__breaks"] = breaks
@@ -83,6 +87,11 @@ def read_tracker_fields(path: str | Path) -> tuple[dict, dict]:
         raise stored.error("t_f", f"is {t_f}, not after t0 = {t0}")
     values.update(t0=t0, t_f=t_f, saturate=stored.flag("saturate"),
                   stage2_solve_s=stored.real("stage2_solve_s", finite=False))
+    values["reference_quality"] = (stored.text("reference_quality",
+                                               ("", "solved", "acceptable", "failed"))
+                                   if stored.has("reference_quality") else "")
+    values["reference_reason"] = (stored.text("reference_reason")
+                                  if stored.has("reference_reason") else "")
     shapes = {"K": (m, n), "S": (n, n), "k0": (m, 1), "x_ref": (n, 1), "u_ref": (m, 1)}
     for name in TRAJECTORIES:
         values[name] = _trajectory(stored, name, shapes[name], t0, t_f)

@@ -129,7 +129,8 @@ class MpcDesign:
 
 
 def design_mpc(plant: Plant, tracker: TwoStageTracker, options: MpcOptions,
-               allow_identity_mismatch: bool = False) -> MpcDesign:
+               allow_identity_mismatch: bool = False,
+               allow_failed_reference: bool = False) -> MpcDesign:
     """Sample the linearization along ``tracker``'s reference for the MPC (module docstring).
 
     Parameters
@@ -139,9 +140,14 @@ def design_mpc(plant: Plant, tracker: TwoStageTracker, options: MpcOptions,
     tracker : TwoStageTracker
         Its x_ref, u_ref, S(t), S_stage1 and law.
     options : MpcOptions
+    allow_failed_reference : bool
+        Design along a tracker whose reference is "failed" (with a warning) instead of
+        refusing it (``TwoStageTracker.check_reference``).
 
     Raises
     ------
+    FailedReferenceError
+        The tracker's reference is "failed" and ``allow_failed_reference`` is False.
     DimensionError, IdentityMismatchError
         A tracker of another plant, a state box or path constraint of the wrong size.
     """
@@ -149,6 +155,7 @@ def design_mpc(plant: Plant, tracker: TwoStageTracker, options: MpcOptions,
     instance_of(tracker, "design_mpc tracker", TwoStageTracker)
     instance_of(options, "design_mpc options", MpcOptions)
     tracker.check_plant(plant, allow_identity_mismatch)
+    tracker.check_reference("design_mpc", allow_failed_reference)
     dt, n, m = options.sample_period, plant.n, plant.m
     count = int(math.ceil(max(tracker.t_f, 0.0) / dt)) + options.horizon + 2
     times = dt * np.arange(count)

@@ -31,11 +31,13 @@ from systems.trajopt.options import (
 from systems.trajopt.path_check import PathViolation, path_violations
 from systems.trajopt.problem import PathConstraint, TrajectoryProblem, circular_obstacle
 from systems.trajopt.reference import QUALITIES, Reference
+from systems.trajopt.reference_gate import ALLOW_FLAG, check_quality, check_reference_quality
 from systems.trajopt.refine import RefinementOptions, RefinementResult, refine_mesh
 from systems.trajopt.replay import ReplayResult, replay, with_replay
 from systems.trajopt.solve import solve_multistart, solve_trajectory
 
 __all__ = [
+    "ALLOW_FLAG",
     "COLLOCATION_POINTS",
     "METHOD_NAMES",
     "QUALITIES",
@@ -56,6 +58,8 @@ __all__ = [
     "SolverOptions",
     "StartRecord",
     "TrajectoryProblem",
+    "check_quality",
+    "check_reference_quality",
     "circular_obstacle",
     "guess_from_samples",
     "path_violations",
