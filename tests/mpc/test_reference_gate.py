@@ -20,5 +20,6 @@ def test_an_mpc_along_a_failed_reference_is_refused_unless_allowed():
     with pytest.raises(FailedReferenceError, match="design_mpc.*replay"):
         design_mpc(plant, tracker, MpcOptions(sample_period=0.05))
     with pytest.warns(ReferenceQualityWarning, match="design_mpc"):
-        design = design_mpc(plant, tracker, MpcOptions(sample_period=0.05), allow_failed_reference=True)
+        design = design_mpc(plant, tracker, MpcOptions(sample_period=0.05),
+                            allow_failed_reference=True)
     assert design.Ad.shape[1:] == (2, 2)
