@@ -39,6 +39,7 @@ from pydrake.solvers import IpoptSolver, MathematicalProgram
 from pydrake.solvers import SolverOptions as DrakeSolverOptions
 
 from studies.bench.casadi_baseline import benchmark_casadi, casadi_version
+from studies.bench.trajopt_default import default_table
 from studies.harness.cli import study_main
 from studies.harness.config import StudyConfig
 from studies.harness.metadata import environment_metadata
@@ -50,6 +51,7 @@ from systems.trajopt import (
     OrthogonalCollocationOptions,
     SingleShootingOptions,
     solve_trajectory,
+    straight_line,
 )
 from systems.trajopt.catalog import PROBLEMS, make_problem
 
@@ -68,6 +70,8 @@ QUICK_METHODS = ("collocation", "legendre_D3", "multiple_shooting")
 TARGET_RATIO = 2.0
 """The issue's target: every method within 2x of CasADi's solve time, same transcription."""
 REPEATS = 5
+DEFAULT_REPEATS = {True: 1, False: 3}
+"""Repeats of the default-start table (quick, full)."""
 SEGMENTS = {"cartpole_swing_up": 40}
 DEFAULT_SEGMENTS = 20
 SINGLE_SHOOTING_PROBLEMS = ("pendulum_swing_up", "pendulum_moving_start")
@@ -107,8 +111,10 @@ def _ours(name: str, fixed: bool, label: str, repeats: int, ipopt: bool = False)
     problem = make_problem(name, SEGMENTS.get(name, DEFAULT_SEGMENTS), fixed)
     options = _with_ipopt(METHODS[label]) if ipopt else METHODS[label]
     try:
-        counted = solve_trajectory(problem, options)  # warm-up, and the iteration count
-        timed = [solve_trajectory(problem, _untimed_logging(options)) for _ in range(repeats)]
+        line = straight_line(problem)  # the peers' guess (not the default's two starts)
+        counted = solve_trajectory(problem, options, line)  # warm-up, and the iteration count
+        timed = [solve_trajectory(problem, _untimed_logging(options), line)
+                 for _ in range(repeats)]
     except SolverFailedError as error:
         return {"success": False, "status": error.status, "quality": "failed"}
     solve = statistics.median(r.solve_s for r in timed)
@@ -342,6 +348,7 @@ def run(config: StudyConfig) -> StudyResult:
         "conversion (IPOPT), so one binding per segment, which would give Drake's IPOPT the "
         "true sparsity, costs more Python calls than its dense per-binding Jacobian saves")
     _checks(result, records)
+    result.tables.append(default_table(config.quick, DEFAULT_REPEATS[config.quick], result))
     result.notes.append(f"records written to {path}")
     return result
 

@@ -49,6 +49,7 @@ from systems.trajopt import (  # noqa: E402
     replay,
     solve_multistart,
     solve_trajectory,
+    straight_line,
 )
 from systems.trajopt.catalog import (  # noqa: E402
     PAPER_CPU_SECONDS,
@@ -168,7 +169,7 @@ def _solve_all(config: StudyConfig, result: StudyResult, directory):
         problem = make_problem(name, fixed_time=fixed)
         objective = "min-effort, t_f fixed" if fixed else f"u^2 + {TIME_WEIGHT} t_f"
         for label in _methods(config, name, fixed):
-            reference, failure = _solve(problem, label, None)
+            reference, failure = _solve(problem, label, straight_line(problem))
             rows.append(_row(name, objective, label, "straight line", reference, failure, 20))
             if reference is None:  # say so, then warm-start from the collocation reference
                 result.notes.append(f"{label} failed from the straight line on {problem.name}: "

@@ -1,8 +1,10 @@
 r"""Initial guesses: one for a single solve, K structurally different ones for multi-start.
 
-A single solve starts from the straight line (default), user samples, or a warm start from a
-Reference. Every method takes its guess as a :class:`Reference` and resamples it onto its
-own grid with :func:`resample_guess`, so a reference from any method warm-starts any other.
+A single solve starts from the straight line, the held start (:func:`held_start`), user
+samples, or a warm start from a Reference; without a guess ``solve_trajectory`` solves from
+both the straight line and the held start and keeps the better. Every method takes its guess
+as a :class:`Reference` and resamples it onto its own grid with :func:`resample_guess`, so a
+reference from any method warm-starts any other.
 
 Multi-start guesses, each drawn from a seeded Generator: trajectory problems have several
 local optima (the cart-pole swings up in one or two pumps, left or right first), and a solver
@@ -44,6 +46,25 @@ def straight_line(problem: TrajectoryProblem) -> Reference:
         inputs=np.zeros((problem.m, 2)),
         input_interpolation="foh",
         method="straight_line_guess",
+    )
+
+
+def held_start(problem: TrajectoryProblem) -> Reference:
+    """x_k = x_0 at every knot t_k = k t_f / N but the last, x_N = x_g; u = 0, xdot = 0.
+
+    The state stays at the start and reaches the goal only over the last segment (the
+    Hermite cubic with zero end slopes), over ``problem.t_f_guess``. From it the solver
+    builds the motion from the start outward rather than bending the straight line; on
+    swing-ups it lands in other basins than the straight line (second default start of
+    :func:`systems.trajopt.solve.solve_trajectory`).
+    """
+    N, t_f = problem.num_segments, problem.t_f_guess
+    states = np.repeat(problem.start_point[:, None], N + 1, axis=1)
+    states[:, -1] = problem.goal_point
+    return Reference(
+        times=np.linspace(0.0, t_f, N + 1), states=states,
+        state_derivatives=np.zeros_like(states), inputs=np.zeros((problem.m, N + 1)),
+        input_interpolation="foh", method="held_start_guess",
     )
 
 

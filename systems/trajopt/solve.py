@@ -1,8 +1,12 @@
 """Every way to solve a problem: once by the method the options select, or from K starts.
 
 ``solve_trajectory(problem, options, guess)`` is the one public entry point: the type of
-``options`` selects the method (:func:`solve_once`), and with ``multistart`` or an
-``executor`` it solves from several guesses and returns the best local optimum
+``options`` selects the method (:func:`solve_once`). Without a guess it solves from the two
+default starts (:func:`solve_default_starts`): the straight line and the held start
+(:func:`systems.trajopt.guess.held_start`), and keeps the better, since on swing-ups the two
+land in different basins (the cart-pole's 50.1 and 34.05 optima with Hermite-Simpson) and on
+the paper's problems the straight line's optimum is kept. With ``multistart`` (or a guess and
+an ``executor``) it solves from several guesses and returns the best local optimum
 (:func:`solve_multistart`, which also returns the record of every start; its options and
 records are :mod:`systems.trajopt.multistart`). Mesh refinement
 (:func:`systems.trajopt.refine.refine_mesh`) builds on :func:`solve_once`.
@@ -29,8 +33,10 @@ the caller (which may run threads), and are kept for the next multi-start
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import pickle
+import time
 from concurrent.futures import Executor
 from concurrent.futures.process import BrokenProcessPool
 
@@ -46,7 +52,7 @@ from systems.process_pools import (
     worker_context,
 )
 from systems.progress import ProgressCallback
-from systems.trajopt.guess import start_guesses
+from systems.trajopt.guess import held_start, start_guesses, straight_line
 from systems.trajopt.hermite_simpson_collocation import solve_collocation
 from systems.trajopt.multiple_shooting import solve_multiple_shooting
 from systems.trajopt.multistart import MultiStartOptions, MultiStartResult, StartRecord
@@ -105,9 +111,50 @@ def solve_trajectory(
     ParameterError
         Bad arguments, or a program above ``SolverOptions.max_variables``.
     """
+    if multistart is None and guess is None:
+        return solve_default_starts(problem, options, executor).best
     if multistart is None and executor is None:
         return solve_once(problem, options, guess)
     return solve_multistart(problem, options, multistart, guess, executor).best
+
+
+def solve_default_starts(problem: TrajectoryProblem, options: MethodOptions | None = None,
+                         executor: Executor | None = None) -> MultiStartResult:
+    """The default of :func:`solve_trajectory` without a guess: solve from the straight line
+    (start 0, ``"first"``) and from the held start (start 1, ``"held"``), in this process or
+    on ``executor``, and keep the lower cost among the starts whose quality is not "failed"
+    (the straight line's on a tie), exactly as :func:`solve_multistart` selects.
+
+    The result is never worse than the straight line's alone (it is one of the starts), and
+    a problem on which the straight line's solve raises is solved when the held start's
+    succeeds. In this process the held start runs after the straight line under
+    :func:`held_budget` (an iteration limit of twice the straight line's iterations, so the
+    call costs about three solves at most); on ``executor`` both run at once, unbudgeted.
+
+    Raises
+    ------
+    SolverFailedError
+        Both starts failed: the straight line's own error (status, violated constraints).
+    """
+    check_arguments(problem, options, None)
+    guesses = [("first", straight_line(problem)), ("held", held_start(problem))]
+    if executor is not None:
+        instance_of(executor, "solve_trajectory: executor", Executor)
+        return _best_of(guesses, _run(problem, options, guesses, executor, 1, None))
+    options = CollocationOptions() if options is None else options
+    outcomes, errors = [], []
+    start = time.perf_counter()
+    for _, guess in guesses:
+        try:
+            outcomes.append((solve_once(problem, options, guess), ""))
+        except SolverFailedError as error:
+            errors.append(error)
+            outcomes.append((None, error.status or str(error)))
+        options = held_budget(options, outcomes[0][0], time.perf_counter() - start)
+    if len(errors) == len(guesses):
+        _log.info("the held start failed too: %s", outcomes[1][1])
+        raise errors[0]
+    return _best_of(guesses, outcomes)
 
 
 def check_arguments(problem, options, guess) -> None:
@@ -248,7 +295,38 @@ def solve_multistart(
         instance_of(executor, "solve_multistart: executor", Executor)
     rng = np.random.default_rng(multistart.seed)
     guesses = start_guesses(problem, multistart.starts, rng, guess, multistart.perturbation)
-    outcomes = _run(problem, options, guesses, executor, multistart.workers, progress)
+    return _best_of(guesses, _run(problem, options, guesses, executor, multistart.workers,
+                                  progress))
+
+
+HELD_ITERATIONS = (2, 30)
+"""The held start's iteration limit after a straight-line solve of k iterations:
+max(2 k, 30) (never above the caller's ``max_iterations``)."""
+HELD_TIME = (2.0, 1.0)
+"""The held start's time limit after a straight-line solve that raised in s seconds:
+max(2 s, 1 s) (never above the caller's ``time_limit_s``)."""
+
+
+def held_budget(options: MethodOptions, line: Reference | None, line_s: float) -> MethodOptions:
+    """``options`` for the held start, capped so that the default costs about 3 straight-line
+    solves at most: :data:`HELD_ITERATIONS` after a solve that counted its iterations (the
+    same limit on every machine), else :data:`HELD_TIME` of the straight line's wall time."""
+    solver = options.solver
+    if line is not None and line.iterations >= 0:
+        factor, floor = HELD_ITERATIONS
+        limit = min(solver.max_iterations, max(factor * line.iterations, floor))
+        solver = dataclasses.replace(solver, max_iterations=limit)
+    else:
+        factor, floor = HELD_TIME
+        limit = max(factor * line_s, floor)
+        if solver.time_limit_s is not None:
+            limit = min(limit, solver.time_limit_s)
+        solver = dataclasses.replace(solver, time_limit_s=limit)
+    return dataclasses.replace(options, solver=solver)
+
+
+def _best_of(guesses, outcomes) -> MultiStartResult:
+    """The best start of the module docstring's rule, with the record of every start."""
     records = tuple(_record(i, kind, ref, status)
                     for i, ((kind, _), (ref, status)) in enumerate(zip(guesses, outcomes,
                                                                        strict=True)))
