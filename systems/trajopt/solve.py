@@ -122,8 +122,10 @@ def solve_default_starts(problem: TrajectoryProblem, options: MethodOptions | No
                          executor: Executor | None = None) -> MultiStartResult:
     """The default of :func:`solve_trajectory` without a guess: solve from the straight line
     (start 0, ``"first"``) and from the held start (start 1, ``"held"``), in this process or
-    on ``executor``, and keep the lower cost among the starts whose quality is not "failed"
-    (the straight line's on a tie), exactly as :func:`solve_multistart` selects.
+    on ``executor``, and keep the lower cost among the starts whose quality is not "failed",
+    as :func:`solve_multistart` selects, but the straight line's unless the held start's is
+    lower by more than :data:`SAME_OPTIMUM` (one optimum reached twice gives the straight
+    line's solve).
 
     The result is never worse than the straight line's alone (it is one of the starts), and
     a problem on which the straight line's solve raises is solved when the held start's
@@ -140,7 +142,8 @@ def solve_default_starts(problem: TrajectoryProblem, options: MethodOptions | No
     guesses = [("first", straight_line(problem)), ("held", held_start(problem))]
     if executor is not None:
         instance_of(executor, "solve_trajectory: executor", Executor)
-        return _best_of(guesses, _run(problem, options, guesses, executor, 1, None))
+        outcomes = _run(problem, options, guesses, executor, 1, None)
+        return _prefer_line(_best_of(guesses, outcomes), outcomes[0][0])
     options = CollocationOptions() if options is None else options
     outcomes, errors = [], []
     start = time.perf_counter()
@@ -154,7 +157,21 @@ def solve_default_starts(problem: TrajectoryProblem, options: MethodOptions | No
     if len(errors) == len(guesses):
         _log.info("the held start failed too: %s", outcomes[1][1])
         raise errors[0]
-    return _best_of(guesses, outcomes)
+    return _prefer_line(_best_of(guesses, outcomes), outcomes[0][0])
+
+
+SAME_OPTIMUM = 1e-6
+"""The held start replaces the straight line's optimum only if lower by more than this,
+relative to max(1, |cost|): on one optimum the default returns the straight line's solve."""
+
+
+def _prefer_line(result: MultiStartResult, line: Reference | None) -> MultiStartResult:
+    first = result.starts[0]
+    if result.best_index == 0 or line is None or not first.usable:
+        return result
+    if result.best.cost < first.cost - SAME_OPTIMUM * max(1.0, abs(first.cost)):
+        return result
+    return MultiStartResult(line, 0, result.starts)
 
 
 def check_arguments(problem, options, guess) -> None:
