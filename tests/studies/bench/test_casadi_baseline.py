@@ -8,6 +8,7 @@ from systems.trajopt import (
     MultipleShootingOptions,
     OrthogonalCollocationOptions,
     solve_trajectory,
+    straight_line,
 )
 from systems.trajopt.catalog import pendulum_swing_up
 
@@ -34,7 +35,7 @@ straight line (CasADi 6.70, ours 8.72 at N = 10): several optima, one guess."""
 def test_same_transcription_same_optimum(method, fixed):
     problem = pendulum_swing_up(num_segments=10, fixed_time=fixed)
     theirs = benchmark_casadi(problem, method, repeats=1)
-    ours = solve_trajectory(problem, OURS[method])
+    ours = solve_trajectory(problem, OURS[method], straight_line(problem))  # CasADi's guess
     assert theirs.success and theirs.iterations > 0
     assert theirs.cost == pytest.approx(ours.cost, rel=SAME_NLP)
     assert theirs.t_f == pytest.approx(ours.t_f, rel=1e-4)
