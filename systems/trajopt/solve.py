@@ -66,7 +66,7 @@ from systems.trajopt.options import (
 )
 from systems.trajopt.orthogonal import solve_orthogonal_collocation
 from systems.trajopt.problem import TrajectoryProblem
-from systems.trajopt.reference import Reference
+from systems.trajopt.reference import QUALITIES, Reference
 from systems.trajopt.single_shooting import solve_single_shooting
 from systems.validation import instance_of
 
@@ -122,10 +122,9 @@ def solve_default_starts(problem: TrajectoryProblem, options: MethodOptions | No
                          executor: Executor | None = None) -> MultiStartResult:
     """The default of :func:`solve_trajectory` without a guess: solve from the straight line
     (start 0, ``"first"``) and from the held start (start 1, ``"held"``), in this process or
-    on ``executor``, and keep the lower cost among the starts whose quality is not "failed",
-    as :func:`solve_multistart` selects, but the straight line's unless the held start's is
-    lower by more than :data:`SAME_OPTIMUM` (one optimum reached twice gives the straight
-    line's solve).
+    on ``executor``, and keep the straight line's solve unless it failed or the held start's
+    is of no worse quality ("solved" < "acceptable" < "failed") and lower in cost by more than
+    :data:`SAME_OPTIMUM` (one optimum reached twice gives the straight line's solve).
 
     The result is never worse than the straight line's alone (it is one of the starts), and
     a problem on which the straight line's solve raises is solved when the held start's
@@ -166,10 +165,13 @@ relative to max(1, |cost|): on one optimum the default returns the straight line
 
 
 def _prefer_line(result: MultiStartResult, line: Reference | None) -> MultiStartResult:
-    first = result.starts[0]
+    """The straight line's solve unless the held start's is of no worse quality and lower in
+    cost by more than :data:`SAME_OPTIMUM` (or the straight line's failed)."""
+    first, best = result.starts[0], result.starts[result.best_index]
     if result.best_index == 0 or line is None or not first.usable:
         return result
-    if result.best.cost < first.cost - SAME_OPTIMUM * max(1.0, abs(first.cost)):
+    better = best.cost < first.cost - SAME_OPTIMUM * max(1.0, abs(first.cost))
+    if better and QUALITIES.index(best.quality) <= QUALITIES.index(first.quality):
         return result
     return MultiStartResult(line, 0, result.starts)
 
