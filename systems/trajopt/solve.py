@@ -39,6 +39,7 @@ import pickle
 import time
 from concurrent.futures import Executor
 from concurrent.futures.process import BrokenProcessPool
+from functools import partial
 
 import numpy as np
 
@@ -67,6 +68,7 @@ from systems.trajopt.options import (
 from systems.trajopt.orthogonal import solve_orthogonal_collocation
 from systems.trajopt.problem import TrajectoryProblem
 from systems.trajopt.reference import QUALITIES, Reference
+from systems.trajopt.short_steps import solve_with_retry
 from systems.trajopt.single_shooting import solve_single_shooting
 from systems.validation import instance_of
 
@@ -114,7 +116,7 @@ def solve_trajectory(
     if multistart is None and guess is None:
         return solve_default_starts(problem, options, executor).best
     if multistart is None and executor is None:
-        return solve_once(problem, options, guess)
+        return solve_with_retry(solve_once, problem, options, guess)
     return solve_multistart(problem, options, multistart, guess, executor).best
 
 
@@ -146,9 +148,10 @@ def solve_default_starts(problem: TrajectoryProblem, options: MethodOptions | No
     options = CollocationOptions() if options is None else options
     outcomes, errors = [], []
     start = time.perf_counter()
-    for _, guess in guesses:
+    for i, (_, guess) in enumerate(guesses):
         try:
-            outcomes.append((solve_once(problem, options, guess), ""))
+            solve = solve_once if i else partial(solve_with_retry, solve_once)
+            outcomes.append((solve(problem, options, guess), ""))
         except SolverFailedError as error:
             errors.append(error)
             outcomes.append((None, error.status or str(error)))
