@@ -113,6 +113,8 @@ def solve_trajectory(
     ParameterError
         Bad arguments, or a program above ``SolverOptions.max_variables``.
     """
+    check_arguments(problem, options, guess)
+    options = CollocationOptions() if options is None else options
     if multistart is None and guess is None:
         return solve_default_starts(problem, options, executor).best
     if multistart is None and executor is None:

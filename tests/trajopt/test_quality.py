@@ -8,6 +8,7 @@ from pydrake.solvers import SolverOptions as DrakeSolverOptions
 from systems.trajopt import CollocationOptions, SolverOptions, solve_trajectory, straight_line
 from systems.trajopt.catalog import make_problem, pendulum_swing_up
 from systems.trajopt.quality import replay_verdict, state_scale, worst
+from systems.trajopt.solve import solve_once
 from systems.trajopt.transcription import solver_verdict
 
 
@@ -51,7 +52,7 @@ def test_a_replay_that_misses_by_far_is_failed():
     """The cart-pole with free t_f by Hermite-Simpson at N = 40: the NLP converges, but the
     open-loop replay misses the goal by more than the state range allows (issue: 9.4)."""
     problem = make_problem("cartpole_swing_up", 40, fixed_time=False)
-    reference = solve_trajectory(problem, guess=straight_line(problem))  # the default solves it
+    reference = solve_once(problem, None, straight_line(problem))  # solve_trajectory solves it
     assert "SNOPT info 1" in reference.status
     assert reference.replay_final_error > 0.2 * state_scale(reference)
     assert reference.quality == "failed"
