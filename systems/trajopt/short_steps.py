@@ -5,15 +5,15 @@ of the variables. On a plant with fast growth in a state (the paper's 3-state sy
 :math:`\dot x_3 = e^{x_2} + u - 1`) the long first steps from a cold guess land where the
 defects are huge, and SNOPT stops infeasible (Radau D = 3 on the free-t_f transfer) or in a
 local optimum whose replay misses the tolerance (Hermite-Simpson there, replay error 0.19
-against 0.14, at t_f = 11.9 s). With the limit :data:`RETRY_STEP_LIMIT` both reach the
-t_f = 9.79 s optimum, "solved".
+against 0.14, at t_f = 11.9). With the limit :data:`RETRY_STEP_LIMIT` both reach the
+t_f = 9.79 optimum, "solved".
 
-:func:`solve_with_retry` runs a solve; if it raised SolverFailedError for anything but a time
-limit, or returned a reference of quality "acceptable" or "failed", and the solver is SNOPT
-with a larger step limit, it solves once more with the limit :data:`RETRY_STEP_LIMIT` from the
-same guess, and returns the retry when it is of better quality (or the first raised). A
-reference that is "solved" the first time is returned untouched, so the retry costs time only
-where the first solve fell short.
+:func:`solve_with_retry` runs a solve from the straight line. If it raised SolverFailedError
+for anything but a time limit, or returned a reference of quality "acceptable" or "failed",
+and the solver is SNOPT with a larger step limit, it solves once more with the limit
+:data:`RETRY_STEP_LIMIT` from the same guess and returns the retry when it is of better
+quality (or the first raised). A reference that is "solved" the first time is returned
+untouched, so the retry costs time only where the first solve fell short.
 """
 
 from __future__ import annotations
@@ -41,10 +41,17 @@ def retry_options(options):
         solver, snopt_major_step_limit=RETRY_STEP_LIMIT))
 
 
+COLD_GUESSES = ("straight_line_guess",)
+"""``Reference.method`` of the guesses a solve is retried from (None is the straight line):
+a warm start is near an optimum already, and what it misses is the mesh's, not the steps'."""
+
+
 def solve_with_retry(solve: Callable[..., Reference], problem, options,
                      guess: Reference | None) -> Reference:
-    """``solve(problem, options, guess)``, retried as the module docstring says."""
-    retry = retry_options(options)
+    """``solve(problem, options, guess)``, retried as the module docstring says (only from a
+    cold guess, :data:`COLD_GUESSES`)."""
+    cold = guess is None or guess.method in COLD_GUESSES
+    retry = retry_options(options) if cold else None
     try:
         first = solve(problem, options, guess)
     except SolverFailedError as error:
