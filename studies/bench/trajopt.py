@@ -281,7 +281,8 @@ def _limits_table(records: list[dict]) -> Table | None:
 
 MUST_SOLVE = ("collocation", "multiple_shooting")
 """Methods whose solve from the straight line must succeed on every problem (the others are
-reported, and a failure is a note: Radau free t_f on the 3-state system stops infeasible)."""
+reported, and a failure is a note; Radau free t_f on the 3-state system, infeasible after
+SNOPT's long first steps, is solved by the short-step retry, systems/trajopt/short_steps.py)."""
 
 
 def _checks(result: StudyResult, records: list[dict]) -> None:
