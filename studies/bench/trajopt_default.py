@@ -7,7 +7,7 @@ replay): the default's cost and quality beside the straight line's, and the rati
 median times. Cases: the paper's three problems (t_f fixed and free), the cart-pole swing-up
 by Hermite-Simpson in both input forms, the acrobot (Drake's ``AcrobotPlant``) and the
 cart-pole of the model file ``cart_pole.sdf``; quick mode keeps the pendulum swing-up and
-the cart-pole.
+the cart-pole by Hermite-Simpson.
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ def default_cases(quick: bool) -> list[tuple[TrajectoryProblem, str, Collocation
     cartpole = make_problem("cartpole_swing_up", fixed_time=True)
     out = [(cartpole, "collocation", hs), (cartpole, "collocation_midpoint", midpoint)]
     if quick:
-        return [(make_problem("pendulum_swing_up"), "collocation", hs)] + out
+        return [(make_problem("pendulum_swing_up"), "collocation", hs), out[0]]
     for name in PROBLEMS:
         out += [(make_problem(name, fixed_time=fixed), "collocation", hs)
                 for fixed in (True, False)]

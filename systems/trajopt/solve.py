@@ -361,6 +361,6 @@ def _best_of(guesses, outcomes) -> MultiStartResult:
                                 status=records[0].status)
     usable = [i for i in solved if records[i].usable] or solved
     best = min(usable, key=lambda i: (records[i].cost, i))
-    _log.info("multi-start: best start %d (%s) cost %.6g of %d", best, records[best].kind,
+    _log.info("best start %d (%s) cost %.6g of %d", best, records[best].kind,
               records[best].cost, len(records))
     return MultiStartResult(outcomes[best][0], best, records)
