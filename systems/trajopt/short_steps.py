@@ -9,8 +9,9 @@ against 0.14, at t_f = 11.9). With the limit :data:`RETRY_STEP_LIMIT` both reach
 t_f = 9.79 optimum, "solved".
 
 :func:`solve_with_retry` runs a solve from the straight line. If it raised SolverFailedError
-for anything but a time limit, or returned a reference of quality "acceptable" or "failed",
-and the solver is SNOPT with a larger step limit, it solves once more with the limit
+as infeasible (not at an iteration or time limit), or returned a reference of quality
+"acceptable" or "failed", and the solver is SNOPT with a larger step limit, it solves once
+more with the limit
 :data:`RETRY_STEP_LIMIT` from the same guess and returns the retry when it is of better
 quality (or the first raised). A reference that is "solved" the first time is returned
 untouched, so the retry costs time only where the first solve fell short.
@@ -55,8 +56,8 @@ def solve_with_retry(solve: Callable[..., Reference], problem, options,
     try:
         first = solve(problem, options, guess)
     except SolverFailedError as error:
-        if retry is None or error.status == "time limit":
-            raise
+        if retry is None or "Infeasible" not in error.status:
+            raise  # an iteration or time limit is no symptom of long first steps
         _log.info("%s: %s; retried with SNOPT's major step limit %g", problem.name,
                   error.status, RETRY_STEP_LIMIT)
         try:
