@@ -6,9 +6,13 @@ import pytest
 
 from studies.bench import trajopt as bench_trajopt
 from studies.bench.casadi_baseline import casadi_version
+from studies.bench.trajopt_default import COLUMNS as DEFAULT_COLUMNS
+from studies.bench.trajopt_default import measure_default
 from studies.harness.cli import run_study
 from studies.harness.config import StudyConfig
 from studies.harness.results import MAX_COLUMNS, merge_records
+from systems.trajopt import CollocationOptions
+from systems.trajopt.catalog import make_problem
 
 REQUIRED = {"problem", "objective", "method", "N", "D", "build_s", "solve_s", "iterations", "t_f",
             "cost", "replay_error", "quality", "success"}
@@ -87,3 +91,12 @@ def test_the_limits_table_counts_verdicts_and_hessian_bound_cases():
 def test_the_binding_floor_is_a_time_per_call():
     floor = bench_trajopt.binding_call_floor(repeats=1)
     assert 0.0 < floor < float("inf")
+
+
+def test_the_default_start_row_sets_the_default_beside_one_solve():
+    problem = make_problem("pendulum_swing_up", 10, fixed_time=True)
+    values = measure_default(problem, "collocation", CollocationOptions(), 1)
+    row = dict(zip(DEFAULT_COLUMNS, values, strict=True))
+    assert row["default cost"] <= row["line cost"] + 1e-9
+    assert row["default start"] in ("straight line", "held")
+    assert row["default / line"] == pytest.approx(row["default s"] / row["line s"])
