@@ -134,7 +134,8 @@ def solve_default_starts(problem: TrajectoryProblem, options: MethodOptions | No
     a problem on which the straight line's solve raises is solved when the held start's
     succeeds. In this process the held start runs after the straight line under
     :func:`held_budget` (an iteration limit of twice the straight line's iterations, so the
-    call costs about three solves at most); on ``executor`` both run at once, unbudgeted.
+    call costs about three solves at most) and the straight line's solve gets the short-step
+retry (:mod:`systems.trajopt.short_steps`); on ``executor`` both run at once, plain.
 
     Raises
     ------

@@ -4,6 +4,7 @@ better kept (systems/trajopt/solve.py, solve_default_starts)."""
 import numpy as np
 import pytest
 
+from systems.executors import InProcessExecutor
 from systems.trajopt import (
     CollocationOptions,
     SolverOptions,
@@ -65,3 +66,13 @@ def test_the_held_start_is_budgeted_by_the_straight_lines_iterations():
     timed = held_budget(CollocationOptions(), None, 2.0)  # the straight line raised in 2 s
     assert timed.solver.time_limit_s == pytest.approx(4.0)
     assert timed.solver.max_iterations == CollocationOptions().solver.max_iterations
+
+
+def test_on_an_executor_both_starts_run_and_the_same_one_is_kept():
+    problem = make_problem("pendulum_swing_up", 10, fixed_time=True)
+    serial = solve_default_starts(problem)
+    with InProcessExecutor() as executor:
+        pooled = solve_default_starts(problem, executor=executor)
+    assert [r.kind for r in pooled.starts] == ["first", "held"]
+    assert pooled.best_index == serial.best_index
+    np.testing.assert_array_equal(pooled.best.states, serial.best.states)
