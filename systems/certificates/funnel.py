@@ -125,17 +125,21 @@ def local_loop(tracker: TwoStageTracker, t: float) -> LocalLoop:
 def certify_funnel(plant: Plant, tracker: TwoStageTracker, goal: GoalRegionCertificate,
                    options: CertificateOptions | None = None,
                    progress: ProgressCallback | None = None,
-                   start: float | None = None) -> FunnelCertificate:
+                   start: float | None = None,
+                   allow_failed_reference: bool = False) -> FunnelCertificate:
     """The funnel of the module docstring, rho maximized knot by knot backward from t_f.
 
     ``start``: the funnel's first knot t_0 in [tracker.t0, tracker.t_f) (None: tracker.t0);
     a funnel over the end of the reference alone (a tube's window) costs fewer knots.
+    A tracker whose reference is "failed" is refused (FailedReferenceError) unless
+    ``allow_failed_reference``; "acceptable" warns (``TwoStageTracker.check_reference``).
     """
     instance_of(tracker, "certify_funnel tracker", TwoStageTracker)
     instance_of(goal, "certify_funnel goal", GoalRegionCertificate)
     options = CertificateOptions() if options is None else options
     instance_of(options, "certify_funnel options", CertificateOptions)
     tracker.check_plant(plant)
+    tracker.check_reference("certify_funnel", allow_failed_reference)
     if not goal.certified or not np.allclose(goal.x_f, tracker.x_f):
         raise ParameterError("certify_funnel goal must be a certified stage-1 region of this "
                              "tracker's goal: certify_goal_region(plant, tracker) first")
