@@ -50,7 +50,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from studies import STUDIES
-from studies.harness.cli import add_common_arguments, config_from_arguments
+from studies.harness.cli import add_common_arguments, config_from_arguments, run_study
 from studies.harness.config import USAGE_EXIT, StudyConfig
 from studies.harness.environment import (
     configure_logging,
@@ -59,7 +59,6 @@ from studies.harness.environment import (
 )
 from studies.harness.files import WRITE_FAILED_EXIT, ResultsWriteError, write_atomic
 from studies.harness.interrupts import Interrupts
-from studies.harness.lanes import StudyLane, default_lanes, run_in_lanes, run_one
 from studies.harness.metadata import environment_metadata
 from studies.harness.report import update_readme, write_html, write_markdown
 from studies.harness.results import StudyResult
@@ -99,16 +98,11 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
                         help="rewrite README.md's results block from this run (needs a full run "
                         "of every study; only if all pass)")
     parser.add_argument("--list", action="store_true", help="list the studies and exit")
-    parser.add_argument("--lanes", type=int, choices=(1, 2), default=None,
-                        help="studies run at the same time (default: 2 on two or more cores "
-                        "with the local executor, else 1; benchmarks always run alone)")
     args = parser.parse_args(argv)
     args.selected = _selected(parser, args.only, names)
     if args.update_readme and (args.quick or args.only):
         parser.error("--update-readme needs a full run of every study: drop --quick and --only")
     args.executor_options = executor_options_from_arguments(parser, args)
-    if args.lanes is None:
-        args.lanes = default_lanes(args.executor_options.kind)
     if not args.list:
         try:
             args.out = check_out_directory(args.out)
@@ -159,8 +153,7 @@ def _run_all(args: argparse.Namespace, config: StudyConfig, interrupts: Interrup
     mode = "quick" if config.quick else "full"
     run_dir = create_run_directory(args.out, {"seed": config.seed, "mode": mode,
                                               "studies": args.selected})
-    run = _Run(run_dir, directory_identity(run_dir), config, mode, time.perf_counter(),
-               args.lanes)
+    run = _Run(run_dir, directory_identity(run_dir), config, mode, time.perf_counter())
     try:
         return _run_studies(args, run, replace(config, out_dir=run_dir), interrupts)
     finally:
@@ -169,49 +162,32 @@ def _run_all(args: argparse.Namespace, config: StudyConfig, interrupts: Interrup
 
 def _run_studies(args: argparse.Namespace, run: _Run, config: StudyConfig,
                  interrupts: Interrupts) -> int:
-    """The studies (in lanes), then the benchmarks alone, then the final steps (signals
-    deferred); the exit status."""
+    """The studies, then the final steps (signals deferred); the exit status."""
     run_dir = run.directory
-    selected = {name: module for name, module in STUDIES if name in args.selected}
-    finished: dict[str, StudyResult] = {}
-
-    def results() -> list[StudyResult]:
-        return [finished[name] for name in selected if name in finished]
-
-    def check() -> None:
-        check_run_directory(run_dir, run.identity)
-
-    def done(result: StudyResult) -> None:
-        finished[result.name] = result
-
+    results: list[StudyResult] = []
     try:
-        for module_name in selected.values():  # all imported first: the fork server, started
-            importlib.import_module(module_name)  # for the first child, preloads what they
-        studies = {n: m for n, m in selected.items() if not n.startswith("bench_")}  # register
-        benchmarks = {n: m for n, m in selected.items() if n.startswith("bench_")}
-        lane = StudyLane() if run.lanes > 1 and len(studies) > 1 else None
-        try:
-            run_in_lanes(studies, config, lane, check, done, _run_one)
-        finally:
-            if lane is not None:
-                lane.close()
-        run_in_lanes(benchmarks, config, None, check, done, _run_one)  # alone: they time
+        for name, module_name in STUDIES:  # all imported first: the fork server, started by the
+            if name in args.selected:  # first study that needs it, preloads what they register
+                importlib.import_module(module_name)
+        for name, module_name in STUDIES:
+            if name in args.selected:
+                check_run_directory(run_dir, run.identity)
+                results.append(_run_one(name, module_name, config))
         with interrupts.deferred() as pending:  # the final steps run to their end
-            metadata, markdown, html_path = _finish(run, results(), [])
+            metadata, markdown, html_path = _finish(run, results, [])
             latest = _point_latest(run)
     except KeyboardInterrupt:
-        return _interrupted(run, results(), args.selected, interrupts)
+        return _interrupted(run, results, args.selected, interrupts)
     except ResultsWriteError as error:
         return _write_failed(run, error)
-    ran = results()
-    failed = [r.name for r in ran if not r.passed]
+    failed = [r.name for r in results if not r.passed]
     if pending:
         print(f"{interrupts.name} while the run was being completed: the run {run_dir} is "
               "complete; nothing else is done", file=sys.stderr)
         return interrupts.exit_status
     if args.update_readme:
-        _update_readme(ran, metadata, failed)
-    print("\n".join(summary_lines(ran)))
+        _update_readme(results, metadata, failed)
+    print("\n".join(summary_lines(results)))
     print(f"report: {markdown} and {html_path} ({metadata['total_s']:.1f} s)"
           + (f"; {latest} points at this run" if latest else ""))
     if failed:
@@ -229,7 +205,6 @@ class _Run:
     config: StudyConfig
     mode: str
     start: float
-    lanes: int = 1
 
 
 def _interrupted(run: _Run, results: list[StudyResult], selected: list[str],
@@ -263,13 +238,19 @@ def _write_failed(run: _Run, error: ResultsWriteError) -> int:
     return WRITE_FAILED_EXIT
 
 
-def _run_one(name: str, module_name: str, config: StudyConfig) -> StudyResult:
+def _run_one(name: str, module_name: str, config) -> StudyResult:
+    module = importlib.import_module(module_name)
+    study_config = replace(config, quick=True) if name.startswith("bench_") else config
+    _log.info("running %s", name)
     try:
-        return run_one(name, module_name, config)
+        result = run_study(name, module.run, study_config, getattr(module, "TITLE", name))
     finally:
         close = getattr(config.progress, "close", None)
         if close is not None:  # a bar left open by the study (it need not reach its total)
             close()
+    _log.info("%s %s in %.1f s", name, "passed" if result.passed else "FAILED",
+              result.elapsed_s)
+    return result
 
 
 def summary_lines(results: list[StudyResult]) -> list[str]:
@@ -294,7 +275,7 @@ def _finish(run: _Run, results: list[StudyResult], missing: list[str],
     run.json that says complete comes only after its report; every file written whole."""
     check_run_directory(run.directory, run.identity)
     metadata = environment_metadata(run.config.seed)
-    metadata.update(mode=run.mode, total_s=time.perf_counter() - run.start, lanes=run.lanes,
+    metadata.update(mode=run.mode, total_s=time.perf_counter() - run.start,
                     run_dir=str(run.directory), complete=not missing, not_run=missing,
                     executor=run.config.executor_options.describe())
     markdown = write_markdown(results, metadata, run.directory)

@@ -186,14 +186,9 @@ def _metadata_lines(results: list[StudyResult], metadata: dict) -> list[str]:
         lines.append(f"- INCOMPLETE run (interrupted): not run: "
                      f"{', '.join(metadata.get('not_run', [])) or 'unknown'}; only the studies "
                      "below ran, and their results are the ones beside this report")
-    if metadata.get("lanes", 1) > 1:
-        lines.append(f"- lanes: {metadata['lanes']}: the studies ran {metadata['lanes']} at a "
-                     "time, so the times a study reports for itself are under the other's "
-                     "load; the benchmarks ran alone, after them")
     return lines + [
         f"- run: {metadata['date_utc']}, mode: {metadata.get('mode', 'full')}, "
-        f"seed: {metadata['seed']}, total time: {metadata.get('total_s', total):.1f} s "
-        f"(the studies' own: {total:.1f} s)",
+        f"seed: {metadata['seed']}, total time: {total:.1f} s",
         f"- versions: {versions}",
         f"- machine: {machine['processor']}, {machine['cpus']} CPUs, "
         f"{machine['memory_gb']} GB, {machine['platform']}",

@@ -18,7 +18,6 @@ import studies.__main__ as main_job
 import studies.harness.environment
 from studies import STUDIES
 from studies.__main__ import INTERRUPTED_EXIT, README, TERMINATED_EXIT, main
-from studies.harness.config import DEFAULT_SEED
 from studies.harness.files import WRITE_FAILED_EXIT
 from studies.harness.report import README_BEGIN, README_END
 from studies.harness.run_directory import LATEST, MARKER
@@ -84,7 +83,6 @@ def fake_registry(tmp_path, monkeypatch):
     for module in ("fake_studies", "fake_first", "fake_second"):
         monkeypatch.delitem(sys.modules, module, raising=False)
     monkeypatch.setattr(main_job, "STUDIES", [("first", "fake_first"), ("second", "fake_second")])
-    monkeypatch.setattr(main_job, "default_lanes", lambda kind: 1)  # these tests: one at a time
     return tmp_path / "results"
 
 
@@ -294,30 +292,22 @@ def test_a_tls_scheduler_that_does_not_answer_exits_2_in_one_line(fake_registry,
 ROOT = Path(__file__).resolve().parents[2]
 DRIVER = textwrap.dedent("""
     import os, resource, signal, sys
-
-
-    def drive():  # guarded: the main job's lane and pools start from a fork server
-        package, out = sys.argv[1], sys.argv[2]
-        sys.path.insert(0, package)
-        import studies.__main__ as main_job
-        main_job.STUDIES = [("first", "fake_first"), ("second", "fake_second")]
-        if os.environ.get("DRIVER_FILE_SIZE_LIMIT"):  # RLIMIT_FSIZE: a write past it fails
-            signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-            limit = int(os.environ["DRIVER_FILE_SIZE_LIMIT"])
-            resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
-        if os.environ.get("DRIVER_SIGNAL_IN"):  # e.g. "write_html:SIGINT": a signal in that step
-            step, name = os.environ["DRIVER_SIGNAL_IN"].split(":")
-            real = getattr(main_job, step)
-            def interrupted_step(*args, **kwargs):
-                os.kill(os.getpid(), getattr(signal, name))
-                return real(*args, **kwargs)
-            setattr(main_job, step, interrupted_step)
-        sys.exit(main_job.main(["--no-progress", "--lanes", os.environ.get("DRIVER_LANES", "1"),
-                                "--out", out]))
-
-
-    if __name__ == "__main__":
-        drive()
+    package, out = sys.argv[1], sys.argv[2]
+    sys.path.insert(0, package)
+    import studies.__main__ as main_job
+    main_job.STUDIES = [("first", "fake_first"), ("second", "fake_second")]
+    if os.environ.get("DRIVER_FILE_SIZE_LIMIT"):  # RLIMIT_FSIZE: a write past it fails (EFBIG)
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        limit = int(os.environ["DRIVER_FILE_SIZE_LIMIT"])
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    if os.environ.get("DRIVER_SIGNAL_IN"):  # e.g. "write_html:SIGINT": a signal in that step
+        step, name = os.environ["DRIVER_SIGNAL_IN"].split(":")
+        real = getattr(main_job, step)
+        def interrupted_step(*args, **kwargs):
+            os.kill(os.getpid(), getattr(signal, name))
+            return real(*args, **kwargs)
+        setattr(main_job, step, interrupted_step)
+    sys.exit(main_job.main(["--no-progress", "--out", out]))
 """)
 
 
@@ -333,23 +323,6 @@ def _drive(out: Path, **environment) -> subprocess.CompletedProcess:
 
 def _leftovers(run_dir: Path) -> list[str]:
     return [p.name for p in run_dir.rglob("*.tmp")]
-
-
-def test_two_lanes_write_the_same_run_as_one(fake_registry):
-    """The second lane (a child process) runs one of the two studies: the same directories,
-    the report in registry order, and the lanes recorded."""
-    runs = {}
-    for lanes in ("1", "2"):
-        done = _drive(fake_registry, DRIVER_LANES=lanes)
-        assert done.returncode == 0, done.stderr
-        runs[lanes] = _runs(fake_registry)[-1]
-    for lanes, run_dir in runs.items():
-        run = json.loads((run_dir / "run.json").read_text())
-        assert [s["name"] for s in run["studies"]] == ["first", "second"]
-        assert run["metadata"]["lanes"] == int(lanes) and run["metadata"]["complete"]
-        assert all((run_dir / name / "data.txt").read_text() == f"seed {DEFAULT_SEED}"
-                   for name in ("first", "second"))
-        assert ("- lanes: 2" in (run_dir / "report.md").read_text()) == (lanes == "2")
 
 
 def test_a_report_past_the_file_size_limit_fails_in_one_line_with_its_own_status(
